@@ -1,0 +1,128 @@
+//! The evidence every answer carries: residuals computed from the returned forces alone,
+//! independently of whichever solver produced them.
+
+use nalgebra::{DVector, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::grasp::wrench_of;
+use crate::model::Problem;
+
+/// Relative tolerance within which an answer counts as `feasible`: each residual is
+/// compared with this fraction of the problem's force scale (for equilibrium and
+/// friction) or torque scale (for joint limits). See [`Residuals::within_tolerance`].
+pub const FEASIBILITY_TOLERANCE: f64 = 1e-9;
+
+/// How far a set of contact forces is from a valid grasp.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Residuals {
+    /// Euclidean norm of the unbalanced 6-wrench `G r - w` (force and moment together).
+    pub equilibrium: f64,
+    /// The worst `max(0, ||(r_t1/mu_1, r_t2/mu_2)|| - r_n)` over the contacts.
+    pub friction: f64,
+    /// The worst excess of a joint torque over its limit, `max(0, J^T f - tau_max, tau_min - J^T f)`.
+    pub torque: f64,
+}
+
+/// The scales residuals are judged against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scales {
+    /// The largest of the load's force, its moment over the grasp's size, and the
+    /// largest contact force.
+    pub force: f64,
+    /// The scale of the unbalanced wrench: the force scale times the grasp's size when
+    /// that exceeds one (so that moments of a large grasp are judged in proportion).
+    pub wrench: f64,
+    /// The largest torque limit or joint torque in magnitude.
+    pub torque: f64,
+}
+
+impl Residuals {
+    /// The residuals of world contact forces `forces` (one per contact) for `problem`.
+    pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Residuals {
+        let produced = wrench_of(problem, forces);
+        let wanted = problem.load().balancing_wrench();
+        let equilibrium = produced
+            .iter()
+            .zip(wanted)
+            .map(|(have, want)| (have - want).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let mut friction: f64 = 0.0;
+        let mut torque: f64 = 0.0;
+        for (contact, force) in problem.contacts().iter().zip(forces) {
+            friction = friction.max(cone_excess(contact, force));
+            if let Some(joints) = contact.joints() {
+                let torques: DVector<f64> = joints.jacobian().transpose() * force;
+                for joint in 0..torques.len() {
+                    let over = torques[joint] - joints.torque_max()[joint];
+                    let under = joints.torque_min()[joint] - torques[joint];
+                    torque = torque.max(over).max(under);
+                }
+            }
+        }
+        Residuals {
+            equilibrium,
+            friction,
+            torque,
+        }
+    }
+
+    /// Whether every residual is within [`FEASIBILITY_TOLERANCE`] of its scale.
+    pub fn within_tolerance(&self, scales: Scales) -> bool {
+        self.equilibrium <= FEASIBILITY_TOLERANCE * scales.wrench
+            && self.friction <= FEASIBILITY_TOLERANCE * scales.force
+            && self.torque <= FEASIBILITY_TOLERANCE * scales.torque
+    }
+
+    /// The largest residual relative to its scale.
+    pub fn worst_relative(&self, scales: Scales) -> f64 {
+        (self.equilibrium / scales.wrench)
+            .max(self.friction / scales.force)
+            .max(self.torque / scales.torque)
+    }
+}
+
+/// How far a world force lies outside its contact's friction cone (eq. 4); 0 inside.
+pub fn cone_excess(contact: &crate::model::Contact, force: &Vector3<f64>) -> f64 {
+    let [normal, tangent, bitangent] = contact.local_force(force);
+    let [mu_1, mu_2] = contact.friction().mu();
+    let tangential = (tangent / mu_1).hypot(bitangent / mu_2);
+    (tangential - normal).max(0.0)
+}
+
+impl Scales {
+    /// The scales for judging `forces` as an answer to `problem`. Never zero, so a
+    /// tolerance is always meaningful; a zero load with zero forces judges against the
+    /// smallest positive normal f64.
+    pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Scales {
+        let wrench = problem.load().balancing_wrench();
+        let load_force = Vector3::new(wrench[0], wrench[1], wrench[2]).norm();
+        let load_moment = Vector3::new(wrench[3], wrench[4], wrench[5]).norm();
+        let size = problem
+            .contacts()
+            .iter()
+            .map(|contact| contact.position().norm())
+            .fold(0.0, f64::max);
+        let moment_as_force = if size > 0.0 { load_moment / size } else { 0.0 };
+        let largest_contact_force = forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        let force = load_force
+            .max(moment_as_force)
+            .max(largest_contact_force)
+            .max(f64::MIN_POSITIVE);
+        let mut torque: f64 = f64::MIN_POSITIVE;
+        for (contact, force) in problem.contacts().iter().zip(forces) {
+            if let Some(joints) = contact.joints() {
+                let torques: DVector<f64> = joints.jacobian().transpose() * force;
+                torque = torque
+                    .max(torques.amax())
+                    .max(joints.torque_min().amax())
+                    .max(joints.torque_max().amax());
+            }
+        }
+        Scales {
+            force,
+            wrench: force * size.max(1.0),
+            torque,
+        }
+    }
+}

@@ -1,0 +1,514 @@
+//! The exact solver: the grasp problem as a second-order cone program solved by Clarabel,
+//! which certifies the optimum or proves infeasibility.
+//!
+//! Clarabel solves `min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`. Our `x` is the
+//! stacked local contact forces `r` (eq. 7) in scaled units: forces are divided by a
+//! force scale and moments by a length scale, so that the program is well conditioned
+//! whatever units the client uses. The cones, in order:
+//! - a zero cone of 6 rows for the equilibrium `G r = w` (eq. 1);
+//! - a nonnegative cone for the joint-torque limits `tau_min <= J^T f <= tau_max` (eq. 2)
+//!   and, for the pyramid model, the pyramid's faces;
+//! - one 3-dimensional second-order cone per contact for the friction law (eq. 4):
+//!   `(r_n, r_t1/mu_1, r_t2/mu_2)` in the Lorentz cone. The orthotropic cone is the
+//!   isotropic one with the tangential rows scaled, as eq. 4 is written.
+//!
+//! When the program is infeasible, a second program finds the closest grasp: the least
+//! unbalanced wrench `||G r - w||` over forces inside the cones and torque limits.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    SupportedConeT,
+};
+use nalgebra::{DMatrix, Vector3};
+
+use crate::check::{FEASIBILITY_TOLERANCE, Scales};
+use crate::error::SolveError;
+use crate::grasp::{grasp_matrix, torque_map};
+use crate::model::Problem;
+use crate::request::{FrictionModel, Method, Objective};
+use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
+
+/// The closest-grasp program adds `regularisation * 1/2 ||x||^2` so that its forces are
+/// unique and bounded; small enough not to move the least residual measurably.
+const CLOSEST_REGULARISATION: f64 = 1e-9;
+/// A closest residual above this fraction of the wrench scale proves infeasibility
+/// beyond numerical noise.
+const INFEASIBLE_RELATIVE_RESIDUAL: f64 = 1e-7;
+
+/// One cone of the program, in Clarabel's order of rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cone {
+    Zero(usize),
+    Nonnegative(usize),
+    SecondOrder(usize),
+}
+
+impl Cone {
+    pub fn dimension(&self) -> usize {
+        match *self {
+            Cone::Zero(rows) | Cone::Nonnegative(rows) | Cone::SecondOrder(rows) => rows,
+        }
+    }
+
+    fn to_clarabel(self) -> SupportedConeT<f64> {
+        match self {
+            Cone::Zero(rows) => SupportedConeT::ZeroConeT(rows),
+            Cone::Nonnegative(rows) => SupportedConeT::NonnegativeConeT(rows),
+            Cone::SecondOrder(rows) => SupportedConeT::SecondOrderConeT(rows),
+        }
+    }
+}
+
+/// A conic program in Clarabel's standard form, kept dense (the programs are small) so
+/// that tests can check the KKT conditions of its solution independently.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConicProgram {
+    pub p: DMatrix<f64>,
+    pub q: Vec<f64>,
+    pub a: DMatrix<f64>,
+    pub b: Vec<f64>,
+    pub cones: Vec<Cone>,
+}
+
+/// Clarabel's primal-dual answer to a [`ConicProgram`]: the evidence of optimality.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Certificate {
+    pub program: ConicProgram,
+    pub status: String,
+    pub x: Vec<f64>,
+    pub s: Vec<f64>,
+    pub z: Vec<f64>,
+}
+
+/// Force and length units the program is written in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Units {
+    force: f64,
+    length: f64,
+}
+
+impl Units {
+    fn of(problem: &Problem) -> Units {
+        let length = problem
+            .contacts()
+            .iter()
+            .map(|contact| contact.position().amax())
+            .fold(0.0, f64::max);
+        let length = if length.is_normal() { length } else { 1.0 };
+        let wrench = problem.load().balancing_wrench();
+        let force = Vector3::new(wrench[0], wrench[1], wrench[2]).norm();
+        let moment = Vector3::new(wrench[3], wrench[4], wrench[5]).norm();
+        let force = force.max(moment / length);
+        let force = if force.is_normal() { force } else { 1.0 };
+        Units { force, length }
+    }
+}
+
+/// How the program's parts are laid out; shared by the main and the closest program.
+struct Layout {
+    contacts: usize,
+    /// Extra variables after the 3n forces (the closest program's 6 wrench errors).
+    extra: usize,
+}
+
+impl Layout {
+    fn columns(&self) -> usize {
+        3 * self.contacts + self.extra
+    }
+}
+
+/// Solves `problem` exactly for `objective` under `friction_model`.
+pub fn solve(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+) -> Result<Solution, SolveError> {
+    solve_certified(problem, objective, friction_model).map(|(solution, _)| solution)
+}
+
+/// As [`solve`], also returning the primal-dual certificate of the main program.
+pub fn solve_certified(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+) -> Result<(Solution, Certificate), SolveError> {
+    let started = Instant::now();
+    let units = Units::of(problem);
+    let program = main_program(problem, objective, friction_model, units);
+    let (certificate, iterations) = run(&program)?;
+    let forces = world_forces(problem, &certificate.x, units);
+    let evidence = Evidence::of(problem, &forces);
+    let solved = is_solved(&certificate.status);
+    let mut solution = Solution {
+        status: Status::Optimal,
+        method: Method::Exact,
+        objective,
+        encoding: None,
+        contacts: evidence.contacts,
+        norm: evidence.norm,
+        normal_norm: evidence.normal_norm,
+        residuals: evidence.residuals,
+        feasible: evidence.feasible,
+        iterations: Some(iterations),
+        generations: None,
+        evaluations: None,
+        elapsed_us: 0,
+        closest: None,
+        optimum: None,
+        detail: None,
+    };
+    if !(solved && evidence.feasible) {
+        let closest = closest_grasp(problem, units)?;
+        classify_unsolved(&mut solution, problem, &certificate.status, closest);
+    }
+    solution.elapsed_us = elapsed_us(started);
+    Ok((solution, certificate))
+}
+
+/// Decides what an unsolved (or solved but unverified) main program means, given the
+/// closest grasp: a residual clearly above noise proves infeasibility; otherwise the
+/// conic solver merely failed to certify, which is reported as `inaccurate`.
+fn classify_unsolved(
+    solution: &mut Solution,
+    problem: &Problem,
+    solver_status: &str,
+    closest: Option<Closest>,
+) {
+    let Some(closest) = closest else {
+        solution.status = Status::Infeasible;
+        solution.contacts.clear();
+        solution.feasible = false;
+        solution.detail = Some(
+            "no force inside the friction cones satisfies the joint torque limits".to_owned(),
+        );
+        return;
+    };
+    let forces: Vec<Vector3<f64>> = closest.contacts.iter().map(ContactForce::world).collect();
+    let scales = Scales::of(problem, &forces);
+    if closest.residual > INFEASIBLE_RELATIVE_RESIDUAL * scales.wrench {
+        let evidence = Evidence::of(problem, &forces);
+        solution.status = Status::Infeasible;
+        solution.contacts.clear();
+        solution.norm = evidence.norm;
+        solution.normal_norm = evidence.normal_norm;
+        solution.residuals = evidence.residuals;
+        solution.feasible = false;
+        solution.closest = Some(closest);
+        solution.detail = Some(
+            "no grasp inside the friction cones and torque limits balances the load; \
+             norms and residuals describe the closest grasp"
+                .to_owned(),
+        );
+    } else {
+        solution.status = Status::Inaccurate;
+        solution.detail = Some(format!(
+            "the conic solver ended with status {solver_status} and its answer did not pass \
+             the residual checks, yet a grasp within {:.1e} of balance exists",
+            closest.residual
+        ));
+    }
+}
+
+/// The least-unbalanced grasp inside the cones and torque limits (always with the exact
+/// cone), or `None` when the torque limits admit no force in the cones at all.
+fn closest_grasp(problem: &Problem, units: Units) -> Result<Option<Closest>, SolveError> {
+    let program = closest_program(problem, units);
+    let (certificate, _) = run(&program)?;
+    if !is_solved(&certificate.status) {
+        return Ok(None);
+    }
+    let forces = world_forces(problem, &certificate.x, units);
+    let produced = crate::grasp::wrench_of(problem, &forces);
+    let wanted = problem.load().balancing_wrench();
+    let mut wrench = [0.0; 6];
+    for row in 0..6 {
+        wrench[row] = produced[row] - wanted[row];
+    }
+    let residual = wrench.iter().map(|e| e * e).sum::<f64>().sqrt();
+    Ok(Some(Closest {
+        residual,
+        wrench,
+        contacts: ContactForce::from_world(problem, &forces),
+    }))
+}
+
+fn main_program(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    units: Units,
+) -> ConicProgram {
+    let layout = Layout {
+        contacts: problem.contacts().len(),
+        extra: 0,
+    };
+    let columns = layout.columns();
+    let mut p = DMatrix::zeros(columns, columns);
+    for contact in 0..layout.contacts {
+        p[(3 * contact, 3 * contact)] = 1.0;
+        if objective == Objective::Total {
+            p[(3 * contact + 1, 3 * contact + 1)] = 1.0;
+            p[(3 * contact + 2, 3 * contact + 2)] = 1.0;
+        }
+    }
+    let mut builder = RowBuilder::new(columns);
+    equilibrium_rows(&mut builder, problem, units, &layout);
+    let torque_rows = torque_limit_rows(&mut builder, problem, units);
+    let pyramid_rows = match friction_model {
+        FrictionModel::Pyramid(sides) => pyramid_rows(&mut builder, problem, sides),
+        FrictionModel::Cone => 0,
+    };
+    let mut cones = vec![Cone::Zero(6)];
+    if torque_rows + pyramid_rows > 0 {
+        cones.push(Cone::Nonnegative(torque_rows + pyramid_rows));
+    }
+    if friction_model == FrictionModel::Cone {
+        cone_rows(&mut builder, problem);
+        cones.extend((0..layout.contacts).map(|_| Cone::SecondOrder(3)));
+    }
+    let (a, b) = builder.finish();
+    ConicProgram {
+        p,
+        q: vec![0.0; columns],
+        a,
+        b,
+        cones,
+    }
+}
+
+fn closest_program(problem: &Problem, units: Units) -> ConicProgram {
+    let layout = Layout {
+        contacts: problem.contacts().len(),
+        extra: 6,
+    };
+    let columns = layout.columns();
+    let forces = 3 * layout.contacts;
+    let mut p = DMatrix::zeros(columns, columns);
+    for column in 0..columns {
+        p[(column, column)] = if column < forces {
+            CLOSEST_REGULARISATION
+        } else {
+            1.0
+        };
+    }
+    let mut builder = RowBuilder::new(columns);
+    equilibrium_rows(&mut builder, problem, units, &layout);
+    let torque_rows = torque_limit_rows(&mut builder, problem, units);
+    let mut cones = vec![Cone::Zero(6)];
+    if torque_rows > 0 {
+        cones.push(Cone::Nonnegative(torque_rows));
+    }
+    cone_rows(&mut builder, problem);
+    cones.extend((0..layout.contacts).map(|_| Cone::SecondOrder(3)));
+    let (a, b) = builder.finish();
+    ConicProgram {
+        p,
+        q: vec![0.0; columns],
+        a,
+        b,
+        cones,
+    }
+}
+
+/// Rows of `A` and entries of `b`, appended in cone order.
+struct RowBuilder {
+    columns: usize,
+    rows: Vec<Vec<f64>>,
+    b: Vec<f64>,
+}
+
+impl RowBuilder {
+    fn new(columns: usize) -> RowBuilder {
+        RowBuilder {
+            columns,
+            rows: Vec::new(),
+            b: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, row: Vec<f64>, rhs: f64) {
+        debug_assert_eq!(row.len(), self.columns);
+        self.rows.push(row);
+        self.b.push(rhs);
+    }
+
+    fn zero_row(&self) -> Vec<f64> {
+        vec![0.0; self.columns]
+    }
+
+    fn finish(self) -> (DMatrix<f64>, Vec<f64>) {
+        let a = DMatrix::from_fn(self.rows.len(), self.columns, |row, column| {
+            self.rows[row][column]
+        });
+        (a, self.b)
+    }
+}
+
+/// `G r (- e) = w` in scaled units: force rows over the force unit, moment rows over
+/// force times length. With `layout.extra == 6` the wrench error `e` joins each row.
+fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Units, layout: &Layout) {
+    let grasp = grasp_matrix(problem);
+    let wrench = problem.load().balancing_wrench();
+    for row in 0..6 {
+        let length = if row < 3 { 1.0 } else { units.length };
+        let mut entries = builder.zero_row();
+        for column in 0..grasp.ncols() {
+            entries[column] = grasp[(row, column)] / length;
+        }
+        if layout.extra == 6 {
+            entries[3 * layout.contacts + row] = -1.0;
+        }
+        builder.push(entries, wrench[row] / (units.force * length));
+    }
+}
+
+/// `J^T R r <= tau_max` and `-J^T R r <= -tau_min`, each row normalised to unit length.
+fn torque_limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Units) -> usize {
+    let mut count = 0;
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let (Some(map), Some(joints)) = (torque_map(contact), contact.joints()) else {
+            continue;
+        };
+        for joint in 0..map.nrows() {
+            let row_norm = map.row(joint).norm();
+            // A zero Jacobian column makes a joint torque identically zero: its limits
+            // either hold for every force (tau_min <= 0 <= tau_max) or for none.
+            let scale = if row_norm > 0.0 { row_norm } else { 1.0 };
+            for (sign, limit) in [
+                (1.0, joints.torque_max()[joint]),
+                (-1.0, -joints.torque_min()[joint]),
+            ] {
+                let mut entries = builder.zero_row();
+                for component in 0..3 {
+                    entries[3 * index + component] = sign * map[(joint, component)] / scale;
+                }
+                builder.push(entries, limit / (units.force * scale));
+                count += 1;
+            }
+        }
+    }
+    count
+}
+
+/// The scaled friction rows of one contact: `(c r_n, c r_t1/mu_1, c r_t2/mu_2)` with
+/// `c = min(1, mu_1, mu_2)`, which keeps every entry at most 1 in magnitude.
+fn friction_coefficients(mu: [f64; 2]) -> [f64; 3] {
+    let c = 1.0_f64.min(mu[0]).min(mu[1]);
+    [c, c / mu[0], c / mu[1]]
+}
+
+/// `-(c r_n, c r_t1/mu_1, c r_t2/mu_2) + s = 0`, `s` in the Lorentz cone (eq. 4).
+fn cone_rows(builder: &mut RowBuilder, problem: &Problem) {
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let coefficients = friction_coefficients(contact.friction().mu());
+        for (component, coefficient) in coefficients.iter().enumerate() {
+            let mut entries = builder.zero_row();
+            entries[3 * index + component] = -coefficient;
+            builder.push(entries, 0.0);
+        }
+    }
+}
+
+/// The faces of the pyramid inscribed in each (scaled) cone: its `sides` vertices lie on
+/// the cone, so every face `cos(theta) u + sin(theta) v <= cos(pi/sides) r_n`, with
+/// `(u, v) = (r_t1/mu_1, r_t2/mu_2)` and `theta` the face's mid-angle, cuts inside it.
+fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usize {
+    let half_angle = std::f64::consts::PI / f64::from(sides);
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let [c, c_1, c_2] = friction_coefficients(contact.friction().mu());
+        for face in 0..sides {
+            let theta = half_angle * (2.0 * f64::from(face) + 1.0);
+            let mut entries = builder.zero_row();
+            entries[3 * index] = -half_angle.cos() * c;
+            entries[3 * index + 1] = theta.cos() * c_1;
+            entries[3 * index + 2] = theta.sin() * c_2;
+            builder.push(entries, 0.0);
+        }
+    }
+    problem.contacts().len() * sides as usize
+}
+
+fn world_forces(problem: &Problem, x: &[f64], units: Units) -> Vec<Vector3<f64>> {
+    problem
+        .contacts()
+        .iter()
+        .enumerate()
+        .map(|(index, contact)| {
+            let local = [x[3 * index], x[3 * index + 1], x[3 * index + 2]];
+            contact.world_force(local) * units.force
+        })
+        .collect()
+}
+
+fn settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .tol_gap_abs(1e-11)
+        .tol_gap_rel(1e-11)
+        .tol_feas(1e-11)
+        .tol_ktratio(1e-9)
+        .build()
+        .expect("the solver settings are valid")
+}
+
+/// Runs Clarabel on `program`; returns its certificate and iteration count.
+fn run(program: &ConicProgram) -> Result<(Certificate, u64), SolveError> {
+    let p = to_csc_upper(&program.p);
+    let a = to_csc(&program.a);
+    let cones: Vec<_> = program.cones.iter().map(|cone| cone.to_clarabel()).collect();
+    let mut solver = DefaultSolver::new(&p, &program.q, &a, &program.b, &cones, settings())
+        .map_err(|error| SolveError::Solver(format!("{error:?}")))?;
+    solver.solve();
+    let solution = &solver.solution;
+    let certificate = Certificate {
+        program: program.clone(),
+        status: format!("{:?}", solution.status),
+        x: solution.x.clone(),
+        s: solution.s.clone(),
+        z: solution.z.clone(),
+    };
+    Ok((certificate, u64::from(solution.iterations)))
+}
+
+fn is_solved(status: &str) -> bool {
+    status == format!("{:?}", SolverStatus::Solved)
+        || status == format!("{:?}", SolverStatus::AlmostSolved)
+}
+
+fn to_csc(matrix: &DMatrix<f64>) -> CscMatrix<f64> {
+    csc_where(matrix, |_, _| true)
+}
+
+/// Clarabel takes `P` as its upper triangle.
+fn to_csc_upper(matrix: &DMatrix<f64>) -> CscMatrix<f64> {
+    csc_where(matrix, |row, column| row <= column)
+}
+
+fn csc_where(matrix: &DMatrix<f64>, keep: impl Fn(usize, usize) -> bool) -> CscMatrix<f64> {
+    let mut colptr = Vec::with_capacity(matrix.ncols() + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for column in 0..matrix.ncols() {
+        for row in 0..matrix.nrows() {
+            let value = matrix[(row, column)];
+            if value != 0.0 && keep(row, column) {
+                rowval.push(row);
+                nzval.push(value);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(matrix.nrows(), matrix.ncols(), colptr, rowval, nzval)
+}
+
+fn elapsed_us(started: Instant) -> u64 {
+    u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX)
+}
+
+/// The relative feasibility tolerance, re-exported for callers that judge residuals.
+pub const TOLERANCE: f64 = FEASIBILITY_TOLERANCE;

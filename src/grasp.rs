@@ -1,0 +1,49 @@
+//! The grasp matrix `G` of eq. 1 and the joint-torque rows of eq. 2, both acting on the
+//! stacked local contact forces `r = (r_1, ..., r_n)`, `r_i = (r_n, r_t1, r_t2)`.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use crate::model::{Contact, Problem};
+
+/// The 3 x 3 rotation whose columns are a contact's frame `(normal, tangent, bitangent)`:
+/// it maps local components to the world force.
+pub fn contact_frame(contact: &Contact) -> Matrix3<f64> {
+    Matrix3::from_columns(&[contact.normal(), contact.tangent(), contact.bitangent()])
+}
+
+/// The 6 x 3n grasp matrix: `G r` is the wrench (force; moment about the origin) the
+/// contact forces exert on the object.
+pub fn grasp_matrix(problem: &Problem) -> DMatrix<f64> {
+    let contacts = problem.contacts();
+    let mut matrix = DMatrix::zeros(6, 3 * contacts.len());
+    for (index, contact) in contacts.iter().enumerate() {
+        let frame = contact_frame(contact);
+        let moment_arm = contact.position().cross_matrix() * frame;
+        matrix
+            .fixed_view_mut::<3, 3>(0, 3 * index)
+            .copy_from(&frame);
+        matrix
+            .fixed_view_mut::<3, 3>(3, 3 * index)
+            .copy_from(&moment_arm);
+    }
+    matrix
+}
+
+/// One finger's joint-torque map `J^T R`: k x 3, from local contact force to joint torques.
+pub fn torque_map(contact: &Contact) -> Option<DMatrix<f64>> {
+    let joints = contact.joints()?;
+    let frame = contact_frame(contact);
+    let map = joints.jacobian().transpose() * frame;
+    Some(DMatrix::from_fn(map.nrows(), 3, |row, column| map[(row, column)]))
+}
+
+/// The wrench the world forces `forces` exert on the object.
+pub fn wrench_of(problem: &Problem, forces: &[Vector3<f64>]) -> [f64; 6] {
+    let mut force = Vector3::zeros();
+    let mut moment = Vector3::zeros();
+    for (contact, world_force) in problem.contacts().iter().zip(forces) {
+        force += world_force;
+        moment += contact.position().cross(world_force);
+    }
+    [force.x, force.y, force.z, moment.x, moment.y, moment.z]
+}

@@ -1,0 +1,162 @@
+//! The `grasp-force` command line: `solve` a problem file, or `serve` the HTTP API.
+//! A thin layer: it parses flags, reads input, and hands everything to the library.
+
+use std::io::{Read, Write};
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use grasp_force::ep::{Control, GenerationRecord};
+use grasp_force::parse;
+use grasp_force::request::{Encoding, FrictionModel, Method, Objective, PYRAMID_SIDES};
+
+#[derive(Parser)]
+#[command(name = "grasp-force", version, about = "Contact forces for a multi-fingered gripper")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve a problem (or a request) from FILE, `-` for stdin; prints the Solution JSON.
+    Solve(SolveArgs),
+    /// Run the HTTP service.
+    Serve(grasp_force::server::ServeArgs),
+}
+
+#[derive(Args)]
+struct SolveArgs {
+    /// A problem or a request (`{"problem": ..., "solver": ...}`); `-` reads stdin.
+    file: String,
+    #[arg(long, value_parser = parse_method)]
+    method: Option<Method>,
+    #[arg(long, value_parser = parse_objective)]
+    objective: Option<Objective>,
+    /// `cone` or `pyramid:M` (an inscribed M-sided pyramid).
+    #[arg(long, value_parser = parse_friction_model)]
+    friction_model: Option<FrictionModel>,
+    /// EP encoding: `normal` (the paper's) or `null_space`.
+    #[arg(long, value_parser = parse_encoding)]
+    encoding: Option<Encoding>,
+    /// EP random seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// EP generation limit.
+    #[arg(long)]
+    max_generations: Option<u64>,
+    /// EP wall-time limit in milliseconds.
+    #[arg(long)]
+    time_limit_ms: Option<u64>,
+    /// Write one JSON line per EP generation to stderr.
+    #[arg(long)]
+    progress: bool,
+}
+
+fn parse_method(text: &str) -> Result<Method, String> {
+    serde_json::from_value(serde_json::Value::String(text.to_owned()))
+        .map_err(|_| "expected `exact` or `ep`".to_owned())
+}
+
+fn parse_objective(text: &str) -> Result<Objective, String> {
+    serde_json::from_value(serde_json::Value::String(text.to_owned()))
+        .map_err(|_| "expected `total` or `normal`".to_owned())
+}
+
+fn parse_encoding(text: &str) -> Result<Encoding, String> {
+    serde_json::from_value(serde_json::Value::String(text.to_owned()))
+        .map_err(|_| "expected `normal` or `null_space`".to_owned())
+}
+
+fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
+    if text == "cone" {
+        return Ok(FrictionModel::Cone);
+    }
+    let sides = text
+        .strip_prefix("pyramid:")
+        .and_then(|sides| sides.parse::<u32>().ok())
+        .ok_or_else(|| "expected `cone` or `pyramid:M`".to_owned())?;
+    if !PYRAMID_SIDES.contains(&sides) {
+        return Err(format!(
+            "a pyramid needs between {} and {} sides",
+            PYRAMID_SIDES.start(),
+            PYRAMID_SIDES.end()
+        ));
+    }
+    Ok(FrictionModel::Pyramid(sides))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Solve(args) => solve(args),
+        Command::Serve(args) => grasp_force::server::run_cli(args),
+    }
+}
+
+fn read_input(file: &str) -> std::io::Result<Vec<u8>> {
+    if file == "-" {
+        let mut bytes = Vec::new();
+        std::io::stdin().read_to_end(&mut bytes)?;
+        Ok(bytes)
+    } else {
+        std::fs::read(file)
+    }
+}
+
+fn solve(args: SolveArgs) -> ExitCode {
+    let bytes = match read_input(&args.file) {
+        Ok(bytes) => bytes,
+        Err(error) => {
+            eprintln!("cannot read {}: {error}", args.file);
+            return ExitCode::from(2);
+        }
+    };
+    let mut request = match parse::request_or_problem(&bytes, grasp_force::model::MAX_CONTACTS) {
+        Ok(request) => request,
+        Err(error) => {
+            eprintln!("{}: {error}", args.file);
+            return ExitCode::from(2);
+        }
+    };
+    let mut solver = request.solver.input.clone();
+    solver.method = args.method.or(solver.method);
+    solver.objective = args.objective.or(solver.objective);
+    solver.friction_model = args.friction_model.or(solver.friction_model);
+    solver.encoding = args.encoding.or(solver.encoding);
+    solver.seed = args.seed.or(solver.seed);
+    solver.max_generations = args.max_generations.or(solver.max_generations);
+    solver.time_limit_ms = args.time_limit_ms.or(solver.time_limit_ms);
+    request.solver = match grasp_force::SolverConfig::from_input(&solver, "solver") {
+        Ok(config) => config,
+        Err(error) => {
+            eprintln!("{error}");
+            return ExitCode::from(2);
+        }
+    };
+    let result = if args.progress && request.solver.method == Method::Ep {
+        let mut observer = |record: &GenerationRecord| {
+            let line = serde_json::to_string(record).unwrap_or_default();
+            let _ = writeln!(std::io::stderr(), "{line}");
+            Control::Continue
+        };
+        grasp_force::ep::solve_observed(&request.problem, &request.solver, &mut observer)
+    } else {
+        grasp_force::solve(&request)
+    };
+    match result {
+        Ok(solution) => match serde_json::to_string_pretty(&solution) {
+            Ok(json) => {
+                println!("{json}");
+                ExitCode::SUCCESS
+            }
+            Err(error) => {
+                eprintln!("cannot write the solution: {error}");
+                ExitCode::FAILURE
+            }
+        },
+        Err(error) => {
+            eprintln!("{error}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,493 @@
+//! The grasp problem: the JSON a client sends (`*Input` types) and the validated
+//! [`Problem`] every solver works on.
+//!
+//! Parsing and validation happen once, here, at the edge. A [`Problem`] cannot hold a
+//! NaN, an infinity, a zero normal, a tangent parallel to its normal, a non-positive
+//! friction coefficient, crossed torque limits or a Jacobian of the wrong shape: the
+//! fields are private and the only way in is [`Problem::from_input`]. Every error names
+//! the offending field by its JSON path (`contacts[2].normal`).
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::InputError;
+
+/// The most contacts a problem may have. The exact solver handles far more; this bounds
+/// what one request can make the service spend.
+pub const MAX_CONTACTS: usize = 256;
+/// The most joints one finger may have.
+pub const MAX_JOINTS_PER_FINGER: usize = 32;
+/// A tangent whose component orthogonal to the normal is shorter than this fraction of
+/// its length is treated as parallel to the normal.
+const PARALLEL_TANGENT_RATIO: f64 = 1e-6;
+
+// ---------------------------------------------------------------------------------------
+// Wire types: what a client sends, before validation.
+// ---------------------------------------------------------------------------------------
+
+/// A grasp problem as it arrives in JSON.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemInput {
+    pub contacts: Vec<ContactInput>,
+    pub load: LoadInput,
+}
+
+/// One finger's contact as it arrives in JSON.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ContactInput {
+    pub position: Vec<f64>,
+    pub normal: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangent: Option<Vec<f64>>,
+    pub friction: FrictionInput,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<JointsInput>,
+}
+
+/// `mu`, or `[mu_1, mu_2]` along the two principal friction axes (eq. 4).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum FrictionInput {
+    Isotropic(f64),
+    Orthotropic(Vec<f64>),
+}
+
+/// A finger's joint torque limits (eq. 2) as it arrives in JSON.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointsInput {
+    /// Rows of the fingertip Jacobian: 3 (translational) or 6 (the first three are used,
+    /// the paper's `H J`), each with one entry per joint.
+    pub jacobian: Vec<Vec<f64>>,
+    pub torque_min: Vec<f64>,
+    pub torque_max: Vec<f64>,
+}
+
+/// The external wrench on the object, as it arrives in JSON.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LoadInput {
+    pub force: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<Vec<f64>>,
+}
+
+// ---------------------------------------------------------------------------------------
+// Validated types.
+// ---------------------------------------------------------------------------------------
+
+/// Friction coefficients along a contact's two principal tangent axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friction {
+    mu: [f64; 2],
+}
+
+impl Friction {
+    /// The coefficient along principal axis 1 and 2.
+    pub fn mu(&self) -> [f64; 2] {
+        self.mu
+    }
+
+    pub fn is_isotropic(&self) -> bool {
+        self.mu[0] == self.mu[1]
+    }
+}
+
+/// A finger's joint torque limits: `torque_min <= J^T f <= torque_max` (eq. 2), `J` the
+/// 3 x k translational Jacobian in world coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joints {
+    jacobian: DMatrix<f64>,
+    torque_min: DVector<f64>,
+    torque_max: DVector<f64>,
+}
+
+impl Joints {
+    /// The 3 x k translational Jacobian.
+    pub fn jacobian(&self) -> &DMatrix<f64> {
+        &self.jacobian
+    }
+    pub fn torque_min(&self) -> &DVector<f64> {
+        &self.torque_min
+    }
+    pub fn torque_max(&self) -> &DVector<f64> {
+        &self.torque_max
+    }
+    pub fn joint_count(&self) -> usize {
+        self.jacobian.ncols()
+    }
+}
+
+/// One validated contact with its orthonormal frame `(normal, tangent, bitangent)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contact {
+    position: Vector3<f64>,
+    normal: Vector3<f64>,
+    tangent: Vector3<f64>,
+    bitangent: Vector3<f64>,
+    friction: Friction,
+    joints: Option<Joints>,
+}
+
+impl Contact {
+    pub fn position(&self) -> Vector3<f64> {
+        self.position
+    }
+    /// The unit inward normal: the direction the finger pushes.
+    pub fn normal(&self) -> Vector3<f64> {
+        self.normal
+    }
+    /// The unit first principal friction axis, orthogonal to the normal.
+    pub fn tangent(&self) -> Vector3<f64> {
+        self.tangent
+    }
+    /// The second principal friction axis, `normal x tangent`.
+    pub fn bitangent(&self) -> Vector3<f64> {
+        self.bitangent
+    }
+    pub fn friction(&self) -> Friction {
+        self.friction
+    }
+    pub fn joints(&self) -> Option<&Joints> {
+        self.joints.as_ref()
+    }
+    /// The world force of local components `(r_n, r_t1, r_t2)`.
+    pub fn world_force(&self, local: [f64; 3]) -> Vector3<f64> {
+        self.normal * local[0] + self.tangent * local[1] + self.bitangent * local[2]
+    }
+    /// The local components `(r_n, r_t1, r_t2)` of a world force.
+    pub fn local_force(&self, world: &Vector3<f64>) -> [f64; 3] {
+        [
+            self.normal.dot(world),
+            self.tangent.dot(world),
+            self.bitangent.dot(world),
+        ]
+    }
+}
+
+/// The external wrench acting on the object: `force` applied at `point`, plus a pure
+/// `torque`; moments are about the object origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Load {
+    force: Vector3<f64>,
+    torque: Vector3<f64>,
+    point: Vector3<f64>,
+}
+
+impl Load {
+    pub fn force(&self) -> Vector3<f64> {
+        self.force
+    }
+    pub fn torque(&self) -> Vector3<f64> {
+        self.torque
+    }
+    pub fn point(&self) -> Vector3<f64> {
+        self.point
+    }
+
+    /// The wrench `w` the contact forces must produce: `G r = w` cancels the load, so
+    /// `w = -(force, point x force + torque)`. This is the paper's `P` in eq. 1.
+    pub fn balancing_wrench(&self) -> [f64; 6] {
+        let moment = self.point.cross(&self.force) + self.torque;
+        [
+            -self.force.x,
+            -self.force.y,
+            -self.force.z,
+            -moment.x,
+            -moment.y,
+            -moment.z,
+        ]
+    }
+
+    /// Validates a load; `path` prefixes every error (`load`, or `` for a bare load body).
+    pub fn from_input(input: &LoadInput, path: &str) -> Result<Load, InputError> {
+        let at = |field: &str| join_path(path, field);
+        let force = vector3(&input.force, &at("force"))?;
+        let torque = match &input.torque {
+            Some(values) => vector3(values, &at("torque"))?,
+            None => Vector3::zeros(),
+        };
+        let point = match &input.point {
+            Some(values) => vector3(values, &at("point"))?,
+            None => Vector3::zeros(),
+        };
+        Ok(Load {
+            force,
+            torque,
+            point,
+        })
+    }
+
+    /// The JSON form of this load.
+    pub fn to_input(&self) -> LoadInput {
+        LoadInput {
+            force: self.force.iter().copied().collect(),
+            torque: Some(self.torque.iter().copied().collect()),
+            point: Some(self.point.iter().copied().collect()),
+        }
+    }
+}
+
+/// A validated grasp problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    contacts: Vec<Contact>,
+    load: Load,
+}
+
+impl Problem {
+    /// Validates a problem; `max_contacts` is the caller's limit (at most [`MAX_CONTACTS`]
+    /// makes sense for the library; the server passes its configured one).
+    pub fn from_input(input: &ProblemInput, max_contacts: usize) -> Result<Problem, InputError> {
+        Self::from_input_at(input, max_contacts, "")
+    }
+
+    /// As [`Problem::from_input`], with every error path prefixed by `path`
+    /// (`problem` when the problem is nested in a request).
+    pub fn from_input_at(
+        input: &ProblemInput,
+        max_contacts: usize,
+        path: &str,
+    ) -> Result<Problem, InputError> {
+        let contacts_path = join_path(path, "contacts");
+        if input.contacts.is_empty() {
+            return Err(InputError::new(contacts_path, "must hold at least one contact"));
+        }
+        if input.contacts.len() > max_contacts {
+            return Err(InputError::new(
+                contacts_path,
+                format!(
+                    "holds {} contacts; at most {max_contacts} are allowed",
+                    input.contacts.len()
+                ),
+            ));
+        }
+        let contacts = input
+            .contacts
+            .iter()
+            .enumerate()
+            .map(|(index, contact)| {
+                Contact::from_input(contact, &format!("{contacts_path}[{index}]"))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let load = Load::from_input(&input.load, &join_path(path, "load"))?;
+        Ok(Problem { contacts, load })
+    }
+
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+    pub fn load(&self) -> &Load {
+        &self.load
+    }
+    /// The same grasp under another load.
+    pub fn with_load(&self, load: Load) -> Problem {
+        Problem {
+            contacts: self.contacts.clone(),
+            load,
+        }
+    }
+    /// Total number of joint-torque limit pairs over all fingers.
+    pub fn joint_count(&self) -> usize {
+        self.contacts
+            .iter()
+            .filter_map(Contact::joints)
+            .map(Joints::joint_count)
+            .sum()
+    }
+}
+
+impl Contact {
+    fn from_input(input: &ContactInput, path: &str) -> Result<Contact, InputError> {
+        let at = |field: &str| join_path(path, field);
+        let position = vector3(&input.position, &at("position"))?;
+        let normal = unit_vector(&input.normal, &at("normal"))?;
+        let friction = friction(&input.friction, &at("friction"))?;
+        let tangent = match &input.tangent {
+            Some(values) => {
+                let raw = unit_vector(values, &at("tangent"))?;
+                let orthogonal = raw - normal * normal.dot(&raw);
+                if orthogonal.norm() < PARALLEL_TANGENT_RATIO {
+                    return Err(InputError::new(
+                        at("tangent"),
+                        "must not be parallel to the normal",
+                    ));
+                }
+                orthogonal.normalize()
+            }
+            None if !friction.is_isotropic() => {
+                return Err(InputError::new(
+                    at("tangent"),
+                    "is required when friction is orthotropic",
+                ));
+            }
+            None => default_tangent(&normal),
+        };
+        let bitangent = normal.cross(&tangent);
+        let joints = match &input.joints {
+            Some(joints) => Some(joints_from_input(joints, &at("joints"))?),
+            None => None,
+        };
+        Ok(Contact {
+            position,
+            normal,
+            tangent,
+            bitangent,
+            friction,
+            joints,
+        })
+    }
+}
+
+/// The tangent used when a client gives none: the world axis least aligned with the
+/// normal (the first such axis on a tie, in x, y, z order) with its normal component
+/// removed. Deterministic, and far from parallel to the normal by construction.
+pub fn default_tangent(normal: &Vector3<f64>) -> Vector3<f64> {
+    let mut axis = 0;
+    for candidate in 1..3 {
+        if normal[candidate].abs() < normal[axis].abs() {
+            axis = candidate;
+        }
+    }
+    let mut world_axis = Vector3::zeros();
+    world_axis[axis] = 1.0;
+    (world_axis - normal * normal[axis]).normalize()
+}
+
+fn friction(input: &FrictionInput, path: &str) -> Result<Friction, InputError> {
+    let coefficient = |value: f64, path: String| {
+        if value.is_finite() && value > 0.0 {
+            Ok(value)
+        } else {
+            Err(InputError::new(path, "must be a finite number > 0"))
+        }
+    };
+    let mu = match input {
+        FrictionInput::Isotropic(mu) => {
+            let mu = coefficient(*mu, path.to_owned())?;
+            [mu, mu]
+        }
+        FrictionInput::Orthotropic(values) => {
+            if values.len() != 2 {
+                return Err(InputError::new(
+                    path,
+                    format!("must be a number or [mu_1, mu_2]; got {} values", values.len()),
+                ));
+            }
+            [
+                coefficient(values[0], format!("{path}[0]"))?,
+                coefficient(values[1], format!("{path}[1]"))?,
+            ]
+        }
+    };
+    Ok(Friction { mu })
+}
+
+fn joints_from_input(input: &JointsInput, path: &str) -> Result<Joints, InputError> {
+    let at = |field: &str| join_path(path, field);
+    let rows = input.jacobian.len();
+    if rows != 3 && rows != 6 {
+        return Err(InputError::new(
+            at("jacobian"),
+            format!("must have 3 rows (or 6, of which the first 3 are used); got {rows}"),
+        ));
+    }
+    let joint_count = input.jacobian[0].len();
+    if joint_count == 0 || joint_count > MAX_JOINTS_PER_FINGER {
+        return Err(InputError::new(
+            format!("{}[0]", at("jacobian")),
+            format!("must have between 1 and {MAX_JOINTS_PER_FINGER} columns; got {joint_count}"),
+        ));
+    }
+    for (row_index, row) in input.jacobian.iter().enumerate() {
+        let row_path = format!("{}[{row_index}]", at("jacobian"));
+        if row.len() != joint_count {
+            return Err(InputError::new(
+                row_path,
+                format!(
+                    "has {} columns but row 0 has {joint_count}: every row needs one entry per joint",
+                    row.len()
+                ),
+            ));
+        }
+        finite_entries(row, &row_path)?;
+    }
+    let jacobian = DMatrix::from_fn(3, joint_count, |row, column| input.jacobian[row][column]);
+    let limit = |values: &[f64], field: &str| -> Result<DVector<f64>, InputError> {
+        if values.len() != joint_count {
+            return Err(InputError::new(
+                at(field),
+                format!(
+                    "must have one entry per joint ({joint_count}); got {}",
+                    values.len()
+                ),
+            ));
+        }
+        finite_entries(values, &at(field))?;
+        Ok(DVector::from_column_slice(values))
+    };
+    let torque_min = limit(&input.torque_min, "torque_min")?;
+    let torque_max = limit(&input.torque_max, "torque_max")?;
+    for joint in 0..joint_count {
+        if torque_min[joint] > torque_max[joint] {
+            return Err(InputError::new(
+                format!("{}[{joint}]", at("torque_min")),
+                format!(
+                    "must not exceed torque_max[{joint}] ({} > {})",
+                    torque_min[joint], torque_max[joint]
+                ),
+            ));
+        }
+    }
+    Ok(Joints {
+        jacobian,
+        torque_min,
+        torque_max,
+    })
+}
+
+fn finite_entries(values: &[f64], path: &str) -> Result<(), InputError> {
+    match values.iter().position(|value| !value.is_finite()) {
+        Some(index) => Err(InputError::new(
+            format!("{path}[{index}]"),
+            "must be a finite number",
+        )),
+        None => Ok(()),
+    }
+}
+
+fn vector3(values: &[f64], path: &str) -> Result<Vector3<f64>, InputError> {
+    if values.len() != 3 {
+        return Err(InputError::new(
+            path,
+            format!("must be a finite 3-vector; got {} values", values.len()),
+        ));
+    }
+    finite_entries(values, path)?;
+    Ok(Vector3::new(values[0], values[1], values[2]))
+}
+
+fn unit_vector(values: &[f64], path: &str) -> Result<Vector3<f64>, InputError> {
+    let vector = vector3(values, path)
+        .map_err(|_| InputError::new(path, "must be a non-zero finite 3-vector"))?;
+    // Scale by the largest entry first so that tiny and huge vectors normalise without
+    // underflow or overflow.
+    let largest = vector.amax();
+    if largest == 0.0 || !largest.is_normal() {
+        return Err(InputError::new(path, "must be a non-zero finite 3-vector"));
+    }
+    let scaled = vector / largest;
+    Ok(scaled / scaled.norm())
+}
+
+pub(crate) fn join_path(prefix: &str, field: &str) -> String {
+    if prefix.is_empty() {
+        field.to_owned()
+    } else {
+        format!("{prefix}.{field}")
+    }
+}

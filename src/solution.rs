@@ -1,0 +1,170 @@
+//! The answer every solver returns, with the evidence it carries.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::check::{Residuals, Scales};
+use crate::model::Problem;
+use crate::request::{Encoding, Method, Objective};
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Exact: the certified optimum.
+    Optimal,
+    /// No grasp inside the cones (and torque limits) balances the load; `closest` says how
+    /// near one comes.
+    Infeasible,
+    /// The conic solver stopped without a certificate either way; the forces, if any,
+    /// are its best attempt and the residuals say how good it is.
+    Inaccurate,
+    /// EP: the standard deviation of the last best norms fell to (near) zero (sec. 5).
+    Converged,
+    /// EP: stopped at the generation limit.
+    GenerationLimit,
+    /// EP: stopped at the evaluation limit.
+    EvaluationLimit,
+    /// EP: stopped at the wall-time limit.
+    TimeLimit,
+    /// EP: stopped by its observer (a cancellation).
+    Cancelled,
+}
+
+/// One contact's force in its local frame and in world coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ContactForce {
+    /// `r_n`: the component along the inward normal.
+    pub normal_force: f64,
+    /// `(r_t1, r_t2)`: the components along the principal friction axes.
+    pub tangential: [f64; 2],
+    /// The same force in world coordinates.
+    pub force: [f64; 3],
+}
+
+impl ContactForce {
+    /// Builds the per-contact records of world forces.
+    pub fn from_world(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<ContactForce> {
+        problem
+            .contacts()
+            .iter()
+            .zip(forces)
+            .map(|(contact, force)| {
+                let [normal_force, tangent, bitangent] = contact.local_force(force);
+                ContactForce {
+                    normal_force,
+                    tangential: [tangent, bitangent],
+                    force: [force.x, force.y, force.z],
+                }
+            })
+            .collect()
+    }
+
+    pub fn world(&self) -> Vector3<f64> {
+        Vector3::new(self.force[0], self.force[1], self.force[2])
+    }
+}
+
+/// For an infeasible problem: the smallest unbalanced wrench any grasp inside the cones
+/// (and torque limits) can leave, and the forces that achieve it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Closest {
+    /// Norm of the unbalanced wrench `G r - w`.
+    pub residual: f64,
+    /// The unbalanced wrench `G r - w` (force, then moment).
+    pub wrench: [f64; 6],
+    pub contacts: Vec<ContactForce>,
+}
+
+/// The certified optimum an approximate answer is compared with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Optimum {
+    /// The certified least value of the objective's norm.
+    pub norm: f64,
+    /// `(norm - optimum) / optimum`, the answer's relative excess over the optimum.
+    pub gap: f64,
+}
+
+/// The answer to a solve, as the JSON a client receives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    pub status: Status,
+    pub method: Method,
+    pub objective: Objective,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoding: Option<Encoding>,
+    /// The forces; empty when infeasible (see `closest`).
+    pub contacts: Vec<ContactForce>,
+    /// `||r||` over all components.
+    pub norm: f64,
+    /// `||r_n||` over the normal components.
+    pub normal_norm: f64,
+    /// Computed from `contacts` by the library's own checks.
+    pub residuals: Residuals,
+    /// Whether every residual is within the documented tolerance (`check::FEASIBILITY_TOLERANCE`).
+    pub feasible: bool,
+    /// Interior-point iterations (exact).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<u64>,
+    /// Generations run (EP).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generations: Option<u64>,
+    /// Candidate evaluations (EP).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evaluations: Option<u64>,
+    pub elapsed_us: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closest: Option<Closest>,
+    /// The certified optimum and this answer's gap to it, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimum: Option<Optimum>,
+    /// A sentence on anything unusual (why no closest grasp exists, a solver's complaint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+}
+
+/// Norms, residuals and feasibility of world forces: the evidence part of a [`Solution`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evidence {
+    pub contacts: Vec<ContactForce>,
+    pub norm: f64,
+    pub normal_norm: f64,
+    pub residuals: Residuals,
+    pub feasible: bool,
+}
+
+impl Evidence {
+    pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Evidence {
+        let contacts = ContactForce::from_world(problem, forces);
+        let norm = forces.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
+        let normal_norm = contacts
+            .iter()
+            .map(|c| c.normal_force * c.normal_force)
+            .sum::<f64>()
+            .sqrt();
+        let residuals = Residuals::of(problem, forces);
+        let feasible = residuals.within_tolerance(Scales::of(problem, forces));
+        Evidence {
+            contacts,
+            norm,
+            normal_norm,
+            residuals,
+            feasible,
+        }
+    }
+}
+
+impl Solution {
+    /// The norm the objective minimises: `norm` for `total`, `normal_norm` for `normal`.
+    pub fn objective_norm(&self) -> f64 {
+        match self.objective {
+            Objective::Total => self.norm,
+            Objective::Normal => self.normal_norm,
+        }
+    }
+
+    /// The world forces of the answer.
+    pub fn world_forces(&self) -> Vec<Vector3<f64>> {
+        self.contacts.iter().map(ContactForce::world).collect()
+    }
+}
