@@ -19,8 +19,7 @@ use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use nalgebra::{DMatrix, Vector3};
 
@@ -81,6 +80,8 @@ pub struct Certificate {
     pub x: Vec<f64>,
     pub s: Vec<f64>,
     pub z: Vec<f64>,
+    /// The force unit of `x`: world forces are `force_unit` times the scaled ones.
+    pub force_unit: f64,
 }
 
 /// Force and length units the program is written in.
@@ -138,8 +139,16 @@ pub fn solve_certified(
     let started = Instant::now();
     let units = Units::of(problem);
     let program = main_program(problem, objective, friction_model, units);
-    let (certificate, iterations) = run(&program)?;
-    let forces = world_forces(problem, &certificate.x, units);
+    let (mut certificate, iterations) = run(&program)?;
+    certificate.force_unit = units.force;
+    let forces = if zero_force_is_optimal(problem) {
+        // Nothing to balance and nothing forcing a finger to push: the objective is
+        // non-negative and zero forces reach it, exactly. The interior-point answer
+        // would be zero only to its tolerance, which no relative check can judge.
+        vec![Vector3::zeros(); problem.contacts().len()]
+    } else {
+        world_forces(problem, &certificate.x, units)
+    };
     let evidence = Evidence::of(problem, &forces);
     let solved = is_solved(&certificate.status);
     let mut solution = Solution {
@@ -161,11 +170,26 @@ pub fn solve_certified(
         detail: None,
     };
     if !(solved && evidence.feasible) {
-        let closest = closest_grasp(problem, units)?;
+        let closest = closest_grasp(problem, friction_model, units)?;
         classify_unsolved(&mut solution, problem, &certificate.status, closest);
     }
     solution.elapsed_us = elapsed_us(started);
     Ok((solution, certificate))
+}
+
+/// Whether all-zero forces are a valid grasp: a zero load, and joint limits that allow
+/// zero torque.
+fn zero_force_is_optimal(problem: &Problem) -> bool {
+    let no_load = problem.load().balancing_wrench().iter().all(|&w| w == 0.0);
+    let limits_allow_zero = problem
+        .contacts()
+        .iter()
+        .filter_map(|c| c.joints())
+        .all(|joints| {
+            joints.torque_min().iter().all(|&min| min <= 0.0)
+                && joints.torque_max().iter().all(|&max| max >= 0.0)
+        });
+    no_load && limits_allow_zero
 }
 
 /// Decides what an unsolved (or solved but unverified) main program means, given the
@@ -181,9 +205,8 @@ fn classify_unsolved(
         solution.status = Status::Infeasible;
         solution.contacts.clear();
         solution.feasible = false;
-        solution.detail = Some(
-            "no force inside the friction cones satisfies the joint torque limits".to_owned(),
-        );
+        solution.detail =
+            Some("no force inside the friction cones satisfies the joint torque limits".to_owned());
         return;
     };
     let forces: Vec<Vector3<f64>> = closest.contacts.iter().map(ContactForce::world).collect();
@@ -212,10 +235,14 @@ fn classify_unsolved(
     }
 }
 
-/// The least-unbalanced grasp inside the cones and torque limits (always with the exact
-/// cone), or `None` when the torque limits admit no force in the cones at all.
-fn closest_grasp(problem: &Problem, units: Units) -> Result<Option<Closest>, SolveError> {
-    let program = closest_program(problem, units);
+/// The least-unbalanced grasp inside the friction model and torque limits, or `None`
+/// when the torque limits admit no force inside the friction model at all.
+fn closest_grasp(
+    problem: &Problem,
+    friction_model: FrictionModel,
+    units: Units,
+) -> Result<Option<Closest>, SolveError> {
+    let program = closest_program(problem, friction_model, units);
     let (certificate, _) = run(&program)?;
     if !is_solved(&certificate.status) {
         return Ok(None);
@@ -256,19 +283,7 @@ fn main_program(
     }
     let mut builder = RowBuilder::new(columns);
     equilibrium_rows(&mut builder, problem, units, &layout);
-    let torque_rows = torque_limit_rows(&mut builder, problem, units);
-    let pyramid_rows = match friction_model {
-        FrictionModel::Pyramid(sides) => pyramid_rows(&mut builder, problem, sides),
-        FrictionModel::Cone => 0,
-    };
-    let mut cones = vec![Cone::Zero(6)];
-    if torque_rows + pyramid_rows > 0 {
-        cones.push(Cone::Nonnegative(torque_rows + pyramid_rows));
-    }
-    if friction_model == FrictionModel::Cone {
-        cone_rows(&mut builder, problem);
-        cones.extend((0..layout.contacts).map(|_| Cone::SecondOrder(3)));
-    }
+    let cones = friction_and_torque_rows(&mut builder, problem, friction_model, units);
     let (a, b) = builder.finish();
     ConicProgram {
         p,
@@ -279,7 +294,7 @@ fn main_program(
     }
 }
 
-fn closest_program(problem: &Problem, units: Units) -> ConicProgram {
+fn closest_program(problem: &Problem, friction_model: FrictionModel, units: Units) -> ConicProgram {
     let layout = Layout {
         contacts: problem.contacts().len(),
         extra: 6,
@@ -296,13 +311,7 @@ fn closest_program(problem: &Problem, units: Units) -> ConicProgram {
     }
     let mut builder = RowBuilder::new(columns);
     equilibrium_rows(&mut builder, problem, units, &layout);
-    let torque_rows = torque_limit_rows(&mut builder, problem, units);
-    let mut cones = vec![Cone::Zero(6)];
-    if torque_rows > 0 {
-        cones.push(Cone::Nonnegative(torque_rows));
-    }
-    cone_rows(&mut builder, problem);
-    cones.extend((0..layout.contacts).map(|_| Cone::SecondOrder(3)));
+    let cones = friction_and_torque_rows(&mut builder, problem, friction_model, units);
     let (a, b) = builder.finish();
     ConicProgram {
         p,
@@ -311,6 +320,31 @@ fn closest_program(problem: &Problem, units: Units) -> ConicProgram {
         b,
         cones,
     }
+}
+
+/// After the 6 equilibrium rows: the torque limits and pyramid faces (one nonnegative
+/// cone), then one Lorentz cone per contact for the exact friction model. Returns the
+/// cones of every row, the equilibrium's included.
+fn friction_and_torque_rows(
+    builder: &mut RowBuilder,
+    problem: &Problem,
+    friction_model: FrictionModel,
+    units: Units,
+) -> Vec<Cone> {
+    let torque_rows = torque_limit_rows(builder, problem, units);
+    let pyramid_rows = match friction_model {
+        FrictionModel::Pyramid(sides) => pyramid_rows(builder, problem, sides),
+        FrictionModel::Cone => 0,
+    };
+    let mut cones = vec![Cone::Zero(6)];
+    if torque_rows + pyramid_rows > 0 {
+        cones.push(Cone::Nonnegative(torque_rows + pyramid_rows));
+    }
+    if friction_model == FrictionModel::Cone {
+        cone_rows(builder, problem);
+        cones.extend((0..problem.contacts().len()).map(|_| Cone::SecondOrder(3)));
+    }
+    cones
 }
 
 /// Rows of `A` and entries of `b`, appended in cone order.
@@ -459,7 +493,11 @@ fn settings() -> DefaultSettings<f64> {
 fn run(program: &ConicProgram) -> Result<(Certificate, u64), SolveError> {
     let p = to_csc_upper(&program.p);
     let a = to_csc(&program.a);
-    let cones: Vec<_> = program.cones.iter().map(|cone| cone.to_clarabel()).collect();
+    let cones: Vec<_> = program
+        .cones
+        .iter()
+        .map(|cone| cone.to_clarabel())
+        .collect();
     let mut solver = DefaultSolver::new(&p, &program.q, &a, &program.b, &cones, settings())
         .map_err(|error| SolveError::Solver(format!("{error:?}")))?;
     solver.solve();
@@ -470,6 +508,7 @@ fn run(program: &ConicProgram) -> Result<(Certificate, u64), SolveError> {
         x: solution.x.clone(),
         s: solution.s.clone(),
         z: solution.z.clone(),
+        force_unit: 1.0,
     };
     Ok((certificate, u64::from(solution.iterations)))
 }

@@ -34,7 +34,9 @@ pub fn torque_map(contact: &Contact) -> Option<DMatrix<f64>> {
     let joints = contact.joints()?;
     let frame = contact_frame(contact);
     let map = joints.jacobian().transpose() * frame;
-    Some(DMatrix::from_fn(map.nrows(), 3, |row, column| map[(row, column)]))
+    Some(DMatrix::from_fn(map.nrows(), 3, |row, column| {
+        map[(row, column)]
+    }))
 }
 
 /// The wrench the world forces `forces` exert on the object.

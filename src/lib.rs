@@ -14,6 +14,7 @@ pub mod grasp;
 pub mod model;
 pub mod parse;
 pub mod request;
+pub mod scenario;
 pub mod solution;
 mod solve;
 

@@ -10,7 +10,11 @@ use grasp_force::parse;
 use grasp_force::request::{Encoding, FrictionModel, Method, Objective, PYRAMID_SIDES};
 
 #[derive(Parser)]
-#[command(name = "grasp-force", version, about = "Contact forces for a multi-fingered gripper")]
+#[command(
+    name = "grasp-force",
+    version,
+    about = "Contact forces for a multi-fingered gripper"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -255,7 +255,10 @@ impl Problem {
     ) -> Result<Problem, InputError> {
         let contacts_path = join_path(path, "contacts");
         if input.contacts.is_empty() {
-            return Err(InputError::new(contacts_path, "must hold at least one contact"));
+            return Err(InputError::new(
+                contacts_path,
+                "must hold at least one contact",
+            ));
         }
         if input.contacts.len() > max_contacts {
             return Err(InputError::new(
@@ -375,7 +378,10 @@ fn friction(input: &FrictionInput, path: &str) -> Result<Friction, InputError> {
             if values.len() != 2 {
                 return Err(InputError::new(
                     path,
-                    format!("must be a number or [mu_1, mu_2]; got {} values", values.len()),
+                    format!(
+                        "must be a number or [mu_1, mu_2]; got {} values",
+                        values.len()
+                    ),
                 ));
             }
             [

@@ -107,8 +107,11 @@ impl Ep {
 
     /// The answer as it stands, reported with `status`.
     pub fn solution(&self, status: Status) -> Result<Solution, SolveError> {
-        let mut solution =
-            exact::solve(&self.problem, self.config.objective, self.config.friction_model)?;
+        let mut solution = exact::solve(
+            &self.problem,
+            self.config.objective,
+            self.config.friction_model,
+        )?;
         solution.status = status;
         Ok(solution)
     }
@@ -134,5 +137,7 @@ pub fn solve_observed(
 
 /// Runs the EP to its stop criterion.
 pub fn solve(problem: &Problem, config: &SolverConfig) -> Result<Solution, SolveError> {
-    solve_observed(problem, config, &mut |_: &GenerationRecord| Control::Continue)
+    solve_observed(problem, config, &mut |_: &GenerationRecord| {
+        Control::Continue
+    })
 }
