@@ -82,6 +82,8 @@ pub struct Certificate {
     pub z: Vec<f64>,
     /// The force unit of `x`: world forces are `force_unit` times the scaled ones.
     pub force_unit: f64,
+    /// Clarabel's own solve time, in seconds (for measuring our overhead around it).
+    pub solver_seconds: f64,
 }
 
 /// Force and length units the program is written in.
@@ -509,6 +511,7 @@ fn run(program: &ConicProgram) -> Result<(Certificate, u64), SolveError> {
         s: solution.s.clone(),
         z: solution.z.clone(),
         force_unit: 1.0,
+        solver_seconds: solution.solve_time,
     };
     Ok((certificate, u64::from(solution.iterations)))
 }

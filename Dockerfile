@@ -1,0 +1,30 @@
+# grasp-force: multi-stage build, slim runtime, non-root user, `serve` as entry point.
+# The build stage runs the same command CI runs (`cargo build --release --locked`).
+
+FROM rust:1.95-slim-bookworm AS build
+WORKDIR /src
+# Dependencies first, so that a source change does not rebuild them.
+COPY Cargo.toml Cargo.lock ./
+RUN mkdir -p src benches examples \
+    && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
+    && for bench in exact ep; do echo 'fn main() {}' > "benches/$bench.rs"; done \
+    && cargo fetch --locked
+COPY src ./src
+COPY api ./api
+COPY benches ./benches
+COPY examples ./examples
+RUN cargo build --release --locked --bin grasp-force
+
+FROM debian:bookworm-slim AS runtime
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends ca-certificates \
+    && rm -rf /var/lib/apt/lists/* \
+    && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin grasp
+COPY --from=build /src/target/release/grasp-force /usr/local/bin/grasp-force
+COPY examples/*.json /usr/share/grasp-force/examples/
+USER 10001:10001
+EXPOSE 8080
+# Inside the container the service must listen on every interface to be reachable
+# through `docker run -p`; outside it the default bind stays 127.0.0.1.
+ENV GRASP_FORCE_ADDR=0.0.0.0:8080
+ENTRYPOINT ["grasp-force", "serve"]
