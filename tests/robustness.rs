@@ -1,0 +1,164 @@
+//! Numerical robustness of the exact solver: units do not matter, and degenerate grasps
+//! come back infeasible with a closest grasp, never as a wrong optimum.
+
+use grasp_force::exact;
+use grasp_force::model::{
+    ContactInput, FrictionInput, LoadInput, MAX_CONTACTS, Problem, ProblemInput,
+};
+use grasp_force::request::{FrictionModel, Objective};
+use grasp_force::scenario::{self, ScenarioOptions};
+use grasp_force::{Solution, Status};
+use proptest::prelude::*;
+
+fn solve(input: &ProblemInput) -> Solution {
+    let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
+    exact::solve(&problem, Objective::Total, FrictionModel::Cone).expect("solves")
+}
+
+/// Every length times `length`, every force times `force` (so torques by both).
+fn rescale(input: &ProblemInput, length: f64, force: f64) -> ProblemInput {
+    let mut scaled = input.clone();
+    let times = |values: &mut Vec<f64>, factor: f64| values.iter_mut().for_each(|v| *v *= factor);
+    for contact in &mut scaled.contacts {
+        times(&mut contact.position, length);
+        if let Some(joints) = &mut contact.joints {
+            joints
+                .jacobian
+                .iter_mut()
+                .for_each(|row| times(row, length));
+            times(&mut joints.torque_min, length * force);
+            times(&mut joints.torque_max, length * force);
+        }
+    }
+    times(&mut scaled.load.force, force);
+    if let Some(torque) = &mut scaled.load.torque {
+        times(torque, length * force);
+    }
+    if let Some(point) = &mut scaled.load.point {
+        times(point, length);
+    }
+    scaled
+}
+
+fn scale_factor() -> impl Strategy<Value = f64> {
+    (-6.0f64..=6.0).prop_map(|exponent| 10f64.powf(exponent))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn units_do_not_matter(seed in any::<u64>(), contacts in 3usize..=8, length in scale_factor(), force in scale_factor()) {
+        let options = ScenarioOptions { orthotropic: 0.4, torque_limited: 0.3 };
+        let input = scenario::feasible(seed, contacts, options);
+        let reference = solve(&input);
+        let scaled = solve(&rescale(&input, length, force));
+        prop_assert_eq!(reference.status, Status::Optimal);
+        prop_assert_eq!(scaled.status, Status::Optimal);
+        prop_assert!(scaled.feasible, "{:?}", scaled.residuals);
+        let relative = (scaled.norm / force - reference.norm).abs() / reference.norm;
+        prop_assert!(relative < 1e-6, "norm off by {:e}", relative);
+        for (a, b) in reference.contacts.iter().zip(&scaled.contacts) {
+            for k in 0..3 {
+                prop_assert!((b.force[k] / force - a.force[k]).abs() <= 1e-5 * reference.norm);
+            }
+        }
+    }
+
+    #[test]
+    fn infeasibility_does_not_depend_on_units(seed in any::<u64>(), contacts in 3usize..=8, length in scale_factor(), force in scale_factor()) {
+        let input = scenario::infeasible(seed, contacts, ScenarioOptions::default());
+        let reference = solve(&input);
+        let scaled = solve(&rescale(&input, length, force));
+        prop_assert_eq!(reference.status, Status::Infeasible);
+        prop_assert_eq!(scaled.status, Status::Infeasible);
+        let (a, b) = (reference.closest.unwrap(), scaled.closest.unwrap());
+        prop_assert!((b.residual / force - a.residual).abs() <= 1e-5 * a.residual);
+    }
+}
+
+fn contact(position: [f64; 3], normal: [f64; 3], mu: f64) -> ContactInput {
+    ContactInput {
+        position: position.to_vec(),
+        normal: normal.to_vec(),
+        tangent: None,
+        friction: FrictionInput::Isotropic(mu),
+        joints: None,
+    }
+}
+
+#[test]
+fn contacts_at_one_point_cannot_resist_a_torque() {
+    // Three fingers at the same point have a rank-3 grasp matrix: no moment about that
+    // point can be produced, so a pure torque is out of reach.
+    let input = ProblemInput {
+        contacts: vec![
+            contact([1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], 0.8),
+            contact([1.0, 0.0, 0.0], [-1.0, 0.2, 0.0], 0.8),
+            contact([1.0, 0.0, 0.0], [-1.0, 0.0, 0.2], 0.8),
+        ],
+        load: LoadInput {
+            force: vec![0.0; 3],
+            torque: Some(vec![1.0, 0.0, 0.0]),
+            point: None,
+        },
+    };
+    let solution = solve(&input);
+    assert_eq!(solution.status, Status::Infeasible);
+    let closest = solution.closest.expect("a closest grasp");
+    // The torque about the x axis through the common point (on the x axis) cannot be
+    // touched by any force there: the whole unit torque stays unbalanced.
+    assert!(
+        (closest.residual - 1.0).abs() < 1e-6,
+        "{}",
+        closest.residual
+    );
+}
+
+#[test]
+fn collinear_contacts_cannot_resist_a_torque_about_their_line() {
+    let input = ProblemInput {
+        contacts: vec![
+            contact([-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.5),
+            contact([1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], 0.5),
+            contact([0.5, 0.0, 0.0], [0.0, 1.0, 0.0], 0.5),
+        ],
+        load: LoadInput {
+            force: vec![0.0; 3],
+            torque: Some(vec![2.0, 0.0, 0.0]),
+            point: None,
+        },
+    };
+    let solution = solve(&input);
+    assert_eq!(solution.status, Status::Infeasible);
+    let closest = solution.closest.expect("a closest grasp");
+    assert!(
+        (closest.residual - 2.0).abs() < 1e-6,
+        "{}",
+        closest.residual
+    );
+}
+
+#[test]
+fn a_load_at_the_edge_of_the_cones_is_still_optimal() {
+    // One finger pushing +z under a load tilted to within 1e-9 of its cone's edge: the
+    // only balancing force lies on the cone's boundary.
+    let mu: f64 = 0.5;
+    let input = ProblemInput {
+        contacts: vec![contact([0.0, 0.0, -1.0], [0.0, 0.0, 1.0], mu)],
+        load: LoadInput {
+            force: vec![-mu * (1.0 - 1e-9), 0.0, -1.0],
+            torque: None,
+            point: Some(vec![0.0, 0.0, -1.0]),
+        },
+    };
+    let solution = solve(&input);
+    assert_eq!(solution.status, Status::Optimal, "{solution:?}");
+    assert!(solution.feasible, "{:?}", solution.residuals);
+    // The only balancing force is minus the load.
+    assert!((solution.contacts[0].force[0] - mu * (1.0 - 1e-9)).abs() < 1e-7);
+    // Just past the edge, it is infeasible.
+    let mut past = input.clone();
+    past.load.force[0] = -mu * (1.0 + 1e-3);
+    assert_eq!(solve(&past).status, Status::Infeasible);
+}
