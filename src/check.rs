@@ -12,6 +12,24 @@ use crate::model::Problem;
 /// friction) or torque scale (for joint limits). See [`Residuals::within_tolerance`].
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-9;
 
+/// The Euclidean norm of `values`, computed without overflow or underflow for entries
+/// anywhere in f64's range (scaled by the largest magnitude first).
+pub fn stable_norm(values: impl IntoIterator<Item = f64> + Clone) -> f64 {
+    let largest = values
+        .clone()
+        .into_iter()
+        .fold(0.0, |m: f64, v| m.max(v.abs()));
+    if largest == 0.0 || !largest.is_finite() {
+        return largest;
+    }
+    largest
+        * values
+            .into_iter()
+            .map(|v| (v / largest).powi(2))
+            .sum::<f64>()
+            .sqrt()
+}
+
 /// How far a set of contact forces is from a valid grasp.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Residuals {
@@ -41,12 +59,7 @@ impl Residuals {
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Residuals {
         let produced = wrench_of(problem, forces);
         let wanted = problem.load().balancing_wrench();
-        let equilibrium = produced
-            .iter()
-            .zip(wanted)
-            .map(|(have, want)| (have - want).powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let equilibrium = stable_norm(produced.iter().zip(wanted).map(|(have, want)| have - want));
         let mut friction: f64 = 0.0;
         let mut torque: f64 = 0.0;
         for (contact, force) in problem.contacts().iter().zip(forces) {
@@ -96,15 +109,18 @@ impl Scales {
     /// smallest positive normal f64.
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Scales {
         let wrench = problem.load().balancing_wrench();
-        let load_force = Vector3::new(wrench[0], wrench[1], wrench[2]).norm();
-        let load_moment = Vector3::new(wrench[3], wrench[4], wrench[5]).norm();
+        let load_force = stable_norm(wrench[..3].iter().copied());
+        let load_moment = stable_norm(wrench[3..].iter().copied());
         let size = problem
             .contacts()
             .iter()
             .map(|contact| contact.position().norm())
             .fold(0.0, f64::max);
         let moment_as_force = if size > 0.0 { load_moment / size } else { 0.0 };
-        let largest_contact_force = forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        let largest_contact_force = forces
+            .iter()
+            .map(|f| stable_norm(f.iter().copied()))
+            .fold(0.0, f64::max);
         let force = load_force
             .max(moment_as_force)
             .max(largest_contact_force)

@@ -23,7 +23,7 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, Vector3};
 
-use crate::check::{FEASIBILITY_TOLERANCE, Scales};
+use crate::check::{FEASIBILITY_TOLERANCE, Scales, stable_norm};
 use crate::error::SolveError;
 use crate::grasp::{grasp_matrix, torque_map};
 use crate::model::Problem;
@@ -102,8 +102,8 @@ impl Units {
             .fold(0.0, f64::max);
         let length = if length.is_normal() { length } else { 1.0 };
         let wrench = problem.load().balancing_wrench();
-        let force = Vector3::new(wrench[0], wrench[1], wrench[2]).norm();
-        let moment = Vector3::new(wrench[3], wrench[4], wrench[5]).norm();
+        let force = stable_norm(wrench[..3].iter().copied());
+        let moment = stable_norm(wrench[3..].iter().copied());
         let force = force.max(moment / length);
         let force = if force.is_normal() { force } else { 1.0 };
         Units { force, length }
@@ -256,7 +256,7 @@ fn closest_grasp(
     for row in 0..6 {
         wrench[row] = produced[row] - wanted[row];
     }
-    let residual = wrench.iter().map(|e| e * e).sum::<f64>().sqrt();
+    let residual = stable_norm(wrench.iter().copied());
     Ok(Some(Closest {
         residual,
         wrench,

@@ -215,11 +215,18 @@ impl Load {
             Some(values) => vector3(values, &at("point"))?,
             None => Vector3::zeros(),
         };
-        Ok(Load {
+        let load = Load {
             force,
             torque,
             point,
-        })
+        };
+        if load.balancing_wrench().iter().any(|w| !w.is_finite()) {
+            return Err(InputError::new(
+                at("point"),
+                "the load's moment about the origin (point x force + torque) overflows f64",
+            ));
+        }
+        Ok(load)
     }
 
     /// The JSON form of this load.

@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::check::{Residuals, Scales};
+use crate::check::{Residuals, Scales, stable_norm};
 use crate::model::Problem;
 use crate::request::{Encoding, Method, Objective};
 
@@ -136,12 +136,8 @@ pub struct Evidence {
 impl Evidence {
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Evidence {
         let contacts = ContactForce::from_world(problem, forces);
-        let norm = forces.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
-        let normal_norm = contacts
-            .iter()
-            .map(|c| c.normal_force * c.normal_force)
-            .sum::<f64>()
-            .sqrt();
+        let norm = stable_norm(forces.iter().flat_map(|f| f.iter().copied()));
+        let normal_norm = stable_norm(contacts.iter().map(|c| c.normal_force));
         let residuals = Residuals::of(problem, forces);
         let feasible = residuals.within_tolerance(Scales::of(problem, forces));
         Evidence {
