@@ -57,7 +57,10 @@ fn exact_solve(criterion: &mut Criterion) {
         );
     }
     group.finish();
-    print_overhead();
+    // `cargo test --all-targets` runs benches once as tests: skip the long table then.
+    if std::env::args().any(|arg| arg == "--bench") {
+        print_overhead();
+    }
 }
 
 /// Median of our whole solve against the median of Clarabel's own solve time.
