@@ -151,8 +151,15 @@ pub fn solve_certified(
     } else {
         world_forces(problem, &certificate.x, units)
     };
-    let evidence = Evidence::of(problem, &forces);
+    let mut evidence = Evidence::of(problem, &forces);
     let solved = is_solved(&certificate.status);
+    if solved && !evidence.feasible {
+        let polished = push_into_cones(problem, &forces);
+        let polished_evidence = Evidence::of(problem, &polished);
+        if polished_evidence.feasible {
+            evidence = polished_evidence;
+        }
+    }
     let mut solution = Solution {
         status: Status::Optimal,
         method: Method::Exact,
@@ -177,6 +184,21 @@ pub fn solve_certified(
     }
     solution.elapsed_us = elapsed_us(started);
     Ok((solution, certificate))
+}
+
+/// An interior-point answer can end a hair outside a cone (about 1e-10 of the force
+/// scale). Raising each such normal force by its cone excess puts it on the cone, at the
+/// price of an equilibrium error of the same hair; the caller keeps the result only if
+/// every residual is then within tolerance.
+fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    problem
+        .contacts()
+        .iter()
+        .zip(forces)
+        .map(|(contact, force)| {
+            force + contact.normal() * crate::check::cone_excess(contact, force)
+        })
+        .collect()
 }
 
 /// Whether all-zero forces are a valid grasp: a zero load, and joint limits that allow
