@@ -10,6 +10,8 @@ pub mod check;
 pub mod ep;
 pub mod error;
 pub mod exact;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod grasp;
 pub mod model;
 pub mod parse;

@@ -1,0 +1,43 @@
+//! The body of the fuzz target (`fuzz/fuzz_targets/request.rs`) and of the test that
+//! replays its corpus in CI: parse a request, validate it, solve it on a tiny budget,
+//! and check that the answer is honest. Any panic here is a bug.
+
+use crate::request::Method;
+use crate::{Status, parse};
+
+/// The contact limit for fuzzed input: small, so that each input is cheap to solve.
+const FUZZ_MAX_CONTACTS: usize = 16;
+
+/// Runs one input end to end; panics if the library misbehaves.
+pub fn exercise(bytes: &[u8]) {
+    let Ok(mut request) = parse::request_or_problem(bytes, FUZZ_MAX_CONTACTS) else {
+        return;
+    };
+    // A tiny budget: the fuzzer looks for panics and dishonest answers, not optima.
+    let mut solver = request.solver.input.clone();
+    solver.max_generations = Some(solver.max_generations.unwrap_or(3).min(3));
+    solver.time_limit_ms = Some(50);
+    solver.population = solver.population.map(|p| p.min(16));
+    solver.max_population = solver.max_population.map(|p| p.min(32));
+    let Ok(config) = crate::SolverConfig::from_input(&solver, "solver") else {
+        return;
+    };
+    request.solver = config;
+    let Ok(solution) = crate::solve(&request) else {
+        return;
+    };
+    assert!(!solution.norm.is_nan(), "a NaN norm: {solution:?}");
+    if solution.status == Status::Optimal {
+        assert!(solution.feasible, "optimal but infeasible: {solution:?}");
+    }
+    if solution.status == Status::Infeasible {
+        assert!(!solution.feasible);
+    }
+    if request.solver.method == Method::Exact {
+        assert!(matches!(
+            solution.status,
+            Status::Optimal | Status::Infeasible | Status::Inaccurate
+        ));
+    }
+    serde_json::to_vec(&solution).expect("every solution serialises");
+}
