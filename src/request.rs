@@ -53,6 +53,18 @@ pub enum Encoding {
     NullSpace,
 }
 
+/// How the EP sets the deviation of its Gaussian mutation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepSize {
+    /// The paper's eq. 11: one deviation `C * A` per generation, `A` the average fitness
+    /// over the last `M` generations.
+    Fitness,
+    /// Every string carries its own deviation, mutated log-normally with it (Schwefel's
+    /// self-adaptation, as in Fogel's meta-EP).
+    SelfAdaptive,
+}
+
 /// The penalty weights `k1..k5` of the paper's eq. 9.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -94,6 +106,8 @@ pub struct SolverInput {
     pub fitness_window: Option<usize>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights: Option<PenaltyWeights>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_size: Option<StepSize>,
 }
 
 /// A request as it arrives in JSON.

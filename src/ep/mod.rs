@@ -1,30 +1,48 @@
-//! The paper's Evolutionary Programming solver (sec. 3, eq. 8-11, Fig. 2).
+//! The paper's Evolutionary Programming solver (sec. 3, eq. 8-11, Fig. 2), run one
+//! generation at a time so that a caller can watch it, stop it, or change its load.
 //!
-//! PLACEHOLDER: this file fixes the API the CLI and the server use; the EP itself lands
-//! with issue 3. Until then `Ep::step` evolves nothing and the final answer is the
-//! exact solver's.
+//! - [`settings`]: the validated EP fields of a request and their defaults;
+//! - [`affine`]: what a string means (the two encodings as affine maps) and its energy, eq. 9;
+//! - [`population`]: the expanding population and fitness, eq. 10;
+//! - [`mutation`]: the Gaussian mutation of eq. 11, or self-adapted step sizes;
+//! - [`convergence`]: the stop criterion of sec. 5;
+//! - [`repair`]: the final step that makes the answer feasible.
+//!
+//! A generation: the `population` fittest strings each breed one mutated offspring (the
+//! paper has no crossover); the offspring join the population, which so expands; when it
+//! reaches `max_population` the worst half is eliminated. The run stops when the last 5
+//! best norms have (near) zero standard deviation, or at a limit.
+//!
+//! Random numbers come from ChaCha8 (`rand_chacha`), whose stream is specified and
+//! platform independent, seeded from the request's `seed` ([`settings::DEFAULT_SEED`] when
+//! absent). The same seed gives the same run bit for bit, unless the wall-time limit
+//! ends it (the clock is not reproducible).
 
+pub mod affine;
+pub mod convergence;
+pub mod mutation;
+pub mod population;
+pub mod repair;
+pub mod settings;
+
+use std::cell::RefCell;
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, SolveError};
+pub use self::settings::EpSettings;
+use self::affine::{Anchor, Evaluator, Score};
+use self::convergence::History;
+use self::mutation::Mutation;
+use self::population::Population;
+use crate::error::SolveError;
 use crate::exact;
 use crate::model::{Load, Problem};
-use crate::request::{SolverConfig, SolverInput};
-use crate::solution::{Solution, Status};
-
-/// Validated EP settings.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpSettings {
-    pub max_generations: u64,
-}
-
-impl EpSettings {
-    pub fn from_input(input: &SolverInput, _path: &str) -> Result<EpSettings, InputError> {
-        Ok(EpSettings {
-            max_generations: input.max_generations.unwrap_or(100),
-        })
-    }
-}
+use crate::request::{Encoding, FrictionModel, Method, SolverConfig, StepSize};
+use crate::solution::{Evidence, Optimum, Solution, Status};
 
 /// What an observer tells the run after seeing a generation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,10 +57,15 @@ pub struct GenerationRecord {
     pub generation: u64,
     pub evaluations: u64,
     pub population: usize,
+    /// `E` of eq. 9 of the best string (load-scaled units, a pure number).
     pub best_energy: f64,
+    /// `||r||` of the best string, in the client's force units.
     pub best_norm: f64,
+    /// `||r_n||` of the best string, in the client's force units.
     pub best_normal_norm: f64,
-    /// The worst residual of the best string.
+    /// The worst residual of the best string (unbalanced wrench, cone excess, torque
+    /// excess) relative to the load's force scale, comparable with
+    /// `check::FEASIBILITY_TOLERANCE`.
     pub violation: f64,
     pub elapsed_ms: f64,
 }
@@ -58,63 +81,504 @@ impl<F: FnMut(&GenerationRecord) -> Control> Observer for F {
     }
 }
 
+/// The best feasible string seen under the current load.
+#[derive(Debug, Clone)]
+struct Feasible {
+    string: Vec<f64>,
+    score: Score,
+    seen: bool,
+}
+
+/// Counters at the start of the current load, against which the limits are measured.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    started: Instant,
+    generation: u64,
+    evaluations: u64,
+}
+
 /// A running EP: steps one generation at a time.
 pub struct Ep {
     problem: Problem,
     config: SolverConfig,
     settings: EpSettings,
+    evaluator: Evaluator,
+    population: Population,
+    mutation: Mutation,
+    rng: ChaCha8Rng,
+    history: History,
+    feasible: Feasible,
     generation: u64,
+    evaluations: u64,
+    started: Instant,
+    segment: Segment,
+    /// Scratch: an offspring being built, and the parents' centroid.
+    child: Vec<f64>,
+    centroid: Vec<f64>,
+    /// The null-space encoding's strictly feasible string that infeasible strings are
+    /// pulled back towards; `None` while it is still searching for one.
+    anchor: Option<Anchor>,
+    /// Generations spent searching for the anchor under the current load.
+    search_generations: u64,
+    /// The exact solver's answer for the current load, computed when first needed.
+    reference: RefCell<Option<Solution>>,
 }
 
 impl Ep {
+    /// Validates the settings, builds the encoding and evaluates the initial population.
     pub fn new(problem: &Problem, config: &SolverConfig) -> Result<Ep, SolveError> {
-        Ok(Ep {
+        let started = Instant::now();
+        let settings = EpSettings::from_input(&config.input, "solver")?;
+        let evaluator = Evaluator::new(
+            problem,
+            settings.encoding,
+            config.objective,
+            settings.weights,
+        );
+        let dimension = evaluator.dimension();
+        let mut ep = Ep {
             problem: problem.clone(),
             config: config.clone(),
-            settings: EpSettings::from_input(&config.input, "solver")?,
+            population: Population::new(dimension, settings.max_population),
+            mutation: Mutation::new(
+                settings.step_size,
+                settings.mutation_scale,
+                settings.fitness_window,
+                dimension,
+            ),
+            rng: ChaCha8Rng::seed_from_u64(settings.seed),
+            history: History::default(),
+            feasible: Feasible {
+                string: vec![0.0; dimension],
+                score: Score::default(),
+                seen: false,
+            },
             generation: 0,
-        })
+            evaluations: 0,
+            started,
+            segment: Segment {
+                started,
+                generation: 0,
+                evaluations: 0,
+            },
+            child: vec![0.0; dimension],
+            centroid: vec![0.0; dimension],
+            reference: RefCell::new(None),
+            anchor: None,
+            search_generations: 0,
+            evaluator,
+            settings,
+        };
+        ep.initialise();
+        Ok(ep)
+    }
+
+    /// The initial population, drawn uniformly (sec. 3) over a range derived from the
+    /// load: forces up to `F / min(mu, 1)`, `F` the load's force scale, which is what a
+    /// finger needs to hold the whole load by friction alone.
+    fn initialise(&mut self) {
+        let smallest_mu = self
+            .problem
+            .contacts()
+            .iter()
+            .flat_map(|contact| contact.friction().mu())
+            .fold(1.0, f64::min);
+        let range = 1.0 / smallest_mu;
+        let sigma = self.settings.mutation_scale;
+        for index in 0..self.settings.population {
+            let rng = &mut self.rng;
+            let encoding = self.settings.encoding;
+            self.population.push_with(sigma, |string| {
+                for value in string.iter_mut() {
+                    let unit: f64 = rng.random();
+                    *value = match encoding {
+                        // Normal forces: pushing only, so from zero up.
+                        Encoding::Normal => range * unit,
+                        // Internal forces around the least-norm balancing forces; the
+                        // first string is those forces themselves.
+                        Encoding::NullSpace if index == 0 => 0.0,
+                        Encoding::NullSpace => range * (2.0 * unit - 1.0),
+                    };
+                }
+            });
+            self.evaluate(index);
+        }
+        self.population.sort();
+        self.mutation
+            .record_fitness(self.population.average_fitness());
+    }
+
+    /// Scores the string at `index`, counts it, and remembers it if it is the best
+    /// feasible one yet.
+    ///
+    /// The null-space encoding runs in two phases. Until it has a strictly feasible
+    /// string (an anchor), its energy is the worst signed cone or torque excess, so the
+    /// population moves into the feasible set and then deeper inside it. From then on
+    /// every infeasible string is pulled back inside along the ray from the anchor
+    /// ([`Evaluator::pull_inside`]) and keeps its repaired value (Lamarckian repair), so
+    /// every string is feasible, all penalty terms of eq. 9 vanish and the energy is
+    /// `k1` times the norm. Measured against penalties alone, this is what lets the run
+    /// reach the optimum: a penalty steep enough to be exact makes a narrow valley along
+    /// the cone boundaries that isotropic mutation crosses only with tiny steps.
+    fn evaluate(&mut self, index: usize) {
+        let weights = self.settings.weights;
+        let (string, slot) = self.population.string_and_score_mut(index);
+        let mut score = match (&self.anchor, self.settings.encoding) {
+            (Some(anchor), _) => {
+                let score = self.evaluator.pull_inside(anchor, string);
+                Score {
+                    energy: weights.k1 * score.objective + weights.k2 * score.unbalanced,
+                    ..score
+                }
+            }
+            (None, Encoding::NullSpace) => {
+                let score = self.evaluator.evaluate(string);
+                Score {
+                    energy: score.margin + weights.k2 * score.unbalanced,
+                    ..score
+                }
+            }
+            (None, Encoding::Normal) => self.evaluator.evaluate(string),
+        };
+        if !score.energy.is_finite() {
+            score.energy = f64::MAX;
+        }
+        *slot = score;
+        self.evaluations += 1;
+        if score.feasible && (!self.feasible.seen || score.objective < self.feasible.score.objective)
+        {
+            self.feasible.string.copy_from_slice(string);
+            self.feasible.score = score;
+            self.feasible.seen = true;
+        }
     }
 
     /// Runs one generation and returns its record.
     pub fn step(&mut self) -> GenerationRecord {
         self.generation += 1;
+        let previous_best = self.population.score(0).energy;
+        let parents = self.settings.population.min(self.population.len());
+        // Self-adaptive offspring start from the centroid of the best half of the
+        // parents (intermediate recombination): averaging cancels much of the parents'
+        // scatter, and measurably speeds the run.
+        let mut centroid_sigma = 0.0;
+        if self.mutation.rule() == StepSize::SelfAdaptive {
+            let (centroid, sigma) = self.population.centroid(parents.div_ceil(2));
+            self.centroid.copy_from_slice(centroid);
+            centroid_sigma = sigma;
+        }
+        for offspring in 0..self.settings.population {
+            if self.population.is_full() {
+                // The expanding population at its ceiling: eliminate the worst half.
+                self.population.sort();
+                self.population.truncate(self.population.len() / 2);
+            }
+            let sigma = match self.mutation.rule() {
+                StepSize::Fitness => {
+                    let parent = offspring % parents;
+                    self.mutation.mutate(
+                        &mut self.rng,
+                        self.population.string(parent),
+                        self.population.sigma(parent),
+                        &mut self.child,
+                    )
+                }
+                StepSize::SelfAdaptive => self.mutation.mutate(
+                    &mut self.rng,
+                    &self.centroid,
+                    centroid_sigma,
+                    &mut self.child,
+                ),
+            };
+            let child = &self.child;
+            let index = self
+                .population
+                .push_with(sigma, |string| string.copy_from_slice(child));
+            self.evaluate(index);
+        }
+        self.population.sort();
+        self.mutation
+            .record_fitness(self.population.average_fitness());
+        let best = *self.population.score(0);
+        if best.energy < previous_best {
+            self.history.push(best.energy);
+        }
+        if self.settings.encoding == Encoding::NullSpace && self.anchor.is_none() {
+            self.search_generations += 1;
+            if best.feasible
+                && (best.margin < -ANCHOR_MARGIN
+                    || (best.margin < 0.0 && self.search_generations >= ANCHOR_SEARCH))
+            {
+                self.set_anchor();
+            }
+        }
+        self.record()
+    }
+
+    /// Takes the best string as the anchor and pulls the whole population inside.
+    fn set_anchor(&mut self) {
+        self.anchor = self.evaluator.anchor(self.population.string(0));
+        if self.anchor.is_none() {
+            return;
+        }
+        for index in 0..self.population.len() {
+            self.evaluate(index);
+        }
+        self.population.sort();
+        self.history.clear();
+        self.mutation.reset_history();
+        self.mutation
+            .record_fitness(self.population.average_fitness());
+    }
+
+    fn record(&self) -> GenerationRecord {
+        let best = self.population.score(0);
+        let force = self.evaluator.units.force;
         GenerationRecord {
             generation: self.generation,
-            evaluations: 0,
-            population: 0,
-            best_energy: 0.0,
-            best_norm: 0.0,
-            best_normal_norm: 0.0,
-            violation: 0.0,
-            elapsed_ms: 0.0,
+            evaluations: self.evaluations,
+            population: self.population.len(),
+            best_energy: best.energy,
+            best_norm: best.norm * force,
+            best_normal_norm: best.normal_norm * force,
+            violation: best.violation,
+            elapsed_ms: self.started.elapsed().as_secs_f64() * 1e3,
         }
     }
 
-    /// Why the run should stop now, if it should: converged or a limit reached.
+    /// Why the run should stop now, if it should: converged or a limit reached. Limits
+    /// count from the latest load (see [`Ep::set_load`]).
     pub fn stop_reason(&self) -> Option<Status> {
-        (self.generation >= self.settings.max_generations).then_some(Status::GenerationLimit)
+        let settings = &self.settings;
+        if self.history.converged() {
+            Some(Status::Converged)
+        } else if self.generation - self.segment.generation >= settings.max_generations {
+            Some(Status::GenerationLimit)
+        } else if self.evaluations - self.segment.evaluations >= settings.max_evaluations {
+            Some(Status::EvaluationLimit)
+        } else if settings
+            .time_limit
+            .is_some_and(|limit| self.segment.started.elapsed() >= limit)
+        {
+            Some(Status::TimeLimit)
+        } else {
+            None
+        }
     }
 
-    /// A new load between generations: the population is kept and re-evaluated.
+    /// A new load between generations (the paper's sec. 5: balance the new load at once,
+    /// then keep evolving towards its minimum). The strings are kept and mean the same
+    /// internal forces (or normal forces) as before; all are re-evaluated under the new
+    /// load, which counts as evaluations. The convergence history, the fitness history of
+    /// eq. 11 and the best feasible string are reset, and the generation, evaluation and
+    /// time limits count afresh from here; the reported `generation` and `evaluations`
+    /// keep counting over the whole run.
     pub fn set_load(&mut self, load: Load) {
         self.problem = self.problem.with_load(load);
+        self.evaluator.set_load(&load);
+        self.reference.replace(None);
+        self.feasible.seen = false;
+        // The anchor stays if it is still strictly feasible under the new load;
+        // otherwise the search for one starts again from the kept population.
+        self.anchor = self
+            .anchor
+            .take()
+            .and_then(|anchor| self.evaluator.anchor(&anchor.string));
+        self.search_generations = 0;
+        for index in 0..self.population.len() {
+            self.evaluate(index);
+        }
+        self.population.sort();
+        self.history.clear();
+        self.mutation.reset_history();
+        self.mutation
+            .record_fitness(self.population.average_fitness());
+        self.segment = Segment {
+            started: Instant::now(),
+            generation: self.generation,
+            evaluations: self.evaluations,
+        };
     }
 
     pub fn problem(&self) -> &Problem {
         &self.problem
     }
 
-    /// The answer as it stands, reported with `status`.
-    pub fn solution(&self, status: Status) -> Result<Solution, SolveError> {
-        let mut solution =
-            exact::solve(&self.problem, self.config.objective, self.config.friction_model)?;
-        solution.status = status;
+    pub fn settings(&self) -> &EpSettings {
+        &self.settings
+    }
+
+    /// Generations run so far, over all loads.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    /// Candidate evaluations so far, over all loads.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// The current best string's forces with the library's own residual checks (before
+    /// the final repair: it may be slightly outside the cones).
+    pub fn best(&self) -> Evidence {
+        Evidence::of(&self.problem, &self.world_forces(self.population.string(0)))
+    }
+
+    /// The best string that passed the strict feasibility test under the current load,
+    /// with its evidence, if one has been seen.
+    pub fn best_feasible(&self) -> Option<Evidence> {
+        self.feasible
+            .seen
+            .then(|| Evidence::of(&self.problem, &self.world_forces(&self.feasible.string)))
+    }
+
+    fn world_forces(&self, string: &[f64]) -> Vec<Vector3<f64>> {
+        let mut local = vec![0.0; 3 * self.evaluator.contacts()];
+        self.evaluator.forces_into(string, &mut local);
+        let force = self.evaluator.units.force;
+        self.problem
+            .contacts()
+            .iter()
+            .zip(local.chunks_exact(3))
+            .map(|(contact, r)| contact.world_force([r[0], r[1], r[2]]) * force)
+            .collect()
+    }
+
+    /// The exact solver's answer for the current load, with the true cone whatever the
+    /// request's friction model (the EP always works with the cone).
+    fn reference(&self) -> Result<Solution, SolveError> {
+        if let Some(solution) = self.reference.borrow().as_ref() {
+            return Ok(solution.clone());
+        }
+        let solution = exact::solve(&self.problem, self.config.objective, FrictionModel::Cone)?;
+        self.reference.replace(Some(solution.clone()));
         Ok(solution)
+    }
+
+    /// The answer as it stands, reported with `status`: the repaired best string (see
+    /// [`repair`]) with its residuals, and the certified optimum with the relative gap.
+    /// If the exact solver proves the problem infeasible, the answer is `infeasible` with
+    /// the exact solver's closest grasp, whatever the EP found. `elapsed_us` is the EP's
+    /// own time, the exact reference solve excluded.
+    pub fn solution(&self, status: Status) -> Result<Solution, SolveError> {
+        let (string, repaired) = self.repaired();
+        let elapsed_us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
+        let reference = self.reference()?;
+        if reference.status == Status::Infeasible {
+            return Ok(Solution {
+                method: Method::Ep,
+                encoding: Some(self.settings.encoding),
+                iterations: None,
+                generations: Some(self.generation),
+                evaluations: Some(self.evaluations),
+                elapsed_us,
+                detail: Some(format!(
+                    "no grasp inside the friction cones and torque limits balances the load \
+                     (proved by the exact solver); the EP's best string left a relative \
+                     violation of {:.3e}. Norms and residuals describe the closest grasp.",
+                    repaired.violation
+                )),
+                ..reference
+            });
+        }
+        let evidence = Evidence::of(&self.problem, &self.world_forces(&string));
+        let mut solution = Solution {
+            status,
+            method: Method::Ep,
+            objective: self.config.objective,
+            encoding: Some(self.settings.encoding),
+            contacts: evidence.contacts,
+            norm: evidence.norm,
+            normal_norm: evidence.normal_norm,
+            residuals: evidence.residuals,
+            feasible: evidence.feasible,
+            iterations: None,
+            generations: Some(self.generation),
+            evaluations: Some(self.evaluations),
+            elapsed_us,
+            closest: None,
+            optimum: None,
+            detail: None,
+        };
+        if reference.status == Status::Optimal {
+            let optimum = reference.objective_norm();
+            let norm = solution.objective_norm();
+            let gap = relative_gap(norm, optimum);
+            solution.optimum = Some(Optimum {
+                norm: optimum,
+                gap,
+            });
+            if !solution.feasible {
+                solution.detail = Some(if gap < 0.0 {
+                    "the forces violate the constraints shown in the residuals; that is the \
+                     only reason their norm is below the certified optimum"
+                        .to_owned()
+                } else {
+                    "no string passed the feasibility test; the forces are the best string's \
+                     and violate the constraints shown in the residuals"
+                        .to_owned()
+                });
+            }
+        } else {
+            solution.detail = Some(format!(
+                "no certified optimum to compare with: the exact solver ended {:?}",
+                reference.status
+            ));
+        }
+        Ok(solution)
+    }
+
+    /// The final repair (see [`repair`]): from the best feasible string towards the
+    /// population's better strings. Without any feasible string, the best string as it
+    /// is (the residuals then show how far it is from feasible).
+    fn repaired(&self) -> (Vec<f64>, Score) {
+        let mut evaluator = self.evaluator.clone();
+        if !self.feasible.seen {
+            let best = self.population.string(0).to_vec();
+            let score = *self.population.score(0);
+            return (best, score);
+        }
+        let dimension = self.evaluator.dimension();
+        let mut buffer = vec![0.0; dimension];
+        let mut best = vec![0.0; dimension];
+        let candidates = (0..self.population.len().min(REPAIR_CANDIDATES))
+            .map(|index| self.population.string(index));
+        let score = repair::repair(
+            &mut evaluator,
+            &self.feasible.string,
+            self.feasible.score,
+            candidates,
+            &mut buffer,
+            &mut best,
+        );
+        (best, score)
     }
 }
 
-/// Runs the EP to its stop criterion, showing every generation to `observer`.
+/// The null-space encoding takes its anchor as soon as a string is this far inside every
+/// cone and torque limit (relative to the load's force scale)...
+const ANCHOR_MARGIN: f64 = 0.02;
+/// ...or, if the feasible set is too thin for that, the best strictly feasible string
+/// after this many generations of searching.
+const ANCHOR_SEARCH: u64 = 50;
+
+/// How many of the best strings the final repair tries to move the answer towards.
+const REPAIR_CANDIDATES: usize = 8;
+
+/// `(norm - optimum) / optimum`; for a zero optimum (a zero load) 0 when the norm is zero
+/// too, else the norm over the smallest positive f64: unboundedly worse, yet finite JSON.
+fn relative_gap(norm: f64, optimum: f64) -> f64 {
+    if optimum > 0.0 {
+        (norm - optimum) / optimum
+    } else if norm == 0.0 {
+        0.0
+    } else {
+        norm / f64::MIN_POSITIVE
+    }
+}
+
+/// Runs the EP to its stop criterion, showing every generation to `observer`; a `Stop`
+/// ends it at once with status `cancelled`.
 pub fn solve_observed(
     problem: &Problem,
     config: &SolverConfig,

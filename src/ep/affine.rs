@@ -1,0 +1,595 @@
+//! What a string means: both encodings turn a string `s` into local contact forces by an
+//! affine map `r = b + D s`, built once per grasp (and its offset once per load), and
+//! this module evaluates a string's energy (eq. 9) from that map without allocating.
+//!
+//! Everything is in load-scaled units: forces over the load's force scale `F`, moments
+//! over `F L` with `L` the grasp's size, and each joint-torque row over `F` times its own
+//! length, so that energies, weights and tolerances are pure numbers whatever units the
+//! client uses.
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+
+use crate::grasp::{grasp_matrix, torque_map};
+use crate::model::{Load, Problem};
+use crate::request::{Encoding, Objective, PenaltyWeights};
+
+/// Relative size below which an eigenvalue of `G^T G` (a squared singular value of `G`)
+/// counts as zero: the grasp matrix is rank-deficient along its eigenvector.
+const RANK_TOLERANCE: f64 = 1e-20;
+/// Below this (scaled) norm an unbalanced wrench is round-off, and the string balances the
+/// load. Well inside `check::FEASIBILITY_TOLERANCE`, so that the library's own checks agree.
+const EQUILIBRIUM_SLACK: f64 = 1e-11;
+/// Cone and torque excesses up to this (scaled) count as inside: round-off of a point
+/// placed exactly on a boundary by [`Evaluator::pull_inside`]. A thousand times inside
+/// `check::FEASIBILITY_TOLERANCE`, so the library's checks agree.
+const BOUNDARY_SLACK: f64 = 1e-12;
+/// Entries of the unbalanced-wrench map below this are round-off of `G N` or `G D`.
+const ROUND_OFF: f64 = 1e-13;
+
+/// The force and length units of the scaled problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Units {
+    pub force: f64,
+    pub length: f64,
+}
+
+impl Units {
+    /// The load's force scale: its force, or its moment over the grasp's size, whichever
+    /// is larger (1 for a zero load); the length is the farthest contact's distance from
+    /// the origin, as in `check::Scales`, so that scaled tolerances are no looser.
+    pub fn of(problem: &Problem) -> Units {
+        let length = problem
+            .contacts()
+            .iter()
+            .map(|contact| contact.position().norm())
+            .fold(0.0, f64::max);
+        let length = if length.is_normal() { length } else { 1.0 };
+        let force = load_force_scale(problem.load(), length);
+        let force = if force.is_normal() { force } else { 1.0 };
+        Units { force, length }
+    }
+}
+
+fn load_force_scale(load: &Load, length: f64) -> f64 {
+    let wrench = load.balancing_wrench();
+    let force = (wrench[0] * wrench[0] + wrench[1] * wrench[1] + wrench[2] * wrench[2]).sqrt();
+    let moment = (wrench[3] * wrench[3] + wrench[4] * wrench[4] + wrench[5] * wrench[5]).sqrt();
+    force.max(moment / length)
+}
+
+/// An affine map `y = offset + matrix s`, the matrix dense and row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AffineMap {
+    pub offset: Vec<f64>,
+    pub matrix: Vec<f64>,
+    pub columns: usize,
+}
+
+impl AffineMap {
+    fn from_parts(offset: &DVector<f64>, matrix: &DMatrix<f64>) -> AffineMap {
+        let mut entries = Vec::with_capacity(matrix.nrows() * matrix.ncols());
+        for row in 0..matrix.nrows() {
+            entries.extend(matrix.row(row).iter());
+        }
+        AffineMap {
+            offset: offset.iter().copied().collect(),
+            matrix: entries,
+            columns: matrix.ncols(),
+        }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.offset.len()
+    }
+
+    #[inline]
+    fn apply(&self, string: &[f64], out: &mut [f64]) {
+        if self.columns == 0 {
+            out.copy_from_slice(&self.offset);
+            return;
+        }
+        for ((value, offset), row) in out
+            .iter_mut()
+            .zip(&self.offset)
+            .zip(self.matrix.chunks_exact(self.columns))
+        {
+            let mut sum = *offset;
+            for (entry, coordinate) in row.iter().zip(string) {
+                sum += entry * coordinate;
+            }
+            *value = sum;
+        }
+    }
+}
+
+/// One joint-torque row, `lower <= a . r_i <= upper` with `a` of unit length (scaled).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TorqueBounds {
+    lower: f64,
+    upper: f64,
+}
+
+/// How a string is scored: the terms of eq. 9 and the evidence kept per string.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Score {
+    /// `E` of eq. 9.
+    pub energy: f64,
+    /// The norm the objective minimises (scaled): `||r||`, or `||r_n||` for `normal`.
+    pub objective: f64,
+    /// `||r||` and `||r_n||`, scaled.
+    pub norm: f64,
+    pub normal_norm: f64,
+    /// The worst of the unbalanced wrench, cone excess and torque excess, scaled.
+    pub violation: f64,
+    /// The worst signed excess over all cones and torque limits (negative: the margin by
+    /// which the string is strictly inside all of them), scaled.
+    pub margin: f64,
+    /// The unbalanced wrench `||G r - w||`, scaled.
+    pub unbalanced: f64,
+    /// Inside every cone and torque limit and balanced, up to round-off: the library's
+    /// checks will call it feasible.
+    pub feasible: bool,
+}
+
+/// How the friction term of eq. 9 measures a cone violation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConePenalty {
+    /// The paper's eq. 6: `B(r_i) r_i = (r_t1/mu_1)^2 + (r_t2/mu_2)^2 - r_n^2`, whose
+    /// positive part is the slack `z` of eq. 8 (scaled by `F^2`, so a pure number).
+    Quadratic,
+    /// The distance-like excess `||(r_t1/mu_1, r_t2/mu_2)|| - r_n`: homogeneous of degree
+    /// one like the objective, so one weight is an exact penalty at every force level.
+    Excess,
+}
+
+/// A grasp as affine maps of a string, ready to evaluate strings.
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    pub encoding: Encoding,
+    pub units: Units,
+    /// `r = b + D s`: the 3n scaled local forces.
+    pub forces: AffineMap,
+    /// `G r - w` as a map of the string, scaled; `None` when it is zero for every string
+    /// (up to round-off), as it is in the null-space encoding of a full-rank grasp.
+    equilibrium: Option<AffineMap>,
+    /// The joint-torque rows `a . r_i` as a map of the string, each row of unit length.
+    torques: AffineMap,
+    torque_bounds: Vec<TorqueBounds>,
+    /// `(1/mu_1, 1/mu_2)` per contact.
+    inverse_mu: Vec<[f64; 2]>,
+    objective: Objective,
+    weights: PenaltyWeights,
+    cone_penalty: ConePenalty,
+    /// Parts that depend on the grasp only, kept to rebuild the offsets for a new load.
+    basis: Basis,
+    /// Scratch buffers: an evaluation writes here and allocates nothing.
+    scratch_forces: Vec<f64>,
+    scratch_equilibrium: Vec<f64>,
+    scratch_torques: Vec<f64>,
+}
+
+/// The load-independent half of an encoding: how the offset follows from the load.
+#[derive(Debug, Clone)]
+struct Basis {
+    /// Scaled grasp matrix `G` (6 x 3n).
+    grasp: DMatrix<f64>,
+    /// Maps the scaled balancing wrench `w` to the offset `b` of the force map.
+    offset_of_wrench: DMatrix<f64>,
+    /// Scaled torque rows over the 3n forces (K x 3n).
+    torque_rows: DMatrix<f64>,
+    /// Scaled bounds before division by the force unit: `(tau_min, tau_max) / |a|`.
+    raw_bounds: Vec<(f64, f64)>,
+    /// `D` (3n x d).
+    direction: DMatrix<f64>,
+}
+
+impl Evaluator {
+    /// Builds the maps for `encoding` on `problem`.
+    pub fn new(
+        problem: &Problem,
+        encoding: Encoding,
+        objective: Objective,
+        weights: PenaltyWeights,
+    ) -> Evaluator {
+        let units = Units::of(problem);
+        let grasp = scaled_grasp_matrix(problem, units);
+        let (direction, offset_of_wrench) = match encoding {
+            Encoding::NullSpace => null_space_encoding(&grasp),
+            Encoding::Normal => normal_encoding(&grasp),
+        };
+        let (torque_rows, raw_bounds) = scaled_torque_rows(problem);
+        let cone_penalty = match encoding {
+            Encoding::Normal => ConePenalty::Quadratic,
+            Encoding::NullSpace => ConePenalty::Excess,
+        };
+        let basis = Basis {
+            grasp,
+            offset_of_wrench,
+            torque_rows,
+            raw_bounds,
+            direction,
+        };
+        let contacts = problem.contacts().len();
+        let mut evaluator = Evaluator {
+            encoding,
+            units,
+            forces: AffineMap::from_parts(&DVector::zeros(3 * contacts), &basis.direction),
+            equilibrium: None,
+            torques: AffineMap::from_parts(&DVector::zeros(0), &DMatrix::zeros(0, 0)),
+            torque_bounds: Vec::new(),
+            inverse_mu: problem
+                .contacts()
+                .iter()
+                .map(|contact| {
+                    let [mu_1, mu_2] = contact.friction().mu();
+                    [1.0 / mu_1, 1.0 / mu_2]
+                })
+                .collect(),
+            objective,
+            weights,
+            cone_penalty,
+            basis,
+            scratch_forces: vec![0.0; 3 * contacts],
+            scratch_equilibrium: vec![0.0; 6],
+            scratch_torques: Vec::new(),
+        };
+        evaluator.set_load(problem.load());
+        evaluator
+    }
+
+    /// The string length `d`.
+    pub fn dimension(&self) -> usize {
+        self.forces.columns
+    }
+
+    pub fn contacts(&self) -> usize {
+        self.inverse_mu.len()
+    }
+
+    /// Rebuilds the load-dependent offsets. The force unit stays the one the grasp was
+    /// built with, so that strings keep their meaning across loads (the warm start).
+    pub fn set_load(&mut self, load: &Load) {
+        let raw = load.balancing_wrench();
+        let mut wrench = DVector::zeros(6);
+        for row in 0..6 {
+            let length = if row < 3 { 1.0 } else { self.units.length };
+            wrench[row] = raw[row] / (self.units.force * length);
+        }
+        let basis = &self.basis;
+        let offset = &basis.offset_of_wrench * &wrench;
+        self.forces = AffineMap::from_parts(&offset, &basis.direction);
+        let unbalanced_offset = &basis.grasp * &offset - &wrench;
+        let unbalanced_matrix = &basis.grasp * &basis.direction;
+        // Entries at round-off level (about 1e-16 here) mean the encoding balances every
+        // string by construction; skipping the map then saves a 6 x d product per string.
+        self.equilibrium = (unbalanced_offset.amax() > ROUND_OFF
+            || unbalanced_matrix.amax() > ROUND_OFF)
+            .then(|| AffineMap::from_parts(&unbalanced_offset, &unbalanced_matrix));
+        let torque_offset = &basis.torque_rows * &offset;
+        let torque_matrix = &basis.torque_rows * &basis.direction;
+        self.torques = AffineMap::from_parts(&torque_offset, &torque_matrix);
+        self.torque_bounds = basis
+            .raw_bounds
+            .iter()
+            .map(|&(lower, upper)| TorqueBounds {
+                lower: lower / self.units.force,
+                upper: upper / self.units.force,
+            })
+            .collect();
+        self.scratch_torques = vec![0.0; self.torque_bounds.len()];
+    }
+
+    /// The scaled local forces of `string`, written into `out` (3n).
+    #[inline]
+    pub fn forces_into(&self, string: &[f64], out: &mut [f64]) {
+        self.forces.apply(string, out);
+    }
+
+    /// Scores `string` (eq. 9). Allocates nothing.
+    pub fn evaluate(&mut self, string: &[f64]) -> Score {
+        let mut forces = std::mem::take(&mut self.scratch_forces);
+        self.forces.apply(string, &mut forces);
+        let score = self.score_forces(&forces, string);
+        self.scratch_forces = forces;
+        score
+    }
+
+    fn score_forces(&mut self, forces: &[f64], string: &[f64]) -> Score {
+        let mut total = 0.0;
+        let mut normal_total = 0.0;
+        let mut cone_penalty = 0.0;
+        let mut negative_normal = 0.0;
+        let mut worst_excess: f64 = f64::NEG_INFINITY;
+        for (force, inverse_mu) in forces.chunks_exact(3).zip(&self.inverse_mu) {
+            let normal = force[0];
+            let u = force[1] * inverse_mu[0];
+            let v = force[2] * inverse_mu[1];
+            normal_total += normal * normal;
+            total += normal * normal + force[1] * force[1] + force[2] * force[2];
+            let tangential = (u * u + v * v).sqrt();
+            let excess = tangential - normal;
+            worst_excess = worst_excess.max(excess);
+            let slack = match self.cone_penalty {
+                ConePenalty::Excess => excess,
+                // Eq. 6: B(r_i) r_i.
+                ConePenalty::Quadratic => u * u + v * v - normal * normal,
+            };
+            if slack > 0.0 {
+                cone_penalty += slack * slack;
+            }
+            if normal < 0.0 {
+                negative_normal += normal * normal;
+            }
+        }
+        let mut torque_penalty = 0.0;
+        let mut worst_torque: f64 = 0.0;
+        let mut worst_signed_torque: f64 = f64::NEG_INFINITY;
+        if !self.torque_bounds.is_empty() {
+            let mut torques = std::mem::take(&mut self.scratch_torques);
+            self.torques.apply(string, &mut torques);
+            for (torque, bounds) in torques.iter().zip(&self.torque_bounds) {
+                let excess = (torque - bounds.upper).max(bounds.lower - torque);
+                worst_signed_torque = worst_signed_torque.max(excess);
+                if excess > 0.0 {
+                    torque_penalty += excess * excess;
+                    worst_torque = worst_torque.max(excess);
+                }
+            }
+            self.scratch_torques = torques;
+        }
+        let mut unbalanced = 0.0;
+        if let Some(equilibrium) = &self.equilibrium {
+            let mut residual = std::mem::take(&mut self.scratch_equilibrium);
+            equilibrium.apply(string, &mut residual);
+            unbalanced = residual.iter().map(|e| e * e).sum::<f64>().sqrt();
+            self.scratch_equilibrium = residual;
+        }
+        let norm = total.sqrt();
+        let normal_norm = normal_total.sqrt();
+        let objective = match self.objective {
+            Objective::Total => norm,
+            Objective::Normal => normal_norm,
+        };
+        let weights = &self.weights;
+        // Eq. 9, the slack variables of eq. 8 taken at their best value: each
+        // inequality's term is the norm of its positive part.
+        let energy = weights.k1 * objective
+            + weights.k2 * unbalanced
+            + weights.k3 * torque_penalty.sqrt()
+            + weights.k4 * cone_penalty.sqrt()
+            + weights.k5 * negative_normal.sqrt();
+        let violation = unbalanced.max(worst_excess.max(0.0)).max(worst_torque);
+        Score {
+            energy,
+            objective,
+            norm,
+            normal_norm,
+            violation,
+            margin: worst_excess.max(worst_signed_torque),
+            unbalanced,
+            feasible: worst_excess <= BOUNDARY_SLACK
+                && worst_torque <= BOUNDARY_SLACK
+                && unbalanced <= EQUILIBRIUM_SLACK,
+        }
+    }
+}
+
+/// A strictly feasible string with its forces and torques, from which infeasible
+/// strings are pulled back inside (see [`Evaluator::pull_inside`]).
+#[derive(Debug, Clone)]
+pub struct Anchor {
+    pub string: Vec<f64>,
+    forces: Vec<f64>,
+    torques: Vec<f64>,
+}
+
+impl Evaluator {
+    /// Makes `string` an anchor; `None` unless it is strictly inside every cone and
+    /// torque limit (rays from a boundary point can leave the set at once).
+    pub fn anchor(&mut self, string: &[f64]) -> Option<Anchor> {
+        let score = self.evaluate(string);
+        if !(score.feasible && score.margin < 0.0) {
+            return None;
+        }
+        let mut forces = vec![0.0; self.forces.rows()];
+        self.forces.apply(string, &mut forces);
+        let mut torques = vec![0.0; self.torques.rows()];
+        self.torques.apply(string, &mut torques);
+        Some(Anchor {
+            string: string.to_vec(),
+            forces,
+            torques,
+        })
+    }
+
+    /// Scores `string`; if it is outside a cone or torque limit, first moves it back to
+    /// where the segment from `anchor` to it leaves the feasible set (a cheap projection
+    /// along that ray: a quadratic per cone, a division per torque row, in closed form).
+    /// The feasible set is convex and the anchor strictly inside it, so the segment
+    /// crosses the boundary once and the result is feasible.
+    pub fn pull_inside(&mut self, anchor: &Anchor, string: &mut [f64]) -> Score {
+        let score = self.evaluate(string);
+        if score.feasible || score.unbalanced > EQUILIBRIUM_SLACK {
+            return score;
+        }
+        let mut t: f64 = 1.0;
+        for ((from, to), inverse_mu) in anchor
+            .forces
+            .chunks_exact(3)
+            .zip(self.scratch_forces.chunks_exact(3))
+            .zip(&self.inverse_mu)
+        {
+            t = t.min(cone_crossing(from, to, inverse_mu));
+        }
+        if !self.torque_bounds.is_empty() {
+            let mut torques = std::mem::take(&mut self.scratch_torques);
+            self.torques.apply(string, &mut torques);
+            for ((from, to), bounds) in anchor.torques.iter().zip(&torques).zip(&self.torque_bounds)
+            {
+                let step = to - from;
+                if step > 0.0 {
+                    t = t.min((bounds.upper - from) / step);
+                } else if step < 0.0 {
+                    t = t.min((bounds.lower - from) / step);
+                }
+            }
+            self.scratch_torques = torques;
+        }
+        let t = t.clamp(0.0, 1.0);
+        for (value, origin) in string.iter_mut().zip(&anchor.string) {
+            *value = origin + t * (*value - origin);
+        }
+        self.evaluate(string)
+    }
+}
+
+/// The first `t > 0` at which `from + t (to - from)` leaves the cone
+/// `||(u/mu_1, v/mu_2)|| <= n`, `from` strictly inside it; infinity if it never does.
+/// With `q(t) = A t^2 + 2 B t + C` the squared tangential minus squared normal (`C < 0`),
+/// the crossing is the smallest positive root, `-C / (B + sqrt(B^2 - A C))` in the form
+/// that does not cancel; no real root or `B + sqrt(..) <= 0` means no crossing (the ray
+/// stays in the cone's upper nappe, which it could only leave through the boundary).
+#[inline]
+fn cone_crossing(from: &[f64], to: &[f64], inverse_mu: &[f64; 2]) -> f64 {
+    let (n, u, v) = (from[0], from[1] * inverse_mu[0], from[2] * inverse_mu[1]);
+    let dn = to[0] - from[0];
+    let du = to[1] * inverse_mu[0] - u;
+    let dv = to[2] * inverse_mu[1] - v;
+    let a = du * du + dv * dv - dn * dn;
+    let b = u * du + v * dv - n * dn;
+    let c = u * u + v * v - n * n;
+    let discriminant = b * b - a * c;
+    if discriminant < 0.0 {
+        return f64::INFINITY;
+    }
+    let denominator = b + discriminant.sqrt();
+    if denominator > 0.0 {
+        -c / denominator
+    } else {
+        f64::INFINITY
+    }
+}
+
+fn scaled_grasp_matrix(problem: &Problem, units: Units) -> DMatrix<f64> {
+    let mut grasp = grasp_matrix(problem);
+    for row in 3..6 {
+        for column in 0..grasp.ncols() {
+            grasp[(row, column)] /= units.length;
+        }
+    }
+    grasp
+}
+
+/// `f = G^+ w + N z`: `N` an orthonormal basis of the null space of `G`, from the
+/// eigenvectors of `G^T G` with (relatively) zero eigenvalue; the least-norm balancing
+/// forces `G^+ w` from the others. A rank-deficient `G` just has a larger null space, and
+/// a load outside its range leaves the constant unbalanced wrench that eq. 9's `k2` term
+/// then carries. Returns `(N, G^+)`.
+fn null_space_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let gram = grasp.transpose() * grasp;
+    let eigen = SymmetricEigen::new(gram);
+    let largest = eigen.eigenvalues.amax();
+    let threshold = RANK_TOLERANCE.sqrt() * largest.max(f64::MIN_POSITIVE);
+    let columns = grasp.ncols();
+    let null: Vec<usize> = (0..columns)
+        .filter(|&index| eigen.eigenvalues[index] <= threshold)
+        .collect();
+    let mut basis = DMatrix::zeros(columns, null.len());
+    for (target, &index) in null.iter().enumerate() {
+        basis.set_column(target, &eigen.eigenvectors.column(index));
+    }
+    // G^+ = V diag(1/lambda) V^T G^T over the range.
+    let mut pseudo_inverse = DMatrix::zeros(columns, 6);
+    for index in 0..columns {
+        let lambda = eigen.eigenvalues[index];
+        if lambda > threshold {
+            let vector = eigen.eigenvectors.column(index);
+            let row = (grasp * vector).transpose() / lambda;
+            pseudo_inverse += vector * row;
+        }
+    }
+    (basis, pseudo_inverse)
+}
+
+/// The paper's encoding: the string is the normal forces. The paper does not say how the
+/// tangential forces follow from them; we take the least-norm tangential forces that
+/// balance the load for those normals, `t = G_t^+ (w - G_n r_n)`, which is affine in the
+/// string. Whatever `G_t` cannot balance is left to eq. 9's `k2` term.
+/// Returns `(D, map from w to b)`.
+fn normal_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let contacts = grasp.ncols() / 3;
+    let normal_columns = DMatrix::from_fn(6, contacts, |row, contact| grasp[(row, 3 * contact)]);
+    let tangential_columns = DMatrix::from_fn(6, 2 * contacts, |row, column| {
+        grasp[(row, 3 * (column / 2) + 1 + column % 2)]
+    });
+    let tangential_inverse = pseudo_inverse(&tangential_columns);
+    let tangent_of_normals = -(&tangential_inverse * &normal_columns);
+    let mut direction = DMatrix::zeros(3 * contacts, contacts);
+    let mut offset_of_wrench = DMatrix::zeros(3 * contacts, 6);
+    for contact in 0..contacts {
+        direction[(3 * contact, contact)] = 1.0;
+        for axis in 0..2 {
+            for column in 0..contacts {
+                direction[(3 * contact + 1 + axis, column)] =
+                    tangent_of_normals[(2 * contact + axis, column)];
+            }
+            for row in 0..6 {
+                offset_of_wrench[(3 * contact + 1 + axis, row)] =
+                    tangential_inverse[(2 * contact + axis, row)];
+            }
+        }
+    }
+    (direction, offset_of_wrench)
+}
+
+/// The Moore-Penrose pseudo-inverse through the eigen-decomposition of `A^T A`, with the
+/// same rank decision as the null-space basis.
+fn pseudo_inverse(matrix: &DMatrix<f64>) -> DMatrix<f64> {
+    let eigen = SymmetricEigen::new(matrix.transpose() * matrix);
+    let largest = eigen.eigenvalues.amax();
+    let threshold = RANK_TOLERANCE.sqrt() * largest.max(f64::MIN_POSITIVE);
+    let mut inverse = DMatrix::zeros(matrix.ncols(), matrix.nrows());
+    for index in 0..matrix.ncols() {
+        let lambda = eigen.eigenvalues[index];
+        if lambda > threshold {
+            let vector = eigen.eigenvectors.column(index);
+            let row = (matrix * vector).transpose() / lambda;
+            inverse += vector * row;
+        }
+    }
+    inverse
+}
+
+/// The torque rows over the 3n local forces, each of unit length, and their bounds
+/// divided by that length (still in the client's force units).
+fn scaled_torque_rows(problem: &Problem) -> (DMatrix<f64>, Vec<(f64, f64)>) {
+    let contacts = problem.contacts().len();
+    let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
+    let mut bounds = Vec::new();
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let (Some(map), Some(joints)) = (torque_map(contact), contact.joints()) else {
+            continue;
+        };
+        for joint in 0..map.nrows() {
+            let length = map.row(joint).norm();
+            // A zero Jacobian column makes the torque identically zero: its row stays
+            // zero and its bounds say whether zero is allowed.
+            let scale = if length > 0.0 { length } else { 1.0 };
+            rows.push((
+                index,
+                (0..3).map(|axis| map[(joint, axis)] / scale).collect(),
+            ));
+            bounds.push((
+                joints.torque_min()[joint] / scale,
+                joints.torque_max()[joint] / scale,
+            ));
+        }
+    }
+    let mut matrix = DMatrix::zeros(rows.len(), 3 * contacts);
+    for (row, (contact, entries)) in rows.iter().enumerate() {
+        for (axis, entry) in entries.iter().enumerate() {
+            matrix[(row, 3 * contact + axis)] = *entry;
+        }
+    }
+    (matrix, bounds)
+}
