@@ -248,7 +248,9 @@ impl Evaluator {
 
     /// Rebuilds the load-dependent offsets. The force unit stays the one the grasp was
     /// built with, so that strings keep their meaning across loads (the warm start).
-    pub fn set_load(&mut self, load: &Load) {
+    /// Returns how far the force map's offset moved (scaled), a measure of how far the
+    /// optimum may have moved.
+    pub fn set_load(&mut self, load: &Load) -> f64 {
         let raw = load.balancing_wrench();
         let mut wrench = DVector::zeros(6);
         for row in 0..6 {
@@ -257,6 +259,12 @@ impl Evaluator {
         }
         let basis = &self.basis;
         let offset = &basis.offset_of_wrench * &wrench;
+        let shift = offset
+            .iter()
+            .zip(&self.forces.offset)
+            .map(|(new, old)| (new - old) * (new - old))
+            .sum::<f64>()
+            .sqrt();
         self.forces = AffineMap::from_parts(&offset, &basis.direction);
         let unbalanced_offset = &basis.grasp * &offset - &wrench;
         let unbalanced_matrix = &basis.grasp * &basis.direction;
@@ -277,6 +285,7 @@ impl Evaluator {
             })
             .collect();
         self.scratch_torques = vec![0.0; self.torque_bounds.len()];
+        shift
     }
 
     /// The scaled local forces of `string`, written into `out` (3n).

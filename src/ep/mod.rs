@@ -33,11 +33,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-pub use self::settings::EpSettings;
 use self::affine::{Anchor, Evaluator, Score};
 use self::convergence::History;
-use self::mutation::Mutation;
+use self::mutation::{Mutation, Shape};
 use self::population::Population;
+pub use self::settings::EpSettings;
 use crate::error::SolveError;
 use crate::exact;
 use crate::model::{Load, Problem};
@@ -105,6 +105,7 @@ pub struct Ep {
     evaluator: Evaluator,
     population: Population,
     mutation: Mutation,
+    shape: Shape,
     rng: ChaCha8Rng,
     history: History,
     feasible: Feasible,
@@ -146,6 +147,7 @@ impl Ep {
                 settings.fitness_window,
                 dimension,
             ),
+            shape: Shape::new(dimension, settings.population),
             rng: ChaCha8Rng::seed_from_u64(settings.seed),
             history: History::default(),
             feasible: Feasible {
@@ -232,9 +234,12 @@ impl Ep {
                 }
             }
             (None, Encoding::NullSpace) => {
+                // The eq. 9 penalties (the norm term left out) lead every violated
+                // constraint inside at once; the worst signed excess added to them keeps
+                // pushing deeper once none is violated.
                 let score = self.evaluator.evaluate(string);
                 Score {
-                    energy: score.margin + weights.k2 * score.unbalanced,
+                    energy: score.energy - weights.k1 * score.objective + score.margin,
                     ..score
                 }
             }
@@ -245,7 +250,8 @@ impl Ep {
         }
         *slot = score;
         self.evaluations += 1;
-        if score.feasible && (!self.feasible.seen || score.objective < self.feasible.score.objective)
+        if score.feasible
+            && (!self.feasible.seen || score.objective < self.feasible.score.objective)
         {
             self.feasible.string.copy_from_slice(string);
             self.feasible.score = score;
@@ -283,22 +289,31 @@ impl Ep {
                         &mut self.child,
                     )
                 }
-                StepSize::SelfAdaptive => self.mutation.mutate(
-                    &mut self.rng,
-                    &self.centroid,
-                    centroid_sigma,
-                    &mut self.child,
-                ),
+                StepSize::SelfAdaptive => {
+                    let sigma = self.mutation.self_adapt(&mut self.rng, centroid_sigma);
+                    self.shape
+                        .mutate(&mut self.rng, &self.centroid, sigma, &mut self.child);
+                    sigma
+                }
             };
             let child = &self.child;
             let index = self
                 .population
                 .push_with(sigma, |string| string.copy_from_slice(child));
             self.evaluate(index);
+            if self.mutation.rule() == StepSize::SelfAdaptive {
+                self.shape.record(
+                    offspring,
+                    &self.centroid,
+                    self.population.string(index),
+                    sigma,
+                    self.population.score(index).energy,
+                );
+            }
         }
-        self.population.sort();
-        self.mutation
-            .record_fitness(self.population.average_fitness());
+        if self.mutation.rule() == StepSize::SelfAdaptive {
+            self.shape.update();
+        }
         let best = *self.population.score(0);
         if best.energy < previous_best {
             self.history.push(best.energy);
@@ -375,7 +390,16 @@ impl Ep {
     /// keep counting over the whole run.
     pub fn set_load(&mut self, load: Load) {
         self.problem = self.problem.with_load(load);
-        self.evaluator.set_load(&load);
+        let shift = self.evaluator.set_load(&load);
+        // Step sizes that shrank while converging are raised to the distance the
+        // strings' meaning moved, so the population can follow the optimum at once
+        // instead of first re-growing its steps over many generations.
+        for sigma in self.population.sigmas_mut() {
+            *sigma = sigma.max(shift);
+        }
+        // The learned shape belongs to the old optimum's neighbourhood, elongated along
+        // edges the new optimum may not share.
+        self.shape.reset();
         self.reference.replace(None);
         self.feasible.seen = false;
         // The anchor stays if it is still strictly feasible under the new load;
@@ -504,10 +528,7 @@ impl Ep {
             let optimum = reference.objective_norm();
             let norm = solution.objective_norm();
             let gap = relative_gap(norm, optimum);
-            solution.optimum = Some(Optimum {
-                norm: optimum,
-                gap,
-            });
+            solution.optimum = Some(Optimum { norm: optimum, gap });
             if !solution.feasible {
                 solution.detail = Some(if gap < 0.0 {
                     "the forces violate the constraints shown in the residuals; that is the \
@@ -557,7 +578,7 @@ impl Ep {
 
 /// The null-space encoding takes its anchor as soon as a string is this far inside every
 /// cone and torque limit (relative to the load's force scale)...
-const ANCHOR_MARGIN: f64 = 0.02;
+const ANCHOR_MARGIN: f64 = 0.2;
 /// ...or, if the feasible set is too thin for that, the best strictly feasible string
 /// after this many generations of searching.
 const ANCHOR_SEARCH: u64 = 50;
@@ -598,5 +619,7 @@ pub fn solve_observed(
 
 /// Runs the EP to its stop criterion.
 pub fn solve(problem: &Problem, config: &SolverConfig) -> Result<Solution, SolveError> {
-    solve_observed(problem, config, &mut |_: &GenerationRecord| Control::Continue)
+    solve_observed(problem, config, &mut |_: &GenerationRecord| {
+        Control::Continue
+    })
 }

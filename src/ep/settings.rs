@@ -14,7 +14,7 @@ pub const DEFAULT_SEED: u64 = 0x67_72_61_73_70;
 pub const DEFAULT_POPULATION: usize = 16;
 /// The expanding population is halved when it reaches this multiple of the initial size.
 pub const DEFAULT_MAX_POPULATION_FACTOR: usize = 4;
-pub const DEFAULT_MAX_GENERATIONS: u64 = 20_000;
+pub const DEFAULT_MAX_GENERATIONS: u64 = 5_000;
 pub const DEFAULT_MAX_EVALUATIONS: u64 = 10_000_000;
 /// `M` of eq. 11: how many past generations the average fitness `A` spans.
 pub const DEFAULT_FITNESS_WINDOW: usize = 5;
@@ -23,7 +23,7 @@ pub const CONVERGENCE_WINDOW: usize = 5;
 /// "Equal or close to zero" (sec. 5): the standard deviation of the last best norms
 /// relative to their mean. Small enough that a run still improving at a useful rate is
 /// not stopped; any healthy improvement moves the best norm by far more than this.
-pub const CONVERGENCE_TOLERANCE: f64 = 1e-9;
+pub const CONVERGENCE_TOLERANCE: f64 = 1e-7;
 /// Upper bound on settable counts, so that a request cannot make the EP preallocate
 /// more memory than a server should spend.
 const MAX_POPULATION_LIMIT: usize = 1 << 16;
@@ -79,10 +79,16 @@ impl EpSettings {
             Some(value) => Ok(value),
             None => Ok(default),
         };
-        let max_generations =
-            positive_count(input.max_generations, DEFAULT_MAX_GENERATIONS, "max_generations")?;
-        let max_evaluations =
-            positive_count(input.max_evaluations, DEFAULT_MAX_EVALUATIONS, "max_evaluations")?;
+        let max_generations = positive_count(
+            input.max_generations,
+            DEFAULT_MAX_GENERATIONS,
+            "max_generations",
+        )?;
+        let max_evaluations = positive_count(
+            input.max_evaluations,
+            DEFAULT_MAX_EVALUATIONS,
+            "max_evaluations",
+        )?;
         let time_limit = match input.time_limit_ms {
             Some(0) => return Err(InputError::new(at("time_limit_ms"), "must be at least 1")),
             Some(ms) => Some(Duration::from_millis(ms)),

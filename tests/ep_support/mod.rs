@@ -161,7 +161,9 @@ fn limit_torques(
             continue;
         };
         for joint in 0..3 {
-            let torque: f64 = (0..3).map(|row| joints.jacobian[row][joint] * force[row]).sum();
+            let torque: f64 = (0..3)
+                .map(|row| joints.jacobian[row][joint] * force[row])
+                .sum();
             let bound = torque.abs() * rng.random_range(0.6..1.1) + 1e-3;
             if torque >= 0.0 {
                 joints.torque_max[joint] = bound;

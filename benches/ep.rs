@@ -1,0 +1,83 @@
+//! EP timings (criterion): candidate evaluations per second for 4, 8 and 32 contacts, and
+//! whole null-space solves of a paper example and of random grasps of 4 and 8 contacts.
+//! Kept short: `cargo bench --bench ep` takes about a minute.
+
+#[path = "../tests/ep_support/mod.rs"]
+mod ep_support;
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use grasp_force::ep::{self, affine::Evaluator, settings::DEFAULT_WEIGHTS};
+use grasp_force::request::{Encoding, Method, Objective, SolverConfig, SolverInput};
+use rand::{RngExt, SeedableRng};
+
+fn evaluations(c: &mut Criterion) {
+    let mut group = c.benchmark_group("ep_evaluation");
+    group.measurement_time(Duration::from_secs(2));
+    group.warm_up_time(Duration::from_millis(500));
+    for contacts in [4, 8, 32] {
+        let problem =
+            ep_support::random_feasible_grasp(500 + contacts as u64, contacts, ep_support::MIXED);
+        let mut evaluator = Evaluator::new(
+            &problem,
+            Encoding::NullSpace,
+            Objective::Total,
+            DEFAULT_WEIGHTS,
+        );
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        const STRINGS: usize = 64;
+        let strings: Vec<Vec<f64>> = (0..STRINGS)
+            .map(|_| {
+                (0..evaluator.dimension())
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect()
+            })
+            .collect();
+        group.throughput(Throughput::Elements(STRINGS as u64));
+        group.bench_function(format!("{contacts}_contacts"), |b| {
+            b.iter(|| {
+                for string in &strings {
+                    black_box(evaluator.evaluate(black_box(string)));
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
+fn solves(c: &mut Criterion) {
+    let mut group = c.benchmark_group("ep_solve");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(3));
+    group.warm_up_time(Duration::from_millis(500));
+    let input = SolverInput {
+        method: Some(Method::Ep),
+        ..Default::default()
+    };
+    let config = SolverConfig::from_input(&input, "solver").unwrap();
+    let cases = [
+        (
+            "paper-ex2-iso".to_owned(),
+            ep_support::paper_example("paper-ex2-iso"),
+        ),
+        (
+            "random_4".to_owned(),
+            ep_support::random_feasible_grasp(1004, 4, ep_support::MIXED),
+        ),
+        (
+            "random_8".to_owned(),
+            ep_support::random_feasible_grasp(1008, 8, ep_support::MIXED),
+        ),
+    ];
+    for (name, problem) in cases {
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(ep::solve(&problem, &config).unwrap()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, evaluations, solves);
+criterion_main!(benches);
