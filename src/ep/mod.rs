@@ -8,10 +8,18 @@
 //! - [`convergence`]: the stop criterion of sec. 5;
 //! - [`repair`]: the final step that makes the answer feasible.
 //!
-//! A generation: the `population` fittest strings each breed one mutated offspring (the
-//! paper has no crossover); the offspring join the population, which so expands; when it
-//! reaches `max_population` the worst half is eliminated. The run stops when the last 5
-//! best norms have (near) zero standard deviation, or at a limit.
+//! A generation: the `population` fittest strings breed one mutated offspring each; the
+//! offspring join the population, which so expands; when it reaches `max_population` the
+//! worst half is eliminated. The run stops when the last 5 best norms have (near) zero
+//! standard deviation, or at a limit.
+//!
+//! With the paper's eq. 11 (`step_size: fitness`, the default for the `normal` encoding)
+//! each offspring mutates one of the parents, as in the paper, which has no crossover.
+//! With `self_adaptive` (the default for `null_space`) every offspring mutates the
+//! centroid of the best parents with a self-adapted step size and a learned covariance
+//! (CMSA-ES); the null-space encoding also keeps every string feasible once it has found a
+//! strictly feasible anchor (see `Ep::evaluate` and [`affine::Evaluator::pull_inside`]).
+//! BENCHMARKS.md measures both against each other and against CMA-ES.
 //!
 //! Random numbers come from ChaCha8 (`rand_chacha`), whose stream is specified and
 //! platform independent, seeded from the request's `seed` ([`settings::DEFAULT_SEED`] when
@@ -454,6 +462,15 @@ impl Ep {
         self.feasible
             .seen
             .then(|| Evidence::of(&self.problem, &self.world_forces(&self.feasible.string)))
+    }
+
+    /// The objective norm (in the client's force units) of the best feasible string
+    /// under the current load, if one has been seen: cheap enough to call every
+    /// generation, e.g. to measure the time to a given gap.
+    pub fn best_feasible_norm(&self) -> Option<f64> {
+        self.feasible
+            .seen
+            .then_some(self.feasible.score.objective * self.evaluator.units.force)
     }
 
     fn world_forces(&self, string: &[f64]) -> Vec<Vector3<f64>> {

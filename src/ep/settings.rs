@@ -117,8 +117,9 @@ impl EpSettings {
             ));
         }
         let mutation_scale = input.mutation_scale.unwrap_or(match step_size {
-            // Measured on the paper's examples: larger values keep A from decaying and
-            // the run wanders; smaller ones freeze it before it reaches the optimum.
+            // Half the load's force scale: the first deviations (A near 1/2) then span
+            // the range the strings are drawn from. Not tuned further; BENCHMARKS.md shows
+            // how eq. 11 fares with it.
             StepSize::Fitness => 0.5,
             StepSize::SelfAdaptive => 0.3,
         });
