@@ -17,7 +17,10 @@ fn replay(directory: &str) -> usize {
 
 #[test]
 fn the_fuzz_corpus_replays_without_panics() {
-    assert!(replay("fuzz/corpus/request") >= 6, "the seed corpus is there");
+    assert!(
+        replay("fuzz/corpus/request") >= 6,
+        "the seed corpus is there"
+    );
 }
 
 #[test]
