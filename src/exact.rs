@@ -141,25 +141,26 @@ pub fn solve_certified(
     let started = Instant::now();
     let units = Units::of(problem);
     let program = main_program(problem, objective, friction_model, units);
-    let (mut certificate, iterations) = run(&program)?;
-    certificate.force_unit = units.force;
-    let forces = if zero_force_is_optimal(problem) {
-        // Nothing to balance and nothing forcing a finger to push: the objective is
-        // non-negative and zero forces reach it, exactly. The interior-point answer
-        // would be zero only to its tolerance, which no relative check can judge.
-        vec![Vector3::zeros(); problem.contacts().len()]
+    // Clarabel sometimes stalls short of the tight tolerances and hands back a
+    // reduced-accuracy iterate; a second solve at its standard tolerances then usually
+    // lands on an answer that passes our checks.
+    let mut attempts = PRECISIONS
+        .iter()
+        .map(|&precision| attempt(problem, &program, units, precision));
+    let first = attempts.next().expect("at least one precision")?;
+    let (certificate, iterations, evidence, solved) = if first.3 && first.2.feasible {
+        first
     } else {
-        world_forces(problem, &certificate.x, units)
-    };
-    let mut evidence = Evidence::of(problem, &forces);
-    let solved = is_solved(&certificate.status);
-    if solved && !evidence.feasible {
-        let polished = push_into_cones(problem, &forces);
-        let polished_evidence = Evidence::of(problem, &polished);
-        if polished_evidence.feasible {
-            evidence = polished_evidence;
+        let mut best = first;
+        for next in attempts {
+            let next = next?;
+            if next.3 && next.2.feasible {
+                best = next;
+                break;
+            }
         }
-    }
+        best
+    };
     let mut solution = Solution {
         status: Status::Optimal,
         method: Method::Exact,
@@ -216,6 +217,48 @@ fn zero_force_is_optimal(problem: &Problem) -> bool {
     no_load && limits_allow_zero
 }
 
+/// Clarabel's tolerances, tried in order until an answer passes the residual checks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Precision {
+    /// Tight, so that answers land well inside our 1e-9 relative tolerance.
+    Tight,
+    /// Clarabel's defaults (1e-8), for the rare program on which it stalls when tight.
+    Standard,
+}
+
+const PRECISIONS: [Precision; 2] = [Precision::Tight, Precision::Standard];
+
+/// One solve of the main program at `precision`: the certificate, the iteration count,
+/// the evidence of the (possibly cone-polished) forces, and whether Clarabel called it
+/// solved.
+fn attempt(
+    problem: &Problem,
+    program: &ConicProgram,
+    units: Units,
+    precision: Precision,
+) -> Result<(Certificate, u64, Evidence, bool), SolveError> {
+    let (mut certificate, iterations) = run(program, precision)?;
+    certificate.force_unit = units.force;
+    let forces = if zero_force_is_optimal(problem) {
+        // Nothing to balance and nothing forcing a finger to push: the objective is
+        // non-negative and zero forces reach it, exactly. The interior-point answer
+        // would be zero only to its tolerance, which no relative check can judge.
+        vec![Vector3::zeros(); problem.contacts().len()]
+    } else {
+        world_forces(problem, &certificate.x, units)
+    };
+    let mut evidence = Evidence::of(problem, &forces);
+    let solved = is_solved(&certificate.status);
+    if solved && !evidence.feasible {
+        let polished = push_into_cones(problem, &forces);
+        let polished_evidence = Evidence::of(problem, &polished);
+        if polished_evidence.feasible {
+            evidence = polished_evidence;
+        }
+    }
+    Ok((certificate, iterations, evidence, solved))
+}
+
 /// Decides what an unsolved (or solved but unverified) main program means, given the
 /// closest grasp: a residual clearly above noise proves infeasibility; otherwise the
 /// conic solver merely failed to certify, which is reported as `inaccurate`.
@@ -267,7 +310,7 @@ fn closest_grasp(
     units: Units,
 ) -> Result<Option<Closest>, SolveError> {
     let program = closest_program(problem, friction_model, units);
-    let (certificate, _) = run(&program)?;
+    let (certificate, _) = run(&program, Precision::Tight)?;
     if !is_solved(&certificate.status) {
         return Ok(None);
     }
@@ -501,20 +544,21 @@ fn world_forces(problem: &Problem, x: &[f64], units: Units) -> Vec<Vector3<f64>>
         .collect()
 }
 
-fn settings() -> DefaultSettings<f64> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(200)
-        .tol_gap_abs(1e-11)
-        .tol_gap_rel(1e-11)
-        .tol_feas(1e-11)
-        .tol_ktratio(1e-9)
-        .build()
-        .expect("the solver settings are valid")
+fn settings(precision: Precision) -> DefaultSettings<f64> {
+    let mut builder = DefaultSettingsBuilder::default();
+    builder.verbose(false).max_iter(200);
+    if precision == Precision::Tight {
+        builder
+            .tol_gap_abs(1e-11)
+            .tol_gap_rel(1e-11)
+            .tol_feas(1e-11)
+            .tol_ktratio(1e-9);
+    }
+    builder.build().expect("the solver settings are valid")
 }
 
 /// Runs Clarabel on `program`; returns its certificate and iteration count.
-fn run(program: &ConicProgram) -> Result<(Certificate, u64), SolveError> {
+fn run(program: &ConicProgram, precision: Precision) -> Result<(Certificate, u64), SolveError> {
     let p = to_csc_upper(&program.p);
     let a = to_csc(&program.a);
     let cones: Vec<_> = program
@@ -522,8 +566,9 @@ fn run(program: &ConicProgram) -> Result<(Certificate, u64), SolveError> {
         .iter()
         .map(|cone| cone.to_clarabel())
         .collect();
-    let mut solver = DefaultSolver::new(&p, &program.q, &a, &program.b, &cones, settings())
-        .map_err(|error| SolveError::Solver(format!("{error:?}")))?;
+    let mut solver =
+        DefaultSolver::new(&p, &program.q, &a, &program.b, &cones, settings(precision))
+            .map_err(|error| SolveError::Solver(format!("{error:?}")))?;
     solver.solve();
     let solution = &solver.solution;
     let certificate = Certificate {

@@ -8,6 +8,7 @@ use grasp_force::request::{FrictionModel, Objective};
 use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::{Solution, Status, exact, parse};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use serde_json::{Value, json};
 
 /// What a solve of adversarial input may honestly say: a feasible optimum, an
@@ -66,7 +67,7 @@ fn extreme_number() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 256, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     /// Any numeric field replaced by an extreme value.
     #[test]

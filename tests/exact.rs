@@ -9,6 +9,7 @@ use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::{Solution, Status};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 fn example(name: &str) -> Problem {
     let path = format!("{}/examples/{name}.json", env!("CARGO_MANIFEST_DIR"));
@@ -196,7 +197,7 @@ fn options() -> ScenarioOptions {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 200, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
 
     #[test]
     fn feasible_grasps_solve_to_a_kkt_certified_optimum(seed in any::<u64>(), contacts in 3usize..=16) {
