@@ -1,16 +1,270 @@
-//! The HTTP service (issue 4). PLACEHOLDER until it lands.
+//! The HTTP service: `grasp-force serve`.
+//!
+//! A thin layer over the library: handlers parse, hand solver work to a bounded set of
+//! workers on the blocking pool, and stream job progress as server-sent events. This
+//! module owns the flags ([`ServeArgs`]), the shared state ([`App`]) and the server's
+//! life ([`serve`], [`run_cli`]); each concept lives in its own file:
+//! [`config`] (limits and knobs), [`routes`] (the route table and layers), `handlers`,
+//! `body` (JSON bodies), [`error`] (the problem+json mapping), `workers` (admission
+//! control), `jobs` (registry and job state), `runner` (a job's life), `events` (SSE),
+//! `metrics` and `shutdown`.
 
+mod body;
+pub mod config;
+pub mod error;
+mod events;
+mod handlers;
+mod jobs;
+mod metrics;
+pub mod routes;
+mod runner;
+mod shutdown;
+mod workers;
+
+use std::future::Future;
+use std::io;
+use std::net::SocketAddr;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
 
-/// `grasp-force serve` flags.
+use tokio::net::TcpListener;
+use tracing::{info, warn};
+
+pub use config::{Config, Limits, LogFormat};
+pub use handlers::OPENAPI_YAML;
+pub use routes::endpoints;
+
+use jobs::Jobs;
+use metrics::Metrics;
+use shutdown::Shutdown;
+use workers::Workers;
+
+/// `grasp-force serve` flags; each also reads a `GRASP_FORCE_*` environment variable.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ServeArgs {
     /// Address to listen on.
-    #[arg(long, env = "GRASP_FORCE_ADDR", default_value = "127.0.0.1:8080")]
-    pub addr: String,
+    #[arg(long, env = "GRASP_FORCE_ADDR", default_value = config::DEFAULT_ADDR)]
+    pub addr: SocketAddr,
+    /// Solver jobs and solves running at once [default: the number of cores].
+    #[arg(long, env = "GRASP_FORCE_WORKERS")]
+    pub workers: Option<usize>,
+    /// Work that may wait for a worker; beyond it requests get 503 at once.
+    #[arg(long, env = "GRASP_FORCE_QUEUE", default_value_t = config::DEFAULT_QUEUE)]
+    pub queue: usize,
+    /// Largest request body, in bytes (413 beyond).
+    #[arg(long, env = "GRASP_FORCE_MAX_BODY_BYTES", default_value_t = config::DEFAULT_MAX_BODY_BYTES)]
+    pub max_body_bytes: usize,
+    /// Most contacts in one problem.
+    #[arg(long, env = "GRASP_FORCE_MAX_CONTACTS", default_value_t = crate::model::MAX_CONTACTS)]
+    pub max_contacts: usize,
+    /// Largest EP population a request may ask for.
+    #[arg(long, env = "GRASP_FORCE_MAX_POPULATION", default_value_t = config::DEFAULT_MAX_POPULATION)]
+    pub max_population: usize,
+    /// Cap on a request's EP generations (and the value when it sets none).
+    #[arg(long, env = "GRASP_FORCE_MAX_GENERATIONS", default_value_t = config::DEFAULT_MAX_GENERATIONS)]
+    pub max_generations: u64,
+    /// Cap on the wall time of one EP solve on /v1/solve, in milliseconds.
+    #[arg(long, env = "GRASP_FORCE_SOLVE_TIME_LIMIT_MS", default_value_t = config::DEFAULT_SOLVE_TIME_LIMIT_MS)]
+    pub solve_time_limit_ms: u64,
+    /// Cap on the wall time of one job over its whole life, in milliseconds.
+    #[arg(long, env = "GRASP_FORCE_JOB_TIME_LIMIT_MS", default_value_t = config::DEFAULT_JOB_TIME_LIMIT_MS)]
+    pub job_time_limit_ms: u64,
+    /// Jobs alive at once (queued, running or parked online).
+    #[arg(long, env = "GRASP_FORCE_MAX_LIVE_JOBS", default_value_t = config::DEFAULT_MAX_LIVE_JOBS)]
+    pub max_live_jobs: usize,
+    /// A parked online job with no new load for this long finishes, in seconds.
+    #[arg(long, env = "GRASP_FORCE_ONLINE_IDLE_SECS", default_value_t = config::DEFAULT_ONLINE_IDLE_SECS)]
+    pub online_idle_secs: u64,
+    /// Finished jobs kept readable, at most.
+    #[arg(long, env = "GRASP_FORCE_JOBS_RETAINED", default_value_t = config::DEFAULT_JOBS_RETAINED)]
+    pub jobs_retained: usize,
+    /// How long a finished job stays readable, in seconds.
+    #[arg(long, env = "GRASP_FORCE_RETENTION_SECS", default_value_t = config::DEFAULT_RETENTION_SECS)]
+    pub retention_secs: u64,
+    /// Event streams open on one job at once.
+    #[arg(long, env = "GRASP_FORCE_STREAMS_PER_JOB", default_value_t = config::DEFAULT_STREAMS_PER_JOB)]
+    pub streams_per_job: usize,
+    /// Event streams open on all jobs at once.
+    #[arg(long, env = "GRASP_FORCE_MAX_STREAMS", default_value_t = config::DEFAULT_MAX_STREAMS)]
+    pub max_streams: usize,
+    /// Events buffered per job for slow watchers; one further behind skips events.
+    #[arg(long, env = "GRASP_FORCE_STREAM_BUFFER", default_value_t = config::DEFAULT_STREAM_BUFFER)]
+    pub stream_buffer: usize,
+    /// Keep-alive comment interval on idle event streams, in seconds.
+    #[arg(long, env = "GRASP_FORCE_KEEP_ALIVE_SECS", default_value_t = config::DEFAULT_KEEP_ALIVE_SECS)]
+    pub keep_alive_secs: u64,
+    /// How long shutdown waits for in-flight work, in seconds.
+    #[arg(long, env = "GRASP_FORCE_SHUTDOWN_GRACE_SECS", default_value_t = config::DEFAULT_SHUTDOWN_GRACE_SECS)]
+    pub shutdown_grace_secs: u64,
+    /// Log format; the level comes from RUST_LOG (default `info`).
+    #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
 }
 
-pub fn run_cli(_args: ServeArgs) -> ExitCode {
-    eprintln!("the HTTP service is not built yet");
-    ExitCode::FAILURE
+impl ServeArgs {
+    pub fn config(&self) -> Config {
+        Config {
+            addr: self.addr,
+            workers: self.workers.unwrap_or_else(config::default_workers).max(1),
+            queue: self.queue,
+            limits: Limits {
+                max_body_bytes: self.max_body_bytes,
+                max_contacts: self.max_contacts,
+                max_population: self.max_population,
+                max_generations: self.max_generations,
+                solve_time_limit: Duration::from_millis(self.solve_time_limit_ms),
+                job_time_limit: Duration::from_millis(self.job_time_limit_ms),
+            },
+            retention: Duration::from_secs(self.retention_secs),
+            jobs_retained: self.jobs_retained,
+            max_live_jobs: self.max_live_jobs,
+            online_idle_timeout: Duration::from_secs(self.online_idle_secs),
+            streams_per_job: self.streams_per_job,
+            max_streams: self.max_streams,
+            stream_buffer: self.stream_buffer,
+            keep_alive: Duration::from_secs(self.keep_alive_secs.max(1)),
+            shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
+        }
+    }
+}
+
+/// What every handler shares.
+#[derive(Clone)]
+pub struct App(Arc<Shared>);
+
+pub struct Shared {
+    config: Config,
+    workers: Workers,
+    jobs: Arc<Jobs>,
+    metrics: Arc<Metrics>,
+    shutdown: Shutdown,
+}
+
+impl std::ops::Deref for App {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
+impl App {
+    fn new(config: Config) -> App {
+        App(Arc::new(Shared {
+            workers: Workers::new(config.workers, config.queue),
+            jobs: Arc::new(Jobs::new(
+                config.retention,
+                config.jobs_retained,
+                config.max_live_jobs,
+                config.stream_buffer,
+            )),
+            metrics: Arc::new(Metrics::default()),
+            shutdown: Shutdown::default(),
+            config,
+        }))
+    }
+}
+
+/// Serves on `listener` until `shutdown` resolves, then shuts down gracefully: stops
+/// accepting, cancels every job, ends every stream with a final event, and waits for
+/// in-flight requests up to the configured grace period.
+pub async fn serve(
+    listener: TcpListener,
+    config: Config,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> io::Result<()> {
+    let grace = config.shutdown_grace;
+    let app = App::new(config);
+    tokio::spawn(sweep_finished_jobs(app.clone()));
+    tokio::spawn(drain_on(shutdown, app.clone()));
+    let server = axum::serve(listener, routes::router(app.clone()))
+        .with_graceful_shutdown(app.shutdown.draining().clone().cancelled_owned());
+    let give_up = async {
+        app.shutdown.draining().cancelled().await;
+        tokio::time::sleep(grace).await;
+    };
+    tokio::select! {
+        result = server => result,
+        () = give_up => {
+            warn!(?grace, "shutdown grace period passed; dropping the connections left");
+            Ok(())
+        }
+    }
+}
+
+/// The shutdown sequence once the signal comes.
+async fn drain_on(signal: impl Future<Output = ()>, app: App) {
+    signal.await;
+    info!("draining: no new work, cancelling jobs");
+    app.shutdown.begin();
+    app.jobs.cancel_all();
+    // Cancelled jobs publish `done` to their watchers; then the other streams end.
+    app.jobs.wait_finished(app.config.shutdown_grace / 2).await;
+    app.shutdown.close_streams();
+}
+
+/// Forgets finished jobs past their retention time even when no new job finishes.
+async fn sweep_finished_jobs(app: App) {
+    let period =
+        (app.config.retention / 4).clamp(Duration::from_millis(100), Duration::from_secs(30));
+    loop {
+        tokio::select! {
+            () = app.shutdown.draining().cancelled() => return,
+            () = tokio::time::sleep(period) => app.jobs.prune(),
+        }
+    }
+}
+
+/// `grasp-force serve`: logs, binds, serves until SIGINT or SIGTERM.
+pub fn run_cli(args: ServeArgs) -> ExitCode {
+    init_logging(args.log_format);
+    let config = args.config();
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(runtime) => runtime,
+        Err(error) => {
+            eprintln!("cannot start the runtime: {error}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let grace = config.shutdown_grace;
+    let result = runtime.block_on(async move {
+        let listener = TcpListener::bind(config.addr).await?;
+        info!(addr = %listener.local_addr()?, workers = config.workers, queue = config.queue, "listening");
+        serve(listener, config, shutdown::signal()).await
+    });
+    // Blocking solver tasks cannot be aborted; do not wait on them past the grace period.
+    runtime.shutdown_timeout(grace);
+    match result {
+        Ok(()) => {
+            info!("stopped");
+            ExitCode::SUCCESS
+        }
+        Err(error) => {
+            eprintln!("grasp-force serve: {error}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn init_logging(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(ansi);
+    let result = match format {
+        LogFormat::Text => builder.try_init(),
+        LogFormat::Json => builder
+            .json()
+            .flatten_event(true)
+            .with_current_span(true)
+            .try_init(),
+    };
+    if let Err(error) = result {
+        eprintln!("logging is not set up: {error}");
+    }
 }

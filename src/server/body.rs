@@ -1,0 +1,62 @@
+//! Request bodies: the JSON extractor every body-taking endpoint uses, and the parsing
+//! of its bytes into the library's validated types.
+//!
+//! Bodies are taken as bytes and parsed with the library's path-reporting parser rather
+//! than axum's `Json`, so every failure becomes an [`ApiError`] naming the field.
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Request};
+use axum::http::header;
+
+use crate::error::InputError;
+use crate::parse;
+
+use super::App;
+use super::error::ApiError;
+
+/// A body sent as `application/json` (or a `+json` type), within the size limit.
+pub struct JsonBody(pub Bytes);
+
+impl FromRequest<App> for JsonBody {
+    type Rejection = ApiError;
+
+    async fn from_request(request: Request, app: &App) -> Result<Self, ApiError> {
+        if !is_json(request.headers().get(header::CONTENT_TYPE)) {
+            return Err(ApiError::UnsupportedMediaType);
+        }
+        let limit = app.config.limits.max_body_bytes;
+        let bytes = Bytes::from_request(request, app)
+            .await
+            .map_err(|rejection| {
+                if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+                    ApiError::PayloadTooLarge { limit }
+                } else {
+                    ApiError::UnreadableBody(rejection.body_text())
+                }
+            })?;
+        Ok(JsonBody(bytes))
+    }
+}
+
+fn is_json(content_type: Option<&axum::http::HeaderValue>) -> bool {
+    let Some(essence) = content_type
+        .and_then(|value| value.to_str().ok())
+        .and_then(|value| value.split(';').next())
+        .map(str::trim)
+    else {
+        return false;
+    };
+    let essence = essence.to_ascii_lowercase();
+    essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"))
+}
+
+/// Parses JSON into `T`: not JSON at all is `malformed-json` (400); JSON of the wrong
+/// shape (a wrong type, an unknown or missing field) is `invalid-request` (422) with the
+/// field's path.
+pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    if let Err(error) = serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+        return Err(ApiError::MalformedJson(error.to_string()));
+    }
+    parse::from_json(bytes).map_err(|error: InputError| ApiError::Invalid(error))
+}

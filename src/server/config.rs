@@ -1,0 +1,165 @@
+//! The service's configuration: every limit and knob, with its default, and how a
+//! request's EP settings are capped by them.
+//!
+//! [`Config`] is what the server runs with; `grasp-force serve` builds it from flags and
+//! `GRASP_FORCE_*` environment variables ([`super::ServeArgs`]), tests build it directly.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use crate::error::InputError;
+use crate::request::SolverInput;
+
+/// How log lines are written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object per line, for log collectors.
+    Json,
+}
+
+/// Everything the server runs with.
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub addr: SocketAddr,
+    /// Solver jobs (and sync solves) running at once on the blocking pool.
+    pub workers: usize,
+    /// Work admitted beyond `workers`, waiting for one; past it the server answers 503.
+    pub queue: usize,
+    pub limits: Limits,
+    /// How long a finished job stays readable.
+    pub retention: Duration,
+    /// How many finished jobs stay readable; the oldest go first.
+    pub jobs_retained: usize,
+    /// Jobs not yet finished (queued, running or parked online) at once.
+    pub max_live_jobs: usize,
+    /// A parked online job with no new load for this long finishes.
+    pub online_idle_timeout: Duration,
+    /// Watchers of one job at once.
+    pub streams_per_job: usize,
+    /// Watchers of all jobs at once.
+    pub max_streams: usize,
+    /// Events a job buffers for its slowest watcher; one further behind skips events.
+    pub stream_buffer: usize,
+    /// Interval of the keep-alive comments on an idle event stream.
+    pub keep_alive: Duration,
+    /// How long a shutdown waits for in-flight requests before it stops anyway.
+    pub shutdown_grace: Duration,
+}
+
+/// What one request may ask of the server.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Largest request body accepted (413 beyond).
+    pub max_body_bytes: usize,
+    pub max_contacts: usize,
+    /// Largest EP `population` and `max_population` accepted.
+    pub max_population: usize,
+    /// EP generations: a request's `max_generations` is capped to this.
+    pub max_generations: u64,
+    /// Wall time of one EP solve on `/v1/solve`: its `time_limit_ms` is capped to this.
+    pub solve_time_limit: Duration,
+    /// Wall time of one job over its whole life: its `time_limit_ms` is capped to this.
+    pub job_time_limit: Duration,
+}
+
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
+pub const DEFAULT_QUEUE: usize = 64;
+pub const DEFAULT_MAX_BODY_BYTES: usize = 1 << 20;
+pub const DEFAULT_MAX_POPULATION: usize = 4096;
+pub const DEFAULT_MAX_GENERATIONS: u64 = 100_000;
+pub const DEFAULT_SOLVE_TIME_LIMIT_MS: u64 = 10_000;
+pub const DEFAULT_JOB_TIME_LIMIT_MS: u64 = 600_000;
+pub const DEFAULT_RETENTION_SECS: u64 = 600;
+pub const DEFAULT_JOBS_RETAINED: usize = 1000;
+pub const DEFAULT_MAX_LIVE_JOBS: usize = 256;
+pub const DEFAULT_ONLINE_IDLE_SECS: u64 = 300;
+pub const DEFAULT_STREAMS_PER_JOB: usize = 64;
+pub const DEFAULT_MAX_STREAMS: usize = 1024;
+pub const DEFAULT_STREAM_BUFFER: usize = 256;
+pub const DEFAULT_KEEP_ALIVE_SECS: u64 = 15;
+pub const DEFAULT_SHUTDOWN_GRACE_SECS: u64 = 10;
+
+/// One worker per core: solver work is CPU-bound.
+pub fn default_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |cores| cores.get())
+}
+
+impl Default for Config {
+    fn default() -> Config {
+        Config {
+            addr: DEFAULT_ADDR.parse().expect("the default address parses"),
+            workers: default_workers(),
+            queue: DEFAULT_QUEUE,
+            limits: Limits::default(),
+            retention: Duration::from_secs(DEFAULT_RETENTION_SECS),
+            jobs_retained: DEFAULT_JOBS_RETAINED,
+            max_live_jobs: DEFAULT_MAX_LIVE_JOBS,
+            online_idle_timeout: Duration::from_secs(DEFAULT_ONLINE_IDLE_SECS),
+            streams_per_job: DEFAULT_STREAMS_PER_JOB,
+            max_streams: DEFAULT_MAX_STREAMS,
+            stream_buffer: DEFAULT_STREAM_BUFFER,
+            keep_alive: Duration::from_secs(DEFAULT_KEEP_ALIVE_SECS),
+            shutdown_grace: Duration::from_secs(DEFAULT_SHUTDOWN_GRACE_SECS),
+        }
+    }
+}
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits {
+            max_body_bytes: DEFAULT_MAX_BODY_BYTES,
+            max_contacts: crate::model::MAX_CONTACTS,
+            max_population: DEFAULT_MAX_POPULATION,
+            max_generations: DEFAULT_MAX_GENERATIONS,
+            solve_time_limit: Duration::from_millis(DEFAULT_SOLVE_TIME_LIMIT_MS),
+            job_time_limit: Duration::from_millis(DEFAULT_JOB_TIME_LIMIT_MS),
+        }
+    }
+}
+
+impl Limits {
+    /// Applies the server's limits to a request's `solver` block before it is validated:
+    /// a population above the limit is refused (silently shrinking it would change the
+    /// algorithm), while generations and wall time are capped, and take the cap when
+    /// unset so no run is unbounded.
+    pub fn cap_solver(
+        &self,
+        solver: &SolverInput,
+        wall_time: Duration,
+    ) -> Result<SolverInput, InputError> {
+        for (field, value) in [
+            ("population", solver.population),
+            ("max_population", solver.max_population),
+        ] {
+            if let Some(value) = value
+                && value > self.max_population
+            {
+                return Err(InputError::new(
+                    format!("solver.{field}"),
+                    format!(
+                        "is {value}; this server allows at most {}",
+                        self.max_population
+                    ),
+                ));
+            }
+        }
+        let wall_ms = u64::try_from(wall_time.as_millis()).unwrap_or(u64::MAX);
+        let mut capped = solver.clone();
+        capped.max_generations = Some(
+            solver
+                .max_generations
+                .map_or(self.max_generations, |asked| {
+                    asked.min(self.max_generations)
+                }),
+        );
+        capped.time_limit_ms = Some(
+            solver
+                .time_limit_ms
+                .map_or(wall_ms, |asked| asked.min(wall_ms)),
+        );
+        Ok(capped)
+    }
+}

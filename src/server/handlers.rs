@@ -1,0 +1,306 @@
+//! The endpoint handlers. Each parses its input into the library's validated types,
+//! hands solver work to a worker on the blocking pool, and answers; no solver math here.
+
+use std::time::Instant;
+
+use axum::Json;
+use axum::extract::rejection::{PathRejection, QueryRejection};
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::sse::{KeepAlive, Sse};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use tokio_util::sync::CancellationToken;
+
+use crate::ep::{self, Control, GenerationRecord};
+use crate::error::{InputError, SolveError};
+use crate::model::{Load, LoadInput, Problem, ProblemInput};
+use crate::request::{Method, Request, RequestInput, SolverConfig, SolverInput};
+use crate::solution::Solution;
+use crate::{exact, solve as library_solve};
+
+use super::App;
+use super::body::{JsonBody, parse_json};
+use super::error::ApiError;
+use super::events::{self, StreamGuard};
+use super::jobs::{Job, JobView, Links};
+use super::metrics::Gauges;
+use super::runner::{self, panic_message};
+
+/// The contract, served as written.
+pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
+
+impl App {
+    fn refuse_if_draining(&self) -> Result<(), ApiError> {
+        if self.shutdown.is_draining() {
+            return Err(ApiError::ShuttingDown);
+        }
+        Ok(())
+    }
+
+    /// Runs solver work on a worker of the blocking pool: refused at once (503) when every
+    /// worker is busy and the queue is full, queued otherwise.
+    async fn on_worker<T: Send + 'static>(
+        &self,
+        work: impl FnOnce() -> Result<T, SolveError> + Send + 'static,
+    ) -> Result<T, ApiError> {
+        let ticket = self.workers.try_admit().ok_or(ApiError::Overloaded(
+            "every worker is busy and the queue is full",
+        ))?;
+        let running = ticket.start().await;
+        let result = tokio::task::spawn_blocking(move || {
+            // The worker is held until the solver code really stops, even if the client
+            // has gone and this request's future was dropped.
+            let _running = running;
+            work()
+        })
+        .await;
+        match result {
+            Ok(result) => result.map_err(ApiError::from),
+            Err(join_error) => Err(ApiError::Internal(panic_message(join_error))),
+        }
+    }
+
+    fn job(
+        &self,
+        id: Result<Path<String>, PathRejection>,
+    ) -> Result<std::sync::Arc<Job>, ApiError> {
+        let Path(id) = id.map_err(|_| ApiError::RouteNotFound)?;
+        self.jobs.get(&id).ok_or(ApiError::JobNotFound(id))
+    }
+}
+
+/// `POST /v1/solve`: a request answered with its Solution.
+pub async fn solve(
+    State(app): State<App>,
+    JsonBody(body): JsonBody,
+) -> Result<Json<Solution>, ApiError> {
+    app.refuse_if_draining()?;
+    let input: RequestInput = parse_json(&body)?;
+    let limits = app.config.limits;
+    let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
+    let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
+    let request = Request::new(problem, SolverConfig::from_input(&solver, "solver")?);
+    let method = request.solver.method;
+    // Stops an EP whose client has gone (this future dropped) at its next generation.
+    let stop = CancellationToken::new();
+    let _stop_when_dropped = stop.clone().drop_guard();
+    let started = Instant::now();
+    let solution = app.on_worker(move || solve_until(&request, &stop)).await?;
+    app.metrics.solve(method, "solve", started.elapsed());
+    Ok(Json(solution))
+}
+
+fn solve_until(request: &Request, stop: &CancellationToken) -> Result<Solution, SolveError> {
+    match request.solver.method {
+        Method::Exact => library_solve(request),
+        Method::Ep => {
+            let mut observer = |_: &GenerationRecord| {
+                if stop.is_cancelled() {
+                    Control::Stop
+                } else {
+                    Control::Continue
+                }
+            };
+            ep::solve_observed(&request.problem, &request.solver, &mut observer)
+        }
+    }
+}
+
+/// The body of `POST /v1/jobs`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JobInput {
+    problem: ProblemInput,
+    #[serde(default)]
+    solver: SolverInput,
+    /// Keep the job alive after convergence, parked, for new loads.
+    #[serde(default)]
+    online: bool,
+}
+
+/// `POST /v1/jobs`: starts an EP job.
+pub async fn create_job(
+    State(app): State<App>,
+    JsonBody(body): JsonBody,
+) -> Result<Response, ApiError> {
+    app.refuse_if_draining()?;
+    let input: JobInput = parse_json(&body)?;
+    if input.solver.method == Some(Method::Exact) {
+        return Err(InputError::new(
+            "solver.method",
+            "a job runs the EP; send exact solves to /v1/solve",
+        )
+        .into());
+    }
+    let limits = app.config.limits;
+    let mut solver = limits.cap_solver(&input.solver, limits.job_time_limit)?;
+    solver.method = Some(Method::Ep);
+    let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
+    let config = SolverConfig::from_input(&solver, "solver")?;
+    let ticket = app.workers.try_admit().ok_or(ApiError::Overloaded(
+        "every worker is busy and the queue is full",
+    ))?;
+    let job = app.jobs.create(problem, config, input.online)?;
+    app.metrics.job_created();
+    runner::spawn(
+        app.jobs.clone(),
+        job.clone(),
+        app.workers.clone(),
+        ticket,
+        app.config.online_idle_timeout,
+    );
+    let view = job.view();
+    let location = HeaderValue::from_str(&view.links.this)
+        .map_err(|error| ApiError::Internal(error.to_string()))?;
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, location)],
+        Json(view),
+    )
+        .into_response())
+}
+
+/// `GET /v1/jobs/{id}`.
+pub async fn get_job(
+    State(app): State<App>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Json<JobView>, ApiError> {
+    Ok(Json(app.job(id)?.view()))
+}
+
+/// `DELETE /v1/jobs/{id}`: asks the job to stop (it does within one generation).
+pub async fn cancel_job(
+    State(app): State<App>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    let job = app.job(id)?;
+    job.request_cancel()?;
+    Ok((StatusCode::ACCEPTED, Json(job.view())).into_response())
+}
+
+/// The answer to a load update.
+#[derive(Debug, Serialize)]
+pub struct LoadAccepted {
+    /// The version the job's events will carry for this load.
+    load_version: u64,
+    /// The certified optimum for the new load.
+    optimum: Solution,
+    links: Links,
+}
+
+/// `PUT /v1/jobs/{id}/load`: a new load for a running or parked job.
+pub async fn put_load(
+    State(app): State<App>,
+    id: Result<Path<String>, PathRejection>,
+    JsonBody(body): JsonBody,
+) -> Result<Json<LoadAccepted>, ApiError> {
+    app.refuse_if_draining()?;
+    let job = app.job(id)?;
+    let input: LoadInput = parse_json(&body)?;
+    let load = Load::from_input(&input, "")?;
+    job.refuse_if_finished_now()?;
+    let problem = job.problem.with_load(load);
+    let (objective, friction_model) = (job.config.objective, job.config.friction_model);
+    let started = Instant::now();
+    let optimum = app
+        .on_worker(move || exact::solve(&problem, objective, friction_model))
+        .await?;
+    app.metrics.solve(Method::Exact, "load", started.elapsed());
+    let load_version = job.submit_load(load, &app.workers)?;
+    Ok(Json(LoadAccepted {
+        load_version,
+        optimum,
+        links: job.links(),
+    }))
+}
+
+/// The query of `GET /v1/jobs/{id}/events`.
+#[derive(Debug, Deserialize)]
+pub struct EventsQuery {
+    /// Send a `progress` event only every `every`-th generation.
+    every: Option<u64>,
+}
+
+/// `GET /v1/jobs/{id}/events`: the job's live event stream.
+pub async fn job_events(
+    State(app): State<App>,
+    id: Result<Path<String>, PathRejection>,
+    query: Result<Query<EventsQuery>, QueryRejection>,
+) -> Result<Response, ApiError> {
+    let job = app.job(id)?;
+    let Query(query) = query.map_err(|rejection| ApiError::BadQuery(rejection.body_text()))?;
+    let every = query.every.unwrap_or(1);
+    if every == 0 {
+        return Err(ApiError::BadQuery("every: must be at least 1".to_owned()));
+    }
+    app.refuse_if_draining()?;
+    let guard = StreamGuard::acquire(
+        job.clone(),
+        app.metrics.clone(),
+        app.config.streams_per_job,
+        app.config.max_streams,
+    )
+    .ok_or(ApiError::TooManyStreams("too many event streams are open"))?;
+    let stream = events::watch(
+        job,
+        every,
+        guard,
+        app.shutdown.streams_closing().clone(),
+        app.metrics.clone(),
+    );
+    Ok(Sse::new(stream)
+        .keep_alive(KeepAlive::new().interval(app.config.keep_alive))
+        .into_response())
+}
+
+#[derive(Serialize)]
+pub struct Health {
+    status: &'static str,
+}
+
+/// `GET /healthz`: the process is alive and answering.
+pub async fn healthz() -> Json<Health> {
+    Json(Health { status: "ok" })
+}
+
+/// `GET /readyz`: ready for work, or 503 while draining.
+pub async fn readyz(State(app): State<App>) -> Result<Json<Health>, ApiError> {
+    app.refuse_if_draining()?;
+    Ok(Json(Health { status: "ready" }))
+}
+
+/// `GET /metrics`: Prometheus text exposition.
+pub async fn metrics(State(app): State<App>) -> Response {
+    let gauges = Gauges {
+        jobs: app.jobs.count_by_state(),
+        workers: app.workers.capacity(),
+        workers_busy: app.workers.busy(),
+        queue: app.workers.queue_capacity(),
+        queued: app.workers.queued(),
+        draining: app.shutdown.is_draining(),
+    };
+    (
+        [(
+            header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
+        app.metrics.render(&gauges),
+    )
+        .into_response()
+}
+
+/// `GET /v1/openapi.yaml`: the contract.
+pub async fn openapi() -> Response {
+    ([(header::CONTENT_TYPE, "application/yaml")], OPENAPI_YAML).into_response()
+}
+
+/// Any path the service does not have.
+pub async fn not_found() -> ApiError {
+    ApiError::RouteNotFound
+}
+
+/// A path the service has, with a method it does not take there.
+pub async fn method_not_allowed() -> ApiError {
+    ApiError::MethodNotAllowed
+}

@@ -1,0 +1,112 @@
+//! The route table and the layers every request passes: a tracing span, the request
+//! metrics, the body limit, and a panic guard.
+//!
+//! The table is data so that the contract test can compare it with `api/openapi.yaml`.
+
+use axum::Router;
+use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
+use axum::http::Method;
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{MethodRouter, delete, get, post, put};
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::trace::{DefaultOnResponse, TraceLayer};
+use tracing::Level;
+
+use super::App;
+use super::error::ApiError;
+use super::handlers;
+
+/// Every endpoint: path template, method, handler.
+fn table() -> Vec<(&'static str, Method, MethodRouter<App>)> {
+    vec![
+        ("/v1/solve", Method::POST, post(handlers::solve)),
+        ("/v1/jobs", Method::POST, post(handlers::create_job)),
+        ("/v1/jobs/{id}", Method::GET, get(handlers::get_job)),
+        (
+            "/v1/jobs/{id}",
+            Method::DELETE,
+            delete(handlers::cancel_job),
+        ),
+        (
+            "/v1/jobs/{id}/events",
+            Method::GET,
+            get(handlers::job_events),
+        ),
+        ("/v1/jobs/{id}/load", Method::PUT, put(handlers::put_load)),
+        ("/v1/openapi.yaml", Method::GET, get(handlers::openapi)),
+        ("/healthz", Method::GET, get(handlers::healthz)),
+        ("/readyz", Method::GET, get(handlers::readyz)),
+        ("/metrics", Method::GET, get(handlers::metrics)),
+    ]
+}
+
+/// The (method, path template) of every endpoint the server answers.
+pub fn endpoints() -> Vec<(Method, &'static str)> {
+    table()
+        .into_iter()
+        .map(|(path, method, _)| (method, path))
+        .collect()
+}
+
+pub fn router(app: App) -> Router {
+    let body_limit = app.config.limits.max_body_bytes;
+    let router = table()
+        .into_iter()
+        .fold(Router::new(), |router, (path, _, handler)| {
+            router.route(path, handler)
+        })
+        .fallback(handlers::not_found)
+        .method_not_allowed_fallback(handlers::method_not_allowed);
+    router
+        .layer(DefaultBodyLimit::max(body_limit))
+        .layer(CatchPanicLayer::custom(|_| {
+            ApiError::Internal("the request handler panicked".to_owned()).into_response()
+        }))
+        .layer(middleware::from_fn_with_state(app.clone(), count_request))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(|request: &Request| {
+                    tracing::info_span!(
+                        "request",
+                        method = %request.method(),
+                        route = route_of(request),
+                        uri = %request.uri(),
+                    )
+                })
+                .on_response(DefaultOnResponse::new().level(Level::INFO)),
+        )
+        .with_state(app)
+}
+
+fn route_of(request: &Request) -> &str {
+    request
+        .extensions()
+        .get::<MatchedPath>()
+        .map_or("unmatched", MatchedPath::as_str)
+}
+
+/// Counts each request by route template (never the raw path: bounded label values),
+/// method and status, and each refusal of work by its reason.
+async fn count_request(State(app): State<App>, request: Request, next: Next) -> Response {
+    let route = route_of(&request).to_owned();
+    let method = match *request.method() {
+        Method::GET
+        | Method::HEAD
+        | Method::POST
+        | Method::PUT
+        | Method::DELETE
+        | Method::PATCH
+        | Method::OPTIONS => request.method().as_str().to_owned(),
+        _ => "other".to_owned(),
+    };
+    let response = next.run(request).await;
+    app.metrics
+        .request(&route, &method, response.status().as_u16());
+    if let Some(error) = response.extensions().get::<ApiError>()
+        && error.status() == axum::http::StatusCode::SERVICE_UNAVAILABLE
+    {
+        app.metrics.rejected(error.slug());
+    }
+    response
+}

@@ -1,0 +1,196 @@
+//! A job's life: wait for a worker, evolve on the blocking pool one generation at a time
+//! (publishing each), park an online job after convergence, and finish.
+//!
+//! The EP runs in a blocking task that checks the job's cancellation and pending load
+//! between generations, so a cancel stops it within one generation (a blocking task
+//! cannot be aborted). The `Ep` moves into the blocking task and back out when an online
+//! job parks; a parked job holds no worker and no thread. A panic in the solver ends as
+//! a `JoinError` here and fails only this job.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use tracing::{Instrument, Span, info, info_span, warn};
+
+use crate::SolveError;
+use crate::ep::Ep;
+use crate::model::Problem;
+use crate::request::SolverConfig;
+use crate::solution::{Solution, Status};
+
+use super::jobs::{Job, Jobs, Outcome};
+use super::workers::{Ticket, Workers};
+
+/// How often a running job refreshes its "best so far" forces: each refresh costs a
+/// final-answer evaluation (with its exact reference solve), so not every generation.
+const BEST_INTERVAL: Duration = Duration::from_millis(250);
+
+/// A job's EP: not yet built, or built and resumable.
+enum Engine {
+    Fresh(Problem, SolverConfig),
+    Resumed(Ep),
+}
+
+/// How a stretch of evolution on the blocking pool ended.
+enum Segment {
+    Finished(Solution),
+    /// An online job converged: here is its EP, to resume with a new load, and its answer.
+    Parked(Ep, Solution),
+}
+
+/// Runs a job to its end in the background.
+pub fn spawn(jobs: Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, idle: Duration) {
+    let span = info_span!("job", id = %job.id, online = job.online);
+    tokio::spawn(
+        async move {
+            info!("job admitted");
+            let outcome = lifecycle(&job, &workers, ticket, idle).await;
+            match &outcome {
+                Outcome::Finished(solution) => info!(status = ?solution.status, "job done"),
+                Outcome::Cancelled(_) => info!("job cancelled"),
+                Outcome::Failed(error) => warn!(%error, "job failed"),
+            }
+            job.finish(outcome);
+            jobs.retire(&job.id);
+        }
+        .instrument(span),
+    );
+}
+
+async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Duration) -> Outcome {
+    let mut ticket = ticket;
+    let mut engine = Engine::Fresh(job.problem.clone(), job.config.clone());
+    // The answer of the last convergence: what a parked job returns when it ends.
+    let mut last_answer: Option<Solution> = None;
+    loop {
+        let running = tokio::select! {
+            biased;
+            () = job.cancel_token().cancelled() => {
+                return Outcome::Cancelled(last_answer.map(|answer| with_status(answer, Status::Cancelled)));
+            }
+            running = ticket.start() => running,
+        };
+        job.set_running();
+        let segment_job = job.clone();
+        let span = Span::current();
+        let segment = tokio::task::spawn_blocking(move || {
+            let _entered = span.enter();
+            // The worker is held until the solver code really stops.
+            let _running = running;
+            evolve(engine, &segment_job)
+        })
+        .await;
+        let (ep, answer) = match segment {
+            Err(join_error) => return Outcome::Failed(panic_message(join_error)),
+            Ok(Err(error)) => return Outcome::Failed(error.to_string()),
+            Ok(Ok(Segment::Finished(solution))) if solution.status == Status::Cancelled => {
+                return Outcome::Cancelled(Some(solution));
+            }
+            Ok(Ok(Segment::Finished(solution))) => return Outcome::Finished(solution),
+            Ok(Ok(Segment::Parked(ep, answer))) => (ep, answer),
+        };
+        info!("job parked");
+        ticket = match wait_parked(job, workers, idle).await {
+            Wake::Load(ticket) => ticket,
+            Wake::Cancelled => {
+                return Outcome::Cancelled(Some(with_status(answer, Status::Cancelled)));
+            }
+            Wake::Idle => return Outcome::Finished(answer),
+        };
+        last_answer = Some(answer);
+        engine = Engine::Resumed(ep);
+    }
+}
+
+enum Wake {
+    Load(Ticket),
+    Cancelled,
+    Idle,
+}
+
+/// Waits, holding nothing, for a new load, a cancel, or the idle timeout.
+async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
+    let deadline = tokio::time::sleep(idle);
+    tokio::pin!(deadline);
+    loop {
+        tokio::select! {
+            biased;
+            () = job.cancel_token().cancelled() => return Wake::Cancelled,
+            () = &mut deadline => return Wake::Idle,
+            () = job.wake().notified() => {
+                match job.take_wake_ticket() {
+                    Some(Some(ticket)) => return Wake::Load(ticket),
+                    // A load waits but its admission was superseded: take a place.
+                    Some(None) => return Wake::Load(workers.admit().await),
+                    // A stale wake-up from a load the EP already took.
+                    None => {}
+                }
+            }
+        }
+    }
+}
+
+/// The blocking part: evolves until the EP stops, the job is cancelled, or an online
+/// job converges with no new load waiting.
+fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
+    let mut ep = match engine {
+        Engine::Fresh(problem, config) => Ep::new(&problem, &config)?,
+        Engine::Resumed(ep) => ep,
+    };
+    let mut best_refreshed = Instant::now();
+    loop {
+        if job.is_cancelled() {
+            return Ok(Segment::Finished(ep.solution(Status::Cancelled)?));
+        }
+        if let Some(load) = job.take_pending_load() {
+            ep.set_load(load);
+        }
+        let record = ep.step();
+        job.record_progress(&record);
+        if best_refreshed.elapsed() >= BEST_INTERVAL {
+            // Only the forces and their evidence are kept: the status passed is not shown.
+            job.record_best(&ep.solution(Status::Converged)?, record.generation);
+            best_refreshed = Instant::now();
+        }
+        let Some(status) = ep.stop_reason() else {
+            continue;
+        };
+        let solution = ep.solution(status)?;
+        if status != Status::Converged {
+            return Ok(Segment::Finished(solution));
+        }
+        job.record_converged(&solution, record.generation);
+        if !job.online {
+            return Ok(Segment::Finished(solution));
+        }
+        if job.park() {
+            return Ok(Segment::Parked(ep, solution));
+        }
+        // A new load arrived while converging: evolve on under it.
+    }
+}
+
+fn with_status(mut solution: Solution, status: Status) -> Solution {
+    solution.status = status;
+    solution
+}
+
+/// The message of a solver panic (or of a task that could not complete).
+pub fn panic_message(error: tokio::task::JoinError) -> String {
+    if !error.is_panic() {
+        return "the solver task was stopped".to_owned();
+    }
+    let payload = error.into_panic();
+    let text = payload
+        .downcast_ref::<&str>()
+        .map(|text| (*text).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".to_owned());
+    format!("the solver panicked: {text}")
+}
+
+/// The server moves an `Ep` between the async runner and the blocking pool.
+const _: fn() = || {
+    fn assert_send<T: Send + 'static>() {}
+    assert_send::<Ep>();
+};
