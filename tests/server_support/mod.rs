@@ -1,0 +1,304 @@
+//! Shared helpers for the server tests: a real server on 127.0.0.1:0, an HTTP client,
+//! a minimal server-sent-events reader, and the paper's examples.
+#![allow(dead_code)]
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use futures::StreamExt;
+use grasp_force::server::{Config, serve};
+use serde_json::{Value, json};
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+
+/// Generous: the suite runs in debug builds on a loaded two-core machine.
+pub const PATIENCE: Duration = Duration::from_secs(60);
+
+/// The certified optima of objective `total` (an independent SOCP solve).
+pub const CERTIFIED: [(&str, f64); 4] = [
+    ("paper-ex1-iso", 4.351482),
+    ("paper-ex1-ortho", 4.443607),
+    ("paper-ex2-iso", 1.752107),
+    ("paper-ex2-ortho", 1.786819),
+];
+
+pub struct TestServer {
+    pub addr: SocketAddr,
+    pub client: reqwest::Client,
+    stop: Option<oneshot::Sender<()>>,
+    task: Option<JoinHandle<std::io::Result<()>>>,
+}
+
+/// A configuration suited to tests: short keep-alive and grace, a few workers.
+pub fn test_config() -> Config {
+    Config {
+        workers: 2,
+        queue: 8,
+        keep_alive: Duration::from_secs(1),
+        shutdown_grace: Duration::from_secs(10),
+        ..Config::default()
+    }
+}
+
+impl TestServer {
+    pub async fn start() -> TestServer {
+        TestServer::with_config(test_config()).await
+    }
+
+    pub async fn with_config(config: Config) -> TestServer {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind 127.0.0.1:0");
+        let addr = listener.local_addr().expect("a local address");
+        let (stop, stopped) = oneshot::channel::<()>();
+        let task = tokio::spawn(serve(listener, config, async move {
+            let _ = stopped.await;
+        }));
+        TestServer {
+            addr,
+            client: reqwest::Client::builder()
+                .timeout(PATIENCE)
+                .build()
+                .expect("a client"),
+            stop: Some(stop),
+            task: Some(task),
+        }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("http://{}{path}", self.addr)
+    }
+
+    /// Triggers a graceful shutdown without waiting for it.
+    pub fn begin_shutdown(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+    }
+
+    /// Shuts down gracefully and waits for the server to return.
+    pub async fn stop(mut self) {
+        self.begin_shutdown();
+        if let Some(task) = self.task.take() {
+            tokio::time::timeout(PATIENCE, task)
+                .await
+                .expect("the server stops within the grace period")
+                .expect("the server task does not panic")
+                .expect("serve returns Ok");
+        }
+    }
+
+    pub async fn post_json(&self, path: &str, body: &Value) -> reqwest::Response {
+        self.client
+            .post(self.url(path))
+            .json(body)
+            .send()
+            .await
+            .expect("the request is sent")
+    }
+
+    pub async fn get(&self, path: &str) -> reqwest::Response {
+        self.client
+            .get(self.url(path))
+            .send()
+            .await
+            .expect("the request is sent")
+    }
+
+    pub async fn get_json(&self, path: &str) -> Value {
+        let response = self.get(path).await;
+        assert_eq!(response.status(), 200, "GET {path}");
+        response.json().await.expect("a JSON body")
+    }
+
+    pub async fn put_load(&self, job: &str, load: &Value) -> reqwest::Response {
+        self.client
+            .put(self.url(&format!("/v1/jobs/{job}/load")))
+            .json(load)
+            .send()
+            .await
+            .expect("the request is sent")
+    }
+
+    pub async fn delete(&self, path: &str) -> reqwest::Response {
+        self.client
+            .delete(self.url(path))
+            .send()
+            .await
+            .expect("the request is sent")
+    }
+
+    /// Starts a job and returns its id.
+    pub async fn create_job(&self, body: &Value) -> String {
+        let response = self.post_json("/v1/jobs", body).await;
+        assert_eq!(response.status(), 201);
+        let created: Value = response.json().await.expect("a JSON body");
+        created["id"].as_str().expect("an id").to_owned()
+    }
+
+    /// Polls a job until its state is one of `states`.
+    pub async fn wait_for_state(&self, job: &str, states: &[&str]) -> Value {
+        let deadline = tokio::time::Instant::now() + PATIENCE;
+        loop {
+            let view = self.get_json(&format!("/v1/jobs/{job}")).await;
+            if states.iter().any(|state| view["state"] == *state) {
+                return view;
+            }
+            let finished = ["done", "cancelled", "failed"]
+                .iter()
+                .any(|state| view["state"] == *state);
+            assert!(
+                !finished,
+                "job {job} finished without reaching {states:?}: {view}"
+            );
+            assert!(
+                tokio::time::Instant::now() < deadline,
+                "job {job} never reached {states:?}: {view}"
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    /// A series' value on /metrics (the first line starting with `series`).
+    pub async fn metric(&self, series: &str) -> f64 {
+        let text = self.get("/metrics").await.text().await.expect("a body");
+        text.lines()
+            .find_map(|line| {
+                let rest = line.strip_prefix(series)?;
+                rest.strip_prefix(' ')?.trim().parse().ok()
+            })
+            .unwrap_or_else(|| panic!("no series {series} in\n{text}"))
+    }
+
+    /// Opens a job's event stream.
+    pub async fn watch(&self, job: &str, query: &str) -> EventStream {
+        let response = self
+            .client
+            .get(self.url(&format!("/v1/jobs/{job}/events{query}")))
+            .send()
+            .await
+            .expect("the request is sent");
+        assert_eq!(response.status(), 200);
+        assert_eq!(
+            response.headers()["content-type"],
+            "text/event-stream",
+            "an event stream"
+        );
+        EventStream::new(response)
+    }
+}
+
+/// One server-sent event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SseEvent {
+    pub id: Option<u64>,
+    pub event: String,
+    pub data: Value,
+}
+
+/// Reads server-sent events off a response body (comments skipped).
+pub struct EventStream {
+    body: futures::stream::BoxStream<'static, reqwest::Result<axum::body::Bytes>>,
+    buffer: String,
+    pub comments: usize,
+}
+
+impl EventStream {
+    fn new(response: reqwest::Response) -> EventStream {
+        EventStream {
+            body: response.bytes_stream().boxed(),
+            buffer: String::new(),
+            comments: 0,
+        }
+    }
+
+    /// The next event, or `None` when the stream has ended.
+    pub async fn next(&mut self) -> Option<SseEvent> {
+        tokio::time::timeout(PATIENCE, self.next_inner())
+            .await
+            .expect("an event (or the end) within the patience")
+    }
+
+    async fn next_inner(&mut self) -> Option<SseEvent> {
+        loop {
+            while let Some(end) = self.buffer.find("\n\n") {
+                let block: String = self.buffer.drain(..end + 2).collect();
+                if let Some(event) = self.parse(&block) {
+                    return Some(event);
+                }
+            }
+            match self.body.next().await {
+                Some(Ok(chunk)) => self.buffer.push_str(&String::from_utf8_lossy(&chunk)),
+                Some(Err(error)) => panic!("the stream broke: {error}"),
+                None => return None,
+            }
+        }
+    }
+
+    fn parse(&mut self, block: &str) -> Option<SseEvent> {
+        let (mut id, mut event, mut data) = (None, String::from("message"), String::new());
+        let mut fields = 0;
+        for line in block.lines() {
+            if line.starts_with(':') {
+                self.comments += 1;
+                continue;
+            }
+            let (name, value) = line.split_once(':').unwrap_or((line, ""));
+            let value = value.strip_prefix(' ').unwrap_or(value);
+            fields += 1;
+            match name {
+                "id" => id = value.parse().ok(),
+                "event" => event = value.to_owned(),
+                "data" => {
+                    if !data.is_empty() {
+                        data.push('\n');
+                    }
+                    data.push_str(value);
+                }
+                _ => {}
+            }
+        }
+        if fields == 0 {
+            return None;
+        }
+        let data = serde_json::from_str(&data).unwrap_or(Value::String(data));
+        Some(SseEvent { id, event, data })
+    }
+
+    /// Every event until the stream ends.
+    pub async fn collect_all(&mut self) -> Vec<SseEvent> {
+        let mut events = Vec::new();
+        while let Some(event) = self.next().await {
+            events.push(event);
+        }
+        events
+    }
+
+    /// Events up to and including the first named `name`.
+    pub async fn until(&mut self, name: &str) -> Vec<SseEvent> {
+        let mut events = Vec::new();
+        while let Some(event) = self.next().await {
+            let found = event.event == name;
+            events.push(event);
+            if found {
+                return events;
+            }
+        }
+        panic!("the stream ended before a `{name}` event: {events:#?}");
+    }
+}
+
+pub fn example(name: &str) -> Value {
+    let path = format!("{}/examples/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|_| panic!("read {path}"));
+    serde_json::from_str(&text).expect("an example is JSON")
+}
+
+/// A request for an example with a `solver` block.
+pub fn request(name: &str, solver: Value) -> Value {
+    json!({ "problem": example(name), "solver": solver })
+}
+
+pub fn close(actual: f64, expected: f64, tolerance: f64) -> bool {
+    (actual - expected).abs() <= tolerance * expected.abs().max(1.0)
+}
