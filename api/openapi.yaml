@@ -1,1 +1,637 @@
 openapi: 3.1.0
+info:
+  title: grasp-force
+  version: 0.1.0
+  summary: Contact forces a multi-fingered gripper must apply to hold an object.
+  description: |
+    Solve grasp problems exactly (a certified second-order cone solve) or with the
+    paper's Evolutionary Programming (EP) solver, run EP jobs whose progress streams as
+    server-sent events, and change a running job's load online.
+
+    Every error is `application/problem+json` (RFC 9457). Its `type` is
+    `urn:grasp-force:problem:<slug>`; the slugs are listed in `ProblemDetails`.
+    Validation errors carry `field`, the JSON path of the offending field
+    (`problem.contacts[2].normal`).
+  license:
+    name: see the repository
+servers:
+  - url: http://127.0.0.1:8080
+tags:
+  - name: solve
+  - name: jobs
+  - name: operations
+paths:
+  /v1/solve:
+    post:
+      tags: [solve]
+      operationId: solve
+      summary: Solve a request and answer with its Solution.
+      description: |
+        Any method. An EP solve is bounded by `solver.time_limit_ms`, capped by the
+        server's configured maximum (and set to it when absent); `max_generations` is
+        capped the same way. An infeasible problem is not an error: it answers 200 with
+        `status: infeasible` and `closest`.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/SolveRequest' }
+      responses:
+        '200':
+          description: The answer, with its residuals.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Solution' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '422': { $ref: '#/components/responses/Invalid' }
+        '500': { $ref: '#/components/responses/Internal' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/jobs:
+    post:
+      tags: [jobs]
+      operationId: createJob
+      summary: Start an EP job.
+      description: |
+        The job is queued for a worker and runs the EP (`solver.method` may be omitted
+        or `ep`). With `online: true` the job stays alive after it converges, parked
+        without using CPU, until a new load arrives (`PUT .../load`), it is cancelled, or
+        the server's idle timeout passes. A job's `time_limit_ms` and `max_generations`
+        are capped by the server and count over the job's whole life.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/JobRequest' }
+      responses:
+        '201':
+          description: Created; the body is the job's state.
+          headers:
+            Location:
+              description: The job's URL path.
+              schema: { type: string }
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '422': { $ref: '#/components/responses/Invalid' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/jobs/{id}:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    get:
+      tags: [jobs]
+      operationId: getJob
+      summary: A job's state, progress, best forces so far, and final Solution.
+      responses:
+        '200':
+          description: The job.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+    delete:
+      tags: [jobs]
+      operationId: cancelJob
+      summary: Cancel a job.
+      description: |
+        The solver stops within one generation; watchers get `done` with state
+        `cancelled`. The body is the job's state when the cancel was asked.
+      responses:
+        '202':
+          description: Cancellation requested.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '409': { $ref: '#/components/responses/Conflict' }
+  /v1/jobs/{id}/events:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    get:
+      tags: [jobs]
+      operationId: watchJob
+      summary: The job's live event stream (server-sent events).
+      description: |
+        First a `snapshot` (the job's state), then `progress` per generation, `load`
+        when the EP takes a new load, `converged` each time the stop criterion is met,
+        and `done` with the final Solution, after which the stream ends. Every event has
+        an `id`, the job's event sequence number; they increase (a finished job's
+        snapshot and its replayed `done` share the `done`'s id). A watcher too slow to
+        keep up skips events and gets `lagged` with how many. `shutdown` ends a stream
+        when the server stops. Idle streams carry keep-alive comments. The `data` of
+        each event is JSON; `x-events` maps each event name to its schema.
+      parameters:
+        - name: every
+          in: query
+          required: false
+          description: Send a `progress` event only for generations divisible by this.
+          schema: { type: integer, minimum: 1, default: 1 }
+      responses:
+        '200':
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema:
+                type: string
+              x-events:
+                snapshot: { $ref: '#/components/schemas/Job' }
+                progress: { $ref: '#/components/schemas/ProgressEvent' }
+                load: { $ref: '#/components/schemas/LoadEvent' }
+                converged: { $ref: '#/components/schemas/ConvergedEvent' }
+                done: { $ref: '#/components/schemas/DoneEvent' }
+                lagged: { $ref: '#/components/schemas/LaggedEvent' }
+                shutdown: { $ref: '#/components/schemas/ShutdownEvent' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/jobs/{id}/load:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    put:
+      tags: [jobs]
+      operationId: setJobLoad
+      summary: A new load for a running or parked online job.
+      description: |
+        The EP keeps its population and re-converges from it. The answer carries the
+        load's version (the job's first load is 0), which the job's `progress` and
+        `converged` events carry, and the exact Solution for the new load, so a planner
+        has a certified answer at once. A load superseded by another before the EP's
+        next generation is skipped.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/Load' }
+      responses:
+        '200':
+          description: Accepted.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/LoadAccepted' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '422': { $ref: '#/components/responses/Invalid' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/openapi.yaml:
+    get:
+      tags: [operations]
+      operationId: openapi
+      summary: This document.
+      responses:
+        '200':
+          description: The contract.
+          content:
+            application/yaml:
+              schema: { type: string }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: Liveness.
+      responses:
+        '200':
+          description: Alive.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Health' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: readyz
+      summary: Readiness; 503 while draining for shutdown.
+      responses:
+        '200':
+          description: Ready for work.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Health' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus text exposition.
+      description: |
+        `grasp_force_http_requests_total{route,method,status}`,
+        `grasp_force_solve_duration_seconds{method,endpoint}` (histogram),
+        `grasp_force_jobs{state}`, `grasp_force_jobs_created_total`,
+        `grasp_force_workers`, `grasp_force_workers_busy`, `grasp_force_queue_capacity`,
+        `grasp_force_queued`, `grasp_force_open_streams`, `grasp_force_events_sent_total`,
+        `grasp_force_events_skipped_total`, `grasp_force_rejected_total{reason}`,
+        `grasp_force_draining`.
+      responses:
+        '200':
+          description: The metrics.
+          content:
+            text/plain:
+              schema: { type: string }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+components:
+  parameters:
+    JobId:
+      name: id
+      in: path
+      required: true
+      schema: { type: string }
+  responses:
+    BadRequest:
+      description: 'The body is not JSON (`malformed-json`), could not be read (`unreadable-body`), or the query is invalid (`invalid-query`).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    Invalid:
+      description: 'The JSON is not a valid request (`invalid-request`): a wrong type, an unknown or missing field, a bad value, a limit exceeded. `field` names it.'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    UnsupportedMediaType:
+      description: 'The body is not sent as `application/json` (`unsupported-media-type`).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    PayloadTooLarge:
+      description: 'The body exceeds the configured limit (`payload-too-large`).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    NotFound:
+      description: 'No such job (`job-not-found`) or route (`not-found`).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    MethodNotAllowed:
+      description: 'The path exists but not with this method (`method-not-allowed`); `Allow` lists the methods.'
+      headers:
+        Allow:
+          schema: { type: string }
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    Conflict:
+      description: 'The job has finished (`job-finished`).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    Unavailable:
+      description: 'Every worker is busy and the queue is full, or too many jobs are alive (`overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`). Retry after `Retry-After` seconds when given.'
+      headers:
+        Retry-After:
+          schema: { type: integer }
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    Internal:
+      description: 'The solver failed (`internal`): a bug, never the input.'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+  schemas:
+    Vector3:
+      type: array
+      items: { type: number }
+      minItems: 3
+      maxItems: 3
+    Contact:
+      type: object
+      additionalProperties: false
+      required: [position, normal, friction]
+      properties:
+        position: { $ref: '#/components/schemas/Vector3' }
+        normal:
+          $ref: '#/components/schemas/Vector3'
+          description: The inward normal (the direction the finger pushes); normalised on input.
+        tangent:
+          $ref: '#/components/schemas/Vector3'
+          description: The first principal friction axis; required when friction is orthotropic.
+        friction:
+          description: mu, or [mu_1, mu_2] along the two principal axes.
+          oneOf:
+            - { type: number, exclusiveMinimum: 0 }
+            - type: array
+              items: { type: number, exclusiveMinimum: 0 }
+              minItems: 2
+              maxItems: 2
+        joints: { $ref: '#/components/schemas/Joints' }
+    Joints:
+      type: object
+      additionalProperties: false
+      required: [jacobian, torque_min, torque_max]
+      description: 'torque_min <= J^T f <= torque_max, J the 3 x k (or 6 x k, first three rows used) fingertip Jacobian.'
+      properties:
+        jacobian:
+          type: array
+          items:
+            type: array
+            items: { type: number }
+        torque_min: { type: array, items: { type: number } }
+        torque_max: { type: array, items: { type: number } }
+    Load:
+      type: object
+      additionalProperties: false
+      required: [force]
+      description: The external wrench on the object; moments about the object origin.
+      properties:
+        force: { $ref: '#/components/schemas/Vector3' }
+        torque: { $ref: '#/components/schemas/Vector3' }
+        point: { $ref: '#/components/schemas/Vector3' }
+    Problem:
+      type: object
+      additionalProperties: false
+      required: [contacts, load]
+      properties:
+        contacts:
+          type: array
+          items: { $ref: '#/components/schemas/Contact' }
+          minItems: 1
+        load: { $ref: '#/components/schemas/Load' }
+    Solver:
+      type: object
+      additionalProperties: false
+      properties:
+        method: { type: string, enum: [exact, ep], default: exact }
+        objective: { type: string, enum: [total, normal], default: total }
+        friction_model:
+          default: cone
+          oneOf:
+            - { type: string, enum: [cone] }
+            - type: object
+              additionalProperties: false
+              required: [pyramid]
+              properties:
+                pyramid: { type: integer, minimum: 3, maximum: 64 }
+        encoding: { type: string, enum: [normal, null_space] }
+        seed: { type: integer, minimum: 0 }
+        max_generations: { type: integer, minimum: 0 }
+        max_evaluations: { type: integer, minimum: 0 }
+        time_limit_ms: { type: integer, minimum: 0 }
+        population: { type: integer, minimum: 0 }
+        max_population: { type: integer, minimum: 0 }
+        mutation_scale: { type: number }
+        fitness_window: { type: integer, minimum: 0 }
+        weights:
+          type: object
+          additionalProperties: false
+          required: [k1, k2, k3, k4, k5]
+          properties:
+            k1: { type: number }
+            k2: { type: number }
+            k3: { type: number }
+            k4: { type: number }
+            k5: { type: number }
+    SolveRequest:
+      type: object
+      additionalProperties: false
+      required: [problem]
+      properties:
+        problem: { $ref: '#/components/schemas/Problem' }
+        solver: { $ref: '#/components/schemas/Solver' }
+    JobRequest:
+      type: object
+      additionalProperties: false
+      required: [problem]
+      properties:
+        problem: { $ref: '#/components/schemas/Problem' }
+        solver: { $ref: '#/components/schemas/Solver' }
+        online: { type: boolean, default: false }
+    ContactForce:
+      type: object
+      required: [normal_force, tangential, force]
+      properties:
+        normal_force: { type: number }
+        tangential:
+          type: array
+          items: { type: number }
+          minItems: 2
+          maxItems: 2
+        force: { $ref: '#/components/schemas/Vector3' }
+    Residuals:
+      type: object
+      required: [equilibrium, friction, torque]
+      properties:
+        equilibrium: { type: number, minimum: 0 }
+        friction: { type: number, minimum: 0 }
+        torque: { type: number, minimum: 0 }
+    Closest:
+      type: object
+      required: [residual, wrench, contacts]
+      properties:
+        residual: { type: number }
+        wrench:
+          type: array
+          items: { type: number }
+          minItems: 6
+          maxItems: 6
+        contacts:
+          type: array
+          items: { $ref: '#/components/schemas/ContactForce' }
+    Optimum:
+      type: object
+      required: [norm, gap]
+      properties:
+        norm: { type: number }
+        gap: { type: number }
+    Status:
+      type: string
+      enum: [optimal, infeasible, inaccurate, converged, generation_limit, evaluation_limit, time_limit, cancelled]
+    Solution:
+      type: object
+      required: [status, method, objective, contacts, norm, normal_norm, residuals, feasible, elapsed_us]
+      properties:
+        status: { $ref: '#/components/schemas/Status' }
+        method: { type: string, enum: [exact, ep] }
+        objective: { type: string, enum: [total, normal] }
+        encoding: { type: string, enum: [normal, null_space] }
+        contacts:
+          type: array
+          items: { $ref: '#/components/schemas/ContactForce' }
+        norm: { type: number }
+        normal_norm: { type: number }
+        residuals: { $ref: '#/components/schemas/Residuals' }
+        feasible: { type: boolean }
+        iterations: { type: integer, minimum: 0 }
+        generations: { type: integer, minimum: 0 }
+        evaluations: { type: integer, minimum: 0 }
+        elapsed_us: { type: integer, minimum: 0 }
+        closest: { $ref: '#/components/schemas/Closest' }
+        optimum: { $ref: '#/components/schemas/Optimum' }
+        detail: { type: string }
+    MaybeNumber:
+      description: A number; null when not finite (JSON has no infinity).
+      type: [number, 'null']
+    GenerationRecord:
+      type: object
+      required: [generation, evaluations, population, best_energy, best_norm, best_normal_norm, violation, elapsed_ms]
+      properties:
+        generation: { type: integer, minimum: 0 }
+        evaluations: { type: integer, minimum: 0 }
+        population: { type: integer, minimum: 0 }
+        best_energy: { $ref: '#/components/schemas/MaybeNumber' }
+        best_norm: { $ref: '#/components/schemas/MaybeNumber' }
+        best_normal_norm: { $ref: '#/components/schemas/MaybeNumber' }
+        violation:
+          $ref: '#/components/schemas/MaybeNumber'
+          description: The worst residual of the best string.
+        elapsed_ms: { type: number }
+    Best:
+      type: object
+      description: The best forces found so far, with their evidence.
+      required: [load_version, generation, contacts, norm, normal_norm, residuals, feasible]
+      properties:
+        load_version: { type: integer, minimum: 0 }
+        generation: { type: integer, minimum: 0 }
+        contacts:
+          type: array
+          items: { $ref: '#/components/schemas/ContactForce' }
+        norm: { type: number }
+        normal_norm: { type: number }
+        residuals: { $ref: '#/components/schemas/Residuals' }
+        feasible: { type: boolean }
+    JobState:
+      type: string
+      enum: [queued, running, converged, done, cancelled, failed]
+      description: '`converged` is an online job parked after convergence, waiting for a new load.'
+    JobLinks:
+      type: object
+      required: [self, events, load]
+      properties:
+        self: { type: string }
+        events: { type: string }
+        load: { type: string }
+    Job:
+      type: object
+      required: [id, state, online, created_unix_ms, generation, evaluations, load_version, load, progress, best, solution, error, links]
+      properties:
+        id: { type: string }
+        state: { $ref: '#/components/schemas/JobState' }
+        online: { type: boolean }
+        created_unix_ms: { type: integer, minimum: 0 }
+        generation: { type: integer, minimum: 0 }
+        evaluations: { type: integer, minimum: 0 }
+        load_version:
+          type: integer
+          minimum: 0
+          description: The load the EP works on (0 is the job's first).
+        load:
+          $ref: '#/components/schemas/Load'
+        progress:
+          description: The last generation's record.
+          anyOf:
+            - { $ref: '#/components/schemas/GenerationRecord' }
+            - { type: 'null' }
+        best:
+          anyOf:
+            - { $ref: '#/components/schemas/Best' }
+            - { type: 'null' }
+        solution:
+          description: The final Solution once finished (null if cancelled before it started).
+          anyOf:
+            - { $ref: '#/components/schemas/Solution' }
+            - { type: 'null' }
+        error:
+          description: Why a failed job failed.
+          type: [string, 'null']
+        links: { $ref: '#/components/schemas/JobLinks' }
+    LoadAccepted:
+      type: object
+      required: [load_version, optimum, links]
+      properties:
+        load_version: { type: integer, minimum: 1 }
+        optimum: { $ref: '#/components/schemas/Solution' }
+        links: { $ref: '#/components/schemas/JobLinks' }
+    ProgressEvent:
+      description: A GenerationRecord and the load version it ran under.
+      allOf:
+        - { $ref: '#/components/schemas/GenerationRecord' }
+        - type: object
+          required: [load_version]
+          properties:
+            load_version: { type: integer, minimum: 0 }
+    LoadEvent:
+      type: object
+      required: [load_version, generation, load]
+      properties:
+        load_version: { type: integer, minimum: 1 }
+        generation:
+          type: integer
+          minimum: 0
+          description: The last generation run under the previous load.
+        load: { $ref: '#/components/schemas/Load' }
+    ConvergedEvent:
+      type: object
+      required: [load_version, generation, solution]
+      properties:
+        load_version: { type: integer, minimum: 0 }
+        generation: { type: integer, minimum: 0 }
+        solution: { $ref: '#/components/schemas/Solution' }
+    DoneEvent:
+      type: object
+      required: [state, solution, error]
+      properties:
+        state: { $ref: '#/components/schemas/JobState' }
+        solution:
+          anyOf:
+            - { $ref: '#/components/schemas/Solution' }
+            - { type: 'null' }
+        error: { type: [string, 'null'] }
+    LaggedEvent:
+      type: object
+      required: [skipped]
+      properties:
+        skipped:
+          type: integer
+          minimum: 1
+          description: Events this watcher skipped because it fell behind.
+    ShutdownEvent:
+      type: object
+      required: [detail]
+      properties:
+        detail: { type: string }
+    Health:
+      type: object
+      required: [status]
+      properties:
+        status: { type: string, enum: [ok, ready] }
+    ProblemDetails:
+      type: object
+      description: RFC 9457 problem details.
+      required: [type, title, status, detail]
+      properties:
+        type:
+          type: string
+          enum:
+            - urn:grasp-force:problem:malformed-json
+            - urn:grasp-force:problem:invalid-request
+            - urn:grasp-force:problem:invalid-query
+            - urn:grasp-force:problem:unsupported-media-type
+            - urn:grasp-force:problem:payload-too-large
+            - urn:grasp-force:problem:unreadable-body
+            - urn:grasp-force:problem:not-found
+            - urn:grasp-force:problem:method-not-allowed
+            - urn:grasp-force:problem:job-not-found
+            - urn:grasp-force:problem:job-finished
+            - urn:grasp-force:problem:overloaded
+            - urn:grasp-force:problem:too-many-streams
+            - urn:grasp-force:problem:shutting-down
+            - urn:grasp-force:problem:internal
+        title: { type: string }
+        status: { type: integer, minimum: 400, maximum: 599 }
+        detail: { type: string }
+        field:
+          type: string
+          description: The JSON path of the offending field (validation errors only; empty for the document as a whole).

@@ -1,0 +1,304 @@
+//! The contract, `api/openapi.yaml`, checked against the server: the spec's endpoints are
+//! exactly the router's, and real responses (bodies, errors, each event's data) validate
+//! against the schemas the spec declares for them.
+
+mod server_support;
+
+use std::collections::BTreeSet;
+
+use serde_json::{Value, json};
+use server_support::{TestServer, example, request, test_config};
+
+fn spec() -> Value {
+    let text = std::fs::read_to_string(format!("{}/api/openapi.yaml", env!("CARGO_MANIFEST_DIR")))
+        .expect("api/openapi.yaml");
+    serde_yaml_ng::from_str(&text).expect("the spec is YAML")
+}
+
+const METHODS: [&str; 5] = ["get", "post", "put", "delete", "patch"];
+
+fn spec_endpoints(spec: &Value) -> BTreeSet<(String, String)> {
+    let mut endpoints = BTreeSet::new();
+    for (path, item) in spec["paths"].as_object().expect("paths") {
+        for method in METHODS {
+            if item.get(method).is_some() {
+                endpoints.insert((method.to_uppercase(), path.clone()));
+            }
+        }
+    }
+    endpoints
+}
+
+#[test]
+fn the_spec_and_the_router_have_the_same_endpoints() {
+    let spec = spec();
+    assert_eq!(spec["openapi"], "3.1.0");
+    let router: BTreeSet<(String, String)> = grasp_force::server::endpoints()
+        .into_iter()
+        .map(|(method, path)| (method.to_string(), path.to_owned()))
+        .collect();
+    let documented = spec_endpoints(&spec);
+    let undocumented: Vec<_> = router.difference(&documented).collect();
+    let unserved: Vec<_> = documented.difference(&router).collect();
+    assert!(
+        undocumented.is_empty() && unserved.is_empty(),
+        "served but not in the spec: {undocumented:?}; in the spec but not served: {unserved:?}"
+    );
+}
+
+/// Every documented path answers its documented methods (not a route-level 404 or 405)
+/// and refuses the others with 405, on the live server.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_live_server_answers_exactly_the_documented_methods() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    for (path, item) in spec["paths"].as_object().unwrap() {
+        let concrete = path.replace("{id}", "0000000000000000");
+        for method in METHODS {
+            let response = server
+                .client
+                .request(
+                    method.to_uppercase().parse().unwrap(),
+                    server.url(&concrete),
+                )
+                .header("content-type", "application/json")
+                .body("{}")
+                .send()
+                .await
+                .unwrap();
+            let status = response.status().as_u16();
+            let body: Value = response.json().await.unwrap_or(Value::Null);
+            if item.get(method).is_some() {
+                assert_ne!(status, 405, "{method} {path} is documented");
+                assert_ne!(
+                    body["type"], "urn:grasp-force:problem:not-found",
+                    "{method} {path}"
+                );
+                let responses = &item[method]["responses"];
+                assert!(
+                    responses.get(status.to_string()).is_some(),
+                    "{method} {path} answered {status}, which the spec does not list"
+                );
+            } else {
+                assert_eq!(status, 405, "{method} {path} is not documented");
+            }
+        }
+    }
+    server.stop().await;
+}
+
+/// Validates `instance` against a schema of the spec, resolving its `$ref`s.
+fn check(spec: &Value, schema: &Value, instance: &Value, what: &str) {
+    let errors = errors_of(spec, schema, instance);
+    assert!(
+        errors.is_empty(),
+        "{what} does not match the spec: {errors:#?}\n{instance:#}"
+    );
+}
+
+fn errors_of(spec: &Value, schema: &Value, instance: &Value) -> Vec<String> {
+    let mut root = schema.clone();
+    root.as_object_mut()
+        .expect("a schema object")
+        .insert("components".to_owned(), spec["components"].clone());
+    let validator = jsonschema::draft202012::new(&root).expect("the spec's schema compiles");
+    validator
+        .iter_errors(instance)
+        .map(|error| format!("{} at {}", error, error.instance_path()))
+        .collect()
+}
+
+/// Guards against a vacuous check (a `$ref` that resolves to nothing accepts anything).
+#[test]
+fn the_schema_check_rejects_what_the_spec_forbids() {
+    let spec = spec();
+    let solution = json!({"$ref": "#/components/schemas/Solution"});
+    assert!(!errors_of(&spec, &solution, &json!({"status": "optimal"})).is_empty());
+    let job = json!({"$ref": "#/components/schemas/Job"});
+    assert!(!errors_of(&spec, &job, &json!({"id": 1})).is_empty());
+    let request = json!({"$ref": "#/components/schemas/SolveRequest"});
+    let mut body = request_body();
+    assert!(errors_of(&spec, &request, &body).is_empty());
+    body["problem"]["contacts"][0]["colour"] = json!("red");
+    assert!(!errors_of(&spec, &request, &body).is_empty());
+}
+
+fn request_body() -> Value {
+    request("paper-ex1-ortho", json!({"method": "ep", "seed": 1}))
+}
+
+fn resolve<'a>(spec: &'a Value, node: &'a Value) -> &'a Value {
+    match node.get("$ref").and_then(Value::as_str) {
+        Some(reference) => {
+            let pointer = reference.trim_start_matches('#');
+            resolve(spec, spec.pointer(pointer).expect("a resolvable $ref"))
+        }
+        None => node,
+    }
+}
+
+/// Validates a response body against the schema the spec declares for that endpoint,
+/// status and content type.
+fn check_response(
+    spec: &Value,
+    method: &str,
+    path: &str,
+    status: u16,
+    content_type: &str,
+    body: &Value,
+) {
+    let what = format!("{method} {path} {status}");
+    let operation = &spec["paths"][path][method];
+    let response = resolve(spec, &operation["responses"][status.to_string()]);
+    let schema = &response["content"][content_type]["schema"];
+    assert!(
+        schema.is_object(),
+        "{what}: the spec declares no {content_type} body"
+    );
+    check(spec, schema, body, &what);
+}
+
+async fn json_of(response: reqwest::Response) -> (u16, String, Value) {
+    let status = response.status().as_u16();
+    let content_type = response.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .to_owned();
+    (status, content_type, response.json().await.unwrap())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_responses_match_the_spec_schemas() {
+    let spec = spec();
+    let server = TestServer::with_config(test_config()).await;
+    let infeasible = json!({"problem": {
+        "contacts": [{"position": [0.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0], "friction": 0.1}],
+        "load": {"force": [0.0, 0.0, -5.0]}
+    }});
+    for body in [
+        request("paper-ex1-iso", json!({})),
+        request(
+            "paper-ex2-ortho",
+            json!({"objective": "normal", "friction_model": {"pyramid": 8}}),
+        ),
+        request(
+            "paper-ex1-ortho",
+            json!({"method": "ep", "time_limit_ms": 2000}),
+        ),
+        infeasible,
+    ] {
+        let (status, content_type, solution) =
+            json_of(server.post_json("/v1/solve", &body).await).await;
+        check_response(&spec, "post", "/v1/solve", status, &content_type, &solution);
+    }
+
+    let created = server
+        .post_json(
+            "/v1/jobs",
+            &json!({"problem": example("paper-ex2-iso"), "online": true}),
+        )
+        .await;
+    let (status, content_type, job) = json_of(created).await;
+    check_response(&spec, "post", "/v1/jobs", status, &content_type, &job);
+    let id = job["id"].as_str().unwrap().to_owned();
+    let mut stream = server.watch(&id, "").await;
+    let parked = server.wait_for_state(&id, &["converged"]).await;
+    check_response(
+        &spec,
+        "get",
+        "/v1/jobs/{id}",
+        200,
+        "application/json",
+        &parked,
+    );
+    let (status, content_type, accepted) = json_of(
+        server
+            .put_load(&id, &json!({"force": [0.1, 0.0, -3.0]}))
+            .await,
+    )
+    .await;
+    check_response(
+        &spec,
+        "put",
+        "/v1/jobs/{id}/load",
+        status,
+        &content_type,
+        &accepted,
+    );
+    let mut events = stream.until("converged").await;
+    let (status, content_type, cancelling) =
+        json_of(server.delete(&format!("/v1/jobs/{id}")).await).await;
+    check_response(
+        &spec,
+        "delete",
+        "/v1/jobs/{id}",
+        status,
+        &content_type,
+        &cancelling,
+    );
+    events.extend(stream.collect_all().await);
+    let event_schemas = &spec["paths"]["/v1/jobs/{id}/events"]["get"]["responses"]["200"]["content"]
+        ["text/event-stream"]["x-events"];
+    let mut names = BTreeSet::new();
+    for event in &events {
+        let schema = &event_schemas[&event.event];
+        assert!(
+            schema.is_object(),
+            "event `{}` is not in the spec",
+            event.event
+        );
+        check(
+            &spec,
+            schema,
+            &event.data,
+            &format!("event {}", event.event),
+        );
+        names.insert(event.event.clone());
+    }
+    for name in ["snapshot", "load", "progress", "converged", "done"] {
+        assert!(names.contains(name), "saw a `{name}` event");
+    }
+    let finished = server.get_json(&format!("/v1/jobs/{id}")).await;
+    check_response(
+        &spec,
+        "get",
+        "/v1/jobs/{id}",
+        200,
+        "application/json",
+        &finished,
+    );
+
+    let errors = [
+        server.post_json("/v1/solve", &json!({"problem": {}})).await,
+        server.get("/v1/jobs/nope").await,
+        server.get("/nowhere").await,
+        server
+            .put_load(&id, &json!({"force": [0.0, 0.0, 1.0]}))
+            .await,
+        server
+            .client
+            .get(server.url("/v1/jobs"))
+            .send()
+            .await
+            .unwrap(),
+        server
+            .client
+            .post(server.url("/v1/solve"))
+            .body("{")
+            .header("content-type", "application/json")
+            .send()
+            .await
+            .unwrap(),
+    ];
+    for response in errors {
+        let (status, content_type, problem) = json_of(response).await;
+        assert_eq!(content_type, "application/problem+json");
+        let schema = &spec["components"]["schemas"]["ProblemDetails"];
+        check(&spec, schema, &problem, &format!("a {status} problem"));
+    }
+    for path in ["/healthz", "/readyz"] {
+        let body = server.get_json(path).await;
+        check_response(&spec, "get", path, 200, "application/json", &body);
+    }
+    server.stop().await;
+}
