@@ -35,7 +35,7 @@ enum Engine {
 enum Segment {
     Finished(Solution),
     /// An online job converged: here is its EP, to resume with a new load, and its answer.
-    Parked(Ep, Solution),
+    Parked(Box<Ep>, Solution),
 }
 
 /// Runs a job to its end in the background.
@@ -98,7 +98,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
             Wake::Idle => return Outcome::Finished(answer),
         };
         last_answer = Some(answer);
-        engine = Engine::Resumed(ep);
+        engine = Engine::Resumed(*ep);
     }
 }
 
@@ -164,7 +164,7 @@ fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
             return Ok(Segment::Finished(solution));
         }
         if job.park() {
-            return Ok(Segment::Parked(ep, solution));
+            return Ok(Segment::Parked(Box::new(ep), solution));
         }
         // A new load arrived while converging: evolve on under it.
     }
