@@ -679,6 +679,15 @@ async fn a_client_that_disconnects_mid_stream_leaves_no_stream_behind() {
         streams.push(stream);
     }
     assert_eq!(server.metric("grasp_force_open_streams").await, 3.0);
+    // A parked job's streams are idle: they carry keep-alive comments.
+    let idle = &mut streams[0];
+    tokio::time::timeout(PATIENCE, async {
+        while idle.comments == 0 {
+            idle.pump().await;
+        }
+    })
+    .await
+    .expect("a keep-alive comment on an idle stream");
     drop(streams);
     let deadline = tokio::time::Instant::now() + PATIENCE;
     while server.metric("grasp_force_open_streams").await > 0.0 {

@@ -28,6 +28,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
 
+use axum::serve::ListenerExt;
 use tokio::net::TcpListener;
 use tracing::{info, warn};
 
@@ -177,6 +178,13 @@ pub async fn serve(
     let app = App::new(config);
     tokio::spawn(sweep_finished_jobs(app.clone()));
     tokio::spawn(drain_on(shutdown, app.clone()));
+    // Small writes (responses, one SSE event each) go out at once rather than waiting
+    // on Nagle's algorithm for the previous one's acknowledgement.
+    let listener = listener.tap_io(|stream| {
+        if let Err(error) = stream.set_nodelay(true) {
+            tracing::debug!(%error, "cannot set TCP_NODELAY");
+        }
+    });
     let server = axum::serve(listener, routes::router(app.clone()))
         .with_graceful_shutdown(app.shutdown.draining().clone().cancelled_owned());
     let give_up = async {

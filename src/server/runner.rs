@@ -194,3 +194,16 @@ const _: fn() = || {
     fn assert_send<T: Send + 'static>() {}
     assert_send::<Ep>();
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_solver_panic_becomes_the_jobs_failure_message() {
+        let joined =
+            tokio::task::spawn_blocking(|| -> u32 { panic!("singular grasp matrix") }).await;
+        let message = panic_message(joined.expect_err("the task panicked"));
+        assert_eq!(message, "the solver panicked: singular grasp matrix");
+    }
+}

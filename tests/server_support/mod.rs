@@ -235,6 +235,21 @@ impl EventStream {
         }
     }
 
+    /// Reads one more chunk of the body (to observe comments on an idle stream).
+    pub async fn pump(&mut self) {
+        if let Some(Ok(chunk)) = self.body.next().await {
+            self.buffer.push_str(&String::from_utf8_lossy(&chunk));
+            let blocks: Vec<String> = std::iter::from_fn(|| {
+                let end = self.buffer.find("\n\n")?;
+                Some(self.buffer.drain(..end + 2).collect())
+            })
+            .collect();
+            for block in blocks {
+                let _ = self.parse(&block);
+            }
+        }
+    }
+
     fn parse(&mut self, block: &str) -> Option<SseEvent> {
         let (mut id, mut event, mut data) = (None, String::from("message"), String::new());
         let mut fields = 0;
