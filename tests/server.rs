@@ -260,15 +260,91 @@ async fn an_online_job_reconverges_on_a_new_load_for_every_watcher_and_cancels()
 async fn a_running_job_is_cancelled_within_a_generation() {
     let server = TestServer::start().await;
     let id = server
-        .create_job(&json!({"problem": example("paper-ex2-ortho"), "online": true}))
+        .create_job(&json!({"problem": large_problem(48)}))
         .await;
+    let deadline = tokio::time::Instant::now() + PATIENCE;
+    loop {
+        let view = server.get_json(&format!("/v1/jobs/{id}")).await;
+        if view["generation"].as_u64().unwrap() >= 1 || view["state"] != "queued" {
+            break;
+        }
+        assert!(tokio::time::Instant::now() < deadline, "the job starts");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
     let response = server.delete(&format!("/v1/jobs/{id}")).await;
+    if response.status() == 409 {
+        eprintln!("the job finished before it could be cancelled; nothing to check");
+        return server.stop().await;
+    }
     assert_eq!(response.status(), 202);
+    let asked: Value = response.json().await.unwrap();
     let view = server.wait_for_state(&id, &["cancelled"]).await;
-    assert!(
-        view["solution"].is_null() || view["solution"]["status"] == "cancelled",
-        "{view}"
+    assert_eq!(view["solution"]["status"], "cancelled", "{view}");
+    let (at_cancel, last) = (
+        asked["generation"].as_u64().unwrap(),
+        view["generation"].as_u64().unwrap(),
     );
+    assert!(
+        last <= at_cancel + 1,
+        "stopped within one generation: {at_cancel} then {last}"
+    );
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_parked_online_job_finishes_after_its_idle_timeout() {
+    let config = grasp_force::server::Config {
+        online_idle_timeout: Duration::from_millis(300),
+        ..test_config()
+    };
+    let server = TestServer::with_config(config).await;
+    let id = server
+        .create_job(&json!({"problem": example("paper-ex2-iso"), "online": true}))
+        .await;
+    let mut stream = server.watch(&id, "").await;
+    let events = stream.collect_all().await;
+    let done = events.last().unwrap();
+    assert_eq!(done.event, "done");
+    assert_eq!(done.data["state"], "done");
+    assert_eq!(done.data["solution"]["status"], "converged");
+    assert!(
+        events
+            .iter()
+            .any(|event| event.event == "converged" || event.event == "snapshot")
+    );
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn streams_past_the_per_job_limit_get_503() {
+    let config = grasp_force::server::Config {
+        streams_per_job: 1,
+        ..test_config()
+    };
+    let server = TestServer::with_config(config).await;
+    let id = server
+        .create_job(&json!({"problem": example("paper-ex1-iso"), "online": true}))
+        .await;
+    let mut first = server.watch(&id, "").await;
+    assert_eq!(first.next().await.unwrap().event, "snapshot");
+    let refused = server.get(&format!("/v1/jobs/{id}/events")).await;
+    assert_eq!(refused.status(), 503);
+    assert_eq!(refused.headers()["retry-after"], "1");
+    let problem: Value = refused.json().await.unwrap();
+    assert_eq!(problem["type"], "urn:grasp-force:problem:too-many-streams");
+    drop(first);
+    let deadline = tokio::time::Instant::now() + PATIENCE;
+    while server.metric("grasp_force_open_streams").await > 0.0 {
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "the place is given back"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let mut again = server.watch(&id, "").await;
+    assert_eq!(again.next().await.unwrap().event, "snapshot");
+    drop(again);
+    let _ = server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
 }
 
