@@ -59,7 +59,8 @@ paths:
         or `ep`). With `online: true` the job stays alive after it converges, parked
         without using CPU, until a new load arrives (`PUT .../load`), it is cancelled, or
         the server's idle timeout passes. A job's `time_limit_ms` and `max_generations`
-        are capped by the server and count over the job's whole life.
+        are capped by the server (and set to the cap when absent); the EP counts them from
+        the job's start and again from each new load.
       requestBody:
         required: true
         content:

@@ -81,8 +81,10 @@ async fn solve_ep_reaches_the_certified_optima() {
     server.stop().await;
 }
 
-/// Progress events' generations increase and their best norm never grows (within one
-/// load version); ids increase.
+/// Progress events' generations increase and their best energy never grows (within one
+/// load version); ids increase. The energy, not `best_norm`, is what an elitist EP keeps
+/// monotone: `best_norm` is the norm of the lowest-energy string, which rises when an
+/// infeasible string of small norm gives way to a feasible one.
 fn assert_well_ordered(events: &[SseEvent]) {
     let mut last_id = 0;
     let mut last: Option<(u64, u64, f64)> = None;
@@ -98,17 +100,17 @@ fn assert_well_ordered(events: &[SseEvent]) {
         }
         let version = event.data["load_version"].as_u64().unwrap();
         let generation = event.data["generation"].as_u64().unwrap();
-        let norm = event.data["best_norm"].as_f64().unwrap();
-        if let Some((last_version, last_generation, last_norm)) = last
+        let energy = event.data["best_energy"].as_f64().unwrap();
+        if let Some((last_version, last_generation, last_energy)) = last
             && last_version == version
         {
             assert!(generation > last_generation, "generations increase");
             assert!(
-                norm <= last_norm * (1.0 + 1e-12),
-                "best norm {norm} after {last_norm}"
+                energy <= last_energy * (1.0 + 1e-12),
+                "best energy {energy} after {last_energy}"
             );
         }
-        last = Some((version, generation, norm));
+        last = Some((version, generation, energy));
     }
 }
 

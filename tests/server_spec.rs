@@ -225,7 +225,21 @@ async fn real_responses_match_the_spec_schemas() {
         &content_type,
         &accepted,
     );
-    let mut events = stream.until("converged").await;
+    // The stream opened before the first convergence: read on to the new load's.
+    let mut events = Vec::new();
+    while !events
+        .last()
+        .is_some_and(|event: &server_support::SseEvent| {
+            event.event == "converged" && event.data["load_version"] == 1
+        })
+    {
+        events.push(
+            stream
+                .next()
+                .await
+                .expect("the stream goes on until the job ends"),
+        );
+    }
     let (status, content_type, cancelling) =
         json_of(server.delete(&format!("/v1/jobs/{id}")).await).await;
     check_response(

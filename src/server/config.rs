@@ -61,7 +61,9 @@ pub struct Limits {
     pub max_generations: u64,
     /// Wall time of one EP solve on `/v1/solve`: its `time_limit_ms` is capped to this.
     pub solve_time_limit: Duration,
-    /// Wall time of one job over its whole life: its `time_limit_ms` is capped to this.
+    /// Wall time of a job's EP run: its `time_limit_ms` is capped to this. The EP counts
+    /// its limits from the start and again from each new load, so an online job's life is
+    /// bounded by its idle timeout, not by this.
     pub job_time_limit: Duration,
 }
 

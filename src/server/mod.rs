@@ -68,7 +68,8 @@ pub struct ServeArgs {
     /// Cap on the wall time of one EP solve on /v1/solve, in milliseconds.
     #[arg(long, env = "GRASP_FORCE_SOLVE_TIME_LIMIT_MS", default_value_t = config::DEFAULT_SOLVE_TIME_LIMIT_MS)]
     pub solve_time_limit_ms: u64,
-    /// Cap on the wall time of one job over its whole life, in milliseconds.
+    /// Cap on the wall time of a job's EP run, in milliseconds; the EP counts it from the
+    /// job's start and again from each new load.
     #[arg(long, env = "GRASP_FORCE_JOB_TIME_LIMIT_MS", default_value_t = config::DEFAULT_JOB_TIME_LIMIT_MS)]
     pub job_time_limit_ms: u64,
     /// Jobs alive at once (queued, running or parked online).
