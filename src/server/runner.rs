@@ -40,7 +40,8 @@ enum Segment {
 
 /// Runs a job to its end in the background.
 pub fn spawn(jobs: Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, idle: Duration) {
-    let span = info_span!("job", id = %job.id, online = job.online);
+    // A root span: the job outlives the request that created it.
+    let span = info_span!(parent: None, "job", id = %job.id, online = job.online);
     tokio::spawn(
         async move {
             info!("job admitted");
