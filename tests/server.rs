@@ -761,7 +761,7 @@ async fn a_client_that_disconnects_mid_stream_leaves_no_stream_behind() {
     let idle = &mut streams[0];
     tokio::time::timeout(PATIENCE, async {
         while idle.comments == 0 {
-            idle.pump().await;
+            assert!(idle.pump().await, "the stream of a parked job stays open");
         }
     })
     .await

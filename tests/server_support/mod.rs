@@ -235,9 +235,13 @@ impl EventStream {
         }
     }
 
-    /// Reads one more chunk of the body (to observe comments on an idle stream).
-    pub async fn pump(&mut self) {
-        if let Some(Ok(chunk)) = self.body.next().await {
+    /// Reads one more chunk of the body (to observe comments on an idle stream); false
+    /// once the stream has ended.
+    pub async fn pump(&mut self) -> bool {
+        let Some(Ok(chunk)) = self.body.next().await else {
+            return false;
+        };
+        {
             self.buffer.push_str(&String::from_utf8_lossy(&chunk));
             let blocks: Vec<String> = std::iter::from_fn(|| {
                 let end = self.buffer.find("\n\n")?;
@@ -248,6 +252,7 @@ impl EventStream {
                 let _ = self.parse(&block);
             }
         }
+        true
     }
 
     fn parse(&mut self, block: &str) -> Option<SseEvent> {
