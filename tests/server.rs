@@ -81,19 +81,21 @@ async fn solve_ep_reaches_the_certified_optima() {
     server.stop().await;
 }
 
-/// Progress events' generations increase and their best energy never grows (within one
-/// load version); ids increase. The energy, not `best_norm`, is what an elitist EP keeps
-/// monotone: `best_norm` is the norm of the lowest-energy string, which rises when an
-/// infeasible string of small norm gives way to a feasible one.
+/// Ids increase, and within one load version progress generations increase and the best
+/// energy falls, but for at most one rise: the null-space EP re-anchors once per run,
+/// re-scoring its population, and is elitist otherwise. (Neither `best_norm` nor the
+/// energy is strictly monotone: `best_norm` is the norm of the lowest-energy string,
+/// which rises when an infeasible string of small norm gives way to a feasible one.)
 fn assert_well_ordered(events: &[SseEvent]) {
     let mut last_id = 0;
     let mut last: Option<(u64, u64, f64)> = None;
+    let mut rises = 0;
     for event in events {
         let id = event.id.expect("every event has an id");
         assert!(id > last_id, "ids increase: {id} after {last_id}");
         last_id = id;
         if event.event == "load" {
-            last = None;
+            (last, rises) = (None, 0);
         }
         if event.event != "progress" {
             continue;
@@ -105,9 +107,12 @@ fn assert_well_ordered(events: &[SseEvent]) {
             && last_version == version
         {
             assert!(generation > last_generation, "generations increase");
+            if energy > last_energy + 1e-12 * last_energy.abs() {
+                rises += 1;
+            }
             assert!(
-                energy <= last_energy * (1.0 + 1e-12),
-                "best energy {energy} after {last_energy}"
+                rises <= 1,
+                "best energy rose again: {energy} after {last_energy}"
             );
         }
         last = Some((version, generation, energy));

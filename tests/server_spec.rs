@@ -201,8 +201,8 @@ async fn real_responses_match_the_spec_schemas() {
     let (status, content_type, job) = json_of(created).await;
     check_response(&spec, "post", "/v1/jobs", status, &content_type, &job);
     let id = job["id"].as_str().unwrap().to_owned();
-    let mut stream = server.watch(&id, "").await;
     let parked = server.wait_for_state(&id, &["converged"]).await;
+    let mut stream = server.watch(&id, "").await;
     check_response(
         &spec,
         "get",
@@ -225,7 +225,7 @@ async fn real_responses_match_the_spec_schemas() {
         &content_type,
         &accepted,
     );
-    // The stream opened before the first convergence: read on to the new load's.
+    // Read on to the new load's convergence.
     let mut events = Vec::new();
     while !events
         .last()

@@ -29,11 +29,14 @@ pub struct TestServer {
     task: Option<JoinHandle<std::io::Result<()>>>,
 }
 
-/// A configuration suited to tests: short keep-alive and grace, a few workers.
+/// A configuration suited to tests: short keep-alive and grace, a few workers, and a
+/// deep event buffer so that a test busy elsewhere does not make its own watcher skip
+/// events (a real client that falls behind does, and is told).
 pub fn test_config() -> Config {
     Config {
         workers: 2,
         queue: 8,
+        stream_buffer: 1 << 16,
         keep_alive: Duration::from_secs(1),
         shutdown_grace: Duration::from_secs(10),
         ..Config::default()
