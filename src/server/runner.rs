@@ -28,7 +28,7 @@ const BEST_INTERVAL: Duration = Duration::from_millis(250);
 /// A job's EP: not yet built, or built and resumable.
 enum Engine {
     Fresh(Problem, SolverConfig),
-    Resumed(Ep),
+    Resumed(Box<Ep>),
 }
 
 /// How a stretch of evolution on the blocking pool ended.
@@ -99,7 +99,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
             Wake::Idle => return Outcome::Finished(answer),
         };
         last_answer = Some(answer);
-        engine = Engine::Resumed(*ep);
+        engine = Engine::Resumed(ep);
     }
 }
 
@@ -135,7 +135,7 @@ async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
 /// job converges with no new load waiting.
 fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
     let mut ep = match engine {
-        Engine::Fresh(problem, config) => Ep::new(&problem, &config)?,
+        Engine::Fresh(problem, config) => Box::new(Ep::new(&problem, &config)?),
         Engine::Resumed(ep) => ep,
     };
     let mut best_refreshed = Instant::now();
@@ -165,7 +165,7 @@ fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
             return Ok(Segment::Finished(solution));
         }
         if job.park() {
-            return Ok(Segment::Parked(Box::new(ep), solution));
+            return Ok(Segment::Parked(ep, solution));
         }
         // A new load arrived while converging: evolve on under it.
     }
