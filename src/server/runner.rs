@@ -27,7 +27,7 @@ const BEST_INTERVAL: Duration = Duration::from_millis(250);
 
 /// A job's EP: not yet built, or built and resumable.
 enum Engine {
-    Fresh(Problem, SolverConfig),
+    Fresh(Box<(Problem, SolverConfig)>),
     Resumed(Box<Ep>),
 }
 
@@ -60,7 +60,7 @@ pub fn spawn(jobs: Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, i
 
 async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Duration) -> Outcome {
     let mut ticket = ticket;
-    let mut engine = Engine::Fresh(job.problem.clone(), job.config.clone());
+    let mut engine = Engine::Fresh(Box::new((job.problem.clone(), job.config.clone())));
     // The answer of the last convergence: what a parked job returns when it ends.
     let mut last_answer: Option<Solution> = None;
     loop {
@@ -135,7 +135,7 @@ async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
 /// job converges with no new load waiting.
 fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
     let mut ep = match engine {
-        Engine::Fresh(problem, config) => Box::new(Ep::new(&problem, &config)?),
+        Engine::Fresh(fresh) => Box::new(Ep::new(&fresh.0, &fresh.1)?),
         Engine::Resumed(ep) => ep,
     };
     let mut best_refreshed = Instant::now();
