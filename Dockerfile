@@ -7,7 +7,7 @@ WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 RUN mkdir -p src benches examples \
     && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
-    && for bench in exact ep; do echo 'fn main() {}' > "benches/$bench.rs"; done \
+    && for bench in exact ep server; do echo 'fn main() {}' > "benches/$bench.rs"; done \
     && cargo fetch --locked
 COPY src ./src
 COPY api ./api
