@@ -216,6 +216,17 @@ fn row(label: &str, runs: &[Run]) -> Summary {
     summary
 }
 
+/// `EP_TABLE_ONLY=dual,cmaes` keeps only the rows whose solver name contains one of the
+/// words (case-insensitive), to measure one change quickly.
+fn chosen(name: &str) -> bool {
+    match std::env::var("EP_TABLE_ONLY") {
+        Ok(words) => words
+            .split(',')
+            .any(|word| name.to_lowercase().contains(&word.to_lowercase())),
+        Err(_) => true,
+    }
+}
+
 fn main() {
     let sizes: Vec<usize> = std::env::args()
         .nth(1)
@@ -239,7 +250,7 @@ fn main() {
                 solution.norm
             })
             .collect();
-        let mut ours = None;
+        let mut ours = Vec::new();
         let configurations: &[(&str, Encoding, StepSize)] = &[
             ("EP normal, eq. 11", Encoding::Normal, StepSize::Fitness),
             (
@@ -248,12 +259,20 @@ fn main() {
                 StepSize::Fitness,
             ),
             (
-                "EP null_space, self-adaptive (default)",
+                "EP null_space, self-adaptive",
                 Encoding::NullSpace,
+                StepSize::SelfAdaptive,
+            ),
+            (
+                "EP dual, CMA-ES core",
+                Encoding::Dual,
                 StepSize::SelfAdaptive,
             ),
         ];
         for &(name, encoding, step) in configurations {
+            if !chosen(name) {
+                continue;
+            }
             let runs: Vec<Run> = problems
                 .iter()
                 .zip(&optima)
@@ -263,8 +282,11 @@ fn main() {
                 .collect();
             let summary = row(&format!("{label} | {name}"), &runs);
             if step == StepSize::SelfAdaptive {
-                ours = Some(summary);
+                ours.push(summary);
             }
+        }
+        if !chosen("CMA-ES (cmaes crate)") {
+            continue;
         }
         let runs: Vec<Run> = problems
             .iter()
@@ -274,17 +296,20 @@ fn main() {
             })
             .collect();
         let baseline = row(&format!("{label} | CMA-ES (cmaes crate), penalty"), &runs);
-        if let Some(ours) = ours {
+        if let [null_space, dual] = &ours[..] {
             ratios.push((
                 label,
-                ours.median_ms_to_target / baseline.median_ms_to_target,
+                null_space.median_ms_to_target / baseline.median_ms_to_target,
+                dual.median_ms_to_target / baseline.median_ms_to_target,
             ));
         }
     }
     println!();
-    println!("| cases | time to 1e-4, EP null_space / CMA-ES (medians) |");
-    println!("|---|---|");
-    for (label, ratio) in ratios {
-        println!("| {label} | {ratio:.2} |");
+    println!(
+        "| cases | time to 1e-4, EP null_space / CMA-ES (medians) | EP dual / CMA-ES (medians) |"
+    );
+    println!("|---|---|---|");
+    for (label, null_space, dual) in ratios {
+        println!("| {label} | {null_space:.2} | {dual:.2} |");
     }
 }

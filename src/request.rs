@@ -51,6 +51,9 @@ pub enum Encoding {
     /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
     #[default]
     NullSpace,
+    /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
+    /// whatever the number of contacts); forces are the cone projections they induce.
+    Dual,
 }
 
 /// How the EP sets the deviation of its Gaussian mutation.

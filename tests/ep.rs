@@ -57,7 +57,7 @@ fn assert_feasible_answer(problem: &Problem, solution: &Solution, label: &str) {
 #[test]
 fn same_seed_same_answer_bit_for_bit_and_seeds_matter() {
     let problem = paper_example("paper-ex2-iso");
-    for encoding in [Encoding::NullSpace, Encoding::Normal] {
+    for encoding in [Encoding::NullSpace, Encoding::Normal, Encoding::Dual] {
         let run = |seed| ep::solve(&problem, &config(encoding, seed, 300)).unwrap();
         let (first, second, other) = (run(7), run(7), run(8));
         assert_eq!(first.contacts, second.contacts, "{encoding:?}");
@@ -102,6 +102,83 @@ fn null_space_reaches_the_certified_optimum_on_random_feasible_grasps() {
     for (seed, contacts) in [(11, 3), (12, 4), (13, 5), (15, 3), (16, 4), (17, 5)] {
         assert_null_space_reaches_optimum(seed, contacts);
     }
+}
+
+#[test]
+fn dual_reaches_the_certified_optimum_on_the_paper_examples() {
+    for name in PAPER_EXAMPLES {
+        let problem = paper_example(name);
+        let solution = ep::solve(&problem, &config(Encoding::Dual, 1, 1500)).unwrap();
+        assert_feasible_answer(&problem, &solution, name);
+        let gap = solution.optimum.unwrap().gap;
+        assert!(gap <= 1e-4, "{name}: gap {gap}");
+        assert_eq!(solution.encoding, Some(Encoding::Dual));
+    }
+}
+
+#[test]
+fn dual_reaches_the_certified_optimum_on_random_grasps_of_6_and_8_contacts() {
+    // The sizes where the null-space encoding does not reliably reach 1e-3 (the grasp of
+    // seed 14 included); the dual encoding's strings stay 6 + K numbers long.
+    for (seed, contacts) in [(14, 6), (21, 6), (22, 8), (23, 8)] {
+        let problem = random_feasible_grasp(seed, contacts, MIXED);
+        let solution = ep::solve(&problem, &config(Encoding::Dual, 3, 3000)).unwrap();
+        let label = format!("dual, {contacts} contacts, grasp seed {seed}");
+        assert_feasible_answer(&problem, &solution, &label);
+        let gap = solution.optimum.unwrap().gap;
+        assert!(gap <= 1e-3, "{label}: gap {gap}");
+    }
+}
+
+#[test]
+fn dual_warm_start_reconverges_faster_than_a_cold_start() {
+    let problem = random_feasible_grasp(22, 8, MIXED);
+    let config = config(Encoding::Dual, 5, 3000);
+    let moved = problem.load().force() * 1.01;
+    let new_load = Load::from_input(
+        &LoadInput {
+            force: moved.iter().copied().collect(),
+            ..problem.load().to_input()
+        },
+        "load",
+    )
+    .unwrap();
+    let moved_problem = problem.with_load(new_load);
+    let optimum = exact::solve(&moved_problem, Objective::Total, FrictionModel::Cone)
+        .unwrap()
+        .norm;
+    let generations_to_optimum = |ep: &mut Ep| {
+        let start = ep.generation();
+        while ep.generation() - start < 3000 {
+            if ep
+                .best_feasible()
+                .is_some_and(|best| best.norm <= optimum * (1.0 + 1e-4))
+            {
+                break;
+            }
+            ep.step();
+        }
+        ep.generation() - start
+    };
+    let mut warm = Ep::new(&problem, &config).unwrap();
+    while warm.stop_reason().is_none() {
+        warm.step();
+    }
+    warm.set_load(new_load);
+    assert_eq!(warm.stop_reason(), None);
+    let warm_generations = generations_to_optimum(&mut warm);
+    let mut cold = Ep::new(&moved_problem, &config).unwrap();
+    let cold_generations = generations_to_optimum(&mut cold);
+    assert!(
+        cold_generations < 3000,
+        "the cold start reaches the optimum"
+    );
+    assert!(
+        warm_generations < cold_generations,
+        "warm {warm_generations} vs cold {cold_generations}"
+    );
+    let warm_solution = warm.solution(Status::Converged).unwrap();
+    assert_feasible_answer(warm.problem(), &warm_solution, "dual warm start");
 }
 
 #[test]

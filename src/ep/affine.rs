@@ -194,13 +194,14 @@ impl Evaluator {
         let units = Units::of(problem);
         let grasp = scaled_grasp_matrix(problem, units);
         let (direction, offset_of_wrench) = match encoding {
-            Encoding::NullSpace => null_space_encoding(&grasp),
+            // The dual encoding corrects and checks its forces in null-space coordinates.
+            Encoding::NullSpace | Encoding::Dual => null_space_encoding(&grasp),
             Encoding::Normal => normal_encoding(&grasp),
         };
         let (torque_rows, raw_bounds) = scaled_torque_rows(problem);
         let cone_penalty = match encoding {
             Encoding::Normal => ConePenalty::Quadratic,
-            Encoding::NullSpace => ConePenalty::Excess,
+            Encoding::NullSpace | Encoding::Dual => ConePenalty::Excess,
         };
         let basis = Basis {
             grasp,
@@ -244,6 +245,53 @@ impl Evaluator {
 
     pub fn contacts(&self) -> usize {
         self.inverse_mu.len()
+    }
+
+    /// What the dual encoding is built from.
+    pub fn dual_parts(&self) -> DualParts<'_> {
+        DualParts {
+            grasp: &self.basis.grasp,
+            torque_rows: &self.basis.torque_rows,
+            torque_bounds: self
+                .torque_bounds
+                .iter()
+                .map(|bounds| (bounds.lower, bounds.upper))
+                .collect(),
+            inverse_mu: &self.inverse_mu,
+        }
+    }
+
+    /// The balancing wrench of `load` in this evaluator's scaled units.
+    pub fn scaled_wrench(&self, load: &Load) -> [f64; 6] {
+        let raw = load.balancing_wrench();
+        let mut wrench = [0.0; 6];
+        for row in 0..6 {
+            let length = if row < 3 { 1.0 } else { self.units.length };
+            wrench[row] = raw[row] / (self.units.force * length);
+        }
+        wrench
+    }
+
+    /// The null-space string whose forces are closest to `forces` (3n, scaled):
+    /// `z = N^T (r - G^+ w)`, so that its forces are `r - G^+ (G r - w)`, the nearest
+    /// balanced forces. Only for the null-space map (orthonormal `N`). Allocates nothing.
+    pub fn null_coordinates(&self, forces: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        if self.forces.columns == 0 {
+            return;
+        }
+        for ((row, force), offset) in self
+            .forces
+            .matrix
+            .chunks_exact(self.forces.columns)
+            .zip(forces)
+            .zip(&self.forces.offset)
+        {
+            let difference = force - offset;
+            for (value, entry) in out.iter_mut().zip(row) {
+                *value += entry * difference;
+            }
+        }
     }
 
     /// Rebuilds the load-dependent offsets. The force unit stays the one the grasp was
@@ -381,6 +429,16 @@ impl Evaluator {
                 && unbalanced <= EQUILIBRIUM_SLACK,
         }
     }
+}
+
+/// The scaled grasp matrix `G` (6 x 3n), the scaled torque rows (K x 3n, unit rows),
+/// their scaled bounds `(lower, upper)` under the evaluator's force unit, and
+/// `(1/mu_1, 1/mu_2)` per contact.
+pub struct DualParts<'a> {
+    pub grasp: &'a DMatrix<f64>,
+    pub torque_rows: &'a DMatrix<f64>,
+    pub torque_bounds: Vec<(f64, f64)>,
+    pub inverse_mu: &'a [[f64; 2]],
 }
 
 /// A strictly feasible string with its forces and torques, from which infeasible

@@ -28,6 +28,7 @@
 
 pub mod affine;
 pub mod convergence;
+pub mod dual;
 pub mod mutation;
 pub mod population;
 pub mod repair;
@@ -43,7 +44,8 @@ use serde::{Deserialize, Serialize};
 
 use self::affine::{Anchor, Evaluator, Score};
 use self::convergence::History;
-use self::mutation::{Mutation, Shape};
+use self::dual::DualEvaluator;
+use self::mutation::{Cma, Mutation, Shape};
 use self::population::Population;
 pub use self::settings::EpSettings;
 use crate::error::SolveError;
@@ -131,7 +133,50 @@ pub struct Ep {
     search_generations: u64,
     /// The exact solver's answer for the current load, computed when first needed.
     reference: RefCell<Option<Solution>>,
+    /// The dual encoding's state; `None` for the other encodings.
+    dual: Option<Dual>,
 }
+
+/// The dual encoding's state (see [`dual`]): its evaluator, the CMA-ES that moves its
+/// strings, and what the last generation's best string means in forces.
+#[derive(Debug, Clone)]
+struct Dual {
+    evaluator: DualEvaluator,
+    cma: Cma,
+    /// The initial CMA step size, for restarts.
+    initial_sigma: f64,
+    /// Scratch: a null-space string (the correction of a dual string's forces).
+    corrected: Vec<f64>,
+    /// `||r||`, `||r_n||` and the residual of the best string's (uncorrected) forces.
+    best_norm: f64,
+    best_normal_norm: f64,
+    best_violation: f64,
+    /// The best energy so far, and the generation that last improved it by more than
+    /// round-off.
+    best_energy: f64,
+    last_improvement: u64,
+    /// The margin that gave the latest anchor: where a new load's search starts.
+    anchor_margin: f64,
+}
+
+/// The dual encoding first shrinks every cone and torque box by this much (scaled) so
+/// that its corrected forces land strictly inside: the anchor...
+const DUAL_MARGIN: f64 = 1e-3;
+/// ...and, when the CMA-ES converges (step size below `DUAL_STALL` of the mean's size)
+/// or runs away (mean beyond `DUAL_RUNAWAY` initial step sizes: the shrunk problem may
+/// have no solution on a thin grasp) or `DUAL_ANCHOR_SEARCH` generations pass without an
+/// anchor, shrinks the margin by this factor and restarts, down to this floor, below which
+/// it gives up the anchor and keeps the true problem.
+const DUAL_MARGIN_FACTOR: f64 = 0.1;
+const DUAL_MARGIN_FLOOR: f64 = 1e-9;
+const DUAL_STALL: f64 = 1e-10;
+const DUAL_RUNAWAY: f64 = 1e4;
+const DUAL_ANCHOR_SEARCH: u64 = 2000;
+/// The CMA step size (relative to the mean's size) below which the dual run has
+/// converged: the energy cannot resolve smaller steps.
+const DUAL_SIGMA_TOLERANCE: f64 = 1e-13;
+const DUAL_STALL_GENERATIONS: u64 = 200;
+const DUAL_ROUND_OFF: f64 = 1e-15;
 
 impl Ep {
     /// Validates the settings, builds the encoding and evaluates the initial population.
@@ -144,7 +189,33 @@ impl Ep {
             config.objective,
             settings.weights,
         );
-        let dimension = evaluator.dimension();
+        let dual = (settings.encoding == Encoding::Dual).then(|| {
+            let mut dual = DualEvaluator::new(
+                &evaluator,
+                evaluator.scaled_wrench(problem.load()),
+                config.objective,
+            );
+            dual.set_margin(DUAL_MARGIN);
+            let start = dual.least_norm_multipliers();
+            let size = start.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let sigma = settings.mutation_scale * size.max(1.0);
+            Dual {
+                cma: Cma::new(dual.dimension(), settings.population, &start, sigma),
+                initial_sigma: sigma,
+                corrected: vec![0.0; evaluator.dimension()],
+                evaluator: dual,
+                best_norm: 0.0,
+                best_normal_norm: 0.0,
+                best_violation: 0.0,
+                best_energy: f64::INFINITY,
+                last_improvement: 0,
+                anchor_margin: DUAL_MARGIN,
+            }
+        });
+        let feasible_dimension = evaluator.dimension();
+        let dimension = dual
+            .as_ref()
+            .map_or(feasible_dimension, |dual| dual.evaluator.dimension());
         let mut ep = Ep {
             problem: problem.clone(),
             config: config.clone(),
@@ -159,7 +230,7 @@ impl Ep {
             rng: ChaCha8Rng::seed_from_u64(settings.seed),
             history: History::default(),
             feasible: Feasible {
-                string: vec![0.0; dimension],
+                string: vec![0.0; feasible_dimension],
                 score: Score::default(),
                 seen: false,
             },
@@ -178,6 +249,7 @@ impl Ep {
             search_generations: 0,
             evaluator,
             settings,
+            dual,
         };
         ep.initialise();
         Ok(ep)
@@ -198,16 +270,28 @@ impl Ep {
         for index in 0..self.settings.population {
             let rng = &mut self.rng;
             let encoding = self.settings.encoding;
+            let dual = self.dual.as_ref();
             self.population.push_with(sigma, |string| {
-                for value in string.iter_mut() {
+                for (coordinate, value) in string.iter_mut().enumerate() {
                     let unit: f64 = rng.random();
-                    *value = match encoding {
+                    *value = match (encoding, dual) {
+                        // Multipliers around the least-norm balancing forces' (the CMA
+                        // mean); the first string is those multipliers themselves.
+                        (Encoding::Dual, Some(dual)) => {
+                            let mean = dual.cma.mean[coordinate];
+                            if index == 0 {
+                                mean
+                            } else {
+                                mean + dual.initial_sigma * (2.0 * unit - 1.0)
+                            }
+                        }
+                        (Encoding::Dual, None) => unreachable!("the dual state exists"),
                         // Normal forces: pushing only, so from zero up.
-                        Encoding::Normal => range * unit,
+                        (Encoding::Normal, _) => range * unit,
                         // Internal forces around the least-norm balancing forces; the
                         // first string is those forces themselves.
-                        Encoding::NullSpace if index == 0 => 0.0,
-                        Encoding::NullSpace => range * (2.0 * unit - 1.0),
+                        (Encoding::NullSpace, _) if index == 0 => 0.0,
+                        (Encoding::NullSpace, _) => range * (2.0 * unit - 1.0),
                     };
                 }
             });
@@ -216,6 +300,9 @@ impl Ep {
         self.population.sort();
         self.mutation
             .record_fitness(self.population.average_fitness());
+        if self.dual.is_some() {
+            self.check_dual();
+        }
     }
 
     /// Scores the string at `index`, counts it, and remembers it if it is the best
@@ -231,6 +318,28 @@ impl Ep {
     /// reach the optimum: a penalty steep enough to be exact makes a narrow valley along
     /// the cone boundaries that isotropic mutation crosses only with tiny steps.
     fn evaluate(&mut self, index: usize) {
+        if let Some(dual) = &mut self.dual {
+            // A dual string's energy is -d(y); its forces are in the cones but not
+            // balanced, so it is never feasible itself (see `check_dual`).
+            let (string, slot) = self.population.string_and_score_mut(index);
+            let energy = dual.evaluator.evaluate(string);
+            let (norm, normal_norm) = force_norms(dual.evaluator.forces());
+            *slot = Score {
+                energy,
+                objective: match self.config.objective {
+                    crate::request::Objective::Total => norm,
+                    crate::request::Objective::Normal => normal_norm,
+                },
+                norm,
+                normal_norm,
+                violation: f64::INFINITY,
+                margin: f64::INFINITY,
+                unbalanced: f64::INFINITY,
+                feasible: false,
+            };
+            self.evaluations += 1;
+            return;
+        }
         let weights = self.settings.weights;
         let (string, slot) = self.population.string_and_score_mut(index);
         let mut score = match (&self.anchor, self.settings.encoding) {
@@ -241,7 +350,8 @@ impl Ep {
                     ..score
                 }
             }
-            (None, Encoding::NullSpace) => {
+            // Dual strings are scored above; this arm is never reached.
+            (None, Encoding::NullSpace | Encoding::Dual) => {
                 // The eq. 9 penalties (the norm term left out) lead every violated
                 // constraint inside at once; the worst signed excess added to them keeps
                 // pushing deeper once none is violated.
@@ -269,6 +379,9 @@ impl Ep {
 
     /// Runs one generation and returns its record.
     pub fn step(&mut self) -> GenerationRecord {
+        if self.dual.is_some() {
+            return self.step_dual();
+        }
         self.generation += 1;
         let previous_best = self.population.score(0).energy;
         let parents = self.settings.population.min(self.population.len());
@@ -338,6 +451,160 @@ impl Ep {
         self.record()
     }
 
+    /// One generation of the dual encoding: `population` offspring of the CMA-ES mean
+    /// join the expanding population (halved at its ceiling, as in sec. 3), the CMA-ES
+    /// learns from their ranks, and the best string and the mean are checked for a
+    /// feasible answer.
+    fn step_dual(&mut self) -> GenerationRecord {
+        self.generation += 1;
+        for offspring in 0..self.settings.population {
+            if self.population.is_full() {
+                self.population.sort();
+                self.population.truncate(self.population.len() / 2);
+            }
+            let Some(dual) = &mut self.dual else {
+                unreachable!("step_dual runs with a dual state")
+            };
+            dual.cma.sample(&mut self.rng, &mut self.child);
+            let child = &self.child;
+            let index = self
+                .population
+                .push_with(0.0, |string| string.copy_from_slice(child));
+            self.evaluate(index);
+            let energy = self.population.score(index).energy;
+            if let Some(dual) = &mut self.dual {
+                dual.cma
+                    .record(offspring, self.population.string(index), energy);
+            }
+        }
+        if let Some(dual) = &mut self.dual {
+            dual.cma.update();
+        }
+        self.population.sort();
+        if let Some(dual) = &mut self.dual {
+            let energy = self.population.score(0).energy;
+            if energy < dual.best_energy - DUAL_ROUND_OFF * energy.abs() {
+                dual.best_energy = energy;
+                dual.last_improvement = self.generation;
+            }
+        }
+        self.check_dual();
+        if self.anchor.is_none() {
+            self.search_generations += 1;
+            let stuck = self.dual.as_ref().is_some_and(|dual| {
+                let size = dual.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
+                // Converged on the shrunk problem without a strictly feasible
+                // correction, or running away: the shrunk problem has no solution and
+                // its dual is unbounded.
+                dual.cma.sigma <= DUAL_STALL * size.max(1.0)
+                    || size > DUAL_RUNAWAY * dual.initial_sigma
+            });
+            if stuck || self.search_generations >= DUAL_ANCHOR_SEARCH {
+                self.shrink_dual_margin();
+            }
+        }
+        self.record()
+    }
+
+    /// Corrects the forces of the best dual string and of the CMA mean onto the balanced
+    /// set (`r - G^+ (G r - w)`, a null-space string), pulls them inside along the ray
+    /// from the anchor if there is one, and keeps the better feasible one. Without an
+    /// anchor, a corrected string strictly inside every cone and limit (the margin's
+    /// doing) becomes the anchor, and the margin is dropped: from then on the ES
+    /// minimises the true problem's dual.
+    fn check_dual(&mut self) {
+        let Some(mut dual) = self.dual.take() else {
+            return;
+        };
+        let mean = std::mem::take(&mut dual.cma.mean);
+        let mut dropped = false;
+        for candidate in 0..2 {
+            let string = if candidate == 0 {
+                self.population.string(0)
+            } else {
+                &mean[..]
+            };
+            dual.evaluator.evaluate(string);
+            if candidate == 0 {
+                let (norm, normal_norm) = force_norms(dual.evaluator.forces());
+                dual.best_norm = norm;
+                dual.best_normal_norm = normal_norm;
+                dual.best_violation = dual.evaluator.residual();
+            }
+            self.evaluator
+                .null_coordinates(dual.evaluator.forces(), &mut dual.corrected);
+            let score = match &self.anchor {
+                Some(anchor) => self.evaluator.pull_inside(anchor, &mut dual.corrected),
+                None => self.evaluator.evaluate(&dual.corrected),
+            };
+            self.evaluations += 1;
+            if score.feasible
+                && (!self.feasible.seen || score.objective < self.feasible.score.objective)
+            {
+                self.feasible.string.copy_from_slice(&dual.corrected);
+                self.feasible.score = score;
+                self.feasible.seen = true;
+                if self.anchor.is_some() {
+                    // Sec. 5's criterion on the minimal forces found: feasible norms.
+                    self.history.push(score.objective);
+                }
+            }
+            if self.anchor.is_none() && score.feasible && score.margin < 0.0 {
+                self.anchor = self.evaluator.anchor(&dual.corrected);
+                if self.anchor.is_some() {
+                    dropped = dual.evaluator.margin() != 0.0;
+                    if dropped {
+                        dual.anchor_margin = dual.evaluator.margin();
+                    }
+                    dual.evaluator.set_margin(0.0);
+                    self.history.clear();
+                }
+            }
+        }
+        dual.cma.mean = mean;
+        self.dual = Some(dual);
+        if dropped {
+            if let Some(dual) = &mut self.dual {
+                dual.best_energy = f64::INFINITY;
+                dual.last_improvement = self.generation;
+            }
+            // The energies of the shrunk problem are not comparable with the true one's.
+            for index in 0..self.population.len() {
+                self.evaluate(index);
+            }
+            self.population.sort();
+        }
+    }
+
+    /// No anchor in `ANCHOR_SEARCH` generations: the shrunk problem may have no solution
+    /// (its dual is then unbounded and the ES runs away). Shrink less, and restart the
+    /// CMA-ES from the least-norm multipliers.
+    fn shrink_dual_margin(&mut self) {
+        let Some(dual) = &mut self.dual else {
+            return;
+        };
+        let margin = dual.evaluator.margin() * DUAL_MARGIN_FACTOR;
+        dual.evaluator.set_margin(if margin < DUAL_MARGIN_FLOOR {
+            0.0
+        } else {
+            margin
+        });
+        let start = if margin < DUAL_MARGIN_FLOOR {
+            // The true problem: its dual is bounded, so any mean is a fine start.
+            dual.cma.mean.clone()
+        } else {
+            dual.evaluator.least_norm_multipliers()
+        };
+        dual.cma.restart(&start, dual.initial_sigma);
+        dual.best_energy = f64::INFINITY;
+        dual.last_improvement = self.generation;
+        self.search_generations = 0;
+        for index in 0..self.population.len() {
+            self.evaluate(index);
+        }
+        self.population.sort();
+    }
+
     /// Takes the best string as the anchor and pulls the whole population inside.
     fn set_anchor(&mut self) {
         self.anchor = self.evaluator.anchor(self.population.string(0));
@@ -357,6 +624,18 @@ impl Ep {
     fn record(&self) -> GenerationRecord {
         let best = self.population.score(0);
         let force = self.evaluator.units.force;
+        if let Some(dual) = &self.dual {
+            return GenerationRecord {
+                generation: self.generation,
+                evaluations: self.evaluations,
+                population: self.population.len(),
+                best_energy: best.energy,
+                best_norm: dual.best_norm * force,
+                best_normal_norm: dual.best_normal_norm * force,
+                violation: dual.best_violation,
+                elapsed_ms: self.started.elapsed().as_secs_f64() * 1e3,
+            };
+        }
         GenerationRecord {
             generation: self.generation,
             evaluations: self.evaluations,
@@ -373,7 +652,16 @@ impl Ep {
     /// count from the latest load (see [`Ep::set_load`]).
     pub fn stop_reason(&self) -> Option<Status> {
         let settings = &self.settings;
-        if self.history.converged() {
+        // The dual run has converged when its step size has collapsed or when its best
+        // energy has not improved beyond round-off for `DUAL_STALL_GENERATIONS`: at the
+        // optimum the energy is flat to round-off and the mean wanders.
+        let collapsed = self.dual.as_ref().is_some_and(|dual| {
+            let size = dual.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
+            self.anchor.is_some()
+                && (dual.cma.sigma <= DUAL_SIGMA_TOLERANCE * size.max(1.0)
+                    || self.generation - dual.last_improvement >= DUAL_STALL_GENERATIONS)
+        });
+        if self.history.converged() || collapsed {
             Some(Status::Converged)
         } else if self.generation - self.segment.generation >= settings.max_generations {
             Some(Status::GenerationLimit)
@@ -408,6 +696,12 @@ impl Ep {
         // The learned shape belongs to the old optimum's neighbourhood, elongated along
         // edges the new optimum may not share.
         self.shape.reset();
+        if let Some(dual) = &mut self.dual {
+            dual.evaluator
+                .set_wrench(self.evaluator.scaled_wrench(&load));
+            dual.last_improvement = self.generation;
+            dual.best_energy = f64::INFINITY;
+        }
         self.reference.replace(None);
         self.feasible.seen = false;
         // The anchor stays if it is still strictly feasible under the new load;
@@ -417,10 +711,25 @@ impl Ep {
             .take()
             .and_then(|anchor| self.evaluator.anchor(&anchor.string));
         self.search_generations = 0;
+        if let Some(dual) = &mut self.dual {
+            // Without a strictly feasible anchor for the new load, shrink again, by the
+            // margin that worked last (the grasp's thickness has not changed much).
+            if self.anchor.is_none() {
+                dual.evaluator.set_margin(dual.anchor_margin);
+            }
+        }
         for index in 0..self.population.len() {
             self.evaluate(index);
         }
         self.population.sort();
+        if let Some(dual) = &mut self.dual {
+            // The curvature of the dual barely changes with the load; its optimum moves.
+            let best = self.population.string(0).to_vec();
+            dual.cma.recentre(&best, shift);
+        }
+        if self.dual.is_some() {
+            self.check_dual();
+        }
         self.history.clear();
         self.mutation.reset_history();
         self.mutation
@@ -453,6 +762,13 @@ impl Ep {
     /// The current best string's forces with the library's own residual checks (before
     /// the final repair: it may be slightly outside the cones).
     pub fn best(&self) -> Evidence {
+        if let Some(dual) = &self.dual {
+            // The dual string's own forces: in the cones, not quite balanced.
+            let mut evaluator = dual.evaluator.clone();
+            evaluator.evaluate(self.population.string(0));
+            let local = evaluator.forces().to_vec();
+            return Evidence::of(&self.problem, &self.world_forces_of_local(&local));
+        }
         Evidence::of(&self.problem, &self.world_forces(self.population.string(0)))
     }
 
@@ -476,6 +792,10 @@ impl Ep {
     fn world_forces(&self, string: &[f64]) -> Vec<Vector3<f64>> {
         let mut local = vec![0.0; 3 * self.evaluator.contacts()];
         self.evaluator.forces_into(string, &mut local);
+        self.world_forces_of_local(&local)
+    }
+
+    fn world_forces_of_local(&self, local: &[f64]) -> Vec<Vector3<f64>> {
         let force = self.evaluator.units.force;
         self.problem
             .contacts()
@@ -571,24 +891,54 @@ impl Ep {
     /// is (the residuals then show how far it is from feasible).
     fn repaired(&self) -> (Vec<f64>, Score) {
         let mut evaluator = self.evaluator.clone();
+        let dimension = self.evaluator.dimension();
+        // The dual encoding repairs towards the corrected forces of its best strings.
+        let corrected: Vec<Vec<f64>> = match &self.dual {
+            Some(dual) => {
+                let mut dual_evaluator = dual.evaluator.clone();
+                (0..self.population.len().min(REPAIR_CANDIDATES))
+                    .map(|index| {
+                        dual_evaluator.evaluate(self.population.string(index));
+                        let mut string = vec![0.0; dimension];
+                        evaluator.null_coordinates(dual_evaluator.forces(), &mut string);
+                        string
+                    })
+                    .collect()
+            }
+            None => Vec::new(),
+        };
         if !self.feasible.seen {
+            if let Some(best) = corrected.first() {
+                let score = evaluator.evaluate(best);
+                return (best.clone(), score);
+            }
             let best = self.population.string(0).to_vec();
             let score = *self.population.score(0);
             return (best, score);
         }
-        let dimension = self.evaluator.dimension();
         let mut buffer = vec![0.0; dimension];
         let mut best = vec![0.0; dimension];
-        let candidates = (0..self.population.len().min(REPAIR_CANDIDATES))
-            .map(|index| self.population.string(index));
-        let score = repair::repair(
-            &mut evaluator,
-            &self.feasible.string,
-            self.feasible.score,
-            candidates,
-            &mut buffer,
-            &mut best,
-        );
+        let score = if self.dual.is_some() {
+            repair::repair(
+                &mut evaluator,
+                &self.feasible.string,
+                self.feasible.score,
+                corrected.iter().map(|string| &string[..]),
+                &mut buffer,
+                &mut best,
+            )
+        } else {
+            let candidates = (0..self.population.len().min(REPAIR_CANDIDATES))
+                .map(|index| self.population.string(index));
+            repair::repair(
+                &mut evaluator,
+                &self.feasible.string,
+                self.feasible.score,
+                candidates,
+                &mut buffer,
+                &mut best,
+            )
+        };
         (best, score)
     }
 }
@@ -602,6 +952,16 @@ const ANCHOR_SEARCH: u64 = 50;
 
 /// How many of the best strings the final repair tries to move the answer towards.
 const REPAIR_CANDIDATES: usize = 8;
+
+/// `||r||` and `||r_n||` of 3n local forces.
+fn force_norms(forces: &[f64]) -> (f64, f64) {
+    let (mut total, mut normal) = (0.0, 0.0);
+    for force in forces.chunks_exact(3) {
+        normal += force[0] * force[0];
+        total += force[0] * force[0] + force[1] * force[1] + force[2] * force[2];
+    }
+    (total.sqrt(), normal.sqrt())
+}
 
 /// `(norm - optimum) / optimum`; for a zero optimum (a zero load) 0 when the norm is zero
 /// too, else the norm over the smallest positive f64: unboundedly worse, yet finite JSON.

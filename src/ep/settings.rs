@@ -72,8 +72,17 @@ impl EpSettings {
         let encoding = input.encoding.unwrap_or_default();
         let step_size = input.step_size.unwrap_or(match encoding {
             Encoding::Normal => StepSize::Fitness,
-            Encoding::NullSpace => StepSize::SelfAdaptive,
+            // For the dual encoding, `self_adaptive` means the CMA-ES of `mutation::Cma`.
+            Encoding::NullSpace | Encoding::Dual => StepSize::SelfAdaptive,
         });
+        if encoding == Encoding::Dual && step_size != StepSize::SelfAdaptive {
+            // Eq. 11 needs positive energies (its fitness is 1 - E / max E); the dual
+            // energy -d(y) is negative near the optimum.
+            return Err(InputError::new(
+                at("step_size"),
+                "the dual encoding adapts its step size itself: use `self_adaptive`",
+            ));
+        }
         let positive_count = |value: Option<u64>, default: u64, field: &str| match value {
             Some(0) => Err(InputError::new(at(field), "must be at least 1")),
             Some(value) => Ok(value),

@@ -1,0 +1,370 @@
+//! The dual encoding (`"encoding": "dual"`): a string is the Lagrange multipliers
+//! `y = (lambda, nu)` of the 6 equilibrium rows and the K joint-torque rows, whatever the
+//! number of contacts. The problem is convex, so its dual function
+//!
+//! `d(y) = lambda . w - sum_k sigma_k(nu_k) + sum_i min_{r_i in K_i} (1/2 |r_i|^2 - p_i . r_i)`,
+//! with `p = G^T lambda - A^T nu` and `sigma_k(nu) = nu u_k if nu > 0 else nu l_k` (the
+//! support function of the torque box `[l_k, u_k]`),
+//!
+//! is concave, and its maximum equals the primal minimum of `1/2 |r|^2` (strong duality:
+//! the cones and the box are closed convex sets, and a feasible grasp is assumed). The
+//! inner minimum is the Euclidean projection `r_i = Pi_K(p_i)` with value
+//! `-1/2 |Pi_K(p_i)|^2`: closed form for isotropic cones, a safeguarded 1-D Newton
+//! iteration on the KKT multiplier for orthotropic ones (see [`project`]). The energy of a
+//! string is `-d(y)`: smooth (C^1 with Lipschitz gradient) in only 6 + K numbers, which an
+//! ES with a learned covariance minimises much faster than the 3n - 6 null-space
+//! coordinates whose energy has kinks along every active cone.
+//!
+//! The forces `r(y)` lie in the cones by construction but balance the load only at the
+//! dual optimum (`G r(y) - w` is minus the gradient of `d` in `lambda`). The EP (see
+//! `Ep::evaluate_dual`) moves them onto the balanced set by the null-space correction
+//! `r - G^+ (G r - w)` and pulls the result inside along a ray from a strictly feasible
+//! anchor, which it finds first by shrinking every cone and torque box by a margin
+//! ([`DualEvaluator::set_margin`]): `min over r in K + eps e_n` shifts the projection, and
+//! the solution of the shrunk problem, once corrected, is strictly inside the true one.
+
+use nalgebra::{DMatrix, SymmetricEigen};
+
+use super::affine::Evaluator;
+use crate::request::Objective;
+
+/// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
+const RANK_TOLERANCE: f64 = 1e-10;
+/// Newton iterations of the orthotropic projection: it converges quadratically within a
+/// handful; the cap only guards against a pathological bracket.
+const PROJECTION_ITERATIONS: usize = 100;
+
+/// Evaluates dual strings; allocates nothing per evaluation.
+#[derive(Debug, Clone)]
+pub struct DualEvaluator {
+    contacts: usize,
+    /// `[G^T | -A^T]`, 3n x (6 + K), row-major: `p = map y`.
+    map: Vec<f64>,
+    columns: usize,
+    /// Scaled `G`, 6 x 3n row-major, for the unbalanced wrench.
+    grasp: Vec<f64>,
+    /// Scaled torque rows, K x 3n row-major, and their bounds.
+    torque_rows: Vec<f64>,
+    bounds: Vec<(f64, f64)>,
+    wrench: [f64; 6],
+    mu: Vec<[f64; 2]>,
+    objective: Objective,
+    /// Every cone is shifted up by this much along its axis and every torque box shrunk
+    /// by it (scaled units): strictly feasible answers for the anchor search.
+    margin: f64,
+    /// `(G G^T)^+`, 6 x 6, for the least-norm multipliers of a load.
+    gram_inverse: DMatrix<f64>,
+    /// Scratch: the induced `p`, and the forces of the last string evaluated.
+    scratch_p: Vec<f64>,
+    forces: Vec<f64>,
+}
+
+impl DualEvaluator {
+    /// Builds the dual of the grasp that `evaluator` (a null-space evaluator) encodes,
+    /// under the balancing wrench `wrench` (scaled).
+    pub fn new(evaluator: &Evaluator, wrench: [f64; 6], objective: Objective) -> DualEvaluator {
+        let parts = evaluator.dual_parts();
+        let (grasp, torque_rows, bounds, inverse_mu) = (
+            parts.grasp,
+            parts.torque_rows,
+            parts.torque_bounds,
+            parts.inverse_mu,
+        );
+        let contacts = inverse_mu.len();
+        let torques = torque_rows.nrows();
+        let columns = 6 + torques;
+        let mut map = vec![0.0; 3 * contacts * columns];
+        for force in 0..3 * contacts {
+            for row in 0..6 {
+                map[force * columns + row] = grasp[(row, force)];
+            }
+            for row in 0..torques {
+                map[force * columns + 6 + row] = -torque_rows[(row, force)];
+            }
+        }
+        let gram = grasp * grasp.transpose();
+        let eigen = SymmetricEigen::new(gram);
+        let largest = eigen.eigenvalues.amax();
+        let mut gram_inverse = DMatrix::zeros(6, 6);
+        for index in 0..6 {
+            let value = eigen.eigenvalues[index];
+            if value > RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE) {
+                let vector = eigen.eigenvectors.column(index);
+                gram_inverse += vector * vector.transpose() / value;
+            }
+        }
+        let row_major = |matrix: &DMatrix<f64>| -> Vec<f64> {
+            (0..matrix.nrows())
+                .flat_map(|row| matrix.row(row).iter().copied().collect::<Vec<_>>())
+                .collect()
+        };
+        DualEvaluator {
+            contacts,
+            map,
+            columns,
+            grasp: row_major(grasp),
+            torque_rows: row_major(torque_rows),
+            bounds,
+            wrench,
+            mu: inverse_mu
+                .iter()
+                .map(|inverse| [1.0 / inverse[0], 1.0 / inverse[1]])
+                .collect(),
+            objective,
+            margin: 0.0,
+            gram_inverse,
+            scratch_p: vec![0.0; 3 * contacts],
+            forces: vec![0.0; 3 * contacts],
+        }
+    }
+
+    /// The string length `6 + K`.
+    pub fn dimension(&self) -> usize {
+        self.columns
+    }
+
+    pub fn set_wrench(&mut self, wrench: [f64; 6]) {
+        self.wrench = wrench;
+    }
+
+    pub fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// Shrinks every cone and torque box by `margin` (scaled; zero: the true problem).
+    pub fn set_margin(&mut self, margin: f64) {
+        self.margin = margin;
+    }
+
+    /// The multipliers whose forces `G^T lambda` are the least-norm balancing forces
+    /// `G^+ w` (torque multipliers zero): the dual counterpart of the null-space
+    /// encoding's first string, and the optimum when no cone or limit is active.
+    pub fn least_norm_multipliers(&self) -> Vec<f64> {
+        let mut string = vec![0.0; self.columns];
+        for row in 0..6 {
+            string[row] = (0..6)
+                .map(|column| self.gram_inverse[(row, column)] * self.wrench[column])
+                .sum();
+        }
+        string
+    }
+
+    /// The forces (3n, scaled) of the last string evaluated.
+    pub fn forces(&self) -> &[f64] {
+        &self.forces
+    }
+
+    /// The energy `-d(y)` of `string`, its forces left in [`DualEvaluator::forces`].
+    pub fn evaluate(&mut self, string: &[f64]) -> f64 {
+        for (value, row) in self
+            .scratch_p
+            .iter_mut()
+            .zip(self.map.chunks_exact(self.columns))
+        {
+            *value = row.iter().zip(string).map(|(a, b)| a * b).sum();
+        }
+        let margin = self.margin;
+        let mut dual: f64 = string[..6]
+            .iter()
+            .zip(&self.wrench)
+            .map(|(lambda, w)| lambda * w)
+            .sum();
+        for (nu, &(lower, upper)) in string[6..].iter().zip(&self.bounds) {
+            let (mut lower, mut upper) = (lower + margin, upper - margin);
+            if lower > upper {
+                let middle = 0.5 * (lower + upper);
+                (lower, upper) = (middle, middle);
+            }
+            dual -= if *nu > 0.0 { nu * upper } else { nu * lower };
+        }
+        for ((p, force), mu) in self
+            .scratch_p
+            .chunks_exact(3)
+            .zip(self.forces.chunks_exact_mut(3))
+            .zip(&self.mu)
+        {
+            // r = eps e_n + r' with r' in the cone: the inner minimum of
+            // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
+            match self.objective {
+                Objective::Total => {
+                    let projected = project([p[0] - margin, p[1], p[2]], *mu);
+                    let squared = projected.iter().map(|x| x * x).sum::<f64>();
+                    dual += 0.5 * margin * margin - margin * p[0] - 0.5 * squared;
+                    force[0] = projected[0] + margin;
+                    force[1] = projected[1];
+                    force[2] = projected[2];
+                }
+                Objective::Normal => {
+                    // Only 1/2 r_n^2 is minimised; the tangential forces can take the
+                    // whole cone's worth of p_t: max over the ellipse of p_t . t is
+                    // r_n |(mu_1 p_1, mu_2 p_2)|.
+                    let scaled = [mu[0] * p[1], mu[1] * p[2]];
+                    let reach = (scaled[0] * scaled[0] + scaled[1] * scaled[1]).sqrt();
+                    let push = p[0] + reach;
+                    let normal = (push - margin).max(0.0);
+                    dual +=
+                        0.5 * (margin + normal) * (margin + normal) - margin * p[0] - normal * push;
+                    force[0] = margin + normal;
+                    if reach > 0.0 {
+                        force[1] = normal * mu[0] * scaled[0] / reach;
+                        force[2] = normal * mu[1] * scaled[1] / reach;
+                    } else {
+                        force[1] = 0.0;
+                        force[2] = 0.0;
+                    }
+                }
+            }
+        }
+        let energy = -dual;
+        if energy.is_finite() { energy } else { f64::MAX }
+    }
+
+    /// The unbalanced wrench `|G r - w|` and the worst torque-limit excess of the last
+    /// forces evaluated (scaled): how far `r(y)` is from feasible.
+    pub fn residual(&self) -> f64 {
+        let forces = &self.forces;
+        let columns = 3 * self.contacts;
+        let mut unbalanced = 0.0;
+        for (row, w) in self.wrench.iter().enumerate() {
+            let value: f64 = self.grasp[row * columns..(row + 1) * columns]
+                .iter()
+                .zip(forces)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                - w;
+            unbalanced += value * value;
+        }
+        let mut worst: f64 = unbalanced.sqrt();
+        if columns > 0 {
+            for (row, &(lower, upper)) in self.torque_rows.chunks_exact(columns).zip(&self.bounds) {
+                let torque: f64 = row.iter().zip(forces).map(|(a, b)| a * b).sum();
+                worst = worst.max(torque - upper).max(lower - torque);
+            }
+        }
+        worst
+    }
+}
+
+/// The Euclidean projection of `p = (p_n, p_1, p_2)` onto the cone
+/// `|(r_1/mu_1, r_2/mu_2)| <= r_n`.
+///
+/// Inside: `p`. In the polar cone (`-p_n >= |(mu_1 p_1, mu_2 p_2)|`): zero. Otherwise
+/// the projection is on the boundary, and the KKT conditions of
+/// `min |r - p|^2, (r_1/mu_1)^2 + (r_2/mu_2)^2 - r_n^2 <= 0` with multiplier `s/2` give
+/// `r_j = p_j mu_j^2 / (mu_j^2 + s)`, `r_n = p_n / (1 - s)`. On the boundary
+/// `r_n = T(s) = |(p_j mu_j / (mu_j^2 + s))_j|`, so `s` is the root of
+/// `psi(s) = (1 - s) T(s) - p_n`, which is strictly decreasing on `s > 0`, positive at 0
+/// (p outside the cone) and tends to `-|(mu_j p_j)| - p_n < 0` (p not in the polar cone):
+/// one root, found by Newton's method kept inside a bracket. Isotropic cones have it in
+/// closed form.
+#[inline]
+pub fn project(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
+    let [normal, first, second] = p;
+    let u = first / mu[0];
+    let v = second / mu[1];
+    if (u * u + v * v).sqrt() <= normal {
+        return p;
+    }
+    let c = [first * mu[0], second * mu[1]];
+    let reach = (c[0] * c[0] + c[1] * c[1]).sqrt();
+    if reach <= -normal {
+        return [0.0; 3];
+    }
+    if mu[0] == mu[1] {
+        let mu = mu[0];
+        let tangential = (first * first + second * second).sqrt();
+        let projected_normal = (normal + mu * tangential) / (1.0 + mu * mu);
+        let scale = mu * projected_normal / tangential;
+        return [projected_normal, first * scale, second * scale];
+    }
+    let squares = [mu[0] * mu[0], mu[1] * mu[1]];
+    let tangential_of = |s: f64| -> (f64, f64) {
+        let a = c[0] / (squares[0] + s);
+        let b = c[1] / (squares[1] + s);
+        let t = (a * a + b * b).sqrt();
+        // dT/ds = -(1/T) sum c_j^2 / (mu_j^2 + s)^3
+        let derivative = if t > 0.0 {
+            -(a * a / (squares[0] + s) + b * b / (squares[1] + s)) / t
+        } else {
+            0.0
+        };
+        (t, derivative)
+    };
+    let psi = |s: f64| -> (f64, f64) {
+        let (t, dt) = tangential_of(s);
+        ((1.0 - s) * t - normal, -t + (1.0 - s) * dt)
+    };
+    // Bracket: psi(0) > 0; psi(1) = -p_n <= 0 when p_n >= 0, else grow the upper end.
+    let (mut low, mut high) = (0.0_f64, 1.0_f64);
+    while psi(high).0 > 0.0 && high < 1e300 {
+        low = high;
+        high *= 2.0;
+    }
+    // Start from the isotropic root with the mean friction coefficient.
+    let mean = 0.5 * (mu[0] + mu[1]);
+    let tangential = (first * first + second * second).sqrt();
+    let guess = (mean * tangential - normal * mean * mean) / (mean * tangential + normal);
+    let mut s = if guess > low && guess < high {
+        guess
+    } else {
+        0.5 * (low + high)
+    };
+    // psi is computed to about eps (|p_n| + T): below a few of those, it is zero.
+    let round_off = 8.0 * f64::EPSILON * (normal.abs() + reach / squares[0].min(squares[1]));
+    for _ in 0..PROJECTION_ITERATIONS {
+        let (value, slope) = psi(s);
+        if value.abs() <= round_off || high - low <= 1e-15 * high {
+            break;
+        }
+        if value > 0.0 {
+            low = s;
+        } else {
+            high = s;
+        }
+        let newton = s - value / slope;
+        let next = if slope < 0.0 && newton > low && newton < high {
+            newton
+        } else {
+            0.5 * (low + high)
+        };
+        s = next;
+    }
+    let a = first * squares[0] / (squares[0] + s);
+    let b = second * squares[1] / (squares[1] + s);
+    // On the boundary exactly: r_n = |(r_1/mu_1, r_2/mu_2)|.
+    let projected_normal = ((a / mu[0]).powi(2) + (b / mu[1]).powi(2)).sqrt();
+    [projected_normal, a, b]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::project;
+
+    /// The projection is the nearest point of the cone: no cone point sampled on a fine
+    /// grid is nearer, and the answer is in the cone.
+    #[test]
+    fn projection_is_the_nearest_cone_point() {
+        let cases = [
+            ([0.3, 2.0, -1.0], [0.4, 0.9]),
+            ([-0.2, 0.5, 0.7], [0.8, 0.3]),
+            ([1.0, 3.0, 0.0], [0.5, 0.5]),
+            ([0.0, 1.0, 1.0], [0.6, 0.2]),
+        ];
+        for (p, mu) in cases {
+            let r = project(p, mu);
+            let distance =
+                |q: [f64; 3]| -> f64 { (0..3).map(|i| (q[i] - p[i]).powi(2)).sum::<f64>() };
+            let excess = ((r[1] / mu[0]).powi(2) + (r[2] / mu[1]).powi(2)).sqrt() - r[0];
+            assert!(excess <= 1e-12, "{p:?}: excess {excess}");
+            let best = distance(r);
+            for i in 0..=200 {
+                let n = 3.0 * i as f64 / 200.0;
+                for k in 0..360 {
+                    let angle = (k as f64).to_radians();
+                    let q = [n, n * mu[0] * angle.cos(), n * mu[1] * angle.sin()];
+                    assert!(distance(q) >= best - 1e-9, "{p:?}: {q:?} nearer than {r:?}");
+                }
+            }
+        }
+    }
+}
