@@ -175,7 +175,7 @@ const DUAL_ANCHOR_SEARCH: u64 = 2000;
 /// The CMA step size (relative to the mean's size) below which the dual run has
 /// converged: the energy cannot resolve smaller steps.
 const DUAL_SIGMA_TOLERANCE: f64 = 1e-13;
-const DUAL_STALL_GENERATIONS: u64 = 200;
+const DUAL_STALL_GENERATIONS: u64 = 100;
 const DUAL_ROUND_OFF: f64 = 1e-15;
 
 impl Ep {
@@ -489,7 +489,11 @@ impl Ep {
             }
         }
         self.check_dual();
-        if self.anchor.is_none() {
+        if self
+            .dual
+            .as_ref()
+            .is_some_and(|dual| dual.evaluator.margin() > 0.0)
+        {
             self.search_generations += 1;
             let stuck = self.dual.as_ref().is_some_and(|dual| {
                 let size = dual.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -498,9 +502,17 @@ impl Ep {
                 // its dual is unbounded.
                 dual.cma.sigma <= DUAL_STALL * size.max(1.0)
                     || size > DUAL_RUNAWAY * dual.initial_sigma
+                    || self.generation - dual.last_improvement >= DUAL_STALL_GENERATIONS
             });
             if stuck || self.search_generations >= DUAL_ANCHOR_SEARCH {
-                self.shrink_dual_margin();
+                if self.anchor.is_none() {
+                    self.shrink_dual_margin();
+                } else if let Some(dual) = &mut self.dual {
+                    // An anchor exists but this margin's stage cannot finish (the
+                    // residual no longer falls below it): go to the true problem.
+                    dual.evaluator.set_margin(0.0);
+                    self.margin_changed();
+                }
             }
         }
         self.record()
@@ -517,7 +529,7 @@ impl Ep {
             return;
         };
         let mean = std::mem::take(&mut dual.cma.mean);
-        let mut dropped = false;
+        let mut changed = false;
         for candidate in 0..2 {
             let string = if candidate == 0 {
                 self.population.string(0)
@@ -544,36 +556,53 @@ impl Ep {
                 self.feasible.string.copy_from_slice(&dual.corrected);
                 self.feasible.score = score;
                 self.feasible.seen = true;
-                if self.anchor.is_some() {
+                if dual.evaluator.margin() == 0.0 {
                     // Sec. 5's criterion on the minimal forces found: feasible norms.
                     self.history.push(score.objective);
                 }
             }
-            if self.anchor.is_none() && score.feasible && score.margin < 0.0 {
-                self.anchor = self.evaluator.anchor(&dual.corrected);
-                if self.anchor.is_some() {
-                    dropped = dual.evaluator.margin() != 0.0;
-                    if dropped {
-                        dual.anchor_margin = dual.evaluator.margin();
-                    }
-                    dual.evaluator.set_margin(0.0);
-                    self.history.clear();
+            // Margin continuation: a corrected string at least half the margin inside
+            // every cone and limit is the new anchor, and the margin shrinks tenfold. The
+            // shrunk problems' optima approach the true one (their gap is of the order of
+            // the margin), and each anchor is deep enough inside for the next stage's
+            // pull-ins, whose loss is of the order of (residual / anchor margin) times
+            // the anchor's own gap.
+            let margin = dual.evaluator.margin();
+            if margin > 0.0
+                && score.feasible
+                && score.margin < -0.5 * margin
+                && let Some(anchor) = self.evaluator.anchor(&dual.corrected)
+            {
+                if self.anchor.is_none() {
+                    dual.anchor_margin = margin;
                 }
+                self.anchor = Some(anchor);
+                let next = margin * DUAL_MARGIN_FACTOR;
+                dual.evaluator
+                    .set_margin(if next < DUAL_MARGIN_FLOOR { 0.0 } else { next });
+                changed = true;
             }
         }
         dual.cma.mean = mean;
         self.dual = Some(dual);
-        if dropped {
-            if let Some(dual) = &mut self.dual {
-                dual.best_energy = f64::INFINITY;
-                dual.last_improvement = self.generation;
-            }
-            // The energies of the shrunk problem are not comparable with the true one's.
-            for index in 0..self.population.len() {
-                self.evaluate(index);
-            }
-            self.population.sort();
+        if changed {
+            self.margin_changed();
         }
+    }
+
+    /// The energies under the previous margin are not comparable with the new one's:
+    /// re-evaluate the population and restart the stall and convergence counts.
+    fn margin_changed(&mut self) {
+        if let Some(dual) = &mut self.dual {
+            dual.best_energy = f64::INFINITY;
+            dual.last_improvement = self.generation;
+        }
+        self.search_generations = 0;
+        self.history.clear();
+        for index in 0..self.population.len() {
+            self.evaluate(index);
+        }
+        self.population.sort();
     }
 
     /// No anchor in `ANCHOR_SEARCH` generations: the shrunk problem may have no solution
@@ -658,6 +687,7 @@ impl Ep {
         let collapsed = self.dual.as_ref().is_some_and(|dual| {
             let size = dual.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
             self.anchor.is_some()
+                && dual.evaluator.margin() == 0.0
                 && (dual.cma.sigma <= DUAL_SIGMA_TOLERANCE * size.max(1.0)
                     || self.generation - dual.last_improvement >= DUAL_STALL_GENERATIONS)
         });
