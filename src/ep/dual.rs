@@ -54,7 +54,9 @@ pub struct DualEvaluator {
     margin: f64,
     /// `(G G^T)^+`, 6 x 6, for the least-norm multipliers of a load.
     gram_inverse: DMatrix<f64>,
-    /// Scratch: the induced `p`, and the forces of the last string evaluated.
+    /// Scratch: the multipliers of a string, the induced `p`, and the forces of the last
+    /// string evaluated.
+    scratch_y: Vec<f64>,
     scratch_p: Vec<f64>,
     forces: Vec<f64>,
 }
@@ -113,6 +115,7 @@ impl DualEvaluator {
             objective,
             margin: 0.0,
             gram_inverse,
+            scratch_y: vec![0.0; columns],
             scratch_p: vec![0.0; 3 * contacts],
             forces: vec![0.0; 3 * contacts],
         }
@@ -155,13 +158,26 @@ impl DualEvaluator {
     }
 
     /// The energy `-d(y)` of `string`, its forces left in [`DualEvaluator::forces`].
+    ///
+    /// A torque row's string entry `z` means the multiplier `nu = z |z|`. The box's support
+    /// function has a kink at `nu = 0`, exactly where the multiplier of every inactive
+    /// limit sits at the optimum: the energy there grows like `slack |nu|` while it grows
+    /// quadratically in every other direction, a mix of scales that changes with the
+    /// distance to the optimum and that the learned covariance must keep chasing
+    /// (measured: 3-10 times more generations on torque-limited grasps). In `z` the kink
+    /// becomes `slack z^2`; `z |z|` is a monotone bijection, so the minimisers are the same.
     pub fn evaluate(&mut self, string: &[f64]) -> f64 {
+        self.scratch_y[..6].copy_from_slice(&string[..6]);
+        for (nu, z) in self.scratch_y[6..].iter_mut().zip(&string[6..]) {
+            *nu = z * z.abs();
+        }
+        let multipliers = &self.scratch_y;
         for (value, row) in self
             .scratch_p
             .iter_mut()
             .zip(self.map.chunks_exact(self.columns))
         {
-            *value = row.iter().zip(string).map(|(a, b)| a * b).sum();
+            *value = row.iter().zip(multipliers).map(|(a, b)| a * b).sum();
         }
         let margin = self.margin;
         let mut dual: f64 = string[..6]
@@ -169,7 +185,7 @@ impl DualEvaluator {
             .zip(&self.wrench)
             .map(|(lambda, w)| lambda * w)
             .sum();
-        for (nu, &(lower, upper)) in string[6..].iter().zip(&self.bounds) {
+        for (nu, &(lower, upper)) in self.scratch_y[6..].iter().zip(&self.bounds) {
             let (mut lower, mut upper) = (lower + margin, upper - margin);
             if lower > upper {
                 let middle = 0.5 * (lower + upper);
