@@ -176,7 +176,7 @@ const DUAL_ANCHOR_SEARCH: u64 = 2000;
 /// converged: the energy cannot resolve smaller steps.
 const DUAL_SIGMA_TOLERANCE: f64 = 1e-13;
 const DUAL_STALL_GENERATIONS: u64 = 100;
-const DUAL_ROUND_OFF: f64 = 1e-15;
+const DUAL_ROUND_OFF: f64 = 1e-14;
 
 impl Ep {
     /// Validates the settings, builds the encoding and evaluates the initial population.
@@ -495,24 +495,34 @@ impl Ep {
             .is_some_and(|dual| dual.evaluator.margin() > 0.0)
         {
             self.search_generations += 1;
-            let stuck = self.dual.as_ref().is_some_and(|dual| {
+            let (runaway, stuck) = self.dual.as_ref().map_or((false, false), |dual| {
                 let size = dual.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
-                // Converged on the shrunk problem without a strictly feasible
-                // correction, or running away: the shrunk problem has no solution and
-                // its dual is unbounded.
-                dual.cma.sigma <= DUAL_STALL * size.max(1.0)
-                    || size > DUAL_RUNAWAY * dual.initial_sigma
-                    || self.generation - dual.last_improvement >= DUAL_STALL_GENERATIONS
+                // Running away: the shrunk problem has no solution and its dual is
+                // unbounded. Stuck: converged on the shrunk problem without a corrected
+                // string deep enough inside.
+                (
+                    size > DUAL_RUNAWAY * dual.initial_sigma,
+                    dual.cma.sigma <= DUAL_STALL * size.max(1.0)
+                        || self.generation - dual.last_improvement >= DUAL_STALL_GENERATIONS
+                        || self.search_generations >= DUAL_ANCHOR_SEARCH,
+                )
             });
-            if stuck || self.search_generations >= DUAL_ANCHOR_SEARCH {
-                if self.anchor.is_none() {
-                    self.shrink_dual_margin();
-                } else if let Some(dual) = &mut self.dual {
-                    // An anchor exists but this margin's stage cannot finish (the
-                    // residual no longer falls below it): go to the true problem.
-                    dual.evaluator.set_margin(0.0);
-                    self.margin_changed();
+            if runaway && self.anchor.is_none() {
+                self.shrink_dual_margin();
+            } else if stuck || runaway {
+                // Shrink less (no anchor yet) or go to the true problem (this stage's
+                // residual no longer falls below its margin), from where the ES stands:
+                // the optimum moves by about the margin.
+                if let Some(dual) = &mut self.dual {
+                    let margin = dual.evaluator.margin() * DUAL_MARGIN_FACTOR;
+                    let next = if self.anchor.is_some() || margin < DUAL_MARGIN_FLOOR {
+                        0.0
+                    } else {
+                        margin
+                    };
+                    dual.evaluator.set_margin(next);
                 }
+                self.margin_changed();
             }
         }
         self.record()
