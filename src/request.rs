@@ -49,10 +49,12 @@ pub enum Encoding {
     /// The paper's encoding: one real number per normal force (sec. 3).
     Normal,
     /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
-    #[default]
     NullSpace,
     /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
-    /// whatever the number of contacts); forces are the cone projections they induce.
+    /// whatever the number of contacts); forces are the cone projections they induce,
+    /// corrected onto equilibrium and repaired into the cones. The default: measured
+    /// faster to the optimum than `null_space` from 6 contacts up (BENCHMARKS.md).
+    #[default]
     Dual,
 }
 

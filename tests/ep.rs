@@ -354,6 +354,16 @@ fn a_zero_load_is_held_by_no_force() {
         point: None,
     };
     let problem = Problem::from_input(&input, 256).unwrap();
+    let mut dual = Ep::new(&problem, &config(Encoding::Dual, 1, 200)).unwrap();
+    while dual.stop_reason().is_none() {
+        dual.step();
+    }
+    let best = dual.best_feasible().expect("a feasible string is found");
+    assert!(best.feasible);
+    assert_eq!(
+        best.norm, 0.0,
+        "the dual encoding tries the least-norm forces too"
+    );
     let mut ep = Ep::new(&problem, &config(Encoding::NullSpace, 1, 200)).unwrap();
     for _ in 0..20 {
         ep.step();
@@ -468,7 +478,17 @@ fn bad_settings_are_named_by_path() {
         assert_eq!(error.path, path);
     }
     let defaults = EpSettings::from_input(&SolverInput::default(), "solver").unwrap();
-    assert_eq!(defaults.encoding, Encoding::NullSpace);
+    assert_eq!(defaults.encoding, Encoding::Dual);
+    // The dual encoding adapts its own step sizes; eq. 11 is refused for it.
+    let error = EpSettings::from_input(
+        &SolverInput {
+            step_size: Some(grasp_force::request::StepSize::Fitness),
+            ..Default::default()
+        },
+        "solver",
+    )
+    .unwrap_err();
+    assert_eq!(error.path, "solver.step_size");
     assert_eq!(defaults.seed, ep::settings::DEFAULT_SEED);
 }
 

@@ -301,6 +301,20 @@ impl Ep {
         self.mutation
             .record_fitness(self.population.average_fitness());
         if self.dual.is_some() {
+            // The least-norm balancing forces (null-space string zero) are the first
+            // feasible candidate: they hold a zero load by no force, and when strictly
+            // inside every cone and limit they are an anchor from the start.
+            let zero = vec![0.0; self.evaluator.dimension()];
+            let score = self.evaluator.evaluate(&zero);
+            self.evaluations += 1;
+            if score.feasible {
+                self.feasible.string.copy_from_slice(&zero);
+                self.feasible.score = score;
+                self.feasible.seen = true;
+                if score.margin < 0.0 {
+                    self.anchor = self.evaluator.anchor(&zero);
+                }
+            }
             self.check_dual();
         }
     }
