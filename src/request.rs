@@ -52,8 +52,9 @@ pub enum Encoding {
     NullSpace,
     /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
     /// whatever the number of contacts); forces are the cone projections they induce,
-    /// corrected onto equilibrium and repaired into the cones. The default: measured
-    /// faster to the optimum than `null_space` from 6 contacts up (BENCHMARKS.md).
+    /// corrected onto equilibrium and repaired into the cones. The default for the
+    /// objective `total` (`null_space` is for `normal`): measured faster to the optimum
+    /// than `null_space` from 6 contacts up (BENCHMARKS.md).
     #[default]
     Dual,
 }

@@ -479,6 +479,12 @@ fn bad_settings_are_named_by_path() {
     }
     let defaults = EpSettings::from_input(&SolverInput::default(), "solver").unwrap();
     assert_eq!(defaults.encoding, Encoding::Dual);
+    let normal = SolverInput {
+        objective: Some(Objective::Normal),
+        ..Default::default()
+    };
+    let defaults = EpSettings::from_input(&normal, "solver").unwrap();
+    assert_eq!(defaults.encoding, Encoding::NullSpace, "dual needs `total`");
     // The dual encoding adapts its own step sizes; eq. 11 is refused for it.
     let error = EpSettings::from_input(
         &SolverInput {

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use crate::error::InputError;
 use crate::model::join_path;
-use crate::request::{Encoding, PenaltyWeights, SolverInput, StepSize};
+use crate::request::{Encoding, Objective, PenaltyWeights, SolverInput, StepSize};
 
 /// The seed used when a request gives none. Any fixed value works; this one spells
 /// "grasp" in ASCII so that it is recognisable in logs.
@@ -69,7 +69,17 @@ impl EpSettings {
     /// Validates the EP fields of `input`; `path` prefixes error paths (`solver`).
     pub fn from_input(input: &SolverInput, path: &str) -> Result<EpSettings, InputError> {
         let at = |field: &str| join_path(path, field);
-        let encoding = input.encoding.unwrap_or_default();
+        // The dual encoding (the default) needs the strictly convex objective `total`:
+        // under `normal` only the normal forces are penalised, the inner minimum of the
+        // dual leaves the tangential forces undetermined, and the dual is nonsmooth
+        // (measured on the paper examples: gaps of 3e-3 to 1e-1 against null_space's
+        // 1e-7). So `normal` defaults to `null_space`.
+        let encoding = input
+            .encoding
+            .unwrap_or(match input.objective.unwrap_or_default() {
+                Objective::Total => Encoding::default(),
+                Objective::Normal => Encoding::NullSpace,
+            });
         let step_size = input.step_size.unwrap_or(match encoding {
             Encoding::Normal => StepSize::Fitness,
             // For the dual encoding, `self_adaptive` means the CMA-ES of `mutation::Cma`.
