@@ -1,5 +1,6 @@
-//! EP timings (criterion): candidate evaluations per second for 4, 8 and 32 contacts, and
-//! whole null-space solves of a paper example and of random grasps of 4 and 8 contacts.
+//! EP timings (criterion): candidate evaluations per second for 4, 8 and 32 contacts in the
+//! null-space and dual encodings, and whole solves (default settings: the dual encoding)
+//! of a paper example and of random grasps of 4 and 8 contacts.
 //! Kept short: `cargo bench --bench ep` takes about a minute.
 
 #[path = "../tests/ep_support/mod.rs"]
@@ -9,7 +10,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use grasp_force::ep::{self, affine::Evaluator, settings::DEFAULT_WEIGHTS};
+use grasp_force::ep::{self, affine::Evaluator, dual::DualEvaluator, settings::DEFAULT_WEIGHTS};
 use grasp_force::request::{Encoding, Method, Objective, SolverConfig, SolverInput};
 use rand::{RngExt, SeedableRng};
 
@@ -40,6 +41,26 @@ fn evaluations(c: &mut Criterion) {
             b.iter(|| {
                 for string in &strings {
                     black_box(evaluator.evaluate(black_box(string)));
+                }
+            })
+        });
+        // The dual encoding: 6 + K multipliers, forces by cone projection.
+        let mut dual = DualEvaluator::new(
+            &evaluator,
+            evaluator.scaled_wrench(problem.load()),
+            Objective::Total,
+        );
+        let strings: Vec<Vec<f64>> = (0..STRINGS)
+            .map(|_| {
+                (0..dual.dimension())
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect()
+            })
+            .collect();
+        group.bench_function(format!("dual_{contacts}_contacts"), |b| {
+            b.iter(|| {
+                for string in &strings {
+                    black_box(dual.evaluate(black_box(string)));
                 }
             })
         });

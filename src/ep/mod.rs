@@ -4,7 +4,8 @@
 //! - [`settings`]: the validated EP fields of a request and their defaults;
 //! - [`affine`]: what a string means (the two encodings as affine maps) and its energy, eq. 9;
 //! - [`population`]: the expanding population and fitness, eq. 10;
-//! - [`mutation`]: the Gaussian mutation of eq. 11, or self-adapted step sizes;
+//! - [`dual`]: the dual encoding (Lagrange multipliers, forces by cone projection);
+//! - [`mutation`]: the Gaussian mutation of eq. 11, self-adapted step sizes, or CMA-ES;
 //! - [`convergence`]: the stop criterion of sec. 5;
 //! - [`repair`]: the final step that makes the answer feasible.
 //!
@@ -19,7 +20,15 @@
 //! centroid of the best parents with a self-adapted step size and a learned covariance
 //! (CMSA-ES); the null-space encoding also keeps every string feasible once it has found a
 //! strictly feasible anchor (see `Ep::evaluate` and [`affine::Evaluator::pull_inside`]).
-//! BENCHMARKS.md measures both against each other and against CMA-ES.
+//!
+//! The dual encoding (the default for the objective `total`) evolves the 6 + K Lagrange
+//! multipliers of equilibrium and the torque limits instead (see [`dual`]); each offspring
+//! is drawn from a (mu/mu_w, lambda)-CMA-ES ([`mutation::Cma`]) and joins the expanding
+//! population, which is kept as the paper's archive (grown every generation, halved at its
+//! ceiling). Every generation the forces of the best string and of the CMA mean are
+//! corrected onto equilibrium and repaired into the cones (`Ep::check_dual`): that is
+//! where its feasible answers come from. BENCHMARKS.md measures all encodings against each
+//! other and against CMA-ES.
 //!
 //! Random numbers come from ChaCha8 (`rand_chacha`), whose stream is specified and
 //! platform independent, seeded from the request's `seed` ([`settings::DEFAULT_SEED`] when
