@@ -329,7 +329,8 @@ fn an_infeasible_grasp_is_reported_infeasible_with_the_exact_closest_grasp() {
     .unwrap();
     let exact = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
     assert_eq!(exact.status, Status::Infeasible);
-    for encoding in [Encoding::NullSpace, Encoding::Normal] {
+    // The dual of an infeasible problem is unbounded: its ES runs away and restarts.
+    for encoding in [Encoding::NullSpace, Encoding::Normal, Encoding::Dual] {
         let solution = ep::solve(&problem, &config(encoding, 1, 50)).unwrap();
         assert_eq!(solution.status, Status::Infeasible, "{encoding:?}");
         assert_eq!(solution.closest, exact.closest);
