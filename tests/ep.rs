@@ -117,12 +117,13 @@ fn dual_reaches_the_certified_optimum_on_the_paper_examples() {
 }
 
 #[test]
-fn dual_reaches_the_certified_optimum_on_random_grasps_of_6_and_8_contacts() {
+fn dual_reaches_the_certified_optimum_on_random_grasps_of_6_to_16_contacts() {
     // The sizes where the null-space encoding does not reliably reach 1e-3 (the grasp of
-    // seed 14 included); the dual encoding's strings stay 6 + K numbers long.
-    for (seed, contacts) in [(14, 6), (21, 6), (22, 8), (23, 8)] {
+    // seed 14, on which its anchor search fails, included); the dual encoding's strings
+    // stay 6 + K numbers long.
+    for (seed, contacts) in [(14, 6), (21, 6), (22, 8), (23, 8), (24, 16)] {
         let problem = random_feasible_grasp(seed, contacts, MIXED);
-        let solution = ep::solve(&problem, &config(Encoding::Dual, 3, 3000)).unwrap();
+        let solution = ep::solve(&problem, &config(Encoding::Dual, 3, 5000)).unwrap();
         let label = format!("dual, {contacts} contacts, grasp seed {seed}");
         assert_feasible_answer(&problem, &solution, &label);
         let gap = solution.optimum.unwrap().gap;

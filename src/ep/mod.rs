@@ -76,7 +76,9 @@ pub struct GenerationRecord {
     pub generation: u64,
     pub evaluations: u64,
     pub population: usize,
-    /// `E` of eq. 9 of the best string (load-scaled units, a pure number).
+    /// `E` of eq. 9 of the best string (load-scaled units, a pure number); for the dual
+    /// encoding, minus the dual function of the best string (negative near the optimum,
+    /// and minus half the squared optimal norm, scaled, at it).
     pub best_energy: f64,
     /// `||r||` of the best string, in the client's force units.
     pub best_norm: f64,
@@ -84,7 +86,9 @@ pub struct GenerationRecord {
     pub best_normal_norm: f64,
     /// The worst residual of the best string (unbalanced wrench, cone excess, torque
     /// excess) relative to the load's force scale, comparable with
-    /// `check::FEASIBILITY_TOLERANCE`.
+    /// `check::FEASIBILITY_TOLERANCE`. For the dual encoding: of the best string's own
+    /// forces, before the correction and repair that make the answer feasible (in the
+    /// cones by construction; their unbalanced wrench is the dual's gradient).
     pub violation: f64,
     pub elapsed_ms: f64,
 }
