@@ -66,8 +66,9 @@ pub enum StepSize {
     /// The paper's eq. 11: one deviation `C * A` per generation, `A` the average fitness
     /// over the last `M` generations.
     Fitness,
-    /// Every string carries its own deviation, mutated log-normally with it (Schwefel's
-    /// self-adaptation, as in Fogel's meta-EP).
+    /// The deviation and the shape of the mutation adapt to the run: a (mu/mu_w,
+    /// lambda)-CMA-ES (cumulative step-size adaptation, learned covariance) draws every
+    /// offspring; see `ep::mutation::Cma`.
     SelfAdaptive,
 }
 

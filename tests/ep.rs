@@ -183,8 +183,8 @@ fn dual_warm_start_reconverges_faster_than_a_cold_start() {
 }
 
 #[test]
-#[ignore = "known failure: on this thin torque-limited grasp the anchor search never finds a \
-            strictly feasible string, so the answer stays infeasible (see BENCHMARKS.md)"]
+/// Was a known failure with the CMSA-ES step sizes (the anchor search never found a
+/// strictly feasible string); passes with the CMA-ES core.
 fn null_space_on_a_thin_torque_limited_grasp() {
     assert_null_space_reaches_optimum(14, 6);
 }

@@ -16,10 +16,15 @@
 //!
 //! With the paper's eq. 11 (`step_size: fitness`, the default for the `normal` encoding)
 //! each offspring mutates one of the parents, as in the paper, which has no crossover.
-//! With `self_adaptive` (the default for `null_space`) every offspring mutates the
-//! centroid of the best parents with a self-adapted step size and a learned covariance
-//! (CMSA-ES); the null-space encoding also keeps every string feasible once it has found a
-//! strictly feasible anchor (see `Ep::evaluate` and [`affine::Evaluator::pull_inside`]).
+//! With `self_adaptive` (the default for `null_space`) every offspring is drawn from a
+//! (mu/mu_w, lambda)-CMA-ES ([`mutation::Cma`]: its mean, step size and covariance learned
+//! from the ranks of each generation's offspring), and the expanding population is the
+//! archive of the best strings; the null-space encoding also keeps every string feasible
+//! once it has found a strictly feasible anchor (see `Ep::evaluate` and
+//! [`affine::Evaluator::pull_inside`]), and the CMA-ES learns from the repaired strings.
+//! It replaced a CMSA-ES (per-string log-normal step sizes, centroid of the best parents,
+//! learned covariance) that adapted too slowly: measured on 8 random contacts, median gap
+//! 1.2e-2 (2/30 runs infeasible) became 5e-5 with every run feasible (BENCHMARKS.md).
 //!
 //! The dual encoding (the default for the objective `total`) evolves the 6 + K Lagrange
 //! multipliers of equilibrium and the torque limits instead (see [`dual`]); each offspring
@@ -54,7 +59,7 @@ use serde::{Deserialize, Serialize};
 use self::affine::{Anchor, Evaluator, Score};
 use self::convergence::History;
 use self::dual::DualEvaluator;
-use self::mutation::{Cma, Mutation, Shape};
+use self::mutation::{Cma, Mutation};
 use self::population::Population;
 pub use self::settings::EpSettings;
 use crate::error::SolveError;
@@ -128,7 +133,8 @@ pub struct Ep {
     evaluator: Evaluator,
     population: Population,
     mutation: Mutation,
-    shape: Shape,
+    /// The CMA-ES of the self-adaptive step size (non-dual encodings).
+    cma: Option<Cma>,
     rng: ChaCha8Rng,
     history: History,
     feasible: Feasible,
@@ -136,9 +142,8 @@ pub struct Ep {
     evaluations: u64,
     started: Instant,
     segment: Segment,
-    /// Scratch: an offspring being built, and the parents' centroid.
+    /// Scratch: an offspring being built.
     child: Vec<f64>,
-    centroid: Vec<f64>,
     /// The null-space encoding's strictly feasible string that infeasible strings are
     /// pulled back towards; `None` while it is still searching for one.
     anchor: Option<Anchor>,
@@ -239,7 +244,16 @@ impl Ep {
                 settings.fitness_window,
                 dimension,
             ),
-            shape: Shape::new(dimension, settings.population),
+            cma: (settings.encoding != Encoding::Dual
+                && settings.step_size == StepSize::SelfAdaptive)
+                .then(|| {
+                    Cma::new(
+                        dimension,
+                        settings.population,
+                        &vec![0.0; dimension],
+                        settings.mutation_scale,
+                    )
+                }),
             rng: ChaCha8Rng::seed_from_u64(settings.seed),
             history: History::default(),
             feasible: Feasible {
@@ -256,7 +270,6 @@ impl Ep {
                 evaluations: 0,
             },
             child: vec![0.0; dimension],
-            centroid: vec![0.0; dimension],
             reference: RefCell::new(None),
             anchor: None,
             search_generations: 0,
@@ -265,6 +278,12 @@ impl Ep {
             dual,
         };
         ep.initialise();
+        if let Some(cma) = &mut ep.cma {
+            // From the best initial string (for null_space usually the least-norm
+            // balancing forces, string zero).
+            let best = ep.population.string(0).to_vec();
+            cma.restart(&best, ep.settings.mutation_scale);
+        }
         Ok(ep)
     }
 
@@ -412,15 +431,6 @@ impl Ep {
         self.generation += 1;
         let previous_best = self.population.score(0).energy;
         let parents = self.settings.population.min(self.population.len());
-        // Self-adaptive offspring start from the centroid of the best half of the
-        // parents (intermediate recombination): averaging cancels much of the parents'
-        // scatter, and measurably speeds the run.
-        let mut centroid_sigma = 0.0;
-        if self.mutation.rule() == StepSize::SelfAdaptive {
-            let (centroid, sigma) = self.population.centroid(parents.div_ceil(2));
-            self.centroid.copy_from_slice(centroid);
-            centroid_sigma = sigma;
-        }
         for offspring in 0..self.settings.population {
             if self.population.is_full() {
                 // The expanding population at its ceiling: eliminate the worst half.
@@ -437,30 +447,31 @@ impl Ep {
                         &mut self.child,
                     )
                 }
-                StepSize::SelfAdaptive => {
-                    let sigma = self.mutation.self_adapt(&mut self.rng, centroid_sigma);
-                    self.shape
-                        .mutate(&mut self.rng, &self.centroid, sigma, &mut self.child);
-                    sigma
-                }
+                StepSize::SelfAdaptive => match &mut self.cma {
+                    Some(cma) => {
+                        cma.sample(&mut self.rng, &mut self.child);
+                        cma.sigma
+                    }
+                    None => unreachable!("self-adaptive runs have a CMA-ES"),
+                },
             };
             let child = &self.child;
             let index = self
                 .population
                 .push_with(sigma, |string| string.copy_from_slice(child));
             self.evaluate(index);
-            if self.mutation.rule() == StepSize::SelfAdaptive {
-                self.shape.record(
+            if let Some(cma) = &mut self.cma {
+                // The string as evaluated, i.e. after any pull inside (Lamarckian): the
+                // CMA-ES learns where the strings really went.
+                cma.record(
                     offspring,
-                    &self.centroid,
                     self.population.string(index),
-                    sigma,
                     self.population.score(index).energy,
                 );
             }
         }
-        if self.mutation.rule() == StepSize::SelfAdaptive {
-            self.shape.update();
+        if let Some(cma) = &mut self.cma {
+            cma.update();
         }
         let best = *self.population.score(0);
         if best.energy < previous_best {
@@ -760,9 +771,6 @@ impl Ep {
         for sigma in self.population.sigmas_mut() {
             *sigma = sigma.max(shift);
         }
-        // The learned shape belongs to the old optimum's neighbourhood, elongated along
-        // edges the new optimum may not share.
-        self.shape.reset();
         if let Some(dual) = &mut self.dual {
             dual.evaluator
                 .set_wrench(self.evaluator.scaled_wrench(&load));
@@ -793,6 +801,14 @@ impl Ep {
             // The curvature of the dual barely changes with the load; its optimum moves.
             let best = self.population.string(0).to_vec();
             dual.cma.recentre(&best, shift);
+        }
+        if let Some(cma) = &mut self.cma {
+            // The learned shape belongs to the old optimum's neighbourhood, elongated
+            // along edges the new optimum may not share: start afresh from the best
+            // string, with a step size of at least the distance the strings' meaning moved.
+            let best = self.population.string(0).to_vec();
+            let sigma = cma.sigma.max(shift);
+            cma.restart(&best, sigma);
         }
         if self.dual.is_some() {
             self.check_dual();

@@ -1,5 +1,5 @@
 //! Mutation (eq. 11): Gaussian perturbations whose deviation is either the paper's
-//! `C * A` or a per-string self-adapted step size.
+//! `C * A` or adapted by a CMA-ES ([`Cma`], the `self_adaptive` step size).
 
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -105,112 +105,17 @@ impl Mutation {
     }
 }
 
-/// The shape of the self-adaptive mutation: a covariance matrix learned from the steps
-/// of the best offspring (Beyer and Sendhoff's covariance matrix self-adaptation,
-/// CMSA-ES), while the overall step size stays self-adapted per string. Isotropic
-/// steps crawl along the narrow edges where several cone boundaries meet at the optimum;
-/// the learned shape stretches the mutation along them.
-#[derive(Debug, Clone)]
-pub struct Shape {
-    dimension: usize,
-    covariance: nalgebra::DMatrix<f64>,
-    /// Lower Cholesky factor of `covariance`: a step is `factor * N(0, I)`.
-    factor: nalgebra::DMatrix<f64>,
-    /// `1 / tau_c`, the weight of one generation's steps in the covariance.
-    learning_rate: f64,
-    /// Scratch: a standard normal draw, and the step of each offspring of a generation
-    /// with its energy, to rank them.
-    draw: Vec<f64>,
-    steps: Vec<f64>,
-    energies: Vec<(f64, usize)>,
-}
-
-impl Shape {
-    pub fn new(dimension: usize, offspring: usize) -> Shape {
-        let selected = (offspring / 2).max(1) as f64;
-        let size = dimension as f64;
-        Shape {
-            dimension,
-            covariance: nalgebra::DMatrix::identity(dimension, dimension),
-            factor: nalgebra::DMatrix::identity(dimension, dimension),
-            learning_rate: 1.0 / (1.0 + size * (size + 1.0) / (2.0 * selected)),
-            draw: vec![0.0; dimension],
-            steps: vec![0.0; offspring * dimension],
-            energies: Vec::with_capacity(offspring),
-        }
-    }
-
-    /// Forgets the learned shape.
-    pub fn reset(&mut self) {
-        self.covariance.fill_with_identity();
-        self.factor.fill_with_identity();
-    }
-
-    /// Writes `mean + sigma * factor * N(0, I)` into `child`.
-    pub fn mutate(&mut self, rng: &mut ChaCha8Rng, mean: &[f64], sigma: f64, child: &mut [f64]) {
-        for value in &mut self.draw {
-            *value = rng.sample(StandardNormal);
-        }
-        for (row, (value, origin)) in child.iter_mut().zip(mean).enumerate() {
-            let mut step = 0.0;
-            for column in 0..=row {
-                step += self.factor[(row, column)] * self.draw[column];
-            }
-            *value = origin + sigma * step;
-        }
-    }
-
-    /// Records offspring `index`'s actual step, `(child - mean) / sigma` (after any
-    /// repair, so that the shape learns where strings really went), and its energy.
-    pub fn record(&mut self, index: usize, mean: &[f64], child: &[f64], sigma: f64, energy: f64) {
-        let step = &mut self.steps[index * self.dimension..(index + 1) * self.dimension];
-        for ((value, origin), to) in step.iter_mut().zip(mean).zip(child) {
-            *value = (to - origin) / sigma;
-        }
-        self.energies.push((energy, index));
-    }
-
-    /// Blends the best half of this generation's steps into the covariance and
-    /// refactors it; a factorisation that fails (round-off) restarts from the identity.
-    pub fn update(&mut self) {
-        self.energies.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let selected = (self.energies.len() / 2).max(1).min(self.energies.len());
-        if selected == 0 {
-            return;
-        }
-        let weight = self.learning_rate / selected as f64;
-        self.covariance *= 1.0 - self.learning_rate;
-        for &(_, index) in &self.energies[..selected] {
-            let step = &self.steps[index * self.dimension..(index + 1) * self.dimension];
-            for row in 0..self.dimension {
-                for column in 0..self.dimension {
-                    self.covariance[(row, column)] += weight * step[row] * step[column];
-                }
-            }
-        }
-        self.energies.clear();
-        // Keep the shape's overall size at one: the step size is sigma's business.
-        let trace = self.covariance.trace() / self.dimension as f64;
-        if trace.is_normal() {
-            self.covariance /= trace;
-        }
-        match self.covariance.clone().cholesky() {
-            Some(cholesky) => self.factor = cholesky.l(),
-            None => self.reset(),
-        }
-    }
-}
-
 /// A (mu/mu_w, lambda)-CMA-ES step-size and covariance adaptation (Hansen, "The CMA
 /// Evolution Strategy: A Tutorial", 2016, with its default parameters): weighted
 /// recombination of this generation's best half, cumulative step-size adaptation (CSA)
 /// and rank-one plus rank-mu covariance updates.
 ///
-/// Why not the paper's eq. 11 or per-string self-adaptation here: the dual energy is
-/// smooth but its curvature differs by orders of magnitude between directions (strongly
-/// and weakly loaded contacts, active and inactive limits); the log-normal self-adaptation
-/// of [`Shape`] adapts the step size only by selection of lucky strings, far too slowly to
-/// follow the ill-conditioning, while CSA and the evolution path adapt at a rate set by
+/// Why not the paper's eq. 11 or per-string self-adaptation: both energies (the dual's,
+/// and the null-space norm along the repaired boundary) have curvatures that differ by
+/// orders of magnitude between directions (strongly and weakly loaded contacts, active and
+/// inactive limits); the log-normal self-adaptation
+/// (the CMSA-ES this replaced) adapts the step size only by selection of lucky strings, far
+/// too slowly to follow the ill-conditioning, while CSA and the evolution path adapt at a rate set by
 /// the dimension alone. The expanding population of sec. 3 is kept as the archive of the
 /// best strings seen (the final repair draws on it); the CMA mean, not a parent, is what
 /// each offspring mutates.
