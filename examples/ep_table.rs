@@ -64,6 +64,10 @@ fn run_ep(problem: &Problem, optimum: f64, encoding: Encoding, step: StepSize, s
         encoding: Some(encoding),
         step_size: Some(step),
         seed: Some(seed),
+        // `EP_TABLE_POPULATION=32` measures another population (default settings else).
+        population: std::env::var("EP_TABLE_POPULATION")
+            .ok()
+            .map(|text| text.parse().expect("a population size")),
         ..Default::default()
     };
     let config = SolverConfig::from_input(&input, "solver").unwrap();

@@ -200,13 +200,31 @@ impl Ep {
     /// Validates the settings, builds the encoding and evaluates the initial population.
     pub fn new(problem: &Problem, config: &SolverConfig) -> Result<Ep, SolveError> {
         let started = Instant::now();
-        let settings = EpSettings::from_input(&config.input, "solver")?;
+        let mut settings = EpSettings::from_input(&config.input, "solver")?;
         let evaluator = Evaluator::new(
             problem,
             settings.encoding,
             config.objective,
             settings.weights,
         );
+        if settings.encoding == Encoding::NullSpace
+            && settings.step_size == StepSize::SelfAdaptive
+            && config.input.population.is_none()
+        {
+            // The null-space energy has a kink along every active cone, and rank-based
+            // selection on such a landscape needs more offspring as the string grows:
+            // without a requested population, at least 2 d. Measured (BENCHMARKS.md): 8
+            // contacts (d = 18) from 19/30 to 30/30 runs reaching 1e-4 and 34 to about 23 ms,
+            // while 3-4 contacts (d <= 6) keep the default 16.
+            settings.population = settings
+                .population
+                .max(2 * evaluator.dimension())
+                .min(settings::MAX_POPULATION_LIMIT);
+            if config.input.max_population.is_none() {
+                settings.max_population =
+                    settings.population * settings::DEFAULT_MAX_POPULATION_FACTOR;
+            }
+        }
         let dual = (settings.encoding == Encoding::Dual).then(|| {
             let mut dual = DualEvaluator::new(
                 &evaluator,

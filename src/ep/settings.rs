@@ -26,7 +26,7 @@ pub const CONVERGENCE_WINDOW: usize = 5;
 pub const CONVERGENCE_TOLERANCE: f64 = 1e-7;
 /// Upper bound on settable counts, so that a request cannot make the EP preallocate
 /// more memory than a server should spend.
-const MAX_POPULATION_LIMIT: usize = 1 << 16;
+pub const MAX_POPULATION_LIMIT: usize = 1 << 16;
 
 /// The penalty weights of eq. 9 when a request gives none. Energies are computed in
 /// load-scaled units (forces over the load's force scale), so the weights are pure
