@@ -49,8 +49,14 @@ pub enum Encoding {
     /// The paper's encoding: one real number per normal force (sec. 3).
     Normal,
     /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
-    #[default]
     NullSpace,
+    /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
+    /// whatever the number of contacts); forces are the cone projections they induce,
+    /// corrected onto equilibrium and repaired into the cones. The default for the
+    /// objective `total` (`null_space` is for `normal`): measured faster to the optimum
+    /// than `null_space` from 6 contacts up (BENCHMARKS.md).
+    #[default]
+    Dual,
 }
 
 /// How the EP sets the deviation of its Gaussian mutation.
@@ -60,8 +66,9 @@ pub enum StepSize {
     /// The paper's eq. 11: one deviation `C * A` per generation, `A` the average fitness
     /// over the last `M` generations.
     Fitness,
-    /// Every string carries its own deviation, mutated log-normally with it (Schwefel's
-    /// self-adaptation, as in Fogel's meta-EP).
+    /// The deviation and the shape of the mutation adapt to the run: a (mu/mu_w,
+    /// lambda)-CMA-ES (cumulative step-size adaptation, learned covariance) draws every
+    /// offspring; see `ep::mutation::Cma`.
     SelfAdaptive,
 }
 

@@ -57,7 +57,7 @@ fn assert_feasible_answer(problem: &Problem, solution: &Solution, label: &str) {
 #[test]
 fn same_seed_same_answer_bit_for_bit_and_seeds_matter() {
     let problem = paper_example("paper-ex2-iso");
-    for encoding in [Encoding::NullSpace, Encoding::Normal] {
+    for encoding in [Encoding::NullSpace, Encoding::Normal, Encoding::Dual] {
         let run = |seed| ep::solve(&problem, &config(encoding, seed, 300)).unwrap();
         let (first, second, other) = (run(7), run(7), run(8));
         assert_eq!(first.contacts, second.contacts, "{encoding:?}");
@@ -105,8 +105,86 @@ fn null_space_reaches_the_certified_optimum_on_random_feasible_grasps() {
 }
 
 #[test]
-#[ignore = "known failure: on this thin torque-limited grasp the anchor search never finds a \
-            strictly feasible string, so the answer stays infeasible (see BENCHMARKS.md)"]
+fn dual_reaches_the_certified_optimum_on_the_paper_examples() {
+    for name in PAPER_EXAMPLES {
+        let problem = paper_example(name);
+        let solution = ep::solve(&problem, &config(Encoding::Dual, 1, 1500)).unwrap();
+        assert_feasible_answer(&problem, &solution, name);
+        let gap = solution.optimum.unwrap().gap;
+        assert!(gap <= 1e-4, "{name}: gap {gap}");
+        assert_eq!(solution.encoding, Some(Encoding::Dual));
+    }
+}
+
+#[test]
+fn dual_reaches_the_certified_optimum_on_random_grasps_of_6_to_16_contacts() {
+    // The sizes where the null-space encoding does not reliably reach 1e-3 (the grasp of
+    // seed 14, on which its anchor search fails, included); the dual encoding's strings
+    // stay 6 + K numbers long.
+    for (seed, contacts) in [(14, 6), (21, 6), (22, 8), (23, 8), (24, 16)] {
+        let problem = random_feasible_grasp(seed, contacts, MIXED);
+        let solution = ep::solve(&problem, &config(Encoding::Dual, 3, 5000)).unwrap();
+        let label = format!("dual, {contacts} contacts, grasp seed {seed}");
+        assert_feasible_answer(&problem, &solution, &label);
+        let gap = solution.optimum.unwrap().gap;
+        assert!(gap <= 1e-3, "{label}: gap {gap}");
+    }
+}
+
+#[test]
+fn dual_warm_start_reconverges_faster_than_a_cold_start() {
+    let problem = random_feasible_grasp(22, 8, MIXED);
+    let config = config(Encoding::Dual, 5, 3000);
+    let moved = problem.load().force() * 1.01;
+    let new_load = Load::from_input(
+        &LoadInput {
+            force: moved.iter().copied().collect(),
+            ..problem.load().to_input()
+        },
+        "load",
+    )
+    .unwrap();
+    let moved_problem = problem.with_load(new_load);
+    let optimum = exact::solve(&moved_problem, Objective::Total, FrictionModel::Cone)
+        .unwrap()
+        .norm;
+    let generations_to_optimum = |ep: &mut Ep| {
+        let start = ep.generation();
+        while ep.generation() - start < 3000 {
+            if ep
+                .best_feasible()
+                .is_some_and(|best| best.norm <= optimum * (1.0 + 1e-4))
+            {
+                break;
+            }
+            ep.step();
+        }
+        ep.generation() - start
+    };
+    let mut warm = Ep::new(&problem, &config).unwrap();
+    while warm.stop_reason().is_none() {
+        warm.step();
+    }
+    warm.set_load(new_load);
+    assert_eq!(warm.stop_reason(), None);
+    let warm_generations = generations_to_optimum(&mut warm);
+    let mut cold = Ep::new(&moved_problem, &config).unwrap();
+    let cold_generations = generations_to_optimum(&mut cold);
+    assert!(
+        cold_generations < 3000,
+        "the cold start reaches the optimum"
+    );
+    assert!(
+        warm_generations < cold_generations,
+        "warm {warm_generations} vs cold {cold_generations}"
+    );
+    let warm_solution = warm.solution(Status::Converged).unwrap();
+    assert_feasible_answer(warm.problem(), &warm_solution, "dual warm start");
+}
+
+#[test]
+/// Was a known failure with the CMSA-ES step sizes (the anchor search never found a
+/// strictly feasible string); passes with the CMA-ES core.
 fn null_space_on_a_thin_torque_limited_grasp() {
     assert_null_space_reaches_optimum(14, 6);
 }
@@ -252,7 +330,8 @@ fn an_infeasible_grasp_is_reported_infeasible_with_the_exact_closest_grasp() {
     .unwrap();
     let exact = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
     assert_eq!(exact.status, Status::Infeasible);
-    for encoding in [Encoding::NullSpace, Encoding::Normal] {
+    // The dual of an infeasible problem is unbounded: its ES runs away and restarts.
+    for encoding in [Encoding::NullSpace, Encoding::Normal, Encoding::Dual] {
         let solution = ep::solve(&problem, &config(encoding, 1, 50)).unwrap();
         assert_eq!(solution.status, Status::Infeasible, "{encoding:?}");
         assert_eq!(solution.closest, exact.closest);
@@ -277,6 +356,16 @@ fn a_zero_load_is_held_by_no_force() {
         point: None,
     };
     let problem = Problem::from_input(&input, 256).unwrap();
+    let mut dual = Ep::new(&problem, &config(Encoding::Dual, 1, 200)).unwrap();
+    while dual.stop_reason().is_none() {
+        dual.step();
+    }
+    let best = dual.best_feasible().expect("a feasible string is found");
+    assert!(best.feasible);
+    assert_eq!(
+        best.norm, 0.0,
+        "the dual encoding tries the least-norm forces too"
+    );
     let mut ep = Ep::new(&problem, &config(Encoding::NullSpace, 1, 200)).unwrap();
     for _ in 0..20 {
         ep.step();
@@ -391,7 +480,23 @@ fn bad_settings_are_named_by_path() {
         assert_eq!(error.path, path);
     }
     let defaults = EpSettings::from_input(&SolverInput::default(), "solver").unwrap();
-    assert_eq!(defaults.encoding, Encoding::NullSpace);
+    assert_eq!(defaults.encoding, Encoding::Dual);
+    let normal = SolverInput {
+        objective: Some(Objective::Normal),
+        ..Default::default()
+    };
+    let defaults = EpSettings::from_input(&normal, "solver").unwrap();
+    assert_eq!(defaults.encoding, Encoding::NullSpace, "dual needs `total`");
+    // The dual encoding adapts its own step sizes; eq. 11 is refused for it.
+    let error = EpSettings::from_input(
+        &SolverInput {
+            step_size: Some(grasp_force::request::StepSize::Fitness),
+            ..Default::default()
+        },
+        "solver",
+    )
+    .unwrap_err();
+    assert_eq!(error.path, "solver.step_size");
     assert_eq!(defaults.seed, ep::settings::DEFAULT_SEED);
 }
 

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use crate::error::InputError;
 use crate::model::join_path;
-use crate::request::{Encoding, PenaltyWeights, SolverInput, StepSize};
+use crate::request::{Encoding, Objective, PenaltyWeights, SolverInput, StepSize};
 
 /// The seed used when a request gives none. Any fixed value works; this one spells
 /// "grasp" in ASCII so that it is recognisable in logs.
@@ -26,7 +26,7 @@ pub const CONVERGENCE_WINDOW: usize = 5;
 pub const CONVERGENCE_TOLERANCE: f64 = 1e-7;
 /// Upper bound on settable counts, so that a request cannot make the EP preallocate
 /// more memory than a server should spend.
-const MAX_POPULATION_LIMIT: usize = 1 << 16;
+pub const MAX_POPULATION_LIMIT: usize = 1 << 16;
 
 /// The penalty weights of eq. 9 when a request gives none. Energies are computed in
 /// load-scaled units (forces over the load's force scale), so the weights are pure
@@ -69,11 +69,30 @@ impl EpSettings {
     /// Validates the EP fields of `input`; `path` prefixes error paths (`solver`).
     pub fn from_input(input: &SolverInput, path: &str) -> Result<EpSettings, InputError> {
         let at = |field: &str| join_path(path, field);
-        let encoding = input.encoding.unwrap_or_default();
+        // The dual encoding (the default) needs the strictly convex objective `total`:
+        // under `normal` only the normal forces are penalised, the inner minimum of the
+        // dual leaves the tangential forces undetermined, and the dual is nonsmooth
+        // (measured on the paper examples: gaps of 3e-3 to 1e-1 against null_space's
+        // 1e-7). So `normal` defaults to `null_space`.
+        let encoding = input
+            .encoding
+            .unwrap_or(match input.objective.unwrap_or_default() {
+                Objective::Total => Encoding::default(),
+                Objective::Normal => Encoding::NullSpace,
+            });
         let step_size = input.step_size.unwrap_or(match encoding {
             Encoding::Normal => StepSize::Fitness,
-            Encoding::NullSpace => StepSize::SelfAdaptive,
+            // For the dual encoding, `self_adaptive` means the CMA-ES of `mutation::Cma`.
+            Encoding::NullSpace | Encoding::Dual => StepSize::SelfAdaptive,
         });
+        if encoding == Encoding::Dual && step_size != StepSize::SelfAdaptive {
+            // Eq. 11 needs positive energies (its fitness is 1 - E / max E); the dual
+            // energy -d(y) is negative near the optimum.
+            return Err(InputError::new(
+                at("step_size"),
+                "the dual encoding adapts its step size itself: use `self_adaptive`",
+            ));
+        }
         let positive_count = |value: Option<u64>, default: u64, field: &str| match value {
             Some(0) => Err(InputError::new(at(field), "must be at least 1")),
             Some(value) => Ok(value),
