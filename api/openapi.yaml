@@ -376,7 +376,14 @@ components:
               required: [pyramid]
               properties:
                 pyramid: { type: integer, minimum: 3, maximum: 64 }
-        encoding: { type: string, enum: [normal, null_space] }
+        encoding:
+          description: >-
+            EP string encoding: `normal` (the paper's: one number per normal force),
+            `null_space` (null-space coordinates of the grasp matrix: equilibrium exact),
+            or `dual` (the equilibrium and torque multipliers). Default `dual` for
+            objective `total`, `null_space` for `normal`.
+          type: string
+          enum: [normal, null_space, dual]
         seed: { type: integer, minimum: 0 }
         max_generations: { type: integer, minimum: 0 }
         max_evaluations: { type: integer, minimum: 0 }
@@ -385,6 +392,13 @@ components:
         max_population: { type: integer, minimum: 0 }
         mutation_scale: { type: number }
         fitness_window: { type: integer, minimum: 0 }
+        step_size:
+          description: >-
+            How the EP sets its mutation's deviation: `fitness` (the paper's eq. 11) or
+            `self_adaptive` (a CMA-ES core). Default `fitness` for the `normal` encoding,
+            `self_adaptive` otherwise (the `dual` encoding accepts only `self_adaptive`).
+          type: string
+          enum: [fitness, self_adaptive]
         weights:
           type: object
           additionalProperties: false
@@ -457,7 +471,7 @@ components:
         status: { $ref: '#/components/schemas/Status' }
         method: { type: string, enum: [exact, ep] }
         objective: { type: string, enum: [total, normal] }
-        encoding: { type: string, enum: [normal, null_space] }
+        encoding: { type: string, enum: [normal, null_space, dual] }
         contacts:
           type: array
           items: { $ref: '#/components/schemas/ContactForce' }

@@ -39,7 +39,7 @@ struct SolveArgs {
     /// `cone` or `pyramid:M` (an inscribed M-sided pyramid).
     #[arg(long, value_parser = parse_friction_model)]
     friction_model: Option<FrictionModel>,
-    /// EP encoding: `normal` (the paper's) or `null_space`.
+    /// EP encoding: `normal` (the paper's), `null_space` or `dual`.
     #[arg(long, value_parser = parse_encoding)]
     encoding: Option<Encoding>,
     /// EP random seed.
@@ -68,7 +68,7 @@ fn parse_objective(text: &str) -> Result<Objective, String> {
 
 fn parse_encoding(text: &str) -> Result<Encoding, String> {
     serde_json::from_value(serde_json::Value::String(text.to_owned()))
-        .map_err(|_| "expected `normal` or `null_space`".to_owned())
+        .map_err(|_| "expected `normal`, `null_space` or `dual`".to_owned())
 }
 
 fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {

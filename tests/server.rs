@@ -81,41 +81,42 @@ async fn solve_ep_reaches_the_certified_optima() {
     server.stop().await;
 }
 
-/// Ids increase, and within one load version progress generations increase and the best
-/// energy falls, but for at most one rise: the null-space EP re-anchors once per run,
-/// re-scoring its population, and is elitist otherwise. (Neither `best_norm` nor the
-/// energy is strictly monotone: `best_norm` is the norm of the lowest-energy string,
-/// which rises when an infeasible string of small norm gives way to a feasible one.)
+/// Ids increase, and within one load version progress generations increase and, once
+/// the answer is feasible (violation within the 1e-9 tolerance), its best norm never
+/// rises: the EP's record describes the best feasible string so far.
 fn assert_well_ordered(events: &[SseEvent]) {
     let mut last_id = 0;
     let mut last: Option<(u64, u64, f64)> = None;
-    let mut rises = 0;
     for event in events {
         let id = event.id.expect("every event has an id");
         assert!(id > last_id, "ids increase: {id} after {last_id}");
         last_id = id;
         if event.event == "load" {
-            (last, rises) = (None, 0);
+            last = None;
         }
         if event.event != "progress" {
             continue;
         }
         let version = event.data["load_version"].as_u64().unwrap();
         let generation = event.data["generation"].as_u64().unwrap();
-        let energy = event.data["best_energy"].as_f64().unwrap();
-        if let Some((last_version, last_generation, last_energy)) = last
+        let norm = event.data["best_norm"].as_f64().unwrap();
+        let feasible = event.data["violation"].as_f64().unwrap() <= 1e-9;
+        if let Some((last_version, last_generation, last_norm)) = last
             && last_version == version
         {
             assert!(generation > last_generation, "generations increase");
-            if energy > last_energy + 1e-12 * last_energy.abs() {
-                rises += 1;
+            if feasible {
+                assert!(
+                    norm <= last_norm * (1.0 + 1e-12),
+                    "best norm {norm} after {last_norm}"
+                );
             }
-            assert!(
-                rises <= 1,
-                "best energy rose again: {energy} after {last_energy}"
-            );
         }
-        last = Some((version, generation, energy));
+        last = Some((
+            version,
+            generation,
+            if feasible { norm } else { f64::INFINITY },
+        ));
     }
 }
 

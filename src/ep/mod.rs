@@ -85,15 +85,17 @@ pub struct GenerationRecord {
     /// encoding, minus the dual function of the best string (negative near the optimum,
     /// and minus half the squared optimal norm, scaled, at it).
     pub best_energy: f64,
-    /// `||r||` of the best string, in the client's force units.
+    /// `||r||` of the answer as it stands, in the client's force units: the best
+    /// feasible string seen under the current load (so its objective norm never rises),
+    /// or, before any is feasible, the best string's.
     pub best_norm: f64,
-    /// `||r_n||` of the best string, in the client's force units.
+    /// `||r_n||` of the same string, in the client's force units.
     pub best_normal_norm: f64,
-    /// The worst residual of the best string (unbalanced wrench, cone excess, torque
+    /// The worst residual of the same string (unbalanced wrench, cone excess, torque
     /// excess) relative to the load's force scale, comparable with
-    /// `check::FEASIBILITY_TOLERANCE`. For the dual encoding: of the best string's own
-    /// forces, before the correction and repair that make the answer feasible (in the
-    /// cones by construction; their unbalanced wrench is the dual's gradient).
+    /// `check::FEASIBILITY_TOLERANCE`: zero to round-off once a feasible string exists.
+    /// Before that, for the dual encoding, of the best string's own forces (in the cones
+    /// by construction; their unbalanced wrench is the dual's gradient).
     pub violation: f64,
     pub elapsed_ms: f64,
 }
@@ -716,29 +718,29 @@ impl Ep {
             .record_fitness(self.population.average_fitness());
     }
 
+    /// The generation's record. Once a feasible string has been seen under the current
+    /// load, `best_norm`, `best_normal_norm` and `violation` describe the best feasible
+    /// string so far (the answer as it stands, whose objective norm never rises);
+    /// before that, the best string of the population.
     fn record(&self) -> GenerationRecord {
         let best = self.population.score(0);
         let force = self.evaluator.units.force;
-        if let Some(dual) = &self.dual {
-            return GenerationRecord {
-                generation: self.generation,
-                evaluations: self.evaluations,
-                population: self.population.len(),
-                best_energy: best.energy,
-                best_norm: dual.best_norm * force,
-                best_normal_norm: dual.best_normal_norm * force,
-                violation: dual.best_violation,
-                elapsed_ms: self.started.elapsed().as_secs_f64() * 1e3,
-            };
-        }
+        let (norm, normal_norm, violation) = if self.feasible.seen {
+            let feasible = &self.feasible.score;
+            (feasible.norm, feasible.normal_norm, feasible.violation)
+        } else if let Some(dual) = &self.dual {
+            (dual.best_norm, dual.best_normal_norm, dual.best_violation)
+        } else {
+            (best.norm, best.normal_norm, best.violation)
+        };
         GenerationRecord {
             generation: self.generation,
             evaluations: self.evaluations,
             population: self.population.len(),
             best_energy: best.energy,
-            best_norm: best.norm * force,
-            best_normal_norm: best.normal_norm * force,
-            violation: best.violation,
+            best_norm: norm * force,
+            best_normal_norm: normal_norm * force,
+            violation,
             elapsed_ms: self.started.elapsed().as_secs_f64() * 1e3,
         }
     }
