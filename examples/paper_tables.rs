@@ -183,7 +183,7 @@ fn main() {
                 let label = format!("certified optimum, objective `{objective:?}`").to_lowercase();
                 row(&label, &problem, &solution.world_forces(), None);
             }
-            for encoding in ["null_space", "normal"] {
+            for encoding in ["dual", "null_space", "normal"] {
                 let config = SolverConfig::from_input(
                     &SolverInput {
                         method: Some(Method::Ep),
