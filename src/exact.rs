@@ -348,17 +348,7 @@ fn main_program(
             p[(3 * contact + 2, 3 * contact + 2)] = 1.0;
         }
     }
-    let mut builder = RowBuilder::new(columns);
-    equilibrium_rows(&mut builder, problem, units, &layout);
-    let cones = friction_and_torque_rows(&mut builder, problem, friction_model, units);
-    let (a, b) = builder.finish();
-    ConicProgram {
-        p,
-        q: vec![0.0; columns],
-        a,
-        b,
-        cones,
-    }
+    constrained_program(problem, friction_model, units, &layout, p)
 }
 
 fn closest_program(problem: &Problem, friction_model: FrictionModel, units: Units) -> ConicProgram {
@@ -376,8 +366,21 @@ fn closest_program(problem: &Problem, friction_model: FrictionModel, units: Unit
             1.0
         };
     }
+    constrained_program(problem, friction_model, units, &layout, p)
+}
+
+/// The program with objective `1/2 x^T p x` under the equilibrium rows, then the
+/// friction and torque rows: what the main and the closest-grasp programs share.
+fn constrained_program(
+    problem: &Problem,
+    friction_model: FrictionModel,
+    units: Units,
+    layout: &Layout,
+    p: DMatrix<f64>,
+) -> ConicProgram {
+    let columns = layout.columns();
     let mut builder = RowBuilder::new(columns);
-    equilibrium_rows(&mut builder, problem, units, &layout);
+    equilibrium_rows(&mut builder, problem, units, layout);
     let cones = friction_and_torque_rows(&mut builder, problem, friction_model, units);
     let (a, b) = builder.finish();
     ConicProgram {
