@@ -43,6 +43,7 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/Solution' }
         '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
@@ -77,6 +78,7 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
         '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
@@ -96,6 +98,7 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
     delete:
       tags: [jobs]
@@ -111,6 +114,7 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '409': { $ref: '#/components/responses/Conflict' }
   /v1/jobs/{id}/events:
@@ -152,6 +156,7 @@ paths:
                 shutdown: { $ref: '#/components/schemas/ShutdownEvent' }
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '503': { $ref: '#/components/responses/Unavailable' }
   /v1/jobs/{id}/load:
@@ -180,6 +185,7 @@ paths:
               schema: { $ref: '#/components/schemas/LoadAccepted' }
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '409': { $ref: '#/components/responses/Conflict' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
@@ -197,11 +203,13 @@ paths:
           content:
             application/yaml:
               schema: { type: string }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
   /healthz:
     get:
       tags: [operations]
       operationId: healthz
+      security: []
       summary: Liveness.
       responses:
         '200':
@@ -214,6 +222,7 @@ paths:
     get:
       tags: [operations]
       operationId: readyz
+      security: []
       summary: Readiness; 503 while draining for shutdown.
       responses:
         '200':
@@ -242,8 +251,19 @@ paths:
           content:
             text/plain:
               schema: { type: string }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
+security:
+  # Open unless the server runs with a token (`--token` / GRASP_FORCE_TOKEN); then every
+  # operation but the health checks needs it.
+  - {}
+  - bearer: []
 components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: The server's `--token`, when it has one.
   parameters:
     JobId:
       name: id
@@ -251,6 +271,14 @@ components:
       required: true
       schema: { type: string }
   responses:
+    Unauthorized:
+      description: 'The server has a token and the request did not present it (`unauthorized`); `WWW-Authenticate` says how.'
+      headers:
+        WWW-Authenticate:
+          schema: { type: string }
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
     BadRequest:
       description: 'The body is not JSON (`malformed-json`), could not be read (`unreadable-body`), or the query is invalid (`invalid-query`).'
       content:
@@ -643,6 +671,7 @@ components:
             - urn:grasp-force:problem:overloaded
             - urn:grasp-force:problem:too-many-streams
             - urn:grasp-force:problem:shutting-down
+            - urn:grasp-force:problem:unauthorized
             - urn:grasp-force:problem:internal
         title: { type: string }
         status: { type: integer, minimum: 400, maximum: 599 }

@@ -868,3 +868,48 @@ async fn health_readiness_metrics_and_the_contract_are_served() {
     }
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_a_token_every_endpoint_but_the_health_checks_requires_it() {
+    let config = grasp_force::server::Config {
+        token: grasp_force::server::auth::Token::new("s3cret-token"),
+        ..test_config()
+    };
+    let server = TestServer::with_config(config).await;
+    // Health checks stay open for orchestrators.
+    assert_eq!(server.get_json("/healthz").await["status"], "ok");
+    assert_eq!(server.get_json("/readyz").await["status"], "ready");
+    let body = request("paper-ex1-iso", json!({}));
+    for (authorization, expected) in [
+        (None, 401),
+        (Some("Bearer wrong-token!"), 401),
+        (Some("Bearer s3cret-tok"), 401),
+        (Some("Basic s3cret-token"), 401),
+        (Some("Bearer s3cret-token"), 200),
+    ] {
+        let mut call = server.client.post(server.url("/v1/solve")).json(&body);
+        if let Some(value) = authorization {
+            call = call.header("authorization", value);
+        }
+        let response = call.send().await.unwrap();
+        assert_eq!(response.status().as_u16(), expected, "{authorization:?}");
+        if expected == 401 {
+            assert_eq!(
+                response.headers()["www-authenticate"],
+                "Bearer realm=\"grasp-force\""
+            );
+            assert_eq!(
+                response.headers()["content-type"],
+                "application/problem+json"
+            );
+            let problem: serde_json::Value = response.json().await.unwrap();
+            assert_eq!(problem["type"], "urn:grasp-force:problem:unauthorized");
+            assert_eq!(problem["status"], 401);
+        }
+    }
+    for path in ["/metrics", "/v1/openapi.yaml", "/v1/jobs/nope"] {
+        let response = server.get(path).await;
+        assert_eq!(response.status().as_u16(), 401, "{path}");
+    }
+    server.stop().await;
+}

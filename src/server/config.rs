@@ -47,6 +47,8 @@ pub struct Config {
     pub keep_alive: Duration,
     /// How long a shutdown waits for in-flight requests before it stops anyway.
     pub shutdown_grace: Duration,
+    /// When set, every endpoint but the health checks requires it as a bearer token.
+    pub token: Option<super::auth::Token>,
 }
 
 /// What one request may ask of the server.
@@ -105,6 +107,7 @@ impl Default for Config {
             stream_buffer: DEFAULT_STREAM_BUFFER,
             keep_alive: Duration::from_secs(DEFAULT_KEEP_ALIVE_SECS),
             shutdown_grace: Duration::from_secs(DEFAULT_SHUTDOWN_GRACE_SECS),
+            token: None,
         }
     }
 }

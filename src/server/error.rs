@@ -46,6 +46,8 @@ pub enum ApiError {
     Overloaded(&'static str),
     TooManyStreams(&'static str),
     ShuttingDown,
+    /// A token is configured and the request did not present it.
+    Unauthorized,
     /// The solver failed: a bug, never the client's fault.
     Internal(String),
 }
@@ -65,6 +67,7 @@ impl ApiError {
             ApiError::Overloaded(_) | ApiError::TooManyStreams(_) | ApiError::ShuttingDown => {
                 StatusCode::SERVICE_UNAVAILABLE
             }
+            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -85,6 +88,7 @@ impl ApiError {
             ApiError::Overloaded(_) => "overloaded",
             ApiError::TooManyStreams(_) => "too-many-streams",
             ApiError::ShuttingDown => "shutting-down",
+            ApiError::Unauthorized => "unauthorized",
             ApiError::Internal(_) => "internal",
         }
     }
@@ -104,6 +108,7 @@ impl ApiError {
             ApiError::Overloaded(_) => "The server is at capacity",
             ApiError::TooManyStreams(_) => "Too many event streams",
             ApiError::ShuttingDown => "The server is shutting down",
+            ApiError::Unauthorized => "Authentication required",
             ApiError::Internal(_) => "Internal error",
         }
     }
@@ -131,6 +136,9 @@ impl ApiError {
                 format!("{what}; retry later")
             }
             ApiError::ShuttingDown => "the server takes no new work while it drains".to_owned(),
+            ApiError::Unauthorized => {
+                "send the server's token as `Authorization: Bearer <token>`".to_owned()
+            }
         }
     }
 
@@ -185,6 +193,12 @@ impl IntoResponse for ApiError {
         let mut response = (status, json).into_response();
         let headers = response.headers_mut();
         headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+        if matches!(self, ApiError::Unauthorized) {
+            headers.insert(
+                header::WWW_AUTHENTICATE,
+                HeaderValue::from_static("Bearer realm=\"grasp-force\""),
+            );
+        }
         if let Some(after) = self.retry_after() {
             headers.insert(header::RETRY_AFTER, HeaderValue::from(after.as_secs()));
         }

@@ -9,6 +9,7 @@
 //! control), `jobs` (registry and job state), `runner` (a job's life), `events` (SSE),
 //! `metrics` and `shutdown`.
 
+pub mod auth;
 mod body;
 pub mod config;
 pub mod error;
@@ -99,6 +100,10 @@ pub struct ServeArgs {
     /// How long shutdown waits for in-flight work, in seconds.
     #[arg(long, env = "GRASP_FORCE_SHUTDOWN_GRACE_SECS", default_value_t = config::DEFAULT_SHUTDOWN_GRACE_SECS)]
     pub shutdown_grace_secs: u64,
+    /// Require this bearer token on every endpoint but /healthz and /readyz (off when
+    /// unset or empty). Prefer the environment variable: flags show in `ps`.
+    #[arg(long, env = "GRASP_FORCE_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -127,6 +132,7 @@ impl ServeArgs {
             stream_buffer: self.stream_buffer,
             keep_alive: Duration::from_secs(self.keep_alive_secs.max(1)),
             shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
+            token: self.token.as_deref().and_then(auth::Token::new),
         }
     }
 }

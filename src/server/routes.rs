@@ -1,5 +1,5 @@
 //! The route table and the layers every request passes: a tracing span, the request
-//! metrics, the body limit, and a panic guard.
+//! metrics, the optional bearer token, the body limit, and a panic guard.
 //!
 //! The table is data so that the contract test can compare it with `api/openapi.yaml`.
 
@@ -63,6 +63,10 @@ pub fn router(app: App) -> Router {
         .layer(CatchPanicLayer::custom(|_| {
             ApiError::Internal("the request handler panicked".to_owned()).into_response()
         }))
+        .layer(middleware::from_fn_with_state(
+            app.clone(),
+            super::auth::require_token,
+        ))
         .layer(middleware::from_fn_with_state(app.clone(), count_request))
         .layer(
             TraceLayer::new_for_http()
