@@ -49,6 +49,8 @@ pub struct Config {
     pub shutdown_grace: Duration,
     /// When set, every endpoint but the health checks requires it as a bearer token.
     pub token: Option<super::auth::Token>,
+    /// Browser origins allowed by CORS; none (CORS off) by default.
+    pub cors_origins: Vec<axum::http::HeaderValue>,
 }
 
 /// What one request may ask of the server.
@@ -108,6 +110,7 @@ impl Default for Config {
             keep_alive: Duration::from_secs(DEFAULT_KEEP_ALIVE_SECS),
             shutdown_grace: Duration::from_secs(DEFAULT_SHUTDOWN_GRACE_SECS),
             token: None,
+            cors_origins: Vec::new(),
         }
     }
 }

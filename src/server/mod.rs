@@ -104,9 +104,29 @@ pub struct ServeArgs {
     /// unset or empty). Prefer the environment variable: flags show in `ps`.
     #[arg(long, env = "GRASP_FORCE_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// A browser origin allowed by CORS (`https://planner.example`); repeat the flag or
+    /// separate origins by commas. CORS stays off without one.
+    #[arg(long = "cors-origin", env = "GRASP_FORCE_CORS_ORIGINS", value_delimiter = ',', value_parser = parse_origin)]
+    pub cors_origins: Vec<axum::http::HeaderValue>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+}
+
+/// An origin is a scheme and a host (and port): `https://planner.example:8443`.
+fn parse_origin(text: &str) -> Result<axum::http::HeaderValue, String> {
+    let well_formed = (text.starts_with("http://") || text.starts_with("https://"))
+        && !text.ends_with('/')
+        && text
+            .split("://")
+            .nth(1)
+            .is_some_and(|host| !host.is_empty() && !host.contains('/'));
+    if !well_formed {
+        return Err(format!(
+            "`{text}` is not an origin like https://planner.example"
+        ));
+    }
+    axum::http::HeaderValue::from_str(text).map_err(|error| error.to_string())
 }
 
 impl ServeArgs {
@@ -133,6 +153,7 @@ impl ServeArgs {
             keep_alive: Duration::from_secs(self.keep_alive_secs.max(1)),
             shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
             token: self.token.as_deref().and_then(auth::Token::new),
+            cors_origins: self.cors_origins.clone(),
         }
     }
 }

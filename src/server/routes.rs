@@ -1,5 +1,6 @@
 //! The route table and the layers every request passes: a tracing span, the request
-//! metrics, the optional bearer token, the body limit, and a panic guard.
+//! metrics, the optional bearer token, the body limit, a panic guard, and CORS for the
+//! configured origins.
 //!
 //! The table is data so that the contract test can compare it with `api/openapi.yaml`.
 
@@ -58,7 +59,7 @@ pub fn router(app: App) -> Router {
         })
         .fallback(handlers::not_found)
         .method_not_allowed_fallback(handlers::method_not_allowed);
-    router
+    let router: Router = router
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(CatchPanicLayer::custom(|_| {
             ApiError::Internal("the request handler panicked".to_owned()).into_response()
@@ -80,7 +81,26 @@ pub fn router(app: App) -> Router {
                 })
                 .on_response(DefaultOnResponse::new().level(Level::INFO)),
         )
-        .with_state(app)
+        .with_state(app.clone());
+    match cors(&app.config.cors_origins) {
+        Some(layer) => router.layer(layer),
+        None => router,
+    }
+}
+
+/// CORS for the configured origins only; with none, no layer at all (no
+/// `Access-Control-*` header is ever sent, so browsers keep the same-origin policy).
+fn cors(origins: &[axum::http::HeaderValue]) -> Option<tower_http::cors::CorsLayer> {
+    use axum::http::header;
+    if origins.is_empty() {
+        return None;
+    }
+    let layer = tower_http::cors::CorsLayer::new()
+        .allow_origin(tower_http::cors::AllowOrigin::list(origins.iter().cloned()))
+        .allow_methods([Method::GET, Method::POST, Method::PUT, Method::DELETE])
+        .allow_headers([header::CONTENT_TYPE, header::AUTHORIZATION])
+        .expose_headers([header::LOCATION, header::RETRY_AFTER]);
+    Some(layer)
 }
 
 fn route_of(request: &Request) -> &str {
