@@ -23,7 +23,7 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, Vector3};
 
-use crate::check::{FEASIBILITY_TOLERANCE, Scales, stable_norm};
+use crate::check::{Scales, stable_norm};
 use crate::error::SolveError;
 use crate::grasp::{grasp_matrix, torque_map};
 use crate::model::Problem;
@@ -141,26 +141,18 @@ pub fn solve_certified(
     let started = Instant::now();
     let units = Units::of(problem);
     let program = main_program(problem, objective, friction_model, units);
-    // Clarabel sometimes stalls short of the tight tolerances and hands back a
-    // reduced-accuracy iterate; a second solve at its standard tolerances then usually
-    // lands on an answer that passes our checks.
-    let mut attempts = PRECISIONS
-        .iter()
-        .map(|&precision| attempt(problem, &program, units, precision));
-    let first = attempts.next().expect("at least one precision")?;
-    let (certificate, iterations, evidence, solved) = if first.3 && first.2.feasible {
-        first
-    } else {
-        let mut best = first;
-        for next in attempts {
-            let next = next?;
-            if next.3 && next.2.feasible {
-                best = next;
-                break;
-            }
+    let mut chosen = attempt(problem, &program, units, Precision::Tight)?;
+    if !chosen.accepted() {
+        // Clarabel sometimes stalls short of the tight tolerances and hands back a
+        // reduced-accuracy iterate; a second solve at its standard tolerances then
+        // usually lands on an answer that passes our checks.
+        let retry = attempt(problem, &program, units, Precision::Standard)?;
+        if retry.accepted() {
+            chosen = retry;
         }
-        best
-    };
+    }
+    let accepted = chosen.accepted();
+    let Attempt { answer, evidence } = chosen;
     let mut solution = Solution {
         status: Status::Optimal,
         method: Method::Exact,
@@ -171,7 +163,7 @@ pub fn solve_certified(
         normal_norm: evidence.normal_norm,
         residuals: evidence.residuals,
         feasible: evidence.feasible,
-        iterations: Some(iterations),
+        iterations: Some(answer.iterations),
         generations: None,
         evaluations: None,
         elapsed_us: 0,
@@ -179,11 +171,21 @@ pub fn solve_certified(
         optimum: None,
         detail: None,
     };
-    if !(solved && evidence.feasible) {
+    let solver_status = format!("{:?}", answer.status);
+    if !accepted {
         let closest = closest_grasp(problem, friction_model, units)?;
-        classify_unsolved(&mut solution, problem, &certificate.status, closest);
+        classify_unsolved(&mut solution, problem, &solver_status, closest);
     }
     solution.elapsed_us = elapsed_us(started);
+    let certificate = Certificate {
+        program,
+        status: solver_status,
+        x: answer.x,
+        s: answer.s,
+        z: answer.z,
+        force_unit: units.force,
+        solver_seconds: answer.solver_seconds,
+    };
     Ok((solution, certificate))
 }
 
@@ -217,7 +219,7 @@ fn zero_force_is_optimal(problem: &Problem) -> bool {
     no_load && limits_allow_zero
 }
 
-/// Clarabel's tolerances, tried in order until an answer passes the residual checks.
+/// Clarabel's tolerances: tight first, standard when a tight solve fails our checks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Precision {
     /// Tight, so that answers land well inside our 1e-9 relative tolerance.
@@ -226,37 +228,44 @@ enum Precision {
     Standard,
 }
 
-const PRECISIONS: [Precision; 2] = [Precision::Tight, Precision::Standard];
+/// One solve of the main program: Clarabel's answer and the evidence of its (possibly
+/// cone-polished) forces.
+struct Attempt {
+    answer: Answer,
+    evidence: Evidence,
+}
 
-/// One solve of the main program at `precision`: the certificate, the iteration count,
-/// the evidence of the (possibly cone-polished) forces, and whether Clarabel called it
-/// solved.
+impl Attempt {
+    /// Clarabel called it solved and its forces pass our residual checks.
+    fn accepted(&self) -> bool {
+        self.answer.is_solved() && self.evidence.feasible
+    }
+}
+
 fn attempt(
     problem: &Problem,
     program: &ConicProgram,
     units: Units,
     precision: Precision,
-) -> Result<(Certificate, u64, Evidence, bool), SolveError> {
-    let (mut certificate, iterations) = run(program, precision)?;
-    certificate.force_unit = units.force;
+) -> Result<Attempt, SolveError> {
+    let answer = run(program, precision)?;
     let forces = if zero_force_is_optimal(problem) {
         // Nothing to balance and nothing forcing a finger to push: the objective is
         // non-negative and zero forces reach it, exactly. The interior-point answer
         // would be zero only to its tolerance, which no relative check can judge.
         vec![Vector3::zeros(); problem.contacts().len()]
     } else {
-        world_forces(problem, &certificate.x, units)
+        world_forces(problem, &answer.x, units)
     };
     let mut evidence = Evidence::of(problem, &forces);
-    let solved = is_solved(&certificate.status);
-    if solved && !evidence.feasible {
+    if answer.is_solved() && !evidence.feasible {
         let polished = push_into_cones(problem, &forces);
         let polished_evidence = Evidence::of(problem, &polished);
         if polished_evidence.feasible {
             evidence = polished_evidence;
         }
     }
-    Ok((certificate, iterations, evidence, solved))
+    Ok(Attempt { answer, evidence })
 }
 
 /// Decides what an unsolved (or solved but unverified) main program means, given the
@@ -310,11 +319,11 @@ fn closest_grasp(
     units: Units,
 ) -> Result<Option<Closest>, SolveError> {
     let program = closest_program(problem, friction_model, units);
-    let (certificate, _) = run(&program, Precision::Tight)?;
-    if !is_solved(&certificate.status) {
+    let answer = run(&program, Precision::Tight)?;
+    if !answer.is_solved() {
         return Ok(None);
     }
-    let forces = world_forces(problem, &certificate.x, units);
+    let forces = world_forces(problem, &answer.x, units);
     let produced = crate::grasp::wrench_of(problem, &forces);
     let wanted = problem.load().balancing_wrench();
     let mut wrench = [0.0; 6];
@@ -560,8 +569,28 @@ fn settings(precision: Precision) -> DefaultSettings<f64> {
     builder.build().expect("the solver settings are valid")
 }
 
-/// Runs Clarabel on `program`; returns its certificate and iteration count.
-fn run(program: &ConicProgram, precision: Precision) -> Result<(Certificate, u64), SolveError> {
+/// What one Clarabel run returns.
+struct Answer {
+    status: SolverStatus,
+    x: Vec<f64>,
+    s: Vec<f64>,
+    z: Vec<f64>,
+    iterations: u64,
+    solver_seconds: f64,
+}
+
+impl Answer {
+    /// Solved, at full or reduced accuracy; our own checks judge the rest.
+    fn is_solved(&self) -> bool {
+        matches!(
+            self.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        )
+    }
+}
+
+/// Runs Clarabel on `program`.
+fn run(program: &ConicProgram, precision: Precision) -> Result<Answer, SolveError> {
     let p = to_csc_upper(&program.p);
     let a = to_csc(&program.a);
     let cones: Vec<_> = program
@@ -573,22 +602,15 @@ fn run(program: &ConicProgram, precision: Precision) -> Result<(Certificate, u64
         DefaultSolver::new(&p, &program.q, &a, &program.b, &cones, settings(precision))
             .map_err(|error| SolveError::Solver(format!("{error:?}")))?;
     solver.solve();
-    let solution = &solver.solution;
-    let certificate = Certificate {
-        program: program.clone(),
-        status: format!("{:?}", solution.status),
-        x: solution.x.clone(),
-        s: solution.s.clone(),
-        z: solution.z.clone(),
-        force_unit: 1.0,
+    let solution = &mut solver.solution;
+    Ok(Answer {
+        status: solution.status,
+        x: std::mem::take(&mut solution.x),
+        s: std::mem::take(&mut solution.s),
+        z: std::mem::take(&mut solution.z),
+        iterations: u64::from(solution.iterations),
         solver_seconds: solution.solve_time,
-    };
-    Ok((certificate, u64::from(solution.iterations)))
-}
-
-fn is_solved(status: &str) -> bool {
-    status == format!("{:?}", SolverStatus::Solved)
-        || status == format!("{:?}", SolverStatus::AlmostSolved)
+    })
 }
 
 fn to_csc(matrix: &DMatrix<f64>) -> CscMatrix<f64> {
@@ -621,6 +643,3 @@ fn csc_where(matrix: &DMatrix<f64>, keep: impl Fn(usize, usize) -> bool) -> CscM
 fn elapsed_us(started: Instant) -> u64 {
     u64::try_from(started.elapsed().as_micros()).unwrap_or(u64::MAX)
 }
-
-/// The relative feasibility tolerance, re-exported for callers that judge residuals.
-pub const TOLERANCE: f64 = FEASIBILITY_TOLERANCE;
