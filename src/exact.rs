@@ -25,7 +25,7 @@ use nalgebra::{DMatrix, Vector3};
 
 use crate::check::{Scales, stable_norm};
 use crate::error::SolveError;
-use crate::grasp::{grasp_matrix, torque_map};
+use crate::grasp::{grasp_matrix, unit_torque_rows};
 use crate::model::Problem;
 use crate::request::{FrictionModel, Method, Objective};
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
@@ -481,26 +481,14 @@ fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Units, l
 /// `J^T R r <= tau_max` and `-J^T R r <= -tau_min`, each row normalised to unit length.
 fn torque_limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Units) -> usize {
     let mut count = 0;
-    for (index, contact) in problem.contacts().iter().enumerate() {
-        let (Some(map), Some(joints)) = (torque_map(contact), contact.joints()) else {
-            continue;
-        };
-        for joint in 0..map.nrows() {
-            let row_norm = map.row(joint).norm();
-            // A zero Jacobian column makes a joint torque identically zero: its limits
-            // either hold for every force (tau_min <= 0 <= tau_max) or for none.
-            let scale = if row_norm > 0.0 { row_norm } else { 1.0 };
-            for (sign, limit) in [
-                (1.0, joints.torque_max()[joint]),
-                (-1.0, -joints.torque_min()[joint]),
-            ] {
-                let mut entries = builder.zero_row();
-                for component in 0..3 {
-                    entries[3 * index + component] = sign * map[(joint, component)] / scale;
-                }
-                builder.push(entries, limit / (units.force * scale));
-                count += 1;
+    for limit in unit_torque_rows(problem) {
+        for (sign, bound) in [(1.0, limit.upper), (-1.0, -limit.lower)] {
+            let mut entries = builder.zero_row();
+            for component in 0..3 {
+                entries[3 * limit.contact + component] = sign * limit.row[component];
             }
+            builder.push(entries, bound / units.force);
+            count += 1;
         }
     }
     count

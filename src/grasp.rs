@@ -39,6 +39,41 @@ pub fn torque_map(contact: &Contact) -> Option<DMatrix<f64>> {
     }))
 }
 
+/// One joint-torque limit (eq. 2) as a row over its contact's local force `r_i`, scaled
+/// to unit length so that fingers with very different Jacobians weigh alike:
+/// `lower <= row . r_i <= upper`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueRow {
+    pub contact: usize,
+    pub row: [f64; 3],
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// Every finger's joint-torque limits as unit-length rows, in contact then joint order.
+pub fn unit_torque_rows(problem: &Problem) -> Vec<TorqueRow> {
+    let mut rows = Vec::new();
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let (Some(map), Some(joints)) = (torque_map(contact), contact.joints()) else {
+            continue;
+        };
+        for joint in 0..map.nrows() {
+            let length = map.row(joint).norm();
+            // A zero Jacobian column makes a joint torque identically zero: its row stays
+            // zero, and its limits either hold for every force (tau_min <= 0 <= tau_max)
+            // or for none.
+            let scale = if length > 0.0 { length } else { 1.0 };
+            rows.push(TorqueRow {
+                contact: index,
+                row: [0, 1, 2].map(|axis| map[(joint, axis)] / scale),
+                lower: joints.torque_min()[joint] / scale,
+                upper: joints.torque_max()[joint] / scale,
+            });
+        }
+    }
+    rows
+}
+
 /// The wrench the world forces `forces` exert on the object.
 pub fn wrench_of(problem: &Problem, forces: &[Vector3<f64>]) -> [f64; 6] {
     let mut force = Vector3::zeros();

@@ -9,7 +9,7 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use crate::grasp::{grasp_matrix, torque_map};
+use crate::grasp::{grasp_matrix, unit_torque_rows};
 use crate::model::{Load, Problem};
 use crate::request::{Encoding, Objective, PenaltyWeights};
 
@@ -630,33 +630,16 @@ fn pseudo_inverse(matrix: &DMatrix<f64>) -> DMatrix<f64> {
 /// The torque rows over the 3n local forces, each of unit length, and their bounds
 /// divided by that length (still in the client's force units).
 fn scaled_torque_rows(problem: &Problem) -> (DMatrix<f64>, Vec<(f64, f64)>) {
-    let contacts = problem.contacts().len();
-    let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
-    let mut bounds = Vec::new();
-    for (index, contact) in problem.contacts().iter().enumerate() {
-        let (Some(map), Some(joints)) = (torque_map(contact), contact.joints()) else {
-            continue;
-        };
-        for joint in 0..map.nrows() {
-            let length = map.row(joint).norm();
-            // A zero Jacobian column makes the torque identically zero: its row stays
-            // zero and its bounds say whether zero is allowed.
-            let scale = if length > 0.0 { length } else { 1.0 };
-            rows.push((
-                index,
-                (0..3).map(|axis| map[(joint, axis)] / scale).collect(),
-            ));
-            bounds.push((
-                joints.torque_min()[joint] / scale,
-                joints.torque_max()[joint] / scale,
-            ));
+    let limits = unit_torque_rows(problem);
+    let mut matrix = DMatrix::zeros(limits.len(), 3 * problem.contacts().len());
+    for (row, limit) in limits.iter().enumerate() {
+        for (axis, entry) in limit.row.iter().enumerate() {
+            matrix[(row, 3 * limit.contact + axis)] = *entry;
         }
     }
-    let mut matrix = DMatrix::zeros(rows.len(), 3 * contacts);
-    for (row, (contact, entries)) in rows.iter().enumerate() {
-        for (axis, entry) in entries.iter().enumerate() {
-            matrix[(row, 3 * contact + axis)] = *entry;
-        }
-    }
+    let bounds = limits
+        .iter()
+        .map(|limit| (limit.lower, limit.upper))
+        .collect();
     (matrix, bounds)
 }
