@@ -131,10 +131,12 @@ fn dual_reaches_the_certified_optimum_on_random_grasps_of_6_to_16_contacts() {
     }
 }
 
-#[test]
-fn dual_warm_start_reconverges_faster_than_a_cold_start() {
-    let problem = random_feasible_grasp(22, 8, MIXED);
-    let config = config(Encoding::Dual, 5, 3000);
+/// Converges `problem`, moves its load force by 1%, and counts the generations until the
+/// best feasible string is within 1e-4 of the new load's certified optimum (from the
+/// exact solver): warm (the converged run given the new load) and cold (a new run on the
+/// moved problem). Checks that the cold start gets there within the 3000-generation
+/// budget and that the warm start is faster; returns the warm run.
+fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) -> Ep {
     let moved = problem.load().force() * 1.01;
     let new_load = Load::from_input(
         &LoadInput {
@@ -161,14 +163,18 @@ fn dual_warm_start_reconverges_faster_than_a_cold_start() {
         }
         ep.generation() - start
     };
-    let mut warm = Ep::new(&problem, &config).unwrap();
+    let mut warm = Ep::new(problem, config).unwrap();
     while warm.stop_reason().is_none() {
         warm.step();
     }
     warm.set_load(new_load);
-    assert_eq!(warm.stop_reason(), None);
+    assert_eq!(
+        warm.stop_reason(),
+        None,
+        "set_load resets the convergence history"
+    );
     let warm_generations = generations_to_optimum(&mut warm);
-    let mut cold = Ep::new(&moved_problem, &config).unwrap();
+    let mut cold = Ep::new(&moved_problem, config).unwrap();
     let cold_generations = generations_to_optimum(&mut cold);
     assert!(
         cold_generations < 3000,
@@ -178,6 +184,13 @@ fn dual_warm_start_reconverges_faster_than_a_cold_start() {
         warm_generations < cold_generations,
         "warm {warm_generations} vs cold {cold_generations}"
     );
+    warm
+}
+
+#[test]
+fn dual_warm_start_reconverges_faster_than_a_cold_start() {
+    let problem = random_feasible_grasp(22, 8, MIXED);
+    let warm = assert_warm_start_beats_cold_start(&problem, &config(Encoding::Dual, 5, 3000));
     let warm_solution = warm.solution(Status::Converged).unwrap();
     assert_feasible_answer(warm.problem(), &warm_solution, "dual warm start");
 }
@@ -204,57 +217,8 @@ fn normal_encoding_finishes_feasible_and_reports_its_gap_honestly() {
 
 #[test]
 fn warm_start_reconverges_faster_than_a_cold_start() {
-    // "Re-converged": the best feasible string is within 1e-4 of the new load's certified
-    // optimum (from the exact solver).
     let problem = paper_example("paper-ex2-iso");
-    let config = config(Encoding::NullSpace, 5, 3000);
-    let moved = problem.load().force() * 1.01;
-    let new_load = Load::from_input(
-        &LoadInput {
-            force: moved.iter().copied().collect(),
-            ..problem.load().to_input()
-        },
-        "load",
-    )
-    .unwrap();
-    let moved_problem = problem.with_load(new_load);
-    let optimum = exact::solve(&moved_problem, Objective::Total, FrictionModel::Cone)
-        .unwrap()
-        .norm;
-    let generations_to_optimum = |ep: &mut Ep| {
-        let start = ep.generation();
-        while ep.generation() - start < 3000 {
-            if ep
-                .best_feasible()
-                .is_some_and(|best| best.norm <= optimum * (1.0 + 1e-4))
-            {
-                break;
-            }
-            ep.step();
-        }
-        ep.generation() - start
-    };
-    let mut warm = Ep::new(&problem, &config).unwrap();
-    while warm.stop_reason().is_none() {
-        warm.step();
-    }
-    warm.set_load(new_load);
-    assert_eq!(
-        warm.stop_reason(),
-        None,
-        "set_load resets the convergence history"
-    );
-    let warm_generations = generations_to_optimum(&mut warm);
-    let mut cold = Ep::new(&moved_problem, &config).unwrap();
-    let cold_generations = generations_to_optimum(&mut cold);
-    assert!(
-        cold_generations < 3000,
-        "the cold start reaches the optimum"
-    );
-    assert!(
-        warm_generations < cold_generations,
-        "warm {warm_generations} vs cold {cold_generations}"
-    );
+    let warm = assert_warm_start_beats_cold_start(&problem, &config(Encoding::NullSpace, 5, 3000));
     let warm_solution = warm.solution(Status::Converged).unwrap();
     assert_feasible_answer(warm.problem(), &warm_solution, "warm start");
     assert!(warm_solution.optimum.unwrap().gap <= 1e-4);
