@@ -180,73 +180,61 @@ impl Metrics {
                 state.name()
             );
         }
-        header(
+        single(
             &mut out,
             "grasp_force_jobs_created_total",
             "counter",
             "Jobs created.",
+            self.jobs_created.load(Ordering::Relaxed),
         );
-        let _ = writeln!(
-            out,
-            "grasp_force_jobs_created_total {}",
-            self.jobs_created.load(Ordering::Relaxed)
-        );
-        header(
+        single(
             &mut out,
             "grasp_force_workers",
             "gauge",
             "Solver workers configured.",
+            gauges.workers,
         );
-        let _ = writeln!(out, "grasp_force_workers {}", gauges.workers);
-        header(
+        single(
             &mut out,
             "grasp_force_workers_busy",
             "gauge",
             "Solver workers running solver code.",
+            gauges.workers_busy,
         );
-        let _ = writeln!(out, "grasp_force_workers_busy {}", gauges.workers_busy);
-        header(
+        single(
             &mut out,
             "grasp_force_queue_capacity",
             "gauge",
             "Work that may wait for a worker.",
+            gauges.queue,
         );
-        let _ = writeln!(out, "grasp_force_queue_capacity {}", gauges.queue);
-        header(
+        single(
             &mut out,
             "grasp_force_queued",
             "gauge",
             "Work waiting for a worker.",
+            gauges.queued,
         );
-        let _ = writeln!(out, "grasp_force_queued {}", gauges.queued);
-        header(
+        single(
             &mut out,
             "grasp_force_open_streams",
             "gauge",
             "Event streams open.",
+            self.open_streams(),
         );
-        let _ = writeln!(out, "grasp_force_open_streams {}", self.open_streams());
-        header(
+        single(
             &mut out,
             "grasp_force_events_sent_total",
             "counter",
             "Events written to streams.",
+            self.events_sent.load(Ordering::Relaxed),
         );
-        let _ = writeln!(
-            out,
-            "grasp_force_events_sent_total {}",
-            self.events_sent.load(Ordering::Relaxed)
-        );
-        header(
+        single(
             &mut out,
             "grasp_force_events_skipped_total",
             "counter",
             "Events slow watchers skipped.",
-        );
-        let _ = writeln!(
-            out,
-            "grasp_force_events_skipped_total {}",
-            self.events_skipped.load(Ordering::Relaxed)
+            self.events_skipped.load(Ordering::Relaxed),
         );
         header(
             &mut out,
@@ -265,13 +253,13 @@ impl Metrics {
                 "grasp_force_rejected_total{{reason=\"{reason}\"}} {count}"
             );
         }
-        header(
+        single(
             &mut out,
             "grasp_force_draining",
             "gauge",
             "1 while the server shuts down.",
+            u8::from(gauges.draining),
         );
-        let _ = writeln!(out, "grasp_force_draining {}", u8::from(gauges.draining));
         out
     }
 }
@@ -279,6 +267,12 @@ impl Metrics {
 fn header(out: &mut String, name: &str, kind: &str, help: &str) {
     let _ = writeln!(out, "# HELP {name} {help}");
     let _ = writeln!(out, "# TYPE {name} {kind}");
+}
+
+/// A metric without labels: its header and its one sample.
+fn single(out: &mut String, name: &str, kind: &str, help: &str, value: impl std::fmt::Display) {
+    header(out, name, kind, help);
+    let _ = writeln!(out, "{name} {value}");
 }
 
 /// Label values come from route templates and methods, but escape them anyway.
