@@ -45,6 +45,7 @@ paths:
         '400': { $ref: '#/components/responses/BadRequest' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '408': { $ref: '#/components/responses/BodyTimeout' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '422': { $ref: '#/components/responses/Invalid' }
@@ -80,6 +81,7 @@ paths:
         '400': { $ref: '#/components/responses/BadRequest' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '408': { $ref: '#/components/responses/BodyTimeout' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '422': { $ref: '#/components/responses/Invalid' }
@@ -188,6 +190,7 @@ paths:
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '409': { $ref: '#/components/responses/Conflict' }
+        '408': { $ref: '#/components/responses/BodyTimeout' }
         '413': { $ref: '#/components/responses/PayloadTooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '422': { $ref: '#/components/responses/Invalid' }
@@ -291,6 +294,11 @@ components:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     UnsupportedMediaType:
       description: 'The body is not sent as `application/json` (`unsupported-media-type`).'
+      content:
+        application/problem+json:
+          schema: { $ref: '#/components/schemas/ProblemDetails' }
+    BodyTimeout:
+      description: 'The body did not arrive within the configured read timeout once the headers were in (`body-timeout`); the server closes the connection.'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
@@ -664,6 +672,7 @@ components:
             - urn:grasp-force:problem:unsupported-media-type
             - urn:grasp-force:problem:payload-too-large
             - urn:grasp-force:problem:unreadable-body
+            - urn:grasp-force:problem:body-timeout
             - urn:grasp-force:problem:not-found
             - urn:grasp-force:problem:method-not-allowed
             - urn:grasp-force:problem:job-not-found

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 use server_support::{
-    CERTIFIED, PATIENCE, SseEvent, TestServer, close, example, request, test_config,
+    CERTIFIED, PATIENCE, SseEvent, TestServer, close, example, large_problem, request, test_config,
 };
 
 const EP_STATUSES: [&str; 4] = [
@@ -354,22 +354,6 @@ async fn streams_past_the_per_job_limit_get_503() {
     drop(again);
     let _ = server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
-}
-
-/// A grasp of `n` contacts around a box, slow enough to keep a worker busy for a while.
-fn large_problem(n: usize) -> Value {
-    let contacts: Vec<Value> = (0..n)
-        .map(|index| {
-            let t = index as f64 / n as f64;
-            let side = if index % 2 == 0 { 1.0 } else { -1.0 };
-            json!({
-                "position": [side, 0.8 * (t - 0.5), 0.3 * ((index % 5) as f64 - 2.0) / 2.0],
-                "normal": [-side, 0.0, 0.0],
-                "friction": 0.5 + 0.3 * t,
-            })
-        })
-        .collect();
-    json!({"contacts": contacts, "load": {"force": [0.0, 0.0, -10.0]}})
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -14,7 +14,9 @@ use crate::parse;
 use super::App;
 use super::error::ApiError;
 
-/// A body sent as `application/json` (or a `+json` type), within the size limit.
+/// A body sent as `application/json` (or a `+json` type), within the size limit and the
+/// read timeout. The timeout is a deadline for the whole body, not per chunk: a client
+/// trickling a byte at a time must not hold a connection (and its buffer) forever.
 pub struct JsonBody(pub Bytes);
 
 impl FromRequest<App> for JsonBody {
@@ -25,8 +27,10 @@ impl FromRequest<App> for JsonBody {
             return Err(ApiError::UnsupportedMediaType);
         }
         let limit = app.config.limits.max_body_bytes;
-        let bytes = Bytes::from_request(request, app)
+        let timeout = app.config.body_read_timeout;
+        let bytes = tokio::time::timeout(timeout, Bytes::from_request(request, app))
             .await
+            .map_err(|_elapsed| ApiError::BodyTimeout { limit: timeout })?
             .map_err(|rejection| {
                 if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
                     ApiError::PayloadTooLarge { limit }

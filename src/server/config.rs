@@ -51,6 +51,14 @@ pub struct Config {
     pub token: Option<super::auth::Token>,
     /// Browser origins allowed by CORS; none (CORS off) by default.
     pub cors_origins: Vec<axum::http::HeaderValue>,
+    /// TCP connections served at once; further ones wait in the kernel's backlog.
+    pub max_connections: usize,
+    /// Time a client has to send a request's headers; also how long an idle
+    /// keep-alive connection stays open.
+    pub header_read_timeout: Duration,
+    /// Time a client has to send a request's whole body once its headers are in
+    /// (408 beyond).
+    pub body_read_timeout: Duration,
 }
 
 /// What one request may ask of the server.
@@ -87,6 +95,12 @@ pub const DEFAULT_MAX_STREAMS: usize = 1024;
 pub const DEFAULT_STREAM_BUFFER: usize = 256;
 pub const DEFAULT_KEEP_ALIVE_SECS: u64 = 15;
 pub const DEFAULT_SHUTDOWN_GRACE_SECS: u64 = 10;
+/// Above the default stream limit, so every watcher can hold a connection and plain
+/// requests still get through.
+pub const DEFAULT_MAX_CONNECTIONS: usize = 2048;
+pub const DEFAULT_HEADER_READ_TIMEOUT_MS: u64 = 10_000;
+/// A 1 MiB body at a slow link's 64 KiB/s takes 16 s.
+pub const DEFAULT_BODY_READ_TIMEOUT_MS: u64 = 30_000;
 
 /// One worker per core: solver work is CPU-bound.
 pub fn default_workers() -> usize {
@@ -111,6 +125,9 @@ impl Default for Config {
             shutdown_grace: Duration::from_secs(DEFAULT_SHUTDOWN_GRACE_SECS),
             token: None,
             cors_origins: Vec::new(),
+            max_connections: DEFAULT_MAX_CONNECTIONS,
+            header_read_timeout: Duration::from_millis(DEFAULT_HEADER_READ_TIMEOUT_MS),
+            body_read_timeout: Duration::from_millis(DEFAULT_BODY_READ_TIMEOUT_MS),
         }
     }
 }

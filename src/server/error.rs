@@ -34,6 +34,10 @@ pub enum ApiError {
     },
     /// The body could not be read (the client went away, a broken chunk).
     UnreadableBody(String),
+    /// The body did not arrive within the read timeout.
+    BodyTimeout {
+        limit: Duration,
+    },
     RouteNotFound,
     MethodNotAllowed,
     JobNotFound(String),
@@ -59,6 +63,7 @@ impl ApiError {
                 StatusCode::BAD_REQUEST
             }
             ApiError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::RouteNotFound | ApiError::JobNotFound(_) => StatusCode::NOT_FOUND,
@@ -81,6 +86,7 @@ impl ApiError {
             ApiError::UnsupportedMediaType => "unsupported-media-type",
             ApiError::PayloadTooLarge { .. } => "payload-too-large",
             ApiError::UnreadableBody(_) => "unreadable-body",
+            ApiError::BodyTimeout { .. } => "body-timeout",
             ApiError::RouteNotFound => "not-found",
             ApiError::MethodNotAllowed => "method-not-allowed",
             ApiError::JobNotFound(_) => "job-not-found",
@@ -101,6 +107,7 @@ impl ApiError {
             ApiError::UnsupportedMediaType => "The body must be application/json",
             ApiError::PayloadTooLarge { .. } => "The body is too large",
             ApiError::UnreadableBody(_) => "The body could not be read",
+            ApiError::BodyTimeout { .. } => "The body took too long to arrive",
             ApiError::RouteNotFound => "No such resource",
             ApiError::MethodNotAllowed => "Method not allowed on this resource",
             ApiError::JobNotFound(_) => "No such job",
@@ -126,6 +133,10 @@ impl ApiError {
             ApiError::PayloadTooLarge { limit } => {
                 format!("this server accepts bodies of at most {limit} bytes")
             }
+            ApiError::BodyTimeout { limit } => format!(
+                "this server waits at most {} ms for a body once its headers are in",
+                limit.as_millis()
+            ),
             ApiError::RouteNotFound => "see /v1/openapi.yaml for the endpoints".to_owned(),
             ApiError::MethodNotAllowed => "the Allow header lists the methods".to_owned(),
             ApiError::JobNotFound(id) => {
@@ -193,6 +204,11 @@ impl IntoResponse for ApiError {
         let mut response = (status, json).into_response();
         let headers = response.headers_mut();
         headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+        if matches!(self, ApiError::BodyTimeout { .. }) {
+            // The rest of the body may still be on its way; the connection cannot carry
+            // another request after it.
+            headers.insert(header::CONNECTION, HeaderValue::from_static("close"));
+        }
         if matches!(self, ApiError::Unauthorized) {
             headers.insert(
                 header::WWW_AUTHENTICATE,

@@ -7,8 +7,8 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use crate::request::Method;
@@ -47,9 +47,19 @@ pub struct Metrics {
     solves: Mutex<BTreeMap<(&'static str, &'static str), Histogram>>,
     rejected: Mutex<BTreeMap<&'static str, u64>>,
     open_streams: AtomicUsize,
+    open_connections: Arc<AtomicUsize>,
     jobs_created: AtomicU64,
     events_sent: AtomicU64,
     events_skipped: AtomicU64,
+}
+
+/// One open connection, as counted by the `grasp_force_open_connections` gauge.
+pub struct OpenConnection(Arc<AtomicUsize>);
+
+impl Drop for OpenConnection {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 /// Figures read from elsewhere when `/metrics` is scraped.
@@ -97,6 +107,12 @@ impl Metrics {
 
     pub fn open_streams(&self) -> usize {
         self.open_streams.load(Ordering::SeqCst)
+    }
+
+    /// Counts a connection open until the returned guard drops.
+    pub fn connection_opened(&self) -> OpenConnection {
+        self.open_connections.fetch_add(1, Ordering::SeqCst);
+        OpenConnection(self.open_connections.clone())
     }
 
     pub fn job_created(&self) {
@@ -214,6 +230,13 @@ impl Metrics {
             "gauge",
             "Work waiting for a worker.",
             gauges.queued,
+        );
+        single(
+            &mut out,
+            "grasp_force_open_connections",
+            "gauge",
+            "TCP connections being served.",
+            self.open_connections.load(Ordering::SeqCst),
         );
         single(
             &mut out,

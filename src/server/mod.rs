@@ -5,13 +5,15 @@
 //! module owns the flags ([`ServeArgs`]), the shared state ([`App`]) and the server's
 //! life ([`serve`], [`run_cli`]); each concept lives in its own file:
 //! [`config`] (limits and knobs), [`routes`] (the route table and layers), `handlers`,
-//! `body` (JSON bodies), [`error`] (the problem+json mapping), `workers` (admission
+//! `connections` (the accept loop and what a connection may cost), `body` (JSON
+//! bodies), [`error`] (the problem+json mapping), `workers` (admission
 //! control), `jobs` (registry and job state), `runner` (a job's life), `events` (SSE),
 //! `metrics` and `shutdown`.
 
 pub mod auth;
 mod body;
 pub mod config;
+mod connections;
 pub mod error;
 mod events;
 mod handlers;
@@ -29,7 +31,6 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Duration;
 
-use axum::serve::ListenerExt;
 use tokio::net::TcpListener;
 use tracing::{info, warn};
 
@@ -108,6 +109,17 @@ pub struct ServeArgs {
     /// separate origins by commas. CORS stays off without one.
     #[arg(long = "cors-origin", env = "GRASP_FORCE_CORS_ORIGINS", value_delimiter = ',', value_parser = parse_origin)]
     pub cors_origins: Vec<axum::http::HeaderValue>,
+    /// TCP connections served at once; further ones wait until one closes.
+    #[arg(long, env = "GRASP_FORCE_MAX_CONNECTIONS", default_value_t = config::DEFAULT_MAX_CONNECTIONS)]
+    pub max_connections: usize,
+    /// Time a client has to send a request's headers, in milliseconds; an idle
+    /// keep-alive connection also closes after it.
+    #[arg(long, env = "GRASP_FORCE_HEADER_READ_TIMEOUT_MS", default_value_t = config::DEFAULT_HEADER_READ_TIMEOUT_MS)]
+    pub header_read_timeout_ms: u64,
+    /// Time a client has to send a request's body once its headers are in, in
+    /// milliseconds (408 beyond).
+    #[arg(long, env = "GRASP_FORCE_BODY_READ_TIMEOUT_MS", default_value_t = config::DEFAULT_BODY_READ_TIMEOUT_MS)]
+    pub body_read_timeout_ms: u64,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -154,6 +166,9 @@ impl ServeArgs {
             shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
             token: self.token.as_deref().and_then(auth::Token::new),
             cors_origins: self.cors_origins.clone(),
+            max_connections: self.max_connections.max(1),
+            header_read_timeout: Duration::from_millis(self.header_read_timeout_ms.max(1)),
+            body_read_timeout: Duration::from_millis(self.body_read_timeout_ms.max(1)),
         }
     }
 }
@@ -206,15 +221,22 @@ pub async fn serve(
     let app = App::new(config);
     tokio::spawn(sweep_finished_jobs(app.clone()));
     tokio::spawn(drain_on(shutdown, app.clone()));
-    // Small writes (responses, one SSE event each) go out at once rather than waiting
-    // on Nagle's algorithm for the previous one's acknowledgement.
-    let listener = listener.tap_io(|stream| {
-        if let Err(error) = stream.set_nodelay(true) {
-            tracing::debug!(%error, "cannot set TCP_NODELAY");
-        }
-    });
-    let server = axum::serve(listener, routes::router(app.clone()))
-        .with_graceful_shutdown(app.shutdown.draining().clone().cancelled_owned());
+    let limits = connections::ConnectionLimits {
+        max_connections: app.config.max_connections,
+        header_read_timeout: app.config.header_read_timeout,
+    };
+    let server = async {
+        let open = connections::accept_until(
+            listener,
+            routes::router(app.clone()),
+            limits,
+            app.metrics.clone(),
+            app.shutdown.draining().clone(),
+        )
+        .await;
+        open.shutdown().await;
+        Ok(())
+    };
     let give_up = async {
         app.shutdown.draining().cancelled().await;
         tokio::time::sleep(grace).await;
@@ -302,5 +324,58 @@ fn init_logging(format: LogFormat) {
     };
     if let Err(error) = result {
         eprintln!("logging is not set up: {error}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Command {
+        #[command(flatten)]
+        serve: ServeArgs,
+    }
+
+    fn config_of(flags: &[&str]) -> Config {
+        let arguments = std::iter::once("serve").chain(flags.iter().copied());
+        Command::try_parse_from(arguments)
+            .expect("the flags parse")
+            .serve
+            .config()
+    }
+
+    #[test]
+    fn connection_bounds_have_defaults_and_flags() {
+        let defaults = config_of(&[]);
+        assert_eq!(defaults.max_connections, config::DEFAULT_MAX_CONNECTIONS);
+        assert!(
+            defaults.max_connections > defaults.max_streams,
+            "every stream can have its connection, with room for plain requests"
+        );
+        assert_eq!(
+            defaults.header_read_timeout,
+            Duration::from_millis(config::DEFAULT_HEADER_READ_TIMEOUT_MS)
+        );
+        assert_eq!(
+            defaults.body_read_timeout,
+            Duration::from_millis(config::DEFAULT_BODY_READ_TIMEOUT_MS)
+        );
+        let set = config_of(&[
+            "--max-connections",
+            "7",
+            "--header-read-timeout-ms",
+            "250",
+            "--body-read-timeout-ms",
+            "900",
+        ]);
+        assert_eq!(set.max_connections, 7);
+        assert_eq!(set.header_read_timeout, Duration::from_millis(250));
+        assert_eq!(set.body_read_timeout, Duration::from_millis(900));
+        // Zero would refuse every connection or time out every request at once.
+        let zero = config_of(&["--max-connections", "0", "--header-read-timeout-ms", "0"]);
+        assert_eq!(zero.max_connections, 1);
+        assert_eq!(zero.header_read_timeout, Duration::from_millis(1));
     }
 }

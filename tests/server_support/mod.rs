@@ -325,3 +325,19 @@ pub fn request(name: &str, solver: Value) -> Value {
 pub fn close(actual: f64, expected: f64, tolerance: f64) -> bool {
     (actual - expected).abs() <= tolerance * expected.abs().max(1.0)
 }
+
+/// A grasp of `n` contacts around a box, slow enough to keep a worker busy for a while.
+pub fn large_problem(n: usize) -> Value {
+    let contacts: Vec<Value> = (0..n)
+        .map(|index| {
+            let t = index as f64 / n as f64;
+            let side = if index % 2 == 0 { 1.0 } else { -1.0 };
+            json!({
+                "position": [side, 0.8 * (t - 0.5), 0.3 * ((index % 5) as f64 - 2.0) / 2.0],
+                "normal": [-side, 0.0, 0.0],
+                "friction": 0.5 + 0.3 * t,
+            })
+        })
+        .collect();
+    json!({"contacts": contacts, "load": {"force": [0.0, 0.0, -10.0]}})
+}

@@ -1,0 +1,228 @@
+//! What one TCP connection may cost the server, checked over raw sockets as a slow or
+//! greedy client would behave: the connection limit, the header read timeout (which
+//! also closes idle keep-alive connections), and the body read timeout. Long responses
+//! (a slow solve, an event stream) must not be cut by the header timeout.
+
+mod server_support;
+
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use server_support::{PATIENCE, TestServer, large_problem, test_config};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::TcpStream;
+use tokio::time::{Instant, timeout};
+
+/// Reads until the server closes the connection, or `PATIENCE` passes (then panics);
+/// returns what it sent.
+async fn read_until_closed(stream: &mut TcpStream) -> String {
+    let mut received = Vec::new();
+    let outcome = timeout(PATIENCE, async {
+        let mut buffer = [0u8; 4096];
+        loop {
+            match stream.read(&mut buffer).await {
+                Ok(0) | Err(_) => return,
+                Ok(read) => received.extend_from_slice(&buffer[..read]),
+            }
+        }
+    })
+    .await;
+    assert!(outcome.is_ok(), "the server closes the connection");
+    String::from_utf8_lossy(&received).into_owned()
+}
+
+/// A client without a connection pool, so each request opens its own connection.
+fn fresh_client() -> reqwest::Client {
+    reqwest::Client::builder()
+        .pool_max_idle_per_host(0)
+        .timeout(PATIENCE)
+        .build()
+        .expect("a client")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connections_past_the_limit_wait_until_one_closes() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        max_connections: 2,
+        ..test_config()
+    })
+    .await;
+    let mut held = Vec::new();
+    for _ in 0..2 {
+        let mut stream = TcpStream::connect(server.addr).await.unwrap();
+        // A complete request proves the connection was accepted and holds a slot (the
+        // server keeps it open for the next request).
+        stream
+            .write_all(b"GET /healthz HTTP/1.1\r\nhost: test\r\n\r\n")
+            .await
+            .unwrap();
+        let mut buffer = [0u8; 1024];
+        let read = timeout(PATIENCE, stream.read(&mut buffer))
+            .await
+            .unwrap()
+            .unwrap();
+        assert!(buffer[..read].starts_with(b"HTTP/1.1 200"));
+        held.push(stream);
+    }
+    let url = server.url("/healthz");
+    let third = tokio::spawn(async move { fresh_client().get(url).send().await });
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert!(
+        !third.is_finished(),
+        "a third connection is not served while two are open"
+    );
+    drop(held.pop());
+    let answered = timeout(PATIENCE, third)
+        .await
+        .expect("served once a slot frees")
+        .unwrap()
+        .expect("a response");
+    assert_eq!(answered.status(), 200);
+    drop(held);
+    let deadline = Instant::now() + PATIENCE;
+    // The gauge counts the scraping connection itself.
+    while server.metric("grasp_force_open_connections").await > 1.0 {
+        assert!(
+            Instant::now() < deadline,
+            "closed connections leave the gauge"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_slow_to_send_its_headers_is_cut_off() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        header_read_timeout: Duration::from_millis(300),
+        ..test_config()
+    })
+    .await;
+    let mut stream = TcpStream::connect(server.addr).await.unwrap();
+    let started = Instant::now();
+    // One byte every 50 ms: the whole head would take over 3 s. The limit is a deadline
+    // for the head, so trickling does not extend it.
+    let head =
+        b"GET /healthz HTTP/1.1\r\nhost: test\r\nx-slow: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\r\n\r\n";
+    let mut cut_off = false;
+    for byte in head {
+        if stream.write_all(&[*byte]).await.is_err() {
+            cut_off = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        let mut probe = [0u8; 64];
+        if let Ok(Ok(0)) = timeout(Duration::from_millis(1), stream.read(&mut probe)).await {
+            cut_off = true;
+            break;
+        }
+    }
+    assert!(
+        cut_off,
+        "the connection is closed before the head is complete"
+    );
+    assert!(started.elapsed() >= Duration::from_millis(300));
+    // A prompt client is served as usual.
+    assert_eq!(server.get("/healthz").await.status(), 200);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_idle_keep_alive_connection_closes_after_the_header_timeout() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        header_read_timeout: Duration::from_millis(300),
+        ..test_config()
+    })
+    .await;
+    let mut stream = TcpStream::connect(server.addr).await.unwrap();
+    stream
+        .write_all(b"GET /healthz HTTP/1.1\r\nhost: test\r\n\r\n")
+        .await
+        .unwrap();
+    let started = Instant::now();
+    let received = read_until_closed(&mut stream).await;
+    assert!(received.starts_with("HTTP/1.1 200"), "{received}");
+    assert!(
+        started.elapsed() >= Duration::from_millis(300),
+        "kept alive until the timeout"
+    );
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_that_does_not_arrive_in_time_gets_408() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        body_read_timeout: Duration::from_millis(300),
+        ..test_config()
+    })
+    .await;
+    let mut stream = TcpStream::connect(server.addr).await.unwrap();
+    stream
+        .write_all(
+            b"POST /v1/solve HTTP/1.1\r\nhost: test\r\ncontent-type: application/json\r\n\
+              content-length: 1000\r\n\r\n{\"problem\": ",
+        )
+        .await
+        .unwrap();
+    let received = read_until_closed(&mut stream).await;
+    assert!(received.starts_with("HTTP/1.1 408"), "{received}");
+    assert!(received.contains("application/problem+json"), "{received}");
+    assert!(
+        received.contains("urn:grasp-force:problem:body-timeout"),
+        "{received}"
+    );
+    assert_eq!(
+        server.metric("grasp_force_open_streams").await,
+        0.0,
+        "nothing left open"
+    );
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn responses_longer_than_the_header_timeout_are_not_cut() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        header_read_timeout: Duration::from_millis(200),
+        ..test_config()
+    })
+    .await;
+    // EP runs on a large grasp, held to wall-time limits well past the header timeout.
+    let started = Instant::now();
+    let response = server
+        .post_json(
+            "/v1/solve",
+            &json!({"problem": large_problem(48),
+                    "solver": {"method": "ep", "encoding": "null_space", "seed": 7,
+                               "time_limit_ms": 800}}),
+        )
+        .await;
+    assert_eq!(response.status(), 200);
+    let solution: Value = response.json().await.unwrap();
+    assert_eq!(
+        solution["contacts"].as_array().map(Vec::len),
+        Some(48),
+        "{solution}"
+    );
+    assert!(
+        started.elapsed() >= Duration::from_millis(400),
+        "a long solve"
+    );
+
+    // An event stream of a job that runs for about a second.
+    let id = server
+        .create_job(&json!({"problem": large_problem(48),
+                            "solver": {"method": "ep", "encoding": "null_space", "seed": 7,
+                                       "time_limit_ms": 1000}}))
+        .await;
+    let started = Instant::now();
+    let events = server.watch(&id, "").await.until("done").await;
+    assert_eq!(
+        events.last().map(|event| event.event.as_str()),
+        Some("done")
+    );
+    assert!(
+        started.elapsed() >= Duration::from_millis(400),
+        "a long stream"
+    );
+    server.stop().await;
+}
