@@ -1,11 +1,13 @@
-//! Numerical robustness of the exact solver: units do not matter, and degenerate grasps
-//! come back infeasible with a closest grasp, never as a wrong optimum.
+//! Numerical robustness: units matter to neither solver, and degenerate grasps come
+//! back infeasible with a closest grasp, never as a wrong optimum.
 
 use grasp_force::exact;
 use grasp_force::model::{
     ContactInput, FrictionInput, LoadInput, MAX_CONTACTS, Problem, ProblemInput,
 };
-use grasp_force::request::{FrictionModel, Objective};
+use grasp_force::request::{
+    Encoding, FrictionModel, Method, Objective, Request, SolverConfig, SolverInput,
+};
 use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::{Solution, Status};
 use proptest::prelude::*;
@@ -14,6 +16,20 @@ use proptest::test_runner::RngSeed;
 fn solve(input: &ProblemInput) -> Solution {
     let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
     exact::solve(&problem, Objective::Total, FrictionModel::Cone).expect("solves")
+}
+
+/// A seeded EP run held to a generation limit, so that it is deterministic.
+fn solve_ep(input: &ProblemInput, encoding: Encoding) -> Solution {
+    let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
+    let solver = SolverInput {
+        method: Some(Method::Ep),
+        encoding: Some(encoding),
+        seed: Some(7),
+        max_generations: Some(300),
+        ..SolverInput::default()
+    };
+    let solver = SolverConfig::from_input(&solver, "solver").expect("valid settings");
+    grasp_force::solve(&Request::new(problem, solver)).expect("solves")
 }
 
 /// Every length times `length`, every force times `force` (so torques by both).
@@ -166,4 +182,27 @@ fn a_load_at_the_edge_of_the_cones_is_still_optimal() {
     let mut past = input.clone();
     past.load.force[0] = -mu * (1.0 + 1e-3);
     assert_eq!(solve(&past).status, Status::Infeasible);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, rng_seed: RngSeed::Fixed(2026), ..ProptestConfig::default() })]
+
+    /// The EP in other units: the same seeded run, up to rounding (its measured spread
+    /// over these cases: 1e-16 to 3e-7 of the norm for converged runs, up to 3e-4 for
+    /// runs cut by the generation limit).
+    #[test]
+    fn units_do_not_matter_to_the_ep(seed in any::<u64>(), contacts in 3usize..=6, length in scale_factor(), force in scale_factor(), encoding in prop::sample::select(vec![Encoding::Dual, Encoding::NullSpace])) {
+        let input = scenario::feasible(seed, contacts, ScenarioOptions::default());
+        let reference = solve_ep(&input, encoding);
+        let scaled = solve_ep(&rescale(&input, length, force), encoding);
+        prop_assert_eq!(reference.status, scaled.status);
+        prop_assert_eq!(reference.feasible, scaled.feasible);
+        prop_assert!(scaled.feasible, "{:?}", scaled.residuals);
+        // Rounding can make two runs cut short by the generation limit part ways; two
+        // that converged must agree.
+        if reference.status == Status::Converged {
+            let relative = (scaled.norm / force - reference.norm).abs() / reference.norm;
+            prop_assert!(relative <= 1e-5, "norm off by {:e}", relative);
+        }
+    }
 }
