@@ -226,3 +226,40 @@ async fn responses_longer_than_the_header_timeout_are_not_cut() {
     );
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn streams_past_the_server_wide_limit_get_503() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        max_streams: 2,
+        streams_per_job: 10,
+        ..test_config()
+    })
+    .await;
+    let online = json!({"problem": server_support::example("paper-ex1-iso"), "online": true});
+    let (first_job, second_job) = (
+        server.create_job(&online).await,
+        server.create_job(&online).await,
+    );
+    let mut first = server.watch(&first_job, "").await;
+    let mut second = server.watch(&second_job, "").await;
+    assert_eq!(first.next().await.unwrap().event, "snapshot");
+    assert_eq!(second.next().await.unwrap().event, "snapshot");
+    // Either job's third stream is one too many for the server.
+    let refused = server.get(&format!("/v1/jobs/{first_job}/events")).await;
+    assert_eq!(refused.status(), 503);
+    let problem: Value = refused.json().await.unwrap();
+    assert_eq!(problem["type"], "urn:grasp-force:problem:too-many-streams");
+    drop(second);
+    let deadline = Instant::now() + PATIENCE;
+    while server.metric("grasp_force_open_streams").await > 1.0 {
+        assert!(Instant::now() < deadline, "the place is given back");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let mut again = server.watch(&first_job, "").await;
+    assert_eq!(again.next().await.unwrap().event, "snapshot");
+    drop((first, again));
+    for job in [first_job, second_job] {
+        let _ = server.delete(&format!("/v1/jobs/{job}")).await;
+    }
+    server.stop().await;
+}
