@@ -12,6 +12,8 @@ info:
     `urn:grasp-force:problem:<slug>`; the slugs are listed in `ProblemDetails`.
     Validation errors carry `field`, the JSON path of the offending field
     (`problem.contacts[2].normal`).
+
+    An optional field of a request sent as `null` is the same as one left out.
   license:
     name: see the repository
 servers:
@@ -77,6 +79,11 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
+          links:
+            GetJob: { $ref: '#/components/links/GetJob' }
+            WatchJob: { $ref: '#/components/links/WatchJob' }
+            SetJobLoad: { $ref: '#/components/links/SetJobLoad' }
+            CancelJob: { $ref: '#/components/links/CancelJob' }
         '400': { $ref: '#/components/responses/BadRequest' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -97,6 +104,10 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
+          links:
+            WatchJob: { $ref: '#/components/links/WatchJob' }
+            SetJobLoad: { $ref: '#/components/links/SetJobLoad' }
+            CancelJob: { $ref: '#/components/links/CancelJob' }
         '404': { $ref: '#/components/responses/NotFound' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -113,6 +124,9 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
+          links:
+            GetJob: { $ref: '#/components/links/GetJob' }
+            WatchJob: { $ref: '#/components/links/WatchJob' }
         '404': { $ref: '#/components/responses/NotFound' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -132,7 +146,7 @@ paths:
         snapshot and its replayed `done` share the `done`'s id). A watcher too slow to
         keep up skips events and gets `lagged` with how many. `shutdown` ends a stream
         when the server stops. Idle streams carry keep-alive comments. The `data` of
-        each event is JSON; `x-events` maps each event name to its schema.
+        each event is JSON; `JobEvent` gives its schema for each event name.
       parameters:
         - name: every
           in: query
@@ -144,16 +158,8 @@ paths:
           description: The event stream.
           content:
             text/event-stream:
-              schema:
-                type: string
-              x-events:
-                snapshot: { $ref: '#/components/schemas/Job' }
-                progress: { $ref: '#/components/schemas/ProgressEvent' }
-                load: { $ref: '#/components/schemas/LoadEvent' }
-                converged: { $ref: '#/components/schemas/ConvergedEvent' }
-                done: { $ref: '#/components/schemas/DoneEvent' }
-                lagged: { $ref: '#/components/schemas/LaggedEvent' }
-                shutdown: { $ref: '#/components/schemas/ShutdownEvent' }
+              # Under OpenAPI 3.1 the schema of an event stream describes each event.
+              schema: { $ref: '#/components/schemas/JobEvent' }
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
         '401': { $ref: '#/components/responses/Unauthorized' }
@@ -183,6 +189,13 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/LoadAccepted' }
+          links:
+            GetJob:
+              operationId: getJob
+              parameters: { id: '$request.path.id' }
+            WatchJob:
+              operationId: watchJob
+              parameters: { id: '$request.path.id' }
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
         '401': { $ref: '#/components/responses/Unauthorized' }
@@ -202,7 +215,10 @@ paths:
           description: The contract.
           content:
             application/yaml:
-              schema: { type: string }
+              # The schema describes the YAML document, as a YAML reader gives it.
+              schema:
+                type: object
+                required: [openapi, info, paths, components]
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
   /healthz:
@@ -259,6 +275,21 @@ security:
   - {}
   - bearer: []
 components:
+  # The job operations a created (or fetched) job leads to, so that a client (and a
+  # stateful contract test) can follow a job from its creation to its end.
+  links:
+    GetJob:
+      operationId: getJob
+      parameters: { id: '$response.body#/id' }
+    WatchJob:
+      operationId: watchJob
+      parameters: { id: '$response.body#/id' }
+    SetJobLoad:
+      operationId: setJobLoad
+      parameters: { id: '$response.body#/id' }
+    CancelJob:
+      operationId: cancelJob
+      parameters: { id: '$response.body#/id' }
   securitySchemes:
     bearer:
       type: http
@@ -336,18 +367,36 @@ components:
       items: { type: number }
       minItems: 3
       maxItems: 3
+    Direction:
+      description: A 3-vector with a non-zero entry; normalised on input.
+      type: array
+      items: { type: number }
+      minItems: 3
+      maxItems: 3
+      contains: { not: { const: 0 } }
     Contact:
       type: object
       additionalProperties: false
       required: [position, normal, friction]
+      # Orthotropic friction needs its first principal axis.
+      if:
+        required: [friction]
+        properties: { friction: { type: array } }
+      then:
+        required: [tangent]
+        properties: { tangent: { type: array } }
       properties:
         position: { $ref: '#/components/schemas/Vector3' }
         normal:
-          $ref: '#/components/schemas/Vector3'
-          description: The inward normal (the direction the finger pushes); normalised on input.
+          $ref: '#/components/schemas/Direction'
+          description: The inward normal (the direction the finger pushes).
         tangent:
-          $ref: '#/components/schemas/Vector3'
-          description: The first principal friction axis; required when friction is orthotropic.
+          oneOf:
+            - { $ref: '#/components/schemas/Direction' }
+            - { type: 'null' }
+          description: >-
+            The first principal friction axis, not parallel to the normal; required when
+            friction is orthotropic.
         friction:
           description: mu, or [mu_1, mu_2] along the two principal axes.
           oneOf:
@@ -356,7 +405,10 @@ components:
               items: { type: number, exclusiveMinimum: 0 }
               minItems: 2
               maxItems: 2
-        joints: { $ref: '#/components/schemas/Joints' }
+        joints:
+          oneOf:
+            - { $ref: '#/components/schemas/Joints' }
+            - { type: 'null' }
     Joints:
       type: object
       additionalProperties: false
@@ -364,9 +416,14 @@ components:
       description: 'torque_min <= J^T f <= torque_max, J the 3 x k (or 6 x k, first three rows used) fingertip Jacobian.'
       properties:
         jacobian:
+          description: 3 or 6 rows, each of one entry per joint (1 to 32 joints).
           type: array
+          minItems: 3
+          maxItems: 6
           items:
             type: array
+            minItems: 1
+            maxItems: 32
             items: { type: number }
         torque_min: { type: array, items: { type: number } }
         torque_max: { type: array, items: { type: number } }
@@ -377,8 +434,14 @@ components:
       description: The external wrench on the object; moments about the object origin.
       properties:
         force: { $ref: '#/components/schemas/Vector3' }
-        torque: { $ref: '#/components/schemas/Vector3' }
-        point: { $ref: '#/components/schemas/Vector3' }
+        torque:
+          oneOf:
+            - { $ref: '#/components/schemas/Vector3' }
+            - { type: 'null' }
+        point:
+          oneOf:
+            - { $ref: '#/components/schemas/Vector3' }
+            - { type: 'null' }
     Problem:
       type: object
       additionalProperties: false
@@ -393,11 +456,12 @@ components:
       type: object
       additionalProperties: false
       properties:
-        method: { type: string, enum: [exact, ep], default: exact }
-        objective: { type: string, enum: [total, normal], default: total }
+        method: { type: [string, 'null'], enum: [exact, ep, null], default: exact }
+        objective: { type: [string, 'null'], enum: [total, normal, null], default: total }
         friction_model:
           default: cone
           oneOf:
+            - { type: 'null' }
             - { type: string, enum: [cone] }
             - type: object
               additionalProperties: false
@@ -410,33 +474,41 @@ components:
             `null_space` (null-space coordinates of the grasp matrix: equilibrium exact),
             or `dual` (the equilibrium and torque multipliers). Default `dual` for
             objective `total`, `null_space` for `normal`.
-          type: string
-          enum: [normal, null_space, dual]
-        seed: { type: integer, minimum: 0 }
-        max_generations: { type: integer, minimum: 0 }
-        max_evaluations: { type: integer, minimum: 0 }
-        time_limit_ms: { type: integer, minimum: 0 }
-        population: { type: integer, minimum: 0 }
-        max_population: { type: integer, minimum: 0 }
-        mutation_scale: { type: number }
-        fitness_window: { type: integer, minimum: 0 }
+          type: [string, 'null']
+          enum: [normal, null_space, dual, null]
+        seed: { type: [integer, 'null'], minimum: 0 }
+        max_generations: { type: [integer, 'null'], minimum: 1 }
+        max_evaluations: { type: [integer, 'null'], minimum: 1 }
+        time_limit_ms: { type: [integer, 'null'], minimum: 1 }
+        population:
+          description: At most the server's `--max-population`.
+          type: [integer, 'null']
+          minimum: 2
+          maximum: 65536
+        max_population:
+          description: At least twice `population`, and at most the server's `--max-population`.
+          type: [integer, 'null']
+          minimum: 4
+          maximum: 131072
+        mutation_scale: { type: [number, 'null'], exclusiveMinimum: 0 }
+        fitness_window: { type: [integer, 'null'], minimum: 1, maximum: 10000 }
         step_size:
           description: >-
             How the EP sets its mutation's deviation: `fitness` (the paper's eq. 11) or
             `self_adaptive` (a CMA-ES core). Default `fitness` for the `normal` encoding,
             `self_adaptive` otherwise (the `dual` encoding accepts only `self_adaptive`).
-          type: string
-          enum: [fitness, self_adaptive]
+          type: [string, 'null']
+          enum: [fitness, self_adaptive, null]
         weights:
-          type: object
+          type: [object, 'null']
           additionalProperties: false
           required: [k1, k2, k3, k4, k5]
           properties:
-            k1: { type: number }
-            k2: { type: number }
-            k3: { type: number }
-            k4: { type: number }
-            k5: { type: number }
+            k1: { type: number, exclusiveMinimum: 0 }
+            k2: { type: number, minimum: 0 }
+            k3: { type: number, minimum: 0 }
+            k4: { type: number, minimum: 0 }
+            k5: { type: number, minimum: 0 }
     SolveRequest:
       type: object
       additionalProperties: false
@@ -450,7 +522,12 @@ components:
       required: [problem]
       properties:
         problem: { $ref: '#/components/schemas/Problem' }
-        solver: { $ref: '#/components/schemas/Solver' }
+        solver:
+          description: A job runs the EP, so `method` is `ep` or left out.
+          allOf:
+            - { $ref: '#/components/schemas/Solver' }
+            - properties:
+                method: { enum: [ep, null] }
         online: { type: boolean, default: false }
     ContactForce:
       type: object
@@ -597,6 +674,78 @@ components:
         load_version: { type: integer, minimum: 1 }
         optimum: { $ref: '#/components/schemas/Solution' }
         links: { $ref: '#/components/schemas/JobLinks' }
+    EventId:
+      description: The job's event sequence number, in decimal.
+      type: string
+      pattern: '^[0-9]+$'
+    JobEvent:
+      description: >-
+        One event of a job's stream: its name (`event`), its `id`, and its `data`, JSON
+        whose schema depends on the name.
+      oneOf:
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: snapshot }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/Job' }
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: progress }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/ProgressEvent' }
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: load }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/LoadEvent' }
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: converged }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/ConvergedEvent' }
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: done }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/DoneEvent' }
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: lagged }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/LaggedEvent' }
+        - type: object
+          required: [event, id, data]
+          properties:
+            event: { const: shutdown }
+            id: { $ref: '#/components/schemas/EventId' }
+            data:
+              type: string
+              contentMediaType: application/json
+              contentSchema: { $ref: '#/components/schemas/ShutdownEvent' }
     ProgressEvent:
       description: A GenerationRecord and the load version it ran under.
       allOf:

@@ -57,6 +57,14 @@ pub struct Scales {
 impl Residuals {
     /// The residuals of world contact forces `forces` (one per contact) for `problem`.
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Residuals {
+        // NaN would slip through the max() and norms below as 0, passing every tolerance.
+        if !all_finite(forces) {
+            return Residuals {
+                equilibrium: f64::MAX,
+                friction: f64::MAX,
+                torque: f64::MAX,
+            };
+        }
         let produced = wrench_of(problem, forces);
         let wanted = problem.load().balancing_wrench();
         let equilibrium = stable_norm(produced.iter().zip(wanted).map(|(have, want)| have - want));
@@ -73,10 +81,14 @@ impl Residuals {
                 }
             }
         }
+        // A residual can exceed f64 (a tangential force over a friction coefficient of
+        // 5e-324, a torque through a Jacobian entry near f64::MAX). Reported as f64::MAX
+        // it stays a JSON number (an infinity would be written as null) and still fails
+        // every tolerance.
         Residuals {
-            equilibrium,
-            friction,
-            torque,
+            equilibrium: equilibrium.min(f64::MAX),
+            friction: friction.min(f64::MAX),
+            torque: torque.min(f64::MAX),
         }
     }
 
@@ -93,6 +105,13 @@ impl Residuals {
             .max(self.friction / scales.force)
             .max(self.torque / scales.torque)
     }
+}
+
+/// Whether every entry of every force is a finite number.
+pub fn all_finite(forces: &[Vector3<f64>]) -> bool {
+    forces
+        .iter()
+        .all(|force| force.iter().all(|value| value.is_finite()))
 }
 
 /// How far a world force lies outside its contact's friction cone (eq. 4); 0 inside.

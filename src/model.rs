@@ -29,7 +29,9 @@ const PARALLEL_TANGENT_RATIO: f64 = 1e-6;
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemInput {
+    #[serde(deserialize_with = "crate::parse::objects")]
     pub contacts: Vec<ContactInput>,
+    #[serde(deserialize_with = "crate::parse::object")]
     pub load: LoadInput,
 }
 
@@ -42,7 +44,11 @@ pub struct ContactInput {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tangent: Option<Vec<f64>>,
     pub friction: FrictionInput,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_object",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub joints: Option<JointsInput>,
 }
 

@@ -1,24 +1,81 @@
 //! JSON parsing at the edge: turns bytes into validated types, with every error (syntax,
 //! wrong type, unknown field, bad value) named by its JSON path.
 
-use serde::de::DeserializeOwned;
+use std::fmt;
+use std::marker::PhantomData;
+
+use serde::de::value::MapAccessDeserializer;
+use serde::de::{DeserializeOwned, MapAccess, Visitor};
+use serde::{Deserialize, Deserializer};
 
 use crate::error::InputError;
 use crate::model::{Load, LoadInput, MAX_CONTACTS, Problem, ProblemInput};
 use crate::request::{Request, RequestInput};
 
-/// Deserializes `bytes` as `T`, reporting the path of the field where it failed.
+/// Deserializes `bytes`, a JSON object, as `T`, reporting the path of the field where it
+/// failed.
 pub fn from_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, InputError> {
     let mut deserializer = serde_json::Deserializer::from_slice(bytes);
-    let value: T = serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
-        let path = error.path().to_string();
-        let path = if path == "." { String::new() } else { path };
-        InputError::new(path, error.inner().to_string())
-    })?;
+    let value: Object<T> =
+        serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
+            let path = error.path().to_string();
+            let path = if path == "." { String::new() } else { path };
+            InputError::new(path, error.inner().to_string())
+        })?;
     deserializer
         .end()
         .map_err(|error| InputError::new("", error.to_string()))?;
-    Ok(value)
+    Ok(value.0)
+}
+
+/// A JSON object read as `T`, and nothing else. serde's derived structs also take a
+/// JSON array of their fields in order (`[[...contacts], {...load}]` as a problem), which
+/// the wire format does not allow: every struct it has is an object.
+pub struct Object<T>(pub T);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for Object<T> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct ObjectVisitor<T>(PhantomData<T>);
+
+        impl<'de, T: Deserialize<'de>> Visitor<'de> for ObjectVisitor<T> {
+            type Value = T;
+
+            fn expecting(&self, formatter: &mut fmt::Formatter) -> fmt::Result {
+                formatter.write_str("an object")
+            }
+
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<T, A::Error> {
+                // The same map access, so a path-tracking deserializer still sees every key.
+                T::deserialize(MapAccessDeserializer::new(map))
+            }
+        }
+
+        deserializer
+            .deserialize_map(ObjectVisitor(PhantomData))
+            .map(Object)
+    }
+}
+
+/// `deserialize_with` for a struct-typed field: an object only.
+pub(crate) fn object<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    deserializer: D,
+) -> Result<T, D::Error> {
+    Object::deserialize(deserializer).map(|Object(value)| value)
+}
+
+/// `deserialize_with` for an optional struct-typed field: an object, or null (absent).
+pub(crate) fn optional_object<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    deserializer: D,
+) -> Result<Option<T>, D::Error> {
+    Option::<Object<T>>::deserialize(deserializer).map(|value| value.map(|Object(value)| value))
+}
+
+/// `deserialize_with` for an array of structs: an array of objects.
+pub(crate) fn objects<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    deserializer: D,
+) -> Result<Vec<T>, D::Error> {
+    Vec::<Object<T>>::deserialize(deserializer)
+        .map(|values| values.into_iter().map(|Object(value)| value).collect())
 }
 
 /// Parses either a bare problem or a request (`{"problem": ..., "solver": ...}`).

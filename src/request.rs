@@ -111,7 +111,11 @@ pub struct SolverInput {
     pub mutation_scale: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fitness_window: Option<usize>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_object",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub weights: Option<PenaltyWeights>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub step_size: Option<StepSize>,
@@ -121,8 +125,9 @@ pub struct SolverInput {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RequestInput {
+    #[serde(deserialize_with = "crate::parse::object")]
     pub problem: ProblemInput,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::parse::object")]
     pub solver: SolverInput,
 }
 

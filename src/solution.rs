@@ -135,6 +135,17 @@ pub struct Evidence {
 
 impl Evidence {
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Evidence {
+        // On extreme input a solver's forces can overflow f64 (the EP's dual encoding
+        // with loads near 1e270). They are no answer, and JSON would show them as nulls:
+        // zero forces stand in, so every number reported is finite and the residuals and
+        // feasibility describe the forces reported.
+        let zeros;
+        let forces = if crate::check::all_finite(forces) {
+            forces
+        } else {
+            zeros = vec![Vector3::zeros(); forces.len()];
+            &zeros
+        };
         let contacts = ContactForce::from_world(problem, forces);
         let norm = stable_norm(forces.iter().flat_map(|f| f.iter().copied()));
         let normal_norm = stable_norm(contacts.iter().map(|c| c.normal_force));

@@ -121,6 +121,13 @@ fn the_schema_check_rejects_what_the_spec_forbids() {
     assert!(errors_of(&spec, &request, &body).is_empty());
     body["problem"]["contacts"][0]["colour"] = json!("red");
     assert!(!errors_of(&spec, &request, &body).is_empty());
+    let events = &spec["paths"]["/v1/jobs/{id}/events"]["get"]["responses"]["200"]["content"]["text/event-stream"]
+        ["schema"];
+    let misnamed = json!({"event": "snapshots", "id": "1", "data": "{}"});
+    assert!(!errors_of(&spec, events, &misnamed).is_empty());
+    let job = json!({"$ref": "#/components/schemas/JobRequest"});
+    let exact_job = json!({"problem": example("paper-ex1-iso"), "solver": {"method": "exact"}});
+    assert!(!errors_of(&spec, &job, &exact_job).is_empty());
 }
 
 fn request_body() -> Value {
@@ -156,6 +163,27 @@ fn check_response(
         "{what}: the spec declares no {content_type} body"
     );
     check(spec, schema, body, &what);
+}
+
+/// Validates an event against the spec's `JobEvent`: as an SSE event (name, id, data as
+/// text), then its data against the `contentSchema` of the branch for its name (JSON
+/// Schema treats `contentSchema` as an annotation only, so it is applied here).
+fn check_event(spec: &Value, event: &server_support::SseEvent) {
+    let stream = &spec["paths"]["/v1/jobs/{id}/events"]["get"]["responses"]["200"]["content"]["text/event-stream"]
+        ["schema"];
+    let what = format!("event {}", event.event);
+    let id = event.id.expect("every event has an id").to_string();
+    let raw = json!({"event": event.event, "id": id, "data": event.data.to_string()});
+    check(spec, stream, &raw, &what);
+    let branch = resolve(spec, stream)["oneOf"]
+        .as_array()
+        .expect("JobEvent is a oneOf")
+        .iter()
+        .find(|branch| branch["properties"]["event"]["const"] == event.event.as_str())
+        .unwrap_or_else(|| panic!("event `{}` is not in the spec", event.event));
+    let data = &branch["properties"]["data"];
+    assert_eq!(data["contentMediaType"], "application/json", "{what}");
+    check(spec, &data["contentSchema"], &event.data, &what);
 }
 
 async fn json_of(response: reqwest::Response) -> (u16, String, Value) {
@@ -251,22 +279,9 @@ async fn real_responses_match_the_spec_schemas() {
         &cancelling,
     );
     events.extend(stream.collect_all().await);
-    let event_schemas = &spec["paths"]["/v1/jobs/{id}/events"]["get"]["responses"]["200"]["content"]
-        ["text/event-stream"]["x-events"];
     let mut names = BTreeSet::new();
     for event in &events {
-        let schema = &event_schemas[&event.event];
-        assert!(
-            schema.is_object(),
-            "event `{}` is not in the spec",
-            event.event
-        );
-        check(
-            &spec,
-            schema,
-            &event.data,
-            &format!("event {}", event.event),
-        );
+        check_event(&spec, event);
         names.insert(event.event.clone());
     }
     for name in ["snapshot", "load", "progress", "converged", "done"] {
@@ -314,5 +329,168 @@ async fn real_responses_match_the_spec_schemas() {
         let body = server.get_json(path).await;
         check_response(&spec, "get", path, 200, "application/json", &body);
     }
+    server.stop().await;
+}
+
+/// A schema-valid contact: one finger pushing up at the origin.
+fn one_contact(friction: Value) -> Value {
+    json!({"position": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "friction": friction})
+}
+
+async fn problem_of(response: reqwest::Response) -> (u16, Value) {
+    let (status, content_type, body) = json_of(response).await;
+    assert_eq!(content_type, "application/problem+json", "{body}");
+    (status, body)
+}
+
+/// Found by schemathesis: serde's derived structs also took a JSON array of their fields
+/// in order, so `"solver": [null, null]` or a whole request as an array was accepted.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_array_where_the_spec_wants_an_object_is_refused_by_its_path() {
+    let server = TestServer::start().await;
+    let problem =
+        json!({"contacts": [one_contact(json!(0.5))], "load": {"force": [0.0, 0.0, -1.0]}});
+    let contact_as_array = json!([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], null, 0.5]);
+    let cases = [
+        (
+            "/v1/solve",
+            json!({"problem": problem, "solver": [null, null]}),
+            "solver",
+        ),
+        ("/v1/solve", json!([problem]), ""),
+        (
+            "/v1/solve",
+            json!({"problem": [[one_contact(json!(0.5))], {"force": [0.0, 0.0, -1.0]}]}),
+            "problem",
+        ),
+        (
+            "/v1/solve",
+            json!({"problem": {"contacts": [contact_as_array], "load": {"force": [0.0, 0.0, -1.0]}}}),
+            "problem.contacts[0]",
+        ),
+        (
+            "/v1/solve",
+            json!({"problem": {"contacts": [one_contact(json!(0.5))], "load": [[0.0, 0.0, -1.0]]}}),
+            "problem.load",
+        ),
+        (
+            "/v1/jobs",
+            json!({"problem": problem, "solver": [null]}),
+            "solver",
+        ),
+    ];
+    for (path, body, field) in cases {
+        let (status, problem) = problem_of(server.post_json(path, &body).await).await;
+        assert_eq!(status, 422, "{body}: {problem}");
+        assert_eq!(problem["field"], field, "{body}: {problem}");
+    }
+    let id = server
+        .create_job(&json!({"problem": example("paper-ex1-iso"), "online": true}))
+        .await;
+    let (status, problem) =
+        problem_of(server.put_load(&id, &json!([[0.0, 0.0, -1.0]])).await).await;
+    assert_eq!(status, 422, "{problem}");
+    assert_eq!(problem["field"], "", "{problem}");
+    server.stop().await;
+}
+
+/// The spec says so (an optional field sent as null is one left out); the server did it
+/// all along, and schemathesis found the spec silent on it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn null_optional_fields_are_absent_fields() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    let mut contact = one_contact(json!(0.5));
+    contact["tangent"] = Value::Null;
+    contact["joints"] = Value::Null;
+    let body = json!({
+        "problem": {"contacts": [contact], "load": {"force": [0.0, 0.0, -1.0], "torque": null, "point": null}},
+        "solver": {"method": null, "objective": null, "friction_model": null, "weights": null, "seed": null}
+    });
+    let request = json!({"$ref": "#/components/schemas/SolveRequest"});
+    check(&spec, &request, &body, "a request with nulls");
+    let (status, content_type, solution) =
+        json_of(server.post_json("/v1/solve", &body).await).await;
+    assert_eq!(status, 200, "{solution}");
+    check_response(&spec, "post", "/v1/solve", status, &content_type, &solution);
+    assert_eq!(solution["status"], "optimal");
+    server.stop().await;
+}
+
+/// Found by schemathesis: a friction coefficient of 5e-324 makes the friction residual
+/// r_t / mu overflow, and the infinity was written as `null` where the spec has a number.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_residual_beyond_f64_is_still_a_number() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    let body = json!({"problem": {
+        "contacts": [{"position": [0.0, 0.0, 0.0], "normal": [-1.7976931348623157e308, 0.0, 0.0], "friction": 5e-324}],
+        "load": {"force": [0.0, 0.0, 1.0]}
+    }});
+    let (status, content_type, solution) =
+        json_of(server.post_json("/v1/solve", &body).await).await;
+    assert_eq!(status, 200, "{solution}");
+    check_response(&spec, "post", "/v1/solve", status, &content_type, &solution);
+    assert_eq!(solution["status"], "infeasible", "{solution}");
+    assert_eq!(solution["residuals"]["friction"], f64::MAX, "{solution}");
+    assert_eq!(solution["feasible"], false);
+    server.stop().await;
+}
+
+/// Found by schemathesis: on a grasp spanning 1e-279 to 1e270 the EP's dual encoding
+/// produced NaN forces, written as nulls, with norms and residuals of 0 and `feasible:
+/// true` (NaN slipped through the max() of the residuals).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn forces_that_overflow_are_never_reported() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    let body = json!({
+        "problem": {
+            "load": {"force": [4.900936813804752e-279, 5.561787556279183e16, 3.7331568686217215e270]},
+            "contacts": [
+                {"friction": 1.1754943508222875e-38,
+                 "normal": [-5.948285684531293e16, 6.1689830589391864e16, 7.709810577993801e-176],
+                 "tangent": [-4.1686086540629016e-159, 4.657353130879319e16, -5.823850028764603e16],
+                 "position": [1.175494351e-38, 4.8888532237103e16, 6.126654472311084e16]},
+                {"normal": [-2.00001, 9.422527724139809e253, -1.9], "friction": 0.99999,
+                 "position": [2.225073858507e-311, -4747984764920160.0, 4.109682406895958e16]},
+                {"normal": [2.819717608955247e16, 1.5617254038120976e-260, -6.627746370893083e16],
+                 "friction": 3.806851226753467e-167,
+                 "position": [-3.4623181932241356e16, -6.103515625e-05, -9.362715536235695e26]}
+            ]
+        },
+        "solver": {"method": "ep", "encoding": "dual", "max_generations": 300}
+    });
+    let (status, content_type, solution) =
+        json_of(server.post_json("/v1/solve", &body).await).await;
+    assert_eq!(status, 200, "{solution}");
+    check_response(&spec, "post", "/v1/solve", status, &content_type, &solution);
+    for contact in solution["contacts"].as_array().unwrap() {
+        for value in contact["force"].as_array().unwrap() {
+            assert!(value.is_f64(), "{solution}");
+        }
+    }
+    server.stop().await;
+}
+
+/// Found by schemathesis: it reads the served contract as YAML, which the spec had
+/// declared a string.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_served_contract_matches_its_own_schema() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    let response = server.get("/v1/openapi.yaml").await;
+    assert_eq!(response.status(), 200);
+    assert_eq!(response.headers()["content-type"], "application/yaml");
+    let served: Value = serde_yaml_ng::from_str(&response.text().await.unwrap()).unwrap();
+    assert_eq!(served, spec);
+    check_response(
+        &spec,
+        "get",
+        "/v1/openapi.yaml",
+        200,
+        "application/yaml",
+        &served,
+    );
     server.stop().await;
 }

@@ -111,8 +111,9 @@ fn solve_until(request: &Request, stop: &CancellationToken) -> Result<Solution, 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct JobInput {
+    #[serde(deserialize_with = "crate::parse::object")]
     problem: ProblemInput,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::parse::object")]
     solver: SolverInput,
     /// Keep the job alive after convergence, parked, for new loads.
     #[serde(default)]
