@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Contract test: schemathesis generates requests from api/openapi.yaml, sends them to a
+# live server, and checks every answer against the spec. Its stateful phase follows the
+# spec's links from a created job to that job's GET, PUT load, DELETE and event stream.
+#
+#   scripts/contract.sh [BINARY [PORT]]     # default ./target/release/grasp-force, 18081
+#
+# The server runs with small limits so that every EP solve and every job (hence every
+# event stream) ends within about a second; a stream that outlived its job would hang
+# until --request-timeout and fail the run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+binary=${1:-./target/release/grasp-force}
+port=${2:-18081}
+venv=${CONTRACT_VENV:-.venv-contract}
+requirements=scripts/contract-requirements.txt
+
+# A venv of its own, rebuilt when the pinned requirements change.
+if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
+  rm -rf "$venv"
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check -r "$requirements"
+  cp "$requirements" "$venv/requirements.txt"
+fi
+
+log=$(mktemp)
+RUST_LOG=${RUST_LOG:-warn} "$binary" serve --addr "127.0.0.1:$port" \
+  --workers 2 --queue 16 \
+  --solve-time-limit-ms 300 --job-time-limit-ms 1000 --max-generations 300 \
+  --online-idle-secs 1 --max-population 256 --max-contacts 32 \
+  --keep-alive-secs 1 --shutdown-grace-secs 2 >"$log" 2>&1 &
+server=$!
+stop_server() {
+  kill "$server" 2>/dev/null || true
+  wait "$server" 2>/dev/null || true
+  if [ -s "$log" ]; then
+    echo "server log (warnings and errors):"
+    cat "$log"
+  fi
+  rm -f "$log"
+}
+trap stop_server EXIT
+for _ in $(seq 50); do
+  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
+  sleep 0.2
+done
+curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null
+
+# Every check but two.
+# - positive_data_acceptance expects every schema-valid body to be accepted, and a grasp
+#   can be schema-valid yet refused by its physics (a tangent parallel to its normal,
+#   torque_min above torque_max, a load whose moment overflows) or by relations JSON
+#   Schema cannot state (max_population >= 2 x population, a Jacobian's rows of equal
+#   length, the dual encoding with `fitness` step sizes) or by this server's caps. Those
+#   answers are 422s naming the field, which the other checks hold to the spec.
+# - use_after_free expects a DELETEd resource to be gone, but DELETE cancels a job, and a
+#   cancelled job stays readable (its final state, its replayed `done`) for
+#   --retention-secs, as the spec says.
+"$venv/bin/schemathesis" run api/openapi.yaml \
+  --url "http://127.0.0.1:$port" \
+  --checks all --exclude-checks positive_data_acceptance,use_after_free \
+  --max-examples "${CONTRACT_EXAMPLES:-300}" --seed "${CONTRACT_SEED:-20240601}" \
+  --generation-database none \
+  --request-timeout 20 \
+  --workers 2 \
+  --no-color
