@@ -187,7 +187,9 @@ fn deeply_nested_and_very_long_json() {
     // The parser refuses to recurse without bound instead of overflowing its stack.
     let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
     assert!(parse::problem(deep.as_bytes()).is_err());
-    let error = parse::from_json::<Value>(deep.as_bytes()).expect_err("nested");
+    // A document is an object, so the nesting that reaches the recursion limit is inside one.
+    let deep_in_object = format!(r#"{{"deep": {deep}}}"#);
+    let error = parse::from_json::<Value>(deep_in_object.as_bytes()).expect_err("nested");
     assert!(error.message.contains("recursion"), "{error}");
     let deep_field = format!(
         r#"{{"contacts": {}{}, "load": {{"force": [0, 0, 1]}}}}"#,
