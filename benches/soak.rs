@@ -152,11 +152,11 @@ fn server_flags(plan: &Plan) -> ServerFlags {
         .set("--streams-per-job", plan.watchers / plan.hosts * 3 + 32)
         // A recorder must see every `load` event to replay a job; a deeper buffer lets
         // it fall behind for longer on a starved machine before it would skip one.
-        .set("--stream-buffer", 1024)
+        .set("--stream-buffer", 4096)
         .set("--online-idle-secs", plan.online_idle_secs)
-        // Few retained jobs, so that the retention queue is full (memory at its steady
+        // Few retained jobs (each keeps its event buffer), so that the retention queue is full (memory at its steady
         // state) well inside the warm-up.
-        .set("--jobs-retained", 200)
+        .set("--jobs-retained", 100)
         .set("--retention-secs", 60)
         .set("--keep-alive-secs", 2)
         .set("--shutdown-grace-secs", 10)
@@ -541,7 +541,8 @@ impl Soak {
                 tokio::time::sleep(Duration::from_millis(20)).await;
                 continue;
             };
-            let every = [1, 10, 100, 1000][rng.random_range(0..4)];
+            // Mostly thinned: an unthinned watcher costs the server a write per generation.
+            let every = [1, 10, 10, 100, 100, 100, 1000, 1000][rng.random_range(0..8)];
             let url = format!("{}/v1/jobs/{id}/events?every={every}", self.url);
             let response = match self.sse.get(url).send().await {
                 Ok(response) => response,
@@ -820,7 +821,7 @@ struct Shape {
 impl Shape {
     fn check(&mut self, event: &support::SseEvent) -> Result<(), String> {
         let Some(id) = event.id else {
-            return Err(format!("`{}` without an id", event.event));
+            return Err(format!("`{}` without an id: {}", event.event, event.data));
         };
         match self.last {
             None if event.event != "snapshot" => {
@@ -978,9 +979,14 @@ fn replay(record: &Record) -> Verdict {
                 }
             };
             match same(comparable(server.clone()), comparable(reparsed(&library))) {
-                Verdict::Differs(why) => {
-                    Verdict::Differs(format!("job {} (online {}): {why}", job.id, job.online))
-                }
+                Verdict::Differs(why) => Verdict::Differs(format!(
+                    "job {} (online {}, status {}, solver {:?}, loads {:?}): {why}",
+                    job.id,
+                    job.online,
+                    server["status"],
+                    job.solver,
+                    job.loads.keys().collect::<Vec<_>>()
+                )),
                 verdict => verdict,
             }
         }

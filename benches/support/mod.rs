@@ -244,7 +244,8 @@ fn parse_event(block: &str) -> Option<SseEvent> {
     let (mut id, mut event, mut data) = (None, String::from("message"), String::new());
     let mut fields = 0;
     for line in block.lines() {
-        if line.starts_with(':') {
+        // A comment (the keep-alive) or the blank line that ends the block.
+        if line.is_empty() || line.starts_with(':') {
             continue;
         }
         let (name, value) = line.split_once(':').unwrap_or((line, ""));

@@ -34,6 +34,9 @@ enum Engine {
 /// How a stretch of evolution on the blocking pool ended.
 enum Segment {
     Finished(Solution),
+    /// Stopped by a cancel. Told apart from the answer's status, which is `infeasible`
+    /// rather than `cancelled` when the exact solver proves no grasp holds the load.
+    Cancelled(Solution),
     /// An online job converged: here is its EP, to resume with a new load, and its answer.
     Parked(Box<Ep>, Solution),
 }
@@ -84,9 +87,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
         let (ep, answer) = match segment {
             Err(join_error) => return Outcome::Failed(panic_message(join_error)),
             Ok(Err(error)) => return Outcome::Failed(error.to_string()),
-            Ok(Ok(Segment::Finished(solution))) if solution.status == Status::Cancelled => {
-                return Outcome::Cancelled(Some(solution));
-            }
+            Ok(Ok(Segment::Cancelled(solution))) => return Outcome::Cancelled(Some(solution)),
             Ok(Ok(Segment::Finished(solution))) => return Outcome::Finished(solution),
             Ok(Ok(Segment::Parked(ep, answer))) => (ep, answer),
         };
@@ -141,7 +142,7 @@ fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
     let mut best_refreshed = Instant::now();
     loop {
         if job.is_cancelled() {
-            return Ok(Segment::Finished(ep.solution(Status::Cancelled)?));
+            return Ok(Segment::Cancelled(ep.solution(Status::Cancelled)?));
         }
         if let Some(load) = job.take_pending_load() {
             ep.set_load(load);
