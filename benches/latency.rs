@@ -73,14 +73,17 @@ async fn until(stream: &mut EventStream, name: &str) -> Value {
     }
 }
 
-async fn cancel_latency(samples: usize) -> Vec<Duration> {
+async fn cancel_latency(samples: usize, skipped: &mut usize) -> Vec<Duration> {
     let server = Server::spawn(&flags());
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(60))
         .build()
         .expect("a client");
     let mut latencies = Vec::with_capacity(samples);
-    for seed in 0..samples as u64 {
+    let mut seed = 0;
+    while latencies.len() < samples {
+        seed += 1;
+        assert!(*skipped < samples, "most jobs ended before their DELETE");
         let id = create(&client, &server, seed)
             .await
             .expect("one job at a time is admitted");
@@ -98,11 +101,21 @@ async fn cancel_latency(samples: usize) -> Vec<Duration> {
             .send()
             .await
             .expect("DELETE");
-        assert_eq!(response.status(), 202, "a running job is cancellable");
+        let status = response.status().as_u16();
         let done = until(&mut stream, "done").await;
-        latencies.push(sent.elapsed());
-        assert_eq!(done["state"], "cancelled", "{done}");
+        let took = sent.elapsed();
+        // A run that met its stop criterion just before the DELETE is no sample; say so.
+        if status == 409 || done["state"] != "cancelled" {
+            eprintln!(
+                "sample {seed} skipped: DELETE {status}, job ended {}",
+                done["state"]
+            );
+            *skipped += 1;
+            continue;
+        }
+        assert_eq!(status, 202, "{done}");
         assert_eq!(done["solution"]["status"], "cancelled", "{done}");
+        latencies.push(took);
     }
     latencies
 }
@@ -176,7 +189,8 @@ fn report(what: &str, mut samples: Vec<Duration>) {
 async fn main() {
     let full = support::is_bench_run();
     let (cancels, shutdowns) = if full { (200, 50) } else { (20, 5) };
-    let cancel = cancel_latency(cancels).await;
+    let mut skipped = 0;
+    let cancel = cancel_latency(cancels, &mut skipped).await;
     let shutdown = shutdown_latency(shutdowns).await;
     println!("\n| latency | samples | p50 | p99 | min | max |\n|---|---:|---:|---:|---:|---:|");
     report("DELETE to `done` (cancelled) on the job's stream", cancel);
@@ -184,4 +198,5 @@ async fn main() {
         "SIGTERM to exit (status 0), 2 running + 8 queued jobs",
         shutdown,
     );
+    println!("\njobs that ended before their DELETE (no sample): {skipped}");
 }
