@@ -11,6 +11,7 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{MethodRouter, delete, get, post, put};
 use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::classify::StatusInRangeAsFailures;
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 use tracing::Level;
 
@@ -70,7 +71,9 @@ pub fn router(app: App) -> Router {
         ))
         .layer(middleware::from_fn_with_state(app.clone(), count_request))
         .layer(
-            TraceLayer::new_for_http()
+            // Only a 500 is the server's failure (logged at ERROR); a 503 is admission
+            // control doing its job, logged with every other response.
+            TraceLayer::new(StatusInRangeAsFailures::new(500..=502).into_make_classifier())
                 .make_span_with(|request: &Request| {
                     tracing::info_span!(
                         "request",
