@@ -13,6 +13,10 @@ use std::time::{Duration, Instant};
 use futures::StreamExt;
 use serde_json::Value;
 
+#[path = "../../tests/server_support/sse.rs"]
+mod sse;
+pub use sse::SseEvent;
+
 /// The flags a bench passes to `grasp-force serve`, in order; a later `set` of the same
 /// flag replaces the earlier value, and `GRASP_FORCE_BENCH_ARGS` (whitespace-separated,
 /// e.g. `--max-connections 4096` once that flag exists) is appended last, so a flag this
@@ -200,14 +204,6 @@ pub async fn scrape(client: &reqwest::Client, server_url: &str) -> BTreeMap<Stri
     parse_metrics(&text)
 }
 
-/// One server-sent event.
-#[derive(Debug, Clone)]
-pub struct SseEvent {
-    pub id: Option<u64>,
-    pub event: String,
-    pub data: Value,
-}
-
 /// Reads server-sent events off a response body (comments skipped).
 pub struct EventStream {
     body: futures::stream::BoxStream<'static, reqwest::Result<axum::body::Bytes>>,
@@ -227,7 +223,7 @@ impl EventStream {
         loop {
             while let Some(end) = self.buffer.windows(2).position(|pair| pair == b"\n\n") {
                 let block: Vec<u8> = self.buffer.drain(..end + 2).collect();
-                if let Some(event) = parse_event(&String::from_utf8_lossy(&block)) {
+                if let Some(event) = sse::parse_block(&String::from_utf8_lossy(&block)).0 {
                     return Ok(Some(event));
                 }
             }
@@ -238,36 +234,6 @@ impl EventStream {
             }
         }
     }
-}
-
-fn parse_event(block: &str) -> Option<SseEvent> {
-    let (mut id, mut event, mut data) = (None, String::from("message"), String::new());
-    let mut fields = 0;
-    for line in block.lines() {
-        // A comment (the keep-alive) or the blank line that ends the block.
-        if line.is_empty() || line.starts_with(':') {
-            continue;
-        }
-        let (name, value) = line.split_once(':').unwrap_or((line, ""));
-        let value = value.strip_prefix(' ').unwrap_or(value);
-        fields += 1;
-        match name {
-            "id" => id = value.parse().ok(),
-            "event" => event = value.to_owned(),
-            "data" => {
-                if !data.is_empty() {
-                    data.push('\n');
-                }
-                data.push_str(value);
-            }
-            _ => {}
-        }
-    }
-    if fields == 0 {
-        return None;
-    }
-    let data = serde_json::from_str(&data).unwrap_or(Value::String(data));
-    Some(SseEvent { id, event, data })
 }
 
 /// The `p`-quantile (0..=1) of sorted samples, nearest rank.

@@ -2,6 +2,9 @@
 //! a minimal server-sent-events reader, and the paper's examples.
 #![allow(dead_code)]
 
+mod sse;
+pub use sse::SseEvent;
+
 use std::net::SocketAddr;
 use std::time::Duration;
 
@@ -191,14 +194,6 @@ impl TestServer {
     }
 }
 
-/// One server-sent event.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SseEvent {
-    pub id: Option<u64>,
-    pub event: String,
-    pub data: Value,
-}
-
 /// Reads server-sent events off a response body (comments skipped).
 pub struct EventStream {
     body: futures::stream::BoxStream<'static, reqwest::Result<axum::body::Bytes>>,
@@ -259,33 +254,9 @@ impl EventStream {
     }
 
     fn parse(&mut self, block: &str) -> Option<SseEvent> {
-        let (mut id, mut event, mut data) = (None, String::from("message"), String::new());
-        let mut fields = 0;
-        for line in block.lines() {
-            if line.starts_with(':') {
-                self.comments += 1;
-                continue;
-            }
-            let (name, value) = line.split_once(':').unwrap_or((line, ""));
-            let value = value.strip_prefix(' ').unwrap_or(value);
-            fields += 1;
-            match name {
-                "id" => id = value.parse().ok(),
-                "event" => event = value.to_owned(),
-                "data" => {
-                    if !data.is_empty() {
-                        data.push('\n');
-                    }
-                    data.push_str(value);
-                }
-                _ => {}
-            }
-        }
-        if fields == 0 {
-            return None;
-        }
-        let data = serde_json::from_str(&data).unwrap_or(Value::String(data));
-        Some(SseEvent { id, event, data })
+        let (event, comments) = sse::parse_block(block);
+        self.comments += comments;
+        event
     }
 
     /// Every event until the stream ends.
