@@ -329,6 +329,9 @@ async fn a_cancelled_job_on_an_infeasible_grasp_ends_cancelled() {
         tokio::time::sleep(Duration::from_millis(10)).await;
     };
     assert_eq!(view["state"], "cancelled", "{view}");
+    // The job was cancelled, but what its answer proves still holds.
+    assert_eq!(view["solution"]["status"], "infeasible", "{view}");
+    assert!(view["solution"]["closest"].is_object(), "{view}");
     let generations = view["solution"]["generations"].as_u64().unwrap();
     assert!(generations < 100_000, "stopped early: {generations}");
     server.stop().await;

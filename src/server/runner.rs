@@ -70,7 +70,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
         let running = tokio::select! {
             biased;
             () = job.cancel_token().cancelled() => {
-                return Outcome::Cancelled(last_answer.map(|answer| with_status(answer, Status::Cancelled)));
+                return Outcome::Cancelled(last_answer.map(cancelled));
             }
             running = ticket.start() => running,
         };
@@ -95,7 +95,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
         ticket = match wait_parked(job, workers, idle).await {
             Wake::Load(ticket) => ticket,
             Wake::Cancelled => {
-                return Outcome::Cancelled(Some(with_status(answer, Status::Cancelled)));
+                return Outcome::Cancelled(Some(cancelled(answer)));
             }
             Wake::Idle => return Outcome::Finished(answer),
         };
@@ -172,8 +172,13 @@ fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
     }
 }
 
-fn with_status(mut solution: Solution, status: Status) -> Solution {
-    solution.status = status;
+/// The answer a cancelled job ends with: its last answer marked `cancelled`, except
+/// that a proof of infeasibility stays `infeasible` (it holds however the run ended, and
+/// a job cancelled while running on such a grasp reports it the same way).
+fn cancelled(mut solution: Solution) -> Solution {
+    if solution.status != Status::Infeasible {
+        solution.status = Status::Cancelled;
+    }
     solution
 }
 
