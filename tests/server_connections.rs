@@ -263,3 +263,39 @@ async fn streams_past_the_server_wide_limit_get_503() {
     }
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn oversized_heads_are_refused_before_any_handler() {
+    let server = TestServer::start().await;
+    // hyper bounds the head it buffers (about 400 KB, 100 headers) and the URI; it
+    // answers these itself, with an empty body, and closes the connection.
+    let many_headers: String = (0..200).map(|index| format!("x-h{index}: 1\r\n")).collect();
+    let heads = [
+        format!(
+            "GET /healthz HTTP/1.1\r\nhost: test\r\nx-big: {}\r\n\r\n",
+            "a".repeat(1 << 20)
+        ),
+        format!("GET /healthz HTTP/1.1\r\nhost: test\r\n{many_headers}\r\n"),
+        format!(
+            "GET /{} HTTP/1.1\r\nhost: test\r\n\r\n",
+            "a".repeat(100_000)
+        ),
+    ];
+    for (index, (head, status)) in heads.iter().zip(["431", "431", "414"]).enumerate() {
+        let mut stream = TcpStream::connect(server.addr).await.unwrap();
+        // The server may close before the whole head is written.
+        let _ = stream.write_all(head.as_bytes()).await;
+        let received = read_until_closed(&mut stream).await;
+        // Closing with the rest of a 1 MiB head unread makes the kernel reset the
+        // connection, which may discard the 431 before it is read: for that head only,
+        // the close itself is the answer.
+        let may_be_reset = index == 0 && received.is_empty();
+        assert!(
+            may_be_reset || received.starts_with(&format!("HTTP/1.1 {status}")),
+            "{status}: {}",
+            received.lines().next().unwrap_or_default()
+        );
+    }
+    assert_eq!(server.get("/healthz").await.status(), 200);
+    server.stop().await;
+}
