@@ -171,11 +171,16 @@ async fn a_body_that_does_not_arrive_in_time_gets_408() {
         received.contains("urn:grasp-force:problem:body-timeout"),
         "{received}"
     );
-    assert_eq!(
-        server.metric("grasp_force_open_streams").await,
-        0.0,
-        "nothing left open"
+    assert!(
+        received.to_ascii_lowercase().contains("connection: close"),
+        "{received}"
     );
+    let deadline = Instant::now() + PATIENCE;
+    // The gauge counts the scraping connection itself.
+    while server.metric("grasp_force_open_connections").await > 1.0 {
+        assert!(Instant::now() < deadline, "the connection is let go");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     server.stop().await;
 }
 
@@ -187,7 +192,6 @@ async fn responses_longer_than_the_header_timeout_are_not_cut() {
     })
     .await;
     // EP runs on a large grasp, held to wall-time limits well past the header timeout.
-    let started = Instant::now();
     let response = server
         .post_json(
             "/v1/solve",
@@ -199,13 +203,13 @@ async fn responses_longer_than_the_header_timeout_are_not_cut() {
     assert_eq!(response.status(), 200);
     let solution: Value = response.json().await.unwrap();
     assert_eq!(
+        solution["status"], "time_limit",
+        "ran to its wall-time limit"
+    );
+    assert_eq!(
         solution["contacts"].as_array().map(Vec::len),
         Some(48),
         "{solution}"
-    );
-    assert!(
-        started.elapsed() >= Duration::from_millis(400),
-        "a long solve"
     );
 
     // An event stream of a job that runs for about a second.
@@ -214,15 +218,15 @@ async fn responses_longer_than_the_header_timeout_are_not_cut() {
                             "solver": {"method": "ep", "encoding": "null_space", "seed": 7,
                                        "time_limit_ms": 1000}}))
         .await;
-    let started = Instant::now();
     let events = server.watch(&id, "").await.until("done").await;
     assert_eq!(
         events.last().map(|event| event.event.as_str()),
         Some("done")
     );
-    assert!(
-        started.elapsed() >= Duration::from_millis(400),
-        "a long stream"
+    let view = server.get_json(&format!("/v1/jobs/{id}")).await;
+    assert_eq!(
+        view["solution"]["status"], "time_limit",
+        "the stream lasted the job's wall-time limit: {view}"
     );
     server.stop().await;
 }
@@ -297,5 +301,49 @@ async fn oversized_heads_are_refused_before_any_handler() {
         );
     }
     assert_eq!(server.get("/healthz").await.status(), 200);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_watcher_that_stops_reading_is_cut_off_and_gives_its_place_back() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        write_timeout: Duration::from_millis(300),
+        ..test_config()
+    })
+    .await;
+    // A job whose every generation is an event, for long enough to fill any buffer.
+    let id = server
+        .create_job(&json!({"problem": large_problem(48),
+                            "solver": {"method": "ep", "encoding": "normal", "seed": 7,
+                                       "time_limit_ms": 30000}}))
+        .await;
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    // A small receive window fills at once.
+    socket.set_recv_buffer_size(4096).unwrap();
+    let mut stalled = socket.connect(server.addr).await.unwrap();
+    stalled
+        .write_all(format!("GET /v1/jobs/{id}/events HTTP/1.1\r\nhost: test\r\n\r\n").as_bytes())
+        .await
+        .unwrap();
+    let deadline = Instant::now() + PATIENCE;
+    while server.metric("grasp_force_open_streams").await < 1.0 {
+        assert!(Instant::now() < deadline, "the stream opens");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // Never read again: once the buffers are full, the server cuts the connection.
+    while server.metric("grasp_force_open_streams").await > 0.0 {
+        assert!(
+            Instant::now() < deadline,
+            "a watcher that reads nothing loses its stream"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let view = server.get_json(&format!("/v1/jobs/{id}")).await;
+    assert_eq!(view["state"], "running", "the job goes on: {view}");
+    // A reading watcher of the same job is served as usual.
+    let mut reading = server.watch(&id, "").await;
+    assert_eq!(reading.next().await.unwrap().event, "snapshot");
+    drop((reading, stalled));
+    let _ = server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
 }

@@ -59,6 +59,9 @@ pub struct Config {
     /// Time a client has to send a request's whole body once its headers are in
     /// (408 beyond).
     pub body_read_timeout: Duration,
+    /// Time a write to a client may make no progress (it stopped reading) before the
+    /// connection is cut.
+    pub write_timeout: Duration,
 }
 
 /// What one request may ask of the server.
@@ -101,6 +104,9 @@ pub const DEFAULT_MAX_CONNECTIONS: usize = 2048;
 pub const DEFAULT_HEADER_READ_TIMEOUT_MS: u64 = 10_000;
 /// A 1 MiB body at a slow link's 64 KiB/s takes 16 s.
 pub const DEFAULT_BODY_READ_TIMEOUT_MS: u64 = 30_000;
+/// A client that is reading drains its socket in milliseconds; a write stalled for 30 s
+/// means it has stopped.
+pub const DEFAULT_WRITE_TIMEOUT_MS: u64 = 30_000;
 
 /// One worker per core: solver work is CPU-bound.
 pub fn default_workers() -> usize {
@@ -128,6 +134,7 @@ impl Default for Config {
             max_connections: DEFAULT_MAX_CONNECTIONS,
             header_read_timeout: Duration::from_millis(DEFAULT_HEADER_READ_TIMEOUT_MS),
             body_read_timeout: Duration::from_millis(DEFAULT_BODY_READ_TIMEOUT_MS),
+            write_timeout: Duration::from_millis(DEFAULT_WRITE_TIMEOUT_MS),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The accept loop: what one TCP connection may cost the server.
 //!
-//! It owns three bounds a client could otherwise stretch without limit, and the end of
+//! It owns four bounds a client could otherwise stretch without limit, and the end of
 //! every connection on shutdown:
 //! - **connections open at once**: past the limit the loop stops accepting, so new
 //!   connections wait in the kernel's backlog (as in mini-redis) instead of being
@@ -8,6 +8,8 @@
 //! - **header read time**: a client must send a request's headers within it (a slow
 //!   client is cut off), and since hyper starts the clock when it waits for the next
 //!   request, an idle keep-alive connection closes after the same time;
+//! - **write progress**: a client that stops reading is cut off once a write has made
+//!   no progress for the write timeout (`write_timeout`);
 //! - **graceful end**: once draining starts, no connection is accepted, each finishes
 //!   its request in flight, and idle ones close.
 //!
@@ -32,12 +34,15 @@ use tower::ServiceExt;
 use tracing::{debug, trace, warn};
 
 use super::metrics::Metrics;
+use super::write_timeout::WriteTimeout;
 
 /// What each connection is held to.
 #[derive(Debug, Clone, Copy)]
 pub struct ConnectionLimits {
     pub max_connections: usize,
     pub header_read_timeout: Duration,
+    /// How long a write may make no progress before the connection is cut.
+    pub write_timeout: Duration,
 }
 
 /// Accepts and serves connections until `draining` fires; returns the open connections'
@@ -71,7 +76,8 @@ pub async fn accept_until(
                 .clone()
                 .map_request(|request: Request<Incoming>| request.map(Body::new)),
         );
-        let watched = graceful.watch(http.serve_connection(TokioIo::new(stream), service));
+        let stream = TokioIo::new(WriteTimeout::new(stream, limits.write_timeout));
+        let watched = graceful.watch(http.serve_connection(stream, service));
         let open = metrics.connection_opened();
         tokio::spawn(async move {
             if let Err(error) = watched.await {

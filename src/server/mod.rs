@@ -5,7 +5,8 @@
 //! module owns the flags ([`ServeArgs`]), the shared state ([`App`]) and the server's
 //! life ([`serve`], [`run_cli`]); each concept lives in its own file:
 //! [`config`] (limits and knobs), [`routes`] (the route table and layers), `handlers`,
-//! `connections` (the accept loop and what a connection may cost), `body` (JSON
+//! `connections` (the accept loop and what a connection may cost), `write_timeout`
+//! (cutting off a client that stopped reading), `body` (JSON
 //! bodies), [`error`] (the problem+json mapping), `workers` (admission
 //! control), `jobs` (registry and job state), `runner` (a job's life), `events` (SSE),
 //! `metrics` and `shutdown`.
@@ -23,6 +24,7 @@ pub mod routes;
 mod runner;
 mod shutdown;
 mod workers;
+mod write_timeout;
 
 use std::future::Future;
 use std::io;
@@ -120,6 +122,10 @@ pub struct ServeArgs {
     /// milliseconds (408 beyond).
     #[arg(long, env = "GRASP_FORCE_BODY_READ_TIMEOUT_MS", default_value_t = config::DEFAULT_BODY_READ_TIMEOUT_MS)]
     pub body_read_timeout_ms: u64,
+    /// How long a write to a client may make no progress (a client that stopped
+    /// reading) before its connection is cut, in milliseconds.
+    #[arg(long, env = "GRASP_FORCE_WRITE_TIMEOUT_MS", default_value_t = config::DEFAULT_WRITE_TIMEOUT_MS)]
+    pub write_timeout_ms: u64,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -169,6 +175,7 @@ impl ServeArgs {
             max_connections: self.max_connections.max(1),
             header_read_timeout: Duration::from_millis(self.header_read_timeout_ms.max(1)),
             body_read_timeout: Duration::from_millis(self.body_read_timeout_ms.max(1)),
+            write_timeout: Duration::from_millis(self.write_timeout_ms.max(1)),
         }
     }
 }
@@ -224,6 +231,7 @@ pub async fn serve(
     let limits = connections::ConnectionLimits {
         max_connections: app.config.max_connections,
         header_read_timeout: app.config.header_read_timeout,
+        write_timeout: app.config.write_timeout,
     };
     let server = async {
         let open = connections::accept_until(
@@ -362,6 +370,10 @@ mod tests {
             defaults.body_read_timeout,
             Duration::from_millis(config::DEFAULT_BODY_READ_TIMEOUT_MS)
         );
+        assert_eq!(
+            defaults.write_timeout,
+            Duration::from_millis(config::DEFAULT_WRITE_TIMEOUT_MS)
+        );
         let set = config_of(&[
             "--max-connections",
             "7",
@@ -369,10 +381,13 @@ mod tests {
             "250",
             "--body-read-timeout-ms",
             "900",
+            "--write-timeout-ms",
+            "1200",
         ]);
         assert_eq!(set.max_connections, 7);
         assert_eq!(set.header_read_timeout, Duration::from_millis(250));
         assert_eq!(set.body_read_timeout, Duration::from_millis(900));
+        assert_eq!(set.write_timeout, Duration::from_millis(1200));
         // Zero would refuse every connection or time out every request at once.
         let zero = config_of(&["--max-connections", "0", "--header-read-timeout-ms", "0"]);
         assert_eq!(zero.max_connections, 1);
