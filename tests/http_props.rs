@@ -4,21 +4,37 @@
 //! it), and raw bytes (truncated JSON, deep nesting, long arrays, stray bytes, the wrong
 //! media type).
 //!
-//! The oracle is the library itself: each body is also parsed and solved in-process. A
-//! body the library refuses must get a 4xx problem+json naming the same field; a body it
-//! accepts must get 200 with the very Solution it computes. Nothing may get a 5xx.
+//! The oracle is the library itself: each body is also parsed, held to the server's
+//! limits (`Limits::cap_solver`) and solved in-process. A body that is not JSON must get
+//! 400; one the library refuses, 422 naming the same field; one it accepts, 200 with the
+//! very Solution it computes. Nothing may get a 5xx.
 
 mod server_support;
 
 use std::sync::OnceLock;
+use std::time::Duration;
 
-use grasp_force::model::MAX_CONTACTS;
+use grasp_force::InputError;
+use grasp_force::model::{MAX_CONTACTS, Problem};
+use grasp_force::request::{Request, RequestInput, SolverConfig};
 use grasp_force::scenario::{self, ScenarioOptions};
+use grasp_force::server::{Config, Limits};
 use grasp_force::{Status, parse};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 use serde_json::{Value, json};
-use server_support::{TestServer, example};
+use server_support::{TestServer, example, test_config};
+
+/// The server's limits: a generation cap that binds long before the wall-time cap, so
+/// every EP answer is deterministic (a hostile `max_generations` or none at all is cut
+/// to it on both sides).
+fn limits() -> Limits {
+    Limits {
+        max_generations: 2000,
+        solve_time_limit: Duration::from_secs(120),
+        ..Limits::default()
+    }
+}
 
 /// One server for every case, on a runtime of its own: proptest drives cases
 /// synchronously, each sent with `block_on`.
@@ -30,7 +46,11 @@ fn server() -> &'static (tokio::runtime::Runtime, TestServer) {
             .enable_all()
             .build()
             .expect("a runtime");
-        let server = runtime.block_on(TestServer::start());
+        let config = Config {
+            limits: limits(),
+            ..test_config()
+        };
+        let server = runtime.block_on(TestServer::with_config(config));
         (runtime, server)
     })
 }
@@ -95,22 +115,37 @@ fn problem_details(answer: &Answer) -> Value {
     details
 }
 
+/// What the server should make of a `/v1/solve` body, step by step as its handler
+/// does: a request, or the status and field path of the refusal.
+fn expected(bytes: &[u8]) -> Result<Request, (u16, Option<String>)> {
+    if serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_err() {
+        return Err((400, None));
+    }
+    let refused = |error: InputError| (422, Some(error.path));
+    let input: RequestInput = parse::from_json(bytes).map_err(refused)?;
+    let limits = limits();
+    let solver = limits
+        .cap_solver(&input.solver, limits.solve_time_limit)
+        .map_err(refused)?;
+    let problem =
+        Problem::from_input_at(&input.problem, limits.max_contacts, "problem").map_err(refused)?;
+    let solver = SolverConfig::from_input(&solver, "solver").map_err(refused)?;
+    Ok(Request::new(problem, solver))
+}
+
 /// Sends `bytes` to `/v1/solve` and checks the answer against the library's.
 fn check_solve(bytes: Vec<u8>) {
-    let library = parse::request(&bytes, MAX_CONTACTS);
+    let expected = expected(&bytes);
     let answer = post("/v1/solve", "application/json", bytes);
-    match library {
-        Err(error) => {
+    match expected {
+        Err((status, field)) => {
             let details = problem_details(&answer);
-            if serde_json::from_slice::<serde::de::IgnoredAny>(&answer.body).is_ok()
-                && answer.status == 422
-            {
-                assert_eq!(
-                    details["field"].as_str(),
-                    Some(error.path.as_str()),
-                    "the server names the field the library does: {details}"
-                );
-            }
+            assert_eq!(answer.status, status, "{details}");
+            assert_eq!(
+                details["field"].as_str(),
+                field.as_deref(),
+                "the server names the field the library does: {details}"
+            );
         }
         Ok(request) => {
             assert_eq!(
@@ -396,19 +431,23 @@ proptest! {
         let bytes = serde_json::to_vec(&body).unwrap();
         let library = parse::load(&bytes);
         let (runtime, server) = server();
-        let job = runtime.block_on(server.create_job(&json!({
-            "problem": example("paper-ex1-iso"),
-            "solver": {"method": "ep", "seed": 1, "max_generations": 2},
-            "online": true,
-        })));
+        // An online job parks once converged, so a valid load is taken (200).
+        let job = runtime.block_on(async {
+            let job = server.create_job(&json!({
+                "problem": example("paper-ex1-iso"),
+                "solver": {"method": "ep", "seed": 1},
+                "online": true,
+            })).await;
+            server.wait_for_state(&job, &["converged"]).await;
+            job
+        });
         let answer = send(reqwest::Method::PUT, &format!("/v1/jobs/{job}/load"), "application/json", bytes);
         match library {
             Err(error) => {
                 let details = problem_details(&answer);
                 prop_assert_eq!(details["field"].as_str(), Some(error.path.as_str()));
             }
-            // A valid load: taken (200), or the job had already finished (409).
-            Ok(_) => prop_assert!(matches!(answer.status, 200 | 409), "{}", answer.status),
+            Ok(_) => prop_assert_eq!(answer.status, 200),
         }
         runtime.block_on(server.delete(&format!("/v1/jobs/{job}")));
     }
