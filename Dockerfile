@@ -3,11 +3,14 @@
 
 FROM rust:1.95-slim-bookworm AS build
 WORKDIR /src
-# Dependencies first, so that a source change does not rebuild them.
+# Dependencies first, so that a source change does not rebuild them. Each bench gets a
+# stub at its path in Cargo.toml: benches/<name>.rs, or benches/soak/main.rs for soak.
 COPY Cargo.toml Cargo.lock ./
 RUN mkdir -p src benches examples \
     && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
-    && for bench in exact ep server soak latency; do echo 'fn main() {}' > "benches/$bench.rs"; done \
+    && for bench in exact ep server soak/main latency; do \
+        mkdir -p "$(dirname "benches/$bench")" && echo 'fn main() {}' > "benches/$bench.rs"; \
+    done \
     && cargo fetch --locked
 COPY src ./src
 COPY api ./api
