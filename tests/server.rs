@@ -299,7 +299,7 @@ async fn a_running_job_is_cancelled_within_a_generation() {
     server.stop().await;
 }
 
-/// Found by the soak (`benches/soak.rs`): the runner told a cancel from the answer's
+/// Found by the soak (`benches/soak/`): the runner told a cancel from the answer's
 /// status, and on a grasp the exact solver proves infeasible that status is `infeasible`,
 /// so a cancelled job ended `done` with a truncated run as its final Solution.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
