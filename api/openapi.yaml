@@ -13,7 +13,9 @@ info:
     Validation errors carry `field`, the JSON path of the offending field
     (`problem.contacts[2].normal`).
 
-    An optional field of a request sent as `null` is the same as one left out.
+    An optional field inside a problem, a load or a solver block sent as `null` is the
+    same as one left out; `solver` and `online` themselves, when sent, must be an object
+    and a boolean.
   license:
     name: see the repository
 servers:

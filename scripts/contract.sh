@@ -42,6 +42,8 @@ stop_server() {
 }
 trap stop_server EXIT
 for _ in $(seq 50); do
+  # A server that could not bind has exited: do not test whatever holds the port.
+  kill -0 "$server" 2>/dev/null || { echo "the server exited:" >&2; cat "$log" >&2; exit 1; }
   curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
   sleep 0.2
 done

@@ -13,8 +13,12 @@ use crate::model::Problem;
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-9;
 
 /// The Euclidean norm of `values`, computed without overflow or underflow for entries
-/// anywhere in f64's range (scaled by the largest magnitude first).
+/// anywhere in f64's range (scaled by the largest magnitude first). NaN if any entry is
+/// NaN: a max() would skip it and call the rest the norm.
 pub fn stable_norm(values: impl IntoIterator<Item = f64> + Clone) -> f64 {
+    if values.clone().into_iter().any(f64::is_nan) {
+        return f64::NAN;
+    }
     let largest = values
         .clone()
         .into_iter()
@@ -77,7 +81,14 @@ impl Residuals {
                 for joint in 0..torques.len() {
                     let over = torques[joint] - joints.torque_max()[joint];
                     let under = joints.torque_min()[joint] - torques[joint];
-                    torque = torque.max(over).max(under);
+                    // A torque that overflowed (inf - inf in J^T f) is NaN, which max()
+                    // would skip: it is no torque within limits.
+                    let excess = if torques[joint].is_nan() {
+                        f64::MAX
+                    } else {
+                        over.max(under)
+                    };
+                    torque = torque.max(excess);
                 }
             }
         }
@@ -155,9 +166,63 @@ impl Scales {
             }
         }
         Scales {
-            force,
-            wrench: force * size.max(1.0),
-            torque,
+            force: usable_scale(force),
+            wrench: usable_scale(force * size.max(1.0)),
+            torque: usable_scale(torque),
         }
+    }
+}
+
+/// A scale a residual can be judged against: an overflowed one (infinite) is capped at
+/// f64::MAX, where a residual capped the same way still fails, and an undefined one
+/// (NaN, from an overflow in the load's moment) is the strictest, so nothing passes by it.
+fn usable_scale(scale: f64) -> f64 {
+    if scale.is_nan() {
+        f64::MIN_POSITIVE
+    } else {
+        scale.clamp(f64::MIN_POSITIVE, f64::MAX)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn problem_with_jacobian_entry(entry: f64) -> Problem {
+        let json = serde_json::json!({
+            "contacts": [{
+                "position": [0.0, 0.0, 0.0],
+                "normal": [0.0, 0.0, 1.0],
+                "friction": 0.5,
+                "joints": {
+                    "jacobian": [[0.0, 0.0], [0.0, 0.0], [entry, -entry]],
+                    "torque_min": [-1.0, -1.0],
+                    "torque_max": [1.0, 1.0]
+                }
+            }],
+            "load": {"force": [0.0, 0.0, -1.0]}
+        });
+        crate::parse::problem(&serde_json::to_vec(&json).unwrap()).expect("a valid problem")
+    }
+
+    #[test]
+    fn a_norm_with_a_nan_is_nan() {
+        assert!(stable_norm([1.0, f64::NAN, 2.0]).is_nan());
+        assert_eq!(stable_norm([3.0, -4.0]), 5.0);
+        assert_eq!(stable_norm([1e300, 1e300]), 1e300 * 2f64.sqrt());
+    }
+
+    #[test]
+    fn torques_that_overflow_are_never_within_tolerance() {
+        // J^T f of 1e308 x 10 overflows f64: the torque and its scale are infinite.
+        let problem = problem_with_jacobian_entry(1e308);
+        let forces = [Vector3::new(0.0, 0.0, 10.0)];
+        let residuals = Residuals::of(&problem, &forces);
+        assert_eq!(residuals.torque, f64::MAX);
+        assert!(!residuals.within_tolerance(Scales::of(&problem, &forces)));
+        // The same force through a modest Jacobian is judged as usual.
+        let problem = problem_with_jacobian_entry(0.01);
+        let residuals = Residuals::of(&problem, &[Vector3::new(0.0, 0.0, 1.0)]);
+        assert_eq!(residuals.torque, 0.0);
     }
 }

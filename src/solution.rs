@@ -131,33 +131,53 @@ pub struct Evidence {
     pub normal_norm: f64,
     pub residuals: Residuals,
     pub feasible: bool,
+    /// The solver's forces were not all finite, and zero forces stand in for them.
+    pub substituted: bool,
 }
 
 impl Evidence {
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Evidence {
-        // On extreme input a solver's forces can overflow f64 (the EP's dual encoding
-        // with loads near 1e270). They are no answer, and JSON would show them as nulls:
-        // zero forces stand in, so every number reported is finite and the residuals and
-        // feasibility describe the forces reported.
-        let zeros;
-        let forces = if crate::check::all_finite(forces) {
-            forces
-        } else {
-            zeros = vec![Vector3::zeros(); forces.len()];
-            &zeros
-        };
+        // On extreme input a solver's forces, or the numbers derived from them (a contact's
+        // components, the norm), can overflow f64: the EP's dual encoding with loads near
+        // 1e270, an exact answer of forces near f64::MAX. They are no answer, and JSON
+        // would show them as nulls: zero forces stand in, so every number reported is
+        // finite and the residuals and feasibility describe the forces reported.
+        if let Some(evidence) = Evidence::measured(problem, forces) {
+            return evidence;
+        }
+        let zeros = vec![Vector3::zeros(); forces.len()];
+        let mut evidence =
+            Evidence::measured(problem, &zeros).expect("zero forces have finite evidence");
+        evidence.substituted = true;
+        evidence
+    }
+
+    /// The evidence of `forces`, or `None` when a number of it is not finite.
+    fn measured(problem: &Problem, forces: &[Vector3<f64>]) -> Option<Evidence> {
+        if !crate::check::all_finite(forces) {
+            return None;
+        }
         let contacts = ContactForce::from_world(problem, forces);
         let norm = stable_norm(forces.iter().flat_map(|f| f.iter().copied()));
         let normal_norm = stable_norm(contacts.iter().map(|c| c.normal_force));
+        let finite = norm.is_finite()
+            && normal_norm.is_finite()
+            && contacts
+                .iter()
+                .all(|contact| contact.tangential.iter().all(|value| value.is_finite()));
+        if !finite {
+            return None;
+        }
         let residuals = Residuals::of(problem, forces);
         let feasible = residuals.within_tolerance(Scales::of(problem, forces));
-        Evidence {
+        Some(Evidence {
             contacts,
             norm,
             normal_norm,
             residuals,
             feasible,
-        }
+            substituted: false,
+        })
     }
 }
 

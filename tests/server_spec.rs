@@ -470,6 +470,15 @@ async fn forces_that_overflow_are_never_reported() {
             assert!(value.is_f64(), "{solution}");
         }
     }
+    // The forces reported are zeros standing in for the overflowed ones, and the answer
+    // says so rather than comparing them with the optimum.
+    assert!(
+        solution["detail"]
+            .as_str()
+            .is_some_and(|detail| detail.contains("zero forces stand in")),
+        "{solution}"
+    );
+    assert_eq!(solution["norm"], 0.0, "{solution}");
     server.stop().await;
 }
 

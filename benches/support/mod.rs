@@ -95,9 +95,15 @@ impl Server {
                 }
             }
         });
-        let addr = addr
-            .recv_timeout(Duration::from_secs(30))
-            .expect("the server logs its address within 30 s");
+        let addr = match addr.recv_timeout(Duration::from_secs(30)) {
+            Ok(addr) => addr,
+            Err(_) => {
+                // No `Server` yet to kill it on drop: do not leave it running.
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("the server did not log its address within 30 s");
+            }
+        };
         Server {
             child,
             addr,

@@ -986,6 +986,14 @@ impl Ep {
                 reference.status
             ));
         }
+        if evidence.substituted {
+            // Said first: no other remark describes forces the EP did not produce.
+            solution.detail = Some(
+                "the EP's forces overflowed f64 on this input; zero forces stand in for them, \
+                 and the norms and residuals describe those"
+                    .to_owned(),
+            );
+        }
         Ok(solution)
     }
 

@@ -252,7 +252,7 @@ pub async fn serve(
     tokio::select! {
         result = server => result,
         () = give_up => {
-            warn!(?grace, "shutdown grace period passed; dropping the connections left");
+            warn!(?grace, "shutdown grace period passed; returning with connections still open (they end with the runtime)");
             Ok(())
         }
     }

@@ -71,9 +71,10 @@ pub fn router(app: App) -> Router {
         ))
         .layer(middleware::from_fn_with_state(app.clone(), count_request))
         .layer(
-            // Only a 500 is the server's failure (logged at ERROR); a 503 is admission
-            // control doing its job, logged with every other response.
-            TraceLayer::new(StatusInRangeAsFailures::new(500..=502).into_make_classifier())
+            // Only a 500 (a bug) is the server's failure, logged at ERROR; the one other
+            // 5xx it sends, 503, is admission control doing its job, logged with every
+            // other response.
+            TraceLayer::new(StatusInRangeAsFailures::new(500..=500).into_make_classifier())
                 .make_span_with(|request: &Request| {
                     tracing::info_span!(
                         "request",
