@@ -388,13 +388,9 @@ components:
       type: object
       additionalProperties: false
       required: [position, normal, friction]
-      # Orthotropic friction needs its first principal axis.
-      if:
-        required: [friction]
-        properties: { friction: { type: array } }
-      then:
-        required: [tangent]
-        properties: { tangent: { type: array } }
+      # A tangent is required when the two friction coefficients differ, which JSON
+      # Schema cannot state (an equal pair is isotropic friction and needs none); the
+      # server answers a missing one with 422 at `contacts[i].tangent`.
       properties:
         position: { $ref: '#/components/schemas/Vector3' }
         normal:
@@ -406,7 +402,7 @@ components:
             - { type: 'null' }
           description: >-
             The first principal friction axis, not parallel to the normal; required when
-            friction is orthotropic.
+            friction is orthotropic (two different coefficients).
         friction:
           description: mu, or [mu_1, mu_2] along the two principal axes.
           oneOf:

@@ -38,10 +38,13 @@ pub fn stable_norm(values: impl IntoIterator<Item = f64> + Clone) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Residuals {
     /// Euclidean norm of the unbalanced 6-wrench `G r - w` (force and moment together).
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub equilibrium: f64,
     /// The worst `max(0, ||(r_t1/mu_1, r_t2/mu_2)|| - r_n)` over the contacts.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub friction: f64,
     /// The worst excess of a joint torque over its limit, `max(0, J^T f - tau_max, tau_min - J^T f)`.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub torque: f64,
 }
 
@@ -116,6 +119,37 @@ impl Residuals {
             .max(self.friction / scales.force)
             .max(self.torque / scales.torque)
     }
+}
+
+/// `value` as a JSON number can carry it: an overflow (infinite) or an undefined
+/// result (NaN, from inf - inf) of a moment of forces at extreme lengths is reported as
+/// the largest f64 of its sign (NaN as +f64::MAX), which fails every tolerance, rather
+/// than written as `null`.
+pub fn saturated(value: f64) -> f64 {
+    if value.is_nan() {
+        f64::MAX
+    } else {
+        value.clamp(-f64::MAX, f64::MAX)
+    }
+}
+
+/// Serializes an f64 through [`saturated`]: the wire contract says "number", and JSON
+/// writes a NaN or an infinity as `null`. Upstream the evidence already refuses what it
+/// cannot compute (zero forces stand in, residuals saturate); this is the last guard,
+/// on every number an answer or a progress record carries.
+pub fn serialize_saturated<S: serde::Serializer>(
+    value: &f64,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    serializer.serialize_f64(saturated(*value))
+}
+
+/// [`serialize_saturated`] for each entry of an array.
+pub fn serialize_saturated_all<S: serde::Serializer, const N: usize>(
+    values: &[f64; N],
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    serializer.collect_seq(values.iter().map(|value| saturated(*value)))
 }
 
 /// Whether every entry of every force is a finite number.
@@ -203,6 +237,31 @@ mod tests {
             "load": {"force": [0.0, 0.0, -1.0]}
         });
         crate::parse::problem(&serde_json::to_vec(&json).unwrap()).expect("a valid problem")
+    }
+
+    #[test]
+    fn numbers_that_are_not_finite_are_written_as_numbers() {
+        let residuals = Residuals {
+            equilibrium: f64::NAN,
+            friction: f64::INFINITY,
+            torque: 1.5,
+        };
+        let json = serde_json::to_value(residuals).unwrap();
+        assert_eq!(
+            json,
+            serde_json::json!({"equilibrium": f64::MAX, "friction": f64::MAX, "torque": 1.5})
+        );
+        let contact = crate::solution::ContactForce {
+            normal_force: f64::NEG_INFINITY,
+            tangential: [f64::NAN, 0.0],
+            force: [1.0, f64::INFINITY, -2.0],
+        };
+        let json = serde_json::to_value(contact).unwrap();
+        assert_eq!(
+            json,
+            serde_json::json!({"normal_force": -f64::MAX, "tangential": [f64::MAX, 0.0],
+                               "force": [1.0, f64::MAX, -2.0]})
+        );
     }
 
     #[test]

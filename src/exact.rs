@@ -23,7 +23,7 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, Vector3};
 
-use crate::check::{Scales, stable_norm};
+use crate::check::{Scales, saturated, stable_norm};
 use crate::error::SolveError;
 use crate::grasp::{grasp_matrix, unit_torque_rows};
 use crate::model::Problem;
@@ -328,9 +328,9 @@ fn closest_grasp(
     let wanted = problem.load().balancing_wrench();
     let mut wrench = [0.0; 6];
     for row in 0..6 {
-        wrench[row] = produced[row] - wanted[row];
+        wrench[row] = saturated(produced[row] - wanted[row]);
     }
-    let residual = stable_norm(wrench.iter().copied());
+    let residual = saturated(stable_norm(wrench.iter().copied()));
     Ok(Some(Closest {
         residual,
         wrench,

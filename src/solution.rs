@@ -35,10 +35,13 @@ pub enum Status {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactForce {
     /// `r_n`: the component along the inward normal.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub normal_force: f64,
     /// `(r_t1, r_t2)`: the components along the principal friction axes.
+    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
     pub tangential: [f64; 2],
     /// The same force in world coordinates.
+    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
     pub force: [f64; 3],
 }
 
@@ -70,8 +73,10 @@ impl ContactForce {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Closest {
     /// Norm of the unbalanced wrench `G r - w`.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub residual: f64,
     /// The unbalanced wrench `G r - w` (force, then moment).
+    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
     pub wrench: [f64; 6],
     pub contacts: Vec<ContactForce>,
 }
@@ -80,8 +85,10 @@ pub struct Closest {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Optimum {
     /// The certified least value of the objective's norm.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub norm: f64,
     /// `(norm - optimum) / optimum`, the answer's relative excess over the optimum.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub gap: f64,
 }
 
@@ -96,8 +103,10 @@ pub struct Solution {
     /// The forces; empty when infeasible (see `closest`).
     pub contacts: Vec<ContactForce>,
     /// `||r||` over all components.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub norm: f64,
     /// `||r_n||` over the normal components.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub normal_norm: f64,
     /// Computed from `contacts` by the library's own checks.
     pub residuals: Residuals,

@@ -482,6 +482,76 @@ async fn forces_that_overflow_are_never_reported() {
     server.stop().await;
 }
 
+/// Found by schemathesis: a contact at -f64::MAX makes the closest grasp's unbalanced
+/// moment overflow (inf - inf), and its `wrench` and `residual` were written as nulls
+/// where the spec has numbers.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_closest_grasp_at_extreme_lengths_reports_numbers() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    let body = json!({"problem": {
+        "contacts": [{"friction": 6.116160631480102e-286,
+                      "normal": [1.08673398560687e-174, 4.233251176881212e41, 1.7976931348623155e308],
+                      "position": [0.99999, -1.7976931348623157e308, -7.1442675939265096e16]}],
+        "load": {"force": [8959058319217303.0, 4.742303524682193e16, -7.124514244959589e16]}}});
+    let (status, content_type, solution) =
+        json_of(server.post_json("/v1/solve", &body).await).await;
+    assert_eq!(status, 200, "{solution}");
+    check_response(&spec, "post", "/v1/solve", status, &content_type, &solution);
+    assert_eq!(solution["status"], "infeasible", "{solution}");
+    let closest = &solution["closest"];
+    assert!(
+        closest["residual"]
+            .as_f64()
+            .is_some_and(|residual| residual > 0.0),
+        "{solution}"
+    );
+    assert!(
+        closest["wrench"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(Value::is_f64),
+        "{solution}"
+    );
+    server.stop().await;
+}
+
+/// Found by schemathesis (seed 3): the spec required a tangent for any friction pair,
+/// but an equal pair is isotropic friction and the server rightly takes it without one.
+/// The spec now says what the server does: a tangent is needed when the pair differs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_tangent_is_required_only_when_the_friction_pair_differs() {
+    let spec = spec();
+    let server = TestServer::start().await;
+    let with_friction = |friction: Value| {
+        let mut problem = example("paper-ex1-iso");
+        for contact in problem["contacts"].as_array_mut().unwrap() {
+            contact["friction"] = friction.clone();
+            contact.as_object_mut().unwrap().remove("tangent");
+        }
+        json!({"problem": problem, "solver": {"method": "exact"}})
+    };
+    let (status, content_type, solution) = json_of(
+        server
+            .post_json("/v1/solve", &with_friction(json!([0.5, 0.5])))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 200, "{solution}");
+    check_response(&spec, "post", "/v1/solve", status, &content_type, &solution);
+    let (status, content_type, problem) = json_of(
+        server
+            .post_json("/v1/solve", &with_friction(json!([0.5, 0.3])))
+            .await,
+    )
+    .await;
+    assert_eq!(status, 422, "{problem}");
+    check_response(&spec, "post", "/v1/solve", status, &content_type, &problem);
+    assert_eq!(problem["field"], "problem.contacts[0].tangent", "{problem}");
+    server.stop().await;
+}
+
 /// Found by schemathesis: it reads the served contract as YAML, which the spec had
 /// declared a string.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
