@@ -14,6 +14,20 @@ use grasp_force::ep::{self, affine::Evaluator, dual::DualEvaluator, settings::DE
 use grasp_force::request::{Encoding, Method, Objective, SolverConfig, SolverInput};
 use rand::{RngExt, SeedableRng};
 
+/// Strings evaluated per benchmark iteration.
+const STRINGS: usize = 64;
+
+/// `STRINGS` strings of `dimension` genes, uniform in [-1, 1).
+fn random_strings(rng: &mut impl rand::Rng, dimension: usize) -> Vec<Vec<f64>> {
+    (0..STRINGS)
+        .map(|_| {
+            (0..dimension)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect()
+        })
+        .collect()
+}
+
 fn evaluations(c: &mut Criterion) {
     let mut group = c.benchmark_group("ep_evaluation");
     group.measurement_time(Duration::from_secs(2));
@@ -28,14 +42,7 @@ fn evaluations(c: &mut Criterion) {
             DEFAULT_WEIGHTS,
         );
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        const STRINGS: usize = 64;
-        let strings: Vec<Vec<f64>> = (0..STRINGS)
-            .map(|_| {
-                (0..evaluator.dimension())
-                    .map(|_| rng.random_range(-1.0..1.0))
-                    .collect()
-            })
-            .collect();
+        let strings = random_strings(&mut rng, evaluator.dimension());
         group.throughput(Throughput::Elements(STRINGS as u64));
         group.bench_function(format!("{contacts}_contacts"), |b| {
             b.iter(|| {
@@ -50,13 +57,7 @@ fn evaluations(c: &mut Criterion) {
             evaluator.scaled_wrench(problem.load()),
             Objective::Total,
         );
-        let strings: Vec<Vec<f64>> = (0..STRINGS)
-            .map(|_| {
-                (0..dual.dimension())
-                    .map(|_| rng.random_range(-1.0..1.0))
-                    .collect()
-            })
-            .collect();
+        let strings = random_strings(&mut rng, dual.dimension());
         group.bench_function(format!("dual_{contacts}_contacts"), |b| {
             b.iter(|| {
                 for string in &strings {

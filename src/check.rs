@@ -16,13 +16,14 @@ pub const FEASIBILITY_TOLERANCE: f64 = 1e-9;
 /// anywhere in f64's range (scaled by the largest magnitude first). NaN if any entry is
 /// NaN: a max() would skip it and call the rest the norm.
 pub fn stable_norm(values: impl IntoIterator<Item = f64> + Clone) -> f64 {
-    if values.clone().into_iter().any(f64::is_nan) {
-        return f64::NAN;
-    }
-    let largest = values
-        .clone()
-        .into_iter()
-        .fold(0.0, |m: f64, v| m.max(v.abs()));
+    // Unlike f64::max, this fold keeps a NaN once it has seen one.
+    let largest = values.clone().into_iter().fold(0.0, |m: f64, v| {
+        if m.is_nan() || v.is_nan() {
+            f64::NAN
+        } else {
+            m.max(v.abs())
+        }
+    });
     if largest == 0.0 || !largest.is_finite() {
         return largest;
     }
@@ -96,13 +97,13 @@ impl Residuals {
             }
         }
         // A residual can exceed f64 (a tangential force over a friction coefficient of
-        // 5e-324, a torque through a Jacobian entry near f64::MAX). Reported as f64::MAX
+        // 5e-324, a torque through a Jacobian entry near f64::MAX). Saturated at f64::MAX
         // it stays a JSON number (an infinity would be written as null) and still fails
         // every tolerance.
         Residuals {
-            equilibrium: equilibrium.min(f64::MAX),
-            friction: friction.min(f64::MAX),
-            torque: torque.min(f64::MAX),
+            equilibrium: saturated(equilibrium),
+            friction: saturated(friction),
+            torque: saturated(torque),
         }
     }
 
@@ -122,9 +123,9 @@ impl Residuals {
 }
 
 /// `value` as a JSON number can carry it: an overflow (infinite) or an undefined
-/// result (NaN, from inf - inf) of a moment of forces at extreme lengths is reported as
-/// the largest f64 of its sign (NaN as +f64::MAX), which fails every tolerance, rather
-/// than written as `null`.
+/// result (NaN, from inf - inf, as in a moment of forces at extreme lengths) is reported
+/// as the largest f64 of its sign (NaN as +f64::MAX), which fails every tolerance,
+/// rather than written as `null`.
 pub fn saturated(value: f64) -> f64 {
     if value.is_nan() {
         f64::MAX

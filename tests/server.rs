@@ -379,14 +379,13 @@ async fn streams_past_the_per_job_limit_get_503() {
     let problem: Value = refused.json().await.unwrap();
     assert_eq!(problem["type"], "urn:grasp-force:problem:too-many-streams");
     drop(first);
-    let deadline = tokio::time::Instant::now() + PATIENCE;
-    while server.metric("grasp_force_open_streams").await > 0.0 {
-        assert!(
-            tokio::time::Instant::now() < deadline,
-            "the place is given back"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_streams",
+            |value| value <= 0.0,
+            "the place is given back",
+        )
+        .await;
     let mut again = server.watch(&id, "").await;
     assert_eq!(again.next().await.unwrap().event, "snapshot");
     drop(again);
@@ -795,14 +794,13 @@ async fn a_client_that_disconnects_mid_stream_leaves_no_stream_behind() {
     .await
     .expect("a keep-alive comment on an idle stream");
     drop(streams);
-    let deadline = tokio::time::Instant::now() + PATIENCE;
-    while server.metric("grasp_force_open_streams").await > 0.0 {
-        assert!(
-            tokio::time::Instant::now() < deadline,
-            "the open-streams gauge returns to zero"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_streams",
+            |value| value <= 0.0,
+            "the open-streams gauge returns to zero",
+        )
+        .await;
     let _ = server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
 }

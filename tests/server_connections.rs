@@ -79,15 +79,14 @@ async fn connections_past_the_limit_wait_until_one_closes() {
         .expect("a response");
     assert_eq!(answered.status(), 200);
     drop(held);
-    let deadline = Instant::now() + PATIENCE;
     // The gauge counts the scraping connection itself.
-    while server.metric("grasp_force_open_connections").await > 1.0 {
-        assert!(
-            Instant::now() < deadline,
-            "closed connections leave the gauge"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_connections",
+            |value| value <= 1.0,
+            "closed connections leave the gauge",
+        )
+        .await;
     server.stop().await;
 }
 
@@ -175,12 +174,14 @@ async fn a_body_that_does_not_arrive_in_time_gets_408() {
         received.to_ascii_lowercase().contains("connection: close"),
         "{received}"
     );
-    let deadline = Instant::now() + PATIENCE;
     // The gauge counts the scraping connection itself.
-    while server.metric("grasp_force_open_connections").await > 1.0 {
-        assert!(Instant::now() < deadline, "the connection is let go");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_connections",
+            |value| value <= 1.0,
+            "the connection is let go",
+        )
+        .await;
     server.stop().await;
 }
 
@@ -254,11 +255,13 @@ async fn streams_past_the_server_wide_limit_get_503() {
     let problem: Value = refused.json().await.unwrap();
     assert_eq!(problem["type"], "urn:grasp-force:problem:too-many-streams");
     drop(second);
-    let deadline = Instant::now() + PATIENCE;
-    while server.metric("grasp_force_open_streams").await > 1.0 {
-        assert!(Instant::now() < deadline, "the place is given back");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_streams",
+            |value| value <= 1.0,
+            "the place is given back",
+        )
+        .await;
     let mut again = server.watch(&first_job, "").await;
     assert_eq!(again.next().await.unwrap().event, "snapshot");
     drop((first, again));
@@ -325,19 +328,21 @@ async fn a_watcher_that_stops_reading_is_cut_off_and_gives_its_place_back() {
         .write_all(format!("GET /v1/jobs/{id}/events HTTP/1.1\r\nhost: test\r\n\r\n").as_bytes())
         .await
         .unwrap();
-    let deadline = Instant::now() + PATIENCE;
-    while server.metric("grasp_force_open_streams").await < 1.0 {
-        assert!(Instant::now() < deadline, "the stream opens");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_streams",
+            |value| value >= 1.0,
+            "the stream opens",
+        )
+        .await;
     // Never read again: once the buffers are full, the server cuts the connection.
-    while server.metric("grasp_force_open_streams").await > 0.0 {
-        assert!(
-            Instant::now() < deadline,
-            "a watcher that reads nothing loses its stream"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    server
+        .wait_for_metric(
+            "grasp_force_open_streams",
+            |value| value <= 0.0,
+            "a watcher that reads nothing loses its stream",
+        )
+        .await;
     let view = server.get_json(&format!("/v1/jobs/{id}")).await;
     assert_eq!(view["state"], "running", "the job goes on: {view}");
     // A reading watcher of the same job is served as usual.

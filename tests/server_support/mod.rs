@@ -176,6 +176,16 @@ impl TestServer {
             .unwrap_or_else(|| panic!("no series {series} in\n{text}"))
     }
 
+    /// Polls a series on /metrics until `settled` holds of its value; panics with `what`
+    /// once `PATIENCE` has passed.
+    pub async fn wait_for_metric(&self, series: &str, settled: impl Fn(f64) -> bool, what: &str) {
+        let deadline = tokio::time::Instant::now() + PATIENCE;
+        while !settled(self.metric(series).await) {
+            assert!(tokio::time::Instant::now() < deadline, "{what}");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
     /// Opens a job's event stream.
     pub async fn watch(&self, job: &str, query: &str) -> EventStream {
         let response = self
