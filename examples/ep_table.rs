@@ -12,7 +12,6 @@ mod ep_support;
 use std::time::Instant;
 
 use grasp_force::check::Scales;
-use grasp_force::ep::Ep;
 use grasp_force::ep::affine::Evaluator;
 use grasp_force::request::{
     Encoding, FrictionModel, Method, Objective, SolverConfig, SolverInput, StepSize,
@@ -72,7 +71,7 @@ fn run_ep(problem: &Problem, optimum: f64, encoding: Encoding, step: StepSize, s
     };
     let config = SolverConfig::from_input(&input, "solver").unwrap();
     let started = Instant::now();
-    let mut ep = Ep::new(problem, &config).unwrap();
+    let mut ep = grasp_force::ep::Run::from_config(problem, &config).unwrap();
     let mut ms_to_target = None;
     let status = loop {
         ep.step();
@@ -87,7 +86,7 @@ fn run_ep(problem: &Problem, optimum: f64, encoding: Encoding, step: StepSize, s
             break status;
         }
     };
-    let solution = ep.solution(status).unwrap();
+    let solution = ep.answer(status).unwrap();
     let ms = solution.elapsed_us as f64 / 1e3;
     let scales = Scales::of(problem, &solution.world_forces());
     Run {

@@ -10,11 +10,12 @@ const FUZZ_MAX_CONTACTS: usize = 16;
 
 /// Runs one input end to end; panics if the library misbehaves.
 pub fn exercise(bytes: &[u8]) {
-    let Ok(mut request) = parse::request_or_problem(bytes, FUZZ_MAX_CONTACTS) else {
+    let Ok((mut request, mut solver)) =
+        parse::request_or_problem_with_input(bytes, FUZZ_MAX_CONTACTS)
+    else {
         return;
     };
     // A tiny budget: the fuzzer looks for panics and dishonest answers, not optima.
-    let mut solver = request.solver.input.clone();
     solver.max_generations = Some(solver.max_generations.unwrap_or(3).min(3));
     solver.time_limit_ms = Some(50);
     solver.population = solver.population.map(|p| p.min(16));
@@ -33,7 +34,7 @@ pub fn exercise(bytes: &[u8]) {
     if solution.status == Status::Infeasible {
         assert!(!solution.feasible);
     }
-    if request.solver.method == Method::Exact {
+    if request.solver.method.kind() == Method::Exact {
         assert!(matches!(
             solution.status,
             Status::Optimal | Status::Infeasible | Status::Inaccurate

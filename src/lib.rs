@@ -3,8 +3,8 @@
 //! The library is the whole solver core, with no HTTP or async in it: [`model`] parses
 //! and validates problems, [`grasp`] builds the grasp matrix, [`check`] computes the
 //! residuals every answer carries, [`exact`] certifies the optimum with a second-order
-//! cone solve, and [`ep`] is the paper's Evolutionary Programming solver. [`solve`] runs
-//! whichever method a request asks for.
+//! cone solve, and [`ep`] is the paper's Evolutionary Programming solver. [`request`]
+//! validates a request once, and [`solve`] runs whichever [`method`] it asks for.
 
 pub mod check;
 pub mod ep;
@@ -13,6 +13,7 @@ pub mod exact;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod grasp;
+pub mod method;
 pub mod model;
 pub mod parse;
 pub mod request;
@@ -24,5 +25,5 @@ pub use error::{InputError, SolveError};
 pub use model::{Load, Problem};
 pub use request::{Request, SolverConfig};
 pub use solution::{Solution, Status};
-pub use solve::solve;
+pub use solve::{solve, solve_observed};
 pub mod server;

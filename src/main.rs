@@ -5,7 +5,7 @@ use std::io::{Read, Write};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use grasp_force::ep::{Control, GenerationRecord};
+use grasp_force::ep::{GenerationRecord, Observer};
 use grasp_force::parse;
 use grasp_force::request::{Encoding, FrictionModel, Method, Objective, PYRAMID_SIDES};
 
@@ -32,15 +32,17 @@ enum Command {
 struct SolveArgs {
     /// A problem or a request (`{"problem": ..., "solver": ...}`); `-` reads stdin.
     file: String,
-    #[arg(long, value_parser = parse_method)]
+    /// The solver.
+    #[arg(long, value_enum)]
     method: Option<Method>,
-    #[arg(long, value_parser = parse_objective)]
+    /// The norm minimised.
+    #[arg(long, value_enum)]
     objective: Option<Objective>,
     /// `cone` or `pyramid:M` (an inscribed M-sided pyramid).
     #[arg(long, value_parser = parse_friction_model)]
     friction_model: Option<FrictionModel>,
-    /// EP encoding: `normal` (the paper's), `null_space` or `dual`.
-    #[arg(long, value_parser = parse_encoding)]
+    /// EP encoding.
+    #[arg(long, value_enum)]
     encoding: Option<Encoding>,
     /// EP random seed.
     #[arg(long)]
@@ -54,21 +56,6 @@ struct SolveArgs {
     /// Write one JSON line per EP generation to stderr.
     #[arg(long)]
     progress: bool,
-}
-
-fn parse_method(text: &str) -> Result<Method, String> {
-    serde_json::from_value(serde_json::Value::String(text.to_owned()))
-        .map_err(|_| "expected `exact` or `ep`".to_owned())
-}
-
-fn parse_objective(text: &str) -> Result<Objective, String> {
-    serde_json::from_value(serde_json::Value::String(text.to_owned()))
-        .map_err(|_| "expected `total` or `normal`".to_owned())
-}
-
-fn parse_encoding(text: &str) -> Result<Encoding, String> {
-    serde_json::from_value(serde_json::Value::String(text.to_owned()))
-        .map_err(|_| "expected `normal`, `null_space` or `dual`".to_owned())
 }
 
 fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
@@ -115,14 +102,14 @@ fn solve(args: SolveArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let mut request = match parse::request_or_problem(&bytes, grasp_force::model::MAX_CONTACTS) {
-        Ok(request) => request,
-        Err(error) => {
-            eprintln!("{}: {error}", args.file);
-            return ExitCode::from(2);
-        }
-    };
-    let mut solver = request.solver.input.clone();
+    let (mut request, mut solver) =
+        match parse::request_or_problem_with_input(&bytes, grasp_force::model::MAX_CONTACTS) {
+            Ok(parsed) => parsed,
+            Err(error) => {
+                eprintln!("{}: {error}", args.file);
+                return ExitCode::from(2);
+            }
+        };
     solver.method = args.method.or(solver.method);
     solver.objective = args.objective.or(solver.objective);
     solver.friction_model = args.friction_model.or(solver.friction_model);
@@ -137,16 +124,17 @@ fn solve(args: SolveArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let result = if args.progress && request.solver.method == Method::Ep {
-        let mut observer = |record: &GenerationRecord| {
-            let line = serde_json::to_string(record).unwrap_or_default();
-            let _ = writeln!(std::io::stderr(), "{line}");
-            Control::Continue
-        };
-        grasp_force::ep::solve_observed(&request.problem, &request.solver, &mut observer)
-    } else {
-        grasp_force::solve(&request)
+    // One JSON line per EP generation on stderr, or nothing.
+    let mut progress = |record: &GenerationRecord| {
+        let line = serde_json::to_string(record).unwrap_or_default();
+        let _ = writeln!(std::io::stderr(), "{line}");
     };
+    let observer: &mut dyn Observer = if args.progress {
+        &mut progress
+    } else {
+        &mut ()
+    };
+    let result = grasp_force::solve_observed(&request, observer);
     match result {
         Ok(solution) => match serde_json::to_string_pretty(&solution) {
             Ok(json) => {

@@ -10,7 +10,7 @@ use serde::{Deserialize, Deserializer};
 
 use crate::error::InputError;
 use crate::model::{Load, LoadInput, MAX_CONTACTS, Problem, ProblemInput};
-use crate::request::{Request, RequestInput};
+use crate::request::{Request, RequestInput, SolverInput};
 
 /// Deserializes `bytes`, a JSON object, as `T`, reporting the path of the field where it
 /// failed.
@@ -80,16 +80,31 @@ pub(crate) fn objects<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
 
 /// Parses either a bare problem or a request (`{"problem": ..., "solver": ...}`).
 pub fn request_or_problem(bytes: &[u8], max_contacts: usize) -> Result<Request, InputError> {
+    request_or_problem_with_input(bytes, max_contacts).map(|(request, _)| request)
+}
+
+/// [`request_or_problem`], with the `solver` block as sent (empty for a bare problem),
+/// for callers that amend it and validate it again (the CLI's flags, the fuzz target's
+/// budget).
+pub fn request_or_problem_with_input(
+    bytes: &[u8],
+    max_contacts: usize,
+) -> Result<(Request, SolverInput), InputError> {
     let value: serde_json::Value = from_json(bytes)?;
     let is_request = value
         .as_object()
         .is_some_and(|object| object.contains_key("problem"));
     if is_request {
-        request(bytes, max_contacts)
+        let input: RequestInput = from_json(bytes)?;
+        let request = Request::from_input(&input, max_contacts)?;
+        Ok((request, input.solver))
     } else {
         let input: ProblemInput = from_json(bytes)?;
         let problem = Problem::from_input(&input, max_contacts)?;
-        Ok(Request::new(problem, Default::default()))
+        Ok((
+            Request::new(problem, Default::default()),
+            SolverInput::default(),
+        ))
     }
 }
 

@@ -1,87 +1,21 @@
-//! A solve request: a problem plus the `solver` block that says how to solve it.
+//! A solve request: a problem plus the `solver` block that says how to solve it, as it
+//! arrives in JSON ([`RequestInput`], [`SolverInput`]) and validated once, every field
+//! named by its JSON path, into a [`Request`] whose [`SolverConfig`] holds the settings
+//! of the method it asks for.
+
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+use crate::ep::settings::{
+    DEFAULT_FITNESS_WINDOW, DEFAULT_MAX_EVALUATIONS, DEFAULT_MAX_GENERATIONS,
+    DEFAULT_MAX_POPULATION_FACTOR, DEFAULT_POPULATION, DEFAULT_SEED, DEFAULT_WEIGHTS,
+    MAX_POPULATION_LIMIT,
+};
+pub use crate::ep::settings::{Encoding, EpSettings, PenaltyWeights, StepSize};
 use crate::error::InputError;
-use crate::model::{Problem, ProblemInput};
-
-/// Which solver to run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// The certified second-order cone solve (Clarabel).
-    #[default]
-    Exact,
-    /// The paper's Evolutionary Programming solver.
-    Ep,
-}
-
-/// What "as small as possible" means.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Objective {
-    /// Minimise `1/2 r^T r` over all force components (the paper's eq. 7).
-    #[default]
-    Total,
-    /// Minimise the sum of squared normal forces (the norm the paper's tables report).
-    Normal,
-}
-
-/// How the exact solver models friction.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FrictionModel {
-    /// The exact (possibly orthotropic) Coulomb cone, eq. 4.
-    #[default]
-    Cone,
-    /// An inscribed pyramid with this many sides: the linearised friction of the paper's
-    /// LCP baseline. Its answers are feasible for the true cone.
-    Pyramid(u32),
-}
-
-/// The smallest and largest number of pyramid sides accepted.
-pub const PYRAMID_SIDES: std::ops::RangeInclusive<u32> = 3..=64;
-
-/// How an EP string encodes a grasp.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Encoding {
-    /// The paper's encoding: one real number per normal force (sec. 3).
-    Normal,
-    /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
-    NullSpace,
-    /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
-    /// whatever the number of contacts); forces are the cone projections they induce,
-    /// corrected onto equilibrium and repaired into the cones. The default for the
-    /// objective `total` (`null_space` is for `normal`): measured faster to the optimum
-    /// than `null_space` from 6 contacts up (BENCHMARKS.md).
-    #[default]
-    Dual,
-}
-
-/// How the EP sets the deviation of its Gaussian mutation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StepSize {
-    /// The paper's eq. 11: one deviation `C * A` per generation, `A` the average fitness
-    /// over the last `M` generations.
-    Fitness,
-    /// The deviation and the shape of the mutation adapt to the run: a (mu/mu_w,
-    /// lambda)-CMA-ES (cumulative step-size adaptation, learned covariance) draws every
-    /// offspring; see `ep::mutation::Cma`.
-    SelfAdaptive,
-}
-
-/// The penalty weights `k1..k5` of the paper's eq. 9.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PenaltyWeights {
-    pub k1: f64,
-    pub k2: f64,
-    pub k3: f64,
-    pub k4: f64,
-    pub k5: f64,
-}
+pub use crate::method::{FrictionModel, Method, Objective, PYRAMID_SIDES};
+use crate::model::{Problem, ProblemInput, join_path};
 
 /// The `solver` block of a request as it arrives in JSON. Every field is optional.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -131,26 +65,47 @@ pub struct RequestInput {
     pub solver: SolverInput,
 }
 
-/// Validated solver settings common to every method; the EP reads its own fields from
-/// [`SolverInput`] through `ep::EpSettings`.
+/// Validated solver settings: what every method shares, and the settings of the one
+/// the request asks for.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SolverConfig {
-    pub method: Method,
     pub objective: Objective,
+    /// The exact solver's friction model. An EP request keeps it too: the optimum a
+    /// job's load update answers with is an exact solve under it (the EP itself always
+    /// works with the true cone).
     pub friction_model: FrictionModel,
-    /// The EP fields as sent, validated by [`SolverConfig::from_input`].
-    pub input: SolverInput,
+    pub method: MethodConfig,
+}
+
+/// The method a request asks for, with its own validated settings.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum MethodConfig {
+    #[default]
+    Exact,
+    Ep(EpSettings),
+}
+
+impl MethodConfig {
+    /// The method's name, as the wire and the metrics spell it.
+    pub fn kind(&self) -> Method {
+        match self {
+            MethodConfig::Exact => Method::Exact,
+            MethodConfig::Ep(_) => Method::Ep,
+        }
+    }
 }
 
 impl SolverConfig {
-    /// Validates a `solver` block; `path` prefixes error paths (`solver`).
+    /// Validates a `solver` block; `path` prefixes error paths (`solver`). The EP fields
+    /// are validated whatever the method (a request that asks for `exact` with an
+    /// invalid EP field is refused, as it always was), and kept only for the EP.
     pub fn from_input(input: &SolverInput, path: &str) -> Result<SolverConfig, InputError> {
         let friction_model = input.friction_model.unwrap_or_default();
         if let FrictionModel::Pyramid(sides) = friction_model
             && !PYRAMID_SIDES.contains(&sides)
         {
             return Err(InputError::new(
-                crate::model::join_path(path, "friction_model.pyramid"),
+                join_path(path, "friction_model.pyramid"),
                 format!(
                     "must be between {} and {} sides; got {sides}",
                     PYRAMID_SIDES.start(),
@@ -158,12 +113,154 @@ impl SolverConfig {
                 ),
             ));
         }
-        crate::ep::EpSettings::from_input(input, path)?;
+        let ep = EpSettings::from_input(input, path)?;
         Ok(SolverConfig {
-            method: input.method.unwrap_or_default(),
             objective: input.objective.unwrap_or_default(),
             friction_model,
-            input: input.clone(),
+            method: match input.method.unwrap_or_default() {
+                Method::Exact => MethodConfig::Exact,
+                Method::Ep => MethodConfig::Ep(ep),
+            },
+        })
+    }
+
+    /// The EP settings, when the method is the EP.
+    pub fn ep(&self) -> Option<&EpSettings> {
+        match &self.method {
+            MethodConfig::Ep(settings) => Some(settings),
+            MethodConfig::Exact => None,
+        }
+    }
+}
+
+/// The EP fields' validation lives here, with the rest of the `solver` block's, so that
+/// the `ep` module depends on the request for nothing; their defaults are documented in
+/// `ep::settings`.
+impl EpSettings {
+    /// Validates the EP fields of `input`; `path` prefixes error paths (`solver`).
+    pub fn from_input(input: &SolverInput, path: &str) -> Result<EpSettings, InputError> {
+        let at = |field: &str| join_path(path, field);
+        // The dual encoding (the default) needs the strictly convex objective `total`:
+        // under `normal` only the normal forces are penalised, the inner minimum of the
+        // dual leaves the tangential forces undetermined, and the dual is nonsmooth
+        // (measured on the paper examples: gaps of 3e-3 to 1e-1 against null_space's
+        // 1e-7). So `normal` defaults to `null_space`.
+        let encoding = input
+            .encoding
+            .unwrap_or(match input.objective.unwrap_or_default() {
+                Objective::Total => Encoding::default(),
+                Objective::Normal => Encoding::NullSpace,
+            });
+        let step_size = input.step_size.unwrap_or(match encoding {
+            Encoding::Normal => StepSize::Fitness,
+            // For the dual encoding, `self_adaptive` means the CMA-ES of `ep::cma::Cma`.
+            Encoding::NullSpace | Encoding::Dual => StepSize::SelfAdaptive,
+        });
+        if encoding == Encoding::Dual && step_size != StepSize::SelfAdaptive {
+            // Eq. 11 needs positive energies (its fitness is 1 - E / max E); the dual
+            // energy -d(y) is negative near the optimum.
+            return Err(InputError::new(
+                at("step_size"),
+                "the dual encoding adapts its step size itself: use `self_adaptive`",
+            ));
+        }
+        let positive_count = |value: Option<u64>, default: u64, field: &str| match value {
+            Some(0) => Err(InputError::new(at(field), "must be at least 1")),
+            Some(value) => Ok(value),
+            None => Ok(default),
+        };
+        let max_generations = positive_count(
+            input.max_generations,
+            DEFAULT_MAX_GENERATIONS,
+            "max_generations",
+        )?;
+        let max_evaluations = positive_count(
+            input.max_evaluations,
+            DEFAULT_MAX_EVALUATIONS,
+            "max_evaluations",
+        )?;
+        let time_limit = match input.time_limit_ms {
+            Some(0) => return Err(InputError::new(at("time_limit_ms"), "must be at least 1")),
+            Some(ms) => Some(Duration::from_millis(ms)),
+            None => None,
+        };
+        let population = input.population.unwrap_or(DEFAULT_POPULATION);
+        if !(2..=MAX_POPULATION_LIMIT).contains(&population) {
+            return Err(InputError::new(
+                at("population"),
+                format!("must be between 2 and {MAX_POPULATION_LIMIT}; got {population}"),
+            ));
+        }
+        let max_population = input
+            .max_population
+            .unwrap_or(population * DEFAULT_MAX_POPULATION_FACTOR);
+        // Halving a full population must leave at least the parents of the next
+        // generation, and the population must be able to grow at least once.
+        let smallest = 2 * population;
+        if !(smallest..=2 * MAX_POPULATION_LIMIT).contains(&max_population) {
+            return Err(InputError::new(
+                at("max_population"),
+                format!(
+                    "must be between 2 x population ({smallest}) and {}; got {max_population}",
+                    2 * MAX_POPULATION_LIMIT
+                ),
+            ));
+        }
+        let mutation_scale = input.mutation_scale.unwrap_or(match step_size {
+            // Half the load's force scale: the first deviations (A near 1/2) then span
+            // the range the strings are drawn from. Not tuned further; BENCHMARKS.md shows
+            // how eq. 11 fares with it.
+            StepSize::Fitness => 0.5,
+            StepSize::SelfAdaptive => 0.3,
+        });
+        if !(mutation_scale.is_finite() && mutation_scale > 0.0) {
+            return Err(InputError::new(
+                at("mutation_scale"),
+                "must be a finite number > 0",
+            ));
+        }
+        let fitness_window = input.fitness_window.unwrap_or(DEFAULT_FITNESS_WINDOW);
+        if !(1..=10_000).contains(&fitness_window) {
+            return Err(InputError::new(
+                at("fitness_window"),
+                format!("must be between 1 and 10000; got {fitness_window}"),
+            ));
+        }
+        let weights = input.weights.unwrap_or(DEFAULT_WEIGHTS);
+        for (name, value) in [
+            ("k1", weights.k1),
+            ("k2", weights.k2),
+            ("k3", weights.k3),
+            ("k4", weights.k4),
+            ("k5", weights.k5),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(InputError::new(
+                    at(&format!("weights.{name}")),
+                    "must be a finite number >= 0",
+                ));
+            }
+        }
+        if weights.k1 <= 0.0 {
+            return Err(InputError::new(
+                at("weights.k1"),
+                "must be > 0: it weighs the norm being minimised",
+            ));
+        }
+        Ok(EpSettings {
+            encoding,
+            seed: input.seed.unwrap_or(DEFAULT_SEED),
+            max_generations,
+            max_evaluations,
+            time_limit,
+            population,
+            max_population,
+            mutation_scale,
+            fitness_window,
+            weights,
+            step_size,
+            population_given: input.population.is_some(),
+            max_population_given: input.max_population.is_some(),
         })
     }
 }

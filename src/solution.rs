@@ -4,8 +4,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{Residuals, Scales, stable_norm};
+use crate::ep::Encoding;
+use crate::method::{Method, Objective};
 use crate::model::Problem;
-use crate::request::{Encoding, Method, Objective};
 
 /// How a solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -1,15 +1,33 @@
-//! Dispatch: runs the method a request asks for.
+//! The one dispatch on the method: solves a validated request with the method it asks
+//! for, an EP run steered by an optional observer (the CLI's progress lines, the
+//! service's stop when its client goes). The service's jobs drive their own
+//! [`ep::Run`], which they park and resume.
 
+use crate::ep::{Observer, Run};
 use crate::error::SolveError;
-use crate::request::{Method, Request};
+use crate::exact;
+use crate::request::{MethodConfig, Request};
 use crate::solution::Solution;
-use crate::{ep, exact};
 
-/// Solves a validated request with its method, to completion (EP with no observer).
+/// Solves a validated request with its method, to completion.
 pub fn solve(request: &Request) -> Result<Solution, SolveError> {
+    solve_observed(request, &mut ())
+}
+
+/// Solves a validated request with its method; an EP run shows every generation to
+/// `observer`, which may stop it (the answer is then `cancelled`). The exact solver
+/// has no generations: it ignores the observer.
+pub fn solve_observed(
+    request: &Request,
+    observer: &mut dyn Observer,
+) -> Result<Solution, SolveError> {
     let config = &request.solver;
-    match config.method {
-        Method::Exact => exact::solve(&request.problem, config.objective, config.friction_model),
-        Method::Ep => ep::solve(&request.problem, config),
+    match &config.method {
+        MethodConfig::Exact => {
+            exact::solve(&request.problem, config.objective, config.friction_model)
+        }
+        MethodConfig::Ep(settings) => {
+            Run::new(&request.problem, config.objective, settings).solve(observer)
+        }
     }
 }

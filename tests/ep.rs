@@ -7,7 +7,7 @@ mod ep_support;
 
 use ep_support::{MIXED, PAPER_EXAMPLES, paper_example, random_feasible_grasp};
 use grasp_force::check::{FEASIBILITY_TOLERANCE, Scales};
-use grasp_force::ep::{self, Control, Ep, EpSettings, GenerationRecord};
+use grasp_force::ep::{self, EpSettings, GenerationRecord, Next, Observer, Run};
 use grasp_force::model::{LoadInput, ProblemInput};
 use grasp_force::request::{Encoding, FrictionModel, Method, Objective, SolverConfig, SolverInput};
 use grasp_force::{Load, Problem, Solution, Status, exact};
@@ -136,7 +136,7 @@ fn dual_reaches_the_certified_optimum_on_random_grasps_of_6_to_16_contacts() {
 /// exact solver): warm (the converged run given the new load) and cold (a new run on the
 /// moved problem). Checks that the cold start gets there within the 3000-generation
 /// budget and that the warm start is faster; returns the warm run.
-fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) -> Ep {
+fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) -> Run {
     let moved = problem.load().force() * 1.01;
     let new_load = Load::from_input(
         &LoadInput {
@@ -150,7 +150,7 @@ fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) 
     let optimum = exact::solve(&moved_problem, Objective::Total, FrictionModel::Cone)
         .unwrap()
         .norm;
-    let generations_to_optimum = |ep: &mut Ep| {
+    let generations_to_optimum = |ep: &mut Run| {
         let start = ep.generation();
         while ep.generation() - start < 3000 {
             if ep
@@ -163,7 +163,7 @@ fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) 
         }
         ep.generation() - start
     };
-    let mut warm = Ep::new(problem, config).unwrap();
+    let mut warm = Run::from_config(problem, config).unwrap();
     while warm.stop_reason().is_none() {
         warm.step();
     }
@@ -174,7 +174,7 @@ fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) 
         "set_load resets the convergence history"
     );
     let warm_generations = generations_to_optimum(&mut warm);
-    let mut cold = Ep::new(&moved_problem, config).unwrap();
+    let mut cold = Run::from_config(&moved_problem, config).unwrap();
     let cold_generations = generations_to_optimum(&mut cold);
     assert!(
         cold_generations < 3000,
@@ -191,7 +191,7 @@ fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) 
 fn dual_warm_start_reconverges_faster_than_a_cold_start() {
     let problem = random_feasible_grasp(22, 8, MIXED);
     let warm = assert_warm_start_beats_cold_start(&problem, &config(Encoding::Dual, 5, 3000));
-    let warm_solution = warm.solution(Status::Converged).unwrap();
+    let warm_solution = warm.answer(Status::Converged).unwrap();
     assert_feasible_answer(warm.problem(), &warm_solution, "dual warm start");
 }
 
@@ -219,7 +219,7 @@ fn normal_encoding_finishes_feasible_and_reports_its_gap_honestly() {
 fn warm_start_reconverges_faster_than_a_cold_start() {
     let problem = paper_example("paper-ex2-iso");
     let warm = assert_warm_start_beats_cold_start(&problem, &config(Encoding::NullSpace, 5, 3000));
-    let warm_solution = warm.solution(Status::Converged).unwrap();
+    let warm_solution = warm.answer(Status::Converged).unwrap();
     assert_feasible_answer(warm.problem(), &warm_solution, "warm start");
     assert!(warm_solution.optimum.unwrap().gap <= 1e-4);
 }
@@ -227,21 +227,31 @@ fn warm_start_reconverges_faster_than_a_cold_start() {
 #[test]
 fn an_observer_stop_cancels_within_one_generation() {
     let problem = paper_example("paper-ex1-iso");
-    let mut seen = Vec::new();
-    let mut observer = |record: &GenerationRecord| {
-        seen.push(*record);
-        if record.generation == 3 {
-            Control::Stop
-        } else {
-            Control::Continue
+    /// Sees every record and stops the run after generation 3.
+    struct StopAfterThree(Vec<GenerationRecord>);
+    impl Observer for StopAfterThree {
+        fn before_step(&mut self, _run: &Run) -> Next {
+            if self.0.last().is_some_and(|record| record.generation == 3) {
+                Next::Stop
+            } else {
+                Next::Continue
+            }
         }
-    };
-    let solution = ep::solve_observed(
-        &problem,
-        &config(Encoding::NullSpace, 1, 1000),
-        &mut observer,
-    )
-    .unwrap();
+        fn after_step(
+            &mut self,
+            _run: &Run,
+            record: &GenerationRecord,
+        ) -> Result<(), grasp_force::SolveError> {
+            self.0.push(*record);
+            Ok(())
+        }
+    }
+    let mut observer = StopAfterThree(Vec::new());
+    let solution = Run::from_config(&problem, &config(Encoding::NullSpace, 1, 1000))
+        .unwrap()
+        .solve(&mut observer)
+        .unwrap();
+    let seen = observer.0;
     assert_eq!(solution.status, Status::Cancelled);
     assert_eq!(solution.generations, Some(3));
     assert_eq!(seen.len(), 3);
@@ -320,7 +330,7 @@ fn a_zero_load_is_held_by_no_force() {
         point: None,
     };
     let problem = Problem::from_input(&input, 256).unwrap();
-    let mut dual = Ep::new(&problem, &config(Encoding::Dual, 1, 200)).unwrap();
+    let mut dual = Run::from_config(&problem, &config(Encoding::Dual, 1, 200)).unwrap();
     while dual.stop_reason().is_none() {
         dual.step();
     }
@@ -330,7 +340,7 @@ fn a_zero_load_is_held_by_no_force() {
         best.norm, 0.0,
         "the dual encoding tries the least-norm forces too"
     );
-    let mut ep = Ep::new(&problem, &config(Encoding::NullSpace, 1, 200)).unwrap();
+    let mut ep = Run::from_config(&problem, &config(Encoding::NullSpace, 1, 200)).unwrap();
     for _ in 0..20 {
         ep.step();
     }
@@ -341,7 +351,7 @@ fn a_zero_load_is_held_by_no_force() {
     );
     assert!(best.feasible);
     // The final answer follows the exact referee, whatever it says about a zero load.
-    let solution = ep.solution(Status::GenerationLimit).unwrap();
+    let solution = ep.answer(Status::GenerationLimit).unwrap();
     let reference = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
     if reference.status == Status::Infeasible {
         assert_eq!(solution.status, Status::Infeasible);
@@ -467,5 +477,5 @@ fn bad_settings_are_named_by_path() {
 #[test]
 fn the_ep_can_move_to_a_blocking_thread() {
     fn assert_send<T: Send>() {}
-    assert_send::<Ep>();
+    assert_send::<Run>();
 }

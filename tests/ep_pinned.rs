@@ -17,11 +17,11 @@
 
 use std::path::PathBuf;
 
-use grasp_force::ep::{Ep, GenerationRecord};
+use grasp_force::ep::{GenerationRecord, Next, Observer, Run};
 use grasp_force::model::{LoadInput, ProblemInput};
 use grasp_force::request::RequestInput;
 use grasp_force::scenario::{self, ScenarioOptions};
-use grasp_force::{Load, Request, Solution, Status};
+use grasp_force::{Load, Request, Solution, SolveError, Status};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
@@ -50,32 +50,50 @@ struct Case {
     optimum: Option<(f64, f64)>,
 }
 
-/// Runs a case with the EP's API; the one place that follows that API.
+/// Runs a case with the EP's API; the one place that follows that API. The run is
+/// driven through `Run::drive`, the loop the product uses.
 fn run(request: &Request, change: Option<&LoadChange>) -> (Vec<GenerationRecord>, Solution) {
-    let mut ep = Ep::new(&request.problem, &request.solver).expect("valid EP request");
-    let mut pending = change.map(|change| {
-        (
-            change.after,
-            Load::from_input(&change.load, "load").expect("valid load"),
-        )
-    });
-    let mut records = Vec::new();
-    loop {
-        if let Some((after, load)) = pending
-            && ep.generation() >= after
-        {
-            ep.set_load(load);
-            pending = None;
-        }
-        records.push(ep.step());
-        if let Some(status) = ep.stop_reason() {
-            if let Some((_, load)) = pending.take() {
-                ep.set_load(load);
-                continue;
+    /// Keeps every record; offers the pending load before generation `after + 1`, or,
+    /// when the run stops first, as soon as the run is driven again.
+    struct Pinning {
+        records: Vec<GenerationRecord>,
+        pending: Option<(u64, Load)>,
+        due: bool,
+    }
+    impl Observer for Pinning {
+        fn before_step(&mut self, run: &Run) -> Next {
+            match self.pending {
+                Some((after, load)) if self.due || run.generation() >= after => {
+                    self.pending = None;
+                    Next::Load(load)
+                }
+                _ => Next::Continue,
             }
-            let solution = ep.solution(status).expect("the EP answers");
-            return (records, solution);
         }
+        fn after_step(&mut self, _run: &Run, record: &GenerationRecord) -> Result<(), SolveError> {
+            self.records.push(*record);
+            Ok(())
+        }
+    }
+    let mut run = Run::from_config(&request.problem, &request.solver).expect("valid EP request");
+    let mut observer = Pinning {
+        records: Vec::new(),
+        pending: change.map(|change| {
+            (
+                change.after,
+                Load::from_input(&change.load, "load").expect("valid load"),
+            )
+        }),
+        due: false,
+    };
+    loop {
+        let status = run.drive(&mut observer).expect("the EP runs");
+        if observer.pending.is_some() {
+            observer.due = true;
+            continue;
+        }
+        let solution = run.answer(status).expect("the EP answers");
+        return (observer.records, solution);
     }
 }
 

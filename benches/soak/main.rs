@@ -7,7 +7,7 @@
 //! no 5xx but the 503s of admission control (on both sides of the wire), resident
 //! memory flat after warm-up, the open-streams and job gauges back to zero, a graceful
 //! exit on SIGTERM, and every finished job's Solution, and every sync solve's, equal to
-//! a direct library solve with the same seed (online jobs replayed through `Ep::set_load`
+//! a direct library solve with the same seed (online jobs replayed through `Run::set_load`
 //! at the generations their `load` events name). Exits non-zero if any invariant fails.
 //!
 //! `cargo bench --bench soak -- --duration-secs 300` runs it in full; without `--bench`

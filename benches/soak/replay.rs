@@ -1,10 +1,10 @@
 //! The comparison with the library: what a run keeps of its finished work (sync solves
 //! and jobs), and each replayed through the library with the same seed and limits (jobs
-//! with load updates step by step through `Ep::set_load`), off the async runtime.
+//! with load updates step by step through `Run::set_load`), off the async runtime.
 
 use std::collections::{BTreeMap, HashMap};
 
-use grasp_force::ep::Ep;
+use grasp_force::ep::Run;
 use grasp_force::model::{Load, LoadInput, Problem, ProblemInput};
 use grasp_force::request::{Method, Request, RequestInput, SolverConfig, SolverInput};
 use grasp_force::solution::Status;
@@ -209,7 +209,7 @@ fn warm_replay(
     problem: &Problem,
     config: &SolverConfig,
 ) -> Result<grasp_force::Solution, String> {
-    let mut ep = Ep::new(problem, config).map_err(|error| error.to_string())?;
+    let mut ep = Run::from_config(problem, config).map_err(|error| error.to_string())?;
     for (version, generation) in &job.applied {
         let input = job
             .loads
@@ -237,7 +237,7 @@ fn warm_replay(
     loop {
         ep.step();
         if let Some(status) = ep.stop_reason() {
-            return ep.solution(status).map_err(|error| error.to_string());
+            return ep.answer(status).map_err(|error| error.to_string());
         }
     }
 }

@@ -9,9 +9,10 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
+use super::settings::{Encoding, PenaltyWeights};
 use crate::grasp::{grasp_matrix, unit_torque_rows};
+use crate::method::Objective;
 use crate::model::{Load, Problem};
-use crate::request::{Encoding, Objective, PenaltyWeights};
 
 /// Relative size below which an eigenvalue of `G^T G` (a squared singular value of `G`)
 /// counts as zero: the grasp matrix is rank-deficient along its eigenvector.

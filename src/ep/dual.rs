@@ -17,7 +17,7 @@
 //!
 //! The forces `r(y)` lie in the cones by construction but balance the load only at the
 //! dual optimum (`G r(y) - w` is minus the gradient of `d` in `lambda`). The EP (see
-//! `Ep::evaluate_dual`) moves them onto the balanced set by the null-space correction
+//! `strategy::dual`) moves them onto the balanced set by the null-space correction
 //! `r - G^+ (G r - w)` and pulls the result inside along a ray from a strictly feasible
 //! anchor, which it finds first by shrinking every cone and torque box by a margin
 //! ([`DualEvaluator::set_margin`]): `min over r in K + eps e_n` shifts the projection, and
@@ -26,7 +26,7 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use super::affine::Evaluator;
-use crate::request::Objective;
+use crate::method::Objective;
 
 /// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
 const RANK_TOLERANCE: f64 = 1e-10;

@@ -1,24 +1,20 @@
-//! The expanding population (sec. 3): strings, their step sizes and scores, kept sorted
+//! The expanding population (sec. 3): strings and their scores, kept sorted
 //! by energy. It grows by the offspring of every generation; when it reaches its ceiling
 //! the worst half is eliminated. Fitness is eq. 10.
 
 use super::affine::Score;
 
-/// Strings stored flat (`dimension` numbers each) with a step size and a score apiece.
+/// Strings stored flat (`dimension` numbers each) with a score apiece.
 /// Buffers are sized for the ceiling once, so a generation allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Population {
     dimension: usize,
     capacity: usize,
     strings: Vec<f64>,
-    sigmas: Vec<f64>,
     scores: Vec<Score>,
-    /// The centroid of the best strings and their mean step size, computed on demand.
-    centroid: Vec<f64>,
     /// Reordering scratch: a permutation and the buffers it is gathered into.
     order: Vec<usize>,
     spare_strings: Vec<f64>,
-    spare_sigmas: Vec<f64>,
     spare_scores: Vec<Score>,
 }
 
@@ -29,12 +25,9 @@ impl Population {
             dimension,
             capacity,
             strings: Vec::with_capacity(capacity * dimension),
-            sigmas: Vec::with_capacity(capacity),
             scores: Vec::with_capacity(capacity),
-            centroid: vec![0.0; dimension],
             order: Vec::with_capacity(capacity),
             spare_strings: Vec::with_capacity(capacity * dimension),
-            spare_sigmas: Vec::with_capacity(capacity),
             spare_scores: Vec::with_capacity(capacity),
         }
     }
@@ -55,10 +48,6 @@ impl Population {
         &self.strings[index * self.dimension..(index + 1) * self.dimension]
     }
 
-    pub fn sigma(&self, index: usize) -> f64 {
-        self.sigmas[index]
-    }
-
     pub fn score(&self, index: usize) -> &Score {
         &self.scores[index]
     }
@@ -67,17 +56,12 @@ impl Population {
         &self.scores
     }
 
-    pub fn sigmas_mut(&mut self) -> &mut [f64] {
-        &mut self.sigmas
-    }
-
     /// Appends a string; the caller fills its numbers through the returned slice.
-    pub fn push_with(&mut self, sigma: f64, fill: impl FnOnce(&mut [f64])) -> usize {
+    pub fn push_with(&mut self, fill: impl FnOnce(&mut [f64])) -> usize {
         debug_assert!(!self.is_full());
         let start = self.strings.len();
         self.strings.resize(start + self.dimension, 0.0);
         fill(&mut self.strings[start..]);
-        self.sigmas.push(sigma);
         self.scores.push(Score::default());
         self.len() - 1
     }
@@ -100,44 +84,20 @@ impl Population {
         self.order
             .sort_by(|&a, &b| scores[a].energy.total_cmp(&scores[b].energy));
         self.spare_strings.clear();
-        self.spare_sigmas.clear();
         self.spare_scores.clear();
         for &index in &self.order {
             self.spare_strings.extend_from_slice(
                 &self.strings[index * self.dimension..(index + 1) * self.dimension],
             );
-            self.spare_sigmas.push(self.sigmas[index]);
             self.spare_scores.push(self.scores[index]);
         }
         std::mem::swap(&mut self.strings, &mut self.spare_strings);
-        std::mem::swap(&mut self.sigmas, &mut self.spare_sigmas);
         std::mem::swap(&mut self.scores, &mut self.spare_scores);
-    }
-
-    /// The centroid of the best `count` strings (the population must be sorted) and the
-    /// geometric mean of their step sizes.
-    pub fn centroid(&mut self, count: usize) -> (&[f64], f64) {
-        let count = count.clamp(1, self.len());
-        self.centroid.fill(0.0);
-        let mut log_sigma = 0.0;
-        for index in 0..count {
-            let string = &self.strings[index * self.dimension..(index + 1) * self.dimension];
-            for (sum, value) in self.centroid.iter_mut().zip(string) {
-                *sum += value;
-            }
-            log_sigma += self.sigmas[index].ln();
-        }
-        let weight = 1.0 / count as f64;
-        for sum in &mut self.centroid {
-            *sum *= weight;
-        }
-        (&self.centroid, (log_sigma * weight).exp())
     }
 
     /// Keeps the best `count` strings; the population must be sorted.
     pub fn truncate(&mut self, count: usize) {
         self.strings.truncate(count * self.dimension);
-        self.sigmas.truncate(count);
         self.scores.truncate(count);
     }
 

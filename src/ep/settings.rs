@@ -1,11 +1,56 @@
-//! The EP's settings: the `solver` block's EP fields validated once, with every default
-//! documented here and every error named by its JSON path (`solver.max_generations`).
+//! The EP's settings: its enums (encoding, step size, penalty weights), every default,
+//! and [`EpSettings`], the validated EP fields of a request (validated once, with the rest
+//! of the `solver` block, by `request::SolverConfig::from_input`).
 
 use std::time::Duration;
 
-use crate::error::InputError;
-use crate::model::join_path;
-use crate::request::{Encoding, Objective, PenaltyWeights, SolverInput, StepSize};
+use serde::{Deserialize, Serialize};
+
+/// How an EP string encodes a grasp.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(
+    feature = "server",
+    derive(clap::ValueEnum),
+    value(rename_all = "snake_case")
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoding {
+    /// The paper's encoding: one real number per normal force (sec. 3).
+    Normal,
+    /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
+    NullSpace,
+    /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
+    /// whatever the number of contacts); forces are the cone projections they induce,
+    /// corrected onto equilibrium and repaired into the cones. The default for the
+    /// objective `total` (`null_space` is for `normal`): measured faster to the optimum
+    /// than `null_space` from 6 contacts up (BENCHMARKS.md).
+    #[default]
+    Dual,
+}
+
+/// How the EP sets the deviation of its Gaussian mutation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepSize {
+    /// The paper's eq. 11: one deviation `C * A` per generation, `A` the average fitness
+    /// over the last `M` generations.
+    Fitness,
+    /// The deviation and the shape of the mutation adapt to the run: a (mu/mu_w,
+    /// lambda)-CMA-ES (cumulative step-size adaptation, learned covariance) draws every
+    /// offspring; see `ep::cma::Cma`.
+    SelfAdaptive,
+}
+
+/// The penalty weights `k1..k5` of the paper's eq. 9.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PenaltyWeights {
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    pub k4: f64,
+    pub k5: f64,
+}
 
 /// The seed used when a request gives none. Any fixed value works; this one spells
 /// "grasp" in ASCII so that it is recognisable in logs.
@@ -63,131 +108,34 @@ pub struct EpSettings {
     pub fitness_window: usize,
     pub weights: PenaltyWeights,
     pub step_size: StepSize,
+    /// Whether the request set `population` and `max_population`; the null-space
+    /// encoding sizes those it did not set by its string length ([`EpSettings::sized_for`]).
+    pub population_given: bool,
+    pub max_population_given: bool,
 }
 
 impl EpSettings {
-    /// Validates the EP fields of `input`; `path` prefixes error paths (`solver`).
-    pub fn from_input(input: &SolverInput, path: &str) -> Result<EpSettings, InputError> {
-        let at = |field: &str| join_path(path, field);
-        // The dual encoding (the default) needs the strictly convex objective `total`:
-        // under `normal` only the normal forces are penalised, the inner minimum of the
-        // dual leaves the tangential forces undetermined, and the dual is nonsmooth
-        // (measured on the paper examples: gaps of 3e-3 to 1e-1 against null_space's
-        // 1e-7). So `normal` defaults to `null_space`.
-        let encoding = input
-            .encoding
-            .unwrap_or(match input.objective.unwrap_or_default() {
-                Objective::Total => Encoding::default(),
-                Objective::Normal => Encoding::NullSpace,
-            });
-        let step_size = input.step_size.unwrap_or(match encoding {
-            Encoding::Normal => StepSize::Fitness,
-            // For the dual encoding, `self_adaptive` means the CMA-ES of `mutation::Cma`.
-            Encoding::NullSpace | Encoding::Dual => StepSize::SelfAdaptive,
-        });
-        if encoding == Encoding::Dual && step_size != StepSize::SelfAdaptive {
-            // Eq. 11 needs positive energies (its fitness is 1 - E / max E); the dual
-            // energy -d(y) is negative near the optimum.
-            return Err(InputError::new(
-                at("step_size"),
-                "the dual encoding adapts its step size itself: use `self_adaptive`",
-            ));
-        }
-        let positive_count = |value: Option<u64>, default: u64, field: &str| match value {
-            Some(0) => Err(InputError::new(at(field), "must be at least 1")),
-            Some(value) => Ok(value),
-            None => Ok(default),
-        };
-        let max_generations = positive_count(
-            input.max_generations,
-            DEFAULT_MAX_GENERATIONS,
-            "max_generations",
-        )?;
-        let max_evaluations = positive_count(
-            input.max_evaluations,
-            DEFAULT_MAX_EVALUATIONS,
-            "max_evaluations",
-        )?;
-        let time_limit = match input.time_limit_ms {
-            Some(0) => return Err(InputError::new(at("time_limit_ms"), "must be at least 1")),
-            Some(ms) => Some(Duration::from_millis(ms)),
-            None => None,
-        };
-        let population = input.population.unwrap_or(DEFAULT_POPULATION);
-        if !(2..=MAX_POPULATION_LIMIT).contains(&population) {
-            return Err(InputError::new(
-                at("population"),
-                format!("must be between 2 and {MAX_POPULATION_LIMIT}; got {population}"),
-            ));
-        }
-        let max_population = input
-            .max_population
-            .unwrap_or(population * DEFAULT_MAX_POPULATION_FACTOR);
-        // Halving a full population must leave at least the parents of the next
-        // generation, and the population must be able to grow at least once.
-        let smallest = 2 * population;
-        if !(smallest..=2 * MAX_POPULATION_LIMIT).contains(&max_population) {
-            return Err(InputError::new(
-                at("max_population"),
-                format!(
-                    "must be between 2 x population ({smallest}) and {}; got {max_population}",
-                    2 * MAX_POPULATION_LIMIT
-                ),
-            ));
-        }
-        let mutation_scale = input.mutation_scale.unwrap_or(match step_size {
-            // Half the load's force scale: the first deviations (A near 1/2) then span
-            // the range the strings are drawn from. Not tuned further; BENCHMARKS.md shows
-            // how eq. 11 fares with it.
-            StepSize::Fitness => 0.5,
-            StepSize::SelfAdaptive => 0.3,
-        });
-        if !(mutation_scale.is_finite() && mutation_scale > 0.0) {
-            return Err(InputError::new(
-                at("mutation_scale"),
-                "must be a finite number > 0",
-            ));
-        }
-        let fitness_window = input.fitness_window.unwrap_or(DEFAULT_FITNESS_WINDOW);
-        if !(1..=10_000).contains(&fitness_window) {
-            return Err(InputError::new(
-                at("fitness_window"),
-                format!("must be between 1 and 10000; got {fitness_window}"),
-            ));
-        }
-        let weights = input.weights.unwrap_or(DEFAULT_WEIGHTS);
-        for (name, value) in [
-            ("k1", weights.k1),
-            ("k2", weights.k2),
-            ("k3", weights.k3),
-            ("k4", weights.k4),
-            ("k5", weights.k5),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(InputError::new(
-                    at(&format!("weights.{name}")),
-                    "must be a finite number >= 0",
-                ));
+    /// The settings a run with strings of `dimension` numbers uses.
+    ///
+    /// The null-space energy has a kink along every active cone, and rank-based selection
+    /// on such a landscape needs more offspring as the string grows: without a requested
+    /// population, the null-space CMA-ES breeds at least 2 d. Measured (BENCHMARKS.md): 8
+    /// contacts (d = 18) from 19/30 to 30/30 runs reaching 1e-4 and 34 to about 23 ms,
+    /// while 3-4 contacts (d <= 6) keep the default 16.
+    pub fn sized_for(&self, dimension: usize) -> EpSettings {
+        let mut settings = self.clone();
+        if settings.encoding == Encoding::NullSpace
+            && settings.step_size == StepSize::SelfAdaptive
+            && !settings.population_given
+        {
+            settings.population = settings
+                .population
+                .max(2 * dimension)
+                .min(MAX_POPULATION_LIMIT);
+            if !settings.max_population_given {
+                settings.max_population = settings.population * DEFAULT_MAX_POPULATION_FACTOR;
             }
         }
-        if weights.k1 <= 0.0 {
-            return Err(InputError::new(
-                at("weights.k1"),
-                "must be > 0: it weighs the norm being minimised",
-            ));
-        }
-        Ok(EpSettings {
-            encoding,
-            seed: input.seed.unwrap_or(DEFAULT_SEED),
-            max_generations,
-            max_evaluations,
-            time_limit,
-            population,
-            max_population,
-            mutation_scale,
-            fitness_window,
-            weights,
-            step_size,
-        })
+        settings
     }
 }

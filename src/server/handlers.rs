@@ -12,12 +12,12 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use tokio_util::sync::CancellationToken;
 
-use crate::ep::{self, Control, GenerationRecord};
+use crate::ep::{Next, Observer, Run};
 use crate::error::{InputError, SolveError};
 use crate::model::{Load, LoadInput, Problem, ProblemInput};
 use crate::request::{Method, Request, RequestInput, SolverConfig, SolverInput};
 use crate::solution::Solution;
-use crate::{exact, solve as library_solve};
+use crate::{exact, solve_observed};
 
 use super::App;
 use super::body::{JsonBody, parse_json};
@@ -81,7 +81,7 @@ pub async fn solve(
     let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
     let request = Request::new(problem, SolverConfig::from_input(&solver, "solver")?);
-    let method = request.solver.method;
+    let method = request.solver.method.kind();
     // Stops an EP whose client has gone (this future dropped) at its next generation.
     let stop = CancellationToken::new();
     let _stop_when_dropped = stop.clone().drop_guard();
@@ -92,17 +92,18 @@ pub async fn solve(
 }
 
 fn solve_until(request: &Request, stop: &CancellationToken) -> Result<Solution, SolveError> {
-    match request.solver.method {
-        Method::Exact => library_solve(request),
-        Method::Ep => {
-            let mut observer = |_: &GenerationRecord| {
-                if stop.is_cancelled() {
-                    Control::Stop
-                } else {
-                    Control::Continue
-                }
-            };
-            ep::solve_observed(&request.problem, &request.solver, &mut observer)
+    solve_observed(request, &mut UntilCancelled(stop))
+}
+
+/// Stops an EP run before its next generation once `stop` is cancelled.
+struct UntilCancelled<'a>(&'a CancellationToken);
+
+impl Observer for UntilCancelled<'_> {
+    fn before_step(&mut self, _run: &Run) -> Next {
+        if self.0.is_cancelled() {
+            Next::Stop
+        } else {
+            Next::Continue
         }
     }
 }

@@ -1,10 +1,10 @@
 //! A job's life: wait for a worker, evolve on the blocking pool one generation at a time
 //! (publishing each), park an online job after convergence, and finish.
 //!
-//! The EP runs in a blocking task that checks the job's cancellation and pending load
-//! between generations, so a cancel stops it within one generation (a blocking task
-//! cannot be aborted). The `Ep` moves into the blocking task and back out when an online
-//! job parks; a parked job holds no worker and no thread. A panic in the solver ends as
+//! The EP runs in a blocking task, driven by [`Run::drive`] with an observer that checks
+//! the job's cancellation and pending load before every generation, so a cancel stops it
+//! within one generation (a blocking task cannot be aborted). The `Run` moves into the
+//! blocking task and back out when an online job parks; a parked job holds no worker and no thread. A panic in the solver ends as
 //! a `JoinError` here and fails only this job.
 
 use std::sync::Arc;
@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use tracing::{Instrument, Span, info, info_span, warn};
 
 use crate::SolveError;
-use crate::ep::Ep;
+use crate::ep::{GenerationRecord, Next, Observer, Run};
 use crate::model::Problem;
 use crate::request::SolverConfig;
 use crate::solution::{Solution, Status};
@@ -28,7 +28,7 @@ const BEST_INTERVAL: Duration = Duration::from_millis(250);
 /// A job's EP: not yet built, or built and resumable.
 enum Engine {
     Fresh(Box<(Problem, SolverConfig)>),
-    Resumed(Box<Ep>),
+    Resumed(Box<Run>),
 }
 
 /// How a stretch of evolution on the blocking pool ended.
@@ -38,7 +38,7 @@ enum Segment {
     /// rather than `cancelled` when the exact solver proves no grasp holds the load.
     Cancelled(Solution),
     /// An online job converged: here is its EP, to resume with a new load, and its answer.
-    Parked(Box<Ep>, Solution),
+    Parked(Box<Run>, Solution),
 }
 
 /// Runs a job to its end in the background.
@@ -135,40 +135,63 @@ async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
 /// The blocking part: evolves until the EP stops, the job is cancelled, or an online
 /// job converges with no new load waiting.
 fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
-    let mut ep = match engine {
-        Engine::Fresh(fresh) => Box::new(Ep::new(&fresh.0, &fresh.1)?),
-        Engine::Resumed(ep) => ep,
+    let mut run = match engine {
+        Engine::Fresh(fresh) => Box::new(Run::from_config(&fresh.0, &fresh.1)?),
+        Engine::Resumed(run) => run,
     };
-    let mut best_refreshed = Instant::now();
+    let mut observer = JobObserver {
+        job,
+        best_refreshed: Instant::now(),
+    };
     loop {
-        if job.is_cancelled() {
-            return Ok(Segment::Cancelled(ep.solution(Status::Cancelled)?));
+        let status = run.drive(&mut observer)?;
+        let solution = run.answer(status)?;
+        if status == Status::Cancelled {
+            return Ok(Segment::Cancelled(solution));
         }
-        if let Some(load) = job.take_pending_load() {
-            ep.set_load(load);
-        }
-        let record = ep.step();
-        job.record_progress(&record);
-        if best_refreshed.elapsed() >= BEST_INTERVAL {
-            // Only the forces and their evidence are kept: the status passed is not shown.
-            job.record_best(&ep.solution(Status::Converged)?, record.generation);
-            best_refreshed = Instant::now();
-        }
-        let Some(status) = ep.stop_reason() else {
-            continue;
-        };
-        let solution = ep.solution(status)?;
         if status != Status::Converged {
             return Ok(Segment::Finished(solution));
         }
-        job.record_converged(&solution, record.generation);
+        job.record_converged(&solution, run.generation());
         if !job.online {
             return Ok(Segment::Finished(solution));
         }
         if job.park() {
-            return Ok(Segment::Parked(ep, solution));
+            return Ok(Segment::Parked(run, solution));
         }
-        // A new load arrived while converging: evolve on under it.
+        // A new load arrived while converging: evolve on under it (the observer takes
+        // it before the next generation).
+    }
+}
+
+/// Steers a job's run: before each generation a cancel stops it and a pending load is
+/// taken; after each, the record is published and, every `BEST_INTERVAL`, the answer
+/// as it stands.
+struct JobObserver<'a> {
+    job: &'a Job,
+    best_refreshed: Instant,
+}
+
+impl Observer for JobObserver<'_> {
+    fn before_step(&mut self, _run: &Run) -> Next {
+        if self.job.is_cancelled() {
+            return Next::Stop;
+        }
+        match self.job.take_pending_load() {
+            Some(load) => Next::Load(load),
+            None => Next::Continue,
+        }
+    }
+
+    fn after_step(&mut self, run: &Run, record: &GenerationRecord) -> Result<(), SolveError> {
+        self.job.record_progress(record);
+        if self.best_refreshed.elapsed() >= BEST_INTERVAL {
+            // Only the forces and their evidence are kept: the status passed is not shown.
+            self.job
+                .record_best(&run.answer(Status::Converged)?, record.generation);
+            self.best_refreshed = Instant::now();
+        }
+        Ok(())
     }
 }
 
@@ -196,10 +219,10 @@ pub fn panic_message(error: tokio::task::JoinError) -> String {
     format!("the solver panicked: {text}")
 }
 
-/// The server moves an `Ep` between the async runner and the blocking pool.
+/// The server moves a `Run` between the async runner and the blocking pool.
 const _: fn() = || {
     fn assert_send<T: Send + 'static>() {}
-    assert_send::<Ep>();
+    assert_send::<Run>();
 };
 
 #[cfg(test)]

@@ -1,0 +1,166 @@
+//! The answer of a run: the final repair of its best strings (see [`super::repair`]),
+//! their evidence, the certified optimum with the relative gap (from the exact solver,
+//! with the true cone), and the detail texts that explain anything unusual.
+
+use super::affine::Score;
+use super::repair;
+use super::run::Run;
+use super::solver::Solver;
+use crate::error::SolveError;
+use crate::exact;
+use crate::method::{FrictionModel, Method};
+use crate::solution::{Evidence, Optimum, Solution, Status};
+
+/// How many of the best strings the final repair tries to move the answer towards.
+const REPAIR_CANDIDATES: usize = 8;
+
+impl Run {
+    /// The answer as it stands, reported with `status`: the repaired best string with
+    /// its residuals, and the certified optimum with the relative gap. If the exact
+    /// solver proves the problem infeasible, the answer is `infeasible` with the exact
+    /// solver's closest grasp, whatever the EP found. `elapsed_us` is the EP's own time,
+    /// the exact reference solve excluded.
+    pub fn answer(&self, status: Status) -> Result<Solution, SolveError> {
+        let solver = &self.solver;
+        let core = &solver.core;
+        let (string, repaired) = repaired(solver);
+        let elapsed_us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
+        let reference = self.reference()?;
+        if reference.status == Status::Infeasible {
+            return Ok(Solution {
+                method: Method::Ep,
+                encoding: Some(core.settings.encoding),
+                iterations: None,
+                generations: Some(core.generation),
+                evaluations: Some(core.evaluations),
+                elapsed_us,
+                detail: Some(format!(
+                    "no grasp inside the friction cones and torque limits balances the load \
+                     (proved by the exact solver); the EP's best string left a relative \
+                     violation of {:.3e}. Norms and residuals describe the closest grasp.",
+                    repaired.violation
+                )),
+                ..reference
+            });
+        }
+        let evidence = Evidence::of(&core.problem, &core.world_forces(&string));
+        let mut solution = Solution {
+            status,
+            method: Method::Ep,
+            objective: core.objective,
+            encoding: Some(core.settings.encoding),
+            contacts: evidence.contacts,
+            norm: evidence.norm,
+            normal_norm: evidence.normal_norm,
+            residuals: evidence.residuals,
+            feasible: evidence.feasible,
+            iterations: None,
+            generations: Some(core.generation),
+            evaluations: Some(core.evaluations),
+            elapsed_us,
+            closest: None,
+            optimum: None,
+            detail: None,
+        };
+        if reference.status == Status::Optimal {
+            let optimum = reference.objective_norm();
+            let norm = solution.objective_norm();
+            let gap = relative_gap(norm, optimum);
+            solution.optimum = Some(Optimum { norm: optimum, gap });
+            if !solution.feasible {
+                solution.detail = Some(if gap < 0.0 {
+                    "the forces violate the constraints shown in the residuals; that is the \
+                     only reason their norm is below the certified optimum"
+                        .to_owned()
+                } else {
+                    "no string passed the feasibility test; the forces are the best string's \
+                     and violate the constraints shown in the residuals"
+                        .to_owned()
+                });
+            }
+        } else {
+            solution.detail = Some(format!(
+                "no certified optimum to compare with: the exact solver ended {:?}",
+                reference.status
+            ));
+        }
+        if evidence.substituted {
+            // Said first: no other remark describes forces the EP did not produce.
+            solution.detail = Some(
+                "the EP's forces overflowed f64 on this input; zero forces stand in for them, \
+                 and the norms and residuals describe those"
+                    .to_owned(),
+            );
+        }
+        Ok(solution)
+    }
+
+    /// The exact solver's answer for the current load, with the true cone whatever the
+    /// request's friction model (the EP always works with the cone).
+    fn reference(&self) -> Result<Solution, SolveError> {
+        if let Some(solution) = self.reference.borrow().as_ref() {
+            return Ok(solution.clone());
+        }
+        let solver = &self.solver;
+        let solution = exact::solve(solver.problem(), solver.objective(), FrictionModel::Cone)?;
+        self.reference.replace(Some(solution.clone()));
+        Ok(solution)
+    }
+}
+
+/// The final repair (see [`repair`]): from the best feasible string towards the
+/// population's better strings (for the dual strategy, their corrected forces). Without
+/// any feasible string, the best string as it is (the residuals then show how far it is
+/// from feasible).
+fn repaired(solver: &Solver) -> (Vec<f64>, Score) {
+    let core = &solver.core;
+    let mut evaluator = core.evaluator.clone();
+    let dimension = core.evaluator.dimension();
+    let corrected = solver.strategy.repair_candidates(core, REPAIR_CANDIDATES);
+    if !core.feasible.seen {
+        if let Some(best) = corrected.as_ref().and_then(|strings| strings.first()) {
+            let score = evaluator.evaluate(best);
+            return (best.clone(), score);
+        }
+        let best = core.population.string(0).to_vec();
+        let score = *core.population.score(0);
+        return (best, score);
+    }
+    let mut buffer = vec![0.0; dimension];
+    let mut best = vec![0.0; dimension];
+    let score = match &corrected {
+        Some(strings) => repair::repair(
+            &mut evaluator,
+            &core.feasible.string,
+            core.feasible.score,
+            strings.iter().map(|string| &string[..]),
+            &mut buffer,
+            &mut best,
+        ),
+        None => {
+            let candidates = (0..core.population.len().min(REPAIR_CANDIDATES))
+                .map(|index| core.population.string(index));
+            repair::repair(
+                &mut evaluator,
+                &core.feasible.string,
+                core.feasible.score,
+                candidates,
+                &mut buffer,
+                &mut best,
+            )
+        }
+    };
+    (best, score)
+}
+
+/// `(norm - optimum) / optimum`; for a zero optimum (a zero load) 0 when the norm is zero
+/// too, else the norm over the smallest positive f64: unboundedly worse, yet finite JSON.
+fn relative_gap(norm: f64, optimum: f64) -> f64 {
+    if optimum > 0.0 {
+        (norm - optimum) / optimum
+    } else if norm == 0.0 {
+        0.0
+    } else {
+        norm / f64::MIN_POSITIVE
+    }
+}

@@ -1,0 +1,75 @@
+//! What a caller sees of a run and how it steers one (argmin's `Observer`): the record of
+//! every generation, and the [`Observer`] that [`super::Run::drive`] asks before each
+//! generation whether to go on, to go on under a new load, or to stop.
+
+use serde::{Deserialize, Serialize};
+
+use super::Run;
+use crate::error::SolveError;
+use crate::model::Load;
+
+/// The progress record of one generation: what the observer sees and the service streams.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GenerationRecord {
+    pub generation: u64,
+    pub evaluations: u64,
+    pub population: usize,
+    /// `E` of eq. 9 of the best string (load-scaled units, a pure number); for the dual
+    /// encoding, minus the dual function of the best string (negative near the optimum,
+    /// and minus half the squared optimal norm, scaled, at it).
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub best_energy: f64,
+    /// `||r||` of the answer as it stands, in the client's force units: the best
+    /// feasible string seen under the current load (so its objective norm never rises),
+    /// or, before any is feasible, the best string's.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub best_norm: f64,
+    /// `||r_n||` of the same string, in the client's force units.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub best_normal_norm: f64,
+    /// The worst residual of the same string (unbalanced wrench, cone excess, torque
+    /// excess) relative to the load's force scale, comparable with
+    /// `check::FEASIBILITY_TOLERANCE`: zero to round-off once a feasible string exists.
+    /// Before that, for the dual encoding, of the best string's own forces (in the cones
+    /// by construction; their unbalanced wrench is the dual's gradient).
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub violation: f64,
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub elapsed_ms: f64,
+}
+
+/// What an observer tells the run before a generation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Next {
+    /// Run the generation.
+    Continue,
+    /// Take this load first ([`Run::set_load`]), then run the generation.
+    Load(Load),
+    /// Stop now: the run ends `cancelled`.
+    Stop,
+}
+
+/// Watches a run and steers it between generations. Both methods have defaults, so an
+/// observer implements only what it needs; `()` watches nothing, and a closure
+/// `FnMut(&GenerationRecord)` sees every record.
+pub trait Observer {
+    /// Before each generation (also the first, and the first after a resumed
+    /// [`Run::drive`]).
+    fn before_step(&mut self, _run: &Run) -> Next {
+        Next::Continue
+    }
+
+    /// After each generation, with its record; an error ends the run with it.
+    fn after_step(&mut self, _run: &Run, _record: &GenerationRecord) -> Result<(), SolveError> {
+        Ok(())
+    }
+}
+
+impl Observer for () {}
+
+impl<F: FnMut(&GenerationRecord)> Observer for F {
+    fn after_step(&mut self, _run: &Run, record: &GenerationRecord) -> Result<(), SolveError> {
+        self(record);
+        Ok(())
+    }
+}

@@ -1,0 +1,163 @@
+//! The executor of an EP run (argmin's `Executor`): it owns the [`Solver`], the clock,
+//! the limits and the per-load segment they count from, and the one loop that every
+//! caller drives the EP through ([`Run::drive`]), the CLI, `/v1/solve` and the service's
+//! jobs alike.
+
+use std::cell::RefCell;
+use std::time::Instant;
+
+use super::observer::{GenerationRecord, Next, Observer};
+use super::settings::EpSettings;
+use super::solver::Solver;
+use crate::error::{InputError, SolveError};
+use crate::method::Objective;
+use crate::model::{Load, Problem};
+use crate::request::SolverConfig;
+use crate::solution::{Evidence, Solution, Status};
+
+/// Counters at the start of the current load, against which the limits are measured.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    started: Instant,
+    generation: u64,
+    evaluations: u64,
+}
+
+/// A running EP with its limits: steps one generation at a time, or drives itself
+/// through an [`Observer`] until it stops.
+#[derive(Debug)]
+pub struct Run {
+    pub(crate) solver: Solver,
+    pub(crate) started: Instant,
+    segment: Segment,
+    /// The exact solver's answer for the current load, computed when first needed
+    /// (see [`Run::answer`]).
+    pub(crate) reference: RefCell<Option<Solution>>,
+}
+
+impl Run {
+    /// Builds the encoding and the strategy and evaluates the initial population; the
+    /// clock starts here.
+    pub fn new(problem: &Problem, objective: Objective, settings: &EpSettings) -> Run {
+        let started = Instant::now();
+        let solver = Solver::new(problem, objective, settings);
+        Run {
+            solver,
+            started,
+            segment: Segment {
+                started,
+                generation: 0,
+                evaluations: 0,
+            },
+            reference: RefCell::new(None),
+        }
+    }
+
+    /// A run of a validated request's EP settings; refused (at `solver.method`) when
+    /// the request asks for the exact solver.
+    pub fn from_config(problem: &Problem, config: &SolverConfig) -> Result<Run, InputError> {
+        let settings = config
+            .ep()
+            .ok_or_else(|| InputError::new("solver.method", "the EP runs only for `method: ep`"))?;
+        Ok(Run::new(problem, config.objective, settings))
+    }
+
+    /// The one loop: before each generation asks `observer` whether to go on, take a new
+    /// load, or stop; runs the generation; shows it its record; and returns why the run
+    /// stopped: converged or a limit reached ([`Run::stop_reason`]), or `cancelled` when
+    /// the observer stopped it. A stopped run can be driven again (an online job resumed
+    /// with a new load); [`Run::answer`] turns it into a Solution at any point.
+    pub fn drive(&mut self, observer: &mut dyn Observer) -> Result<Status, SolveError> {
+        loop {
+            match observer.before_step(self) {
+                Next::Continue => {}
+                Next::Load(load) => self.set_load(load),
+                Next::Stop => return Ok(Status::Cancelled),
+            }
+            let record = self.step();
+            observer.after_step(self, &record)?;
+            if let Some(status) = self.stop_reason() {
+                return Ok(status);
+            }
+        }
+    }
+
+    /// Drives the run to its end and answers.
+    pub fn solve(mut self, observer: &mut dyn Observer) -> Result<Solution, SolveError> {
+        let status = self.drive(observer)?;
+        self.answer(status)
+    }
+
+    /// Runs one generation and returns its record (for callers that step by hand, such
+    /// as benchmarks; the product drives runs through [`Run::drive`]).
+    pub fn step(&mut self) -> GenerationRecord {
+        self.solver.step();
+        self.solver
+            .record(self.started.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// Why the run should stop now, if it should: converged or a limit reached. Limits
+    /// count from the latest load (see [`Run::set_load`]).
+    pub fn stop_reason(&self) -> Option<Status> {
+        let settings = self.solver.settings();
+        if self.solver.converged() {
+            Some(Status::Converged)
+        } else if self.generation() - self.segment.generation >= settings.max_generations {
+            Some(Status::GenerationLimit)
+        } else if self.evaluations() - self.segment.evaluations >= settings.max_evaluations {
+            Some(Status::EvaluationLimit)
+        } else if settings
+            .time_limit
+            .is_some_and(|limit| self.segment.started.elapsed() >= limit)
+        {
+            Some(Status::TimeLimit)
+        } else {
+            None
+        }
+    }
+
+    /// A new load between generations (see [`Solver::set_load`]). The generation,
+    /// evaluation and time limits count afresh from here; the reported `generation` and
+    /// `evaluations` keep counting over the whole run.
+    pub fn set_load(&mut self, load: Load) {
+        self.solver.set_load(load);
+        self.reference.replace(None);
+        self.segment = Segment {
+            started: Instant::now(),
+            generation: self.generation(),
+            evaluations: self.evaluations(),
+        };
+    }
+
+    pub fn solver(&self) -> &Solver {
+        &self.solver
+    }
+
+    pub fn problem(&self) -> &Problem {
+        self.solver.problem()
+    }
+
+    pub fn settings(&self) -> &EpSettings {
+        self.solver.settings()
+    }
+
+    /// Generations run so far, over all loads.
+    pub fn generation(&self) -> u64 {
+        self.solver.generation()
+    }
+
+    /// Candidate evaluations so far, over all loads.
+    pub fn evaluations(&self) -> u64 {
+        self.solver.evaluations()
+    }
+
+    /// See [`Solver::best_feasible`].
+    pub fn best_feasible(&self) -> Option<Evidence> {
+        self.solver.best_feasible()
+    }
+
+    /// See [`Solver::best_feasible_norm`].
+    pub fn best_feasible_norm(&self) -> Option<f64> {
+        self.solver.best_feasible_norm()
+    }
+}

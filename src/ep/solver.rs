@@ -1,0 +1,270 @@
+//! The EP's state and one generation of it (argmin's `Solver`): the problem under the
+//! current load, the evaluator of the strings, the expanding population, the random
+//! stream, the convergence history, the best feasible string, and the [`Strategy`] that
+//! breeds and scores the strings. [`super::Run`] drives it; it knows no limit or clock.
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::GenerationRecord;
+use super::affine::{Anchor, Evaluator, Score};
+use super::convergence::History;
+use super::population::Population;
+use super::settings::EpSettings;
+use super::strategy::Strategy;
+use crate::method::Objective;
+use crate::model::{Load, Problem};
+use crate::solution::Evidence;
+
+/// The best feasible string seen under the current load.
+#[derive(Debug, Clone)]
+pub(crate) struct Feasible {
+    pub string: Vec<f64>,
+    pub score: Score,
+    pub seen: bool,
+}
+
+/// What every strategy shares: the state a generation reads and writes.
+#[derive(Debug, Clone)]
+pub(crate) struct Core {
+    pub problem: Problem,
+    pub objective: Objective,
+    /// As requested, sized for the strings ([`EpSettings::sized_for`]).
+    pub settings: EpSettings,
+    /// The feasible (null-space or normal) encoding: every answer is one of its strings.
+    pub evaluator: Evaluator,
+    pub population: Population,
+    pub rng: ChaCha8Rng,
+    pub history: History,
+    pub feasible: Feasible,
+    /// Generations and candidate evaluations so far, over all loads.
+    pub generation: u64,
+    pub evaluations: u64,
+    /// Scratch: an offspring being built.
+    pub child: Vec<f64>,
+    /// The strictly feasible string that infeasible strings are pulled back towards (the
+    /// null-space and dual strategies; never set for the paper's encoding); `None` while
+    /// the search for one goes on.
+    pub anchor: Option<Anchor>,
+    /// Generations spent searching for the anchor under the current load.
+    pub search_generations: u64,
+}
+
+/// A running EP, one generation at a time.
+#[derive(Debug, Clone)]
+pub struct Solver {
+    pub(crate) core: Core,
+    pub(crate) strategy: Strategy,
+}
+
+impl Solver {
+    /// Builds the encoding and the strategy, and evaluates the initial population.
+    pub fn new(problem: &Problem, objective: Objective, settings: &EpSettings) -> Solver {
+        let evaluator = Evaluator::new(problem, settings.encoding, objective, settings.weights);
+        let settings = settings.sized_for(evaluator.dimension());
+        let strategy = Strategy::new(problem, objective, &settings, &evaluator);
+        let feasible_dimension = evaluator.dimension();
+        let dimension = strategy.dimension().unwrap_or(feasible_dimension);
+        let mut solver = Solver {
+            core: Core {
+                problem: problem.clone(),
+                objective,
+                population: Population::new(dimension, settings.max_population),
+                rng: ChaCha8Rng::seed_from_u64(settings.seed),
+                history: History::default(),
+                feasible: Feasible {
+                    string: vec![0.0; feasible_dimension],
+                    score: Score::default(),
+                    seen: false,
+                },
+                generation: 0,
+                evaluations: 0,
+                child: vec![0.0; dimension],
+                anchor: None,
+                search_generations: 0,
+                evaluator,
+                settings,
+            },
+            strategy,
+        };
+        solver.initialise();
+        solver
+    }
+
+    /// The initial population, drawn uniformly (sec. 3) over a range derived from the
+    /// load: forces up to `F / min(mu, 1)`, `F` the load's force scale, which is what a
+    /// finger needs to hold the whole load by friction alone.
+    fn initialise(&mut self) {
+        let core = &mut self.core;
+        let smallest_mu = core
+            .problem
+            .contacts()
+            .iter()
+            .flat_map(|contact| contact.friction().mu())
+            .fold(1.0, f64::min);
+        let range = 1.0 / smallest_mu;
+        for index in 0..core.settings.population {
+            let rng = &mut core.rng;
+            let strategy = &self.strategy;
+            core.population.push_with(|string| {
+                for (coordinate, value) in string.iter_mut().enumerate() {
+                    let unit: f64 = rng.random();
+                    *value = strategy.initial_value(index, coordinate, unit, range);
+                }
+            });
+            self.strategy.evaluate(core, index);
+        }
+        core.population.sort();
+        self.strategy.initialised(core);
+    }
+
+    /// Runs one generation; [`Solver::record`] then says what it did.
+    pub fn step(&mut self) {
+        self.strategy.step(&mut self.core);
+    }
+
+    /// Whether the run has converged: sec. 5's criterion, or the strategy's own.
+    pub fn converged(&self) -> bool {
+        self.core.history.converged() || self.strategy.collapsed(&self.core)
+    }
+
+    /// A new load between generations (the paper's sec. 5: balance the new load at once,
+    /// then keep evolving towards its minimum). The strings are kept and mean the same
+    /// internal forces (or normal forces) as before; all are re-evaluated under the new
+    /// load, which counts as evaluations. The convergence history, the fitness history of
+    /// eq. 11 and the best feasible string are reset.
+    pub fn set_load(&mut self, load: Load) {
+        let core = &mut self.core;
+        core.problem = core.problem.with_load(load);
+        let shift = core.evaluator.set_load(&load);
+        self.strategy.load_changing(core, &load);
+        core.feasible.seen = false;
+        // The anchor stays if it is still strictly feasible under the new load;
+        // otherwise the search for one starts again from the kept population.
+        core.anchor = core
+            .anchor
+            .take()
+            .and_then(|anchor| core.evaluator.anchor(&anchor.string));
+        core.search_generations = 0;
+        self.strategy.anchor_kept(core);
+        for index in 0..core.population.len() {
+            self.strategy.evaluate(core, index);
+        }
+        core.population.sort();
+        self.strategy.load_changed(core, shift);
+        core.history.clear();
+    }
+
+    /// The generation's record. Once a feasible string has been seen under the current
+    /// load, `best_norm`, `best_normal_norm` and `violation` describe the best feasible
+    /// string so far (the answer as it stands, whose objective norm never rises);
+    /// before that, the strategy's best string.
+    pub fn record(&self, elapsed_ms: f64) -> GenerationRecord {
+        let core = &self.core;
+        let best = core.population.score(0);
+        let force = core.evaluator.units.force;
+        let (norm, normal_norm, violation) = if core.feasible.seen {
+            let feasible = &core.feasible.score;
+            (feasible.norm, feasible.normal_norm, feasible.violation)
+        } else {
+            self.strategy
+                .best_unfeasible()
+                .unwrap_or((best.norm, best.normal_norm, best.violation))
+        };
+        GenerationRecord {
+            generation: core.generation,
+            evaluations: core.evaluations,
+            population: core.population.len(),
+            best_energy: best.energy,
+            best_norm: norm * force,
+            best_normal_norm: normal_norm * force,
+            violation,
+            elapsed_ms,
+        }
+    }
+
+    pub fn problem(&self) -> &Problem {
+        &self.core.problem
+    }
+
+    pub fn objective(&self) -> Objective {
+        self.core.objective
+    }
+
+    /// The settings the run uses (the null-space population sized for its strings).
+    pub fn settings(&self) -> &EpSettings {
+        &self.core.settings
+    }
+
+    /// Generations run so far, over all loads.
+    pub fn generation(&self) -> u64 {
+        self.core.generation
+    }
+
+    /// Candidate evaluations so far, over all loads.
+    pub fn evaluations(&self) -> u64 {
+        self.core.evaluations
+    }
+
+    /// The best string that passed the strict feasibility test under the current load,
+    /// with its evidence, if one has been seen.
+    pub fn best_feasible(&self) -> Option<Evidence> {
+        let core = &self.core;
+        core.feasible
+            .seen
+            .then(|| Evidence::of(&core.problem, &core.world_forces(&core.feasible.string)))
+    }
+
+    /// The objective norm (in the client's force units) of the best feasible string
+    /// under the current load, if one has been seen: cheap enough to call every
+    /// generation, e.g. to measure the time to a given gap.
+    pub fn best_feasible_norm(&self) -> Option<f64> {
+        let core = &self.core;
+        core.feasible
+            .seen
+            .then_some(core.feasible.score.objective * core.evaluator.units.force)
+    }
+}
+
+impl Feasible {
+    /// Keeps `string` (of the feasible encoding) with its `score` if it is feasible and
+    /// the best feasible one yet; says whether it did.
+    pub fn offer(&mut self, string: &[f64], score: Score) -> bool {
+        if score.feasible && (!self.seen || score.objective < self.score.objective) {
+            self.string.copy_from_slice(string);
+            self.score = score;
+            self.seen = true;
+            return true;
+        }
+        false
+    }
+}
+
+impl Core {
+    /// Re-evaluates every string (through `evaluate`) and sorts the population.
+    pub fn reevaluate(&mut self, mut evaluate: impl FnMut(&mut Core, usize)) {
+        for index in 0..self.population.len() {
+            evaluate(self, index);
+        }
+        self.population.sort();
+    }
+
+    /// World forces, in the client's units, of a feasible-encoding string.
+    pub fn world_forces(&self, string: &[f64]) -> Vec<Vector3<f64>> {
+        let mut local = vec![0.0; 3 * self.evaluator.contacts()];
+        self.evaluator.forces_into(string, &mut local);
+        self.world_forces_of_local(&local)
+    }
+
+    /// World forces, in the client's units, of 3n local forces (scaled).
+    pub fn world_forces_of_local(&self, local: &[f64]) -> Vec<Vector3<f64>> {
+        let force = self.evaluator.units.force;
+        self.problem
+            .contacts()
+            .iter()
+            .zip(local.chunks_exact(3))
+            .map(|(contact, r)| contact.world_force([r[0], r[1], r[2]]) * force)
+            .collect()
+    }
+}

@@ -1,0 +1,365 @@
+//! The dual strategy (`"encoding": "dual"`, the default for the objective `total`): a
+//! string is the 6 + K Lagrange multipliers of equilibrium and the torque limits (see
+//! [`crate::ep::dual`]); each offspring is drawn from a (mu/mu_w, lambda)-CMA-ES and joins
+//! the expanding population, which is kept as the paper's archive (grown every generation,
+//! halved at its ceiling). Every generation the forces of the best string and of the CMA
+//! mean are corrected onto equilibrium and repaired into the cones ([`Dual::check`]):
+//! that is where its feasible answers come from.
+
+use crate::ep::affine::{Evaluator, Score};
+use crate::ep::cma::Cma;
+use crate::ep::dual::DualEvaluator;
+use crate::ep::settings::EpSettings;
+use crate::ep::solver::Core;
+use crate::method::Objective;
+use crate::model::{Load, Problem};
+
+/// The dual encoding first shrinks every cone and torque box by this much (scaled) so
+/// that its corrected forces land strictly inside: the anchor...
+const DUAL_MARGIN: f64 = 1e-3;
+/// ...and, when the CMA-ES converges (step size below `DUAL_STALL` of the mean's size)
+/// or runs away (mean beyond `DUAL_RUNAWAY` initial step sizes: the shrunk problem may
+/// have no solution on a thin grasp) or `DUAL_ANCHOR_SEARCH` generations pass without an
+/// anchor, shrinks the margin by this factor and restarts, down to this floor, below which
+/// it gives up the anchor and keeps the true problem.
+const DUAL_MARGIN_FACTOR: f64 = 0.1;
+const DUAL_MARGIN_FLOOR: f64 = 1e-9;
+const DUAL_STALL: f64 = 1e-10;
+const DUAL_RUNAWAY: f64 = 1e4;
+const DUAL_ANCHOR_SEARCH: u64 = 2000;
+/// The CMA step size (relative to the mean's size) below which the dual run has
+/// converged: the energy cannot resolve smaller steps.
+const DUAL_SIGMA_TOLERANCE: f64 = 1e-13;
+const DUAL_STALL_GENERATIONS: u64 = 100;
+const DUAL_ROUND_OFF: f64 = 1e-14;
+
+/// The dual strategy's state: its evaluator, the CMA-ES that moves its strings, and
+/// what the last generation's best string means in forces.
+#[derive(Debug, Clone)]
+pub struct Dual {
+    evaluator: DualEvaluator,
+    objective: Objective,
+    cma: Cma,
+    /// The initial CMA step size, for restarts.
+    initial_sigma: f64,
+    /// Scratch: a null-space string (the correction of a dual string's forces).
+    corrected: Vec<f64>,
+    /// `||r||`, `||r_n||` and the residual of the best string's (uncorrected) forces.
+    best_norm: f64,
+    best_normal_norm: f64,
+    best_violation: f64,
+    /// The best energy so far, and the generation that last improved it by more than
+    /// round-off.
+    best_energy: f64,
+    last_improvement: u64,
+    /// The margin that gave the latest anchor: where a new load's search starts.
+    anchor_margin: f64,
+}
+
+impl Dual {
+    /// The dual of the grasp that `evaluator` (a null-space evaluator) encodes, its
+    /// CMA-ES started from the least-norm multipliers.
+    pub(crate) fn new(
+        problem: &Problem,
+        objective: Objective,
+        settings: &EpSettings,
+        evaluator: &Evaluator,
+    ) -> Dual {
+        let mut dual = DualEvaluator::new(
+            evaluator,
+            evaluator.scaled_wrench(problem.load()),
+            objective,
+        );
+        dual.set_margin(DUAL_MARGIN);
+        let start = dual.least_norm_multipliers();
+        let size = start.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let sigma = settings.mutation_scale * size.max(1.0);
+        Dual {
+            cma: Cma::new(dual.dimension(), settings.population, &start, sigma),
+            initial_sigma: sigma,
+            corrected: vec![0.0; evaluator.dimension()],
+            evaluator: dual,
+            objective,
+            best_norm: 0.0,
+            best_normal_norm: 0.0,
+            best_violation: 0.0,
+            best_energy: f64::INFINITY,
+            last_improvement: 0,
+            anchor_margin: DUAL_MARGIN,
+        }
+    }
+
+    /// The string length `6 + K`.
+    pub(crate) fn dimension(&self) -> usize {
+        self.evaluator.dimension()
+    }
+
+    /// Multipliers around the least-norm balancing forces' (the CMA mean); the first
+    /// string is those multipliers themselves.
+    pub(crate) fn initial_value(&self, index: usize, coordinate: usize, unit: f64) -> f64 {
+        let mean = self.cma.mean[coordinate];
+        if index == 0 {
+            mean
+        } else {
+            mean + self.initial_sigma * (2.0 * unit - 1.0)
+        }
+    }
+
+    pub(crate) fn initialised(&mut self, core: &mut Core) {
+        // The least-norm balancing forces (null-space string zero) are the first
+        // feasible candidate: they hold a zero load by no force, and when strictly
+        // inside every cone and limit they are an anchor from the start.
+        let zero = vec![0.0; core.evaluator.dimension()];
+        let score = core.evaluator.evaluate(&zero);
+        core.evaluations += 1;
+        if score.feasible {
+            core.feasible.string.copy_from_slice(&zero);
+            core.feasible.score = score;
+            core.feasible.seen = true;
+            if score.margin < 0.0 {
+                core.anchor = core.evaluator.anchor(&zero);
+            }
+        }
+        self.check(core);
+    }
+
+    /// A dual string's energy is -d(y); its forces are in the cones but not balanced, so
+    /// it is never feasible itself (see [`Dual::check`]).
+    pub(crate) fn evaluate(&mut self, core: &mut Core, index: usize) {
+        let (string, slot) = core.population.string_and_score_mut(index);
+        let energy = self.evaluator.evaluate(string);
+        let (norm, normal_norm) = force_norms(self.evaluator.forces());
+        *slot = Score {
+            energy,
+            objective: match self.objective {
+                Objective::Total => norm,
+                Objective::Normal => normal_norm,
+            },
+            norm,
+            normal_norm,
+            violation: f64::INFINITY,
+            margin: f64::INFINITY,
+            unbalanced: f64::INFINITY,
+            feasible: false,
+        };
+        core.evaluations += 1;
+    }
+
+    fn reevaluate(&mut self, core: &mut Core) {
+        core.reevaluate(|core, index| self.evaluate(core, index));
+    }
+
+    /// One generation: `population` offspring of the CMA-ES mean join the expanding
+    /// population (halved at its ceiling, as in sec. 3), the CMA-ES learns from their
+    /// ranks, and the best string and the mean are checked for a feasible answer.
+    pub(crate) fn step(&mut self, core: &mut Core) {
+        core.generation += 1;
+        for offspring in 0..core.settings.population {
+            if core.population.is_full() {
+                core.population.sort();
+                core.population.truncate(core.population.len() / 2);
+            }
+            self.cma.sample(&mut core.rng, &mut core.child);
+            let child = &core.child;
+            let index = core
+                .population
+                .push_with(|string| string.copy_from_slice(child));
+            self.evaluate(core, index);
+            let energy = core.population.score(index).energy;
+            self.cma
+                .record(offspring, core.population.string(index), energy);
+        }
+        self.cma.update();
+        core.population.sort();
+        let energy = core.population.score(0).energy;
+        if energy < self.best_energy - DUAL_ROUND_OFF * energy.abs() {
+            self.best_energy = energy;
+            self.last_improvement = core.generation;
+        }
+        self.check(core);
+        if self.evaluator.margin() > 0.0 {
+            core.search_generations += 1;
+            let size = self.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
+            // Running away: the shrunk problem has no solution and its dual is
+            // unbounded. Stuck: converged on the shrunk problem without a corrected
+            // string deep enough inside.
+            let runaway = size > DUAL_RUNAWAY * self.initial_sigma;
+            let stuck = self.cma.sigma <= DUAL_STALL * size.max(1.0)
+                || core.generation - self.last_improvement >= DUAL_STALL_GENERATIONS
+                || core.search_generations >= DUAL_ANCHOR_SEARCH;
+            if runaway && core.anchor.is_none() {
+                self.shrink_margin(core);
+            } else if stuck || runaway {
+                // Shrink less (no anchor yet) or go to the true problem (this stage's
+                // residual no longer falls below its margin), from where the ES stands:
+                // the optimum moves by about the margin.
+                let margin = self.evaluator.margin() * DUAL_MARGIN_FACTOR;
+                let next = if core.anchor.is_some() || margin < DUAL_MARGIN_FLOOR {
+                    0.0
+                } else {
+                    margin
+                };
+                self.evaluator.set_margin(next);
+                self.margin_changed(core);
+            }
+        }
+    }
+
+    /// Corrects the forces of the best dual string and of the CMA mean onto the balanced
+    /// set (`r - G^+ (G r - w)`, a null-space string), pulls them inside along the ray
+    /// from the anchor if there is one, and keeps the better feasible one. Without an
+    /// anchor, a corrected string strictly inside every cone and limit (the margin's
+    /// doing) becomes the anchor, and the margin is dropped: from then on the ES
+    /// minimises the true problem's dual.
+    fn check(&mut self, core: &mut Core) {
+        let mut changed = false;
+        for candidate in 0..2 {
+            let string = if candidate == 0 {
+                core.population.string(0)
+            } else {
+                &self.cma.mean[..]
+            };
+            self.evaluator.evaluate(string);
+            if candidate == 0 {
+                let (norm, normal_norm) = force_norms(self.evaluator.forces());
+                self.best_norm = norm;
+                self.best_normal_norm = normal_norm;
+                self.best_violation = self.evaluator.residual();
+            }
+            core.evaluator
+                .null_coordinates(self.evaluator.forces(), &mut self.corrected);
+            let score = match &core.anchor {
+                Some(anchor) => core.evaluator.pull_inside(anchor, &mut self.corrected),
+                None => core.evaluator.evaluate(&self.corrected),
+            };
+            core.evaluations += 1;
+            if core.feasible.offer(&self.corrected, score) && self.evaluator.margin() == 0.0 {
+                // Sec. 5's criterion on the minimal forces found: feasible norms.
+                core.history.push(score.objective);
+            }
+            // Margin continuation: a corrected string at least half the margin inside
+            // every cone and limit is the new anchor, and the margin shrinks tenfold. The
+            // shrunk problems' optima approach the true one (their gap is of the order of
+            // the margin), and each anchor is deep enough inside for the next stage's
+            // pull-ins, whose loss is of the order of (residual / anchor margin) times
+            // the anchor's own gap.
+            let margin = self.evaluator.margin();
+            if margin > 0.0
+                && score.feasible
+                && score.margin < -0.5 * margin
+                && let Some(anchor) = core.evaluator.anchor(&self.corrected)
+            {
+                if core.anchor.is_none() {
+                    self.anchor_margin = margin;
+                }
+                core.anchor = Some(anchor);
+                let next = margin * DUAL_MARGIN_FACTOR;
+                self.evaluator
+                    .set_margin(if next < DUAL_MARGIN_FLOOR { 0.0 } else { next });
+                changed = true;
+            }
+        }
+        if changed {
+            self.margin_changed(core);
+        }
+    }
+
+    /// The energies under the previous margin are not comparable with the new one's:
+    /// re-evaluate the population and restart the stall and convergence counts.
+    fn margin_changed(&mut self, core: &mut Core) {
+        self.best_energy = f64::INFINITY;
+        self.last_improvement = core.generation;
+        core.search_generations = 0;
+        core.history.clear();
+        self.reevaluate(core);
+    }
+
+    /// No anchor in `DUAL_ANCHOR_SEARCH` generations: the shrunk problem may have no
+    /// solution (its dual is then unbounded and the ES runs away). Shrink less, and
+    /// restart the CMA-ES from the least-norm multipliers.
+    fn shrink_margin(&mut self, core: &mut Core) {
+        let margin = self.evaluator.margin() * DUAL_MARGIN_FACTOR;
+        self.evaluator.set_margin(if margin < DUAL_MARGIN_FLOOR {
+            0.0
+        } else {
+            margin
+        });
+        let start = if margin < DUAL_MARGIN_FLOOR {
+            // The true problem: its dual is bounded, so any mean is a fine start.
+            self.cma.mean.clone()
+        } else {
+            self.evaluator.least_norm_multipliers()
+        };
+        self.cma.restart(&start, self.initial_sigma);
+        self.best_energy = f64::INFINITY;
+        self.last_improvement = core.generation;
+        core.search_generations = 0;
+        self.reevaluate(core);
+    }
+
+    /// The dual run has converged when its step size has collapsed or when its best
+    /// energy has not improved beyond round-off for `DUAL_STALL_GENERATIONS`: at the
+    /// optimum the energy is flat to round-off and the mean wanders.
+    pub(crate) fn collapsed(&self, core: &Core) -> bool {
+        let size = self.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
+        core.anchor.is_some()
+            && self.evaluator.margin() == 0.0
+            && (self.cma.sigma <= DUAL_SIGMA_TOLERANCE * size.max(1.0)
+                || core.generation - self.last_improvement >= DUAL_STALL_GENERATIONS)
+    }
+
+    /// `||r||`, `||r_n||` and the residual of the best string's own forces: in the
+    /// cones, not quite balanced (their unbalanced wrench is the dual's gradient).
+    pub(crate) fn best_forces(&self) -> (f64, f64, f64) {
+        (self.best_norm, self.best_normal_norm, self.best_violation)
+    }
+
+    /// A new load: the dual's wrench follows it, and its stall count restarts.
+    pub(crate) fn load_changing(&mut self, core: &mut Core, load: &Load) {
+        self.evaluator
+            .set_wrench(core.evaluator.scaled_wrench(load));
+        self.last_improvement = core.generation;
+        self.best_energy = f64::INFINITY;
+    }
+
+    /// Without a strictly feasible anchor for the new load, shrink again, by the margin
+    /// that worked last (the grasp's thickness has not changed much).
+    pub(crate) fn anchor_kept(&mut self, core: &mut Core) {
+        if core.anchor.is_none() {
+            self.evaluator.set_margin(self.anchor_margin);
+        }
+    }
+
+    pub(crate) fn load_changed(&mut self, core: &mut Core, shift: f64) {
+        // The curvature of the dual barely changes with the load; its optimum moves.
+        let best = core.population.string(0).to_vec();
+        self.cma.recentre(&best, shift);
+        self.check(core);
+    }
+
+    /// The corrected forces (null-space strings) of the best `count` dual strings: what
+    /// the final repair moves the answer towards.
+    pub(crate) fn corrected_strings(&self, core: &Core, count: usize) -> Vec<Vec<f64>> {
+        let mut dual_evaluator = self.evaluator.clone();
+        let dimension = core.evaluator.dimension();
+        (0..core.population.len().min(count))
+            .map(|index| {
+                dual_evaluator.evaluate(core.population.string(index));
+                let mut string = vec![0.0; dimension];
+                core.evaluator
+                    .null_coordinates(dual_evaluator.forces(), &mut string);
+                string
+            })
+            .collect()
+    }
+}
+
+/// `||r||` and `||r_n||` of 3n local forces.
+fn force_norms(forces: &[f64]) -> (f64, f64) {
+    let (mut total, mut normal) = (0.0, 0.0);
+    for force in forces.chunks_exact(3) {
+        normal += force[0] * force[0];
+        total += force[0] * force[0] + force[1] * force[1] + force[2] * force[2];
+    }
+    (total.sqrt(), normal.sqrt())
+}

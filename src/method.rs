@@ -1,0 +1,52 @@
+//! What a request asks of a solver: the method, the objective it minimises and the
+//! exact solver's friction model. Plain enums that every solver module and the answer
+//! share, so that none of them depends on the request module for them.
+
+use serde::{Deserialize, Serialize};
+
+/// Which solver to run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(
+    feature = "server",
+    derive(clap::ValueEnum),
+    value(rename_all = "snake_case")
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The certified second-order cone solve (Clarabel).
+    #[default]
+    Exact,
+    /// The paper's Evolutionary Programming solver.
+    Ep,
+}
+
+/// What "as small as possible" means.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(
+    feature = "server",
+    derive(clap::ValueEnum),
+    value(rename_all = "snake_case")
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Objective {
+    /// Minimise `1/2 r^T r` over all force components (the paper's eq. 7).
+    #[default]
+    Total,
+    /// Minimise the sum of squared normal forces (the norm the paper's tables report).
+    Normal,
+}
+
+/// How the exact solver models friction.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionModel {
+    /// The exact (possibly orthotropic) Coulomb cone, eq. 4.
+    #[default]
+    Cone,
+    /// An inscribed pyramid with this many sides: the linearised friction of the paper's
+    /// LCP baseline. Its answers are feasible for the true cone.
+    Pyramid(u32),
+}
+
+/// The smallest and largest number of pyramid sides accepted.
+pub const PYRAMID_SIDES: std::ops::RangeInclusive<u32> = 3..=64;
