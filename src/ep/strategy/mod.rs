@@ -40,7 +40,7 @@ pub enum Breeding {
     /// `self_adaptive`: every offspring is drawn from the CMA-ES, which learns from the
     /// ranks of each generation's offspring; the expanding population is the archive of
     /// the best strings.
-    Cma(Cma),
+    Cma(Box<Cma>),
 }
 
 impl Strategy {
@@ -57,12 +57,12 @@ impl Strategy {
             )),
             StepSize::SelfAdaptive => {
                 let dimension = evaluator.dimension();
-                Breeding::Cma(Cma::new(
+                Breeding::Cma(Box::new(Cma::new(
                     dimension,
                     settings.population,
                     &vec![0.0; dimension],
                     settings.mutation_scale,
-                ))
+                )))
             }
         };
         match settings.encoding {
