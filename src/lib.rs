@@ -1,10 +1,17 @@
 //! grasp-force: the contact forces a multi-fingered gripper must apply to hold an object.
 //!
-//! The library is the whole solver core, with no HTTP or async in it: [`model`] parses
-//! and validates problems, [`grasp`] builds the grasp matrix, [`check`] computes the
-//! residuals every answer carries, [`exact`] certifies the optimum with a second-order
-//! cone solve, and [`ep`] is the paper's Evolutionary Programming solver. [`solve`] runs
-//! whichever method a request asks for.
+//! # Layout
+//!
+//! The solver core has no HTTP or async in it: [`model`] parses and validates problems,
+//! [`grasp`] builds the grasp matrix, [`check`] computes the residuals every answer
+//! carries, [`exact`] certifies the optimum with a second-order cone solve, and [`ep`] is
+//! the paper's Evolutionary Programming solver. [`request`] holds a request's validated
+//! settings, [`solution`] the answer, and [`solve`] runs whichever method a request asks
+//! for; [`scenario`] draws seeded random grasps for tests and benchmarks.
+//!
+//! `server` is the HTTP service (`grasp-force serve`): axum on tokio, behind the cargo
+//! feature `server`, on by default. Without it (`--no-default-features`) the library
+//! builds with none of tokio, axum or hyper.
 
 pub mod check;
 pub mod ep;
@@ -25,4 +32,6 @@ pub use model::{Load, Problem};
 pub use request::{Request, SolverConfig};
 pub use solution::{Solution, Status};
 pub use solve::solve;
+
+#[cfg(feature = "server")]
 pub mod server;

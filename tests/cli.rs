@@ -1,5 +1,7 @@
 //! The command line as a user runs it: `grasp-force solve FILE` prints the Solution JSON;
 //! bad input goes to stderr with exit code 2.
+// The binary is built with the `server` feature only, and so are these tests.
+#![cfg(feature = "server")]
 
 use std::io::Write;
 use std::process::{Command, Stdio};

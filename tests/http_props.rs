@@ -8,6 +8,8 @@
 //! limits (`Limits::cap_solver`) and solved in-process. A body that is not JSON must get
 //! 400; one the library refuses, 422 naming the same field; one it accepts, 200 with the
 //! very Solution it computes. Nothing may get a 5xx.
+// These tests need the service, built with the `server` feature only.
+#![cfg(feature = "server")]
 
 mod server_support;
 

@@ -2,6 +2,8 @@
 //!
 //! No test asserts a timing or a specific EP trajectory: streams are checked for their
 //! structure (order, ids, monotone best norm) and answers against the exact solver.
+// These tests need the service, built with the `server` feature only.
+#![cfg(feature = "server")]
 
 mod server_support;
 

@@ -2,6 +2,8 @@
 //! greedy client would behave: the connection limit, the header read timeout (which
 //! also closes idle keep-alive connections), and the body read timeout. Long responses
 //! (a slow solve, an event stream) must not be cut by the header timeout.
+// These tests need the service, built with the `server` feature only.
+#![cfg(feature = "server")]
 
 mod server_support;
 

@@ -1,6 +1,8 @@
 //! The contract, `api/openapi.yaml`, checked against the server: the spec's endpoints are
 //! exactly the router's, and real responses (bodies, errors, each event's data) validate
 //! against the schemas the spec declares for them.
+// These tests need the service, built with the `server` feature only.
+#![cfg(feature = "server")]
 
 mod server_support;
 
