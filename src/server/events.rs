@@ -1,33 +1,35 @@
-//! A job's event stream: the events a job publishes, and the `text/event-stream` each
-//! watcher reads.
+//! A job's event stream: how its events read as server-sent events, and the
+//! `text/event-stream` each watcher reads.
 //!
-//! A job publishes into a tokio broadcast channel, serialising each event once; every
-//! watcher has its own receiver. A watcher that falls further behind than the channel
-//! holds skips events and is told how many (`lagged`), so a slow client never slows the
-//! solver or the other watchers. Streams end after `done`, or with a `shutdown` event
-//! when the server stops.
+//! A job publishes plain events into a tokio broadcast channel; every watcher has its
+//! own receiver and turns each event into its `event:`, `id:` and JSON `data:` lines
+//! here, the one place that knows the wire format. A watcher that falls further behind
+//! than the channel holds skips events and is told how many (`lagged`), so a slow client
+//! never slows the solver or the other watchers. Streams end after `done`, or with a
+//! `shutdown` event when the server stops.
 
 use std::collections::VecDeque;
 use std::convert::Infallible;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use axum::response::sse::Event;
 use futures::Stream;
 use serde::Serialize;
 use tokio::sync::broadcast::{self, error::RecvError};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tokio_util::sync::CancellationToken;
 
 use crate::ep::GenerationRecord;
 use crate::model::LoadInput;
 use crate::solution::Solution;
 
-use super::jobs::{Job, JobState};
-use super::metrics::Metrics;
+use super::job::{Job, JobEvent, Published, WatchPermit};
+use super::job_state::JobState;
+use super::metrics::{GaugeGuard, Metrics};
 
 /// What an event says; its SSE `event:` name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EventKind {
+enum EventKind {
     Snapshot,
     Progress,
     Load,
@@ -38,7 +40,7 @@ pub enum EventKind {
 }
 
 impl EventKind {
-    pub fn name(self) -> &'static str {
+    fn name(self) -> &'static str {
         match self {
             EventKind::Snapshot => "snapshot",
             EventKind::Progress => "progress",
@@ -51,69 +53,37 @@ impl EventKind {
     }
 }
 
-/// One published event. `id` is the job's event sequence number: every published event
-/// takes the next one, so a watcher can tell how many it skipped.
-#[derive(Debug, Clone)]
-pub struct JobEvent {
-    pub id: u64,
-    pub kind: EventKind,
-    /// The generation of a `progress` event, for `?every=N` thinning.
-    pub generation: Option<u64>,
-    /// The JSON `data:` line, serialised once for all watchers.
-    pub data: Arc<str>,
-}
-
-impl JobEvent {
-    pub fn new(id: u64, kind: EventKind, generation: Option<u64>, data: &impl Serialize) -> Self {
-        // These payloads are plain structs of numbers and strings: serialising cannot fail.
-        let data = serde_json::to_string(data).unwrap_or_else(|_| "null".to_owned());
-        JobEvent {
-            id,
-            kind,
-            generation,
-            data: data.into(),
-        }
-    }
-
-    fn to_sse(&self) -> Event {
-        Event::default()
-            .id(self.id.to_string())
-            .event(self.kind.name())
-            .data(&*self.data)
-    }
-}
-
 /// `progress`: the EP's record of one generation and the load it ran under.
 #[derive(Debug, Serialize)]
-pub struct ProgressData<'a> {
+struct ProgressData<'a> {
     #[serde(flatten)]
-    pub record: &'a GenerationRecord,
-    pub load_version: u64,
+    record: &'a GenerationRecord,
+    load_version: u64,
 }
 
 /// `load`: the EP took a new load; the generations after this one run under it.
 #[derive(Debug, Serialize)]
-pub struct LoadData<'a> {
-    pub load_version: u64,
+struct LoadData<'a> {
+    load_version: u64,
     /// The last generation run under the previous load.
-    pub generation: u64,
-    pub load: &'a LoadInput,
+    generation: u64,
+    load: &'a LoadInput,
 }
 
 /// `converged`: the stop criterion was met for this load version.
 #[derive(Debug, Serialize)]
-pub struct ConvergedData<'a> {
-    pub load_version: u64,
-    pub generation: u64,
-    pub solution: &'a Solution,
+struct ConvergedData<'a> {
+    load_version: u64,
+    generation: u64,
+    solution: &'a Solution,
 }
 
 /// `done`: the job has finished; the stream ends after it.
 #[derive(Debug, Serialize)]
-pub struct DoneData<'a> {
-    pub state: JobState,
-    pub solution: Option<&'a Solution>,
-    pub error: Option<&'a str>,
+struct DoneData<'a> {
+    state: JobState,
+    solution: Option<&'a Solution>,
+    error: Option<&'a str>,
 }
 
 #[derive(Debug, Serialize)]
@@ -126,53 +96,104 @@ struct ShutdownData {
     detail: &'static str,
 }
 
-/// Counts a watcher in its job's and the server's open streams while it lives.
-pub struct StreamGuard {
-    job: Arc<Job>,
-    metrics: Arc<Metrics>,
+/// One SSE event with its JSON `data:` line.
+fn sse(id: u64, kind: EventKind, data: &impl Serialize) -> Event {
+    // These payloads are plain structs of numbers and strings: serialising cannot fail.
+    let data = serde_json::to_string(data).unwrap_or_else(|_| "null".to_owned());
+    Event::default()
+        .id(id.to_string())
+        .event(kind.name())
+        .data(data)
 }
 
-impl StreamGuard {
-    /// Takes a place for one more watcher, if the job and the server have one.
-    pub fn acquire(
-        job: Arc<Job>,
-        metrics: Arc<Metrics>,
-        per_job: usize,
-        total: usize,
-    ) -> Option<StreamGuard> {
-        if !take_place(metrics.open_streams_counter(), total) {
-            return None;
+/// A job's event as the stream sends it.
+fn to_sse(published: &Published) -> Event {
+    let id = published.id;
+    match &*published.event {
+        JobEvent::Progress {
+            record,
+            load_version,
+        } => {
+            let data = ProgressData {
+                record,
+                load_version: *load_version,
+            };
+            sse(id, EventKind::Progress, &data)
         }
-        if !take_place(job.watchers(), per_job) {
-            metrics
-                .open_streams_counter()
-                .fetch_sub(1, Ordering::SeqCst);
-            return None;
+        JobEvent::Load {
+            load_version,
+            generation,
+            load,
+        } => {
+            let data = LoadData {
+                load_version: *load_version,
+                generation: *generation,
+                load,
+            };
+            sse(id, EventKind::Load, &data)
         }
-        Some(StreamGuard { job, metrics })
+        JobEvent::Converged {
+            load_version,
+            generation,
+            solution,
+        } => {
+            let data = ConvergedData {
+                load_version: *load_version,
+                generation: *generation,
+                solution,
+            };
+            sse(id, EventKind::Converged, &data)
+        }
+        JobEvent::Done {
+            state,
+            solution,
+            error,
+        } => {
+            let data = DoneData {
+                state: *state,
+                solution: solution.as_ref(),
+                error: error.as_deref(),
+            };
+            sse(id, EventKind::Done, &data)
+        }
     }
 }
 
-fn take_place(counter: &AtomicUsize, limit: usize) -> bool {
-    counter
-        .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |open| {
-            (open < limit).then_some(open + 1)
-        })
-        .is_ok()
+/// The server's bound on event streams open at once.
+pub struct Streams {
+    open: Arc<Semaphore>,
 }
 
-impl Drop for StreamGuard {
-    fn drop(&mut self) {
-        self.job.watchers().fetch_sub(1, Ordering::SeqCst);
-        self.metrics
-            .open_streams_counter()
-            .fetch_sub(1, Ordering::SeqCst);
+/// A watcher's places, in its job's watchers and the server's streams, and its count in
+/// the open-streams gauge; all given back when the stream ends.
+pub struct StreamPlace {
+    _job: WatchPermit,
+    _server: OwnedSemaphorePermit,
+    _gauge: GaugeGuard,
+}
+
+impl Streams {
+    pub fn new(max_streams: usize) -> Streams {
+        Streams {
+            open: Arc::new(Semaphore::new(max_streams.min(Semaphore::MAX_PERMITS))),
+        }
+    }
+
+    /// Takes a place for one more watcher of `job`, if the server and the job have one.
+    pub fn open(&self, job: &Job, metrics: &Metrics) -> Option<StreamPlace> {
+        let server = self.open.clone().try_acquire_owned().ok()?;
+        let job = job.try_watch()?;
+        Some(StreamPlace {
+            _job: job,
+            _server: server,
+            _gauge: metrics.stream_opened(),
+        })
     }
 }
 
 /// A watcher's state between two polls of its stream.
 struct Watcher {
-    receiver: broadcast::Receiver<JobEvent>,
+    receiver: broadcast::Receiver<Published>,
     /// Events ready to send, in order.
     ready: VecDeque<Event>,
     /// The id of the last event received (sent or thinned out).
@@ -181,32 +202,37 @@ struct Watcher {
     ended: bool,
     shutdown: CancellationToken,
     metrics: Arc<Metrics>,
-    _guard: StreamGuard,
+    _place: StreamPlace,
 }
 
 /// The SSE stream of one watcher: `snapshot` first, then the job's events (progress
 /// thinned to every `every`-th generation) until `done`, or `shutdown` when the server
 /// stops. A watcher of a finished job gets the snapshot and the `done` event.
 pub fn watch(
-    job: Arc<Job>,
+    job: &Job,
     every: u64,
-    guard: StreamGuard,
+    place: StreamPlace,
     shutdown: CancellationToken,
     metrics: Arc<Metrics>,
 ) -> impl Stream<Item = Result<Event, Infallible>> + Send + 'static {
-    let (snapshot, receiver, done) = job.subscribe();
-    let mut ready = VecDeque::from([snapshot.to_sse()]);
-    let ended = done.is_some();
-    ready.extend(done.map(|done| done.to_sse()));
+    let subscription = job.subscribe();
+    let snapshot = sse(
+        subscription.snapshot_id,
+        EventKind::Snapshot,
+        &subscription.snapshot,
+    );
+    let mut ready = VecDeque::from([snapshot]);
+    let ended = subscription.done.is_some();
+    ready.extend(subscription.done.as_ref().map(to_sse));
     let watcher = Watcher {
-        receiver,
+        receiver: subscription.events,
         ready,
-        last_id: snapshot.id,
+        last_id: subscription.snapshot_id,
         every: every.max(1),
         ended,
         shutdown,
         metrics,
-        _guard: guard,
+        _place: place,
     };
     futures::stream::unfold(watcher, |mut watcher| async move {
         let event = watcher.next().await?;
@@ -229,22 +255,21 @@ impl Watcher {
                 () = self.shutdown.cancelled() => {
                     self.ended = true;
                     let data = ShutdownData { detail: "the server is shutting down" };
-                    let event = JobEvent::new(self.last_id, EventKind::Shutdown, None, &data);
-                    self.ready.push_back(event.to_sse());
+                    self.ready.push_back(sse(self.last_id, EventKind::Shutdown, &data));
                     continue;
                 }
                 received = self.receiver.recv() => received,
             };
             match received {
-                Ok(event) => self.accept(event),
+                Ok(event) => self.accept(&event),
                 Err(RecvError::Lagged(skipped)) => {
                     // The skipped events are the `skipped` ids after the last one received;
                     // the lagged event takes the id of the last of them.
                     self.last_id += skipped;
                     self.metrics.events_skipped(skipped);
                     let data = LaggedData { skipped };
-                    let event = JobEvent::new(self.last_id, EventKind::Lagged, None, &data);
-                    self.ready.push_back(event.to_sse());
+                    self.ready
+                        .push_back(sse(self.last_id, EventKind::Lagged, &data));
                 }
                 // The job was dropped without a `done` (it cannot be, but end cleanly).
                 Err(RecvError::Closed) => self.ended = true,
@@ -252,17 +277,16 @@ impl Watcher {
         }
     }
 
-    fn accept(&mut self, event: JobEvent) {
+    fn accept(&mut self, event: &Published) {
         self.last_id = event.id;
-        if event.kind == EventKind::Done {
+        if event.is_done() {
             self.ended = true;
         }
-        let thinned = event.kind == EventKind::Progress
-            && event
-                .generation
-                .is_some_and(|generation| generation % self.every != 0);
+        let thinned = event
+            .progress_generation()
+            .is_some_and(|generation| generation % self.every != 0);
         if !thinned {
-            self.ready.push_back(event.to_sse());
+            self.ready.push_back(to_sse(event));
         }
     }
 }

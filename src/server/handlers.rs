@@ -22,9 +22,10 @@ use crate::{exact, solve as library_solve};
 use super::App;
 use super::body::{JsonBody, parse_json};
 use super::error::ApiError;
-use super::events::{self, StreamGuard};
-use super::jobs::{Job, JobView, Links};
-use super::metrics::Gauges;
+use super::events;
+use super::job::Job;
+use super::job_state::{JobView, Links};
+use super::metrics::{self, Gauges};
 use super::runner::{self, panic_message};
 
 /// The contract, served as written.
@@ -87,8 +88,17 @@ pub async fn solve(
     let _stop_when_dropped = stop.clone().drop_guard();
     let started = Instant::now();
     let solution = app.on_worker(move || solve_until(&request, &stop)).await?;
-    app.metrics.solve(method, "solve", started.elapsed());
+    app.metrics
+        .solve(method_label(method), "solve", started.elapsed());
     Ok(Json(solution))
+}
+
+/// The `method` label of the solve metrics.
+fn method_label(method: Method) -> &'static str {
+    match method {
+        Method::Exact => "exact",
+        Method::Ep => "ep",
+    }
 }
 
 fn solve_until(request: &Request, stop: &CancellationToken) -> Result<Solution, SolveError> {
@@ -145,7 +155,7 @@ pub async fn create_job(
     let job = app.jobs.create(problem, config, input.online)?;
     app.metrics.job_created();
     runner::spawn(
-        app.jobs.clone(),
+        &app.jobs,
         job.clone(),
         app.workers.clone(),
         ticket,
@@ -207,7 +217,7 @@ pub async fn put_load(
     let optimum = app
         .on_worker(move || exact::solve(&problem, objective, friction_model))
         .await?;
-    app.metrics.solve(Method::Exact, "load", started.elapsed());
+    app.metrics.solve("exact", "load", started.elapsed());
     let load_version = job.submit_load(load, &app.workers)?;
     Ok(Json(LoadAccepted {
         load_version,
@@ -236,17 +246,14 @@ pub async fn job_events(
         return Err(ApiError::BadQuery("every: must be at least 1".to_owned()));
     }
     app.refuse_if_draining()?;
-    let guard = StreamGuard::acquire(
-        job.clone(),
-        app.metrics.clone(),
-        app.config.streams_per_job,
-        app.config.max_streams,
-    )
-    .ok_or(ApiError::TooManyStreams("too many event streams are open"))?;
+    let place = app
+        .streams
+        .open(&job, &app.metrics)
+        .ok_or(ApiError::TooManyStreams("too many event streams are open"))?;
     let stream = events::watch(
-        job,
+        &job,
         every,
-        guard,
+        place,
         app.shutdown.streams_closing().clone(),
         app.metrics.clone(),
     );
@@ -274,7 +281,12 @@ pub async fn readyz(State(app): State<App>) -> Result<Json<Health>, ApiError> {
 /// `GET /metrics`: Prometheus text exposition.
 pub async fn metrics(State(app): State<App>) -> Response {
     let gauges = Gauges {
-        jobs: app.jobs.count_by_state(),
+        jobs: app
+            .jobs
+            .count_by_state()
+            .into_iter()
+            .map(|(state, count)| (state.name(), count))
+            .collect(),
         workers: app.workers.capacity(),
         workers_busy: app.workers.busy(),
         queue: app.workers.queue_capacity(),
@@ -282,10 +294,7 @@ pub async fn metrics(State(app): State<App>) -> Response {
         draining: app.shutdown.is_draining(),
     };
     (
-        [(
-            header::CONTENT_TYPE,
-            "text/plain; version=0.0.4; charset=utf-8",
-        )],
+        [(header::CONTENT_TYPE, metrics::CONTENT_TYPE)],
         app.metrics.render(&gauges),
     )
         .into_response()

@@ -1,19 +1,24 @@
-//! The service's metrics, rendered in the Prometheus text exposition format at
-//! `/metrics`: requests by route and status, solve latency histograms, jobs by state,
-//! workers and queue, open streams, events, and rejected work.
+//! The service's metrics: one Prometheus registry per server, rendered at `/metrics` in
+//! the Prometheus text format (0.0.4): requests by route and status, solve latency
+//! histograms, jobs by state, workers and queue, open connections and streams, events,
+//! and rejected work.
 //!
-//! Hand-written: a dozen series do not justify a metrics framework, and the text format
-//! is small and stable.
+//! A registry per [`Metrics`] rather than the process-wide default, so that servers
+//! sharing a process (the tests start several) each count their own. Callers pass label
+//! values as plain strings, so this module knows nothing of jobs or requests; what counts
+//! open things (connections, streams) is a [`GaugeGuard`] that gives its place back when
+//! it drops.
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use prometheus_client::encoding::{EncodeLabelSet, prometheus_text};
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
 use std::time::Duration;
 
-use crate::request::Method;
-
-use super::jobs::JobState;
+/// The `Content-Type` of the exposition.
+pub const CONTENT_TYPE: &str = prometheus_text::CONTENT_TYPE;
 
 /// Upper bounds (seconds) of the solve latency buckets: an exact solve of a few
 /// contacts takes well under a millisecond, an EP run up to the wall-time limit.
@@ -21,50 +26,60 @@ const BUCKETS: [f64; 14] = [
     0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0, 2.5, 10.0,
 ];
 
-#[derive(Debug, Default, Clone)]
-struct Histogram {
-    /// Observations at or below each bucket bound (not cumulative until rendered).
-    counts: [u64; BUCKETS.len()],
-    count: u64,
-    sum: f64,
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct RequestLabels {
+    route: String,
+    method: String,
+    status: u16,
 }
 
-impl Histogram {
-    fn observe(&mut self, seconds: f64) {
-        if let Some(bucket) = BUCKETS.iter().position(|bound| seconds <= *bound) {
-            self.counts[bucket] += 1;
-        }
-        self.count += 1;
-        self.sum += seconds;
-    }
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct SolveLabels {
+    method: &'static str,
+    endpoint: &'static str,
 }
 
-/// The live figures the handlers and jobs update.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct StateLabels {
+    state: &'static str,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct ReasonLabels {
+    reason: &'static str,
+}
+
+fn solve_histogram() -> Histogram {
+    Histogram::new(BUCKETS)
+}
+
+/// The figures the handlers, connections and streams update, and their registry.
+///
+/// prometheus-client appends `_total` to a counter's name and a `.` to every help
+/// text: the names and texts below are written without them.
+#[derive(Debug)]
 pub struct Metrics {
-    requests: Mutex<BTreeMap<(String, String, u16), u64>>,
-    /// Keyed by the solve's method and endpoint (`solve` or `load`).
-    solves: Mutex<BTreeMap<(&'static str, &'static str), Histogram>>,
-    rejected: Mutex<BTreeMap<&'static str, u64>>,
-    open_streams: AtomicUsize,
-    open_connections: Arc<AtomicUsize>,
-    jobs_created: AtomicU64,
-    events_sent: AtomicU64,
-    events_skipped: AtomicU64,
-}
-
-/// One open connection, as counted by the `grasp_force_open_connections` gauge.
-pub struct OpenConnection(Arc<AtomicUsize>);
-
-impl Drop for OpenConnection {
-    fn drop(&mut self) {
-        self.0.fetch_sub(1, Ordering::SeqCst);
-    }
+    registry: Registry,
+    requests: Family<RequestLabels, Counter>,
+    solves: Family<SolveLabels, Histogram, fn() -> Histogram>,
+    jobs: Family<StateLabels, Gauge>,
+    jobs_created: Counter,
+    workers: Gauge,
+    workers_busy: Gauge,
+    queue_capacity: Gauge,
+    queued: Gauge,
+    open_connections: Gauge,
+    open_streams: Gauge,
+    events_sent: Counter,
+    events_skipped: Counter,
+    rejected: Family<ReasonLabels, Counter>,
+    draining: Gauge,
 }
 
 /// Figures read from elsewhere when `/metrics` is scraped.
 pub struct Gauges {
-    pub jobs: Vec<(JobState, usize)>,
+    /// Jobs held, by state name.
+    pub jobs: Vec<(&'static str, usize)>,
     pub workers: usize,
     pub workers_busy: usize,
     pub queue: usize,
@@ -72,236 +87,262 @@ pub struct Gauges {
     pub draining: bool,
 }
 
-fn method_name(method: Method) -> &'static str {
-    match method {
-        Method::Exact => "exact",
-        Method::Ep => "ep",
+/// One open thing (a connection, an event stream) counted in its gauge until dropped.
+#[derive(Debug)]
+pub struct GaugeGuard(Gauge);
+
+impl GaugeGuard {
+    fn open(gauge: &Gauge) -> GaugeGuard {
+        gauge.inc();
+        GaugeGuard(gauge.clone())
+    }
+}
+
+impl Drop for GaugeGuard {
+    fn drop(&mut self) {
+        self.0.dec();
+    }
+}
+
+impl Default for Metrics {
+    fn default() -> Metrics {
+        Metrics::new()
     }
 }
 
 impl Metrics {
-    pub fn request(&self, route: &str, method: &str, status: u16) {
-        let mut requests = self.requests.lock().unwrap_or_else(|p| p.into_inner());
-        *requests
-            .entry((route.to_owned(), method.to_owned(), status))
-            .or_default() += 1;
+    /// A fresh registry with every series, in the order `/metrics` lists them.
+    pub fn new() -> Metrics {
+        let mut registry = Registry::default();
+        let metrics = Metrics {
+            requests: Family::default(),
+            solves: Family::new_with_constructor(solve_histogram),
+            jobs: Family::default(),
+            jobs_created: Counter::default(),
+            workers: Gauge::default(),
+            workers_busy: Gauge::default(),
+            queue_capacity: Gauge::default(),
+            queued: Gauge::default(),
+            open_connections: Gauge::default(),
+            open_streams: Gauge::default(),
+            events_sent: Counter::default(),
+            events_skipped: Counter::default(),
+            rejected: Family::default(),
+            draining: Gauge::default(),
+            registry: Registry::default(),
+        };
+        registry.register(
+            "grasp_force_http_requests",
+            "HTTP requests by route template, method and status",
+            metrics.requests.clone(),
+        );
+        registry.register(
+            "grasp_force_solve_duration_seconds",
+            "Time a solve spent on a worker, by method and endpoint",
+            metrics.solves.clone(),
+        );
+        registry.register(
+            "grasp_force_jobs",
+            "Jobs the server holds, by state",
+            metrics.jobs.clone(),
+        );
+        registry.register(
+            "grasp_force_jobs_created",
+            "Jobs created",
+            metrics.jobs_created.clone(),
+        );
+        registry.register(
+            "grasp_force_workers",
+            "Solver workers configured",
+            metrics.workers.clone(),
+        );
+        registry.register(
+            "grasp_force_workers_busy",
+            "Solver workers running solver code",
+            metrics.workers_busy.clone(),
+        );
+        registry.register(
+            "grasp_force_queue_capacity",
+            "Work that may wait for a worker",
+            metrics.queue_capacity.clone(),
+        );
+        registry.register(
+            "grasp_force_queued",
+            "Work waiting for a worker",
+            metrics.queued.clone(),
+        );
+        registry.register(
+            "grasp_force_open_connections",
+            "TCP connections being served",
+            metrics.open_connections.clone(),
+        );
+        registry.register(
+            "grasp_force_open_streams",
+            "Event streams open",
+            metrics.open_streams.clone(),
+        );
+        registry.register(
+            "grasp_force_events_sent",
+            "Events written to streams",
+            metrics.events_sent.clone(),
+        );
+        registry.register(
+            "grasp_force_events_skipped",
+            "Events slow watchers skipped",
+            metrics.events_skipped.clone(),
+        );
+        registry.register(
+            "grasp_force_rejected",
+            "Work refused with 503, by reason",
+            metrics.rejected.clone(),
+        );
+        registry.register(
+            "grasp_force_draining",
+            "1 while the server shuts down",
+            metrics.draining.clone(),
+        );
+        Metrics {
+            registry,
+            ..metrics
+        }
     }
 
-    /// A solve's time on a worker (queueing excluded); `endpoint` is `solve` or `load`.
-    pub fn solve(&self, method: Method, endpoint: &'static str, took: Duration) {
-        let mut solves = self.solves.lock().unwrap_or_else(|p| p.into_inner());
-        solves
-            .entry((method_name(method), endpoint))
-            .or_default()
+    /// One answered request: its route template, method and status.
+    pub fn request(&self, route: &str, method: &str, status: u16) {
+        self.requests
+            .get_or_create(&RequestLabels {
+                route: route.to_owned(),
+                method: method.to_owned(),
+                status,
+            })
+            .inc();
+    }
+
+    /// A solve's time on a worker (queueing excluded), by method (`exact`, `ep`) and
+    /// endpoint (`solve` or `load`).
+    pub fn solve(&self, method: &'static str, endpoint: &'static str, took: Duration) {
+        self.solves
+            .get_or_create(&SolveLabels { method, endpoint })
             .observe(took.as_secs_f64());
     }
 
+    /// Work refused with 503, by the problem's slug.
     pub fn rejected(&self, reason: &'static str) {
-        let mut rejected = self.rejected.lock().unwrap_or_else(|p| p.into_inner());
-        *rejected.entry(reason).or_default() += 1;
-    }
-
-    pub fn open_streams_counter(&self) -> &AtomicUsize {
-        &self.open_streams
-    }
-
-    pub fn open_streams(&self) -> usize {
-        self.open_streams.load(Ordering::SeqCst)
+        self.rejected.get_or_create(&ReasonLabels { reason }).inc();
     }
 
     /// Counts a connection open until the returned guard drops.
-    pub fn connection_opened(&self) -> OpenConnection {
-        self.open_connections.fetch_add(1, Ordering::SeqCst);
-        OpenConnection(self.open_connections.clone())
+    pub fn connection_opened(&self) -> GaugeGuard {
+        GaugeGuard::open(&self.open_connections)
+    }
+
+    /// Counts an event stream open until the returned guard drops.
+    pub fn stream_opened(&self) -> GaugeGuard {
+        GaugeGuard::open(&self.open_streams)
     }
 
     pub fn job_created(&self) {
-        self.jobs_created.fetch_add(1, Ordering::Relaxed);
+        self.jobs_created.inc();
     }
 
     pub fn event_sent(&self) {
-        self.events_sent.fetch_add(1, Ordering::Relaxed);
+        self.events_sent.inc();
     }
 
     pub fn events_skipped(&self, skipped: u64) {
-        self.events_skipped.fetch_add(skipped, Ordering::Relaxed);
+        self.events_skipped.inc_by(skipped);
     }
 
-    /// The Prometheus text exposition of every series.
-    pub fn render(&self, gauges: &Gauges) -> String {
-        let mut out = String::new();
-        header(
-            &mut out,
-            "grasp_force_http_requests_total",
-            "counter",
-            "HTTP requests by route template, method and status.",
-        );
-        for ((route, method, status), count) in self
-            .requests
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .iter()
-        {
-            let _ = writeln!(
-                out,
-                "grasp_force_http_requests_total{{route=\"{}\",method=\"{}\",status=\"{status}\"}} {count}",
-                escape(route),
-                escape(method)
-            );
+    /// The Prometheus text exposition of every series, with the scrape-time figures.
+    pub fn render(&self, now: &Gauges) -> String {
+        for (state, count) in &now.jobs {
+            self.jobs
+                .get_or_create(&StateLabels { state })
+                .set(gauge_value(*count));
         }
-        header(
-            &mut out,
-            "grasp_force_solve_duration_seconds",
-            "histogram",
-            "Time a solve spent on a worker, by method and endpoint.",
-        );
-        for ((method, endpoint), histogram) in
-            self.solves.lock().unwrap_or_else(|p| p.into_inner()).iter()
-        {
-            let labels = format!("method=\"{method}\",endpoint=\"{endpoint}\"");
-            let mut cumulative = 0;
-            for (bound, count) in BUCKETS.iter().zip(histogram.counts) {
-                cumulative += count;
-                let _ = writeln!(
-                    out,
-                    "grasp_force_solve_duration_seconds_bucket{{{labels},le=\"{bound}\"}} {cumulative}"
-                );
-            }
-            let _ = writeln!(
-                out,
-                "grasp_force_solve_duration_seconds_bucket{{{labels},le=\"+Inf\"}} {}",
-                histogram.count
-            );
-            let _ = writeln!(
-                out,
-                "grasp_force_solve_duration_seconds_sum{{{labels}}} {}",
-                histogram.sum
-            );
-            let _ = writeln!(
-                out,
-                "grasp_force_solve_duration_seconds_count{{{labels}}} {}",
-                histogram.count
-            );
-        }
-        header(
-            &mut out,
-            "grasp_force_jobs",
-            "gauge",
-            "Jobs the server holds, by state.",
-        );
-        for (state, count) in &gauges.jobs {
-            let _ = writeln!(
-                out,
-                "grasp_force_jobs{{state=\"{}\"}} {count}",
-                state.name()
-            );
-        }
-        single(
-            &mut out,
-            "grasp_force_jobs_created_total",
-            "counter",
-            "Jobs created.",
-            self.jobs_created.load(Ordering::Relaxed),
-        );
-        single(
-            &mut out,
-            "grasp_force_workers",
-            "gauge",
-            "Solver workers configured.",
-            gauges.workers,
-        );
-        single(
-            &mut out,
-            "grasp_force_workers_busy",
-            "gauge",
-            "Solver workers running solver code.",
-            gauges.workers_busy,
-        );
-        single(
-            &mut out,
-            "grasp_force_queue_capacity",
-            "gauge",
-            "Work that may wait for a worker.",
-            gauges.queue,
-        );
-        single(
-            &mut out,
-            "grasp_force_queued",
-            "gauge",
-            "Work waiting for a worker.",
-            gauges.queued,
-        );
-        single(
-            &mut out,
-            "grasp_force_open_connections",
-            "gauge",
-            "TCP connections being served.",
-            self.open_connections.load(Ordering::SeqCst),
-        );
-        single(
-            &mut out,
-            "grasp_force_open_streams",
-            "gauge",
-            "Event streams open.",
-            self.open_streams(),
-        );
-        single(
-            &mut out,
-            "grasp_force_events_sent_total",
-            "counter",
-            "Events written to streams.",
-            self.events_sent.load(Ordering::Relaxed),
-        );
-        single(
-            &mut out,
-            "grasp_force_events_skipped_total",
-            "counter",
-            "Events slow watchers skipped.",
-            self.events_skipped.load(Ordering::Relaxed),
-        );
-        header(
-            &mut out,
-            "grasp_force_rejected_total",
-            "counter",
-            "Work refused with 503, by reason.",
-        );
-        for (reason, count) in self
-            .rejected
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .iter()
-        {
-            let _ = writeln!(
-                out,
-                "grasp_force_rejected_total{{reason=\"{reason}\"}} {count}"
-            );
-        }
-        single(
-            &mut out,
-            "grasp_force_draining",
-            "gauge",
-            "1 while the server shuts down.",
-            u8::from(gauges.draining),
-        );
-        out
+        self.workers.set(gauge_value(now.workers));
+        self.workers_busy.set(gauge_value(now.workers_busy));
+        self.queue_capacity.set(gauge_value(now.queue));
+        self.queued.set(gauge_value(now.queued));
+        self.draining.set(i64::from(now.draining));
+        let mut text = String::new();
+        // Writing into a String cannot fail.
+        let _ = prometheus_text::encode(&mut text, &self.registry);
+        text
     }
 }
 
-fn header(out: &mut String, name: &str, kind: &str, help: &str) {
-    let _ = writeln!(out, "# HELP {name} {help}");
-    let _ = writeln!(out, "# TYPE {name} {kind}");
+fn gauge_value(count: usize) -> i64 {
+    i64::try_from(count).unwrap_or(i64::MAX)
 }
 
-/// A metric without labels: its header and its one sample.
-fn single(out: &mut String, name: &str, kind: &str, help: &str, value: impl std::fmt::Display) {
-    header(out, name, kind, help);
-    let _ = writeln!(out, "{name} {value}");
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// Label values come from route templates and methods, but escape them anyway.
-fn escape(value: &str) -> String {
-    value
-        .replace('\\', "\\\\")
-        .replace('"', "\\\"")
-        .replace('\n', "\\n")
+    fn idle() -> Gauges {
+        Gauges {
+            jobs: vec![("queued", 0), ("running", 1)],
+            workers: 2,
+            workers_busy: 1,
+            queue: 8,
+            queued: 0,
+            draining: false,
+        }
+    }
+
+    #[test]
+    fn names_and_labels_come_out_as_documented() {
+        let metrics = Metrics::new();
+        metrics.request("/v1/solve", "POST", 200);
+        metrics.solve("exact", "solve", Duration::from_micros(300));
+        metrics.rejected("overloaded");
+        let _stream = metrics.stream_opened();
+        let text = metrics.render(&idle());
+        for line in [
+            "# HELP grasp_force_http_requests_total HTTP requests by route template, method and status.",
+            "# TYPE grasp_force_http_requests_total counter",
+            "grasp_force_http_requests_total{route=\"/v1/solve\",method=\"POST\",status=\"200\"} 1",
+            "# TYPE grasp_force_solve_duration_seconds histogram",
+            "grasp_force_solve_duration_seconds_bucket{method=\"exact\",endpoint=\"solve\",le=\"0.00025\"} 0",
+            "grasp_force_solve_duration_seconds_bucket{method=\"exact\",endpoint=\"solve\",le=\"0.0005\"} 1",
+            "grasp_force_solve_duration_seconds_bucket{method=\"exact\",endpoint=\"solve\",le=\"10\"} 1",
+            "grasp_force_solve_duration_seconds_bucket{method=\"exact\",endpoint=\"solve\",le=\"+Inf\"} 1",
+            "grasp_force_solve_duration_seconds_count{method=\"exact\",endpoint=\"solve\"} 1",
+            "grasp_force_jobs{state=\"running\"} 1",
+            "# TYPE grasp_force_jobs_created_total counter",
+            "grasp_force_jobs_created_total 0",
+            "grasp_force_workers 2",
+            "grasp_force_open_streams 1",
+            "grasp_force_rejected_total{reason=\"overloaded\"} 1",
+            "# HELP grasp_force_draining 1 while the server shuts down.",
+            "grasp_force_draining 0",
+        ] {
+            assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
+        }
+        assert!(!text.contains("# EOF"), "Prometheus text, not OpenMetrics");
+    }
+
+    #[test]
+    fn guards_give_their_place_back_and_registries_are_apart() {
+        let metrics = Metrics::new();
+        let other = Metrics::new();
+        let connection = metrics.connection_opened();
+        assert!(
+            metrics
+                .render(&idle())
+                .contains("grasp_force_open_connections 1\n")
+        );
+        assert!(
+            other
+                .render(&idle())
+                .contains("grasp_force_open_connections 0\n")
+        );
+        drop(connection);
+        assert!(
+            metrics
+                .render(&idle())
+                .contains("grasp_force_open_connections 0\n")
+        );
+    }
 }

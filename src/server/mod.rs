@@ -2,14 +2,19 @@
 //!
 //! A thin layer over the library: handlers parse, hand solver work to a bounded set of
 //! workers on the blocking pool, and stream job progress as server-sent events. This
-//! module owns the flags ([`ServeArgs`]), the shared state ([`App`]) and the server's
-//! life ([`serve`], [`run_cli`]); each concept lives in its own file:
-//! [`config`] (limits and knobs), [`routes`] (the route table and layers), `handlers`,
-//! `connections` (the accept loop and what a connection may cost), `write_timeout`
-//! (cutting off a client that stopped reading), `body` (JSON
-//! bodies), [`error`] (the problem+json mapping), `workers` (admission
-//! control), `jobs` (registry and job state), `runner` (a job's life), `events` (SSE),
-//! `metrics` and `shutdown`.
+//! module owns the flags ([`ServeArgs`]), the shared state ([`App`]), the router over it
+//! ([`app`], for in-process use) and the server's life ([`serve`], [`run_cli`]); each
+//! concept lives in its own file: [`config`] (limits and knobs), [`routes`] (the route
+//! table and layers), `handlers`, `connections` (the accept loop and what a connection
+//! may cost), `write_timeout` (cutting off a client that stopped reading), `body` (JSON
+//! bodies), [`error`] (the problem+json mapping), `workers` (admission control), `job`
+//! (one job's state, commands and plain events), `job_state` (its state and view),
+//! `jobs` (the registry and the runner tasks), `runner` (a job's life), `events` (the
+//! events as SSE, and the stream limits), `metrics` (one Prometheus registry per
+//! server) and `shutdown`.
+//!
+//! Dependencies point one way: `job` knows nothing of SSE or metrics, `metrics` nothing
+//! of jobs; `events` reads jobs and counts in metrics; the handlers tie them together.
 
 pub mod auth;
 mod body;
@@ -18,6 +23,8 @@ mod connections;
 pub mod error;
 mod events;
 mod handlers;
+mod job;
+mod job_state;
 mod jobs;
 mod metrics;
 pub mod routes;
@@ -40,6 +47,7 @@ pub use config::{Config, Limits, LogFormat};
 pub use handlers::OPENAPI_YAML;
 pub use routes::endpoints;
 
+use events::Streams;
 use jobs::Jobs;
 use metrics::Metrics;
 use shutdown::Shutdown;
@@ -188,6 +196,7 @@ pub struct Shared {
     config: Config,
     workers: Workers,
     jobs: Arc<Jobs>,
+    streams: Streams,
     metrics: Arc<Metrics>,
     shutdown: Shutdown,
 }
@@ -203,17 +212,21 @@ impl App {
     fn new(config: Config) -> App {
         App(Arc::new(Shared {
             workers: Workers::new(config.workers, config.queue),
-            jobs: Arc::new(Jobs::new(
-                config.retention,
-                config.jobs_retained,
-                config.max_live_jobs,
-                config.stream_buffer,
-            )),
-            metrics: Arc::new(Metrics::default()),
+            jobs: Arc::new(Jobs::new(&config)),
+            streams: Streams::new(config.max_streams),
+            metrics: Arc::new(Metrics::new()),
             shutdown: Shutdown::default(),
             config,
         }))
     }
+}
+
+/// The service's routes over fresh state of its own (workers, jobs, one metrics
+/// registry), without a socket: request/response tests drive it in-process with
+/// `tower::ServiceExt::oneshot`. Jobs it starts run on the caller's tokio runtime;
+/// [`serve`] adds the accept loop, the retention sweep and graceful shutdown.
+pub fn app(config: Config) -> axum::Router {
+    routes::router(App::new(config))
 }
 
 /// Serves on `listener` until `shutdown` resolves, then shuts down gracefully: stops

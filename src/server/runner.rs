@@ -18,7 +18,9 @@ use crate::model::Problem;
 use crate::request::SolverConfig;
 use crate::solution::{Solution, Status};
 
-use super::jobs::{Job, Jobs, Outcome};
+use super::job::Job;
+use super::job_state::Outcome;
+use super::jobs::Jobs;
 use super::workers::{Ticket, Workers};
 
 /// How often a running job refreshes its "best so far" forces: each refresh costs a
@@ -42,10 +44,11 @@ enum Segment {
 }
 
 /// Runs a job to its end in the background.
-pub fn spawn(jobs: Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, idle: Duration) {
+pub fn spawn(jobs: &Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, idle: Duration) {
     // A root span: the job outlives the request that created it.
     let span = info_span!(parent: None, "job", id = %job.id, online = job.online);
-    tokio::spawn(
+    let registry = jobs.clone();
+    jobs.spawn_runner(
         async move {
             info!("job admitted");
             let outcome = lifecycle(&job, &workers, ticket, idle).await;
@@ -55,7 +58,7 @@ pub fn spawn(jobs: Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, i
                 Outcome::Failed(error) => warn!(%error, "job failed"),
             }
             job.finish(outcome);
-            jobs.retire(&job.id);
+            registry.retire(&job.id);
         }
         .instrument(span),
     );
@@ -69,7 +72,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
     loop {
         let running = tokio::select! {
             biased;
-            () = job.cancel_token().cancelled() => {
+            () = job.cancelled() => {
                 return Outcome::Cancelled(last_answer.map(cancelled));
             }
             running = ticket.start() => running,
@@ -117,9 +120,9 @@ async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
     loop {
         tokio::select! {
             biased;
-            () = job.cancel_token().cancelled() => return Wake::Cancelled,
+            () = job.cancelled() => return Wake::Cancelled,
             () = &mut deadline => return Wake::Idle,
-            () = job.wake().notified() => {
+            () = job.load_arrived() => {
                 match job.take_wake_ticket() {
                     Some(Some(ticket)) => return Wake::Load(ticket),
                     // A load waits but its admission was superseded: take a place.

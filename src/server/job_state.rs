@@ -1,0 +1,121 @@
+//! What a job is and shows: its state, how it ended, and the view that
+//! `GET /v1/jobs/{id}` returns and the `snapshot` event carries.
+
+use serde::Serialize;
+
+use crate::check::Residuals;
+use crate::ep::GenerationRecord;
+use crate::model::LoadInput;
+use crate::solution::{ContactForce, Solution};
+
+/// Where a job is in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobState {
+    /// Admitted, waiting for a worker.
+    Queued,
+    Running,
+    /// An online job parked after convergence, holding no worker, until a new load.
+    Converged,
+    Done,
+    Cancelled,
+    Failed,
+}
+
+impl JobState {
+    pub const ALL: [JobState; 6] = [
+        JobState::Queued,
+        JobState::Running,
+        JobState::Converged,
+        JobState::Done,
+        JobState::Cancelled,
+        JobState::Failed,
+    ];
+
+    pub fn is_finished(self) -> bool {
+        matches!(
+            self,
+            JobState::Done | JobState::Cancelled | JobState::Failed
+        )
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Converged => "converged",
+            JobState::Done => "done",
+            JobState::Cancelled => "cancelled",
+            JobState::Failed => "failed",
+        }
+    }
+}
+
+/// How a job ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// The EP stopped by its criterion or a limit (or the idle timeout of a parked job).
+    Finished(Solution),
+    /// Cancelled; the answer as it stood, if the EP had started.
+    Cancelled(Option<Solution>),
+    /// The solver failed or panicked.
+    Failed(String),
+}
+
+/// The best forces found so far, with their evidence.
+#[derive(Debug, Clone, Serialize)]
+pub struct Best {
+    pub load_version: u64,
+    pub generation: u64,
+    pub contacts: Vec<ContactForce>,
+    pub norm: f64,
+    pub normal_norm: f64,
+    pub residuals: Residuals,
+    pub feasible: bool,
+}
+
+impl Best {
+    pub(super) fn of(solution: &Solution, load_version: u64, generation: u64) -> Best {
+        Best {
+            load_version,
+            generation,
+            contacts: solution.contacts.clone(),
+            norm: solution.norm,
+            normal_norm: solution.normal_norm,
+            residuals: solution.residuals,
+            feasible: solution.feasible,
+        }
+    }
+}
+
+/// Where a job's resources live, for its links.
+#[derive(Debug, Clone, Serialize)]
+pub struct Links {
+    #[serde(rename = "self")]
+    pub this: String,
+    pub events: String,
+    pub load: String,
+}
+
+/// A job as `GET /v1/jobs/{id}` and the `snapshot` event show it.
+#[derive(Debug, Clone, Serialize)]
+pub struct JobView {
+    pub id: String,
+    pub state: JobState,
+    pub online: bool,
+    pub created_unix_ms: u64,
+    /// Generations run so far (0 before the first).
+    pub generation: u64,
+    pub evaluations: u64,
+    /// The load the EP is working on; 0 is the job's first.
+    pub load_version: u64,
+    pub load: LoadInput,
+    /// The last generation's record.
+    pub progress: Option<GenerationRecord>,
+    pub best: Option<Best>,
+    /// The final Solution, once finished (none when cancelled before it started).
+    pub solution: Option<Solution>,
+    /// Why a failed job failed.
+    pub error: Option<String>,
+    pub links: Links,
+}
