@@ -1,11 +1,13 @@
 //! The evidence every answer carries: residuals computed from the returned forces alone,
 //! independently of whichever solver produced them.
 
-use nalgebra::{DVector, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::grasp::wrench_of;
 use crate::model::Problem;
+/// The scales residuals are judged against live with the grasp's other measures.
+pub use crate::scale::Scales;
 
 /// Relative tolerance within which an answer counts as `feasible`: each residual is
 /// compared with this fraction of the problem's force scale (for equilibrium and
@@ -49,19 +51,6 @@ pub struct Residuals {
     pub torque: f64,
 }
 
-/// The scales residuals are judged against.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Scales {
-    /// The largest of the load's force, its moment over the grasp's size, and the
-    /// largest contact force.
-    pub force: f64,
-    /// The scale of the unbalanced wrench: the force scale times the grasp's size when
-    /// that exceeds one (so that moments of a large grasp are judged in proportion).
-    pub wrench: f64,
-    /// The largest torque limit or joint torque in magnitude.
-    pub torque: f64,
-}
-
 impl Residuals {
     /// The residuals of world contact forces `forces` (one per contact) for `problem`.
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Residuals {
@@ -81,7 +70,7 @@ impl Residuals {
         for (contact, force) in problem.contacts().iter().zip(forces) {
             friction = friction.max(cone_excess(contact, force));
             if let Some(joints) = contact.joints() {
-                let torques: DVector<f64> = joints.jacobian().transpose() * force;
+                let torques = joints.torques(force);
                 for joint in 0..torques.len() {
                     let over = torques[joint] - joints.torque_max()[joint];
                     let under = joints.torque_min()[joint] - torques[joint];
@@ -166,57 +155,6 @@ pub fn cone_excess(contact: &crate::model::Contact, force: &Vector3<f64>) -> f64
     let [mu_1, mu_2] = contact.friction().mu();
     let tangential = (tangent / mu_1).hypot(bitangent / mu_2);
     (tangential - normal).max(0.0)
-}
-
-impl Scales {
-    /// The scales for judging `forces` as an answer to `problem`. Never zero, so a
-    /// tolerance is always meaningful; a zero load with zero forces judges against the
-    /// smallest positive normal f64.
-    pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Scales {
-        let wrench = problem.load().balancing_wrench();
-        let load_force = stable_norm(wrench[..3].iter().copied());
-        let load_moment = stable_norm(wrench[3..].iter().copied());
-        let size = problem
-            .contacts()
-            .iter()
-            .map(|contact| contact.position().norm())
-            .fold(0.0, f64::max);
-        let moment_as_force = if size > 0.0 { load_moment / size } else { 0.0 };
-        let largest_contact_force = forces
-            .iter()
-            .map(|f| stable_norm(f.iter().copied()))
-            .fold(0.0, f64::max);
-        let force = load_force
-            .max(moment_as_force)
-            .max(largest_contact_force)
-            .max(f64::MIN_POSITIVE);
-        let mut torque: f64 = f64::MIN_POSITIVE;
-        for (contact, force) in problem.contacts().iter().zip(forces) {
-            if let Some(joints) = contact.joints() {
-                let torques: DVector<f64> = joints.jacobian().transpose() * force;
-                torque = torque
-                    .max(torques.amax())
-                    .max(joints.torque_min().amax())
-                    .max(joints.torque_max().amax());
-            }
-        }
-        Scales {
-            force: usable_scale(force),
-            wrench: usable_scale(force * size.max(1.0)),
-            torque: usable_scale(torque),
-        }
-    }
-}
-
-/// A scale a residual can be judged against: an overflowed one (infinite) is capped at
-/// f64::MAX, where a residual capped the same way still fails, and an undefined one
-/// (NaN, from an overflow in the load's moment) is the strictest, so nothing passes by it.
-fn usable_scale(scale: f64) -> f64 {
-    if scale.is_nan() {
-        f64::MIN_POSITIVE
-    } else {
-        scale.clamp(f64::MIN_POSITIVE, f64::MAX)
-    }
 }
 
 #[cfg(test)]

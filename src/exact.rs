@@ -28,6 +28,7 @@ use crate::error::SolveError;
 use crate::grasp::{grasp_matrix, unit_torque_rows};
 use crate::model::Problem;
 use crate::request::{FrictionModel, Method, Objective};
+use crate::scale::Units;
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
 
 /// The closest-grasp program adds `regularisation * 1/2 ||x||^2` so that its forces are
@@ -86,30 +87,6 @@ pub struct Certificate {
     pub solver_seconds: f64,
 }
 
-/// Force and length units the program is written in.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Units {
-    force: f64,
-    length: f64,
-}
-
-impl Units {
-    fn of(problem: &Problem) -> Units {
-        let length = problem
-            .contacts()
-            .iter()
-            .map(|contact| contact.position().amax())
-            .fold(0.0, f64::max);
-        let length = if length.is_normal() { length } else { 1.0 };
-        let wrench = problem.load().balancing_wrench();
-        let force = stable_norm(wrench[..3].iter().copied());
-        let moment = stable_norm(wrench[3..].iter().copied());
-        let force = force.max(moment / length);
-        let force = if force.is_normal() { force } else { 1.0 };
-        Units { force, length }
-    }
-}
-
 /// How the program's parts are laid out; shared by the main and the closest program.
 struct Layout {
     contacts: usize,
@@ -139,7 +116,7 @@ pub fn solve_certified(
     friction_model: FrictionModel,
 ) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
-    let units = Units::of(problem);
+    let units = Units::overflow_safe(problem);
     let program = main_program(problem, objective, friction_model, units);
     let mut chosen = attempt(problem, &program, units, Precision::Tight)?;
     if !chosen.accepted() {

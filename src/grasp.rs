@@ -32,11 +32,10 @@ pub fn grasp_matrix(problem: &Problem) -> DMatrix<f64> {
 /// One finger's joint-torque map `J^T R`: k x 3, from local contact force to joint torques.
 pub fn torque_map(contact: &Contact) -> Option<DMatrix<f64>> {
     let joints = contact.joints()?;
-    let frame = contact_frame(contact);
-    let map = joints.jacobian().transpose() * frame;
-    Some(DMatrix::from_fn(map.nrows(), 3, |row, column| {
-        map[(row, column)]
-    }))
+    // Column by column: the torques of a unit force along each axis of the frame.
+    let axes = [contact.normal(), contact.tangent(), contact.bitangent()];
+    let columns = axes.map(|axis| joints.torques(&axis));
+    Some(DMatrix::from_columns(&columns))
 }
 
 /// One joint-torque limit (eq. 2) as a row over its contact's local force `r_i`, scaled

@@ -16,6 +16,7 @@ pub mod grasp;
 pub mod model;
 pub mod parse;
 pub mod request;
+pub mod scale;
 pub mod scenario;
 pub mod solution;
 mod solve;

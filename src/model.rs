@@ -126,6 +126,18 @@ impl Joints {
     pub fn joint_count(&self) -> usize {
         self.jacobian.ncols()
     }
+    /// The joint torques `J^T f` a world force `f` at the fingertip causes (eq. 2).
+    pub fn torques(&self, world_force: &Vector3<f64>) -> DVector<f64> {
+        joint_torques(&self.jacobian, world_force)
+    }
+}
+
+/// The joint torques `J^T f` of a world force through a 3 x k Jacobian: the one place
+/// eq. 2's product is computed, for validated fingers ([`Joints::torques`]) and for the
+/// generator's raw ones alike. Entries overflow to infinities or NaN (inf - inf) for
+/// extreme inputs; callers that judge them say what that means.
+pub fn joint_torques(jacobian: &DMatrix<f64>, world_force: &Vector3<f64>) -> DVector<f64> {
+    jacobian.transpose() * world_force
 }
 
 /// One validated contact with its orthonormal frame `(normal, tangent, bitangent)`.

@@ -26,36 +26,8 @@ const BOUNDARY_SLACK: f64 = 1e-12;
 /// Entries of the unbalanced-wrench map below this are round-off of `G N` or `G D`.
 const ROUND_OFF: f64 = 1e-13;
 
-/// The force and length units of the scaled problem.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Units {
-    pub force: f64,
-    pub length: f64,
-}
-
-impl Units {
-    /// The load's force scale: its force, or its moment over the grasp's size, whichever
-    /// is larger (1 for a zero load); the length is the farthest contact's distance from
-    /// the origin, as in `check::Scales`, so that scaled tolerances are no looser.
-    pub fn of(problem: &Problem) -> Units {
-        let length = problem
-            .contacts()
-            .iter()
-            .map(|contact| contact.position().norm())
-            .fold(0.0, f64::max);
-        let length = if length.is_normal() { length } else { 1.0 };
-        let force = load_force_scale(problem.load(), length);
-        let force = if force.is_normal() { force } else { 1.0 };
-        Units { force, length }
-    }
-}
-
-fn load_force_scale(load: &Load, length: f64) -> f64 {
-    let wrench = load.balancing_wrench();
-    let force = (wrench[0] * wrench[0] + wrench[1] * wrench[1] + wrench[2] * wrench[2]).sqrt();
-    let moment = (wrench[3] * wrench[3] + wrench[4] * wrench[4] + wrench[5] * wrench[5]).sqrt();
-    force.max(moment / length)
-}
+/// The units strings are written in: defined with the grasp's other measures.
+pub use crate::scale::Units;
 
 /// An affine map `y = offset + matrix s`, the matrix dense and row-major.
 #[derive(Debug, Clone, PartialEq)]
