@@ -3,15 +3,13 @@
 //! of a paper example and of random grasps of 4 and 8 contacts.
 //! Kept short: `cargo bench --bench ep` takes about a minute.
 
-#[path = "../tests/ep_support/mod.rs"]
-mod ep_support;
-
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use grasp_force::ep::{self, affine::Evaluator, dual::DualEvaluator, settings::DEFAULT_WEIGHTS};
 use grasp_force::request::{Encoding, Method, Objective, SolverConfig, SolverInput};
+use grasp_force::scenario::{self, ScenarioOptions};
 use rand::{RngExt, SeedableRng};
 
 /// Strings evaluated per benchmark iteration.
@@ -28,13 +26,17 @@ fn random_strings(rng: &mut impl rand::Rng, dimension: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// A random grasp certified feasible by the exact solver, in the default mix.
+fn certified(seed: u64, contacts: usize) -> grasp_force::Problem {
+    scenario::certified(seed, contacts, ScenarioOptions::MIXED).expect("the exact solver runs")
+}
+
 fn evaluations(c: &mut Criterion) {
     let mut group = c.benchmark_group("ep_evaluation");
     group.measurement_time(Duration::from_secs(2));
     group.warm_up_time(Duration::from_millis(500));
     for contacts in [4, 8, 32] {
-        let problem =
-            ep_support::random_feasible_grasp(500 + contacts as u64, contacts, ep_support::MIXED);
+        let problem = certified(500 + contacts as u64, contacts);
         let mut evaluator = Evaluator::new(
             &problem,
             Encoding::NullSpace,
@@ -82,16 +84,10 @@ fn solves(c: &mut Criterion) {
     let cases = [
         (
             "paper-ex2-iso".to_owned(),
-            ep_support::paper_example("paper-ex2-iso"),
+            scenario::paper_example("paper-ex2-iso").expect("a shipped example"),
         ),
-        (
-            "random_4".to_owned(),
-            ep_support::random_feasible_grasp(1004, 4, ep_support::MIXED),
-        ),
-        (
-            "random_8".to_owned(),
-            ep_support::random_feasible_grasp(1008, 8, ep_support::MIXED),
-        ),
+        ("random_4".to_owned(), certified(1004, 4)),
+        ("random_8".to_owned(), certified(1008, 8)),
     ];
     for (name, problem) in cases {
         group.bench_function(name, |b| {

@@ -6,9 +6,6 @@
 //! Run: `cargo run --release --example ep_table` (a few minutes on one core), or
 //! `cargo run --release --example ep_table -- 4,8` for chosen sizes (0: paper examples).
 
-#[path = "../tests/ep_support/mod.rs"]
-mod ep_support;
-
 use std::time::Instant;
 
 use grasp_force::check::Scales;
@@ -17,6 +14,7 @@ use grasp_force::ep::affine::Evaluator;
 use grasp_force::request::{
     Encoding, FrictionModel, Method, Objective, SolverConfig, SolverInput, StepSize,
 };
+use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::{Problem, Status, exact};
 
 /// Gap at which "time to gap" is measured.
@@ -36,19 +34,20 @@ struct Run {
 
 fn cases(size: usize) -> (String, Vec<Problem>) {
     if size == 0 {
-        let problems = ep_support::PAPER_EXAMPLES
+        let problems = scenario::PAPER_EXAMPLES
             .iter()
-            .map(|name| ep_support::paper_example(name))
+            .map(|name| scenario::paper_example(name).expect("a shipped example"))
             .collect();
         ("paper examples (4)".to_owned(), problems)
     } else {
         let problems = (0..GRASPS_PER_SIZE)
             .map(|index| {
-                ep_support::random_feasible_grasp(
+                scenario::certified(
                     10_000 + 100 * size as u64 + index,
                     size,
-                    ep_support::MIXED,
+                    ScenarioOptions::MIXED,
                 )
+                .expect("the exact solver runs")
             })
             .collect();
         (

@@ -1,16 +1,50 @@
-//! Seeded random grasp problems for tests, benchmarks and load runs: contacts on the
-//! faces of a box, feasible by construction or infeasible by construction.
+//! The grasps tests, benchmarks and examples run on: the paper's examples, and seeded
+//! random grasps with contacts on the faces of a box, feasible by construction,
+//! infeasible by construction, or drawn freely and certified feasible by the exact solver.
 //!
-//! A feasible problem is built backwards: forces are drawn strictly inside their
+//! A [`feasible`] problem is built backwards: forces are drawn strictly inside their
 //! friction cones (and torque limits are set around the torques they cause), and the
 //! load is minus the wrench they exert, so at least one valid grasp exists. An
-//! infeasible one puts every contact on a single face and pushes the object the way
-//! those fingers push it, which no force in their cones can cancel.
+//! [`infeasible`] one puts every contact on a single face and pushes the object the way
+//! those fingers push it, which no force in their cones can cancel. A [`certified`] one
+//! draws the contacts and the load freely, then tightens the torque limits around the
+//! torques the unlimited optimum needs, so that they bind; the exact solver certifies the
+//! result optimal, and draws are retried until it does. The EP's tests assert gaps on
+//! certified grasps, so their random streams are kept draw for draw.
 
+use nalgebra::{DMatrix, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::model::{ContactInput, FrictionInput, JointsInput, LoadInput, ProblemInput};
+use crate::error::{InputError, SolveError};
+use crate::model::{
+    ContactInput, FrictionInput, JointsInput, LoadInput, MAX_CONTACTS, Problem, ProblemInput,
+    joint_torques,
+};
+use crate::request::{FrictionModel, Objective};
+use crate::solution::Status;
+
+/// The shipped paper examples, by name: the paper's two grasps, each with isotropic and
+/// with orthotropic friction (`examples/<name>.json`).
+pub const PAPER_EXAMPLES: [&str; 4] = [
+    "paper-ex1-iso",
+    "paper-ex1-ortho",
+    "paper-ex2-iso",
+    "paper-ex2-ortho",
+];
+
+/// One of the [`PAPER_EXAMPLES`] by name; `None` for any other name.
+pub fn paper_example(name: &str) -> Option<Problem> {
+    let json = match name {
+        "paper-ex1-iso" => include_str!("../examples/paper-ex1-iso.json"),
+        "paper-ex1-ortho" => include_str!("../examples/paper-ex1-ortho.json"),
+        "paper-ex2-iso" => include_str!("../examples/paper-ex2-iso.json"),
+        "paper-ex2-ortho" => include_str!("../examples/paper-ex2-ortho.json"),
+        _ => return None,
+    };
+    // The shipped examples are valid (tests/exact.rs solves every one).
+    crate::parse::problem(json.as_bytes()).ok()
+}
 
 /// What kind of random grasp to build.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,12 +55,18 @@ pub struct ScenarioOptions {
     pub torque_limited: f64,
 }
 
+impl ScenarioOptions {
+    /// 30% orthotropic contacts and 30% torque-limited fingers: the default mix, and the
+    /// one the EP's tests and benchmarks draw their certified grasps with.
+    pub const MIXED: ScenarioOptions = ScenarioOptions {
+        orthotropic: 0.3,
+        torque_limited: 0.3,
+    };
+}
+
 impl Default for ScenarioOptions {
     fn default() -> ScenarioOptions {
-        ScenarioOptions {
-            orthotropic: 0.3,
-            torque_limited: 0.3,
-        }
+        ScenarioOptions::MIXED
     }
 }
 
@@ -93,6 +133,50 @@ pub fn feasible(seed: u64, contacts: usize, options: ScenarioOptions) -> Problem
     }
 }
 
+/// A random grasp of `contacts` fingers on the faces of the box holding a random load,
+/// certified feasible by the exact solver, for solvers judged against its optimum.
+/// Torque-limited fingers get limits that cut into the torques the fingers use without
+/// limits (the certify-and-tighten step: solve without joints, tighten each limit to
+/// 60-110% of the optimum's torque), so that the limits matter; draws are retried until
+/// the tightened grasp is certified optimal. Fails only for a contact count outside
+/// `1..=MAX_CONTACTS` or when the conic solver refuses a program.
+pub fn certified(
+    seed: u64,
+    contacts: usize,
+    options: ScenarioOptions,
+) -> Result<Problem, SolveError> {
+    if !(1..=MAX_CONTACTS).contains(&contacts) {
+        return Err(InputError::new(
+            "contacts",
+            format!("a certified grasp has 1 to {MAX_CONTACTS} contacts; asked for {contacts}"),
+        )
+        .into());
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    loop {
+        let input = free_draw(&mut rng, contacts, options);
+        let Ok(free_problem) = Problem::from_input(&without_joints(&input), MAX_CONTACTS) else {
+            continue;
+        };
+        let Ok(free_solution) =
+            crate::exact::solve(&free_problem, Objective::Total, FrictionModel::Cone)
+        else {
+            continue;
+        };
+        if free_solution.status != Status::Optimal {
+            continue;
+        }
+        let limited = tighten_torque_limits(&mut rng, &input, &free_solution.world_forces());
+        let Ok(problem) = Problem::from_input(&limited, MAX_CONTACTS) else {
+            continue;
+        };
+        let solution = crate::exact::solve(&problem, Objective::Total, FrictionModel::Cone)?;
+        if solution.status == Status::Optimal {
+            return Ok(problem);
+        }
+    }
+}
+
 /// A random grasp that no forces can hold: all fingers on the bottom face pushing up,
 /// and a load that pushes the object up too.
 pub fn infeasible(seed: u64, contacts: usize, options: ScenarioOptions) -> ProblemInput {
@@ -123,6 +207,116 @@ pub fn infeasible(seed: u64, contacts: usize, options: ScenarioOptions) -> Probl
             point: Some(vec![0.0, 0.0, 0.0]),
         },
     }
+}
+
+/// A free draw for [`certified`]: per contact a face, a point on it, a tangent, the
+/// friction and maybe a 3 x 3 Jacobian with limits too wide to bind; then a load of
+/// magnitude 1-10 with a moment of up to 0.3 of it, applied near the centre.
+fn free_draw(rng: &mut ChaCha8Rng, contacts: usize, options: ScenarioOptions) -> ProblemInput {
+    let contacts = (0..contacts)
+        .map(|_| {
+            let face = rng.random_range(0..6usize);
+            let (axis, side) = FACES[face];
+            let (position, normal, tangent) = face_point(rng, axis, side);
+            // Drawn in this order (not `random_friction`'s) to keep the certified grasps'
+            // streams.
+            let mu: f64 = rng.random_range(0.3..1.0);
+            let friction = if rng.random::<f64>() < options.orthotropic {
+                FrictionInput::Orthotropic(vec![mu, rng.random_range(0.3..1.0)])
+            } else {
+                FrictionInput::Isotropic(mu)
+            };
+            let joints = (rng.random::<f64>() < options.torque_limited).then(|| JointsInput {
+                jacobian: (0..3)
+                    .map(|_| (0..3).map(|_| rng.random_range(-1.0..1.0)).collect())
+                    .collect(),
+                torque_min: vec![-1e9; 3],
+                torque_max: vec![1e9; 3],
+            });
+            ContactInput {
+                position,
+                normal,
+                tangent: Some(tangent),
+                friction,
+                joints,
+            }
+        })
+        .collect();
+    let magnitude = rng.random_range(1.0..10.0);
+    let direction = random_unit(rng);
+    ProblemInput {
+        contacts,
+        load: LoadInput {
+            force: direction.iter().map(|d| d * magnitude).collect(),
+            torque: Some(
+                random_unit(rng)
+                    .iter()
+                    .map(|d| d * magnitude * rng.random_range(0.0..0.3))
+                    .collect(),
+            ),
+            point: Some((0..3).map(|_| rng.random_range(-0.5..0.5)).collect()),
+        },
+    }
+}
+
+/// A uniformly random direction: rejection-sampled from the cube, away from its centre.
+fn random_unit(rng: &mut ChaCha8Rng) -> [f64; 3] {
+    loop {
+        let v: [f64; 3] = [
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ];
+        let norm = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if (0.1..=1.0).contains(&norm) {
+            return [v[0] / norm, v[1] / norm, v[2] / norm];
+        }
+    }
+}
+
+fn without_joints(input: &ProblemInput) -> ProblemInput {
+    let mut free = input.clone();
+    for contact in &mut free.contacts {
+        contact.joints = None;
+    }
+    free
+}
+
+/// Limits each torque of a limited finger to between 60% and 110% of the torque the
+/// unlimited optimum's world `forces` need (the sign kept), so some limits bind.
+fn tighten_torque_limits(
+    rng: &mut ChaCha8Rng,
+    input: &ProblemInput,
+    forces: &[Vector3<f64>],
+) -> ProblemInput {
+    let mut limited = input.clone();
+    for (contact, force) in limited.contacts.iter_mut().zip(forces) {
+        let Some(joints) = contact.joints.as_mut() else {
+            continue;
+        };
+        let force = [force.x, force.y, force.z];
+        let torques = input_torques(&joints.jacobian, &force);
+        for (joint, &torque) in torques.iter().enumerate() {
+            let bound = torque.abs() * rng.random_range(0.6..1.1) + 1e-3;
+            if torque >= 0.0 {
+                joints.torque_max[joint] = bound;
+                joints.torque_min[joint] = -10.0 * bound;
+            } else {
+                joints.torque_min[joint] = -bound;
+                joints.torque_max[joint] = 10.0 * bound;
+            }
+        }
+    }
+    limited
+}
+
+/// The joint torques `J^T f` of a world force through a Jacobian given as rows of JSON
+/// (3 rows, one entry per joint), by the model's one [`joint_torques`].
+fn input_torques(jacobian: &[Vec<f64>], force: &[f64]) -> Vec<f64> {
+    let joints = jacobian.first().map_or(0, Vec::len);
+    let matrix = DMatrix::from_fn(3, joints, |row, joint| jacobian[row][joint]);
+    let torques = joint_torques(&matrix, &Vector3::new(force[0], force[1], force[2]));
+    torques.iter().copied().collect()
 }
 
 /// A point on a face with its inward normal and a random tangent.
@@ -164,10 +358,10 @@ fn joints_around(rng: &mut ChaCha8Rng, force: &[f64]) -> JointsInput {
                 .collect()
         })
         .collect();
+    let torques = input_torques(&jacobian, force);
     let mut torque_min = Vec::with_capacity(joint_count);
     let mut torque_max = Vec::with_capacity(joint_count);
-    for joint in 0..joint_count {
-        let torque: f64 = (0..3).map(|row| jacobian[row][joint] * force[row]).sum();
+    for &torque in &torques {
         let margin = 0.05 + 0.3 * torque.abs() * rng.random::<f64>();
         torque_min.push(torque - margin - rng.random_range(0.0..0.5));
         torque_max.push(torque + margin);
