@@ -1,5 +1,5 @@
-//! The grasp problem: the JSON a client sends (`*Input` types) and the validated
-//! [`Problem`] every solver works on.
+//! The grasp problem: the validated [`Problem`] every solver works on, and the one way
+//! to it from the JSON a client sends (the `*Input` types, in `model/input.rs`).
 //!
 //! Parsing and validation happen once, here, at the edge. A [`Problem`] cannot hold a
 //! NaN, an infinity, a zero normal, a tangent parallel to its normal, a non-positive
@@ -7,9 +7,11 @@
 //! fields are private and the only way in is [`Problem::from_input`]. Every error names
 //! the offending field by its JSON path (`contacts[2].normal`).
 
-use nalgebra::{DMatrix, DVector, Vector3};
-use serde::{Deserialize, Serialize};
+mod input;
 
+use nalgebra::{DMatrix, DVector, Vector3};
+
+pub use self::input::{ContactInput, FrictionInput, JointsInput, LoadInput, ProblemInput};
 use crate::error::InputError;
 
 /// The most contacts a problem may have. The exact solver handles far more; this bounds
@@ -20,71 +22,6 @@ pub const MAX_JOINTS_PER_FINGER: usize = 32;
 /// A tangent whose component orthogonal to the normal is shorter than this fraction of
 /// its length is treated as parallel to the normal.
 const PARALLEL_TANGENT_RATIO: f64 = 1e-6;
-
-// ---------------------------------------------------------------------------------------
-// Wire types: what a client sends, before validation.
-// ---------------------------------------------------------------------------------------
-
-/// A grasp problem as it arrives in JSON.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct ProblemInput {
-    #[serde(deserialize_with = "crate::parse::objects")]
-    pub contacts: Vec<ContactInput>,
-    #[serde(deserialize_with = "crate::parse::object")]
-    pub load: LoadInput,
-}
-
-/// One finger's contact as it arrives in JSON.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct ContactInput {
-    pub position: Vec<f64>,
-    pub normal: Vec<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tangent: Option<Vec<f64>>,
-    pub friction: FrictionInput,
-    #[serde(
-        default,
-        deserialize_with = "crate::parse::optional_object",
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub joints: Option<JointsInput>,
-}
-
-/// `mu`, or `[mu_1, mu_2]` along the two principal friction axes (eq. 4).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(untagged)]
-pub enum FrictionInput {
-    Isotropic(f64),
-    Orthotropic(Vec<f64>),
-}
-
-/// A finger's joint torque limits (eq. 2) as it arrives in JSON.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct JointsInput {
-    /// Rows of the fingertip Jacobian: 3 (translational) or 6 (the first three are used,
-    /// the paper's `H J`), each with one entry per joint.
-    pub jacobian: Vec<Vec<f64>>,
-    pub torque_min: Vec<f64>,
-    pub torque_max: Vec<f64>,
-}
-
-/// The external wrench on the object, as it arrives in JSON.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct LoadInput {
-    pub force: Vec<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub torque: Option<Vec<f64>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub point: Option<Vec<f64>>,
-}
-
-// ---------------------------------------------------------------------------------------
-// Validated types.
-// ---------------------------------------------------------------------------------------
 
 /// Friction coefficients along a contact's two principal tangent axes.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,265 @@
+//! The exact solver's conic programs: the grasp problem written as Clarabel's standard
+//! form `min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`, row by row, in the units of
+//! [`Units::overflow_safe`] (forces over a force unit, moments over force times length).
+
+use nalgebra::{DMatrix, Vector3};
+
+use crate::grasp::{grasp_matrix, unit_torque_rows};
+use crate::model::Problem;
+use crate::request::{FrictionModel, Objective};
+use crate::scale::Units;
+
+/// The closest-grasp program adds `regularisation * 1/2 ||x||^2` so that its forces are
+/// unique and bounded; small enough not to move the least residual measurably.
+const CLOSEST_REGULARISATION: f64 = 1e-9;
+
+/// One cone of the program, in Clarabel's order of rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cone {
+    Zero(usize),
+    Nonnegative(usize),
+    SecondOrder(usize),
+}
+
+impl Cone {
+    pub fn dimension(&self) -> usize {
+        match *self {
+            Cone::Zero(rows) | Cone::Nonnegative(rows) | Cone::SecondOrder(rows) => rows,
+        }
+    }
+}
+
+/// A conic program in Clarabel's standard form, kept dense (the programs are small) so
+/// that tests can check the KKT conditions of its solution independently.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConicProgram {
+    pub p: DMatrix<f64>,
+    pub q: Vec<f64>,
+    pub a: DMatrix<f64>,
+    pub b: Vec<f64>,
+    pub cones: Vec<Cone>,
+}
+
+/// How the program's parts are laid out; shared by the main and the closest program.
+pub(super) struct Layout {
+    contacts: usize,
+    /// Extra variables after the 3n forces (the closest program's 6 wrench errors).
+    extra: usize,
+}
+
+impl Layout {
+    fn columns(&self) -> usize {
+        3 * self.contacts + self.extra
+    }
+}
+
+pub(super) fn main_program(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    units: Units,
+) -> ConicProgram {
+    let layout = Layout {
+        contacts: problem.contacts().len(),
+        extra: 0,
+    };
+    let columns = layout.columns();
+    let mut p = DMatrix::zeros(columns, columns);
+    for contact in 0..layout.contacts {
+        p[(3 * contact, 3 * contact)] = 1.0;
+        if objective == Objective::Total {
+            p[(3 * contact + 1, 3 * contact + 1)] = 1.0;
+            p[(3 * contact + 2, 3 * contact + 2)] = 1.0;
+        }
+    }
+    constrained_program(problem, friction_model, units, &layout, p)
+}
+
+pub(super) fn closest_program(
+    problem: &Problem,
+    friction_model: FrictionModel,
+    units: Units,
+) -> ConicProgram {
+    let layout = Layout {
+        contacts: problem.contacts().len(),
+        extra: 6,
+    };
+    let columns = layout.columns();
+    let forces = 3 * layout.contacts;
+    let mut p = DMatrix::zeros(columns, columns);
+    for column in 0..columns {
+        p[(column, column)] = if column < forces {
+            CLOSEST_REGULARISATION
+        } else {
+            1.0
+        };
+    }
+    constrained_program(problem, friction_model, units, &layout, p)
+}
+
+/// The program with objective `1/2 x^T p x` under the equilibrium rows, then the
+/// friction and torque rows: what the main and the closest-grasp programs share.
+fn constrained_program(
+    problem: &Problem,
+    friction_model: FrictionModel,
+    units: Units,
+    layout: &Layout,
+    p: DMatrix<f64>,
+) -> ConicProgram {
+    let columns = layout.columns();
+    let mut builder = RowBuilder::new(columns);
+    equilibrium_rows(&mut builder, problem, units, layout);
+    let cones = friction_and_torque_rows(&mut builder, problem, friction_model, units);
+    let (a, b) = builder.finish();
+    ConicProgram {
+        p,
+        q: vec![0.0; columns],
+        a,
+        b,
+        cones,
+    }
+}
+
+/// After the 6 equilibrium rows: the torque limits and pyramid faces (one nonnegative
+/// cone), then one Lorentz cone per contact for the exact friction model. Returns the
+/// cones of every row, the equilibrium's included.
+fn friction_and_torque_rows(
+    builder: &mut RowBuilder,
+    problem: &Problem,
+    friction_model: FrictionModel,
+    units: Units,
+) -> Vec<Cone> {
+    let torque_rows = torque_limit_rows(builder, problem, units);
+    let pyramid_rows = match friction_model {
+        FrictionModel::Pyramid(sides) => pyramid_rows(builder, problem, sides),
+        FrictionModel::Cone => 0,
+    };
+    let mut cones = vec![Cone::Zero(6)];
+    if torque_rows + pyramid_rows > 0 {
+        cones.push(Cone::Nonnegative(torque_rows + pyramid_rows));
+    }
+    if friction_model == FrictionModel::Cone {
+        cone_rows(builder, problem);
+        cones.extend((0..problem.contacts().len()).map(|_| Cone::SecondOrder(3)));
+    }
+    cones
+}
+
+/// Rows of `A` and entries of `b`, appended in cone order.
+struct RowBuilder {
+    columns: usize,
+    rows: Vec<Vec<f64>>,
+    b: Vec<f64>,
+}
+
+impl RowBuilder {
+    fn new(columns: usize) -> RowBuilder {
+        RowBuilder {
+            columns,
+            rows: Vec::new(),
+            b: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, row: Vec<f64>, rhs: f64) {
+        debug_assert_eq!(row.len(), self.columns);
+        self.rows.push(row);
+        self.b.push(rhs);
+    }
+
+    fn zero_row(&self) -> Vec<f64> {
+        vec![0.0; self.columns]
+    }
+
+    fn finish(self) -> (DMatrix<f64>, Vec<f64>) {
+        let a = DMatrix::from_fn(self.rows.len(), self.columns, |row, column| {
+            self.rows[row][column]
+        });
+        (a, self.b)
+    }
+}
+
+/// `G r (- e) = w` in scaled units: force rows over the force unit, moment rows over
+/// force times length. With `layout.extra == 6` the wrench error `e` joins each row.
+fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Units, layout: &Layout) {
+    let grasp = grasp_matrix(problem);
+    let wrench = problem.load().balancing_wrench();
+    for row in 0..6 {
+        let length = if row < 3 { 1.0 } else { units.length };
+        let mut entries = builder.zero_row();
+        for column in 0..grasp.ncols() {
+            entries[column] = grasp[(row, column)] / length;
+        }
+        if layout.extra == 6 {
+            entries[3 * layout.contacts + row] = -1.0;
+        }
+        builder.push(entries, wrench[row] / (units.force * length));
+    }
+}
+
+/// `J^T R r <= tau_max` and `-J^T R r <= -tau_min`, each row normalised to unit length.
+fn torque_limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Units) -> usize {
+    let mut count = 0;
+    for limit in unit_torque_rows(problem) {
+        for (sign, bound) in [(1.0, limit.upper), (-1.0, -limit.lower)] {
+            let mut entries = builder.zero_row();
+            for component in 0..3 {
+                entries[3 * limit.contact + component] = sign * limit.row[component];
+            }
+            builder.push(entries, bound / units.force);
+            count += 1;
+        }
+    }
+    count
+}
+
+/// The scaled friction rows of one contact: `(c r_n, c r_t1/mu_1, c r_t2/mu_2)` with
+/// `c = min(1, mu_1, mu_2)`, which keeps every entry at most 1 in magnitude.
+fn friction_coefficients(mu: [f64; 2]) -> [f64; 3] {
+    let c = 1.0_f64.min(mu[0]).min(mu[1]);
+    [c, c / mu[0], c / mu[1]]
+}
+
+/// `-(c r_n, c r_t1/mu_1, c r_t2/mu_2) + s = 0`, `s` in the Lorentz cone (eq. 4).
+fn cone_rows(builder: &mut RowBuilder, problem: &Problem) {
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let coefficients = friction_coefficients(contact.friction().mu());
+        for (component, coefficient) in coefficients.iter().enumerate() {
+            let mut entries = builder.zero_row();
+            entries[3 * index + component] = -coefficient;
+            builder.push(entries, 0.0);
+        }
+    }
+}
+
+/// The faces of the pyramid inscribed in each (scaled) cone: its `sides` vertices lie on
+/// the cone, so every face `cos(theta) u + sin(theta) v <= cos(pi/sides) r_n`, with
+/// `(u, v) = (r_t1/mu_1, r_t2/mu_2)` and `theta` the face's mid-angle, cuts inside it.
+fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usize {
+    let half_angle = std::f64::consts::PI / f64::from(sides);
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let [c, c_1, c_2] = friction_coefficients(contact.friction().mu());
+        for face in 0..sides {
+            let theta = half_angle * (2.0 * f64::from(face) + 1.0);
+            let mut entries = builder.zero_row();
+            entries[3 * index] = -half_angle.cos() * c;
+            entries[3 * index + 1] = theta.cos() * c_1;
+            entries[3 * index + 2] = theta.sin() * c_2;
+            builder.push(entries, 0.0);
+        }
+    }
+    problem.contacts().len() * sides as usize
+}
+
+/// The world forces of the program's variables `x` (the first 3n: local forces, scaled).
+pub(super) fn world_forces(problem: &Problem, x: &[f64], units: Units) -> Vec<Vector3<f64>> {
+    problem
+        .contacts()
+        .iter()
+        .enumerate()
+        .map(|(index, contact)| {
+            let local = [x[3 * index], x[3 * index + 1], x[3 * index + 2]];
+            contact.world_force(local) * units.force
+        })
+        .collect()
+}
