@@ -24,6 +24,7 @@ pub mod method;
 pub mod model;
 pub mod parse;
 pub mod request;
+pub mod scale;
 pub mod scenario;
 pub mod solution;
 mod solve;

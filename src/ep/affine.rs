@@ -7,19 +7,22 @@
 //! length, so that energies, weights and tolerances are pure numbers whatever units the
 //! client uses.
 
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+mod encoding;
+mod map;
 
+use nalgebra::{DMatrix, DVector};
+
+use self::encoding::{
+    normal_encoding, null_space_encoding, scaled_grasp_matrix, scaled_torque_rows,
+};
+pub use self::map::AffineMap;
 use super::settings::{Encoding, PenaltyWeights};
-use crate::grasp::{grasp_matrix, unit_torque_rows};
 use crate::method::Objective;
 use crate::model::{Load, Problem};
 
 mod anchor;
 pub use self::anchor::Anchor;
 
-/// Relative size below which an eigenvalue of `G^T G` (a squared singular value of `G`)
-/// counts as zero: the grasp matrix is rank-deficient along its eigenvector.
-const RANK_TOLERANCE: f64 = 1e-20;
 /// Below this (scaled) norm an unbalanced wrench is round-off, and the string balances the
 /// load. Well inside `check::FEASIBILITY_TOLERANCE`, so that the library's own checks agree.
 const EQUILIBRIUM_SLACK: f64 = 1e-11;
@@ -30,81 +33,8 @@ const BOUNDARY_SLACK: f64 = 1e-12;
 /// Entries of the unbalanced-wrench map below this are round-off of `G N` or `G D`.
 const ROUND_OFF: f64 = 1e-13;
 
-/// The force and length units of the scaled problem.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Units {
-    pub force: f64,
-    pub length: f64,
-}
-
-impl Units {
-    /// The load's force scale: its force, or its moment over the grasp's size, whichever
-    /// is larger (1 for a zero load); the length is the farthest contact's distance from
-    /// the origin, as in `check::Scales`, so that scaled tolerances are no looser.
-    pub fn of(problem: &Problem) -> Units {
-        let length = problem
-            .contacts()
-            .iter()
-            .map(|contact| contact.position().norm())
-            .fold(0.0, f64::max);
-        let length = if length.is_normal() { length } else { 1.0 };
-        let force = load_force_scale(problem.load(), length);
-        let force = if force.is_normal() { force } else { 1.0 };
-        Units { force, length }
-    }
-}
-
-fn load_force_scale(load: &Load, length: f64) -> f64 {
-    let wrench = load.balancing_wrench();
-    let force = (wrench[0] * wrench[0] + wrench[1] * wrench[1] + wrench[2] * wrench[2]).sqrt();
-    let moment = (wrench[3] * wrench[3] + wrench[4] * wrench[4] + wrench[5] * wrench[5]).sqrt();
-    force.max(moment / length)
-}
-
-/// An affine map `y = offset + matrix s`, the matrix dense and row-major.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AffineMap {
-    pub offset: Vec<f64>,
-    pub matrix: Vec<f64>,
-    pub columns: usize,
-}
-
-impl AffineMap {
-    fn from_parts(offset: &DVector<f64>, matrix: &DMatrix<f64>) -> AffineMap {
-        let mut entries = Vec::with_capacity(matrix.nrows() * matrix.ncols());
-        for row in 0..matrix.nrows() {
-            entries.extend(matrix.row(row).iter());
-        }
-        AffineMap {
-            offset: offset.iter().copied().collect(),
-            matrix: entries,
-            columns: matrix.ncols(),
-        }
-    }
-
-    pub fn rows(&self) -> usize {
-        self.offset.len()
-    }
-
-    #[inline]
-    fn apply(&self, string: &[f64], out: &mut [f64]) {
-        if self.columns == 0 {
-            out.copy_from_slice(&self.offset);
-            return;
-        }
-        for ((value, offset), row) in out
-            .iter_mut()
-            .zip(&self.offset)
-            .zip(self.matrix.chunks_exact(self.columns))
-        {
-            let mut sum = *offset;
-            for (entry, coordinate) in row.iter().zip(string) {
-                sum += entry * coordinate;
-            }
-            *value = sum;
-        }
-    }
-}
+/// The units strings are written in: defined with the grasp's other measures.
+pub use crate::scale::Units;
 
 /// One joint-torque row, `lower <= a . r_i <= upper` with `a` of unit length (scaled).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -443,111 +373,4 @@ pub struct DualParts<'a> {
     pub torque_rows: &'a DMatrix<f64>,
     pub torque_bounds: Vec<(f64, f64)>,
     pub inverse_mu: &'a [[f64; 2]],
-}
-
-fn scaled_grasp_matrix(problem: &Problem, units: Units) -> DMatrix<f64> {
-    let mut grasp = grasp_matrix(problem);
-    for row in 3..6 {
-        for column in 0..grasp.ncols() {
-            grasp[(row, column)] /= units.length;
-        }
-    }
-    grasp
-}
-
-/// `f = G^+ w + N z`: `N` an orthonormal basis of the null space of `G`, from the
-/// eigenvectors of `G^T G` with (relatively) zero eigenvalue; the least-norm balancing
-/// forces `G^+ w` from the others. A rank-deficient `G` just has a larger null space, and
-/// a load outside its range leaves the constant unbalanced wrench that eq. 9's `k2` term
-/// then carries. Returns `(N, G^+)`.
-fn null_space_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    let gram = grasp.transpose() * grasp;
-    let eigen = SymmetricEigen::new(gram);
-    let largest = eigen.eigenvalues.amax();
-    let threshold = RANK_TOLERANCE.sqrt() * largest.max(f64::MIN_POSITIVE);
-    let columns = grasp.ncols();
-    let null: Vec<usize> = (0..columns)
-        .filter(|&index| eigen.eigenvalues[index] <= threshold)
-        .collect();
-    let mut basis = DMatrix::zeros(columns, null.len());
-    for (target, &index) in null.iter().enumerate() {
-        basis.set_column(target, &eigen.eigenvectors.column(index));
-    }
-    // G^+ = V diag(1/lambda) V^T G^T over the range.
-    let mut pseudo_inverse = DMatrix::zeros(columns, 6);
-    for index in 0..columns {
-        let lambda = eigen.eigenvalues[index];
-        if lambda > threshold {
-            let vector = eigen.eigenvectors.column(index);
-            let row = (grasp * vector).transpose() / lambda;
-            pseudo_inverse += vector * row;
-        }
-    }
-    (basis, pseudo_inverse)
-}
-
-/// The paper's encoding: the string is the normal forces. The paper does not say how the
-/// tangential forces follow from them; we take the least-norm tangential forces that
-/// balance the load for those normals, `t = G_t^+ (w - G_n r_n)`, which is affine in the
-/// string. Whatever `G_t` cannot balance is left to eq. 9's `k2` term.
-/// Returns `(D, map from w to b)`.
-fn normal_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    let contacts = grasp.ncols() / 3;
-    let normal_columns = DMatrix::from_fn(6, contacts, |row, contact| grasp[(row, 3 * contact)]);
-    let tangential_columns = DMatrix::from_fn(6, 2 * contacts, |row, column| {
-        grasp[(row, 3 * (column / 2) + 1 + column % 2)]
-    });
-    let tangential_inverse = pseudo_inverse(&tangential_columns);
-    let tangent_of_normals = -(&tangential_inverse * &normal_columns);
-    let mut direction = DMatrix::zeros(3 * contacts, contacts);
-    let mut offset_of_wrench = DMatrix::zeros(3 * contacts, 6);
-    for contact in 0..contacts {
-        direction[(3 * contact, contact)] = 1.0;
-        for axis in 0..2 {
-            for column in 0..contacts {
-                direction[(3 * contact + 1 + axis, column)] =
-                    tangent_of_normals[(2 * contact + axis, column)];
-            }
-            for row in 0..6 {
-                offset_of_wrench[(3 * contact + 1 + axis, row)] =
-                    tangential_inverse[(2 * contact + axis, row)];
-            }
-        }
-    }
-    (direction, offset_of_wrench)
-}
-
-/// The Moore-Penrose pseudo-inverse through the eigen-decomposition of `A^T A`, with the
-/// same rank decision as the null-space basis.
-fn pseudo_inverse(matrix: &DMatrix<f64>) -> DMatrix<f64> {
-    let eigen = SymmetricEigen::new(matrix.transpose() * matrix);
-    let largest = eigen.eigenvalues.amax();
-    let threshold = RANK_TOLERANCE.sqrt() * largest.max(f64::MIN_POSITIVE);
-    let mut inverse = DMatrix::zeros(matrix.ncols(), matrix.nrows());
-    for index in 0..matrix.ncols() {
-        let lambda = eigen.eigenvalues[index];
-        if lambda > threshold {
-            let vector = eigen.eigenvectors.column(index);
-            let row = (matrix * vector).transpose() / lambda;
-            inverse += vector * row;
-        }
-    }
-    inverse
-}
-
-/// The torque rows over the 3n local forces, each of unit length, and their bounds
-/// divided by that length (still in the client's force units).
-fn scaled_torque_rows(problem: &Problem) -> (DMatrix<f64>, Vec<(f64, f64)>) {
-    let limits = unit_torque_rows(problem);
-    let mut matrix = DMatrix::zeros(limits.len(), 3 * problem.contacts().len());
-    for (row, limit) in limits.iter().enumerate() {
-        for (axis, entry) in limit.row.iter().enumerate() {
-            matrix[(row, 3 * limit.contact + axis)] = *entry;
-        }
-    }
-    let bounds = limits
-        .iter()
-        .map(|limit| (limit.lower, limit.upper))
-        .collect();
-    (matrix, bounds)
 }
