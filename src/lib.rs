@@ -3,9 +3,10 @@
 //! # Layout
 //!
 //! The solver core has no HTTP or async in it: [`model`] parses and validates problems,
-//! [`grasp`] builds the grasp matrix, [`check`] computes the residuals every answer
-//! carries, [`exact`] certifies the optimum with a second-order cone solve, and [`ep`] is
-//! the paper's Evolutionary Programming solver. [`request`] holds a request's validated
+//! [`scale`] holds every measure of a grasp and its load, [`grasp`] builds the grasp
+//! matrix, [`check`] computes the residuals every answer carries, [`exact`] certifies the
+//! optimum with a second-order cone solve, and [`ep`] is the paper's Evolutionary
+//! Programming solver. [`request`] holds a request's validated
 //! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it asks
 //! for; [`scenario`] draws seeded random grasps for tests and benchmarks.
 //!

@@ -17,11 +17,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{InputError, SolveError};
+use crate::method::{FrictionModel, Objective};
 use crate::model::{
     ContactInput, FrictionInput, JointsInput, LoadInput, MAX_CONTACTS, Problem, ProblemInput,
     joint_torques,
 };
-use crate::method::{FrictionModel, Objective};
 use crate::solution::Status;
 
 /// The shipped paper examples, by name: the paper's two grasps, each with isotropic and

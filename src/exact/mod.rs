@@ -31,8 +31,8 @@ pub use self::program::{Cone, ConicProgram};
 use self::program::{closest_program, main_program, world_forces};
 use crate::check::{saturated, stable_norm};
 use crate::error::SolveError;
-use crate::model::Problem;
 use crate::method::{FrictionModel, Method, Objective};
+use crate::model::Problem;
 use crate::scale::{Scales, Units};
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
 

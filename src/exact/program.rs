@@ -5,8 +5,8 @@
 use nalgebra::{DMatrix, Vector3};
 
 use crate::grasp::{grasp_matrix, unit_torque_rows};
-use crate::model::Problem;
 use crate::method::{FrictionModel, Objective};
+use crate::model::Problem;
 use crate::scale::Units;
 
 /// The closest-grasp program adds `regularisation * 1/2 ||x||^2` so that its forces are

@@ -3,7 +3,7 @@
 //! [`crate::ep::dual`]); each offspring is drawn from a (mu/mu_w, lambda)-CMA-ES and joins
 //! the expanding population, which is kept as the paper's archive (grown every generation,
 //! halved at its ceiling). Every generation the forces of the best string and of the CMA
-//! mean are corrected onto equilibrium and repaired into the cones ([`Dual::check`]):
+//! mean are corrected onto equilibrium and repaired into the cones (`Dual::check`):
 //! that is where its feasible answers come from.
 
 use crate::ep::affine::{Evaluator, Score};
