@@ -4,16 +4,19 @@
 //! `tests/pinned/ep_runs.json` holds, for each case, the request (problem included, so
 //! the cases do not depend on any generator staying the same), an optional load change
 //! and the digest of everything the run shows: every generation record (all fields but
-//! the wall-clock `elapsed_ms`) and the final Solution (all fields but `elapsed_us`), as
-//! JSON text, whose numbers are the shortest strings that round-trip to the same f64.
-//! The certified optimum an answer carries (`optimum`) comes from the exact solver, not
-//! from the EP: it is kept out of the digest and compared to 1e-9 relative, so that the
-//! exact solver's own scaling may change by round-off without unpinning the EP.
+//! the wall-clock `elapsed_ms`) and what the final Solution says the EP computed (status,
+//! forces, norms, counts), as JSON text, whose numbers are the shortest strings that
+//! round-trip to the same f64. The certified optimum an answer carries (`optimum`) comes
+//! from the exact solver, not from the EP: it is kept out of the digest and compared to
+//! 1e-9 relative, so that the exact solver's own scaling may change by round-off without
+//! unpinning the EP.
 //!
 //! How the reference was obtained: written by this test (`PIN_EP_RUNS=write cargo test
-//! --test ep_pinned`) on the code before the issue-9 refactor (commit of this file), and
-//! never rewritten by the refactor. Only `run` below follows the EP's API; the data file
-//! is what pins the behaviour.
+//! --test ep_pinned`) on the code before the issue-9 refactor (d8ba0e6), whose digest
+//! then also covered the residuals and `detail`, and passed unchanged after it (78f7f96).
+//! The digest was then narrowed to the fields above and rewritten once, on 78f7f96
+//! itself, before issue 10 changed how residuals are judged. Only `run` below follows the
+//! EP's API; the data file is what pins the behaviour.
 
 use std::path::PathBuf;
 
@@ -105,10 +108,24 @@ fn digest(records: &[GenerationRecord], solution: &Solution) -> String {
         text.push_str(&value.to_string());
         text.push('\n');
     }
-    let mut value = serde_json::to_value(solution).unwrap();
-    value.as_object_mut().unwrap().remove("elapsed_us");
-    value.as_object_mut().unwrap().remove("optimum");
-    text.push_str(&value.to_string());
+    // What the EP computed, not what the checks conclude about it: the residuals,
+    // `feasible`, `detail` and the certified optimum are the library's verdict on these
+    // forces, whose rules may change (issue 10) while the run stays the same.
+    let value = serde_json::to_value(solution).unwrap();
+    for field in [
+        "status",
+        "method",
+        "objective",
+        "encoding",
+        "contacts",
+        "norm",
+        "normal_norm",
+        "generations",
+        "evaluations",
+    ] {
+        text.push_str(field);
+        text.push_str(&value[field].to_string());
+    }
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
     for byte in text.bytes() {
         hash ^= u64::from(byte);
