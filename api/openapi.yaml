@@ -554,23 +554,65 @@ components:
         friction: { type: number, minimum: 0 }
         torque: { type: number, minimum: 0 }
     Closest:
+      description: >-
+        For an infeasible problem: the least unbalanced wrench any grasp inside the cones and
+        torque limits leaves, the forces that leave it, and the checked proof that no grasp does
+        better. Moments are about `about`, the grasp's centre (the mean contact position).
       type: object
-      required: [residual, wrench, contacts]
+      required: [residual, wrench, about, contacts]
       properties:
-        residual: { type: number }
+        residual:
+          description: >-
+            Norm of the unbalanced wrench in force units: its force, and its moment about
+            the grasp's centre divided by the grasp's spread about it.
+          type: number
         wrench:
+          description: The unbalanced wrench G r - w, force then moment about `about`.
           type: array
           items: { type: number }
           minItems: 6
           maxItems: 6
+        about:
+          type: array
+          items: { type: number }
+          minItems: 3
+          maxItems: 3
         contacts:
           type: array
           items: { $ref: '#/components/schemas/ContactForce' }
-    Optimum:
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
+    FarkasCertificate:
+      description: >-
+        A Farkas certificate of infeasibility, checked by the library before it is reported:
+        along `direction` (a unit wrench: force, then moment about `about` divided by `length`)
+        every grasp inside the friction cones and torque limits whose contact forces are each at
+        most `force_bound` produces less than the load needs. An exact certificate has
+        `force_bound` 1.7976931348623157e308 (no grasp of any size).
       type: object
-      required: [norm, gap]
+      required: [direction, about, length, force_bound]
+      properties:
+        direction:
+          type: array
+          items: { type: number }
+          minItems: 6
+          maxItems: 6
+        about:
+          type: array
+          items: { type: number }
+          minItems: 3
+          maxItems: 3
+        length: { type: number }
+        force_bound: { type: number }
+    Optimum:
+      description: >-
+        The exact solver's certified optimum for an EP answer: `norm` is the verified feasible
+        optimum, `lower_bound` the dual's certified bound (no valid grasp does better), `gap`
+        the answer's relative excess over `norm`.
+      type: object
+      required: [norm, lower_bound, gap]
       properties:
         norm: { type: number }
+        lower_bound: { type: number }
         gap: { type: number }
     Status:
       type: string
@@ -596,6 +638,13 @@ components:
         elapsed_us: { type: integer, minimum: 0 }
         closest: { $ref: '#/components/schemas/Closest' }
         optimum: { $ref: '#/components/schemas/Optimum' }
+        lower_bound:
+          description: >-
+            Exact answers: a certified lower bound on the objective's norm (`norm` for objective
+            `total`, `normal_norm` for `normal`) over every valid grasp, from a dual point the
+            library checked; the optimum lies between it and this answer's norm. `optimal` only
+            when the two are within 1e-7 of the larger of the norm and the load's force scale.
+          type: number
         detail: { type: string }
     MaybeNumber:
       description: A number; null when not finite (JSON has no infinity).

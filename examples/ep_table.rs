@@ -87,7 +87,7 @@ fn run_ep(problem: &Problem, optimum: f64, encoding: Encoding, step: StepSize, s
     };
     let solution = ep.answer(status).unwrap();
     let ms = solution.elapsed_us as f64 / 1e3;
-    let scales = Scales::of(problem, &solution.world_forces());
+    let scales = Scales::of(problem);
     Run {
         gap: solution.optimum.map_or(f64::NAN, |optimum| optimum.gap),
         worst_residual: solution.residuals.worst_relative(scales),

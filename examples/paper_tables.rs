@@ -109,7 +109,7 @@ fn example(name: &str) -> Problem {
 
 fn row(label: &str, problem: &Problem, forces: &[Vector3<f64>], claimed: Option<f64>) {
     let residuals = Residuals::of(problem, forces);
-    let feasible = residuals.within_tolerance(Scales::of(problem, forces));
+    let feasible = residuals.within_tolerance(Scales::of(problem));
     let norm = forces.iter().map(|f| f.norm_squared()).sum::<f64>().sqrt();
     let normal_norm = problem
         .contacts()

@@ -4,8 +4,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::grasp::wrench_of;
 use crate::model::Problem;
+use crate::scale::Frame;
 /// The scales residuals are judged against live with the grasp's other measures.
 pub use crate::scale::Scales;
 
@@ -40,7 +40,10 @@ pub fn stable_norm(values: impl IntoIterator<Item = f64> + Clone) -> f64 {
 /// How far a set of contact forces is from a valid grasp.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Residuals {
-    /// Euclidean norm of the unbalanced 6-wrench `G r - w` (force and moment together).
+    /// Euclidean norm of the unbalanced wrench `G r - w` in force units: its force, and
+    /// its moment about the grasp's centre (the mean contact position) divided by the
+    /// grasp's spread about it (`scale::Frame`), so that it means the same wherever the
+    /// object frame's origin is and whatever the units.
     #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub equilibrium: f64,
     /// The worst `max(0, ||(r_t1/mu_1, r_t2/mu_2)|| - r_n)` over the contacts.
@@ -62,9 +65,7 @@ impl Residuals {
                 torque: f64::MAX,
             };
         }
-        let produced = wrench_of(problem, forces);
-        let wanted = problem.load().balancing_wrench();
-        let equilibrium = stable_norm(produced.iter().zip(wanted).map(|(have, want)| have - want));
+        let equilibrium = stable_norm(unbalanced_wrench(problem, forces));
         let mut friction: f64 = 0.0;
         let mut torque: f64 = 0.0;
         for (contact, force) in problem.contacts().iter().zip(forces) {
@@ -111,6 +112,21 @@ impl Residuals {
     }
 }
 
+/// The unbalanced wrench `G r - w` of world forces in the grasp's frame, in force units:
+/// force, then moment about the frame's centre over its length (see [`Residuals::equilibrium`]).
+pub fn unbalanced_wrench(problem: &Problem, forces: &[Vector3<f64>]) -> [f64; 6] {
+    let frame = Frame::of(problem);
+    let load = problem.load();
+    let (load_force, load_moment) = frame.moment_over_length(load);
+    let mut force = load_force;
+    let mut moment = load_moment;
+    for (contact, world_force) in problem.contacts().iter().zip(forces) {
+        force += world_force;
+        moment += frame.arm(&contact.position()).cross(world_force);
+    }
+    [force.x, force.y, force.z, moment.x, moment.y, moment.z]
+}
+
 /// `value` as a JSON number can carry it: an overflow (infinite) or an undefined
 /// result (NaN, from inf - inf, as in a moment of forces at extreme lengths) is reported
 /// as the largest f64 of its sign (NaN as +f64::MAX), which fails every tolerance,
@@ -132,6 +148,17 @@ pub fn serialize_saturated<S: serde::Serializer>(
     serializer: S,
 ) -> Result<S::Ok, S::Error> {
     serializer.serialize_f64(saturated(*value))
+}
+
+/// [`serialize_saturated`] for an optional number (skipped when `None` by the field).
+pub fn serialize_saturated_option<S: serde::Serializer>(
+    value: &Option<f64>,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    match value {
+        Some(value) => serializer.serialize_some(&saturated(*value)),
+        None => serializer.serialize_none(),
+    }
 }
 
 /// [`serialize_saturated`] for each entry of an array.
@@ -217,7 +244,7 @@ mod tests {
         let forces = [Vector3::new(0.0, 0.0, 10.0)];
         let residuals = Residuals::of(&problem, &forces);
         assert_eq!(residuals.torque, f64::MAX);
-        assert!(!residuals.within_tolerance(Scales::of(&problem, &forces)));
+        assert!(!residuals.within_tolerance(Scales::of(&problem)));
         // The same force through a modest Jacobian is judged as usual.
         let problem = problem_with_jacobian_entry(0.01);
         let residuals = Residuals::of(&problem, &[Vector3::new(0.0, 0.0, 1.0)]);

@@ -14,6 +14,7 @@
 //! feature `server`, on by default. Without it (`--no-default-features`) the library
 //! builds with none of tokio, axum or hyper.
 
+pub mod certify;
 pub mod check;
 pub mod ep;
 pub mod error;

@@ -7,15 +7,18 @@
 //! - the load's force scale `F`: the load's force, or its moment over `L`, whichever is
 //!   larger.
 //!
-//! They serve two purposes. [`Units`] writes a program or a string in pure numbers
-//! (forces over `F`, moments over `F L`), so that the exact solver's conic program and the
-//! EP's energies are well conditioned whatever units the client uses. [`Scales`] is what
-//! the checks judge an answer's residuals against, so that `feasible` means the same at
-//! every scale.
+//! [`Frame`] is the well-posed frame of issue 10: moments about the grasp's centre (the
+//! mean contact position), lengths over the grasp's spread about it, forces over the
+//! load's force scale in that frame. A problem and its translation, rotation or change
+//! of units have the same scaled data to round-off, so the exact solver writes its conic
+//! program in it, [`crate::certify`] checks every claim in it, and [`Scales`] judges
+//! residuals by it: an answer does not depend on where the object frame's origin is.
+//! About the origin, a grasp far from it has moment rows dominated by the offset, and its
+//! true moments drown in their round-off (a false `infeasible` at 1e4 grasp sizes).
 //!
-//! Moments are about the origin, so `L` grows with the distance of the grasp from the
-//! origin, not with its spread; a translation-invariant frame (moments about the grasp's
-//! centre) would change these measures here and nowhere else.
+//! [`Units`] is the EP's older measure (moments about the origin, `L` the farthest
+//! contact's distance from it), which every seeded EP run is pinned to; moving the EP to
+//! the frame is left for a change that may re-pin its runs.
 
 use nalgebra::Vector3;
 
@@ -54,34 +57,82 @@ impl Units {
         let force = if force.is_normal() { force } else { 1.0 };
         Units { force, length }
     }
+}
 
-    /// The exact solver's units: the same two measures computed so that nothing
-    /// overflows for any finite input (a contact at 1e300, a load of 1e-300), so that the
-    /// conic program stays well scaled wherever the client's numbers lie. `L` is the
-    /// farthest contact's largest coordinate (`|p|_inf`, within a factor sqrt(3) of
-    /// [`grasp_size`], which conditions the program as well), `F` by [`stable_norm`];
-    /// a measure that is zero or subnormal falls back to 1.
-    ///
-    /// Why not [`Units::of`]: its plain squares overflow past about 1e154, where it
-    /// falls back to 1 and the program's entries would be as large as the input. And the
-    /// exact solver's bits are what [`crate::scenario::certified`] tightens torque limits
-    /// around, so the grasps the EP's tests assert gaps on depend on these units to the
-    /// bit: adopting the Euclidean `L` here changed 46 of 65 such grasps in the 12th
-    /// digit of a torque limit.
-    pub fn overflow_safe(problem: &Problem) -> Units {
-        let length = problem
-            .contacts()
+/// The frame a grasp is judged in: moments about `centre` (the mean contact position),
+/// lengths in units of `length` (the farthest contact from the centre), forces in units
+/// of `force` (the load's force, or its moment about the centre over the length,
+/// whichever is larger).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    pub centre: Vector3<f64>,
+    pub length: f64,
+    pub force: f64,
+}
+
+impl Frame {
+    pub fn of(problem: &Problem) -> Frame {
+        let contacts = problem.contacts();
+        let count = contacts.len().max(1) as f64;
+        // Each position divided first: a sum of positions near f64::MAX would overflow.
+        let centre = contacts.iter().fold(Vector3::zeros(), |sum, contact| {
+            sum + contact.position() / count
+        });
+        let length = contacts
             .iter()
-            .map(|contact| contact.position().amax())
+            .map(|contact| stable_norm((contact.position() - centre).iter().copied()))
             .fold(0.0, f64::max);
-        let length = if length.is_normal() { length } else { 1.0 };
-        let wrench = problem.load().balancing_wrench();
-        let force = stable_norm(wrench[..3].iter().copied());
-        let moment = stable_norm(wrench[3..].iter().copied());
-        let force = force.max(moment / length);
+        // A single contact (or coincident ones) has no spread: the load's distance from
+        // it is the only length left, and keeps its moment representable.
+        let length = if length.is_normal() {
+            length
+        } else {
+            let distance = stable_norm((problem.load().point() - centre).iter().copied());
+            if distance.is_normal() { distance } else { 1.0 }
+        };
+        let (force, moment) = moment_about(problem.load(), &centre, length);
+        let force = stable_norm(force.iter().copied()).max(stable_norm(moment.iter().copied()));
         let force = if force.is_normal() { force } else { 1.0 };
-        Units { force, length }
+        Frame {
+            centre,
+            length,
+            force,
+        }
     }
+
+    /// The balancing wrench (what the contact forces must produce) in this frame's
+    /// units: force over the force unit, moment about the centre over force unit times
+    /// length.
+    pub fn scaled_wrench(&self, load: &Load) -> [f64; 6] {
+        let (force, moment) = self.moment_over_length(load);
+        let mut wrench = [0.0; 6];
+        for axis in 0..3 {
+            wrench[axis] = -force[axis] / self.force;
+            wrench[axis + 3] = -moment[axis] / self.force;
+        }
+        wrench
+    }
+
+    /// The load's force, and its moment about the centre over the length.
+    pub fn moment_over_length(&self, load: &Load) -> (Vector3<f64>, Vector3<f64>) {
+        moment_about(load, &self.centre, self.length)
+    }
+
+    /// A contact's position relative to the centre, over the length.
+    pub fn arm(&self, position: &Vector3<f64>) -> Vector3<f64> {
+        (position - self.centre) / self.length
+    }
+}
+
+/// The load's force and its moment about `centre` divided by `length`, computed as
+/// `((point - centre) / length) x force + torque / length` so that neither overflows
+/// where the quotient is representable.
+fn moment_about(load: &Load, centre: &Vector3<f64>, length: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let arm = (load.point() - centre) / length;
+    (
+        load.force(),
+        arm.cross(&load.force()) + load.torque() / length,
+    )
 }
 
 /// `max(|force|, |moment| / length)` of the load's balancing wrench, plain roots of sums
@@ -93,50 +144,41 @@ fn plain_load_force_scale(load: &Load, length: f64) -> f64 {
     force.max(moment / length)
 }
 
-/// The scales residuals are judged against.
+/// The scales residuals are judged against: the problem's own (the load and the grasp),
+/// never the answer's, so that `feasible` says the residuals are small against what was
+/// asked, not against forces the answer chose to make large.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scales {
-    /// The largest of the load's force, its moment over the grasp's size, and the
-    /// largest contact force.
+    /// The load's force scale in the grasp's [`Frame`]: its force, or its moment about the
+    /// grasp's centre over the grasp's spread, whichever is larger.
     pub force: f64,
-    /// The scale of the unbalanced wrench: the force scale times the grasp's size when
-    /// that exceeds one (so that moments of a large grasp are judged in proportion).
+    /// The scale of the unbalanced wrench, which the residual measures in force units
+    /// (see `check::Residuals::equilibrium`): the force scale.
     pub wrench: f64,
-    /// The largest torque limit or joint torque in magnitude.
+    /// The largest joint torque the force scale can make: the largest Jacobian column
+    /// norm times the force scale.
     pub torque: f64,
 }
 
 impl Scales {
-    /// The scales for judging `forces` as an answer to `problem`. Never zero, so a
-    /// tolerance is always meaningful; a zero load with zero forces judges against the
-    /// smallest positive normal f64.
-    pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Scales {
-        let wrench = problem.load().balancing_wrench();
-        let load_force = stable_norm(wrench[..3].iter().copied());
-        let load_moment = stable_norm(wrench[3..].iter().copied());
-        let size = grasp_size(problem);
-        let moment_as_force = if size > 0.0 { load_moment / size } else { 0.0 };
-        let largest_contact_force = forces
+    /// The scales for judging an answer to `problem`. Never zero, so a tolerance is always
+    /// meaningful; a zero load judges against the frame's fallback unit.
+    pub fn of(problem: &Problem) -> Scales {
+        let force = Frame::of(problem).force;
+        let mut lever: f64 = 0.0;
+        for joints in problem
+            .contacts()
             .iter()
-            .map(|f| stable_norm(f.iter().copied()))
-            .fold(0.0, f64::max);
-        let force = load_force
-            .max(moment_as_force)
-            .max(largest_contact_force)
-            .max(f64::MIN_POSITIVE);
-        let mut torque: f64 = f64::MIN_POSITIVE;
-        for (contact, force) in problem.contacts().iter().zip(forces) {
-            if let Some(joints) = contact.joints() {
-                torque = torque
-                    .max(joints.torques(force).amax())
-                    .max(joints.torque_min().amax())
-                    .max(joints.torque_max().amax());
+            .filter_map(|contact| contact.joints())
+        {
+            for column in joints.jacobian().column_iter() {
+                lever = lever.max(stable_norm(column.iter().copied()));
             }
         }
         Scales {
             force: usable_scale(force),
-            wrench: usable_scale(force * size.max(1.0)),
-            torque: usable_scale(torque),
+            wrench: usable_scale(force),
+            torque: usable_scale(lever * force),
         }
     }
 }
@@ -165,22 +207,27 @@ mod tests {
     }
 
     #[test]
-    fn both_units_measure_the_same_grasp_alike() {
-        // A contact on an axis: |p|_inf and |p|_2 agree, and so do both units.
-        let problem = problem([0.0, -2.0, 0.0], [1.0, 2.0, -2.0]);
-        assert_eq!(Units::of(&problem), Units::overflow_safe(&problem));
-        assert_eq!(
-            Units::of(&problem),
-            Units {
-                force: 3.0,
-                length: 2.0
-            }
+    fn the_frame_is_about_the_grasps_centre() {
+        // One contact: the centre is the contact, the length falls back to the load
+        // point's distance from it, and the load's moment about the contact joins the
+        // force scale.
+        let problem = problem([5.0, -2.0, 0.0], [0.0, 3.0, 4.0]);
+        let frame = Frame::of(&problem);
+        assert_eq!(frame.centre, Vector3::new(5.0, -2.0, 0.0));
+        assert!((frame.length - 29f64.sqrt()).abs() <= 1e-15 * frame.length);
+        // Moment of (0, 3, 4) at the origin about (5, -2, 0): (-5, 2, 0) x (0, 3, 4).
+        let moment: Vector3<f64> = Vector3::new(-5.0, 2.0, 0.0).cross(&Vector3::new(0.0, 3.0, 4.0));
+        assert!(
+            (frame.force - (moment.norm() / 29f64.sqrt()).max(5.0)).abs() <= 1e-12 * frame.force
         );
     }
 
     #[test]
-    fn overflow_safe_units_follow_extreme_inputs() {
+    fn the_frame_follows_extreme_inputs_without_overflow() {
         let problem = problem([1e200, 0.0, 0.0], [0.0, 0.0, 3e300]);
+        let frame = Frame::of(&problem);
+        assert_eq!(frame.length, 1e200);
+        assert!(frame.force.is_finite() && frame.force >= 3e300);
         assert_eq!(
             Units::of(&problem),
             Units {
@@ -188,8 +235,5 @@ mod tests {
                 length: 1.0
             }
         );
-        let units = Units::overflow_safe(&problem);
-        assert_eq!(units.length, 1e200);
-        assert_eq!(units.force, 3e300);
     }
 }

@@ -76,18 +76,58 @@ pub struct Closest {
     /// Norm of the unbalanced wrench `G r - w`.
     #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub residual: f64,
-    /// The unbalanced wrench `G r - w` (force, then moment).
+    /// The unbalanced wrench `G r - w`: force, then moment about `about`.
     #[serde(serialize_with = "crate::check::serialize_saturated_all")]
     pub wrench: [f64; 6],
+    /// The point the moment is taken about: the grasp's centre (the mean contact
+    /// position), as for the residuals.
+    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    pub about: [f64; 3],
     pub contacts: Vec<ContactForce>,
+    /// The checked proof that no grasp balances the load.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<FarkasCertificate>,
+}
+
+/// A Farkas certificate of infeasibility, checked by `certify::infeasibility`: along
+/// `direction` (a unit wrench: force, then moment about `about` divided by `length`),
+/// every grasp inside the friction cones and torque limits whose contact forces are at
+/// most `force_bound` produces less than the load needs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FarkasCertificate {
+    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    pub direction: [f64; 6],
+    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    pub about: [f64; 3],
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub length: f64,
+    /// Infinite (written as the largest f64) when the certificate is exact.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub force_bound: f64,
+}
+
+impl From<crate::certify::Infeasibility> for FarkasCertificate {
+    fn from(proof: crate::certify::Infeasibility) -> FarkasCertificate {
+        FarkasCertificate {
+            direction: proof.direction,
+            about: proof.about,
+            length: proof.length,
+            force_bound: proof.force_bound,
+        }
+    }
 }
 
 /// The certified optimum an approximate answer is compared with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Optimum {
-    /// The certified least value of the objective's norm.
+    /// The certified least value of the objective's norm: the exact solver's verified
+    /// feasible forces, within `exact::OPTIMALITY_GAP` of `lower_bound`.
     #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub norm: f64,
+    /// The exact solver's certified lower bound on the objective's norm (see
+    /// `Solution::lower_bound`): no valid grasp does better.
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub lower_bound: f64,
     /// `(norm - optimum) / optimum`, the answer's relative excess over the optimum.
     #[serde(serialize_with = "crate::check::serialize_saturated")]
     pub gap: f64,
@@ -128,6 +168,16 @@ pub struct Solution {
     /// The certified optimum and this answer's gap to it, when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimum: Option<Optimum>,
+    /// The exact solver's certified lower bound on the objective's norm (`norm` for
+    /// objective `total`, `normal_norm` for `normal`) over every valid grasp, from a dual
+    /// point checked by `certify::lower_bound`: the optimum lies between it and this
+    /// answer's norm.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::check::serialize_saturated_option"
+    )]
+    pub lower_bound: Option<f64>,
     /// A sentence on anything unusual (why no closest grasp exists, a solver's complaint).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detail: Option<String>,
@@ -179,7 +229,7 @@ impl Evidence {
             return None;
         }
         let residuals = Residuals::of(problem, forces);
-        let feasible = residuals.within_tolerance(Scales::of(problem, forces));
+        let feasible = residuals.within_tolerance(Scales::of(problem));
         Some(Evidence {
             contacts,
             norm,

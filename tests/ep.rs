@@ -30,7 +30,7 @@ fn assert_feasible_answer(problem: &Problem, solution: &Solution, label: &str) {
         "{label}: not feasible: {:?}",
         solution.residuals
     );
-    let scales = Scales::of(problem, &solution.world_forces());
+    let scales = Scales::of(problem);
     assert!(
         solution.residuals.worst_relative(scales) <= FEASIBILITY_TOLERANCE,
         "{label}: residuals {:?}",

@@ -153,10 +153,23 @@ fn collinear_contacts_cannot_resist_a_torque_about_their_line() {
     let solution = solve(&input);
     assert_eq!(solution.status, Status::Infeasible);
     let closest = solution.closest.expect("a closest grasp");
+    // Nothing cancels the torque: the unbalanced wrench is the torque itself, 2 about x
+    // (a pure moment, the same about every point), and the residual measures it in force
+    // units over the grasp's spread about its centre (x = 1/6; the farthest contact is
+    // 7/6 away).
     assert!(
-        (closest.residual - 2.0).abs() < 1e-6,
+        (closest.wrench[3].abs() - 2.0).abs() < 1e-6,
+        "{:?}",
+        closest.wrench
+    );
+    assert!(
+        (closest.residual - 2.0 / (7.0 / 6.0)).abs() < 1e-6,
         "{}",
         closest.residual
+    );
+    assert!(
+        closest.certificate.is_some(),
+        "an infeasible answer carries its checked certificate"
     );
 }
 

@@ -472,15 +472,22 @@ async fn forces_that_overflow_are_never_reported() {
             assert!(value.is_f64(), "{solution}");
         }
     }
-    // The forces reported are zeros standing in for the overflowed ones, and the answer
-    // says so rather than comparing them with the optimum.
-    assert!(
-        solution["detail"]
-            .as_str()
-            .is_some_and(|detail| detail.contains("zero forces stand in")),
-        "{solution}"
-    );
-    assert_eq!(solution["norm"], 0.0, "{solution}");
+    if solution["status"] == "infeasible" {
+        // Since issue 10 the exact solver, working in the grasp's own frame, proves this
+        // grasp infeasible with a checked Farkas certificate; the EP's answer then is the
+        // closest grasp, in numbers.
+        assert!(solution["closest"]["certificate"].is_object(), "{solution}");
+    } else {
+        // The forces reported are zeros standing in for the overflowed ones, and the
+        // answer says so rather than comparing them with the optimum.
+        assert!(
+            solution["detail"]
+                .as_str()
+                .is_some_and(|detail| detail.contains("zero forces stand in")),
+            "{solution}"
+        );
+        assert_eq!(solution["norm"], 0.0, "{solution}");
+    }
     server.stop().await;
 }
 

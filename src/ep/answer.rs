@@ -11,6 +11,11 @@ use crate::exact;
 use crate::method::{FrictionModel, Method};
 use crate::solution::{Evidence, Optimum, Solution, Status};
 
+/// A feasible answer this far (relatively) below the certified lower bound is reported
+/// as a bug: the residual tolerance lets forces a hair outside the feasible set pass,
+/// whose norm may be lower by about that much.
+const BELOW_BOUND_TOLERANCE: f64 = 1e-7;
+
 /// How many of the best strings the final repair tries to move the answer towards.
 const REPAIR_CANDIDATES: usize = 8;
 
@@ -60,13 +65,28 @@ impl Run {
             elapsed_us,
             closest: None,
             optimum: None,
+            lower_bound: None,
             detail: None,
         };
         if reference.status == Status::Optimal {
             let optimum = reference.objective_norm();
+            let lower_bound = reference.lower_bound.unwrap_or(0.0);
             let norm = solution.objective_norm();
             let gap = relative_gap(norm, optimum);
-            solution.optimum = Some(Optimum { norm: optimum, gap });
+            solution.optimum = Some(Optimum {
+                norm: optimum,
+                lower_bound,
+                gap,
+            });
+            if solution.feasible && norm < lower_bound * (1.0 - BELOW_BOUND_TOLERANCE) {
+                // Weak duality makes this impossible for exactly feasible forces: either
+                // the feasibility tolerance admitted forces the bound does not cover or
+                // something is wrong. Reported, never passed off as a better optimum.
+                solution.detail = Some(format!(
+                    "bug: these forces pass the residual checks yet their norm {norm:.6e} is \
+                     below the certified lower bound {lower_bound:.6e}; please report it"
+                ));
+            }
             if !solution.feasible {
                 solution.detail = Some(if gap < 0.0 {
                     "the forces violate the constraints shown in the residuals; that is the \
@@ -79,10 +99,18 @@ impl Run {
                 });
             }
         } else {
-            solution.detail = Some(format!(
-                "no certified optimum to compare with: the exact solver ended {:?}",
-                reference.status
-            ));
+            solution.detail = Some(match reference.lower_bound {
+                Some(bound) => format!(
+                    "no certified optimum to compare with: the exact solver ended {:?}, with \
+                     the optimum between its certified lower bound {bound:.6e} and {:.6e}",
+                    reference.status,
+                    reference.objective_norm()
+                ),
+                None => format!(
+                    "no certified optimum to compare with: the exact solver ended {:?}",
+                    reference.status
+                ),
+            });
         }
         if evidence.substituted {
             // Said first: no other remark describes forces the EP did not produce.

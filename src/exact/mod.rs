@@ -33,12 +33,8 @@ use crate::check::{saturated, stable_norm};
 use crate::error::SolveError;
 use crate::method::{FrictionModel, Method, Objective};
 use crate::model::Problem;
-use crate::scale::{Scales, Units};
+use crate::scale::Frame;
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
-
-/// A closest residual above this fraction of the wrench scale proves infeasibility
-/// beyond numerical noise.
-const INFEASIBLE_RELATIVE_RESIDUAL: f64 = 1e-7;
 
 /// Clarabel's primal-dual answer to a [`ConicProgram`]: the evidence of optimality.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,26 +60,65 @@ pub fn solve(
 }
 
 /// As [`solve`], also returning the primal-dual certificate of the main program.
+///
+/// No claim is made that [`crate::certify`] did not check: `optimal` needs forces that
+/// pass the residual checks and a lower bound from the dual within [`OPTIMALITY_GAP`] of
+/// their norm; `infeasible` needs a Farkas certificate that holds for every grasp with
+/// forces up to [`INFEASIBILITY_FORCE_BOUND`] times the force scale. A claim that does
+/// not verify at Clarabel's tight tolerances is tried again at its standard ones, and
+/// otherwise the answer is `inaccurate`, with what was verified.
 pub fn solve_certified(
     problem: &Problem,
     objective: Objective,
     friction_model: FrictionModel,
 ) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
-    let units = Units::overflow_safe(problem);
+    let units = Frame::of(problem);
+    let scaled = crate::certify::Scaled::of(problem);
     let program = main_program(problem, objective, friction_model, units);
     let mut chosen = attempt(problem, &program, units, Precision::Tight)?;
-    if !chosen.accepted() {
+    chosen.bound(&scaled, objective, friction_model, 1.0);
+    let mut chosen_program = program;
+    if !chosen.certified(units.force) {
         // Clarabel sometimes stalls short of the tight tolerances and hands back a
         // reduced-accuracy iterate; a second solve at its standard tolerances then
         // usually lands on an answer that passes our checks.
-        let retry = attempt(problem, &program, units, Precision::Standard)?;
-        if retry.accepted() {
+        let mut retry = attempt(problem, &chosen_program, units, Precision::Standard)?;
+        retry.bound(&scaled, objective, friction_model, 1.0);
+        if retry.better_than(&chosen) {
             chosen = retry;
         }
     }
+    if chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
+        // An optimum far below the load's scale is pinned down by the interior-point
+        // tolerances only in units of the load: written in units of the optimum itself,
+        // the same program is solved to the same tolerances relative to it.
+        let refined = Frame {
+            force: chosen.objective_norm.max(f64::MIN_POSITIVE),
+            ..units
+        };
+        let program = main_program(problem, objective, friction_model, refined);
+        let mut retry = attempt(problem, &program, refined, Precision::Tight)?;
+        retry.bound(
+            &scaled,
+            objective,
+            friction_model,
+            refined.force / units.force,
+        );
+        if retry.better_than(&chosen) {
+            chosen = retry;
+            chosen_program = program;
+        }
+    }
+    let program = chosen_program;
     let accepted = chosen.accepted();
-    let Attempt { answer, evidence } = chosen;
+    let certified = chosen.certified(units.force);
+    let Attempt {
+        answer,
+        evidence,
+        lower_bound,
+        ..
+    } = chosen;
     let mut solution = Solution {
         status: Status::Optimal,
         method: Method::Exact,
@@ -100,12 +135,22 @@ pub fn solve_certified(
         elapsed_us: 0,
         closest: None,
         optimum: None,
+        lower_bound: lower_bound.map(|bound| bound.norm),
         detail: None,
     };
     let solver_status = format!("{:?}", answer.status);
-    if !accepted {
-        let closest = closest_grasp(problem, friction_model, units)?;
-        classify_unsolved(&mut solution, problem, &solver_status, closest);
+    if accepted && !certified {
+        solution.status = Status::Inaccurate;
+        solution.detail = Some(format!(
+            "the forces pass the residual checks, but the optimum is only known to lie \
+             between the certified lower bound {:.6e} and their norm {:.6e}",
+            solution.lower_bound.unwrap_or(0.0),
+            solution.objective_norm()
+        ));
+    } else if !accepted {
+        solution.lower_bound = None;
+        let outcome = closest_grasp(problem, friction_model, units, &scaled)?;
+        classify_unsolved(&mut solution, &solver_status, outcome, units.force);
     }
     solution.elapsed_us = elapsed_us(started);
     let certificate = Certificate {
@@ -118,6 +163,41 @@ pub fn solve_certified(
         solver_seconds: answer.solver_seconds,
     };
     Ok((solution, certificate))
+}
+
+/// `optimal` needs the certified lower bound on the objective's norm within this
+/// fraction of the larger of the answer's norm and the load's force scale: a relative
+/// gap for optima of the load's size or larger, an absolute one (in units of the load)
+/// for optima far smaller than the load, whose relative accuracy an interior-point
+/// method cannot promise.
+pub const OPTIMALITY_GAP: f64 = 1e-7;
+/// `infeasible` needs a Farkas certificate that rules out every grasp whose contact
+/// forces are at most this multiple of the load's force scale (an exact certificate
+/// rules out every grasp).
+pub const INFEASIBILITY_FORCE_BOUND: f64 = 1e8;
+/// An accepted optimum below this fraction of the load's force scale is solved again in
+/// units of itself.
+const REFINE_BELOW: f64 = 0.1;
+
+/// The dual point of Clarabel's `z` in [`crate::certify`]'s terms: `y = -z` on the
+/// equilibrium rows (Clarabel's Lagrangian adds `z . (A x - b)`), and for each torque
+/// limit the upper row's multiplier minus the lower row's.
+///
+/// `force_ratio` is the program's force unit over the frame's: multipliers scale with
+/// the forces, so a program written in another force unit has its `z` scaled back.
+fn multipliers_of(z: &[f64], torque_rows: usize, force_ratio: f64) -> crate::certify::Multipliers {
+    let mut wrench = [0.0; 6];
+    for row in 0..6 {
+        wrench[row] = -z.get(row).copied().unwrap_or(0.0) * force_ratio;
+    }
+    let torque = (0..torque_rows)
+        .map(|k| {
+            let upper = z.get(6 + 2 * k).copied().unwrap_or(0.0).max(0.0);
+            let lower = z.get(7 + 2 * k).copied().unwrap_or(0.0).max(0.0);
+            (upper - lower) * force_ratio
+        })
+        .collect();
+    crate::certify::Multipliers { wrench, torque }
 }
 
 /// An interior-point answer can end a hair outside a cone (about 1e-10 of the force
@@ -155,6 +235,10 @@ fn zero_force_is_optimal(problem: &Problem) -> bool {
 struct Attempt {
     answer: Answer,
     evidence: Evidence,
+    /// What the dual of an accepted answer proves (see [`Attempt::bound`]).
+    lower_bound: Option<crate::certify::LowerBound>,
+    /// The objective's norm of the forces, set with the bound.
+    objective_norm: f64,
 }
 
 impl Attempt {
@@ -162,12 +246,59 @@ impl Attempt {
     fn accepted(&self) -> bool {
         self.answer.is_solved() && self.evidence.feasible
     }
+
+    /// Checks the dual of an accepted answer: the lower bound its multipliers prove.
+    fn bound(
+        &mut self,
+        scaled: &crate::certify::Scaled,
+        objective: Objective,
+        friction_model: FrictionModel,
+        force_ratio: f64,
+    ) {
+        self.objective_norm = match objective {
+            Objective::Total => self.evidence.norm,
+            Objective::Normal => self.evidence.normal_norm,
+        };
+        if self.accepted() {
+            let multipliers =
+                multipliers_of(&self.answer.z, scaled.torque_row_count(), force_ratio);
+            self.lower_bound = Some(crate::certify::lower_bound(
+                scaled,
+                objective,
+                friction_model,
+                &multipliers,
+            ));
+        }
+    }
+
+    /// How far the answer's norm may be above the optimum, relative to the larger of
+    /// it and the force scale: infinite without a bound.
+    fn gap(&self, force_scale: f64) -> f64 {
+        let Some(bound) = self.lower_bound.filter(|_| self.accepted()) else {
+            return f64::INFINITY;
+        };
+        let norm = self.objective_norm;
+        ((norm - bound.norm) / norm.max(force_scale)).max(0.0)
+    }
+
+    fn certified(&self, force_scale: f64) -> bool {
+        self.gap(force_scale) <= OPTIMALITY_GAP
+    }
+
+    /// Accepted where the other is not, or a tighter certified interval `[lower, norm]`.
+    fn better_than(&self, other: &Attempt) -> bool {
+        let width = |attempt: &Attempt| match attempt.lower_bound {
+            Some(bound) if attempt.accepted() => (attempt.objective_norm - bound.norm).max(0.0),
+            _ => f64::INFINITY,
+        };
+        (self.accepted() && !other.accepted()) || width(self) < width(other)
+    }
 }
 
 fn attempt(
     problem: &Problem,
     program: &ConicProgram,
-    units: Units,
+    units: Frame,
     precision: Precision,
 ) -> Result<Attempt, SolveError> {
     let answer = run(program, precision)?;
@@ -187,77 +318,135 @@ fn attempt(
             evidence = polished_evidence;
         }
     }
-    Ok(Attempt { answer, evidence })
+    Ok(Attempt {
+        answer,
+        evidence,
+        lower_bound: None,
+        objective_norm: 0.0,
+    })
 }
 
 /// Decides what an unsolved (or solved but unverified) main program means, given the
-/// closest grasp: a residual clearly above noise proves infeasibility; otherwise the
-/// conic solver merely failed to certify, which is reported as `inaccurate`.
+/// closest-grasp program's outcome: `infeasible` only with a Farkas certificate that
+/// [`crate::certify::infeasibility`] accepts for forces up to
+/// [`INFEASIBILITY_FORCE_BOUND`] times the force scale; otherwise the conic solver merely
+/// failed to certify anything, which is reported as `inaccurate`.
 fn classify_unsolved(
     solution: &mut Solution,
-    problem: &Problem,
     solver_status: &str,
-    closest: Option<Closest>,
+    outcome: ClosestOutcome,
+    force_scale: f64,
 ) {
-    let Some(closest) = closest else {
-        solution.status = Status::Infeasible;
-        solution.contacts.clear();
-        solution.feasible = false;
-        solution.detail =
-            Some("no force inside the friction cones satisfies the joint torque limits".to_owned());
+    let proved = outcome
+        .proof
+        .filter(|proof| proof.force_bound >= INFEASIBILITY_FORCE_BOUND * force_scale);
+    let Some(proof) = proved else {
+        solution.status = Status::Inaccurate;
+        solution.detail = Some(match &outcome.closest {
+            Some(closest) => format!(
+                "the conic solver ended with status {solver_status}; its answer did not pass \
+                 the residual checks, and no certificate of infeasibility could be verified \
+                 (the closest grasp found leaves an unbalanced wrench of {:.1e})",
+                closest.residual
+            ),
+            None => format!(
+                "the conic solver ended with status {solver_status}; its answer did not pass \
+                 the residual checks, and no certificate of infeasibility could be verified"
+            ),
+        });
         return;
     };
-    let forces: Vec<Vector3<f64>> = closest.contacts.iter().map(ContactForce::world).collect();
-    let scales = Scales::of(problem, &forces);
-    if closest.residual > INFEASIBLE_RELATIVE_RESIDUAL * scales.wrench {
-        let evidence = Evidence::of(problem, &forces);
-        solution.status = Status::Infeasible;
-        solution.contacts.clear();
-        solution.norm = evidence.norm;
-        solution.normal_norm = evidence.normal_norm;
-        solution.residuals = evidence.residuals;
-        solution.feasible = false;
-        solution.closest = Some(closest);
-        solution.detail = Some(
-            "no grasp inside the friction cones and torque limits balances the load; \
-             norms and residuals describe the closest grasp"
-                .to_owned(),
-        );
+    solution.status = Status::Infeasible;
+    solution.contacts.clear();
+    solution.feasible = false;
+    let bound = if proof.force_bound.is_finite() {
+        format!(
+            "no grasp with contact forces up to {:.3e} balances it",
+            proof.force_bound
+        )
     } else {
-        solution.status = Status::Inaccurate;
-        solution.detail = Some(format!(
-            "the conic solver ended with status {solver_status} and its answer did not pass \
-             the residual checks, yet a grasp within {:.1e} of balance exists",
-            closest.residual
-        ));
+        "no grasp of any size balances it".to_owned()
+    };
+    match outcome.closest {
+        Some(mut closest) => {
+            let forces: Vec<Vector3<f64>> =
+                closest.contacts.iter().map(ContactForce::world).collect();
+            let evidence = Evidence::of(&outcome.problem, &forces);
+            solution.norm = evidence.norm;
+            solution.normal_norm = evidence.normal_norm;
+            solution.residuals = evidence.residuals;
+            closest.certificate = Some(proof.into());
+            solution.closest = Some(closest);
+            solution.detail = Some(format!(
+                "no grasp inside the friction cones and torque limits balances the load \
+                 (a Farkas certificate, checked: {bound}); norms and residuals describe \
+                 the closest grasp"
+            ));
+        }
+        None => {
+            solution.detail = Some(format!(
+                "no force inside the friction cones satisfies the joint torque limits (a \
+                 Farkas certificate, checked: {bound})"
+            ));
+        }
     }
 }
 
-/// The least-unbalanced grasp inside the friction model and torque limits, or `None`
-/// when the torque limits admit no force inside the friction model at all.
+/// What the closest-grasp program found, and what its dual proves.
+struct ClosestOutcome {
+    problem: Problem,
+    closest: Option<Closest>,
+    proof: Option<crate::certify::Infeasibility>,
+}
+
+/// The least-unbalanced grasp inside the friction model and torque limits (`None` when
+/// the program has no solution: the torque limits may admit no force inside the friction
+/// model at all), with the infeasibility its dual proves, at Clarabel's tight
+/// tolerances and, failing a proof, at its standard ones.
 fn closest_grasp(
     problem: &Problem,
     friction_model: FrictionModel,
-    units: Units,
-) -> Result<Option<Closest>, SolveError> {
+    units: Frame,
+    scaled: &crate::certify::Scaled,
+) -> Result<ClosestOutcome, SolveError> {
     let program = closest_program(problem, friction_model, units);
-    let answer = run(&program, Precision::Tight)?;
-    if !answer.is_solved() {
-        return Ok(None);
+    let mut outcome = None;
+    for precision in [Precision::Tight, Precision::Standard] {
+        let answer = run(&program, precision)?;
+        let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
+        let proof = crate::certify::infeasibility(scaled, friction_model, &multipliers);
+        let closest = answer.is_solved().then(|| {
+            let forces = world_forces(problem, &answer.x, units);
+            // In the grasp's frame, as the residuals are: force, and moment about the
+            // centre (over the length for the norm; in world units in `wrench`).
+            let unbalanced = crate::check::unbalanced_wrench(problem, &forces);
+            let mut wrench = [0.0; 6];
+            for row in 0..6 {
+                let length = if row < 3 { 1.0 } else { units.length };
+                wrench[row] = saturated(unbalanced[row] * length);
+            }
+            Closest {
+                residual: saturated(stable_norm(unbalanced.iter().copied())),
+                wrench,
+                about: [units.centre.x, units.centre.y, units.centre.z],
+                contacts: ContactForce::from_world(problem, &forces),
+                certificate: None,
+            }
+        });
+        let found = ClosestOutcome {
+            problem: problem.clone(),
+            closest,
+            proof,
+        };
+        let proved = found
+            .proof
+            .is_some_and(|proof| proof.force_bound >= INFEASIBILITY_FORCE_BOUND * units.force);
+        outcome = Some(found);
+        if proved {
+            break;
+        }
     }
-    let forces = world_forces(problem, &answer.x, units);
-    let produced = crate::grasp::wrench_of(problem, &forces);
-    let wanted = problem.load().balancing_wrench();
-    let mut wrench = [0.0; 6];
-    for row in 0..6 {
-        wrench[row] = saturated(produced[row] - wanted[row]);
-    }
-    let residual = saturated(stable_norm(wrench.iter().copied()));
-    Ok(Some(Closest {
-        residual,
-        wrench,
-        contacts: ContactForce::from_world(problem, &forces),
-    }))
+    Ok(outcome.expect("the loop runs at least once"))
 }
 
 fn elapsed_us(started: Instant) -> u64 {

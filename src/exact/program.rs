@@ -1,17 +1,18 @@
 //! The exact solver's conic programs: the grasp problem written as Clarabel's standard
 //! form `min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`, row by row, in the units of
-//! [`Units::overflow_safe`] (forces over a force unit, moments over force times length).
+//! the grasp's [`Frame`] (forces over its force unit, moments about its centre over force
+//! unit times its length).
 
 use nalgebra::{DMatrix, Vector3};
 
-use crate::grasp::{grasp_matrix, unit_torque_rows};
+use crate::grasp::{contact_frame, unit_torque_rows};
 use crate::method::{FrictionModel, Objective};
 use crate::model::Problem;
-use crate::scale::Units;
+use crate::scale::Frame;
 
 /// The closest-grasp program adds `regularisation * 1/2 ||x||^2` so that its forces are
 /// unique and bounded; small enough not to move the least residual measurably.
-const CLOSEST_REGULARISATION: f64 = 1e-9;
+const CLOSEST_REGULARISATION: f64 = 1e-12;
 
 /// One cone of the program, in Clarabel's order of rows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,7 +58,7 @@ pub(super) fn main_program(
     problem: &Problem,
     objective: Objective,
     friction_model: FrictionModel,
-    units: Units,
+    units: Frame,
 ) -> ConicProgram {
     let layout = Layout {
         contacts: problem.contacts().len(),
@@ -78,7 +79,7 @@ pub(super) fn main_program(
 pub(super) fn closest_program(
     problem: &Problem,
     friction_model: FrictionModel,
-    units: Units,
+    units: Frame,
 ) -> ConicProgram {
     let layout = Layout {
         contacts: problem.contacts().len(),
@@ -102,7 +103,7 @@ pub(super) fn closest_program(
 fn constrained_program(
     problem: &Problem,
     friction_model: FrictionModel,
-    units: Units,
+    units: Frame,
     layout: &Layout,
     p: DMatrix<f64>,
 ) -> ConicProgram {
@@ -127,7 +128,7 @@ fn friction_and_torque_rows(
     builder: &mut RowBuilder,
     problem: &Problem,
     friction_model: FrictionModel,
-    units: Units,
+    units: Frame,
 ) -> Vec<Cone> {
     let torque_rows = torque_limit_rows(builder, problem, units);
     let pyramid_rows = match friction_model {
@@ -179,26 +180,32 @@ impl RowBuilder {
     }
 }
 
-/// `G r (- e) = w` in scaled units: force rows over the force unit, moment rows over
-/// force times length. With `layout.extra == 6` the wrench error `e` joins each row.
-fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Units, layout: &Layout) {
-    let grasp = grasp_matrix(problem);
-    let wrench = problem.load().balancing_wrench();
-    for row in 0..6 {
-        let length = if row < 3 { 1.0 } else { units.length };
-        let mut entries = builder.zero_row();
-        for column in 0..grasp.ncols() {
-            entries[column] = grasp[(row, column)] / length;
+/// `G r (- e) = w` in the frame's units: force rows over the force unit, moment rows
+/// (about the frame's centre) over force unit times length. With `layout.extra == 6` the
+/// wrench error `e` joins each row.
+fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame, layout: &Layout) {
+    let wrench = units.scaled_wrench(problem.load());
+    let mut rows = vec![builder.zero_row(); 6];
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        let frame = contact_frame(contact);
+        let moment_arm = units.arm(&contact.position()).cross_matrix() * frame;
+        for row in 0..3 {
+            for component in 0..3 {
+                rows[row][3 * index + component] = frame[(row, component)];
+                rows[row + 3][3 * index + component] = moment_arm[(row, component)];
+            }
         }
+    }
+    for (row, mut entries) in rows.into_iter().enumerate() {
         if layout.extra == 6 {
             entries[3 * layout.contacts + row] = -1.0;
         }
-        builder.push(entries, wrench[row] / (units.force * length));
+        builder.push(entries, wrench[row]);
     }
 }
 
 /// `J^T R r <= tau_max` and `-J^T R r <= -tau_min`, each row normalised to unit length.
-fn torque_limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Units) -> usize {
+fn torque_limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame) -> usize {
     let mut count = 0;
     for limit in unit_torque_rows(problem) {
         for (sign, bound) in [(1.0, limit.upper), (-1.0, -limit.lower)] {
@@ -252,7 +259,7 @@ fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usiz
 }
 
 /// The world forces of the program's variables `x` (the first 3n: local forces, scaled).
-pub(super) fn world_forces(problem: &Problem, x: &[f64], units: Units) -> Vec<Vector3<f64>> {
+pub(super) fn world_forces(problem: &Problem, x: &[f64], units: Frame) -> Vec<Vector3<f64>> {
     problem
         .contacts()
         .iter()

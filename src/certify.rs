@@ -1,0 +1,629 @@
+//! Checks an answer's claims independently of the solver that made them: a lower bound on
+//! the optimum from any dual point (weak duality), and a proof of infeasibility from any
+//! wrench direction (Farkas), both computed here from the problem alone.
+//!
+//! Everything is computed in the grasp's own frame ([`crate::scale::Frame`]): moments about the mean
+//! contact position, lengths over the grasp's size, forces over the load's force scale.
+//! A problem and its translation, rotation or change of units have the same frame-scaled
+//! data (to round-off), so the verdicts do not depend on where the object frame's origin
+//! is; about the origin, a grasp far from it has moment rows dominated by the offset and
+//! its true moments drown in their round-off.
+//!
+//! The multipliers come from whoever proposes them (the conic solver's dual); nothing
+//! here trusts them. For multipliers `y` of the six scaled equilibrium rows and `nu` of
+//! the unit torque rows (`grasp::unit_torque_rows`; positive presses the upper limit,
+//! negative the lower), every contact sees `v_i = G_i^T y - A_i^T nu`, and
+//!
+//! `d(y, nu) = y . w - sum_k sigma_k(nu_k) + sum_i min_{r_i in K_i} (phi(r_i) - v_i . r_i)`
+//!
+//! is at most `phi(r)` for every feasible grasp `r` (`sigma_k` the support function of
+//! the torque interval, `phi` the objective `1/2 |r|^2` or `1/2 |r_n|^2`): a lower bound,
+//! whatever `y` and `nu` are. Each inner minimum is computed so that round-off can only
+//! lower it ([`inner_minimum`]), and the sum loses a round-off allowance, so the bound
+//! stays a bound in floating point too.
+
+use nalgebra::Vector3;
+
+use crate::check::stable_norm;
+use crate::grasp::{TorqueRow, contact_frame, unit_torque_rows};
+use crate::method::{FrictionModel, Objective};
+use crate::model::Problem;
+use crate::scale::Frame;
+
+/// Proposed multipliers, in a [`Frame`]'s units: `wrench` for the six equilibrium rows
+/// (force rows, then moment rows about the centre over the length), `torque` one per
+/// unit torque row in `grasp::unit_torque_rows` order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Multipliers {
+    pub wrench: [f64; 6],
+    pub torque: Vec<f64>,
+}
+
+/// A problem's data in its frame's units, ready for evaluating dual points.
+#[derive(Debug, Clone)]
+pub struct Scaled {
+    pub frame: Frame,
+    wrench: [f64; 6],
+    contacts: Vec<ScaledContact>,
+    /// Unit torque rows with bounds over the force unit.
+    torque_rows: Vec<TorqueRow>,
+}
+
+#[derive(Debug, Clone)]
+struct ScaledContact {
+    /// Columns: normal, tangent, bitangent.
+    axes: [Vector3<f64>; 3],
+    arm: Vector3<f64>,
+    mu: [f64; 2],
+}
+
+impl Scaled {
+    pub fn of(problem: &Problem) -> Scaled {
+        let frame = Frame::of(problem);
+        let contacts = problem
+            .contacts()
+            .iter()
+            .map(|contact| {
+                let rotation = contact_frame(contact);
+                ScaledContact {
+                    axes: [0, 1, 2].map(|column| rotation.column(column).into_owned()),
+                    arm: frame.arm(&contact.position()),
+                    mu: contact.friction().mu(),
+                }
+            })
+            .collect();
+        let torque_rows = unit_torque_rows(problem)
+            .into_iter()
+            .map(|row| TorqueRow {
+                lower: row.lower / frame.force,
+                upper: row.upper / frame.force,
+                ..row
+            })
+            .collect();
+        Scaled {
+            frame,
+            wrench: frame.scaled_wrench(problem.load()),
+            contacts,
+            torque_rows,
+        }
+    }
+
+    pub fn torque_row_count(&self) -> usize {
+        self.torque_rows.len()
+    }
+
+    /// `v_i = G_i^T y - A_i^T nu` for every contact, in local components.
+    fn contact_multipliers(&self, multipliers: &Multipliers) -> Vec<[f64; 3]> {
+        let y = &multipliers.wrench;
+        let force = Vector3::new(y[0], y[1], y[2]);
+        let moment = Vector3::new(y[3], y[4], y[5]);
+        let mut v: Vec<[f64; 3]> = self
+            .contacts
+            .iter()
+            .map(|contact| {
+                // y_F . f + y_M . (a x f) = f . (y_F + y_M x a)
+                let pull = force + moment.cross(&contact.arm);
+                contact.axes.map(|axis| axis.dot(&pull))
+            })
+            .collect();
+        for (row, &nu) in self.torque_rows.iter().zip(&multipliers.torque) {
+            for component in 0..3 {
+                v[row.contact][component] -= nu * row.row[component];
+            }
+        }
+        v
+    }
+
+    /// `y . w - sum_k sigma_k(nu_k)`, and the sum of its terms' magnitudes (for the
+    /// round-off allowance).
+    fn linear_part(&self, multipliers: &Multipliers) -> (f64, f64) {
+        let mut value = 0.0;
+        let mut magnitude = 0.0;
+        for (y, w) in multipliers.wrench.iter().zip(&self.wrench) {
+            value += y * w;
+            magnitude += (y * w).abs();
+        }
+        for (row, &nu) in self.torque_rows.iter().zip(&multipliers.torque) {
+            let support = if nu > 0.0 {
+                nu * row.upper
+            } else {
+                nu * row.lower
+            };
+            value -= support;
+            magnitude += support.abs();
+        }
+        (value, magnitude)
+    }
+}
+
+/// A certified lower bound on the optimum, in the client's units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LowerBound {
+    /// On the objective's value (`1/2 |r|^2` or `1/2 |r_n|^2`).
+    pub value: f64,
+    /// On the objective's norm (`|r|` or `|r_n|`): `sqrt(2 value)`, 0 when the value is
+    /// not positive.
+    pub norm: f64,
+}
+
+/// The lower bound the dual point `multipliers` proves: no grasp satisfying the
+/// equilibrium, the friction model and the torque limits has a smaller objective. The
+/// torque multipliers must number `scaled.torque_row_count()`; missing ones count as 0.
+pub fn lower_bound(
+    scaled: &Scaled,
+    objective: Objective,
+    friction_model: FrictionModel,
+    multipliers: &Multipliers,
+) -> LowerBound {
+    let (linear, mut magnitude) = scaled.linear_part(multipliers);
+    let mut value = linear;
+    for (contact, v) in scaled
+        .contacts
+        .iter()
+        .zip(scaled.contact_multipliers(multipliers))
+    {
+        let inner = inner_minimum(v, contact.mu, objective, friction_model);
+        value += inner;
+        magnitude += inner.abs();
+    }
+    // Each term is within a few ulps of its exact value; the sum of n terms within n
+    // ulps of the magnitudes more.
+    let terms = (6 + scaled.contacts.len() + scaled.torque_rows.len()) as f64;
+    let value = value - (16.0 + terms) * f64::EPSILON * magnitude;
+    let force = scaled.frame.force;
+    if !value.is_finite() || value <= 0.0 {
+        return LowerBound {
+            value: 0.0,
+            norm: 0.0,
+        };
+    }
+    LowerBound {
+        value: value * force * force,
+        norm: (2.0 * value).sqrt() * force,
+    }
+}
+
+/// A checked proof that no grasp holds the load, in the client's units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Infeasibility {
+    /// No grasp inside the friction model and the torque limits whose contact forces are
+    /// each at most this large balances the load (infinite: none at all).
+    pub force_bound: f64,
+    /// Every such grasp with forces at most half `force_bound` leaves an unbalanced
+    /// wrench (in the frame's scaled norm: moments over the length) of at least this.
+    pub residual_bound: f64,
+    /// The certificate's wrench direction in the client's terms, a unit 6-vector: force,
+    /// then moment about `about` divided by the frame's length.
+    pub direction: [f64; 6],
+    /// The point moments are taken about: the frame's centre.
+    pub about: [f64; 3],
+    /// The length moments are divided by.
+    pub length: f64,
+}
+
+/// Checks the Farkas certificate `multipliers`: a wrench direction `y` (with torque
+/// multipliers `nu`) such that `y . w` exceeds what any admissible grasp can produce
+/// along `y`. Returns `None` when it proves nothing.
+///
+/// For admissible `r` with every `|r_i| <= B`: `y . G r = sum v_i . r_i + nu . A r <=
+/// B sum_i s_i + sum_k sigma_k(nu_k)`, where `s_i = sup { v_i . r : r in K_i, |r| <= 1 }
+/// = |Pi_K_i(v_i)|`, bounded above here as round-off can only raise it. So `y . (w - G r)
+/// >= m - B sum s_i` with `m = y . w - sum sigma_k(nu_k)`, positive for a proof: no such
+/// grasp balances the load while `B < m / sum s_i`. An exact certificate has every `v_i`
+/// in its polar cone (`s_i = 0`) and proves infeasibility for all forces.
+pub fn infeasibility(
+    scaled: &Scaled,
+    friction_model: FrictionModel,
+    multipliers: &Multipliers,
+) -> Option<Infeasibility> {
+    let (linear, magnitude) = scaled.linear_part(multipliers);
+    let terms = (6 + scaled.torque_rows.len()) as f64;
+    let margin = linear - (16.0 + terms) * f64::EPSILON * magnitude;
+    if !margin.is_finite() || margin <= 0.0 {
+        return None;
+    }
+    let leak: f64 = scaled
+        .contacts
+        .iter()
+        .zip(scaled.contact_multipliers(multipliers))
+        .map(|(contact, v)| {
+            let inner = inner_minimum(v, contact.mu, Objective::Total, friction_model);
+            // inner <= -1/2 |Pi(v)|^2, so this is at least |Pi(v)|; a little more for
+            // the square root's rounding.
+            (-2.0 * inner).max(0.0).sqrt() * (1.0 + 4.0 * f64::EPSILON)
+        })
+        .sum();
+    let size = stable_norm(multipliers.wrench.iter().copied());
+    if !leak.is_finite() || size.is_nan() || size <= 0.0 {
+        return None;
+    }
+    let force = scaled.frame.force;
+    let bound = if leak > 0.0 {
+        margin / leak
+    } else {
+        f64::INFINITY
+    };
+    let mut direction = multipliers.wrench;
+    for value in &mut direction {
+        *value /= size;
+    }
+    let centre = scaled.frame.centre;
+    Some(Infeasibility {
+        force_bound: bound * force,
+        residual_bound: 0.5 * margin / size * force,
+        direction,
+        about: [centre.x, centre.y, centre.z],
+        length: scaled.frame.length,
+    })
+}
+
+/// `min_{r in K} phi(r) - v . r` over one contact's friction set `K` (the cone, or the
+/// inscribed pyramid), computed so that round-off can only make it smaller.
+///
+/// - `normal` objective (`phi = 1/2 r_n^2`): for a given `r_n`, the tangential part
+///   reaches `r_n h(v_t)` with `h` the support function of the cross-section (the
+///   ellipse: `|(mu_1 v_1, mu_2 v_2)|`; the polygon: its best vertex), so the minimum is
+///   `-1/2 max(0, v_n + h(v_t))^2` in closed form.
+/// - `total` objective on the cone: `-1/2 |Pi_K(v)|^2` needs the projection, which for an
+///   elliptic cone is iterative; instead `z = Pi(v) - v` is pushed into the dual cone
+///   `K*` and `-1/2 |v + z|^2` is used, a bound for every `z in K*` (`z . r >= 0` on
+///   `K`), equal to the minimum when the projection is exact.
+/// - `total` on the pyramid: the projection lies inside, on a face, on an edge or at the
+///   apex; every candidate of each kind is tried and the least value taken, so the true
+///   projection is among them.
+pub fn inner_minimum(
+    v: [f64; 3],
+    mu: [f64; 2],
+    objective: Objective,
+    friction_model: FrictionModel,
+) -> f64 {
+    match (objective, friction_model) {
+        (Objective::Normal, FrictionModel::Cone) => {
+            let reach = v[0] + (mu[0] * v[1]).hypot(mu[1] * v[2]);
+            -0.5 * reach.max(0.0).powi(2)
+        }
+        (Objective::Normal, FrictionModel::Pyramid(sides)) => {
+            let reach = v[0]
+                + pyramid_edges(mu, sides)
+                    .map(|edge| edge[1] * v[1] + edge[2] * v[2])
+                    .fold(f64::NEG_INFINITY, f64::max);
+            -0.5 * reach.max(0.0).powi(2)
+        }
+        (Objective::Total, FrictionModel::Cone) => {
+            let projected = project_onto_cone(v, mu);
+            let mut z = [0.0; 3];
+            for k in 0..3 {
+                z[k] = projected[k] - v[k];
+            }
+            // Into K*: |(mu_1 z_1, mu_2 z_2)| <= z_n, raised a hair past the rounding of
+            // the test itself.
+            let needed = (mu[0] * z[1]).hypot(mu[1] * z[2]) * (1.0 + 4.0 * f64::EPSILON);
+            z[0] = z[0].max(needed);
+            -0.5 * (0..3).map(|k| (v[k] + z[k]).powi(2)).sum::<f64>()
+        }
+        (Objective::Total, FrictionModel::Pyramid(sides)) => pyramid_total_minimum(v, mu, sides),
+    }
+}
+
+/// The pyramid's edges `(1, mu_1 cos(phi_k), mu_2 sin(phi_k))`, `phi_k = 2 pi k / sides`:
+/// its vertices lie on the cone (see `exact::pyramid_rows`, whose faces they bound).
+/// The Euclidean projection of `p = (p_n, p_1, p_2)` onto the cone
+/// `|(r_1/mu_1, r_2/mu_2)| <= r_n`, to full precision whatever the anisotropy.
+///
+/// On the boundary the KKT conditions give `r_j = p_j mu_j^2 / (mu_j^2 + s)` and
+/// `r_n = p_n / (1 - s)` for the multiplier `s > 0`, the root of the strictly decreasing
+/// `psi(s) = (1 - s) T(s) - p_n`, `T(s) = |(p_j mu_j / (mu_j^2 + s))_j|`. The root is
+/// bracketed and the bracket halved (or a Newton step taken inside it) until it cannot
+/// shrink any more: no tolerance on `psi`, whose scale varies by many orders of magnitude
+/// over the bracket when the two coefficients do.
+pub fn project_onto_cone(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
+    let [normal, first, second] = p;
+    if (first / mu[0]).hypot(second / mu[1]) <= normal {
+        return p;
+    }
+    let c = [first * mu[0], second * mu[1]];
+    if c[0].hypot(c[1]) <= -normal {
+        return [0.0; 3];
+    }
+    let squares = [mu[0] * mu[0], mu[1] * mu[1]];
+    let psi = |s: f64| -> (f64, f64) {
+        let a = c[0] / (squares[0] + s);
+        let b = c[1] / (squares[1] + s);
+        let t = a.hypot(b);
+        let dt = if t > 0.0 {
+            -(a * a / (squares[0] + s) + b * b / (squares[1] + s)) / t
+        } else {
+            0.0
+        };
+        ((1.0 - s) * t - normal, -t + (1.0 - s) * dt)
+    };
+    let (mut low, mut high) = (0.0_f64, 1.0_f64);
+    while psi(high).0 > 0.0 && high < 1e300 {
+        low = high;
+        high *= 2.0;
+    }
+    let mut s = 0.5 * (low + high);
+    for _ in 0..400 {
+        let (value, slope) = psi(s);
+        if value == 0.0 {
+            break;
+        }
+        if value > 0.0 {
+            low = s;
+        } else {
+            high = s;
+        }
+        let newton = s - value / slope;
+        let next = if slope < 0.0 && newton > low && newton < high {
+            newton
+        } else {
+            0.5 * (low + high)
+        };
+        if next <= low || next >= high || next == s {
+            break;
+        }
+        s = next;
+    }
+    let a = first * squares[0] / (squares[0] + s);
+    let b = second * squares[1] / (squares[1] + s);
+    [(a / mu[0]).hypot(b / mu[1]), a, b]
+}
+
+fn pyramid_edges(mu: [f64; 2], sides: u32) -> impl Iterator<Item = [f64; 3]> {
+    let step = std::f64::consts::TAU / f64::from(sides);
+    (0..sides).map(move |k| {
+        let angle = step * f64::from(k);
+        [1.0, mu[0] * angle.cos(), mu[1] * angle.sin()]
+    })
+}
+
+fn pyramid_total_minimum(v: [f64; 3], mu: [f64; 2], sides: u32) -> f64 {
+    let value = |r: [f64; 3]| -> f64 { (0..3).map(|k| 0.5 * r[k] * r[k] - v[k] * r[k]).sum() };
+    let dot = |a: [f64; 3], b: [f64; 3]| -> f64 { (0..3).map(|k| a[k] * b[k]).sum() };
+    let edges: Vec<[f64; 3]> = pyramid_edges(mu, sides).collect();
+    let size = dot(v, v).sqrt();
+    // Generous: a candidate a little outside the pyramid only lowers the minimum.
+    let slack = 1e-9 * size;
+    // The apex.
+    let mut best = 0.0_f64;
+    // Inside: v itself, if no face excludes it. Face k is spanned by edges k and k + 1;
+    // its outward normal is (e_k x e_{k+1}) oriented away from the axis.
+    let mut inside = true;
+    for k in 0..edges.len() {
+        let (a, b) = (edges[k], edges[(k + 1) % edges.len()]);
+        let normal = cross(a, b);
+        let outward = if dot(normal, [1.0, 0.0, 0.0]) > 0.0 {
+            normal.map(|x| -x)
+        } else {
+            normal
+        };
+        let length = dot(outward, outward).sqrt();
+        if dot(outward, v) > slack * length {
+            inside = false;
+        }
+        // The face: v projected onto span{a, b}, kept when both coefficients are
+        // (nearly) non-negative.
+        let (aa, ab, bb) = (dot(a, a), dot(a, b), dot(b, b));
+        let (va, vb) = (dot(v, a), dot(v, b));
+        let determinant = aa * bb - ab * ab;
+        if determinant > 0.0 {
+            let alpha = (va * bb - vb * ab) / determinant;
+            let beta = (vb * aa - va * ab) / determinant;
+            if alpha >= -1e-9 && beta >= -1e-9 {
+                let r = [0, 1, 2].map(|k| alpha * a[k] + beta * b[k]);
+                best = best.min(value(r));
+            }
+        }
+        // The edge ray.
+        let t = (va / aa).max(0.0);
+        best = best.min(value(a.map(|x| t * x)));
+    }
+    if inside {
+        best = best.min(value(v));
+    }
+    best
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn in_pyramid(r: [f64; 3], mu: [f64; 2], sides: u32) -> bool {
+        // The faces of exact::pyramid_rows, in (u, v) = (r_1/mu_1, r_2/mu_2).
+        let half = std::f64::consts::PI / f64::from(sides);
+        (0..sides).all(|face| {
+            let theta = half * (2.0 * f64::from(face) + 1.0);
+            theta.cos() * r[1] / mu[0] + theta.sin() * r[2] / mu[1] <= half.cos() * r[0] + 1e-12
+        })
+    }
+
+    fn objective_value(r: [f64; 3], v: [f64; 3], objective: Objective) -> f64 {
+        let phi = match objective {
+            Objective::Total => 0.5 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]),
+            Objective::Normal => 0.5 * r[0] * r[0],
+        };
+        phi - (v[0] * r[0] + v[1] * r[1] + v[2] * r[2])
+    }
+
+    /// The inner minimum is at most the value at every point of the friction set
+    /// (sampled densely, boundary included), and attained to within sampling accuracy.
+    #[test]
+    fn inner_minimum_is_a_lower_bound_that_is_attained() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for case in 0..60 {
+            let v = [
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-2.0..2.0),
+            ];
+            let mu = if case % 2 == 0 {
+                let mu = rng.random_range(0.1..2.0);
+                [mu, mu]
+            } else {
+                [rng.random_range(0.1..2.0), rng.random_range(0.1..2.0)]
+            };
+            for (objective, model) in [
+                (Objective::Total, FrictionModel::Cone),
+                (Objective::Normal, FrictionModel::Cone),
+                (Objective::Total, FrictionModel::Pyramid(5)),
+                (Objective::Normal, FrictionModel::Pyramid(8)),
+            ] {
+                let bound = inner_minimum(v, mu, objective, model);
+                let mut least = 0.0_f64;
+                // (n, n mu_1 u, n mu_2 w) over a grid of n and of (u, w) in the unit
+                // square, kept where the friction set holds it.
+                for i in 0..=60 {
+                    let n = 4.0 * f64::from(i) / 60.0;
+                    // The grid, then the boundary: the cone's ellipse finely, the
+                    // pyramid's vertices exactly (a normal objective's minimiser).
+                    let grid = (-40..=40).flat_map(|a| {
+                        (-40..=40).map(move |b| (f64::from(a) / 40.0, f64::from(b) / 40.0))
+                    });
+                    let boundary: Vec<(f64, f64)> = match model {
+                        FrictionModel::Cone => (0..720)
+                            .map(|k| {
+                                let angle = f64::from(k).to_radians() / 2.0;
+                                (angle.cos(), angle.sin())
+                            })
+                            .collect(),
+                        FrictionModel::Pyramid(sides) => (0..sides)
+                            .map(|k| {
+                                let angle = std::f64::consts::TAU * f64::from(k) / f64::from(sides);
+                                (angle.cos(), angle.sin())
+                            })
+                            .collect(),
+                    };
+                    for (on_boundary, (u, w)) in grid
+                        .map(|point| (false, point))
+                        .chain(boundary.into_iter().map(|point| (true, point)))
+                    {
+                        let r = [n, n * mu[0] * u, n * mu[1] * w];
+                        let admissible = on_boundary
+                            || match model {
+                                FrictionModel::Cone => u.hypot(w) <= 1.0,
+                                FrictionModel::Pyramid(sides) => in_pyramid(r, mu, sides),
+                            };
+                        if !admissible {
+                            continue;
+                        }
+                        let value = objective_value(r, v, objective);
+                        assert!(
+                            bound <= value + 1e-12,
+                            "{objective:?} {model:?} v {v:?} mu {mu:?}: bound {bound} above {value} at {r:?}"
+                        );
+                        least = least.min(value);
+                    }
+                }
+                // Unbounded below only if the normal objective's reach grows without
+                // bound, which the sampled range cuts off: compare where the minimiser
+                // lies inside it.
+                if bound > -4.0 {
+                    assert!(
+                        least - bound <= 0.02 * (1.0 + bound.abs()),
+                        "{objective:?} {model:?} v {v:?} mu {mu:?}: bound {bound}, sampled {least}"
+                    );
+                }
+            }
+        }
+    }
+
+    fn problem(input: crate::model::ProblemInput) -> Problem {
+        Problem::from_input(&input, 256).expect("generated problems are valid")
+    }
+
+    /// Weak duality: whatever the multipliers, the bound is at most the certified
+    /// optimum (random dual points on random feasible grasps, both objectives).
+    #[test]
+    fn any_dual_point_bounds_the_optimum_from_below() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for seed in 0..40 {
+            let problem = problem(crate::scenario::feasible(
+                seed,
+                3 + (seed as usize % 6),
+                Default::default(),
+            ));
+            let scaled = Scaled::of(&problem);
+            for objective in [Objective::Total, Objective::Normal] {
+                let exact = crate::exact::solve(&problem, objective, FrictionModel::Cone).unwrap();
+                assert_eq!(exact.status, crate::Status::Optimal);
+                let optimum = exact.objective_norm();
+                for _ in 0..50 {
+                    let multipliers = Multipliers {
+                        wrench: [0; 6].map(|_| rng.random_range(-3.0..3.0)),
+                        torque: (0..scaled.torque_row_count())
+                            .map(|_| rng.random_range(-3.0..3.0))
+                            .collect(),
+                    };
+                    let bound = lower_bound(&scaled, objective, FrictionModel::Cone, &multipliers);
+                    assert!(
+                        bound.norm <= optimum * (1.0 + 1e-7),
+                        "seed {seed} {objective:?}: bound {} above the optimum {optimum}",
+                        bound.norm
+                    );
+                }
+            }
+        }
+    }
+
+    /// Fingers that all push up cannot hold an object that is pushed up: the direction
+    /// "down" is an exact Farkas certificate, for forces of any size; and the same
+    /// direction proves nothing when the load pushes down.
+    #[test]
+    fn an_exact_farkas_direction_proves_infeasibility_for_all_forces() {
+        for seed in 0..10 {
+            let input = crate::scenario::infeasible(seed, 4, Default::default());
+            let problem = problem(input.clone());
+            let scaled = Scaled::of(&problem);
+            let down = Multipliers {
+                wrench: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
+                torque: vec![0.0; scaled.torque_row_count()],
+            };
+            let proof =
+                infeasibility(&scaled, FrictionModel::Cone, &down).expect("the certificate holds");
+            assert_eq!(proof.force_bound, f64::INFINITY);
+            assert!(proof.residual_bound > 0.0);
+            let mut pressed = input;
+            pressed.load.force[2] = -pressed.load.force[2];
+            let scaled = Scaled::of(&problem_of(pressed));
+            assert_eq!(infeasibility(&scaled, FrictionModel::Cone, &down), None);
+        }
+    }
+
+    fn problem_of(input: crate::model::ProblemInput) -> Problem {
+        problem(input)
+    }
+
+    /// The frame does not move with the problem: a translated grasp has the same scaled
+    /// data to round-off.
+    #[test]
+    fn the_frame_is_translation_invariant() {
+        let input = crate::scenario::feasible(3, 5, Default::default());
+        let original = Scaled::of(&problem(input.clone()));
+        for offset in [1e2, 1e4, 1e6] {
+            let mut moved = input.clone();
+            for contact in &mut moved.contacts {
+                contact.position[0] += offset;
+            }
+            let point = moved.load.point.get_or_insert_with(|| vec![0.0; 3]);
+            point[0] += offset;
+            let translated = Scaled::of(&problem(moved));
+            for (a, b) in original.wrench.iter().zip(&translated.wrench) {
+                assert!((a - b).abs() <= 1e-9, "offset {offset}: {a} vs {b}");
+            }
+            assert!((original.frame.force / translated.frame.force - 1.0).abs() <= 1e-9);
+            for (a, b) in original.contacts.iter().zip(&translated.contacts) {
+                assert!((a.arm - b.arm).norm() <= 1e-9, "offset {offset}");
+            }
+        }
+    }
+}
