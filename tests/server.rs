@@ -984,3 +984,98 @@ async fn cors_answers_only_the_configured_origins() {
     );
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_bearer_scheme_is_case_insensitive() {
+    let config = grasp_force::server::Config {
+        token: grasp_force::server::auth::Token::new("s3cret-token"),
+        ..test_config()
+    };
+    let server = TestServer::with_config(config).await;
+    for (authorization, expected) in [
+        ("bearer s3cret-token", 200),
+        ("BEARER s3cret-token", 200),
+        ("BeArEr s3cret-token", 200),
+        ("Bearer  s3cret-token", 200),
+        ("bearer s3cret-tokeN", 401),
+        ("Bearers3cret-token", 401),
+        ("Basic s3cret-token", 401),
+    ] {
+        let response = server
+            .client
+            .get(server.url("/metrics"))
+            .header("authorization", authorization)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status().as_u16(), expected, "{authorization:?}");
+    }
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_long_unknown_job_id_is_not_echoed_back() {
+    let server = TestServer::start().await;
+    let long_id = "a".repeat(10_000);
+    for (method, path) in [
+        ("GET", format!("/v1/jobs/{long_id}")),
+        ("DELETE", format!("/v1/jobs/{long_id}")),
+        ("GET", format!("/v1/jobs/{long_id}/events")),
+    ] {
+        let call = match method {
+            "GET" => server.client.get(server.url(&path)),
+            _ => server.client.delete(server.url(&path)),
+        };
+        let response = call.send().await.unwrap();
+        assert_eq!(response.status(), 404, "{method} {path:.40}");
+        assert_eq!(
+            response.headers()["content-type"],
+            "application/problem+json"
+        );
+        let text = response.text().await.unwrap();
+        assert!(text.len() < 512, "a bounded answer, {} bytes", text.len());
+        assert!(!text.contains(&long_id[..64]), "{text}");
+        let problem: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(problem["type"], "urn:grasp-force:problem:job-not-found");
+        assert!(problem.get("instance").is_none(), "{problem}");
+    }
+    // A short id, the shape the server gives, is still named.
+    let problem: Value = server.get("/v1/jobs/0123abcd").await.json().await.unwrap();
+    assert!(
+        problem["detail"].as_str().unwrap().contains("`0123abcd`"),
+        "{problem}"
+    );
+    server.stop().await;
+}
+
+/// A job whose solver work is stuck (the `--debug-stall-ms` hook: its blocking thread
+/// sleeps through the cancel) does not publish `done` before the streams close, so its
+/// watcher's stream ends with `shutdown`, whose id follows the last one sent.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_event_id_increases_through_the_shutdown_event() {
+    let mut server = TestServer::with_config(grasp_force::server::Config {
+        shutdown_grace: Duration::from_secs(1),
+        debug_stall: Duration::from_secs(3),
+        ..test_config()
+    })
+    .await;
+    let id = server
+        .create_job(&json!({"problem": example("paper-ex1-ortho"), "online": true}))
+        .await;
+    let mut stream = server.watch(&id, "").await;
+    let mut events = vec![stream.next().await.unwrap()];
+    assert_eq!(events[0].event, "snapshot");
+    server.begin_shutdown();
+    events.extend(stream.collect_all().await);
+    let last = events.last().unwrap();
+    assert_eq!(last.event, "shutdown", "{events:#?}");
+    let ids: Vec<u64> = events
+        .iter()
+        .map(|event| event.id.expect("every event has an id"))
+        .collect();
+    assert!(
+        ids.windows(2).all(|pair| pair[0] < pair[1]),
+        "ids increase: {ids:?}"
+    );
+    server.stop().await;
+}

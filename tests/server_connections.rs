@@ -354,3 +354,115 @@ async fn a_watcher_that_stops_reading_is_cut_off_and_gives_its_place_back() {
     let _ = server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
 }
+
+/// Sends `head` on a fresh connection and returns what the server answers within
+/// `PATIENCE` (up to its first blank line and whatever came with it).
+async fn first_answer(stream: &mut TcpStream, head: &[u8]) -> String {
+    stream.write_all(head).await.unwrap();
+    let mut received = Vec::new();
+    let mut buffer = [0u8; 4096];
+    timeout(PATIENCE, async {
+        while !received.windows(4).any(|window| window == b"\r\n\r\n") {
+            match stream.read(&mut buffer).await {
+                Ok(0) | Err(_) => return,
+                Ok(read) => received.extend_from_slice(&buffer[..read]),
+            }
+        }
+    })
+    .await
+    .expect("the server answers");
+    String::from_utf8_lossy(&received).into_owned()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn expect_continue_with_a_length_over_the_limit_gets_413_at_once() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        limits: grasp_force::server::Limits {
+            max_body_bytes: 1000,
+            ..Default::default()
+        },
+        ..test_config()
+    })
+    .await;
+    for path in ["/v1/solve", "/v1/jobs"] {
+        let mut stream = TcpStream::connect(server.addr).await.unwrap();
+        let head = format!(
+            "POST {path} HTTP/1.1\r\nhost: test\r\ncontent-type: application/json\r\n\
+             content-length: 1001\r\nexpect: 100-continue\r\n\r\n"
+        );
+        // The body is never sent: the client waits for `100 Continue`, which must not come.
+        let answer = first_answer(&mut stream, head.as_bytes()).await;
+        assert!(
+            answer.starts_with("HTTP/1.1 413"),
+            "{path}: refused before the body, not told to send it: {answer}"
+        );
+        assert!(!answer.contains("100 Continue"), "{answer}");
+        assert!(answer.contains("application/problem+json"), "{answer}");
+    }
+    // Within the limit the client is told to go on, and the request is served.
+    let mut stream = TcpStream::connect(server.addr).await.unwrap();
+    let body = br#"{"problem": 1}"#;
+    let head = format!(
+        "POST /v1/solve HTTP/1.1\r\nhost: test\r\ncontent-type: application/json\r\n\
+         content-length: {}\r\nexpect: 100-continue\r\nconnection: close\r\n\r\n",
+        body.len()
+    );
+    let answer = first_answer(&mut stream, head.as_bytes()).await;
+    assert!(answer.starts_with("HTTP/1.1 100 Continue"), "{answer}");
+    stream.write_all(body).await.unwrap();
+    let rest = read_until_closed(&mut stream).await;
+    assert!(rest.contains("HTTP/1.1 422"), "{rest}");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn health_checks_answer_on_the_probe_listener_while_clients_hold_every_connection() {
+    let server = TestServer::with_probes(grasp_force::server::Config {
+        max_connections: 2,
+        ..test_config()
+    })
+    .await;
+    let probe_addr = server.probe_addr.expect("a probe listener");
+    // Hold both of the main listener's connections (a request each proves it accepted).
+    let mut held = Vec::new();
+    for _ in 0..2 {
+        let mut stream = TcpStream::connect(server.addr).await.unwrap();
+        let answer =
+            first_answer(&mut stream, b"GET /healthz HTTP/1.1\r\nhost: test\r\n\r\n").await;
+        assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+        held.push(stream);
+    }
+    // The main listener is at its cap: a health check there waits in the backlog.
+    let mut waiting = TcpStream::connect(server.addr).await.unwrap();
+    waiting
+        .write_all(b"GET /healthz HTTP/1.1\r\nhost: test\r\n\r\n")
+        .await
+        .unwrap();
+    let mut buffer = [0u8; 64];
+    assert!(
+        timeout(Duration::from_millis(500), waiting.read(&mut buffer))
+            .await
+            .is_err(),
+        "the main listener serves no third connection"
+    );
+    // The probe listener answers both checks, and nothing else.
+    for (path, status, body) in [
+        ("/healthz", "200", r#""status":"ok""#),
+        ("/readyz", "200", r#""status":"ready""#),
+        ("/v1/solve", "404", "not-found"),
+        ("/metrics", "404", "not-found"),
+    ] {
+        let mut probe = TcpStream::connect(probe_addr).await.unwrap();
+        let head = format!("GET {path} HTTP/1.1\r\nhost: test\r\nconnection: close\r\n\r\n");
+        probe.write_all(head.as_bytes()).await.unwrap();
+        let answer = read_until_closed(&mut probe).await;
+        assert!(
+            answer.starts_with(&format!("HTTP/1.1 {status}")),
+            "{path}: {answer}"
+        );
+        assert!(answer.contains(body), "{path}: {answer}");
+    }
+    drop(held);
+    drop(waiting);
+    server.stop().await;
+}

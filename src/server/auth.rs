@@ -57,16 +57,51 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
     let presented = request
         .headers()
         .get(header::AUTHORIZATION)
-        .and_then(|value| value.as_bytes().strip_prefix(b"Bearer "));
+        .and_then(|value| bearer_credentials(value.as_bytes()));
     match presented {
         Some(presented) if token.matches(presented) => next.run(request).await,
         _ => ApiError::Unauthorized.into_response(),
     }
 }
 
+/// The credentials of an `Authorization: Bearer <token>` header. The scheme is matched
+/// case-insensitively (RFC 7235 section 2.1: `bearer`, `BEARER`) and may be followed by
+/// more than one space; anything else is no bearer credentials at all.
+fn bearer_credentials(value: &[u8]) -> Option<&[u8]> {
+    const SCHEME: &[u8] = b"bearer";
+    let (scheme, rest) = value.split_at_checked(SCHEME.len())?;
+    if !scheme.eq_ignore_ascii_case(SCHEME) || rest.first() != Some(&b' ') {
+        return None;
+    }
+    let start = rest.iter().position(|&byte| byte != b' ')?;
+    Some(&rest[start..])
+}
+
 #[cfg(test)]
 mod tests {
-    use super::Token;
+    use super::{Token, bearer_credentials};
+
+    #[test]
+    fn the_bearer_scheme_is_case_insensitive() {
+        for header in [
+            &b"Bearer tok"[..],
+            b"bearer tok",
+            b"BEARER tok",
+            b"bEaReR tok",
+            b"Bearer   tok",
+        ] {
+            assert_eq!(bearer_credentials(header), Some(&b"tok"[..]), "{header:?}");
+        }
+        for header in [
+            &b"Bearertok"[..],
+            b"Basic tok",
+            b"Bearer",
+            b"Bearer ",
+            b"Bear tok",
+        ] {
+            assert_eq!(bearer_credentials(header), None, "{header:?}");
+        }
+    }
 
     #[test]
     fn only_the_exact_secret_matches() {

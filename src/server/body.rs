@@ -27,9 +27,24 @@ impl FromRequest<App> for JsonBody {
             return Err(ApiError::UnsupportedMediaType);
         }
         let limit = app.config.limits.max_body_bytes;
+        // A declared length over the limit is refused before the body is read: with
+        // `Expect: 100-continue` reading it would first tell the client to send it.
+        let declared = request
+            .headers()
+            .get(header::CONTENT_LENGTH)
+            .and_then(|value| value.to_str().ok())
+            .and_then(|value| value.trim().parse::<u64>().ok());
+        if declared.is_some_and(|length| length > limit as u64) {
+            return Err(ApiError::PayloadTooLarge { limit });
+        }
         let timeout = app.config.body_read_timeout;
-        let bytes = tokio::time::timeout(timeout, Bytes::from_request(request, app))
-            .await
+        let read = tokio::time::timeout(timeout, Bytes::from_request(request, app));
+        let read = tokio::select! {
+            read = read => read,
+            // The grace period of a shutdown is over: a body still arriving is abandoned.
+            () = app.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
+        };
+        let bytes = read
             .map_err(|_elapsed| ApiError::BodyTimeout { limit: timeout })?
             .map_err(|rejection| {
                 if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {

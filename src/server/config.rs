@@ -62,6 +62,10 @@ pub struct Config {
     /// Time a write to a client may make no progress (it stopped reading) before the
     /// connection is cut.
     pub write_timeout: Duration,
+    /// Test hook (`--debug-stall-ms`, hidden): solver work first sleeps this long on its
+    /// worker thread, ignoring cancellation. Zero (off) but in shutdown tests.
+    #[doc(hidden)]
+    pub debug_stall: Duration,
 }
 
 /// What one request may ask of the server.
@@ -135,6 +139,7 @@ impl Default for Config {
             header_read_timeout: Duration::from_millis(DEFAULT_HEADER_READ_TIMEOUT_MS),
             body_read_timeout: Duration::from_millis(DEFAULT_BODY_READ_TIMEOUT_MS),
             write_timeout: Duration::from_millis(DEFAULT_WRITE_TIMEOUT_MS),
+            debug_stall: Duration::ZERO,
         }
     }
 }

@@ -139,14 +139,21 @@ impl ApiError {
             ),
             ApiError::RouteNotFound => "see /v1/openapi.yaml for the endpoints".to_owned(),
             ApiError::MethodNotAllowed => "the Allow header lists the methods".to_owned(),
-            ApiError::JobNotFound(id) => {
-                format!("no job `{id}`: it never existed or its retention has passed")
-            }
+            ApiError::JobNotFound(id) => match echoable(id) {
+                Some(id) => format!("no job `{id}`: it never existed or its retention has passed"),
+                // Not the shape of an id this server gives: not echoed (it could be
+                // kilobytes long).
+                None => "no such job: it never existed or its retention has passed".to_owned(),
+            },
             ApiError::JobFinished { id, state } => format!("job `{id}` is {state}"),
             ApiError::Overloaded(what) | ApiError::TooManyStreams(what) => {
                 format!("{what}; retry later")
             }
-            ApiError::ShuttingDown => "the server takes no new work while it drains".to_owned(),
+            ApiError::ShuttingDown => {
+                "the server is shutting down: it takes no new work, and work still running \
+                 when its grace period ends is abandoned; retry (on another instance)"
+                    .to_owned()
+            }
             ApiError::Unauthorized => {
                 "send the server's token as `Authorization: Bearer <token>`".to_owned()
             }
@@ -154,8 +161,20 @@ impl ApiError {
     }
 
     fn retry_after(&self) -> Option<Duration> {
-        matches!(self, ApiError::Overloaded(_) | ApiError::TooManyStreams(_)).then_some(RETRY_AFTER)
+        matches!(
+            self,
+            ApiError::Overloaded(_) | ApiError::TooManyStreams(_) | ApiError::ShuttingDown
+        )
+        .then_some(RETRY_AFTER)
     }
+}
+
+/// The longest job id a problem's detail repeats: the server's ids are 16 hex digits.
+const MAX_ECHOED_ID: usize = 32;
+
+/// `id` if it is short and plain enough to repeat back to the client.
+fn echoable(id: &str) -> Option<&str> {
+    (id.len() <= MAX_ECHOED_ID && id.bytes().all(|byte| byte.is_ascii_alphanumeric())).then_some(id)
 }
 
 impl From<InputError> for ApiError {

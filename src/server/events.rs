@@ -255,6 +255,9 @@ impl Watcher {
                 () = self.shutdown.cancelled() => {
                     self.ended = true;
                     let data = ShutdownData { detail: "the server is shutting down" };
+                    // An id of its own, after every event of the job sent or skipped: the
+                    // job publishes nothing more to this watcher.
+                    self.last_id += 1;
                     self.ready.push_back(sse(self.last_id, EventKind::Shutdown, &data));
                     continue;
                 }

@@ -48,14 +48,23 @@ impl App {
         let ticket = self.workers.try_admit().ok_or(ApiError::Overloaded(
             "every worker is busy and the queue is full",
         ))?;
-        let running = ticket.start().await;
-        let result = tokio::task::spawn_blocking(move || {
-            // The worker is held until the solver code really stops, even if the client
-            // has gone and this request's future was dropped.
-            let _running = running;
-            work()
-        })
-        .await;
+        let solved = async {
+            let running = ticket.start().await;
+            tokio::task::spawn_blocking(move || {
+                // The worker is held until the solver code really stops, even if the
+                // client has gone and this request's future was dropped.
+                running.debug_stall();
+                let _running = running;
+                work()
+            })
+            .await
+        };
+        // At the end of the shutdown grace the work is abandoned (its thread cannot be
+        // aborted) and the client told so, rather than left to a closed connection.
+        let result = tokio::select! {
+            result = solved => result,
+            () = self.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
+        };
         match result {
             Ok(result) => result.map_err(ApiError::from),
             Err(join_error) => Err(ApiError::Internal(panic_message(join_error))),

@@ -108,7 +108,8 @@ pub struct ServeArgs {
     /// Keep-alive comment interval on idle event streams, in seconds.
     #[arg(long, env = "GRASP_FORCE_KEEP_ALIVE_SECS", default_value_t = config::DEFAULT_KEEP_ALIVE_SECS)]
     pub keep_alive_secs: u64,
-    /// How long shutdown waits for in-flight work, in seconds.
+    /// How long shutdown waits for in-flight work, in seconds; then every request still
+    /// waiting for solver work is answered 503 and the process exits.
     #[arg(long, env = "GRASP_FORCE_SHUTDOWN_GRACE_SECS", default_value_t = config::DEFAULT_SHUTDOWN_GRACE_SECS)]
     pub shutdown_grace_secs: u64,
     /// Require this bearer token on every endpoint but /healthz and /readyz (off when
@@ -134,6 +135,20 @@ pub struct ServeArgs {
     /// reading) before its connection is cut, in milliseconds.
     #[arg(long, env = "GRASP_FORCE_WRITE_TIMEOUT_MS", default_value_t = config::DEFAULT_WRITE_TIMEOUT_MS)]
     pub write_timeout_ms: u64,
+    /// A second address serving only /healthz and /readyz, with its own small connection
+    /// bound, so probes answer even when clients hold every `--max-connections` slot of
+    /// the main address (point the orchestrator's probes here). Off when unset.
+    #[arg(long, env = "GRASP_FORCE_PROBE_ADDR")]
+    pub probe_addr: Option<SocketAddr>,
+    /// Test hook, not for production: every piece of solver work first sleeps this long
+    /// on its worker thread, ignoring cancellation and limits (work that is stuck).
+    #[arg(
+        long,
+        env = "GRASP_FORCE_DEBUG_STALL_MS",
+        default_value_t = 0,
+        hide = true
+    )]
+    pub debug_stall_ms: u64,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -184,6 +199,7 @@ impl ServeArgs {
             header_read_timeout: Duration::from_millis(self.header_read_timeout_ms.max(1)),
             body_read_timeout: Duration::from_millis(self.body_read_timeout_ms.max(1)),
             write_timeout: Duration::from_millis(self.write_timeout_ms.max(1)),
+            debug_stall: Duration::from_millis(self.debug_stall_ms),
         }
     }
 }
@@ -211,7 +227,7 @@ impl std::ops::Deref for App {
 impl App {
     fn new(config: Config) -> App {
         App(Arc::new(Shared {
-            workers: Workers::new(config.workers, config.queue),
+            workers: Workers::new(config.workers, config.queue).with_stall(config.debug_stall),
             jobs: Arc::new(Jobs::new(&config)),
             streams: Streams::new(config.max_streams),
             metrics: Arc::new(Metrics::new()),
@@ -229,11 +245,39 @@ pub fn app(config: Config) -> axum::Router {
     routes::router(App::new(config))
 }
 
+/// After the grace period, how long answered connections get to write their last
+/// response (the 503s of abandoned work) before the server returns anyway.
+const FLUSH_MARGIN: Duration = Duration::from_millis(250);
+
+/// On exit, how long the runtime waits for blocking solver threads: not the grace again
+/// (a blocking thread cannot be aborted, and the grace has passed), just long enough for
+/// one that is returning anyway.
+const BLOCKING_EXIT_WAIT: Duration = Duration::from_millis(100);
+
+/// Connections open at once on the probe listener (`--probe-addr`).
+pub const PROBE_MAX_CONNECTIONS: usize = 64;
+
 /// Serves on `listener` until `shutdown` resolves, then shuts down gracefully: stops
 /// accepting, cancels every job, ends every stream with a final event, and waits for
-/// in-flight requests up to the configured grace period.
+/// in-flight requests up to the configured grace period; then answers every request
+/// still waiting for solver work 503 `shutting-down` and returns, within the grace
+/// plus [`FLUSH_MARGIN`], whatever the solver threads are doing.
 pub async fn serve(
     listener: TcpListener,
+    config: Config,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> io::Result<()> {
+    serve_with_probes(listener, None, config, shutdown).await
+}
+
+/// [`serve`], plus `/healthz` and `/readyz` on `probes` when given: a listener of its
+/// own with its own connection bound ([`PROBE_MAX_CONNECTIONS`]), so that the health
+/// checks answer even when clients hold every connection `--max-connections` allows on
+/// the main listener. It serves until the grace period ends (`/readyz` says 503 while
+/// draining).
+pub async fn serve_with_probes(
+    listener: TcpListener,
+    probes: Option<TcpListener>,
     config: Config,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> io::Result<()> {
@@ -246,6 +290,18 @@ pub async fn serve(
         header_read_timeout: app.config.header_read_timeout,
         write_timeout: app.config.write_timeout,
     };
+    if let Some(probes) = probes {
+        let probe_limits = connections::ConnectionLimits {
+            max_connections: PROBE_MAX_CONNECTIONS,
+            ..limits
+        };
+        let (router, metrics) = (routes::probe_router(app.clone()), app.metrics.clone());
+        let until = app.shutdown.expired().clone();
+        tokio::spawn(async move {
+            // Its connections end with the runtime: probes are never in-flight work.
+            drop(connections::accept_until(probes, router, probe_limits, metrics, until).await);
+        });
+    }
     let server = async {
         let open = connections::accept_until(
             listener,
@@ -259,8 +315,10 @@ pub async fn serve(
         Ok(())
     };
     let give_up = async {
-        app.shutdown.draining().cancelled().await;
-        tokio::time::sleep(grace).await;
+        // `drain_on` fires `expired` when the grace has passed: the abandoned requests
+        // answer 503 and their connections close; this bounds the wait for that.
+        app.shutdown.expired().cancelled().await;
+        tokio::time::sleep(FLUSH_MARGIN).await;
     };
     tokio::select! {
         result = server => result,
@@ -271,15 +329,21 @@ pub async fn serve(
     }
 }
 
-/// The shutdown sequence once the signal comes.
+/// The shutdown sequence once the signal comes: drain, cancel the jobs, close the
+/// streams once the jobs have stopped (or half the grace has passed), and at the end of
+/// the grace abandon whatever solver work is left.
 async fn drain_on(signal: impl Future<Output = ()>, app: App) {
     signal.await;
+    let deadline = tokio::time::Instant::now() + app.config.shutdown_grace;
     info!("draining: no new work, cancelling jobs");
     app.shutdown.begin();
     app.jobs.cancel_all();
     // Cancelled jobs publish `done` to their watchers; then the other streams end.
     app.jobs.wait_finished(app.config.shutdown_grace / 2).await;
     app.shutdown.close_streams();
+    tokio::time::sleep_until(deadline).await;
+    info!("grace period over: abandoning the solver work still running");
+    app.shutdown.expire();
 }
 
 /// Forgets finished jobs past their retention time even when no new job finishes.
@@ -308,14 +372,23 @@ pub fn run_cli(args: ServeArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let grace = config.shutdown_grace;
+    let probe_addr = args.probe_addr;
     let result = runtime.block_on(async move {
         let listener = TcpListener::bind(config.addr).await?;
+        let probes = match probe_addr {
+            Some(addr) => {
+                let probes = TcpListener::bind(addr).await?;
+                info!(addr = %probes.local_addr()?, "probes listening");
+                Some(probes)
+            }
+            None => None,
+        };
         info!(addr = %listener.local_addr()?, workers = config.workers, queue = config.queue, "listening");
-        serve(listener, config, shutdown::signal()).await
+        serve_with_probes(listener, probes, config, shutdown::signal()).await
     });
-    // Blocking solver tasks cannot be aborted; do not wait on them past the grace period.
-    runtime.shutdown_timeout(grace);
+    // Blocking solver tasks cannot be aborted, and the grace has passed: do not wait on
+    // them (exiting ends them).
+    runtime.shutdown_timeout(BLOCKING_EXIT_WAIT);
     match result {
         Ok(()) => {
             info!("stopped");

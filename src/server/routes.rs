@@ -92,6 +92,21 @@ pub fn router(app: App) -> Router {
     }
 }
 
+/// The probe listener's routes (`--probe-addr`): the health checks only, which need no
+/// token; every other path is 404.
+pub fn probe_router(app: App) -> Router {
+    Router::new()
+        .route("/healthz", get(handlers::healthz))
+        .route("/readyz", get(handlers::readyz))
+        .fallback(handlers::not_found)
+        .method_not_allowed_fallback(handlers::method_not_allowed)
+        .layer(CatchPanicLayer::custom(|_| {
+            ApiError::Internal("the request handler panicked".to_owned()).into_response()
+        }))
+        .layer(middleware::from_fn_with_state(app.clone(), count_request))
+        .with_state(app)
+}
+
 /// CORS for the configured origins only; with none, no layer at all (no
 /// `Access-Control-*` header is ever sent, so browsers keep the same-origin policy).
 fn cors(origins: &[axum::http::HeaderValue]) -> Option<tower_http::cors::CorsLayer> {

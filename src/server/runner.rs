@@ -83,6 +83,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
         let segment = tokio::task::spawn_blocking(move || {
             let _entered = span.enter();
             // The worker is held until the solver code really stops.
+            running.debug_stall();
             let _running = running;
             evolve(engine, &segment_job)
         })

@@ -1,10 +1,14 @@
-//! Graceful shutdown: the signals that start it and the two phases everyone watches.
+//! Graceful shutdown: the signals that start it and the three phases everyone watches.
 //!
 //! On SIGINT or SIGTERM the server stops accepting and [`Shutdown::draining`] fires:
 //! `/readyz` turns 503, new work is refused, every job is cancelled (its watchers get
-//! `done`). Once the jobs have stopped, or the grace period has passed,
+//! `done`). Once the jobs have stopped, or half the grace period has passed,
 //! [`Shutdown::streams_closing`] fires and every stream still open ends with a
-//! `shutdown` event, so in-flight connections can finish.
+//! `shutdown` event, so in-flight connections can finish. When the whole grace period
+//! has passed, [`Shutdown::expired`] fires: every request still waiting for solver work
+//! (queued, or on a blocking thread that has not returned: such a thread cannot be
+//! aborted) is answered 503 `shutting-down` at once, and the process exits without
+//! waiting for that thread.
 
 use tokio_util::sync::CancellationToken;
 
@@ -12,6 +16,7 @@ use tokio_util::sync::CancellationToken;
 pub struct Shutdown {
     draining: CancellationToken,
     streams: CancellationToken,
+    expired: CancellationToken,
 }
 
 impl Shutdown {
@@ -33,6 +38,16 @@ impl Shutdown {
 
     pub fn streams_closing(&self) -> &CancellationToken {
         &self.streams
+    }
+
+    /// The grace period is over: in-flight work is abandoned (answered 503).
+    pub fn expire(&self) {
+        self.streams.cancel();
+        self.expired.cancel();
+    }
+
+    pub fn expired(&self) -> &CancellationToken {
+        &self.expired
     }
 }
 

@@ -6,6 +6,7 @@
 //! async tasks never run solver code and the number of busy cores stays bounded.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 
@@ -18,6 +19,8 @@ pub struct Workers {
     running: Arc<Semaphore>,
     workers: usize,
     queue: usize,
+    /// The `--debug-stall-ms` test hook; zero in production.
+    stall: Duration,
 }
 
 /// Admitted work waiting for a worker.
@@ -25,6 +28,7 @@ pub struct Workers {
 pub struct Ticket {
     admitted: OwnedSemaphorePermit,
     running: Arc<Semaphore>,
+    stall: Duration,
 }
 
 /// Work holding a worker; dropping it frees the worker and the admission.
@@ -32,6 +36,7 @@ pub struct Ticket {
 pub struct Running {
     _admitted: OwnedSemaphorePermit,
     _running: OwnedSemaphorePermit,
+    stall: Duration,
 }
 
 impl Workers {
@@ -42,7 +47,14 @@ impl Workers {
             running: Arc::new(Semaphore::new(workers)),
             workers,
             queue,
+            stall: Duration::ZERO,
         }
+    }
+
+    /// With the `--debug-stall-ms` test hook: see [`Running::debug_stall`].
+    pub fn with_stall(mut self, stall: Duration) -> Workers {
+        self.stall = stall;
+        self
     }
 
     /// Admits work if a worker or a queue place is free; `None` means answer 503 now.
@@ -51,6 +63,7 @@ impl Workers {
         Some(Ticket {
             admitted,
             running: self.running.clone(),
+            stall: self.stall,
         })
     }
 
@@ -66,6 +79,7 @@ impl Workers {
         Ticket {
             admitted,
             running: self.running.clone(),
+            stall: self.stall,
         }
     }
 
@@ -100,6 +114,18 @@ impl Ticket {
         Running {
             _admitted: self.admitted,
             _running: running,
+            stall: self.stall,
+        }
+    }
+}
+
+impl Running {
+    /// The test hook: on the blocking thread, before the solver starts, sleep for the
+    /// configured stall (nothing when it is zero), ignoring every cancellation, as solver
+    /// code stuck in a long step would.
+    pub fn debug_stall(&self) {
+        if !self.stall.is_zero() {
+            std::thread::sleep(self.stall);
         }
     }
 }

@@ -9,7 +9,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use futures::StreamExt;
-use grasp_force::server::{Config, serve};
+use grasp_force::server::{Config, serve_with_probes};
 use serde_json::{Value, json};
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
@@ -27,6 +27,8 @@ pub const CERTIFIED: [(&str, f64); 4] = [
 
 pub struct TestServer {
     pub addr: SocketAddr,
+    /// The probe listener's address, when started with one ([`TestServer::with_probes`]).
+    pub probe_addr: Option<SocketAddr>,
     pub client: reqwest::Client,
     stop: Option<oneshot::Sender<()>>,
     task: Option<JoinHandle<std::io::Result<()>>>,
@@ -52,16 +54,33 @@ impl TestServer {
     }
 
     pub async fn with_config(config: Config) -> TestServer {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-            .await
-            .expect("bind 127.0.0.1:0");
+        TestServer::with_listeners(config, false).await
+    }
+
+    /// A server with a probe listener too (`--probe-addr`).
+    pub async fn with_probes(config: Config) -> TestServer {
+        TestServer::with_listeners(config, true).await
+    }
+
+    async fn with_listeners(config: Config, probes: bool) -> TestServer {
+        let bind = || async {
+            tokio::net::TcpListener::bind("127.0.0.1:0")
+                .await
+                .expect("bind 127.0.0.1:0")
+        };
+        let listener = bind().await;
         let addr = listener.local_addr().expect("a local address");
+        let probes = if probes { Some(bind().await) } else { None };
+        let probe_addr = probes
+            .as_ref()
+            .map(|probes| probes.local_addr().expect("a local address"));
         let (stop, stopped) = oneshot::channel::<()>();
-        let task = tokio::spawn(serve(listener, config, async move {
+        let task = tokio::spawn(serve_with_probes(listener, probes, config, async move {
             let _ = stopped.await;
         }));
         TestServer {
             addr,
+            probe_addr,
             client: reqwest::Client::builder()
                 .timeout(PATIENCE)
                 .build()
