@@ -16,6 +16,18 @@ info:
     An optional field inside a problem, a load or a solver block sent as `null` is the
     same as one left out; `solver` and `online` themselves, when sent, must be an object
     and a boolean.
+
+    Shutdown (SIGTERM or SIGINT): the server stops accepting, `/readyz` turns 503, new
+    work gets 503 `shutting-down`, jobs are cancelled and event streams end (`done`, or
+    `shutdown`). When `--shutdown-grace-secs` has passed, every request still waiting for
+    solver work (queued, or on a solver thread that has not returned) is answered 503
+    `shutting-down` with `Retry-After`, and the process exits, without waiting for that
+    thread, within the grace plus a fraction of a second.
+
+    A body whose `Content-Length` exceeds the server's limit gets 413 at once, before any
+    `100 Continue`. With `--probe-addr` the server also serves `/healthz` and `/readyz`
+    (only those) on a second address with a connection bound of its own, so that they
+    answer even when clients hold every connection `--max-connections` allows.
   license:
     name: see the repository
 servers:
@@ -149,7 +161,7 @@ paths:
         an `id`, the job's event sequence number; they increase (a finished job's
         snapshot and its replayed `done` share the `done`'s id). A watcher too slow to
         keep up skips events and gets `lagged` with how many. `shutdown` ends a stream
-        when the server stops. Idle streams carry keep-alive comments. The `data` of
+        when the server stops; it has an id of its own, one more than the last event's. Idle streams carry keep-alive comments. The `data` of
         each event is JSON; `JobEvent` gives its schema for each event name.
       parameters:
         - name: every
@@ -232,6 +244,7 @@ paths:
       operationId: healthz
       security: []
       summary: Liveness.
+      description: Also served on the probe listener (`--probe-addr`) when configured.
       responses:
         '200':
           description: Alive.
@@ -245,6 +258,7 @@ paths:
       operationId: readyz
       security: []
       summary: Readiness; 503 while draining for shutdown.
+      description: Also served on the probe listener (`--probe-addr`) when configured.
       responses:
         '200':
           description: Ready for work.
@@ -299,7 +313,7 @@ components:
     bearer:
       type: http
       scheme: bearer
-      description: The server's `--token`, when it has one.
+      description: The server's `--token`, when it has one, as `Authorization: Bearer <token>`; the scheme name is case-insensitive (`bearer`, `BEARER`; RFC 7235).
   parameters:
     JobId:
       name: id
@@ -336,12 +350,12 @@ components:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     PayloadTooLarge:
-      description: 'The body exceeds the configured limit (`payload-too-large`).'
+      description: 'The body exceeds the configured limit (`payload-too-large`); a declared `Content-Length` over it is refused before the body is read (no `100 Continue`).'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     NotFound:
-      description: 'No such job (`job-not-found`) or route (`not-found`).'
+      description: 'No such job (`job-not-found`) or route (`not-found`). The detail names the id only when it has the shape of this server''s ids (at most 32 letters and digits); a longer id is never echoed.'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
@@ -359,7 +373,7 @@ components:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     Unavailable:
-      description: 'Every worker is busy and the queue is full, or too many jobs are alive (`overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`). Retry after `Retry-After` seconds when given.'
+      description: 'Every worker is busy and the queue is full, or too many jobs are alive (`overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`), or its shutdown grace period ended while this request waited for solver work (`shutting-down`: the work is abandoned). Retry after `Retry-After` seconds when given.'
       headers:
         Retry-After:
           schema: { type: integer }

@@ -25,7 +25,7 @@ enum Command {
     /// Solve a problem (or a request) from FILE, `-` for stdin; prints the Solution JSON.
     Solve(SolveArgs),
     /// Run the HTTP service.
-    Serve(grasp_force::server::ServeArgs),
+    Serve(Box<grasp_force::server::ServeArgs>),
 }
 
 #[derive(Args)]
@@ -80,7 +80,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Solve(args) => solve(args),
-        Command::Serve(args) => grasp_force::server::run_cli(args),
+        Command::Serve(args) => grasp_force::server::run_cli(*args),
     }
 }
 

@@ -231,6 +231,11 @@ pub struct EventStream {
 }
 
 impl EventStream {
+    /// Reads the events of a response already known to be an event stream.
+    pub fn from_response(response: reqwest::Response) -> EventStream {
+        EventStream::new(response)
+    }
+
     fn new(response: reqwest::Response) -> EventStream {
         EventStream {
             body: response.bytes_stream().boxed(),
