@@ -313,7 +313,7 @@ components:
     bearer:
       type: http
       scheme: bearer
-      description: The server's `--token`, when it has one, as `Authorization: Bearer <token>`; the scheme name is case-insensitive (`bearer`, `BEARER`; RFC 7235).
+      description: "The server's `--token`, when it has one, as `Authorization: Bearer <token>`; the scheme name is case-insensitive (`bearer`, `BEARER`; RFC 7235)."
   parameters:
     JobId:
       name: id
