@@ -380,3 +380,30 @@ fn cross(a: &[f64], b: &[f64]) -> Vec<f64> {
         a[0] * b[1] - a[1] * b[0],
     ]
 }
+
+/// The same physics in other units: every length times `length`, every force times
+/// `force` (so torques and torque limits by both; Jacobians are lengths). The property
+/// tests of unit invariance compare a problem's answer with this one's.
+pub fn rescaled(input: &ProblemInput, length: f64, force: f64) -> ProblemInput {
+    let mut scaled = input.clone();
+    let times = |values: &mut Vec<f64>, factor: f64| values.iter_mut().for_each(|v| *v *= factor);
+    for contact in &mut scaled.contacts {
+        times(&mut contact.position, length);
+        if let Some(joints) = &mut contact.joints {
+            joints
+                .jacobian
+                .iter_mut()
+                .for_each(|row| times(row, length));
+            times(&mut joints.torque_min, length * force);
+            times(&mut joints.torque_max, length * force);
+        }
+    }
+    times(&mut scaled.load.force, force);
+    if let Some(torque) = &mut scaled.load.torque {
+        times(torque, length * force);
+    }
+    if let Some(point) = &mut scaled.load.point {
+        times(point, length);
+    }
+    scaled
+}

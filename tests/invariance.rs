@@ -81,31 +81,6 @@ fn rotate(input: &ProblemInput, rotation: &Rotation3<f64>) -> ProblemInput {
     turned
 }
 
-/// Lengths times `length`, forces times `force`.
-fn rescale(input: &ProblemInput, length: f64, force: f64) -> ProblemInput {
-    let mut scaled = input.clone();
-    let times = |values: &mut Vec<f64>, factor: f64| values.iter_mut().for_each(|v| *v *= factor);
-    for contact in &mut scaled.contacts {
-        times(&mut contact.position, length);
-        if let Some(joints) = &mut contact.joints {
-            joints
-                .jacobian
-                .iter_mut()
-                .for_each(|row| times(row, length));
-            times(&mut joints.torque_min, length * force);
-            times(&mut joints.torque_max, length * force);
-        }
-    }
-    times(&mut scaled.load.force, force);
-    if let Some(torque) = &mut scaled.load.torque {
-        times(torque, length * force);
-    }
-    if let Some(point) = &mut scaled.load.point {
-        times(point, length);
-    }
-    scaled
-}
-
 /// A generated grasp, with every friction coefficient redrawn log-uniformly in
 /// 1e-6..1e6 for some of them (which may make it infeasible: then it tests that).
 fn grasp(rng: &mut ChaCha8Rng, seed: u64) -> ProblemInput {
@@ -251,7 +226,7 @@ fn translation_rotation_and_units_change_no_answer() {
         }
         .check(&reference, &solve(&rotate(&input, &rotation), objective));
         for (length, force) in [(1e-3, 1e4), (1e5, 1e-6)] {
-            let scaled = rescale(&input, length, force);
+            let scaled = scenario::rescaled(&input, length, force);
             Comparison {
                 load_scale,
                 tolerance: 1e-9,

@@ -32,31 +32,6 @@ fn solve_ep(input: &ProblemInput, encoding: Encoding) -> Solution {
     grasp_force::solve(&Request::new(problem, solver)).expect("solves")
 }
 
-/// Every length times `length`, every force times `force` (so torques by both).
-fn rescale(input: &ProblemInput, length: f64, force: f64) -> ProblemInput {
-    let mut scaled = input.clone();
-    let times = |values: &mut Vec<f64>, factor: f64| values.iter_mut().for_each(|v| *v *= factor);
-    for contact in &mut scaled.contacts {
-        times(&mut contact.position, length);
-        if let Some(joints) = &mut contact.joints {
-            joints
-                .jacobian
-                .iter_mut()
-                .for_each(|row| times(row, length));
-            times(&mut joints.torque_min, length * force);
-            times(&mut joints.torque_max, length * force);
-        }
-    }
-    times(&mut scaled.load.force, force);
-    if let Some(torque) = &mut scaled.load.torque {
-        times(torque, length * force);
-    }
-    if let Some(point) = &mut scaled.load.point {
-        times(point, length);
-    }
-    scaled
-}
-
 fn scale_factor() -> impl Strategy<Value = f64> {
     (-6.0f64..=6.0).prop_map(|exponent| 10f64.powf(exponent))
 }
@@ -69,7 +44,7 @@ proptest! {
         let options = ScenarioOptions { orthotropic: 0.4, torque_limited: 0.3 };
         let input = scenario::feasible(seed, contacts, options);
         let reference = solve(&input);
-        let scaled = solve(&rescale(&input, length, force));
+        let scaled = solve(&scenario::rescaled(&input, length, force));
         prop_assert_eq!(reference.status, Status::Optimal);
         prop_assert_eq!(scaled.status, Status::Optimal);
         prop_assert!(scaled.feasible, "{:?}", scaled.residuals);
@@ -90,7 +65,7 @@ proptest! {
     fn infeasibility_does_not_depend_on_units(seed in any::<u64>(), contacts in 3usize..=8, length in scale_factor(), force in scale_factor()) {
         let input = scenario::infeasible(seed, contacts, ScenarioOptions::default());
         let reference = solve(&input);
-        let scaled = solve(&rescale(&input, length, force));
+        let scaled = solve(&scenario::rescaled(&input, length, force));
         prop_assert_eq!(reference.status, Status::Infeasible);
         prop_assert_eq!(scaled.status, Status::Infeasible);
         let (a, b) = (reference.closest.unwrap(), scaled.closest.unwrap());
@@ -207,7 +182,7 @@ proptest! {
     fn units_do_not_matter_to_the_ep(seed in any::<u64>(), contacts in 3usize..=6, length in scale_factor(), force in scale_factor(), encoding in prop::sample::select(vec![Encoding::Dual, Encoding::NullSpace])) {
         let input = scenario::feasible(seed, contacts, ScenarioOptions::default());
         let reference = solve_ep(&input, encoding);
-        let scaled = solve_ep(&rescale(&input, length, force), encoding);
+        let scaled = solve_ep(&scenario::rescaled(&input, length, force), encoding);
         prop_assert_eq!(reference.status, scaled.status);
         prop_assert_eq!(reference.feasible, scaled.feasible);
         prop_assert!(scaled.feasible, "{:?}", scaled.residuals);
