@@ -141,7 +141,9 @@ async fn shutdown_latency(samples: usize) -> Vec<Duration> {
             Err(503),
             "the queue is full"
         );
-        // Both workers must be running solver code, not merely admitted.
+        // Both workers must have run solver code, not merely been admitted. A job that
+        // already ended (its EP limit reached while a loaded machine delayed this poll)
+        // has run too, and its worker took the next queued job.
         for id in &jobs[..WORKERS] {
             let deadline = Instant::now() + Duration::from_secs(60);
             loop {
@@ -153,7 +155,7 @@ async fn shutdown_latency(samples: usize) -> Vec<Duration> {
                     .json()
                     .await
                     .expect("a job view");
-                if view["state"] == "running" && view["generation"].as_u64() > Some(0) {
+                if view["generation"].as_u64() > Some(0) {
                     break;
                 }
                 assert!(Instant::now() < deadline, "job {id} never ran: {view}");
