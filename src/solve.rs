@@ -27,7 +27,7 @@ pub fn solve_observed(
             exact::solve(&request.problem, config.objective, config.friction_model)
         }
         MethodConfig::Ep(settings) => {
-            Run::new(&request.problem, config.objective, settings).solve(observer)
+            Run::start(&request.problem, config.objective, settings, &*observer).solve(observer)
         }
     }
 }

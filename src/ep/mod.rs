@@ -18,6 +18,8 @@
 //! - [`population`]: the expanding population and fitness, eq. 10;
 //! - [`mutation`]: the Gaussian mutation of eq. 11; [`cma`]: the CMA-ES of the
 //!   `self_adaptive` step size and of the dual encoding;
+//! - [`interrupt`]: the deadline and cancellation check a generation polls between
+//!   evaluations, so no run overruns its limit by more than one evaluation;
 //! - [`convergence`]: the stop criterion of sec. 5; [`repair`]: the final step that
 //!   makes the answer feasible.
 //!
@@ -37,6 +39,7 @@ pub mod answer;
 pub mod cma;
 pub mod convergence;
 pub mod dual;
+pub mod interrupt;
 pub mod mutation;
 pub mod observer;
 pub mod population;
@@ -46,6 +49,7 @@ pub mod settings;
 pub mod solver;
 pub mod strategy;
 
+pub use self::interrupt::{Interrupt, Interrupted};
 pub use self::observer::{GenerationRecord, Next, Observer};
 pub use self::run::Run;
 pub use self::settings::{Encoding, EpSettings, PenaltyWeights, StepSize};

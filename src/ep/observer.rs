@@ -59,6 +59,14 @@ pub trait Observer {
         Next::Continue
     }
 
+    /// Polled inside a generation, between evaluations (see [`crate::ep::interrupt`]):
+    /// `true` stops the run within one evaluation, `cancelled`. Must be cheap (an
+    /// atomic load); before-step's [`Next::Stop`] remains the way to stop between
+    /// generations.
+    fn cancelled(&self) -> bool {
+        false
+    }
+
     /// After each generation, with its record; an error ends the run with it.
     fn after_step(&mut self, _run: &Run, _record: &GenerationRecord) -> Result<(), SolveError> {
         Ok(())

@@ -6,6 +6,7 @@
 use std::cell::RefCell;
 use std::time::Instant;
 
+use super::interrupt::{Interrupt, Interrupted};
 use super::observer::{GenerationRecord, Next, Observer};
 use super::settings::EpSettings;
 use super::solver::Solver;
@@ -37,10 +38,27 @@ pub struct Run {
 
 impl Run {
     /// Builds the encoding and the strategy and evaluates the initial population; the
-    /// clock starts here.
+    /// clock starts here, and the initial evaluation stops at the time limit.
     pub fn new(problem: &Problem, objective: Objective, settings: &EpSettings) -> Run {
+        Run::start(problem, objective, settings, &())
+    }
+
+    /// [`Run::new`], the initial evaluation also stopped by `observer`'s
+    /// [`Observer::cancelled`].
+    pub fn start(
+        problem: &Problem,
+        objective: Objective,
+        settings: &EpSettings,
+        observer: &dyn Observer,
+    ) -> Run {
         let started = Instant::now();
-        let solver = Solver::new(problem, objective, settings);
+        let deadline = settings.time_limit.map(|limit| started + limit);
+        let solver = Solver::new_within(
+            problem,
+            objective,
+            settings,
+            &Interrupt::new(deadline, Some(observer)),
+        );
         Run {
             solver,
             started,
@@ -56,10 +74,19 @@ impl Run {
     /// A run of a validated request's EP settings; refused (at `solver.method`) when
     /// the request asks for the exact solver.
     pub fn from_config(problem: &Problem, config: &SolverConfig) -> Result<Run, InputError> {
+        Run::from_config_observed(problem, config, &())
+    }
+
+    /// [`Run::from_config`], built by [`Run::start`] with `observer`.
+    pub fn from_config_observed(
+        problem: &Problem,
+        config: &SolverConfig,
+        observer: &dyn Observer,
+    ) -> Result<Run, InputError> {
         let settings = config
             .ep()
             .ok_or_else(|| InputError::new("solver.method", "the EP runs only for `method: ep`"))?;
-        Ok(Run::new(problem, config.objective, settings))
+        Ok(Run::start(problem, config.objective, settings, observer))
     }
 
     /// The one loop: before each generation asks `observer` whether to go on, take a new
@@ -67,6 +94,11 @@ impl Run {
     /// stopped: converged or a limit reached ([`Run::stop_reason`]), or `cancelled` when
     /// the observer stopped it. A stopped run can be driven again (an online job resumed
     /// with a new load); [`Run::answer`] turns it into a Solution at any point.
+    ///
+    /// Inside each generation the solver polls the time limit and the observer's
+    /// [`Observer::cancelled`] between evaluations ([`crate::ep::interrupt`]): the run
+    /// ends `time_limit` or `cancelled` within one evaluation, the interrupted
+    /// generation abandoned (no record is shown for it).
     pub fn drive(&mut self, observer: &mut dyn Observer) -> Result<Status, SolveError> {
         loop {
             match observer.before_step(self) {
@@ -74,7 +106,21 @@ impl Run {
                 Next::Load(load) => self.set_load(load),
                 Next::Stop => return Ok(Status::Cancelled),
             }
-            let record = self.step();
+            let deadline = self
+                .settings()
+                .time_limit
+                .map(|limit| self.segment.started + limit);
+            let stepped = self
+                .solver
+                .step_within(&Interrupt::new(deadline, Some(&*observer)));
+            match stepped {
+                Ok(()) => {}
+                Err(Interrupted::Deadline) => return Ok(Status::TimeLimit),
+                Err(Interrupted::Cancelled) => return Ok(Status::Cancelled),
+            }
+            let record = self
+                .solver
+                .record(self.started.elapsed().as_secs_f64() * 1e3);
             observer.after_step(self, &record)?;
             if let Some(status) = self.stop_reason() {
                 return Ok(status);

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use super::GenerationRecord;
 use super::affine::{Anchor, Evaluator, Score};
 use super::convergence::History;
+use super::interrupt::{Interrupt, Interrupted};
 use super::population::Population;
 use super::settings::EpSettings;
 use super::strategy::Strategy;
@@ -61,6 +62,18 @@ pub struct Solver {
 impl Solver {
     /// Builds the encoding and the strategy, and evaluates the initial population.
     pub fn new(problem: &Problem, objective: Objective, settings: &EpSettings) -> Solver {
+        Solver::new_within(problem, objective, settings, &Interrupt::NEVER)
+    }
+
+    /// [`Solver::new`], the initial population's evaluation polling `interrupt`: if it
+    /// interrupts, the population holds the strings evaluated so far (at least the
+    /// first), and the run's first generation stops at once.
+    pub fn new_within(
+        problem: &Problem,
+        objective: Objective,
+        settings: &EpSettings,
+        interrupt: &Interrupt,
+    ) -> Solver {
         let evaluator = Evaluator::new(problem, settings.encoding, objective, settings.weights);
         let settings = settings.sized_for(evaluator.dimension());
         let strategy = Strategy::new(problem, objective, &settings, &evaluator);
@@ -88,14 +101,14 @@ impl Solver {
             },
             strategy,
         };
-        solver.initialise();
+        solver.initialise(interrupt);
         solver
     }
 
     /// The initial population, drawn uniformly (sec. 3) over a range derived from the
     /// load: forces up to `F / min(mu, 1)`, `F` the load's force scale, which is what a
     /// finger needs to hold the whole load by friction alone.
-    fn initialise(&mut self) {
+    fn initialise(&mut self, interrupt: &Interrupt) {
         let core = &mut self.core;
         let smallest_mu = core
             .problem
@@ -105,6 +118,9 @@ impl Solver {
             .fold(1.0, f64::min);
         let range = 1.0 / smallest_mu;
         for index in 0..core.settings.population {
+            if index > 0 && interrupt.poll().is_err() {
+                break;
+            }
             let rng = &mut core.rng;
             let strategy = &self.strategy;
             core.population.push_with(|string| {
@@ -121,7 +137,14 @@ impl Solver {
 
     /// Runs one generation; [`Solver::record`] then says what it did.
     pub fn step(&mut self) {
-        self.strategy.step(&mut self.core);
+        let _never = self.step_within(&Interrupt::NEVER);
+    }
+
+    /// Runs one generation, polling `interrupt` between evaluations and inside the
+    /// CMA-ES update; interrupted, the generation is abandoned (see
+    /// [`crate::ep::interrupt`]) and the run still answers.
+    pub fn step_within(&mut self, interrupt: &Interrupt) -> Result<(), Interrupted> {
+        self.strategy.step(&mut self.core, interrupt)
     }
 
     /// Whether the run has converged: sec. 5's criterion, or the strategy's own.
@@ -243,11 +266,26 @@ impl Feasible {
 
 impl Core {
     /// Re-evaluates every string (through `evaluate`) and sorts the population.
-    pub fn reevaluate(&mut self, mut evaluate: impl FnMut(&mut Core, usize)) {
+    pub fn reevaluate(&mut self, evaluate: impl FnMut(&mut Core, usize)) {
+        let _never = self.reevaluate_within(&Interrupt::NEVER, evaluate);
+    }
+
+    /// [`Core::reevaluate`], polling `interrupt` before each string; interrupted, the
+    /// population is sorted as it stands.
+    pub fn reevaluate_within(
+        &mut self,
+        interrupt: &Interrupt,
+        mut evaluate: impl FnMut(&mut Core, usize),
+    ) -> Result<(), Interrupted> {
         for index in 0..self.population.len() {
+            if let Err(why) = interrupt.poll() {
+                self.population.sort();
+                return Err(why);
+            }
             evaluate(self, index);
         }
         self.population.sort();
+        Ok(())
     }
 
     /// World forces, in the client's units, of a feasible-encoding string.

@@ -83,7 +83,7 @@ pub async fn solve(
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
     let request = Request::new(problem, SolverConfig::from_input(&solver, "solver")?);
     let method = request.solver.method.kind();
-    // Stops an EP whose client has gone (this future dropped) at its next generation.
+    // Stops an EP whose client has gone (this future dropped) within one evaluation.
     let stop = CancellationToken::new();
     let _stop_when_dropped = stop.clone().drop_guard();
     let started = Instant::now();
@@ -109,6 +109,10 @@ fn solve_until(request: &Request, stop: &CancellationToken) -> Result<Solution, 
 struct UntilCancelled<'a>(&'a CancellationToken);
 
 impl Observer for UntilCancelled<'_> {
+    fn cancelled(&self) -> bool {
+        self.0.is_cancelled()
+    }
+
     fn before_step(&mut self, _run: &Run) -> Next {
         if self.0.is_cancelled() {
             Next::Stop

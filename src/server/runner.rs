@@ -2,8 +2,9 @@
 //! (publishing each), park an online job after convergence, and finish.
 //!
 //! The EP runs in a blocking task, driven by [`Run::drive`] with an observer that checks
-//! the job's cancellation and pending load before every generation, so a cancel stops it
-//! within one generation (a blocking task cannot be aborted). The `Run` moves into the
+//! the job's pending load before every generation and its cancellation also inside one,
+//! between evaluations ([`Observer::cancelled`]), so a cancel stops it within one
+//! evaluation (a blocking task cannot be aborted). The `Run` moves into the
 //! blocking task and back out when an online job parks; a parked job holds no worker and no thread. A panic in the solver ends as
 //! a `JoinError` here and fails only this job.
 
@@ -138,13 +139,13 @@ async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
 /// The blocking part: evolves until the EP stops, the job is cancelled, or an online
 /// job converges with no new load waiting.
 fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
-    let mut run = match engine {
-        Engine::Fresh(fresh) => Box::new(Run::from_config(&fresh.0, &fresh.1)?),
-        Engine::Resumed(run) => run,
-    };
     let mut observer = JobObserver {
         job,
         best_refreshed: Instant::now(),
+    };
+    let mut run = match engine {
+        Engine::Fresh(fresh) => Box::new(Run::from_config_observed(&fresh.0, &fresh.1, &observer)?),
+        Engine::Resumed(run) => run,
     };
     loop {
         let status = run.drive(&mut observer)?;
@@ -176,6 +177,10 @@ struct JobObserver<'a> {
 }
 
 impl Observer for JobObserver<'_> {
+    fn cancelled(&self) -> bool {
+        self.job.is_cancelled()
+    }
+
     fn before_step(&mut self, _run: &Run) -> Next {
         if self.job.is_cancelled() {
             return Next::Stop;

@@ -9,6 +9,7 @@
 use crate::ep::affine::{Evaluator, Score};
 use crate::ep::cma::Cma;
 use crate::ep::dual::DualEvaluator;
+use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::settings::EpSettings;
 use crate::ep::solver::Core;
 use crate::method::Objective;
@@ -120,7 +121,8 @@ impl Dual {
                 core.anchor = core.evaluator.anchor(&zero);
             }
         }
-        self.check(core);
+        // Never interrupted: a whole check, as before any generation.
+        let _whole = self.check(core, &Interrupt::NEVER);
     }
 
     /// A dual string's energy is -d(y); its forces are in the cones but not balanced, so
@@ -145,16 +147,28 @@ impl Dual {
         core.evaluations += 1;
     }
 
-    fn reevaluate(&mut self, core: &mut Core) {
-        core.reevaluate(|core, index| self.evaluate(core, index));
+    /// Re-evaluates the population; interrupted, the strings not reached keep their
+    /// energies under the previous margin (the run ends there and answers from its best
+    /// feasible string).
+    fn reevaluate(&mut self, core: &mut Core, interrupt: &Interrupt) -> Result<(), Interrupted> {
+        core.reevaluate_within(interrupt, |core, index| self.evaluate(core, index))
     }
 
     /// One generation: `population` offspring of the CMA-ES mean join the expanding
     /// population (halved at its ceiling, as in sec. 3), the CMA-ES learns from their
     /// ranks, and the best string and the mean are checked for a feasible answer.
-    pub(crate) fn step(&mut self, core: &mut Core) {
+    pub(crate) fn step(
+        &mut self,
+        core: &mut Core,
+        interrupt: &Interrupt,
+    ) -> Result<(), Interrupted> {
         core.generation += 1;
         for offspring in 0..core.settings.population {
+            if let Err(why) = interrupt.poll() {
+                self.cma.discard();
+                core.population.sort();
+                return Err(why);
+            }
             if core.population.is_full() {
                 core.population.sort();
                 core.population.truncate(core.population.len() / 2);
@@ -169,14 +183,15 @@ impl Dual {
             self.cma
                 .record(offspring, core.population.string(index), energy);
         }
-        self.cma.update();
+        let updated = self.cma.update(interrupt);
         core.population.sort();
+        updated?;
         let energy = core.population.score(0).energy;
         if energy < self.best_energy - DUAL_ROUND_OFF * energy.abs() {
             self.best_energy = energy;
             self.last_improvement = core.generation;
         }
-        self.check(core);
+        self.check(core, interrupt)?;
         if self.evaluator.margin() > 0.0 {
             core.search_generations += 1;
             let size = self.cma.mean.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -188,7 +203,7 @@ impl Dual {
                 || core.generation - self.last_improvement >= DUAL_STALL_GENERATIONS
                 || core.search_generations >= DUAL_ANCHOR_SEARCH;
             if runaway && core.anchor.is_none() {
-                self.shrink_margin(core);
+                self.shrink_margin(core, interrupt)?;
             } else if stuck || runaway {
                 // Shrink less (no anchor yet) or go to the true problem (this stage's
                 // residual no longer falls below its margin), from where the ES stands:
@@ -200,9 +215,10 @@ impl Dual {
                     margin
                 };
                 self.evaluator.set_margin(next);
-                self.margin_changed(core);
+                self.margin_changed(core, interrupt)?;
             }
         }
+        Ok(())
     }
 
     /// Corrects the forces of the best dual string and of the CMA mean onto the balanced
@@ -211,7 +227,7 @@ impl Dual {
     /// anchor, a corrected string strictly inside every cone and limit (the margin's
     /// doing) becomes the anchor, and the margin is dropped: from then on the ES
     /// minimises the true problem's dual.
-    fn check(&mut self, core: &mut Core) {
+    fn check(&mut self, core: &mut Core, interrupt: &Interrupt) -> Result<(), Interrupted> {
         let mut changed = false;
         for candidate in 0..2 {
             let string = if candidate == 0 {
@@ -260,24 +276,29 @@ impl Dual {
             }
         }
         if changed {
-            self.margin_changed(core);
+            self.margin_changed(core, interrupt)?;
         }
+        Ok(())
     }
 
     /// The energies under the previous margin are not comparable with the new one's:
     /// re-evaluate the population and restart the stall and convergence counts.
-    fn margin_changed(&mut self, core: &mut Core) {
+    fn margin_changed(
+        &mut self,
+        core: &mut Core,
+        interrupt: &Interrupt,
+    ) -> Result<(), Interrupted> {
         self.best_energy = f64::INFINITY;
         self.last_improvement = core.generation;
         core.search_generations = 0;
         core.history.clear();
-        self.reevaluate(core);
+        self.reevaluate(core, interrupt)
     }
 
     /// No anchor in `DUAL_ANCHOR_SEARCH` generations: the shrunk problem may have no
     /// solution (its dual is then unbounded and the ES runs away). Shrink less, and
     /// restart the CMA-ES from the least-norm multipliers.
-    fn shrink_margin(&mut self, core: &mut Core) {
+    fn shrink_margin(&mut self, core: &mut Core, interrupt: &Interrupt) -> Result<(), Interrupted> {
         let margin = self.evaluator.margin() * DUAL_MARGIN_FACTOR;
         self.evaluator.set_margin(if margin < DUAL_MARGIN_FLOOR {
             0.0
@@ -294,7 +315,7 @@ impl Dual {
         self.best_energy = f64::INFINITY;
         self.last_improvement = core.generation;
         core.search_generations = 0;
-        self.reevaluate(core);
+        self.reevaluate(core, interrupt)
     }
 
     /// The dual run has converged when its step size has collapsed or when its best
@@ -334,7 +355,8 @@ impl Dual {
         // The curvature of the dual barely changes with the load; its optimum moves.
         let best = core.population.string(0).to_vec();
         self.cma.recentre(&best, shift);
-        self.check(core);
+        // Never interrupted: a whole check, as before any generation.
+        let _whole = self.check(core, &Interrupt::NEVER);
     }
 
     /// The corrected forces (null-space strings) of the best `count` dual strings: what

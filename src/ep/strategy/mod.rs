@@ -14,6 +14,7 @@ pub mod paper;
 
 use super::affine::Evaluator;
 use super::cma::Cma;
+use super::interrupt::{Interrupt, Interrupted};
 use super::mutation::Mutation;
 use super::settings::{EpSettings, StepSize};
 use super::solver::Core;
@@ -122,11 +123,16 @@ impl Strategy {
         }
     }
 
-    pub(crate) fn step(&mut self, core: &mut Core) {
+    /// One generation, polling `interrupt` (see [`crate::ep::interrupt`]).
+    pub(crate) fn step(
+        &mut self,
+        core: &mut Core,
+        interrupt: &Interrupt,
+    ) -> Result<(), Interrupted> {
         match self {
-            Strategy::Paper(paper) => paper.step(core),
-            Strategy::NullSpace(null_space) => null_space.step(core),
-            Strategy::Dual(dual) => dual.step(core),
+            Strategy::Paper(paper) => paper.step(core, interrupt),
+            Strategy::NullSpace(null_space) => null_space.step(core, interrupt),
+            Strategy::Dual(dual) => dual.step(core, interrupt),
         }
     }
 
@@ -227,11 +233,25 @@ impl Breeding {
     /// One generation of the paper's and the null-space strategies: `population`
     /// offspring join the expanding population, whose worst half is eliminated when it
     /// reaches its ceiling.
-    fn breed(&mut self, core: &mut Core, mut evaluate: impl FnMut(&mut Core, usize)) {
+    /// Interrupted, the generation is abandoned: the offspring evaluated so far stay in
+    /// the re-sorted population, the CMA-ES forgets them.
+    fn breed(
+        &mut self,
+        core: &mut Core,
+        interrupt: &Interrupt,
+        mut evaluate: impl FnMut(&mut Core, usize),
+    ) -> Result<(), Interrupted> {
         core.generation += 1;
         let previous_best = core.population.score(0).energy;
         let parents = core.settings.population.min(core.population.len());
         for offspring in 0..core.settings.population {
+            if let Err(why) = interrupt.poll() {
+                if let Breeding::Cma(cma) = self {
+                    cma.discard();
+                }
+                core.population.sort();
+                return Err(why);
+            }
             if core.population.is_full() {
                 // The expanding population at its ceiling: eliminate the worst half.
                 core.population.sort();
@@ -263,13 +283,17 @@ impl Breeding {
                 );
             }
         }
-        if let Breeding::Cma(cma) = self {
-            cma.update();
+        if let Breeding::Cma(cma) = self
+            && let Err(why) = cma.update(interrupt)
+        {
+            core.population.sort();
+            return Err(why);
         }
         let best = *core.population.score(0);
         if best.energy < previous_best {
             core.history.push(best.energy);
         }
+        Ok(())
     }
 }
 

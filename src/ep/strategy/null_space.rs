@@ -14,6 +14,7 @@
 //! from the repaired strings, or by eq. 11.
 
 use super::{Breeding, evaluate_feasible_encoding};
+use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::solver::Core;
 
 /// The anchor is taken as soon as a string is this far inside every cone and torque
@@ -44,8 +45,12 @@ impl NullSpace {
         evaluate_feasible_encoding(core, index, true);
     }
 
-    pub(crate) fn step(&mut self, core: &mut Core) {
-        self.breeding.breed(core, NullSpace::evaluate);
+    pub(crate) fn step(
+        &mut self,
+        core: &mut Core,
+        interrupt: &Interrupt,
+    ) -> Result<(), Interrupted> {
+        self.breeding.breed(core, interrupt, NullSpace::evaluate)?;
         if core.anchor.is_none() {
             core.search_generations += 1;
             let best = *core.population.score(0);
@@ -56,6 +61,7 @@ impl NullSpace {
                 self.set_anchor(core);
             }
         }
+        Ok(())
     }
 
     /// Takes the best string as the anchor and pulls the whole population inside.

@@ -3,6 +3,7 @@
 //! Offspring are bred by eq. 11 (the default `fitness` step size) or by the CMA-ES.
 
 use super::{Breeding, evaluate_feasible_encoding};
+use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::solver::Core;
 
 /// The paper's strategy and its breeding.
@@ -21,7 +22,11 @@ impl Paper {
         evaluate_feasible_encoding(core, index, false);
     }
 
-    pub(crate) fn step(&mut self, core: &mut Core) {
-        self.breeding.breed(core, Paper::evaluate);
+    pub(crate) fn step(
+        &mut self,
+        core: &mut Core,
+        interrupt: &Interrupt,
+    ) -> Result<(), Interrupted> {
+        self.breeding.breed(core, interrupt, Paper::evaluate)
     }
 }

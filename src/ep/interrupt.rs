@@ -1,0 +1,70 @@
+//! Stopping a run inside a generation. [`super::Run`] owns the clock and the limits; it
+//! hands the [`super::Solver`] an [`Interrupt`]: the current segment's deadline and the
+//! observer's cheap cancellation check ([`super::Observer::cancelled`]). The solver polls
+//! it before every offspring (or re-)evaluation and between the rows of any long
+//! per-generation linear algebra (the CMA-ES covariance update), so a run stops within one
+//! evaluation of its deadline or of a cancel, however long its generation is.
+//!
+//! An interrupted generation is abandoned, not half-applied: the offspring already
+//! evaluated stay in the (re-sorted) population, and the best feasible string they gave
+//! is kept, but the CMA-ES keeps the state of the last complete generation (its update
+//! is computed aside and committed only whole). The run therefore still answers
+//! ([`super::Run::answer`]). A run that is not interrupted does exactly what it did
+//! before: the polls read the clock and the flag and change nothing.
+
+use std::time::Instant;
+
+use super::observer::Observer;
+
+/// Why a generation stopped early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interrupted {
+    /// The segment's wall-time limit passed.
+    Deadline,
+    /// The observer asked to stop ([`Observer::cancelled`]).
+    Cancelled,
+}
+
+/// What a solver polls inside a generation: a deadline and a cancellation check.
+#[derive(Clone, Copy)]
+pub struct Interrupt<'a> {
+    deadline: Option<Instant>,
+    observer: Option<&'a dyn Observer>,
+}
+
+impl std::fmt::Debug for Interrupt<'_> {
+    fn fmt(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        formatter
+            .debug_struct("Interrupt")
+            .field("deadline", &self.deadline)
+            .field("observer", &self.observer.is_some())
+            .finish()
+    }
+}
+
+impl<'a> Interrupt<'a> {
+    /// Never interrupts (benchmarks and hand-stepped runs).
+    pub const NEVER: Interrupt<'static> = Interrupt {
+        deadline: None,
+        observer: None,
+    };
+
+    pub fn new(deadline: Option<Instant>, observer: Option<&'a dyn Observer>) -> Interrupt<'a> {
+        Interrupt { deadline, observer }
+    }
+
+    /// Whether to stop now, and why. Cheap: a clock read and the observer's check.
+    pub fn poll(&self) -> Result<(), Interrupted> {
+        if let Some(observer) = self.observer
+            && observer.cancelled()
+        {
+            return Err(Interrupted::Cancelled);
+        }
+        if let Some(deadline) = self.deadline
+            && Instant::now() >= deadline
+        {
+            return Err(Interrupted::Deadline);
+        }
+        Ok(())
+    }
+}
