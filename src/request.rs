@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::ep::settings::{
     DEFAULT_FITNESS_WINDOW, DEFAULT_MAX_EVALUATIONS, DEFAULT_MAX_GENERATIONS,
     DEFAULT_MAX_POPULATION_FACTOR, DEFAULT_POPULATION, DEFAULT_SEED, DEFAULT_WEIGHTS,
-    MAX_POPULATION_LIMIT,
+    MAX_POPULATION_CEILING, MAX_POPULATION_LIMIT,
 };
 pub use crate::ep::settings::{Encoding, EpSettings, PenaltyWeights, StepSize};
 use crate::error::InputError;
@@ -261,6 +261,7 @@ impl EpSettings {
             step_size,
             population_given: input.population.is_some(),
             max_population_given: input.max_population.is_some(),
+            population_limit: MAX_POPULATION_CEILING,
         })
     }
 }

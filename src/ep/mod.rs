@@ -20,6 +20,7 @@
 //!   `self_adaptive` step size and of the dual encoding;
 //! - [`interrupt`]: the deadline and cancellation check a generation polls between
 //!   evaluations, so no run overruns its limit by more than one evaluation;
+//! - [`cost`]: the bytes and flops of a run estimated before it runs;
 //! - [`convergence`]: the stop criterion of sec. 5; [`repair`]: the final step that
 //!   makes the answer feasible.
 //!
@@ -38,6 +39,7 @@ pub mod affine;
 pub mod answer;
 pub mod cma;
 pub mod convergence;
+pub mod cost;
 pub mod dual;
 pub mod interrupt;
 pub mod mutation;
@@ -49,6 +51,7 @@ pub mod settings;
 pub mod solver;
 pub mod strategy;
 
+pub use self::cost::Cost;
 pub use self::interrupt::{Interrupt, Interrupted};
 pub use self::observer::{GenerationRecord, Next, Observer};
 pub use self::run::Run;

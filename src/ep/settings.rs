@@ -112,7 +112,15 @@ pub struct EpSettings {
     /// encoding sizes those it did not set by its string length ([`EpSettings::sized_for`]).
     pub population_given: bool,
     pub max_population_given: bool,
+    /// The largest `population` and `max_population` the defaults may reach (a server's
+    /// `--max-population`; [`MAX_POPULATION_CEILING`] in the library): what the request
+    /// sets is checked against it, what it leaves unset is sized within it.
+    pub population_limit: usize,
 }
+
+/// The library's `population_limit`: above every default, so that a run outside the
+/// server sizes its population as before.
+pub const MAX_POPULATION_CEILING: usize = 2 * MAX_POPULATION_LIMIT;
 
 impl EpSettings {
     /// The settings a run with strings of `dimension` numbers uses.
@@ -135,6 +143,23 @@ impl EpSettings {
             if !settings.max_population_given {
                 settings.max_population = settings.population * DEFAULT_MAX_POPULATION_FACTOR;
             }
+        }
+        // Defaults obey the limit: an unset max_population at most the limit (but at
+        // least twice the population), an unset population at most half of it.
+        let limit = settings.population_limit.max(4);
+        if !settings.population_given && 2 * settings.population > limit {
+            settings.population = limit / 2;
+        }
+        if !settings.max_population_given && settings.max_population > limit {
+            settings.max_population = limit.max(2 * settings.population);
+        }
+        if !settings.population_given
+            && !settings.max_population_given
+            && settings.population * DEFAULT_MAX_POPULATION_FACTOR > limit
+        {
+            // As the defaults' ratio: population a quarter of the ceiling.
+            settings.population = (limit / DEFAULT_MAX_POPULATION_FACTOR).max(2);
+            settings.max_population = settings.population * DEFAULT_MAX_POPULATION_FACTOR;
         }
         settings
     }

@@ -7,8 +7,10 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use crate::ep::Cost;
 use crate::error::InputError;
-use crate::request::SolverInput;
+use crate::model::Problem;
+use crate::request::{MethodConfig, SolverConfig, SolverInput};
 
 /// How log lines are written.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -35,6 +37,9 @@ pub struct Config {
     pub jobs_retained: usize,
     /// Jobs not yet finished (queued, running or parked online) at once.
     pub max_live_jobs: usize,
+    /// Bytes that live jobs (their runs' estimated footprint, `ep::Cost`) and retained
+    /// ones (their answers) may hold together; a job that would exceed it gets 503.
+    pub job_memory_bytes: u64,
     /// A parked online job with no new load for this long finishes.
     pub online_idle_timeout: Duration,
     /// Watchers of one job at once.
@@ -76,6 +81,9 @@ pub struct Limits {
     pub max_generations: u64,
     /// Wall time of one EP solve on `/v1/solve`: its `time_limit_ms` is capped to this.
     pub solve_time_limit: Duration,
+    /// Bytes one EP run may hold (`ep::Cost`); a request estimated above it is refused,
+    /// 422 at the field that drives its size.
+    pub max_run_bytes: u64,
     /// Wall time of a job's EP run: its `time_limit_ms` is capped to this. The EP counts
     /// its limits from the start and again from each new load, so an online job's life is
     /// bounded by its idle timeout, not by this.
@@ -92,6 +100,12 @@ pub const DEFAULT_JOB_TIME_LIMIT_MS: u64 = 600_000;
 pub const DEFAULT_RETENTION_SECS: u64 = 600;
 pub const DEFAULT_JOBS_RETAINED: usize = 1000;
 pub const DEFAULT_MAX_LIVE_JOBS: usize = 256;
+/// 1 GiB: the 256 x 32 dual run is estimated at about 190 MB (BENCHMARKS.md, "Long
+/// strings"), so one such run fits, and a population of thousands on it does not.
+pub const DEFAULT_MAX_RUN_BYTES: u64 = 1 << 30;
+/// 4 GiB for all jobs, live and retained: a few of the largest runs at once, or
+/// hundreds of small ones (a 256-contact null-space run is about 12 MB).
+pub const DEFAULT_JOB_MEMORY_BYTES: u64 = 4 << 30;
 pub const DEFAULT_ONLINE_IDLE_SECS: u64 = 300;
 pub const DEFAULT_STREAMS_PER_JOB: usize = 64;
 pub const DEFAULT_MAX_STREAMS: usize = 1024;
@@ -123,6 +137,7 @@ impl Default for Config {
             retention: Duration::from_secs(DEFAULT_RETENTION_SECS),
             jobs_retained: DEFAULT_JOBS_RETAINED,
             max_live_jobs: DEFAULT_MAX_LIVE_JOBS,
+            job_memory_bytes: DEFAULT_JOB_MEMORY_BYTES,
             online_idle_timeout: Duration::from_secs(DEFAULT_ONLINE_IDLE_SECS),
             streams_per_job: DEFAULT_STREAMS_PER_JOB,
             max_streams: DEFAULT_MAX_STREAMS,
@@ -146,6 +161,7 @@ impl Default for Limits {
             max_contacts: crate::model::MAX_CONTACTS,
             max_population: DEFAULT_MAX_POPULATION,
             max_generations: DEFAULT_MAX_GENERATIONS,
+            max_run_bytes: DEFAULT_MAX_RUN_BYTES,
             solve_time_limit: Duration::from_millis(DEFAULT_SOLVE_TIME_LIMIT_MS),
             job_time_limit: Duration::from_millis(DEFAULT_JOB_TIME_LIMIT_MS),
         }
@@ -153,6 +169,39 @@ impl Default for Limits {
 }
 
 impl Limits {
+    /// Applies the limits that need the parsed problem to a validated EP request: its
+    /// defaults sized within `max_population` ([`EpSettings::population_limit`]), and its
+    /// estimated bytes ([`Cost`]) within `max_run_bytes`, refused otherwise at the field
+    /// that drives them. Returns the estimate (`None` for the exact solver).
+    pub fn admit(
+        &self,
+        problem: &Problem,
+        config: &mut SolverConfig,
+    ) -> Result<Option<Cost>, InputError> {
+        let MethodConfig::Ep(settings) = &mut config.method else {
+            return Ok(None);
+        };
+        settings.population_limit = self.max_population;
+        let cost = Cost::of(problem, settings);
+        if cost.bytes > self.max_run_bytes {
+            return Err(InputError::new(
+                cost.driver(self.max_run_bytes),
+                format!(
+                    "this EP run would hold about {} MiB (population {}, max_population {}, \
+                     {} contacts, {} joints); this server allows at most {} MiB per run: \
+                     ask for a smaller population or max_population, or a smaller problem",
+                    cost.bytes >> 20,
+                    cost.population,
+                    cost.max_population,
+                    problem.contacts().len(),
+                    problem.joint_count(),
+                    self.max_run_bytes >> 20
+                ),
+            ));
+        }
+        Ok(Some(cost))
+    }
+
     /// Applies the server's limits to a request's `solver` block before it is validated:
     /// a population above the limit is refused (silently shrinking it would change the
     /// algorithm), while generations and wall time are capped, and take the cap when

@@ -81,7 +81,9 @@ pub async fn solve(
     let limits = app.config.limits;
     let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
-    let request = Request::new(problem, SolverConfig::from_input(&solver, "solver")?);
+    let mut config = SolverConfig::from_input(&solver, "solver")?;
+    limits.admit(&problem, &mut config)?;
+    let request = Request::new(problem, config);
     let method = request.solver.method.kind();
     // Stops an EP whose client has gone (this future dropped) within one evaluation.
     let stop = CancellationToken::new();
@@ -153,11 +155,14 @@ pub async fn create_job(
     let mut solver = limits.cap_solver(&input.solver, limits.job_time_limit)?;
     solver.method = Some(Method::Ep);
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
-    let config = SolverConfig::from_input(&solver, "solver")?;
+    let mut config = SolverConfig::from_input(&solver, "solver")?;
+    let bytes = limits
+        .admit(&problem, &mut config)?
+        .map_or(0, |cost| cost.bytes);
     let ticket = app.workers.try_admit().ok_or(ApiError::Overloaded(
         "every worker is busy and the queue is full",
     ))?;
-    let job = app.jobs.create(problem, config, input.online)?;
+    let job = app.jobs.create(problem, config, input.online, bytes)?;
     app.metrics.job_created();
     runner::spawn(
         &app.jobs,
@@ -185,7 +190,7 @@ pub async fn get_job(
     Ok(Json(app.job(id)?.view()))
 }
 
-/// `DELETE /v1/jobs/{id}`: asks the job to stop (it does within one generation).
+/// `DELETE /v1/jobs/{id}`: asks the job to stop (it does within one evaluation).
 pub async fn cancel_job(
     State(app): State<App>,
     id: Result<Path<String>, PathRejection>,

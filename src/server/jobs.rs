@@ -33,6 +33,8 @@ pub struct Jobs {
     retention: Duration,
     retained: usize,
     max_live: usize,
+    /// The job memory budget (`Config::job_memory_bytes`).
+    memory_budget: u64,
     /// Each job's event buffer and watcher bound.
     stream_buffer: usize,
     streams_per_job: usize,
@@ -44,6 +46,16 @@ struct Table {
     /// Finished jobs, oldest first, with when they finished.
     finished: VecDeque<(String, Instant)>,
     live: usize,
+    /// Bytes each known job is counted for: a live job its run's estimate, a finished
+    /// one its answer's; and their sum.
+    held: HashMap<String, u64>,
+    bytes: u64,
+}
+
+/// What a retained job is counted for: its answer (forces, residuals, evidence per
+/// contact) and its record, generously.
+fn retained_bytes(contacts: usize) -> u64 {
+    4096 + 512 * contacts as u64
 }
 
 impl Jobs {
@@ -56,6 +68,7 @@ impl Jobs {
             retention: config.retention,
             retained: config.jobs_retained,
             max_live: config.max_live_jobs,
+            memory_budget: config.job_memory_bytes,
             stream_buffer: config.stream_buffer,
             streams_per_job: config.streams_per_job,
         }
@@ -67,16 +80,30 @@ impl Jobs {
             .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
-    /// Registers a new job, unless too many are alive.
+    /// Registers a new job whose run is estimated at `bytes`, unless too many are alive
+    /// or the job memory budget cannot hold it (finished jobs are forgotten oldest first
+    /// to make room before that).
     pub fn create(
         &self,
         problem: Problem,
         config: SolverConfig,
         online: bool,
+        bytes: u64,
     ) -> Result<Arc<Job>, ApiError> {
         let mut table = self.lock();
         if table.live >= self.max_live {
             return Err(ApiError::Overloaded("too many jobs are alive"));
+        }
+        let bytes = bytes.max(retained_bytes(problem.contacts().len()));
+        while table.bytes.saturating_add(bytes) > self.memory_budget
+            && let Some((id, _)) = table.finished.pop_front()
+        {
+            Self::forget(&mut table, &id);
+        }
+        if table.bytes.saturating_add(bytes) > self.memory_budget {
+            return Err(ApiError::Overloaded(
+                "the live jobs hold the server's job memory budget",
+            ));
         }
         // Ids are unguessable enough to keep clients from stumbling on each other's jobs;
         // they are not a security boundary.
@@ -90,9 +117,18 @@ impl Jobs {
             self.stream_buffer,
             self.streams_per_job,
         ));
-        table.jobs.insert(id, job.clone());
+        table.jobs.insert(id.clone(), job.clone());
+        table.held.insert(id, bytes);
+        table.bytes += bytes;
         table.live += 1;
         Ok(job)
+    }
+
+    fn forget(table: &mut Table, id: &str) {
+        table.jobs.remove(id);
+        if let Some(bytes) = table.held.remove(id) {
+            table.bytes = table.bytes.saturating_sub(bytes);
+        }
     }
 
     /// Runs a job's runner in the background; shutdown waits for it.
@@ -106,10 +142,18 @@ impl Jobs {
 
     /// Moves a finished job to the retention queue and forgets the oldest beyond limits.
     pub fn retire(&self, id: &str) {
-        let mut table = self.lock();
+        let mut guard = self.lock();
+        let table = &mut *guard;
         table.live = table.live.saturating_sub(1);
+        if let Some(job) = table.jobs.get(id) {
+            let retained = retained_bytes(job.problem.contacts().len());
+            if let Some(held) = table.held.get_mut(id) {
+                table.bytes = table.bytes.saturating_sub(*held) + retained;
+                *held = retained;
+            }
+        }
         table.finished.push_back((id.to_owned(), Instant::now()));
-        self.prune_locked(&mut table, Instant::now());
+        self.prune_locked(table, Instant::now());
     }
 
     /// Forgets finished jobs past the retention time or count.
@@ -126,7 +170,7 @@ impl Jobs {
             }
             let id = id.clone();
             table.finished.pop_front();
-            table.jobs.remove(&id);
+            Self::forget(table, &id);
         }
     }
 

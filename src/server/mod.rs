@@ -84,6 +84,14 @@ pub struct ServeArgs {
     /// job's start and again from each new load.
     #[arg(long, env = "GRASP_FORCE_JOB_TIME_LIMIT_MS", default_value_t = config::DEFAULT_JOB_TIME_LIMIT_MS)]
     pub job_time_limit_ms: u64,
+    /// Bytes one EP run may hold, estimated from the request (422 beyond, naming the
+    /// field that drives it).
+    #[arg(long, env = "GRASP_FORCE_MAX_RUN_BYTES", default_value_t = config::DEFAULT_MAX_RUN_BYTES)]
+    pub max_run_bytes: u64,
+    /// Bytes all jobs, live (their runs' estimates) and retained (their answers), may
+    /// hold; a job beyond it gets 503 with Retry-After.
+    #[arg(long, env = "GRASP_FORCE_JOB_MEMORY_BYTES", default_value_t = config::DEFAULT_JOB_MEMORY_BYTES)]
+    pub job_memory_bytes: u64,
     /// Jobs alive at once (queued, running or parked online).
     #[arg(long, env = "GRASP_FORCE_MAX_LIVE_JOBS", default_value_t = config::DEFAULT_MAX_LIVE_JOBS)]
     pub max_live_jobs: usize,
@@ -166,12 +174,14 @@ impl ServeArgs {
                 max_contacts: self.max_contacts,
                 max_population: self.max_population,
                 max_generations: self.max_generations,
+                max_run_bytes: self.max_run_bytes,
                 solve_time_limit: Duration::from_millis(self.solve_time_limit_ms),
                 job_time_limit: Duration::from_millis(self.job_time_limit_ms),
             },
             retention: Duration::from_secs(self.retention_secs),
             jobs_retained: self.jobs_retained,
             max_live_jobs: self.max_live_jobs,
+            job_memory_bytes: self.job_memory_bytes,
             online_idle_timeout: Duration::from_secs(self.online_idle_secs),
             streams_per_job: self.streams_per_job,
             max_streams: self.max_streams,
