@@ -66,7 +66,9 @@ paths:
         without using CPU, until a new load arrives (`PUT .../load`), it is cancelled, or
         the server's idle timeout passes. A job's `time_limit_ms` and `max_generations`
         are capped by the server (and set to the cap when absent); the EP counts them from
-        the job's start and again from each new load.
+        the job's start and again from each new load. The run's estimated memory counts
+        against the server's job memory budget while the job lives (503 when full); a
+        DELETE stops the run within one candidate evaluation.
       requestBody:
         required: true
         content:
@@ -321,7 +323,7 @@ components:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     Invalid:
-      description: 'The JSON is not a valid request (`invalid-request`): a wrong type, an unknown or missing field, a bad value, a limit exceeded. `field` names it.'
+      description: 'The JSON is not a valid request (`invalid-request`): a wrong type, an unknown or missing field, a bad value, a limit exceeded (among them an EP run whose estimated memory exceeds the server''s `--max-run-bytes`: `field` is then `problem.contacts` when the grasp alone does not fit, else `solver.max_population` or `solver.population`). `field` names it.'
       content:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
@@ -359,7 +361,7 @@ components:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     Unavailable:
-      description: 'Every worker is busy and the queue is full, or too many jobs are alive (`overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`). Retry after `Retry-After` seconds when given.'
+      description: 'Every worker is busy and the queue is full, or too many jobs are alive, or the jobs hold the server''s job memory budget (`--job-memory-bytes`; `overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`). Retry after `Retry-After` seconds when given.'
       headers:
         Retry-After:
           schema: { type: integer }

@@ -66,4 +66,11 @@ fn main() {
         solution.optimum.map(|optimum| optimum.gap),
         peak_rss_kib()
     );
+    // The reference is cached now: what a cancelled run's answer costs beyond it.
+    let cancelling = Instant::now();
+    run.answer(Status::Cancelled).expect("an answer");
+    println!(
+        "a cancelled run's answer, reference cached: {:.1} ms",
+        cancelling.elapsed().as_secs_f64() * 1e3
+    );
 }

@@ -95,7 +95,7 @@ pub struct Evaluator {
     weights: PenaltyWeights,
     cone_penalty: ConePenalty,
     /// Parts that depend on the grasp only, kept to rebuild the offsets for a new load.
-    basis: Basis,
+    basis: std::sync::Arc<Basis>,
     /// Scratch buffers: an evaluation writes here and allocates nothing.
     scratch_forces: Vec<f64>,
     scratch_equilibrium: Vec<f64>,
@@ -163,7 +163,7 @@ impl Evaluator {
             objective,
             weights,
             cone_penalty,
-            basis,
+            basis: std::sync::Arc::new(basis),
             scratch_forces: vec![0.0; 3 * contacts],
             scratch_equilibrium: vec![0.0; 6],
             scratch_torques: Vec::new(),

@@ -23,7 +23,7 @@ impl Run {
     pub fn answer(&self, status: Status) -> Result<Solution, SolveError> {
         let solver = &self.solver;
         let core = &solver.core;
-        let (string, repaired) = repaired(solver);
+        let (string, repaired) = repaired(solver, status);
         let elapsed_us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
         let reference = self.reference()?;
         if reference.status == Status::Infeasible {
@@ -111,12 +111,21 @@ impl Run {
 /// The final repair (see [`repair`]): from the best feasible string towards the
 /// population's better strings (for the dual strategy, their corrected forces). Without
 /// any feasible string, the best string as it is (the residuals then show how far it is
-/// from feasible).
-fn repaired(solver: &Solver) -> (Vec<f64>, Score) {
+/// from feasible; for the dual strategy only its first corrected string is computed).
+/// A cancelled run answers at once: its best feasible string as it stands, unrepaired
+/// (the repair costs up to 60 evaluations per candidate, a second at 256 contacts).
+fn repaired(solver: &Solver, status: Status) -> (Vec<f64>, Score) {
     let core = &solver.core;
     let mut evaluator = core.evaluator.clone();
     let dimension = core.evaluator.dimension();
-    let corrected = solver.strategy.repair_candidates(core, REPAIR_CANDIDATES);
+    let count = if !core.feasible.seen {
+        1
+    } else if status == Status::Cancelled {
+        0
+    } else {
+        REPAIR_CANDIDATES
+    };
+    let corrected = solver.strategy.repair_candidates(core, count);
     if !core.feasible.seen {
         if let Some(best) = corrected.as_ref().and_then(|strings| strings.first()) {
             let score = evaluator.evaluate(best);
@@ -138,8 +147,8 @@ fn repaired(solver: &Solver) -> (Vec<f64>, Score) {
             &mut best,
         ),
         None => {
-            let candidates = (0..core.population.len().min(REPAIR_CANDIDATES))
-                .map(|index| core.population.string(index));
+            let candidates =
+                (0..core.population.len().min(count)).map(|index| core.population.string(index));
             repair::repair(
                 &mut evaluator,
                 &core.feasible.string,

@@ -23,6 +23,8 @@
 //! ([`DualEvaluator::set_margin`]): `min over r in K + eps e_n` shifts the projection, and
 //! the solution of the shrunk problem, once corrected, is strictly inside the true one.
 
+use std::sync::Arc;
+
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use super::affine::Evaluator;
@@ -34,17 +36,18 @@ const RANK_TOLERANCE: f64 = 1e-10;
 /// handful; the cap only guards against a pathological bracket.
 const PROJECTION_ITERATIONS: usize = 100;
 
-/// Evaluates dual strings; allocates nothing per evaluation.
+/// Evaluates dual strings; allocates nothing per evaluation. Its matrices are shared
+/// between clones (they never change).
 #[derive(Debug, Clone)]
 pub struct DualEvaluator {
     contacts: usize,
     /// `[G^T | -A^T]`, 3n x (6 + K), row-major: `p = map y`.
-    map: Vec<f64>,
+    map: Arc<[f64]>,
     columns: usize,
     /// Scaled `G`, 6 x 3n row-major, for the unbalanced wrench.
-    grasp: Vec<f64>,
+    grasp: Arc<[f64]>,
     /// Scaled torque rows, K x 3n row-major, and their bounds.
-    torque_rows: Vec<f64>,
+    torque_rows: Arc<[f64]>,
     bounds: Vec<(f64, f64)>,
     wrench: [f64; 6],
     mu: Vec<[f64; 2]>,
@@ -102,10 +105,10 @@ impl DualEvaluator {
         };
         DualEvaluator {
             contacts,
-            map,
+            map: map.into(),
             columns,
-            grasp: row_major(grasp),
-            torque_rows: row_major(torque_rows),
+            grasp: row_major(grasp).into(),
+            torque_rows: row_major(torque_rows).into(),
             bounds,
             wrench,
             mu: inverse_mu

@@ -3,11 +3,13 @@
 
 use nalgebra::{DMatrix, DVector};
 
-/// An affine map `y = offset + matrix s`, the matrix dense and row-major.
+/// An affine map `y = offset + matrix s`, the matrix dense and row-major. The matrix
+/// never changes once built (a new load moves only the offset), so clones share it: an
+/// answer's scratch evaluator of a 256-contact grasp costs no 100 MB copy.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AffineMap {
     pub offset: Vec<f64>,
-    pub matrix: Vec<f64>,
+    pub matrix: std::sync::Arc<[f64]>,
     pub columns: usize,
 }
 
@@ -19,7 +21,7 @@ impl AffineMap {
         }
         AffineMap {
             offset: offset.iter().copied().collect(),
-            matrix: entries,
+            matrix: entries.into(),
             columns: matrix.ncols(),
         }
     }

@@ -1,0 +1,197 @@
+//! The release binary inside its limits (issue 10), on the 256 contacts x 32 joints dual
+//! request of `tests/repros/heavy-dual.json` (6 + 8192 numbers a string):
+//!
+//! - on `/v1/solve` (`time_limit_ms` 500, `--solve-time-limit-ms 2000`) it answers
+//!   within `SOLVE_BOUND`: the 500 ms of evolution plus what is not interruptible in
+//!   this release: building the encoding (an eigendecomposition of the 768 x 768 Gram
+//!   matrix, about 1.5 s on the development machine) and the answer's exact reference
+//!   solve (about 0.8 s). Before the in-generation interrupts and the separable CMA-ES it
+//!   took 109 s;
+//! - the server's peak resident set (`VmHWM`) stays under `MEMORY_BOUND` (2.28 GB
+//!   before; about 0.45 GB measured);
+//! - as a job, a DELETE once it is evolving stops it within `CANCEL_BOUND` (100 ms),
+//!   measured from the DELETE to the state `cancelled` (before: 99 s, and `done`).
+//!
+//! The bounds are generous for a loaded two-core CI machine. The test needs the release
+//! binary (`cargo build --release --bin grasp-force`; `.ci/run` builds it first) and is
+//! ignored otherwise: run it with `cargo test --test release_limits -- --ignored`. Set
+//! `GRASP_FORCE_RELEASE_BIN` to test another binary.
+#![cfg(feature = "server")]
+
+use std::net::TcpListener;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+const SOLVE_BOUND: Duration = Duration::from_secs(8);
+const MEMORY_BOUND_KIB: u64 = 1_200_000;
+const CANCEL_BOUND: Duration = Duration::from_millis(100);
+
+fn binary() -> PathBuf {
+    std::env::var_os("GRASP_FORCE_RELEASE_BIN").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/release/grasp-force"),
+        PathBuf::from,
+    )
+}
+
+struct Server {
+    child: Child,
+    base: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Server {
+    async fn start(client: &reqwest::Client) -> Server {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|listener| listener.local_addr())
+            .expect("a free port")
+            .port();
+        let child = Command::new(binary())
+            .args(["serve", "--addr", &format!("127.0.0.1:{port}")])
+            .args(["--solve-time-limit-ms", "2000", "--workers", "2"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the release binary starts (build it: cargo build --release)");
+        let server = Server {
+            child,
+            base: format!("http://127.0.0.1:{port}"),
+        };
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while client
+            .get(format!("{}/readyz", server.base))
+            .send()
+            .await
+            .map_or(true, |response| !response.status().is_success())
+        {
+            assert!(Instant::now() < deadline, "the server did not become ready");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        server
+    }
+
+    fn peak_rss_kib(&self) -> u64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))
+            .expect("/proc/<pid>/status");
+        status
+            .lines()
+            .find_map(|line| line.strip_prefix("VmHWM:"))
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|kib| kib.parse().ok())
+            .expect("VmHWM")
+    }
+}
+
+fn heavy_dual() -> Value {
+    let path = format!(
+        "{}/tests/repros/heavy-dual.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    serde_json::from_str(&std::fs::read_to_string(path).expect("the repro")).expect("JSON")
+}
+
+#[tokio::test]
+#[ignore = "needs target/release/grasp-force; run with --ignored after a release build"]
+async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits() {
+    let client = reqwest::Client::builder()
+        .timeout(Duration::from_secs(300))
+        .build()
+        .unwrap();
+    let server = Server::start(&client).await;
+    let body = heavy_dual();
+
+    let started = Instant::now();
+    let response = client
+        .post(format!("{}/v1/solve", server.base))
+        .json(&body)
+        .send()
+        .await
+        .expect("an answer");
+    let took = started.elapsed();
+    assert_eq!(response.status(), 200);
+    let solution: Value = response.json().await.unwrap();
+    eprintln!(
+        "solve: {took:?}, status {}, generations {}, elapsed_us {}",
+        solution["status"], solution["generations"], solution["elapsed_us"]
+    );
+    assert_eq!(solution["status"], "time_limit", "{solution}");
+    assert!(took <= SOLVE_BOUND, "the solve took {took:?}");
+    let peak = server.peak_rss_kib();
+    eprintln!("peak RSS after the solve: {peak} KiB");
+    assert!(peak <= MEMORY_BOUND_KIB, "peak RSS {peak} KiB");
+
+    // The same request as a job, with a long limit: cancel it while it evolves.
+    let mut job = body.clone();
+    job["solver"]["time_limit_ms"] = json!(120_000);
+    let created: Value = client
+        .post(format!("{}/v1/jobs", server.base))
+        .json(&job)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let this = format!(
+        "{}{}",
+        server.base,
+        created["links"]["self"].as_str().expect("a job link")
+    );
+    let view = |client: reqwest::Client, url: String| async move {
+        client
+            .get(url)
+            .send()
+            .await
+            .unwrap()
+            .json::<Value>()
+            .await
+            .unwrap()
+    };
+    // Evolving: a few generations shown, and the first "best" refresh (with its exact
+    // reference solve) behind it.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let current = view(client.clone(), this.clone()).await;
+        if current["generation"].as_u64().unwrap_or(0) >= 3 && !current["best"].is_null() {
+            break;
+        }
+        assert_eq!(current["state"], "running", "{current}");
+        assert!(
+            Instant::now() < deadline,
+            "the job never evolved: {current}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let cancelling = Instant::now();
+    let response = client.delete(&this).send().await.unwrap();
+    assert_eq!(response.status(), 202);
+    let stopped = loop {
+        let current = view(client.clone(), this.clone()).await;
+        if current["state"] != "running" {
+            break current;
+        }
+        assert!(
+            cancelling.elapsed() < Duration::from_secs(30),
+            "the job did not stop"
+        );
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    };
+    let stop = cancelling.elapsed();
+    eprintln!("cancel: {stop:?}, state {}", stopped["state"]);
+    assert_eq!(stopped["state"], "cancelled", "{stopped}");
+    assert!(
+        stop <= CANCEL_BOUND,
+        "the job stopped {stop:?} after the DELETE"
+    );
+    let peak = server.peak_rss_kib();
+    eprintln!("peak RSS after the job: {peak} KiB");
+    assert!(peak <= MEMORY_BOUND_KIB, "peak RSS {peak} KiB");
+}
