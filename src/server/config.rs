@@ -100,7 +100,7 @@ pub const DEFAULT_JOB_TIME_LIMIT_MS: u64 = 600_000;
 pub const DEFAULT_RETENTION_SECS: u64 = 600;
 pub const DEFAULT_JOBS_RETAINED: usize = 1000;
 pub const DEFAULT_MAX_LIVE_JOBS: usize = 256;
-/// 1 GiB: the 256 x 32 dual run is estimated at about 190 MB (BENCHMARKS.md, "Long
+/// 1 GiB: the 256 x 32 dual run is estimated at about 175 MB (BENCHMARKS.md, "Long
 /// strings"), so one such run fits, and a population of thousands on it does not.
 pub const DEFAULT_MAX_RUN_BYTES: u64 = 1 << 30;
 /// 4 GiB for all jobs, live and retained: a few of the largest runs at once, or
