@@ -382,8 +382,12 @@ fn pyramid_total_minimum(v: [f64; 3], mu: [f64; 2], sides: u32) -> f64 {
     let dot = |a: [f64; 3], b: [f64; 3]| -> f64 { (0..3).map(|k| a[k] * b[k]).sum() };
     let edges: Vec<[f64; 3]> = pyramid_edges(mu, sides).collect();
     let size = dot(v, v).sqrt();
-    // Generous: a candidate a little outside the pyramid only lowers the minimum.
-    let slack = 1e-9 * size;
+    // A candidate a rounding error outside the pyramid only lowers the minimum (safe for
+    // a lower bound); any slack beyond rounding would inflate the leak of a Farkas
+    // certificate (`infeasibility`), so only a few ulps are allowed. A projection a hair
+    // inside a face whose coefficients round negative is covered by the edge candidate,
+    // to round-off.
+    let slack = 4.0 * f64::EPSILON * size;
     // The apex.
     let mut best = 0.0_f64;
     // Inside: v itself, if no face excludes it. Face k is spanned by edges k and k + 1;
@@ -409,7 +413,7 @@ fn pyramid_total_minimum(v: [f64; 3], mu: [f64; 2], sides: u32) -> f64 {
         if determinant > 0.0 {
             let alpha = (va * bb - vb * ab) / determinant;
             let beta = (vb * aa - va * ab) / determinant;
-            if alpha >= -1e-9 && beta >= -1e-9 {
+            if alpha >= -4.0 * f64::EPSILON && beta >= -4.0 * f64::EPSILON {
                 let r = [0, 1, 2].map(|k| alpha * a[k] + beta * b[k]);
                 best = best.min(value(r));
             }

@@ -222,3 +222,52 @@ fn every_optimal_answer_carries_its_bound_and_no_ep_answer_beats_it() {
         }
     }
 }
+
+/// Torque limits that bind or make a grasp infeasible, under the cone and the inscribed
+/// pyramid: every answer is certified either way (measured before the pyramid's
+/// candidate slack was cut to a few ulps: 4 of 400 pyramid answers were `inaccurate`, their
+/// certificates inflated by the slack).
+#[test]
+fn torque_limited_grasps_are_certified_optimal_or_infeasible() {
+    let mut statuses = std::collections::BTreeMap::new();
+    for seed in 0..200u64 {
+        let options = ScenarioOptions {
+            orthotropic: 0.3,
+            torque_limited: 1.0,
+        };
+        let mut input = scenario::feasible(seed, 3 + (seed as usize % 6), options);
+        let shrink = [1.0, 0.3, 0.1, 0.03][seed as usize % 4];
+        for contact in &mut input.contacts {
+            if let Some(joints) = &mut contact.joints {
+                joints.torque_min.iter_mut().for_each(|v| *v *= shrink);
+                joints.torque_max.iter_mut().for_each(|v| *v *= shrink);
+            }
+        }
+        let problem = Problem::from_input(&input, MAX_CONTACTS).unwrap();
+        for objective in [Objective::Total, Objective::Normal] {
+            for model in [FrictionModel::Cone, FrictionModel::Pyramid(8)] {
+                let solution = exact::solve(&problem, objective, model).unwrap();
+                *statuses
+                    .entry(format!("{:?}", solution.status))
+                    .or_insert(0) += 1;
+                match solution.status {
+                    Status::Optimal => assert!(solution.lower_bound.is_some()),
+                    Status::Infeasible => assert!(
+                        solution
+                            .closest
+                            .as_ref()
+                            .is_some_and(|closest| closest.certificate.is_some()),
+                        "seed {seed}: {:?}",
+                        solution.detail
+                    ),
+                    other => panic!(
+                        "seed {seed} {objective:?} {model:?}: {other:?}: {:?}",
+                        solution.detail
+                    ),
+                }
+            }
+        }
+    }
+    // Both outcomes occur: the shrunk limits make some grasps infeasible.
+    assert!(statuses.len() == 2, "{statuses:?}");
+}

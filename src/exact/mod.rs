@@ -410,7 +410,7 @@ fn closest_grasp(
     scaled: &crate::certify::Scaled,
 ) -> Result<ClosestOutcome, SolveError> {
     let program = closest_program(problem, friction_model, units);
-    let mut outcome = None;
+    let mut best: Option<ClosestOutcome> = None;
     for precision in [Precision::Tight, Precision::Standard] {
         let answer = run(&program, precision)?;
         let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
@@ -438,15 +438,18 @@ fn closest_grasp(
             closest,
             proof,
         };
-        let proved = found
-            .proof
-            .is_some_and(|proof| proof.force_bound >= INFEASIBILITY_FORCE_BOUND * units.force);
-        outcome = Some(found);
+        let bound = |outcome: &ClosestOutcome| outcome.proof.map_or(0.0, |proof| proof.force_bound);
+        let proved = bound(&found) >= INFEASIBILITY_FORCE_BOUND * units.force;
+        // The standard tolerances may prove less than the tight ones did: keep the
+        // stronger proof (or, with none, the tight solve's closest grasp).
+        if best.as_ref().is_none_or(|kept| bound(&found) > bound(kept)) {
+            best = Some(found);
+        }
         if proved {
             break;
         }
     }
-    Ok(outcome.expect("the loop runs at least once"))
+    best.ok_or_else(|| SolveError::Solver("the closest-grasp program was never run".to_owned()))
 }
 
 fn elapsed_us(started: Instant) -> u64 {
