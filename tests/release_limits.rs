@@ -163,7 +163,12 @@ async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits()
         if current["generation"].as_u64().unwrap_or(0) >= 3 && !current["best"].is_null() {
             break;
         }
-        assert_eq!(current["state"], "running", "{current}");
+        // Queued until a worker is free (the solve's worker may still be giving its
+        // place back), then running; nothing else.
+        assert!(
+            current["state"] == "queued" || current["state"] == "running",
+            "{current}"
+        );
         assert!(
             Instant::now() < deadline,
             "the job never evolved: {current}"
