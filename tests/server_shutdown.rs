@@ -14,12 +14,10 @@
 
 mod server_support;
 
-use std::io::{BufRead, BufReader};
-use std::net::SocketAddr;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
+use server_support::binary::{Server, ServerFlags};
 use server_support::{EventStream, PATIENCE, example};
 
 const GRACE_SECS: u64 = 2;
@@ -27,91 +25,7 @@ const GRACE_SECS: u64 = 2;
 const STALL_MS: u64 = 60_000;
 const MARGIN: Duration = Duration::from_secs(2);
 
-/// The binary on a port the kernel picks, once it logs where it listens.
-struct Binary {
-    child: Child,
-    addr: SocketAddr,
-}
-
-impl Binary {
-    fn spawn(flags: &[&str]) -> Binary {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_grasp-force"))
-            .arg("serve")
-            .args(["--addr", "127.0.0.1:0", "--log-format", "json"])
-            .args(flags)
-            .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start grasp-force serve");
-        let stdout = child.stdout.take().expect("a piped stdout");
-        let (found, addr) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let mut found = Some(found);
-            // Drained for the server's whole life, or its logging blocks.
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                let Ok(record) = serde_json::from_str::<Value>(&line) else {
-                    continue;
-                };
-                if record["message"] == "listening"
-                    && let Some(addr) = record["addr"].as_str()
-                    && let Some(sender) = found.take()
-                {
-                    let _ = sender.send(addr.parse::<SocketAddr>().expect("an address"));
-                }
-            }
-        });
-        let addr = addr
-            .recv_timeout(Duration::from_secs(30))
-            .unwrap_or_else(|_| {
-                let _ = child.kill();
-                let _ = child.wait();
-                panic!("the server did not log its address within 30 s")
-            });
-        Binary { child, addr }
-    }
-
-    fn url(&self, path: &str) -> String {
-        format!("http://{}{path}", self.addr)
-    }
-
-    fn terminate(&self) {
-        let pid = libc::pid_t::try_from(self.child.id()).expect("a pid fits pid_t");
-        // SAFETY: kill has no memory-safety preconditions; the pid is our own child's.
-        assert_eq!(
-            unsafe { libc::kill(pid, libc::SIGTERM) },
-            0,
-            "kill(SIGTERM)"
-        );
-    }
-
-    /// Polls for the exit, at most `limit`.
-    fn wait_exit(&mut self, limit: Duration) -> Option<std::process::ExitStatus> {
-        let deadline = Instant::now() + limit;
-        loop {
-            if let Some(status) = self.child.try_wait().expect("wait on the child") {
-                return Some(status);
-            }
-            if Instant::now() >= deadline {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-}
-
-impl Drop for Binary {
-    fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
-/// A series' value on /metrics.
-async fn metric(client: &reqwest::Client, server: &Binary, series: &str) -> f64 {
+async fn metric(client: &reqwest::Client, server: &Server, series: &str) -> f64 {
     let text = client
         .get(server.url("/metrics"))
         .send()
@@ -135,14 +49,12 @@ async fn metric(client: &reqwest::Client, server: &Binary, series: &str) -> f64 
 async fn sigterm_with_stuck_work_exits_within_the_grace_and_answers_503() {
     let grace = GRACE_SECS.to_string();
     let stall = STALL_MS.to_string();
-    let mut server = Binary::spawn(&[
-        "--workers",
-        "2",
-        "--shutdown-grace-secs",
-        &grace,
-        "--debug-stall-ms",
-        &stall,
-    ]);
+    let mut server = Server::spawn(
+        &ServerFlags::default()
+            .set("--workers", 2)
+            .set("--shutdown-grace-secs", &grace)
+            .set("--debug-stall-ms", &stall),
+    );
     let client = reqwest::Client::builder()
         .timeout(PATIENCE)
         .build()

@@ -2,6 +2,7 @@
 //! a minimal server-sent-events reader, and the paper's examples.
 #![allow(dead_code)]
 
+pub mod binary;
 mod sse;
 pub use sse::SseEvent;
 
