@@ -150,7 +150,7 @@ pub fn solve_certified(
     } else if !accepted {
         solution.lower_bound = None;
         let outcome = closest_grasp(problem, friction_model, units, &scaled)?;
-        classify_unsolved(&mut solution, &solver_status, outcome, units.force);
+        classify_unsolved(&mut solution, problem, &solver_status, outcome, units.force);
     }
     solution.elapsed_us = elapsed_us(started);
     let certificate = Certificate {
@@ -333,14 +333,12 @@ fn attempt(
 /// failed to certify anything, which is reported as `inaccurate`.
 fn classify_unsolved(
     solution: &mut Solution,
+    problem: &Problem,
     solver_status: &str,
     outcome: ClosestOutcome,
     force_scale: f64,
 ) {
-    let proved = outcome
-        .proof
-        .filter(|proof| proof.force_bound >= INFEASIBILITY_FORCE_BOUND * force_scale);
-    let Some(proof) = proved else {
+    let Some(proof) = outcome.proved(force_scale) else {
         solution.status = Status::Inaccurate;
         solution.detail = Some(match &outcome.closest {
             Some(closest) => format!(
@@ -371,7 +369,7 @@ fn classify_unsolved(
         Some(mut closest) => {
             let forces: Vec<Vector3<f64>> =
                 closest.contacts.iter().map(ContactForce::world).collect();
-            let evidence = Evidence::of(&outcome.problem, &forces);
+            let evidence = Evidence::of(problem, &forces);
             solution.norm = evidence.norm;
             solution.normal_norm = evidence.normal_norm;
             solution.residuals = evidence.residuals;
@@ -394,9 +392,17 @@ fn classify_unsolved(
 
 /// What the closest-grasp program found, and what its dual proves.
 struct ClosestOutcome {
-    problem: Problem,
     closest: Option<Closest>,
     proof: Option<crate::certify::Infeasibility>,
+}
+
+impl ClosestOutcome {
+    /// The proof, if it rules out enough to claim `infeasible`: every grasp with forces
+    /// up to [`INFEASIBILITY_FORCE_BOUND`] times the force scale.
+    fn proved(&self, force_scale: f64) -> Option<crate::certify::Infeasibility> {
+        self.proof
+            .filter(|proof| proof.force_bound >= INFEASIBILITY_FORCE_BOUND * force_scale)
+    }
 }
 
 /// The least-unbalanced grasp inside the friction model and torque limits (`None` when
@@ -433,13 +439,9 @@ fn closest_grasp(
                 certificate: None,
             }
         });
-        let found = ClosestOutcome {
-            problem: problem.clone(),
-            closest,
-            proof,
-        };
+        let found = ClosestOutcome { closest, proof };
         let bound = |outcome: &ClosestOutcome| outcome.proof.map_or(0.0, |proof| proof.force_bound);
-        let proved = bound(&found) >= INFEASIBILITY_FORCE_BOUND * units.force;
+        let proved = found.proved(units.force).is_some();
         // The standard tolerances may prove less than the tight ones did: keep the
         // stronger proof (or, with none, the tight solve's closest grasp).
         if best.as_ref().is_none_or(|kept| bound(&found) > bound(kept)) {
