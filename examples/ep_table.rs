@@ -106,7 +106,7 @@ fn run_cmaes(problem: &Problem, optimum: f64, seed: u64) -> Run {
     let weights = grasp_force::ep::settings::DEFAULT_WEIGHTS;
     let mut evaluator = Evaluator::new(problem, Encoding::NullSpace, Objective::Total, weights);
     let dimension = evaluator.dimension();
-    let force = evaluator.units.force;
+    let force = evaluator.frame.force;
     let mut best_feasible = f64::INFINITY;
     let mut ms_to_target = None;
     let mut evaluations = 0u64;

@@ -36,4 +36,7 @@ pub enum SolveError {
     /// The numerical solver refused the program it was given: a bug, never the client's fault.
     #[error("the conic solver rejected the program: {0}")]
     Solver(String),
+    /// The work was stopped by its budget (see [`crate::budget`]) before it finished.
+    #[error("the solve was stopped before it finished: {0}")]
+    Stopped(crate::budget::Interrupted),
 }

@@ -4,6 +4,7 @@
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use crate::model::{Contact, Problem};
+use crate::scale::Frame;
 
 /// The 3 x 3 rotation whose columns are a contact's frame `(normal, tangent, bitangent)`:
 /// it maps local components to the world force.
@@ -22,6 +23,24 @@ pub fn grasp_matrix(problem: &Problem) -> DMatrix<f64> {
         matrix
             .fixed_view_mut::<3, 3>(0, 3 * index)
             .copy_from(&frame);
+        matrix
+            .fixed_view_mut::<3, 3>(3, 3 * index)
+            .copy_from(&moment_arm);
+    }
+    matrix
+}
+
+/// The 6 x 3n grasp matrix in `frame`'s units: `G r` is the wrench the local forces exert,
+/// the force rows as they are and the moment rows about the frame's centre over its
+/// length. A problem and its translation have the same matrix to round-off (about the
+/// origin, a grasp far from it has moment rows dominated by the offset).
+pub fn framed_grasp_matrix(problem: &Problem, frame: &Frame) -> DMatrix<f64> {
+    let contacts = problem.contacts();
+    let mut matrix = DMatrix::zeros(6, 3 * contacts.len());
+    for (index, contact) in contacts.iter().enumerate() {
+        let axes = contact_frame(contact);
+        let moment_arm = frame.arm(&contact.position()).cross_matrix() * axes;
+        matrix.fixed_view_mut::<3, 3>(0, 3 * index).copy_from(&axes);
         matrix
             .fixed_view_mut::<3, 3>(3, 3 * index)
             .copy_from(&moment_arm);

@@ -1,63 +1,20 @@
 //! A grasp's scales: how big a grasp and its load are, the one place every solver and the
 //! checks measure them.
 //!
-//! Two measures, each defined once here:
-//! - the grasp's size `L`: the farthest contact's Euclidean distance from the origin
-//!   ([`grasp_size`]);
-//! - the load's force scale `F`: the load's force, or its moment over `L`, whichever is
-//!   larger.
-//!
 //! [`Frame`] is the well-posed frame of issue 10: moments about the grasp's centre (the
 //! mean contact position), lengths over the grasp's spread about it, forces over the
 //! load's force scale in that frame. A problem and its translation, rotation or change
 //! of units have the same scaled data to round-off, so the exact solver writes its conic
-//! program in it, [`crate::certify`] checks every claim in it, and [`Scales`] judges
-//! residuals by it: an answer does not depend on where the object frame's origin is.
-//! About the origin, a grasp far from it has moment rows dominated by the offset, and its
-//! true moments drown in their round-off (a false `infeasible` at 1e4 grasp sizes).
-//!
-//! [`Units`] is the EP's older measure (moments about the origin, `L` the farthest
-//! contact's distance from it), which every seeded EP run is pinned to; moving the EP to
-//! the frame is left for a change that may re-pin its runs.
+//! program in it, the EP writes its strings in it, [`crate::certify`] checks every claim
+//! in it, and [`Scales`] judges residuals by it: an answer does not depend on where the
+//! object frame's origin is. About the origin, a grasp far from it has moment rows
+//! dominated by the offset, and its true moments drown in their round-off (a false
+//! `infeasible` at 1e4 grasp sizes).
 
 use nalgebra::Vector3;
 
 use crate::check::stable_norm;
 use crate::model::{Load, Problem};
-
-/// The grasp's size: the farthest contact's Euclidean distance from the origin, as the
-/// plain root of the sum of squares (infinite past about 1.3e154, 0 for a grasp at the
-/// origin). [`Scales`] and [`Units::of`] measure with it.
-pub fn grasp_size(problem: &Problem) -> f64 {
-    problem
-        .contacts()
-        .iter()
-        .map(|contact| contact.position().norm())
-        .fold(0.0, f64::max)
-}
-
-/// The force and length units of a scaled problem: world forces are `force` times the
-/// scaled ones, world moments `force * length` times theirs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Units {
-    pub force: f64,
-    pub length: f64,
-}
-
-impl Units {
-    /// The EP's units: `L` by [`grasp_size`] (as in [`Scales`], so that scaled tolerances
-    /// are no looser than the checks), `F` the load's force or its moment over `L`,
-    /// whichever is larger. Norms are plain roots of sums of squares; a measure that is
-    /// then zero, subnormal or infinite falls back to 1. Every seeded EP run is pinned
-    /// to these bits (tests/ep_pinned.rs).
-    pub fn of(problem: &Problem) -> Units {
-        let length = grasp_size(problem);
-        let length = if length.is_normal() { length } else { 1.0 };
-        let force = plain_load_force_scale(problem.load(), length);
-        let force = if force.is_normal() { force } else { 1.0 };
-        Units { force, length }
-    }
-}
 
 /// The frame a grasp is judged in: moments about `centre` (the mean contact position),
 /// lengths in units of `length` (the farthest contact from the centre), forces in units
@@ -133,15 +90,6 @@ fn moment_about(load: &Load, centre: &Vector3<f64>, length: f64) -> (Vector3<f64
         load.force(),
         arm.cross(&load.force()) + load.torque() / length,
     )
-}
-
-/// `max(|force|, |moment| / length)` of the load's balancing wrench, plain roots of sums
-/// of squares.
-fn plain_load_force_scale(load: &Load, length: f64) -> f64 {
-    let wrench = load.balancing_wrench();
-    let force = (wrench[0] * wrench[0] + wrench[1] * wrench[1] + wrench[2] * wrench[2]).sqrt();
-    let moment = (wrench[3] * wrench[3] + wrench[4] * wrench[4] + wrench[5] * wrench[5]).sqrt();
-    force.max(moment / length)
 }
 
 /// The scales residuals are judged against: the problem's own (the load and the grasp),
@@ -228,12 +176,5 @@ mod tests {
         let frame = Frame::of(&problem);
         assert_eq!(frame.length, 1e200);
         assert!(frame.force.is_finite() && frame.force >= 3e300);
-        assert_eq!(
-            Units::of(&problem),
-            Units {
-                force: 1.0,
-                length: 1.0
-            }
-        );
     }
 }

@@ -32,8 +32,8 @@ fn kkt_violation(certificate: &Certificate) -> f64 {
     let z = DVector::from_column_slice(&certificate.z);
     let q = DVector::from_column_slice(&program.q);
     let b = DVector::from_column_slice(&program.b);
-    let p: &DMatrix<f64> = &program.p;
-    let a: &DMatrix<f64> = &program.a;
+    let p: &DMatrix<f64> = &program.p.to_dense();
+    let a: &DMatrix<f64> = &program.a.to_dense();
     let scale = 1.0 + x.amax() + z.amax() + b.amax();
     let stationarity = (p * &x + &q + a.transpose() * &z).amax() / scale;
     let primal = (a * &x + &s - &b).amax() / scale;

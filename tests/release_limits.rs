@@ -2,17 +2,21 @@
 //! request of `tests/repros/heavy-dual.json` (6 + 8192 numbers a string):
 //!
 //! - on `/v1/solve` (`time_limit_ms` 500, `--solve-time-limit-ms 2000`) it answers
-//!   within `SOLVE_BOUND`: the 500 ms of evolution plus what is not interruptible in
-//!   this release: building the encoding (an eigendecomposition of the 768 x 768 Gram
-//!   matrix, about 1.5 s on the development machine) and the answer's exact reference
-//!   solve (about 0.8 s). Before the in-generation interrupts and the separable CMA-ES it
-//!   took 109 s;
+//!   within `SOLVE_BOUND`, the 500 ms limit plus a margin for what is not interruptible
+//!   (reading the request, one Clarabel setup, the answer's evidence): 527 ms measured on
+//!   the development machine under load. Everything else stops at the limit: the exact
+//!   reference solve (Clarabel polls the deadline every iteration), building the
+//!   encoding (milliseconds since the null space comes from a QR of the range), every
+//!   evaluation and the final repair. Before issue 10 it took 109 s, after its first
+//!   steps 1.2-1.6 s;
 //! - the server's peak resident set (`VmHWM`) stays under `MEMORY_BOUND` (2.28 GB
-//!   before; about 0.45 GB measured);
+//!   before issue 10; 42 MB measured now that the torque rows and the conic program are
+//!   sparse);
 //! - as a job, a DELETE once it is evolving stops it within `CANCEL_BOUND` (100 ms),
-//!   measured from the DELETE to the state `cancelled` (before: 99 s, and `done`).
+//!   measured from the DELETE to the state `cancelled` (before: 99 s, and `done`; 9 ms
+//!   measured).
 //!
-//! The bounds are generous for a loaded two-core CI machine. The test needs the release
+//! The margins are generous for a loaded two-core CI machine. The test needs the release
 //! binary (`cargo build --release --bin grasp-force`; `.ci/run` builds it first) and is
 //! ignored otherwise: run it with `cargo test --test release_limits -- --ignored`. Set
 //! `GRASP_FORCE_RELEASE_BIN` to test another binary.
@@ -25,8 +29,9 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 
-const SOLVE_BOUND: Duration = Duration::from_secs(8);
-const MEMORY_BOUND_KIB: u64 = 1_200_000;
+/// The request's 500 ms time limit plus 200 ms.
+const SOLVE_BOUND: Duration = Duration::from_millis(500 + 200);
+const MEMORY_BOUND_KIB: u64 = 200_000;
 const CANCEL_BOUND: Duration = Duration::from_millis(100);
 
 fn binary() -> PathBuf {

@@ -12,13 +12,16 @@ mod map;
 
 use nalgebra::{DMatrix, DVector};
 
+pub(crate) use self::encoding::torques_of;
 use self::encoding::{
     normal_encoding, null_space_encoding, scaled_grasp_matrix, scaled_torque_rows,
 };
 pub use self::map::AffineMap;
 use super::settings::{Encoding, PenaltyWeights};
+use crate::grasp::TorqueRow;
 use crate::method::Objective;
 use crate::model::{Load, Problem};
+use crate::scale::Frame;
 
 mod anchor;
 pub use self::anchor::Anchor;
@@ -32,9 +35,6 @@ const EQUILIBRIUM_SLACK: f64 = 1e-11;
 const BOUNDARY_SLACK: f64 = 1e-12;
 /// Entries of the unbalanced-wrench map below this are round-off of `G N` or `G D`.
 const ROUND_OFF: f64 = 1e-13;
-
-/// The units strings are written in: defined with the grasp's other measures.
-pub use crate::scale::Units;
 
 /// One joint-torque row, `lower <= a . r_i <= upper` with `a` of unit length (scaled).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,14 +80,17 @@ pub enum ConePenalty {
 #[derive(Debug, Clone)]
 pub struct Evaluator {
     pub encoding: Encoding,
-    pub units: Units,
+    /// The frame strings are written in: moments about the grasp's centre, lengths over
+    /// its spread, forces over the load's force scale (see [`Frame`]), so that a problem
+    /// and its translation, rotation or change of units evolve alike.
+    pub frame: Frame,
     /// `r = b + D s`: the 3n scaled local forces.
     pub forces: AffineMap,
     /// `G r - w` as a map of the string, scaled; `None` when it is zero for every string
     /// (up to round-off), as it is in the null-space encoding of a full-rank grasp.
     equilibrium: Option<AffineMap>,
-    /// The joint-torque rows `a . r_i` as a map of the string, each row of unit length.
-    torques: AffineMap,
+    /// The bounds of the joint-torque rows `a . r_i` (the rows in `basis`, each of unit
+    /// length), in scaled units.
     torque_bounds: Vec<TorqueBounds>,
     /// `(1/mu_1, 1/mu_2)` per contact.
     inverse_mu: Vec<[f64; 2]>,
@@ -109,10 +112,9 @@ struct Basis {
     grasp: DMatrix<f64>,
     /// Maps the scaled balancing wrench `w` to the offset `b` of the force map.
     offset_of_wrench: DMatrix<f64>,
-    /// Scaled torque rows over the 3n forces (K x 3n).
-    torque_rows: DMatrix<f64>,
-    /// Scaled bounds before division by the force unit: `(tau_min, tau_max) / |a|`.
-    raw_bounds: Vec<(f64, f64)>,
+    /// The torque rows, sparse (each over its contact's 3 forces, of unit length), with
+    /// their bounds before division by the force unit: `(tau_min, tau_max) / |a|`.
+    torque_rows: Vec<TorqueRow>,
     /// `D` (3n x d).
     direction: DMatrix<f64>,
 }
@@ -125,14 +127,14 @@ impl Evaluator {
         objective: Objective,
         weights: PenaltyWeights,
     ) -> Evaluator {
-        let units = Units::of(problem);
-        let grasp = scaled_grasp_matrix(problem, units);
+        let frame = Frame::of(problem);
+        let grasp = scaled_grasp_matrix(problem, &frame);
         let (direction, offset_of_wrench) = match encoding {
             // The dual encoding corrects and checks its forces in null-space coordinates.
             Encoding::NullSpace | Encoding::Dual => null_space_encoding(&grasp),
             Encoding::Normal => normal_encoding(&grasp),
         };
-        let (torque_rows, raw_bounds) = scaled_torque_rows(problem);
+        let torque_rows = scaled_torque_rows(problem);
         let cone_penalty = match encoding {
             Encoding::Normal => ConePenalty::Quadratic,
             Encoding::NullSpace | Encoding::Dual => ConePenalty::Excess,
@@ -141,16 +143,15 @@ impl Evaluator {
             grasp,
             offset_of_wrench,
             torque_rows,
-            raw_bounds,
             direction,
         };
         let contacts = problem.contacts().len();
+        let basis_torques = basis.torque_rows.len();
         let mut evaluator = Evaluator {
             encoding,
-            units,
+            frame,
             forces: AffineMap::from_parts(&DVector::zeros(3 * contacts), &basis.direction),
             equilibrium: None,
-            torques: AffineMap::from_parts(&DVector::zeros(0), &DMatrix::zeros(0, 0)),
             torque_bounds: Vec::new(),
             inverse_mu: problem
                 .contacts()
@@ -166,7 +167,7 @@ impl Evaluator {
             basis: std::sync::Arc::new(basis),
             scratch_forces: vec![0.0; 3 * contacts],
             scratch_equilibrium: vec![0.0; 6],
-            scratch_torques: Vec::new(),
+            scratch_torques: vec![0.0; basis_torques],
         };
         evaluator.set_load(problem.load());
         evaluator
@@ -197,13 +198,7 @@ impl Evaluator {
 
     /// The balancing wrench of `load` in this evaluator's scaled units.
     pub fn scaled_wrench(&self, load: &Load) -> [f64; 6] {
-        let raw = load.balancing_wrench();
-        let mut wrench = [0.0; 6];
-        for row in 0..6 {
-            let length = if row < 3 { 1.0 } else { self.units.length };
-            wrench[row] = raw[row] / (self.units.force * length);
-        }
-        wrench
+        self.frame.scaled_wrench(load)
     }
 
     /// The null-space string whose forces are closest to `forces` (3n, scaled):
@@ -233,12 +228,7 @@ impl Evaluator {
     /// Returns how far the force map's offset moved (scaled), a measure of how far the
     /// optimum may have moved.
     pub fn set_load(&mut self, load: &Load) -> f64 {
-        let raw = load.balancing_wrench();
-        let mut wrench = DVector::zeros(6);
-        for row in 0..6 {
-            let length = if row < 3 { 1.0 } else { self.units.length };
-            wrench[row] = raw[row] / (self.units.force * length);
-        }
+        let wrench = DVector::from_row_slice(&self.frame.scaled_wrench(load));
         let basis = &self.basis;
         let offset = &basis.offset_of_wrench * &wrench;
         let shift = offset
@@ -255,18 +245,14 @@ impl Evaluator {
         self.equilibrium = (unbalanced_offset.amax() > ROUND_OFF
             || unbalanced_matrix.amax() > ROUND_OFF)
             .then(|| AffineMap::from_parts(&unbalanced_offset, &unbalanced_matrix));
-        let torque_offset = &basis.torque_rows * &offset;
-        let torque_matrix = &basis.torque_rows * &basis.direction;
-        self.torques = AffineMap::from_parts(&torque_offset, &torque_matrix);
         self.torque_bounds = basis
-            .raw_bounds
+            .torque_rows
             .iter()
-            .map(|&(lower, upper)| TorqueBounds {
-                lower: lower / self.units.force,
-                upper: upper / self.units.force,
+            .map(|row| TorqueBounds {
+                lower: row.lower / self.frame.force,
+                upper: row.upper / self.frame.force,
             })
             .collect();
-        self.scratch_torques = vec![0.0; self.torque_bounds.len()];
         shift
     }
 
@@ -317,7 +303,7 @@ impl Evaluator {
         let mut worst_signed_torque: f64 = f64::NEG_INFINITY;
         if !self.torque_bounds.is_empty() {
             let mut torques = std::mem::take(&mut self.scratch_torques);
-            self.torques.apply(string, &mut torques);
+            torques_of(&self.basis.torque_rows, forces, &mut torques);
             for (torque, bounds) in torques.iter().zip(&self.torque_bounds) {
                 let excess = (torque - bounds.upper).max(bounds.lower - torque);
                 worst_signed_torque = worst_signed_torque.max(excess);
@@ -365,12 +351,12 @@ impl Evaluator {
     }
 }
 
-/// The scaled grasp matrix `G` (6 x 3n), the scaled torque rows (K x 3n, unit rows),
-/// their scaled bounds `(lower, upper)` under the evaluator's force unit, and
+/// The scaled grasp matrix `G` (6 x 3n), the torque rows (sparse, unit rows), their
+/// scaled bounds `(lower, upper)` under the evaluator's force unit, and
 /// `(1/mu_1, 1/mu_2)` per contact.
 pub struct DualParts<'a> {
     pub grasp: &'a DMatrix<f64>,
-    pub torque_rows: &'a DMatrix<f64>,
+    pub torque_rows: &'a [TorqueRow],
     pub torque_bounds: Vec<(f64, f64)>,
     pub inverse_mu: &'a [[f64; 2]],
 }

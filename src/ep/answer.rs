@@ -2,10 +2,14 @@
 //! their evidence, the certified optimum with the relative gap (from the exact solver,
 //! with the true cone), and the detail texts that explain anything unusual.
 
+use std::time::{Duration, Instant};
+
 use super::affine::Score;
+use super::interrupt::Interrupt;
 use super::repair;
-use super::run::Run;
+use super::run::{Reference, Run};
 use super::solver::Solver;
+use crate::budget::Interrupted;
 use crate::error::SolveError;
 use crate::exact;
 use crate::method::{FrictionModel, Method};
@@ -18,6 +22,11 @@ const BELOW_BOUND_TOLERANCE: f64 = 1e-7;
 
 /// How many of the best strings the final repair tries to move the answer towards.
 const REPAIR_CANDIDATES: usize = 8;
+/// How long the final repair of a run stopped by its time limit may take: the answer is
+/// due at the limit, and the repair's 60 evaluations a candidate cost a second at 256
+/// contacts. What it reaches by then is feasible (the repair never leaves the feasible
+/// set), only less polished.
+const TIME_LIMITED_REPAIR: Duration = Duration::from_millis(2);
 
 impl Run {
     /// The answer as it stands, reported with `status`: the repaired best string with
@@ -30,7 +39,34 @@ impl Run {
         let core = &solver.core;
         let (string, repaired) = repaired(solver, status);
         let elapsed_us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
-        let reference = self.reference()?;
+        let reference = match self.reference()? {
+            Ok(reference) => reference,
+            Err(reason) => {
+                let evidence = Evidence::of(&core.problem, &core.world_forces(&string));
+                return Ok(Solution {
+                    status,
+                    method: Method::Ep,
+                    objective: core.objective,
+                    encoding: Some(core.settings.encoding),
+                    contacts: evidence.contacts,
+                    norm: evidence.norm,
+                    normal_norm: evidence.normal_norm,
+                    residuals: evidence.residuals,
+                    feasible: evidence.feasible,
+                    iterations: None,
+                    generations: Some(core.generation),
+                    evaluations: Some(core.evaluations),
+                    elapsed_us,
+                    closest: None,
+                    optimum: None,
+                    lower_bound: None,
+                    detail: Some(format!(
+                        "no certified optimum to compare with: the exact reference solve was \
+                         stopped before it finished ({reason})"
+                    )),
+                });
+            }
+        };
         if reference.status == Status::Infeasible {
             return Ok(Solution {
                 method: Method::Ep,
@@ -124,15 +160,24 @@ impl Run {
     }
 
     /// The exact solver's answer for the current load, with the true cone whatever the
-    /// request's friction model (the EP always works with the cone).
-    fn reference(&self) -> Result<Solution, SolveError> {
-        if let Some(solution) = self.reference.borrow().as_ref() {
-            return Ok(solution.clone());
-        }
+    /// request's friction model (the EP always works with the cone); solved here, with no
+    /// limit, only for a run stepped by hand ([`Run::drive`] solves it within its limits).
+    /// `Ok(Err(reason))` when the limits stopped that solve.
+    fn reference(&self) -> Result<Result<Solution, Interrupted>, SolveError> {
+        let mut reference = self.reference.borrow_mut();
         let solver = &self.solver;
-        let solution = exact::solve(solver.problem(), solver.objective(), FrictionModel::Cone)?;
-        self.reference.replace(Some(solution.clone()));
-        Ok(solution)
+        let reference = reference.get_or_insert_with(|| {
+            Reference::of(exact::solve(
+                solver.problem(),
+                solver.objective(),
+                FrictionModel::Cone,
+            ))
+        });
+        match reference {
+            Reference::Solved(solution) => Ok(Ok((**solution).clone())),
+            Reference::Stopped(reason) => Ok(Err(*reason)),
+            Reference::Failed(message) => Err(SolveError::Solver(message.clone())),
+        }
     }
 }
 
@@ -165,8 +210,11 @@ fn repaired(solver: &Solver, status: Status) -> (Vec<f64>, Score) {
     }
     let mut buffer = vec![0.0; dimension];
     let mut best = vec![0.0; dimension];
+    let deadline = (status == Status::TimeLimit).then(|| Instant::now() + TIME_LIMITED_REPAIR);
+    let interrupt = Interrupt::new(deadline, None);
     let score = match &corrected {
         Some(strings) => repair::repair(
+            &interrupt,
             &mut evaluator,
             &core.feasible.string,
             core.feasible.score,
@@ -178,6 +226,7 @@ fn repaired(solver: &Solver, status: Status) -> (Vec<f64>, Score) {
             let candidates =
                 (0..core.population.len().min(count)).map(|index| core.population.string(index));
             repair::repair(
+                &interrupt,
                 &mut evaluator,
                 &core.feasible.string,
                 core.feasible.score,

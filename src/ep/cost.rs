@@ -9,15 +9,15 @@
 //! `M` the max population, `S = P / 2` the selected offspring):
 //!
 //! - problem: the null-space encoding's basis and pseudo-inverse `3n (D + 12)`, its
-//!   scaled torque rows `3n K`, and, while it is built, the eigenvectors of the
-//!   `3n x 3n` Gram matrix `2 (3n)^2`; the dual encoding adds its map `3n (6 + K)` and
-//!   its torque rows `3n K`;
+//!   sparse torque rows `6 K` (a row touches one contact's 3 forces), and, while it is
+//!   built, the full `Q` of the range's QR `(3n)^2`; the dual encoding adds `G^T`
+//!   `3n 6` and its own torque rows `6 K`;
 //! - population: strings and their sorting spare `2 M d`, the CMA-ES offspring steps
 //!   `P d`;
 //! - CMA-ES shape: dense (`d <= cma::SEPARABLE_ABOVE`) `3 d^2`, separable `3 d`.
 //!
-//! Flops of a generation: `P` evaluations of `2 * 3n * (d_map + K)` each (`d_map` the
-//! string's map width: `D`, `n` or `6 + K`), plus the CMA-ES update: dense
+//! Flops of a generation: `P` evaluations of `2 * 3n * d_map + 6 K` each (`d_map` the
+//! string's map width: `D`, `n` or `6`), plus the CMA-ES update: dense
 //! `(P + S) d^2 + d^3 / 6`, separable `2 (P + S) d`. Measured against
 //! `examples/ep_footprint` on `tests/repros/heavy-dual.json` (BENCHMARKS.md, "Long
 //! strings") the byte estimate is within a factor of 1.5 of the resident set before the
@@ -76,13 +76,13 @@ impl Cost {
         let width = match settings.encoding {
             Encoding::Normal => n,
             Encoding::NullSpace => null,
-            Encoding::Dual => 6 + k,
+            Encoding::Dual => 6,
         };
         let population = sized.population as u64;
         let max_population = sized.max_population as u64;
-        let mut problem_numbers = forces * (null + 12) + forces * k + 2 * forces * forces;
+        let mut problem_numbers = forces * (null + 12) + 6 * k + forces * forces;
         if settings.encoding == Encoding::Dual {
-            problem_numbers += forces * (6 + k) + forces * k;
+            problem_numbers += forces * 6 + 6 * k;
         }
         let uses_cma =
             settings.encoding == Encoding::Dual || settings.step_size == StepSize::SelfAdaptive;
@@ -101,7 +101,7 @@ impl Cost {
         let strings = 2 * max_population * d;
         let problem_bytes = NUMBER * problem_numbers;
         let population_bytes = NUMBER * (strings + steps + shape_numbers);
-        let evaluation = 2.0 * forces as f64 * (width + k) as f64;
+        let evaluation = 2.0 * forces as f64 * width as f64 + 6.0 * k as f64;
         let flops_per_generation = population as f64 * evaluation + update_flops;
         let population_driver = if strings >= steps + shape_numbers {
             "solver.max_population"

@@ -27,7 +27,8 @@ use std::sync::Arc;
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use super::affine::Evaluator;
+use super::affine::{Evaluator, torques_of};
+use crate::grasp::TorqueRow;
 use crate::method::Objective;
 
 /// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
@@ -41,14 +42,16 @@ const PROJECTION_ITERATIONS: usize = 100;
 #[derive(Debug, Clone)]
 pub struct DualEvaluator {
     contacts: usize,
-    /// `[G^T | -A^T]`, 3n x (6 + K), row-major: `p = map y`.
-    map: Arc<[f64]>,
+    /// `G^T`, 3n x 6, row-major: `p = G^T lambda - A^T nu`, the torque part sparse.
+    grasp_transpose: Arc<[f64]>,
     columns: usize,
     /// Scaled `G`, 6 x 3n row-major, for the unbalanced wrench.
     grasp: Arc<[f64]>,
-    /// Scaled torque rows, K x 3n row-major, and their bounds.
-    torque_rows: Arc<[f64]>,
+    /// The torque rows (sparse, unit rows over their contact's forces), their scaled
+    /// bounds, and scratch for their torques.
+    torque_rows: Arc<[TorqueRow]>,
     bounds: Vec<(f64, f64)>,
+    scratch_torques: Vec<f64>,
     wrench: [f64; 6],
     mu: Vec<[f64; 2]>,
     objective: Objective,
@@ -76,15 +79,12 @@ impl DualEvaluator {
             parts.inverse_mu,
         );
         let contacts = inverse_mu.len();
-        let torques = torque_rows.nrows();
+        let torques = torque_rows.len();
         let columns = 6 + torques;
-        let mut map = vec![0.0; 3 * contacts * columns];
+        let mut grasp_transpose = vec![0.0; 3 * contacts * 6];
         for force in 0..3 * contacts {
             for row in 0..6 {
-                map[force * columns + row] = grasp[(row, force)];
-            }
-            for row in 0..torques {
-                map[force * columns + 6 + row] = -torque_rows[(row, force)];
+                grasp_transpose[force * 6 + row] = grasp[(row, force)];
             }
         }
         let gram = grasp * grasp.transpose();
@@ -105,11 +105,12 @@ impl DualEvaluator {
         };
         DualEvaluator {
             contacts,
-            map: map.into(),
+            grasp_transpose: grasp_transpose.into(),
             columns,
             grasp: row_major(grasp).into(),
-            torque_rows: row_major(torque_rows).into(),
+            torque_rows: torque_rows.into(),
             bounds,
+            scratch_torques: vec![0.0; torques],
             wrench,
             mu: inverse_mu
                 .iter()
@@ -178,9 +179,15 @@ impl DualEvaluator {
         for (value, row) in self
             .scratch_p
             .iter_mut()
-            .zip(self.map.chunks_exact(self.columns))
+            .zip(self.grasp_transpose.chunks_exact(6))
         {
-            *value = row.iter().zip(multipliers).map(|(a, b)| a * b).sum();
+            *value = row.iter().zip(&multipliers[..6]).map(|(a, b)| a * b).sum();
+        }
+        for (row, nu) in self.torque_rows.iter().zip(&multipliers[6..]) {
+            let p = &mut self.scratch_p[3 * row.contact..3 * row.contact + 3];
+            for (value, entry) in p.iter_mut().zip(&row.row) {
+                *value -= entry * nu;
+            }
         }
         let margin = self.margin;
         let mut dual: f64 = string[..6]
@@ -240,7 +247,7 @@ impl DualEvaluator {
 
     /// The unbalanced wrench `|G r - w|` and the worst torque-limit excess of the last
     /// forces evaluated (scaled): how far `r(y)` is from feasible.
-    pub fn residual(&self) -> f64 {
+    pub fn residual(&mut self) -> f64 {
         let forces = &self.forces;
         let columns = 3 * self.contacts;
         let mut unbalanced = 0.0;
@@ -254,11 +261,9 @@ impl DualEvaluator {
             unbalanced += value * value;
         }
         let mut worst: f64 = unbalanced.sqrt();
-        if columns > 0 {
-            for (row, &(lower, upper)) in self.torque_rows.chunks_exact(columns).zip(&self.bounds) {
-                let torque: f64 = row.iter().zip(forces).map(|(a, b)| a * b).sum();
-                worst = worst.max(torque - upper).max(lower - torque);
-            }
+        torques_of(&self.torque_rows, forces, &mut self.scratch_torques);
+        for (torque, &(lower, upper)) in self.scratch_torques.iter().zip(&self.bounds) {
+            worst = worst.max(torque - upper).max(lower - torque);
         }
         worst
     }

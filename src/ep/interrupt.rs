@@ -16,14 +16,8 @@ use std::time::Instant;
 
 use super::observer::Observer;
 
-/// Why a generation stopped early.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Interrupted {
-    /// The segment's wall-time limit passed.
-    Deadline,
-    /// The observer asked to stop ([`Observer::cancelled`]).
-    Cancelled,
-}
+/// Why a generation stopped early (the time limit, or the observer).
+pub use crate::budget::Interrupted;
 
 /// What a solver polls inside a generation: a deadline and a cancellation check.
 #[derive(Clone, Copy)]

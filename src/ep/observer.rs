@@ -5,8 +5,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::Run;
+use crate::budget::CancelSignal;
 use crate::error::SolveError;
 use crate::model::Load;
+use crate::solution::Solution;
 
 /// The progress record of one generation: what the observer sees and the service streams.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -39,12 +41,14 @@ pub struct GenerationRecord {
 }
 
 /// What an observer tells the run before a generation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Next {
     /// Run the generation.
     Continue,
     /// Take this load first ([`Run::set_load`]), then run the generation.
     Load(Load),
+    /// Take this load with its exact answer already solved ([`Run::set_load_solved`]).
+    LoadSolved(Load, Box<Solution>),
     /// Stop now: the run ends `cancelled`.
     Stop,
 }
@@ -65,6 +69,13 @@ pub trait Observer {
     /// generations.
     fn cancelled(&self) -> bool {
         false
+    }
+
+    /// The same check as [`Observer::cancelled`], owned and shareable, for work that
+    /// cannot borrow the observer (the exact reference solve: Clarabel polls it once per
+    /// iteration). `None`: that work is not cancellable.
+    fn cancel_signal(&self) -> Option<CancelSignal> {
+        None
     }
 
     /// After each generation, with its record; an error ends the run with it.

@@ -10,13 +10,17 @@
 //! answer is never worse than `a`.
 
 use super::affine::{Evaluator, Score};
+use super::interrupt::Interrupt;
 
 /// Bisection steps on `t in [0, 1]`: enough to resolve `t` to double precision.
 const BISECTION_STEPS: usize = 60;
 
 /// Repairs towards each of `candidates` from `anchor` (feasible, scored `anchor_score`);
 /// returns the best string found and its score. `buffer` and `best` must hold a string.
+/// `interrupt` is polled before every evaluation: once it fires, the best found so far is
+/// returned (at worst the anchor itself, which is feasible).
 pub fn repair<'a>(
+    interrupt: &Interrupt,
     evaluator: &mut Evaluator,
     anchor: &[f64],
     anchor_score: Score,
@@ -27,6 +31,9 @@ pub fn repair<'a>(
     best.copy_from_slice(anchor);
     let mut best_score = anchor_score;
     for candidate in candidates {
+        if interrupt.poll().is_err() {
+            break;
+        }
         let candidate_score = evaluator.evaluate(candidate);
         if candidate_score.objective >= best_score.objective {
             continue;
@@ -39,6 +46,9 @@ pub fn repair<'a>(
         let (mut feasible_t, mut infeasible_t) = (0.0_f64, 1.0_f64);
         let mut feasible_score = anchor_score;
         for _ in 0..BISECTION_STEPS {
+            if interrupt.poll().is_err() {
+                break;
+            }
             let t = 0.5 * (feasible_t + infeasible_t);
             blend(anchor, candidate, t, buffer);
             let score = evaluator.evaluate(buffer);

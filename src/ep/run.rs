@@ -10,8 +10,10 @@ use super::interrupt::{Interrupt, Interrupted};
 use super::observer::{GenerationRecord, Next, Observer};
 use super::settings::EpSettings;
 use super::solver::Solver;
+use crate::budget::Budget;
 use crate::error::{InputError, SolveError};
-use crate::method::Objective;
+use crate::exact;
+use crate::method::{FrictionModel, Objective};
 use crate::model::{Load, Problem};
 use crate::request::SolverConfig;
 use crate::solution::{Evidence, Solution, Status};
@@ -24,6 +26,27 @@ struct Segment {
     evaluations: u64,
 }
 
+/// The exact solver's answer for the current load: the EP's certified reference (its
+/// optimum and lower bound, or the proof that nothing holds the load).
+#[derive(Debug, Clone)]
+pub(crate) enum Reference {
+    Solved(Box<Solution>),
+    /// The budget (time limit or cancel) stopped the solve: nothing certified.
+    Stopped(Interrupted),
+    /// The conic solver failed (a bug, reported as the answer's error).
+    Failed(String),
+}
+
+impl Reference {
+    pub(crate) fn of(result: Result<Solution, SolveError>) -> Reference {
+        match result {
+            Ok(solution) => Reference::Solved(Box::new(solution)),
+            Err(SolveError::Stopped(reason)) => Reference::Stopped(reason),
+            Err(error) => Reference::Failed(error.to_string()),
+        }
+    }
+}
+
 /// A running EP with its limits: steps one generation at a time, or drives itself
 /// through an [`Observer`] until it stops.
 #[derive(Debug)]
@@ -31,14 +54,18 @@ pub struct Run {
     pub(crate) solver: Solver,
     pub(crate) started: Instant,
     segment: Segment,
-    /// The exact solver's answer for the current load, computed when first needed
-    /// (see [`Run::answer`]).
-    pub(crate) reference: RefCell<Option<Solution>>,
+    /// The exact solver's answer for the current load: solved before the first
+    /// generation under the load, within the segment's limits (so a grasp it proves
+    /// infeasible costs no generation), or handed in with the load
+    /// ([`Run::set_load_solved`]); solved by [`Run::answer`] for a run stepped by hand.
+    /// `None` until solved.
+    pub(crate) reference: RefCell<Option<Reference>>,
 }
 
 impl Run {
     /// Builds the encoding and the strategy and evaluates the initial population; the
-    /// clock starts here, and the initial evaluation stops at the time limit.
+    /// clock starts here, and the initial evaluation stops at the time limit. The exact
+    /// reference is solved when the run is first driven.
     pub fn new(problem: &Problem, objective: Objective, settings: &EpSettings) -> Run {
         Run::start(problem, objective, settings, &())
     }
@@ -99,17 +126,25 @@ impl Run {
     /// [`Observer::cancelled`] between evaluations ([`crate::ep::interrupt`]): the run
     /// ends `time_limit` or `cancelled` within one evaluation, the interrupted
     /// generation abandoned (no record is shown for it).
+    ///
+    /// Before the first generation under a load the exact reference is solved (within
+    /// the same time limit and cancel): a grasp it proves infeasible ends the run at once,
+    /// `infeasible`, instead of spending the generation budget on it.
     pub fn drive(&mut self, observer: &mut dyn Observer) -> Result<Status, SolveError> {
         loop {
             match observer.before_step(self) {
                 Next::Continue => {}
                 Next::Load(load) => self.set_load(load),
+                Next::LoadSolved(load, reference) => self.set_load_solved(load, *reference),
                 Next::Stop => return Ok(Status::Cancelled),
             }
             let deadline = self
                 .settings()
                 .time_limit
                 .map(|limit| self.segment.started + limit);
+            if let Some(status) = self.settle_reference(deadline, &*observer) {
+                return Ok(status);
+            }
             let stepped = self
                 .solver
                 .step_within(&Interrupt::new(deadline, Some(&*observer)));
@@ -125,6 +160,33 @@ impl Run {
             if let Some(status) = self.stop_reason() {
                 return Ok(status);
             }
+        }
+    }
+
+    /// Solves the reference if the current load has none yet, and says whether the run
+    /// must stop because of it: proved infeasible, or the solve stopped by the limits.
+    fn settle_reference(
+        &mut self,
+        deadline: Option<Instant>,
+        observer: &dyn Observer,
+    ) -> Option<Status> {
+        let solver = &self.solver;
+        let reference = self.reference.get_mut().get_or_insert_with(|| {
+            let budget = Budget::new(deadline, observer.cancel_signal());
+            Reference::of(exact::solve_within(
+                solver.problem(),
+                solver.objective(),
+                FrictionModel::Cone,
+                &budget,
+            ))
+        });
+        match reference {
+            Reference::Solved(solution) if solution.status == Status::Infeasible => {
+                Some(Status::Infeasible)
+            }
+            Reference::Stopped(Interrupted::Deadline) => Some(Status::TimeLimit),
+            Reference::Stopped(Interrupted::Cancelled) => Some(Status::Cancelled),
+            _ => None,
         }
     }
 
@@ -166,8 +228,20 @@ impl Run {
     /// evaluation and time limits count afresh from here; the reported `generation` and
     /// `evaluations` keep counting over the whole run.
     pub fn set_load(&mut self, load: Load) {
+        self.set_load_with(load, None);
+    }
+
+    /// [`Run::set_load`] with the exact solver's answer for the new load already known
+    /// (an online job's PUT solves it for its response): it becomes the reference, and
+    /// is not solved again. It must be the answer of [`exact::solve`] for this run's
+    /// objective under the cone model (the EP always works with the cone).
+    pub fn set_load_solved(&mut self, load: Load, reference: Solution) {
+        self.set_load_with(load, Some(Reference::Solved(Box::new(reference))));
+    }
+
+    fn set_load_with(&mut self, load: Load, reference: Option<Reference>) {
         self.solver.set_load(load);
-        self.reference.replace(None);
+        self.reference.replace(reference);
         self.segment = Segment {
             started: Instant::now(),
             generation: self.generation(),

@@ -186,7 +186,7 @@ impl Solver {
     pub fn record(&self, elapsed_ms: f64) -> GenerationRecord {
         let core = &self.core;
         let best = core.population.score(0);
-        let force = core.evaluator.units.force;
+        let force = core.evaluator.frame.force;
         let (norm, normal_norm, violation) = if core.feasible.seen {
             let feasible = &core.feasible.score;
             (feasible.norm, feasible.normal_norm, feasible.violation)
@@ -246,7 +246,7 @@ impl Solver {
         let core = &self.core;
         core.feasible
             .seen
-            .then_some(core.feasible.score.objective * core.evaluator.units.force)
+            .then_some(core.feasible.score.objective * core.evaluator.frame.force)
     }
 }
 
@@ -297,7 +297,7 @@ impl Core {
 
     /// World forces, in the client's units, of 3n local forces (scaled).
     pub fn world_forces_of_local(&self, local: &[f64]) -> Vec<Vector3<f64>> {
-        let force = self.evaluator.units.force;
+        let force = self.evaluator.frame.force;
         self.problem
             .contacts()
             .iter()

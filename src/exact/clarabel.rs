@@ -5,9 +5,9 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::DMatrix;
 
-use super::program::{Cone, ConicProgram};
+use super::program::{Cone, ConicProgram, SparseMatrix};
+use crate::budget::{Budget, Interrupted};
 use crate::error::SolveError;
 
 /// Clarabel's tolerances: tight first, standard when a tight solve fails our checks.
@@ -62,8 +62,13 @@ impl Answer {
     }
 }
 
-/// Runs Clarabel on `program`.
-pub(super) fn run(program: &ConicProgram, precision: Precision) -> Result<Answer, SolveError> {
+/// Runs Clarabel on `program`, polling `budget` once per iteration.
+pub(super) fn run(
+    program: &ConicProgram,
+    precision: Precision,
+    budget: &Budget,
+) -> Result<Answer, SolveError> {
+    budget.poll().map_err(SolveError::Stopped)?;
     let p = to_csc_upper(&program.p);
     let a = to_csc(&program.a);
     let cones: Vec<_> = program
@@ -74,7 +79,16 @@ pub(super) fn run(program: &ConicProgram, precision: Precision) -> Result<Answer
     let mut solver =
         DefaultSolver::new(&p, &program.q, &a, &program.b, &cones, settings(precision))
             .map_err(|error| SolveError::Solver(format!("{error:?}")))?;
+    if !budget.is_unlimited() {
+        let budget = budget.clone();
+        solver.set_termination_callback(move |_info| budget.poll().is_err());
+    }
     solver.solve();
+    if matches!(solver.solution.status, SolverStatus::CallbackTerminated) {
+        return Err(SolveError::Stopped(
+            budget.poll().err().unwrap_or(Interrupted::Deadline),
+        ));
+    }
     let solution = &mut solver.solution;
     Ok(Answer {
         status: solution.status,
@@ -86,29 +100,37 @@ pub(super) fn run(program: &ConicProgram, precision: Precision) -> Result<Answer
     })
 }
 
-fn to_csc(matrix: &DMatrix<f64>) -> CscMatrix<f64> {
+fn to_csc(matrix: &SparseMatrix) -> CscMatrix<f64> {
     csc_where(matrix, |_, _| true)
 }
 
 /// Clarabel takes `P` as its upper triangle.
-fn to_csc_upper(matrix: &DMatrix<f64>) -> CscMatrix<f64> {
+fn to_csc_upper(matrix: &SparseMatrix) -> CscMatrix<f64> {
     csc_where(matrix, |row, column| row <= column)
 }
 
-fn csc_where(matrix: &DMatrix<f64>, keep: impl Fn(usize, usize) -> bool) -> CscMatrix<f64> {
-    let mut colptr = Vec::with_capacity(matrix.ncols() + 1);
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
+/// The kept non-zeros in column-major order, rows ascending within a column: the layout
+/// Clarabel takes.
+fn csc_where(matrix: &SparseMatrix, keep: impl Fn(usize, usize) -> bool) -> CscMatrix<f64> {
+    let mut entries: Vec<(usize, usize, f64)> = matrix
+        .entries
+        .iter()
+        .copied()
+        .filter(|&(row, column, value)| value != 0.0 && keep(row, column))
+        .collect();
+    entries.sort_unstable_by_key(|&(row, column, _)| (column, row));
+    let mut colptr = Vec::with_capacity(matrix.ncols + 1);
+    let mut rowval = Vec::with_capacity(entries.len());
+    let mut nzval = Vec::with_capacity(entries.len());
     colptr.push(0);
-    for column in 0..matrix.ncols() {
-        for row in 0..matrix.nrows() {
-            let value = matrix[(row, column)];
-            if value != 0.0 && keep(row, column) {
-                rowval.push(row);
-                nzval.push(value);
-            }
+    let mut next = entries.iter().peekable();
+    for column in 0..matrix.ncols {
+        while let Some(&&(row, _, value)) = next.peek().filter(|entry| entry.1 == column) {
+            rowval.push(row);
+            nzval.push(value);
+            next.next();
         }
         colptr.push(rowval.len());
     }
-    CscMatrix::new(matrix.nrows(), matrix.ncols(), colptr, rowval, nzval)
+    CscMatrix::new(matrix.nrows, matrix.ncols, colptr, rowval, nzval)
 }

@@ -27,8 +27,9 @@ use std::time::Instant;
 use nalgebra::Vector3;
 
 use self::clarabel::{Answer, Precision, run};
-pub use self::program::{Cone, ConicProgram};
+pub use self::program::{Cone, ConicProgram, SparseMatrix};
 use self::program::{closest_program, main_program, world_forces};
+use crate::budget::Budget;
 use crate::check::{saturated, stable_norm};
 use crate::error::SolveError;
 use crate::method::{FrictionModel, Method, Objective};
@@ -59,6 +60,18 @@ pub fn solve(
     solve_certified(problem, objective, friction_model).map(|(solution, _)| solution)
 }
 
+/// As [`solve`], within `budget`: Clarabel polls it once per interior-point iteration,
+/// and a solve it stops is [`SolveError::Stopped`] (nothing was certified; the setup of
+/// one program is not interruptible).
+pub fn solve_within(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<Solution, SolveError> {
+    solve_certified_within(problem, objective, friction_model, budget).map(|(solution, _)| solution)
+}
+
 /// As [`solve`], also returning the primal-dual certificate of the main program.
 ///
 /// No claim is made that [`crate::certify`] did not check: `optimal` needs forces that
@@ -72,18 +85,28 @@ pub fn solve_certified(
     objective: Objective,
     friction_model: FrictionModel,
 ) -> Result<(Solution, Certificate), SolveError> {
+    solve_certified_within(problem, objective, friction_model, &Budget::UNLIMITED)
+}
+
+/// [`solve_certified`] within `budget` (see [`solve_within`]).
+pub fn solve_certified_within(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
     let units = Frame::of(problem);
     let scaled = crate::certify::Scaled::of(problem);
     let program = main_program(problem, objective, friction_model, units);
-    let mut chosen = attempt(problem, &program, units, Precision::Tight)?;
+    let mut chosen = attempt(problem, &program, units, Precision::Tight, budget)?;
     chosen.bound(&scaled, objective, friction_model, 1.0);
     let mut chosen_program = program;
     if !chosen.certified(units.force) {
         // Clarabel sometimes stalls short of the tight tolerances and hands back a
         // reduced-accuracy iterate; a second solve at its standard tolerances then
         // usually lands on an answer that passes our checks.
-        let mut retry = attempt(problem, &chosen_program, units, Precision::Standard)?;
+        let mut retry = attempt(problem, &chosen_program, units, Precision::Standard, budget)?;
         retry.bound(&scaled, objective, friction_model, 1.0);
         if retry.better_than(&chosen) {
             chosen = retry;
@@ -98,7 +121,7 @@ pub fn solve_certified(
             ..units
         };
         let program = main_program(problem, objective, friction_model, refined);
-        let mut retry = attempt(problem, &program, refined, Precision::Tight)?;
+        let mut retry = attempt(problem, &program, refined, Precision::Tight, budget)?;
         retry.bound(
             &scaled,
             objective,
@@ -149,7 +172,7 @@ pub fn solve_certified(
         ));
     } else if !accepted {
         solution.lower_bound = None;
-        let outcome = closest_grasp(problem, friction_model, units, &scaled)?;
+        let outcome = closest_grasp(problem, friction_model, units, &scaled, budget)?;
         classify_unsolved(&mut solution, problem, &solver_status, outcome, units.force);
     }
     solution.elapsed_us = elapsed_us(started);
@@ -300,8 +323,9 @@ fn attempt(
     program: &ConicProgram,
     units: Frame,
     precision: Precision,
+    budget: &Budget,
 ) -> Result<Attempt, SolveError> {
-    let answer = run(program, precision)?;
+    let answer = run(program, precision, budget)?;
     let forces = if zero_force_is_optimal(problem) {
         // Nothing to balance and nothing forcing a finger to push: the objective is
         // non-negative and zero forces reach it, exactly. The interior-point answer
@@ -414,11 +438,12 @@ fn closest_grasp(
     friction_model: FrictionModel,
     units: Frame,
     scaled: &crate::certify::Scaled,
+    budget: &Budget,
 ) -> Result<ClosestOutcome, SolveError> {
     let program = closest_program(problem, friction_model, units);
     let mut best: Option<ClosestOutcome> = None;
     for precision in [Precision::Tight, Precision::Standard] {
-        let answer = run(&program, precision)?;
+        let answer = run(&program, precision, budget)?;
         let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
         let proof = crate::certify::infeasibility(scaled, friction_model, &multipliers);
         let closest = answer.is_solved().then(|| {

@@ -30,15 +30,49 @@ impl Cone {
     }
 }
 
-/// A conic program in Clarabel's standard form, kept dense (the programs are small) so
-/// that tests can check the KKT conditions of its solution independently.
+/// A conic program in Clarabel's standard form. Its matrices are sparse (a torque row
+/// or a cone row touches one contact's three forces: 256 contacts of 32 joints make a
+/// 17,158 x 768 `A` with 52,000 non-zeros, 105 MB dense); tests check the KKT conditions
+/// of its solution independently on [`SparseMatrix::to_dense`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConicProgram {
-    pub p: DMatrix<f64>,
+    /// The objective's quadratic part, upper and lower triangles both.
+    pub p: SparseMatrix,
     pub q: Vec<f64>,
-    pub a: DMatrix<f64>,
+    pub a: SparseMatrix,
     pub b: Vec<f64>,
     pub cones: Vec<Cone>,
+}
+
+/// A sparse matrix as its non-zero entries `(row, column, value)`, each position once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SparseMatrix {
+    pub nrows: usize,
+    pub ncols: usize,
+    pub entries: Vec<(usize, usize, f64)>,
+}
+
+impl SparseMatrix {
+    fn diagonal(values: impl ExactSizeIterator<Item = f64>) -> SparseMatrix {
+        let size = values.len();
+        SparseMatrix {
+            nrows: size,
+            ncols: size,
+            entries: values
+                .enumerate()
+                .filter(|&(_, value)| value != 0.0)
+                .map(|(index, value)| (index, index, value))
+                .collect(),
+        }
+    }
+
+    pub fn to_dense(&self) -> DMatrix<f64> {
+        let mut dense = DMatrix::zeros(self.nrows, self.ncols);
+        for &(row, column, value) in &self.entries {
+            dense[(row, column)] = value;
+        }
+        dense
+    }
 }
 
 /// How the program's parts are laid out; shared by the main and the closest program.
@@ -65,14 +99,13 @@ pub(super) fn main_program(
         extra: 0,
     };
     let columns = layout.columns();
-    let mut p = DMatrix::zeros(columns, columns);
-    for contact in 0..layout.contacts {
-        p[(3 * contact, 3 * contact)] = 1.0;
-        if objective == Objective::Total {
-            p[(3 * contact + 1, 3 * contact + 1)] = 1.0;
-            p[(3 * contact + 2, 3 * contact + 2)] = 1.0;
+    let p = SparseMatrix::diagonal((0..columns).map(|column| {
+        if column % 3 == 0 || objective == Objective::Total {
+            1.0
+        } else {
+            0.0
         }
-    }
+    }));
     constrained_program(problem, friction_model, units, &layout, p)
 }
 
@@ -87,14 +120,13 @@ pub(super) fn closest_program(
     };
     let columns = layout.columns();
     let forces = 3 * layout.contacts;
-    let mut p = DMatrix::zeros(columns, columns);
-    for column in 0..columns {
-        p[(column, column)] = if column < forces {
+    let p = SparseMatrix::diagonal((0..columns).map(|column| {
+        if column < forces {
             CLOSEST_REGULARISATION
         } else {
             1.0
-        };
-    }
+        }
+    }));
     constrained_program(problem, friction_model, units, &layout, p)
 }
 
@@ -105,7 +137,7 @@ fn constrained_program(
     friction_model: FrictionModel,
     units: Frame,
     layout: &Layout,
-    p: DMatrix<f64>,
+    p: SparseMatrix,
 ) -> ConicProgram {
     let columns = layout.columns();
     let mut builder = RowBuilder::new(columns);
@@ -146,10 +178,10 @@ fn friction_and_torque_rows(
     cones
 }
 
-/// Rows of `A` and entries of `b`, appended in cone order.
+/// Rows of `A` (their non-zero entries) and entries of `b`, appended in cone order.
 struct RowBuilder {
     columns: usize,
-    rows: Vec<Vec<f64>>,
+    entries: Vec<(usize, usize, f64)>,
     b: Vec<f64>,
 }
 
@@ -157,25 +189,30 @@ impl RowBuilder {
     fn new(columns: usize) -> RowBuilder {
         RowBuilder {
             columns,
-            rows: Vec::new(),
+            entries: Vec::new(),
             b: Vec::new(),
         }
     }
 
-    fn push(&mut self, row: Vec<f64>, rhs: f64) {
-        debug_assert_eq!(row.len(), self.columns);
-        self.rows.push(row);
+    /// Appends the row whose entries are `(column, value)` (each column once; zeros are
+    /// left out).
+    fn push(&mut self, row: impl IntoIterator<Item = (usize, f64)>, rhs: f64) {
+        let index = self.b.len();
+        for (column, value) in row {
+            debug_assert!(column < self.columns);
+            if value != 0.0 {
+                self.entries.push((index, column, value));
+            }
+        }
         self.b.push(rhs);
     }
 
-    fn zero_row(&self) -> Vec<f64> {
-        vec![0.0; self.columns]
-    }
-
-    fn finish(self) -> (DMatrix<f64>, Vec<f64>) {
-        let a = DMatrix::from_fn(self.rows.len(), self.columns, |row, column| {
-            self.rows[row][column]
-        });
+    fn finish(self) -> (SparseMatrix, Vec<f64>) {
+        let a = SparseMatrix {
+            nrows: self.b.len(),
+            ncols: self.columns,
+            entries: self.entries,
+        };
         (a, self.b)
     }
 }
@@ -185,20 +222,20 @@ impl RowBuilder {
 /// wrench error `e` joins each row.
 fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame, layout: &Layout) {
     let wrench = units.scaled_wrench(problem.load());
-    let mut rows = vec![builder.zero_row(); 6];
+    let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 6];
     for (index, contact) in problem.contacts().iter().enumerate() {
         let frame = contact_frame(contact);
         let moment_arm = units.arm(&contact.position()).cross_matrix() * frame;
         for row in 0..3 {
             for component in 0..3 {
-                rows[row][3 * index + component] = frame[(row, component)];
-                rows[row + 3][3 * index + component] = moment_arm[(row, component)];
+                rows[row].push((3 * index + component, frame[(row, component)]));
+                rows[row + 3].push((3 * index + component, moment_arm[(row, component)]));
             }
         }
     }
     for (row, mut entries) in rows.into_iter().enumerate() {
         if layout.extra == 6 {
-            entries[3 * layout.contacts + row] = -1.0;
+            entries.push((3 * layout.contacts + row, -1.0));
         }
         builder.push(entries, wrench[row]);
     }
@@ -209,10 +246,8 @@ fn torque_limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame) 
     let mut count = 0;
     for limit in unit_torque_rows(problem) {
         for (sign, bound) in [(1.0, limit.upper), (-1.0, -limit.lower)] {
-            let mut entries = builder.zero_row();
-            for component in 0..3 {
-                entries[3 * limit.contact + component] = sign * limit.row[component];
-            }
+            let entries = (0..3)
+                .map(|component| (3 * limit.contact + component, sign * limit.row[component]));
             builder.push(entries, bound / units.force);
             count += 1;
         }
@@ -232,9 +267,7 @@ fn cone_rows(builder: &mut RowBuilder, problem: &Problem) {
     for (index, contact) in problem.contacts().iter().enumerate() {
         let coefficients = friction_coefficients(contact.friction().mu());
         for (component, coefficient) in coefficients.iter().enumerate() {
-            let mut entries = builder.zero_row();
-            entries[3 * index + component] = -coefficient;
-            builder.push(entries, 0.0);
+            builder.push([(3 * index + component, -coefficient)], 0.0);
         }
     }
 }
@@ -248,10 +281,11 @@ fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usiz
         let [c, c_1, c_2] = friction_coefficients(contact.friction().mu());
         for face in 0..sides {
             let theta = half_angle * (2.0 * f64::from(face) + 1.0);
-            let mut entries = builder.zero_row();
-            entries[3 * index] = -half_angle.cos() * c;
-            entries[3 * index + 1] = theta.cos() * c_1;
-            entries[3 * index + 2] = theta.sin() * c_2;
+            let entries = [
+                (3 * index, -half_angle.cos() * c),
+                (3 * index + 1, theta.cos() * c_1),
+                (3 * index + 2, theta.sin() * c_2),
+            ];
             builder.push(entries, 0.0);
         }
     }

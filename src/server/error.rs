@@ -188,6 +188,12 @@ impl From<SolveError> for ApiError {
         match error {
             SolveError::Input(error) => ApiError::Invalid(error),
             SolveError::Solver(message) => ApiError::Internal(message),
+            // Only budgeted work is stopped, and the service's budgeted work (an EP's
+            // exact reference) answers without the reference instead: reaching here is
+            // a bug.
+            SolveError::Stopped(reason) => {
+                ApiError::Internal(format!("the solve was stopped: {reason}"))
+            }
         }
     }
 }

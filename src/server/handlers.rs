@@ -124,6 +124,13 @@ impl Observer for UntilCancelled<'_> {
         self.0.is_cancelled()
     }
 
+    fn cancel_signal(&self) -> Option<crate::budget::CancelSignal> {
+        let stop = self.0.clone();
+        Some(crate::budget::CancelSignal::new(move || {
+            stop.is_cancelled()
+        }))
+    }
+
     fn before_step(&mut self, _run: &Run) -> Next {
         if self.0.is_cancelled() {
             Next::Stop

@@ -214,6 +214,13 @@ impl Job {
         self.cancel.is_cancelled()
     }
 
+    /// [`Job::is_cancelled`] as an owned check, for solver work that cannot borrow the
+    /// job (the exact reference solve).
+    pub fn cancel_signal(&self) -> crate::budget::CancelSignal {
+        let cancel = self.cancel.clone();
+        crate::budget::CancelSignal::new(move || cancel.is_cancelled())
+    }
+
     /// Resolves when a load has been submitted since the last wait (possibly one the EP
     /// has taken already: check [`Job::take_wake_ticket`]).
     pub async fn load_arrived(&self) {

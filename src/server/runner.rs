@@ -182,6 +182,10 @@ impl Observer for JobObserver<'_> {
         self.job.is_cancelled()
     }
 
+    fn cancel_signal(&self) -> Option<crate::budget::CancelSignal> {
+        Some(self.job.cancel_signal())
+    }
+
     fn before_step(&mut self, _run: &Run) -> Next {
         if self.job.is_cancelled() {
             return Next::Stop;

@@ -2,7 +2,7 @@
 //! pull of an infeasible string back inside along the ray from it (a child of `affine`,
 //! whose evaluator internals it reads).
 
-use super::{EQUILIBRIUM_SLACK, Evaluator, Score};
+use super::{EQUILIBRIUM_SLACK, Evaluator, Score, torques_of};
 
 /// A strictly feasible string with its forces and torques, from which infeasible
 /// strings are pulled back inside (see [`Evaluator::pull_inside`]).
@@ -23,8 +23,8 @@ impl Evaluator {
         }
         let mut forces = vec![0.0; self.forces.rows()];
         self.forces.apply(string, &mut forces);
-        let mut torques = vec![0.0; self.torques.rows()];
-        self.torques.apply(string, &mut torques);
+        let mut torques = vec![0.0; self.basis.torque_rows.len()];
+        torques_of(&self.basis.torque_rows, &forces, &mut torques);
         Some(Anchor {
             string: string.to_vec(),
             forces,
@@ -52,8 +52,9 @@ impl Evaluator {
             t = t.min(cone_crossing(from, to, inverse_mu));
         }
         if !self.torque_bounds.is_empty() {
+            // The string's forces are in the scratch buffer since the evaluation above.
             let mut torques = std::mem::take(&mut self.scratch_torques);
-            self.torques.apply(string, &mut torques);
+            torques_of(&self.basis.torque_rows, &self.scratch_forces, &mut torques);
             for ((from, to), bounds) in anchor.torques.iter().zip(&torques).zip(&self.torque_bounds)
             {
                 let step = to - from;

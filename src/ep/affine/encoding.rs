@@ -1,56 +1,100 @@
 //! How the encodings are built from the grasp: the scaled grasp matrix and torque rows,
 //! and the load-independent maps of the null-space and the paper's normal-force
-//! encodings (`f = b(w) + D s`), from eigen-decompositions of `G^T G`.
+//! encodings (`f = b(w) + D s`).
+//!
+//! Everything comes from the 6 x 6 Gram matrix `A A^T` of a 6-row matrix `A` (the grasp
+//! matrix, or its tangential columns): its eigenvectors `u_i` with eigenvalues `s_i^2`
+//! give the range `v_i = A^T u_i / s_i`, the pseudo-inverse `A^+ = A^T U S^-2 U^T` and,
+//! by a Householder QR of the range, an orthonormal basis of the null space as the rest
+//! of `Q`. That is `O(m)` for the Gram matrix and `O(m^2)` for the basis, where an
+//! eigendecomposition of the `m x m` matrix `A^T A` costs `O(m^3)`: 1-2 s at 256 contacts
+//! (m = 768), against milliseconds.
 
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use super::Units;
-use crate::grasp::{grasp_matrix, unit_torque_rows};
+use crate::grasp::{TorqueRow, framed_grasp_matrix, unit_torque_rows};
 use crate::model::Problem;
+use crate::scale::Frame;
 
-/// Relative size below which an eigenvalue of `G^T G` (a squared singular value of `G`)
-/// counts as zero: the grasp matrix is rank-deficient along its eigenvector.
-const RANK_TOLERANCE: f64 = 1e-20;
+/// Relative size below which an eigenvalue of `A A^T` (a squared singular value of `A`)
+/// counts as zero: the matrix is rank-deficient along its eigenvector. A singular value
+/// below 1e-5 of the largest is dropped, as before this module used `A A^T`.
+const RANK_TOLERANCE: f64 = 1e-10;
 
-pub(super) fn scaled_grasp_matrix(problem: &Problem, units: Units) -> DMatrix<f64> {
-    let mut grasp = grasp_matrix(problem);
-    for row in 3..6 {
-        for column in 0..grasp.ncols() {
-            grasp[(row, column)] /= units.length;
-        }
-    }
-    grasp
+pub(super) fn scaled_grasp_matrix(problem: &Problem, frame: &Frame) -> DMatrix<f64> {
+    framed_grasp_matrix(problem, frame)
 }
 
-/// `f = G^+ w + N z`: `N` an orthonormal basis of the null space of `G`, from the
-/// eigenvectors of `G^T G` with (relatively) zero eigenvalue; the least-norm balancing
-/// forces `G^+ w` from the others. A rank-deficient `G` just has a larger null space, and
-/// a load outside its range leaves the constant unbalanced wrench that eq. 9's `k2` term
-/// then carries. Returns `(N, G^+)`.
-pub(super) fn null_space_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    let gram = grasp.transpose() * grasp;
-    let eigen = SymmetricEigen::new(gram);
-    let largest = eigen.eigenvalues.amax();
-    let threshold = RANK_TOLERANCE.sqrt() * largest.max(f64::MIN_POSITIVE);
-    let columns = grasp.ncols();
-    let null: Vec<usize> = (0..columns)
-        .filter(|&index| eigen.eigenvalues[index] <= threshold)
-        .collect();
-    let mut basis = DMatrix::zeros(columns, null.len());
-    for (target, &index) in null.iter().enumerate() {
-        basis.set_column(target, &eigen.eigenvectors.column(index));
-    }
-    // G^+ = V diag(1/lambda) V^T G^T over the range.
-    let mut pseudo_inverse = DMatrix::zeros(columns, 6);
-    for index in 0..columns {
-        let lambda = eigen.eigenvalues[index];
-        if lambda > threshold {
-            let vector = eigen.eigenvectors.column(index);
-            let row = (grasp * vector).transpose() / lambda;
-            pseudo_inverse += vector * row;
+/// The range of a 6-row matrix `A`: the `r` orthonormal directions `u_i` of its rows'
+/// span with `s_i^2 > RANK_TOLERANCE * s_max^2`, and those `s_i^2`.
+struct Range {
+    directions: Vec<DVector<f64>>,
+    squares: Vec<f64>,
+}
+
+impl Range {
+    fn of(matrix: &DMatrix<f64>) -> Range {
+        let gram = matrix * matrix.transpose();
+        let eigen = SymmetricEigen::new(gram);
+        let largest = eigen.eigenvalues.amax();
+        let threshold = RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE);
+        let mut directions = Vec::new();
+        let mut squares = Vec::new();
+        for index in 0..eigen.eigenvalues.len() {
+            let square = eigen.eigenvalues[index];
+            if square > threshold {
+                directions.push(eigen.eigenvectors.column(index).into_owned());
+                squares.push(square);
+            }
+        }
+        Range {
+            directions,
+            squares,
         }
     }
-    (basis, pseudo_inverse)
+
+    /// `A^+ = A^T U S^-2 U^T` (m x 6).
+    fn pseudo_inverse(&self, matrix: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut inverse_gram = DMatrix::zeros(matrix.nrows(), matrix.nrows());
+        for (direction, square) in self.directions.iter().zip(&self.squares) {
+            inverse_gram += direction * direction.transpose() / *square;
+        }
+        matrix.transpose() * inverse_gram
+    }
+
+    /// An orthonormal basis of the null space of `A` (m x (m - r)): the last `m - r`
+    /// columns of the full `Q` of a Householder QR of the range `V = A^T U S^-1`.
+    fn null_space(&self, matrix: &DMatrix<f64>) -> DMatrix<f64> {
+        let columns = matrix.ncols();
+        let rank = self.directions.len().min(columns);
+        if rank == 0 {
+            return DMatrix::identity(columns, columns);
+        }
+        let mut range = DMatrix::zeros(columns, rank);
+        for (index, (direction, square)) in self
+            .directions
+            .iter()
+            .zip(&self.squares)
+            .take(rank)
+            .enumerate()
+        {
+            range.set_column(index, &(matrix.transpose() * direction / square.sqrt()));
+        }
+        let qr = range.qr();
+        // Q^T = Q^T I, row by row; the null space is spanned by Q's columns past the rank.
+        let mut transposed = DMatrix::identity(columns, columns);
+        qr.q_tr_mul(&mut transposed);
+        transposed.rows(rank, columns - rank).transpose()
+    }
+}
+
+/// `f = G^+ w + N z`: `N` an orthonormal basis of the null space of `G`, and the
+/// least-norm balancing forces `G^+ w`. A rank-deficient `G` just has a larger null
+/// space, and a load outside its range leaves the constant unbalanced wrench that eq.
+/// 9's `k2` term then carries. Returns `(N, G^+)`.
+pub(super) fn null_space_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let range = Range::of(grasp);
+    (range.null_space(grasp), range.pseudo_inverse(grasp))
 }
 
 /// The paper's encoding: the string is the normal forces. The paper does not say how the
@@ -64,7 +108,7 @@ pub(super) fn normal_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f6
     let tangential_columns = DMatrix::from_fn(6, 2 * contacts, |row, column| {
         grasp[(row, 3 * (column / 2) + 1 + column % 2)]
     });
-    let tangential_inverse = pseudo_inverse(&tangential_columns);
+    let tangential_inverse = Range::of(&tangential_columns).pseudo_inverse(&tangential_columns);
     let tangent_of_normals = -(&tangential_inverse * &normal_columns);
     let mut direction = DMatrix::zeros(3 * contacts, contacts);
     let mut offset_of_wrench = DMatrix::zeros(3 * contacts, 6);
@@ -84,37 +128,53 @@ pub(super) fn normal_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f6
     (direction, offset_of_wrench)
 }
 
-/// The Moore-Penrose pseudo-inverse through the eigen-decomposition of `A^T A`, with the
-/// same rank decision as the null-space basis.
-fn pseudo_inverse(matrix: &DMatrix<f64>) -> DMatrix<f64> {
-    let eigen = SymmetricEigen::new(matrix.transpose() * matrix);
-    let largest = eigen.eigenvalues.amax();
-    let threshold = RANK_TOLERANCE.sqrt() * largest.max(f64::MIN_POSITIVE);
-    let mut inverse = DMatrix::zeros(matrix.ncols(), matrix.nrows());
-    for index in 0..matrix.ncols() {
-        let lambda = eigen.eigenvalues[index];
-        if lambda > threshold {
-            let vector = eigen.eigenvectors.column(index);
-            let row = (matrix * vector).transpose() / lambda;
-            inverse += vector * row;
-        }
-    }
-    inverse
+/// The torque rows, each of unit length over its contact's local force, and their bounds
+/// divided by that length (still in the client's force units). Kept sparse: a row
+/// touches only its own contact's three forces, so a torque costs 3 flops to evaluate
+/// from the forces where a dense row over the string would cost the string's length
+/// (256 contacts of 32 joints: 8192 rows of 762).
+pub(super) fn scaled_torque_rows(problem: &Problem) -> Vec<TorqueRow> {
+    unit_torque_rows(problem)
 }
 
-/// The torque rows over the 3n local forces, each of unit length, and their bounds
-/// divided by that length (still in the client's force units).
-pub(super) fn scaled_torque_rows(problem: &Problem) -> (DMatrix<f64>, Vec<(f64, f64)>) {
-    let limits = unit_torque_rows(problem);
-    let mut matrix = DMatrix::zeros(limits.len(), 3 * problem.contacts().len());
-    for (row, limit) in limits.iter().enumerate() {
-        for (axis, entry) in limit.row.iter().enumerate() {
-            matrix[(row, 3 * limit.contact + axis)] = *entry;
+/// The torques `a_k . r_{i(k)}` of the 3n local `forces`, written into `out` (K).
+#[inline]
+pub(crate) fn torques_of(rows: &[TorqueRow], forces: &[f64], out: &mut [f64]) {
+    for (value, row) in out.iter_mut().zip(rows) {
+        let force = &forces[3 * row.contact..3 * row.contact + 3];
+        *value = row.row[0] * force[0] + row.row[1] * force[1] + row.row[2] * force[2];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grasp matrix of `contacts` random-ish columns, with `rank` independent rows.
+    fn matrix(contacts: usize, rank: usize) -> DMatrix<f64> {
+        let base = DMatrix::from_fn(rank, 3 * contacts, |row, column| {
+            ((row * 31 + column * 17) as f64 * 0.37).sin()
+        });
+        let mix = DMatrix::from_fn(6, rank, |row, column| ((row * 7 + column * 3) as f64).cos());
+        mix * base
+    }
+
+    #[test]
+    fn the_null_space_basis_is_orthonormal_and_annihilated() {
+        for (contacts, rank) in [(2, 6), (4, 6), (8, 6), (3, 4), (1, 3)] {
+            let grasp = matrix(contacts, rank);
+            let (basis, inverse) = null_space_encoding(&grasp);
+            let columns = 3 * contacts;
+            assert_eq!(
+                basis.ncols(),
+                columns - rank.min(columns),
+                "{contacts}, {rank}"
+            );
+            let identity = basis.transpose() * &basis;
+            assert!((identity - DMatrix::identity(basis.ncols(), basis.ncols())).amax() < 1e-12);
+            assert!((&grasp * &basis).amax() < 1e-12 * grasp.amax());
+            // G G^+ G = G: the pseudo-inverse balances every wrench in G's range.
+            assert!((&grasp * &inverse * &grasp - &grasp).amax() < 1e-10 * grasp.amax());
         }
     }
-    let bounds = limits
-        .iter()
-        .map(|limit| (limit.lower, limit.upper))
-        .collect();
-    (matrix, bounds)
 }
