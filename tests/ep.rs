@@ -304,10 +304,12 @@ fn an_infeasible_grasp_is_reported_infeasible_with_the_exact_closest_grasp() {
     .unwrap();
     let exact = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
     assert_eq!(exact.status, Status::Infeasible);
-    // The dual of an infeasible problem is unbounded: its ES runs away and restarts.
+    // The exact reference is solved before the first generation: a proof of
+    // infeasibility ends the run there, whatever its generation budget.
     for encoding in [Encoding::NullSpace, Encoding::Normal, Encoding::Dual] {
-        let solution = ep::solve(&problem, &config(encoding, 1, 50)).unwrap();
+        let solution = ep::solve(&problem, &config(encoding, 1, 100_000)).unwrap();
         assert_eq!(solution.status, Status::Infeasible, "{encoding:?}");
+        assert_eq!(solution.generations, Some(0), "{encoding:?}");
         assert_eq!(solution.closest, exact.closest);
         assert!(solution.optimum.is_none());
         assert!(!solution.feasible);

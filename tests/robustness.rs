@@ -25,7 +25,7 @@ fn solve_ep(input: &ProblemInput, encoding: Encoding) -> Solution {
         method: Some(Method::Ep),
         encoding: Some(encoding),
         seed: Some(7),
-        max_generations: Some(300),
+        max_generations: Some(3000),
         ..SolverInput::default()
     };
     let solver = SolverConfig::from_input(&solver, "solver").expect("valid settings");

@@ -301,41 +301,27 @@ async fn a_running_job_is_cancelled_within_a_generation() {
     server.stop().await;
 }
 
-/// Found by the soak (`benches/soak/`): the runner told a cancel from the answer's
-/// status, and on a grasp the exact solver proves infeasible that status is `infeasible`,
-/// so a cancelled job ended `done` with a truncated run as its final Solution.
+/// A job on a grasp the exact solver proves infeasible ends at once, `done`, with the
+/// proof: the reference is solved before the first generation (issue 11), where it once
+/// ran to its 100,000-generation cap. (The soak once found such a job, cancelled while
+/// running, ending `done`; the runner now tells a cancel from the answer's status, and
+/// such a job no longer runs long enough to be cancelled.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_cancelled_job_on_an_infeasible_grasp_ends_cancelled() {
+async fn a_job_on_an_infeasible_grasp_ends_at_once_with_the_proof() {
     let server = TestServer::start().await;
     let problem = grasp_force::scenario::infeasible(0, 8, Default::default());
-    // No string is feasible, so the EP never meets its stop criterion before the cap.
     let solver =
         json!({"method": "ep", "encoding": "normal", "seed": 3, "max_generations": 100_000});
     let id = server
         .create_job(&json!({"problem": problem, "solver": solver}))
         .await;
-    let running = server.wait_for_state(&id, &["running"]).await;
-    assert!(running["state"] == "running", "{running}");
-    let response = server.delete(&format!("/v1/jobs/{id}")).await;
-    assert_eq!(response.status(), 202, "cancellable while running");
-    let deadline = tokio::time::Instant::now() + PATIENCE;
-    let view = loop {
-        let view = server.get_json(&format!("/v1/jobs/{id}")).await;
-        if ["done", "cancelled", "failed"].contains(&view["state"].as_str().unwrap()) {
-            break view;
-        }
-        assert!(
-            tokio::time::Instant::now() < deadline,
-            "the job stops: {view}"
-        );
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    };
-    assert_eq!(view["state"], "cancelled", "{view}");
-    // The job was cancelled, but what its answer proves still holds.
+    let view = server
+        .wait_for_state(&id, &["done", "cancelled", "failed"])
+        .await;
+    assert_eq!(view["state"], "done", "{view}");
     assert_eq!(view["solution"]["status"], "infeasible", "{view}");
     assert!(view["solution"]["closest"].is_object(), "{view}");
-    let generations = view["solution"]["generations"].as_u64().unwrap();
-    assert!(generations < 100_000, "stopped early: {generations}");
+    assert_eq!(view["solution"]["generations"], 0, "{view}");
     server.stop().await;
 }
 

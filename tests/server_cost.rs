@@ -89,7 +89,9 @@ fn the_null_space_default_population_obeys_the_servers_max_population() {
 async fn a_run_above_the_byte_budget_is_a_422_naming_the_driving_field() {
     let router = app(Config {
         limits: Limits {
-            max_run_bytes: 200 << 20,
+            // The grasp's matrices are about 10 MB (sparse torque rows); population 256
+            // of 8198-number strings needs about 90 MB more.
+            max_run_bytes: 40 << 20,
             ..Limits::default()
         },
         ..Config::default()
@@ -104,7 +106,7 @@ async fn a_run_above_the_byte_budget_is_a_422_naming_the_driving_field() {
     // The grasp alone is over a budget smaller still: the problem drives it.
     let router = app(Config {
         limits: Limits {
-            max_run_bytes: 50 << 20,
+            max_run_bytes: 8 << 20,
             ..Limits::default()
         },
         ..Config::default()

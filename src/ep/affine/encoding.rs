@@ -150,12 +150,13 @@ pub(crate) fn torques_of(rows: &[TorqueRow], forces: &[f64], out: &mut [f64]) {
 mod tests {
     use super::*;
 
-    /// A grasp matrix of `contacts` random-ish columns, with `rank` independent rows.
+    /// A 6 x 3n matrix of rank `rank` (at most): a 6 x rank mix of rank x 3n rows, both
+    /// drawn from a seeded generator.
     fn matrix(contacts: usize, rank: usize) -> DMatrix<f64> {
-        let base = DMatrix::from_fn(rank, 3 * contacts, |row, column| {
-            ((row * 31 + column * 17) as f64 * 0.37).sin()
-        });
-        let mix = DMatrix::from_fn(6, rank, |row, column| ((row * 7 + column * 3) as f64).cos());
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64((contacts * 10 + rank) as u64);
+        let base = DMatrix::from_fn(rank, 3 * contacts, |_, _| rng.random_range(-1.0..1.0));
+        let mix = DMatrix::from_fn(6, rank, |_, _| rng.random_range(-1.0..1.0));
         mix * base
     }
 
