@@ -11,7 +11,17 @@ info:
     Every error is `application/problem+json` (RFC 9457). Its `type` is
     `urn:grasp-force:problem:<slug>`; the slugs are listed in `ProblemDetails`.
     Validation errors carry `field`, the JSON path of the offending field
-    (`problem.contacts[2].normal`).
+    (`problem.contacts[2].normal`; a missing field is named itself, e.g. `problem`), and a
+    `detail` that repeats it and says what is expected in the API's terms ("expected a
+    whole number >= 0; got 1.5"). A body that is not JSON (`malformed-json`) has no
+    `field`: its `detail` gives the line and column where it stops being JSON.
+
+    Integer fields take any JSON number with an integral value (`1e9`, `1000.0`, as JSON
+    Schema counts integers); a fraction, a negative value or one beyond the field's range
+    is refused, naming the field. A value the server lowers to its own limit
+    (`solver.max_generations` above `--max-generations`, `solver.time_limit_ms` above the
+    wall-time cap of a solve or a job) is used lowered, and the answer says so in
+    `limits_applied`; a population above `--max-population` is refused instead.
 
     An optional field inside a problem, a load or a solver block sent as `null` is the
     same as one left out; `solver` and `online` themselves, when sent, must be an object
@@ -623,10 +633,16 @@ components:
       description: >-
         The exact solver's certified optimum for an EP answer: `norm` is the verified feasible
         optimum, `lower_bound` the dual's certified bound (no valid grasp does better), `gap`
-        the answer's relative excess over `norm`.
+        the answer's relative excess over `norm`. All three are about the objective's norm,
+        which `of` names: the answer's `norm` (`||r||`) for objective `total`, its
+        `normal_norm` (`||r_n||`) for objective `normal`.
       type: object
-      required: [norm, lower_bound, gap]
+      required: [of, norm, lower_bound, gap]
       properties:
+        of:
+          type: string
+          enum: [norm, normal_norm]
+          description: The answer's field these numbers compare with.
         norm: { type: number }
         lower_bound: { type: number }
         gap: { type: number }
@@ -662,6 +678,21 @@ components:
             when the two are within 1e-7 of the larger of the norm and the load's force scale.
           type: number
         detail: { type: string }
+        limits_applied:
+          description: The request's fields the server lowered to its limits (absent when none was).
+          type: array
+          items: { $ref: '#/components/schemas/LimitApplied' }
+    LimitApplied:
+      description: >-
+        A whole-number field of the request the server lowered to its limit
+        (`solver.max_generations` to `--max-generations`, `solver.time_limit_ms` to
+        `--solve-time-limit-ms` or `--job-time-limit-ms`): the run used `applied`.
+      type: object
+      required: [field, requested, applied]
+      properties:
+        field: { type: string }
+        requested: { type: integer, minimum: 0 }
+        applied: { type: integer, minimum: 0 }
     MaybeNumber:
       description: A number; null when not finite (JSON has no infinity).
       type: [number, 'null']
@@ -737,6 +768,10 @@ components:
         error:
           description: Why a failed job failed.
           type: [string, 'null']
+        limits_applied:
+          description: The request's fields the server lowered to its limits (absent when none was).
+          type: array
+          items: { $ref: '#/components/schemas/LimitApplied' }
         links: { $ref: '#/components/schemas/JobLinks' }
     LoadAccepted:
       type: object
@@ -899,4 +934,7 @@ components:
         detail: { type: string }
         field:
           type: string
-          description: The JSON path of the offending field (validation errors only; empty for the document as a whole).
+          description: >-
+            The JSON path of the offending field (`invalid-request` only): a missing field
+            by its own path, empty when the body as a whole is of the wrong type (not an
+            object). Absent for a body that is not JSON.

@@ -28,32 +28,47 @@ enum Command {
     Serve(Box<grasp_force::server::ServeArgs>),
 }
 
+/// `grasp-force solve`: every flag overrides the same field of the request's `solver`
+/// block; the EP fields without a flag (population, max_population, max_evaluations,
+/// mutation_scale, fitness_window, step_size, weights) are set in the request file.
 #[derive(Args)]
+#[command(
+    after_help = "FILE holds a problem, or a request {\"problem\": ..., \"solver\": ...} whose \
+                  solver block sets any field of the API's (README, \"Request JSON\"). The \
+                  Solution JSON goes to stdout; bad input is named by its field path on \
+                  stderr, with exit code 2."
+)]
 struct SolveArgs {
     /// A problem or a request (`{"problem": ..., "solver": ...}`); `-` reads stdin.
     file: String,
-    /// The solver.
+    /// The solver [default: exact, or the request's].
     #[arg(long, value_enum)]
     method: Option<Method>,
-    /// The norm minimised.
+    /// The norm minimised [default: total, or the request's].
     #[arg(long, value_enum)]
     objective: Option<Objective>,
-    /// `cone` or `pyramid:M` (an inscribed M-sided pyramid).
-    #[arg(long, value_parser = parse_friction_model)]
+    /// The exact solver's friction model: `cone`, the exact Coulomb cone, or
+    /// `pyramid:M`, an inscribed M-sided pyramid, 3 <= M <= 64 [default: cone].
+    #[arg(long, value_name = "cone|pyramid:M", value_parser = parse_friction_model)]
     friction_model: Option<FrictionModel>,
-    /// EP encoding.
+    /// EP: how a string encodes the forces [default: dual for objective total,
+    /// null_space for normal].
     #[arg(long, value_enum)]
     encoding: Option<Encoding>,
-    /// EP random seed.
-    #[arg(long)]
+    /// EP: the random seed; the same seed gives the same answer unless the time limit
+    /// stops the run [default: 444300620656, "grasp" in ASCII].
+    #[arg(long, value_name = "N")]
     seed: Option<u64>,
-    /// EP generation limit.
-    #[arg(long)]
+    /// EP: stop after N generations (status `generation_limit`) [default: 5000; the
+    /// service's default is its --max-generations, 100000].
+    #[arg(long, value_name = "N")]
     max_generations: Option<u64>,
-    /// EP wall-time limit in milliseconds.
-    #[arg(long)]
+    /// EP: stop after this many milliseconds of wall time (status `time_limit`)
+    /// [default: no limit].
+    #[arg(long, value_name = "MS")]
     time_limit_ms: Option<u64>,
-    /// Write one JSON line per EP generation to stderr.
+    /// EP: write one JSON line per generation to stderr (generation, evaluations,
+    /// population, best_energy, best_norm, best_normal_norm, violation, elapsed_ms).
     #[arg(long)]
     progress: bool,
 }
@@ -137,10 +152,7 @@ fn solve(args: SolveArgs) -> ExitCode {
     let result = grasp_force::solve_observed(&request, observer);
     match result {
         Ok(solution) => match serde_json::to_string_pretty(&solution) {
-            Ok(json) => {
-                println!("{json}");
-                ExitCode::SUCCESS
-            }
+            Ok(json) => print_solution(&json),
             Err(error) => {
                 eprintln!("cannot write the solution: {error}");
                 ExitCode::FAILURE
@@ -148,6 +160,21 @@ fn solve(args: SolveArgs) -> ExitCode {
         },
         Err(error) => {
             eprintln!("{error}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Writes the Solution to stdout. A reader that has gone (`grasp-force solve ... | head`)
+/// is not an error of the solve: the command exits quietly, as `println!` would not (it
+/// panics on a broken pipe).
+fn print_solution(json: &str) -> ExitCode {
+    let mut stdout = std::io::stdout().lock();
+    match writeln!(stdout, "{json}").and_then(|()| stdout.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) if error.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("cannot write the solution: {error}");
             ExitCode::FAILURE
         }
     }

@@ -178,7 +178,8 @@ impl Load {
         if load.balancing_wrench().iter().any(|w| !w.is_finite()) {
             return Err(InputError::new(
                 at("point"),
-                "the load's moment about the origin (point x force + torque) overflows f64",
+                "is too far out: the load's moment about the origin (point x force + torque) \
+                 is beyond the range of a double-precision number",
             ));
         }
         Ok(load)

@@ -1,5 +1,10 @@
 //! JSON parsing at the edge: turns bytes into validated types, with every error (syntax,
-//! wrong type, unknown field, bad value) named by its JSON path.
+//! wrong type, unknown or missing field, bad value) named by its JSON path and said in
+//! the API's words (`wording`), and the fields serde's derives would read too narrowly
+//! parsed by `fields`.
+
+mod fields;
+mod wording;
 
 use std::fmt;
 use std::marker::PhantomData;
@@ -12,19 +17,29 @@ use crate::error::InputError;
 use crate::model::{Load, LoadInput, MAX_CONTACTS, Problem, ProblemInput};
 use crate::request::{Request, RequestInput, SolverInput};
 
+pub(crate) use self::fields::{optional_count, optional_friction_model, optional_name};
+pub use self::wording::not_json;
+use self::wording::syntax_detail;
+
 /// Deserializes `bytes`, a JSON object, as `T`, reporting the path of the field where it
-/// failed.
+/// failed (a missing field by its own path), empty for the body as a whole.
 pub fn from_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, InputError> {
+    // Not JSON at all is said first, with where it stops being JSON: a typed parse would
+    // stop at the first field it misses (`{} trailing` is not "contacts: is required").
+    if let Some(detail) = not_json(bytes) {
+        return Err(InputError::new("", detail));
+    }
     let mut deserializer = serde_json::Deserializer::from_slice(bytes);
     let value: Object<T> =
         serde_path_to_error::deserialize(&mut deserializer).map_err(|error| {
             let path = error.path().to_string();
-            let path = if path == "." { String::new() } else { path };
-            InputError::new(path, error.inner().to_string())
+            let path = if path == "." { "" } else { &path };
+            let (path, message) = wording::data_error(path, error.inner());
+            InputError::new(path, message)
         })?;
     deserializer
         .end()
-        .map_err(|error| InputError::new("", error.to_string()))?;
+        .map_err(|error| InputError::new("", syntax_detail(&error)))?;
     Ok(value.0)
 }
 
@@ -91,9 +106,11 @@ pub fn request_or_problem_with_input(
     max_contacts: usize,
 ) -> Result<(Request, SolverInput), InputError> {
     let value: serde_json::Value = from_json(bytes)?;
+    // A request missing its `problem` is still a request: it is told `problem` is
+    // required, rather than that `solver` is not a field of a problem.
     let is_request = value
         .as_object()
-        .is_some_and(|object| object.contains_key("problem"));
+        .is_some_and(|object| object.contains_key("problem") || object.contains_key("solver"));
     if is_request {
         let input: RequestInput = from_json(bytes)?;
         let request = Request::from_input(&input, max_contacts)?;

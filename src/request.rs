@@ -21,29 +21,73 @@ use crate::model::{Problem, ProblemInput, join_path};
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverInput {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_name",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub method: Option<Method>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_name",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub objective: Option<Objective>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_friction_model",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub friction_model: Option<FrictionModel>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_name",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub encoding: Option<Encoding>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub seed: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_generations: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_evaluations: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub time_limit_ms: Option<u64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub population: Option<usize>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub max_population: Option<usize>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mutation_scale: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_count",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub fitness_window: Option<usize>,
     #[serde(
         default,
@@ -51,7 +95,11 @@ pub struct SolverInput {
         skip_serializing_if = "Option::is_none"
     )]
     pub weights: Option<PenaltyWeights>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::parse::optional_name",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub step_size: Option<StepSize>,
 }
 
@@ -75,6 +123,50 @@ pub struct SolverConfig {
     /// works with the true cone).
     pub friction_model: FrictionModel,
     pub method: MethodConfig,
+    /// The fields a server lowered to its own limits before validating (none outside
+    /// the service): the answer repeats them, so a client learns that its value was not
+    /// the one used.
+    pub limits_applied: Vec<LimitApplied>,
+}
+
+/// A whole-number field of the request a server lowered to its limit (`--max-generations`,
+/// the wall-time cap of a solve or a job): the run used `applied`, not `requested`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LimitApplied {
+    /// The field's JSON path (`solver.max_generations`).
+    pub field: String,
+    pub requested: u64,
+    pub applied: u64,
+}
+
+impl LimitApplied {
+    /// The fields `capped` (the `solver` block at `path` after a server's caps) holds
+    /// lower than `asked` (as sent) set them.
+    pub fn between(asked: &SolverInput, capped: &SolverInput, path: &str) -> Vec<LimitApplied> {
+        [
+            (
+                "max_generations",
+                asked.max_generations,
+                capped.max_generations,
+            ),
+            (
+                "max_evaluations",
+                asked.max_evaluations,
+                capped.max_evaluations,
+            ),
+            ("time_limit_ms", asked.time_limit_ms, capped.time_limit_ms),
+        ]
+        .into_iter()
+        .filter_map(|(field, requested, applied)| match (requested, applied) {
+            (Some(requested), Some(applied)) if applied < requested => Some(LimitApplied {
+                field: join_path(path, field),
+                requested,
+                applied,
+            }),
+            _ => None,
+        })
+        .collect()
+    }
 }
 
 /// The method a request asks for, with its own validated settings.
@@ -121,7 +213,17 @@ impl SolverConfig {
                 Method::Exact => MethodConfig::Exact,
                 Method::Ep => MethodConfig::Ep(ep),
             },
+            limits_applied: Vec::new(),
         })
+    }
+
+    /// Records the fields a server's caps lowered: `capped` is the `solver` block at
+    /// `path` after them, `asked` as sent. Only an EP run has generations and a wall
+    /// time to lower.
+    pub fn note_limits(&mut self, asked: &SolverInput, capped: &SolverInput, path: &str) {
+        if self.ep().is_some() {
+            self.limits_applied = LimitApplied::between(asked, capped, path);
+        }
     }
 
     /// The EP settings, when the method is the EP.
@@ -161,7 +263,7 @@ impl EpSettings {
             // energy -d(y) is negative near the optimum.
             return Err(InputError::new(
                 at("step_size"),
-                "the dual encoding adapts its step size itself: use `self_adaptive`",
+                "the dual encoding adapts its step size itself: use \"self_adaptive\"",
             ));
         }
         let positive_count = |value: Option<u64>, default: u64, field: &str| match value {

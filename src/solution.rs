@@ -7,6 +7,7 @@ use crate::check::{Residuals, Scales, stable_norm};
 use crate::ep::Encoding;
 use crate::method::{Method, Objective};
 use crate::model::Problem;
+use crate::request::LimitApplied;
 
 /// How a solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -117,9 +118,32 @@ impl From<crate::certify::Infeasibility> for FarkasCertificate {
     }
 }
 
+/// Which of an answer's norms an objective minimises: `norm` (`||r||`, objective
+/// `total`) or `normal_norm` (`||r_n||`, objective `normal`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormName {
+    #[default]
+    Norm,
+    NormalNorm,
+}
+
+impl From<Objective> for NormName {
+    fn from(objective: Objective) -> NormName {
+        match objective {
+            Objective::Total => NormName::Norm,
+            Objective::Normal => NormName::NormalNorm,
+        }
+    }
+}
+
 /// The certified optimum an approximate answer is compared with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Optimum {
+    /// Which of the answer's norms `norm`, `lower_bound` and `gap` are about: the
+    /// objective's (`normal_norm` for objective `normal`).
+    #[serde(default)]
+    pub of: NormName,
     /// The certified least value of the objective's norm: the exact solver's verified
     /// feasible forces, within `exact::OPTIMALITY_GAP` of `lower_bound`.
     #[serde(serialize_with = "crate::check::serialize_saturated")]
@@ -181,6 +205,10 @@ pub struct Solution {
     /// A sentence on anything unusual (why no closest grasp exists, a solver's complaint).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detail: Option<String>,
+    /// The request's fields the service lowered to its limits (`--max-generations`, the
+    /// wall-time cap), with the values asked and used; absent when none was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub limits_applied: Vec<LimitApplied>,
 }
 
 /// Norms, residuals and feasibility of world forces: the evidence part of a [`Solution`].

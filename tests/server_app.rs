@@ -163,3 +163,68 @@ async fn metrics_count_this_servers_requests_only() {
     assert!(!text.contains(timed), "{text}");
     assert!(text.contains("grasp_force_open_streams 0\n"), "{text}");
 }
+
+/// A value the server lowers to its limit is used lowered, and the answer says so; an
+/// integral float (`1e9`, as Python's `json.dumps` sends it) is a whole number.
+#[tokio::test]
+async fn a_capped_generation_limit_is_reported_in_the_answer() {
+    let mut config = Config {
+        workers: 2,
+        queue: 8,
+        ..Config::default()
+    };
+    config.limits.max_generations = 40;
+    let router = app(config);
+    let solver = json!({
+        "method": "ep", "objective": "normal", "max_generations": 1e9, "seed": 7.0
+    });
+    let request = json!({"problem": example("paper-ex2-iso"), "solver": solver});
+    let (status, _, body) = send(&router, post_json("/v1/solve", &request)).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let solution = json_of(&body);
+    assert!(
+        solution["generations"].as_u64().unwrap() <= 40,
+        "{solution}"
+    );
+    assert_eq!(
+        solution["limits_applied"],
+        json!([{"field": "solver.max_generations", "requested": 1_000_000_000u64, "applied": 40}])
+    );
+    // Under objective `normal` the optimum is the least ||r_n||, and says so.
+    assert_eq!(solution["optimum"]["of"], "normal_norm");
+    let optimum = solution["optimum"]["norm"].as_f64().unwrap();
+    let gap = solution["optimum"]["gap"].as_f64().unwrap();
+    let normal_norm = solution["normal_norm"].as_f64().unwrap();
+    assert!(
+        (normal_norm - optimum * (1.0 + gap)).abs() <= 1e-9 * normal_norm,
+        "the gap is not of normal_norm: {solution}"
+    );
+
+    // Within the limit: nothing to report.
+    let request = json!({
+        "problem": example("paper-ex2-iso"),
+        "solver": {"method": "ep", "max_generations": 30.0}
+    });
+    let (status, _, body) = send(&router, post_json("/v1/solve", &request)).await;
+    assert_eq!(status, StatusCode::OK);
+    let solution = json_of(&body);
+    assert!(solution.get("limits_applied").is_none(), "{solution}");
+    assert_eq!(solution["optimum"]["of"], "norm");
+
+    // A job shows what was lowered from its creation.
+    let request = json!({
+        "problem": example("paper-ex2-iso"),
+        "solver": {"max_generations": 1000, "time_limit_ms": 1e12}
+    });
+    let (status, _, body) = send(&router, post_json("/v1/jobs", &request)).await;
+    assert_eq!(status, StatusCode::CREATED);
+    let job = json_of(&body);
+    let job_limit = u64::try_from(Config::default().limits.job_time_limit.as_millis()).unwrap();
+    assert_eq!(
+        job["limits_applied"],
+        json!([
+            {"field": "solver.max_generations", "requested": 1000, "applied": 40},
+            {"field": "solver.time_limit_ms", "requested": 1_000_000_000_000u64, "applied": job_limit}
+        ])
+    );
+}

@@ -1,10 +1,13 @@
 //! Every kind of bad input is refused at the edge with an error naming the field by its
 //! JSON path; nothing panics.
 
+mod wording_support;
+
 use grasp_force::InputError;
 use grasp_force::model::MAX_CONTACTS;
 use grasp_force::parse;
 use serde_json::{Value, json};
+use wording_support::{assert_api_words, assert_path_in};
 
 fn valid_problem() -> Value {
     json!({
@@ -92,6 +95,10 @@ fn numbers_out_of_range_are_refused_at_parse_time() {
         .replace("-5.0", "-1e400");
     let error = parse::problem(text.as_bytes()).expect_err("out of range");
     assert_eq!(error.path, "load.force[2]", "{error}");
+    assert_eq!(
+        error.message,
+        "must be a finite number (at most about 1.8e308 in magnitude)"
+    );
 }
 
 #[test]
@@ -199,28 +206,199 @@ fn wrong_types_and_unknown_fields_are_named() {
     expect_problem_error(
         |p| p["contacts"][1]["normal"][2] = json!("up"),
         "contacts[1].normal[2]",
-        "invalid type",
+        "expected a number; got the string \"up\"",
     );
     expect_problem_error(
         |p| p["contacts"][0]["grip"] = json!(true),
         "contacts[0].grip",
-        "unknown field",
+        "is not a field here; the fields are one of \"position\"",
     );
+    // A missing field is named itself, not its parent.
     expect_problem_error(
         |p| {
             p.as_object_mut().unwrap().remove("load");
         },
-        "",
-        "missing field `load`",
+        "load",
+        "is required",
+    );
+    expect_problem_error(
+        |p| p["contacts"][1] = json!([0.0, 1.0]),
+        "contacts[1]",
+        "expected an object; got an array",
+    );
+    expect_problem_error(
+        |p| p["contacts"][1]["friction"] = json!({"mu": 0.5}),
+        "contacts[1].friction",
+        "expected mu as a number, or a pair [mu_1, mu_2]; got an object",
+    );
+    expect_problem_error(
+        |p| p["contacts"][1]["friction"] = json!([0.6, "x"]),
+        "contacts[1].friction[1]",
+        "expected a number",
     );
 }
 
 #[test]
-fn malformed_json_is_refused() {
+fn malformed_json_is_refused_with_its_position() {
     let error = parse::problem(b"{\"contacts\": [").expect_err("truncated");
-    assert!(error.message.contains("EOF"), "{error}");
+    assert_eq!(
+        error.message,
+        "the body is not valid JSON: the body ends inside an array (at line 1, column 14)"
+    );
     let error = parse::problem(b"{} trailing").expect_err("trailing characters");
-    assert!(!error.message.is_empty());
+    assert!(
+        error
+            .message
+            .contains("unexpected characters after the JSON value"),
+        "{error}"
+    );
+}
+
+/// Every required field of every body, left out, is named by its own path.
+#[test]
+fn every_missing_required_field_is_named_itself() {
+    let request = wording_support::full_request("ep");
+    let cases: &[(&[&str], &str)] = &[
+        (&["problem"], "problem"),
+        (&["problem", "contacts"], "problem.contacts"),
+        (&["problem", "load"], "problem.load"),
+        (&["problem", "load", "force"], "problem.load.force"),
+        (
+            &["problem", "contacts", "1", "position"],
+            "problem.contacts[1].position",
+        ),
+        (
+            &["problem", "contacts", "1", "normal"],
+            "problem.contacts[1].normal",
+        ),
+        (
+            &["problem", "contacts", "1", "friction"],
+            "problem.contacts[1].friction",
+        ),
+        (
+            &["problem", "contacts", "2", "joints", "jacobian"],
+            "problem.contacts[2].joints.jacobian",
+        ),
+        (
+            &["problem", "contacts", "2", "joints", "torque_min"],
+            "problem.contacts[2].joints.torque_min",
+        ),
+        (
+            &["problem", "contacts", "2", "joints", "torque_max"],
+            "problem.contacts[2].joints.torque_max",
+        ),
+        (&["solver", "weights", "k3"], "solver.weights.k3"),
+    ];
+    for (steps, path) in cases {
+        let mut body = request.clone();
+        let (last, parents) = steps.split_last().unwrap();
+        let parent = parents
+            .iter()
+            .fold(&mut body, |value, step| match step.parse::<usize>() {
+                Ok(index) => &mut value[index],
+                Err(_) => &mut value[*step],
+            });
+        parent
+            .as_object_mut()
+            .unwrap()
+            .remove(*last)
+            .expect("present");
+        let bytes = serde_json::to_vec(&body).unwrap();
+        // As the service parses a request, and as the CLI parses a request file.
+        for error in [
+            parse::request(&bytes, MAX_CONTACTS).expect_err("missing"),
+            parse::request_or_problem(&bytes, MAX_CONTACTS).expect_err("missing"),
+        ] {
+            assert_eq!(error.path, *path, "{error}");
+            assert_eq!(error.message, "is required", "{error}");
+        }
+    }
+    // A bare problem (a CLI file) and a bare load (a PUT body).
+    let error = parse::problem(
+        br#"{"contacts": [{"position": [0, 0, 0], "friction": 1}], "load": {"force": [0, 0, 1]}}"#,
+    )
+    .expect_err("no normal");
+    assert_eq!(error.path, "contacts[0].normal", "{error}");
+    let error = parse::load(br#"{"torque": [0, 0, 0]}"#).expect_err("no force");
+    assert_eq!(
+        (error.path.as_str(), error.message.as_str()),
+        ("force", "is required")
+    );
+}
+
+/// Every error for a corpus of malformed bodies (every field removed, every value
+/// replaced by one of another type, unknown fields, bodies that are not JSON or not
+/// objects) is in the API's words and names a field of the body sent.
+#[test]
+fn every_error_is_in_the_apis_words_and_names_a_field_sent() {
+    let mut checked = 0;
+    for valid in [
+        wording_support::full_request("exact"),
+        wording_support::full_request("ep"),
+        json!({"problem": wording_support::full_problem(), "solver": {"friction_model": "cone"}}),
+    ] {
+        for (change, body) in wording_support::mutations(&valid) {
+            let bytes = serde_json::to_vec(&body).unwrap();
+            for result in [
+                parse::request(&bytes, MAX_CONTACTS).map(|_| ()),
+                parse::request_or_problem(&bytes, MAX_CONTACTS).map(|_| ()),
+            ] {
+                if let Err(error) = result {
+                    assert_api_words(&error.message, &change);
+                    assert_path_in(&body, &error.path, &error.message, &change);
+                    checked += 1;
+                }
+            }
+        }
+    }
+    for (change, body) in wording_support::mutations(&wording_support::full_problem()) {
+        let bytes = serde_json::to_vec(&body).unwrap();
+        if let Err(error) = parse::problem(&bytes) {
+            assert_api_words(&error.message, &change);
+            assert_path_in(&body, &error.path, &error.message, &change);
+            checked += 1;
+        }
+    }
+    let load = wording_support::full_problem()["load"].clone();
+    for (change, body) in wording_support::mutations(&load) {
+        let bytes = serde_json::to_vec(&body).unwrap();
+        if let Err(error) = parse::load(&bytes) {
+            assert_api_words(&error.message, &change);
+            assert_path_in(&body, &error.path, &error.message, &change);
+            checked += 1;
+        }
+    }
+    for body in wording_support::wrong_shapes() {
+        let value: Value = serde_json::from_str(&body).unwrap();
+        for result in [
+            parse::request(body.as_bytes(), MAX_CONTACTS).map(|_| ()),
+            parse::load(body.as_bytes()).map(|_| ()),
+            parse::request_or_problem(body.as_bytes(), MAX_CONTACTS).map(|_| ()),
+        ] {
+            let error = result.expect_err("the wrong shape");
+            assert_api_words(&error.message, &body);
+            assert_path_in(&value, &error.path, &error.message, &body);
+            checked += 1;
+        }
+    }
+    for body in wording_support::malformed_bodies() {
+        for result in [
+            parse::request(body.as_bytes(), MAX_CONTACTS).map(|_| ()),
+            parse::request_or_problem(body.as_bytes(), MAX_CONTACTS).map(|_| ()),
+        ] {
+            let error = result.expect_err("not JSON");
+            assert_api_words(&error.message, &body);
+            let expected = if body.trim().is_empty() {
+                "the body is empty: expected a JSON object"
+            } else {
+                "the body is not valid JSON: "
+            };
+            assert!(error.message.starts_with(expected), "{body:?}: {error}");
+            checked += 1;
+        }
+    }
+    // Most of the corpus is invalid; a parser that accepted everything would check none.
+    assert!(checked > 1000, "only {checked} errors checked");
 }
 
 #[test]
@@ -254,4 +432,153 @@ fn a_bare_load_is_validated_on_its_own() {
         .expect("valid load");
     // The balancing wrench is minus the load: force and its moment about the origin.
     assert_eq!(load.balancing_wrench(), [-1.0, -2.0, -3.0, 0.0, 3.0, -2.0]);
+}
+
+fn solver_request(solver: Value) -> Vec<u8> {
+    serde_json::to_vec(&json!({"problem": valid_problem(), "solver": solver})).unwrap()
+}
+
+/// JSON Schema counts `1e9` and `1000.0` as integers, and Python's `json.dumps(1e9)`
+/// sends them so.
+#[test]
+fn whole_number_fields_take_integral_floats() {
+    let bytes = solver_request(json!({
+        "method": "ep", "seed": 1e9, "max_generations": 1000.0, "max_evaluations": 1e6,
+        "time_limit_ms": 2e3, "population": 16.0, "max_population": 64.0,
+        "fitness_window": 5.0, "friction_model": {"pyramid": 16.0}
+    }));
+    let request = parse::request(&bytes, MAX_CONTACTS).expect("integral floats are whole numbers");
+    let settings = request.solver.ep().expect("an EP request");
+    assert_eq!(settings.seed, 1_000_000_000);
+    assert_eq!(settings.max_generations, 1000);
+    assert_eq!(settings.max_evaluations, 1_000_000);
+    assert_eq!(settings.time_limit, Some(std::time::Duration::from_secs(2)));
+    assert_eq!((settings.population, settings.max_population), (16, 64));
+    assert_eq!(settings.fitness_window, 5);
+    assert_eq!(
+        request.solver.friction_model,
+        grasp_force::request::FrictionModel::Pyramid(16)
+    );
+    // The largest u64 as an integer is still one.
+    let bytes = solver_request(json!({"seed": u64::MAX}));
+    let request = parse::request(&bytes, MAX_CONTACTS).expect("u64::MAX");
+    assert!(request.solver.ep().is_none());
+}
+
+#[test]
+fn whole_number_fields_refuse_fractions_negatives_and_overflow() {
+    let cases = [
+        ("seed", json!(1.5), "expected a whole number >= 0; got 1.5"),
+        (
+            "max_generations",
+            json!(-1),
+            "expected a whole number >= 0; got -1",
+        ),
+        (
+            "time_limit_ms",
+            json!(-2.0),
+            "expected a whole number >= 0; got -2.0",
+        ),
+        (
+            "seed",
+            json!(1e20),
+            "expected a whole number at most 18446744073709551615; got 1e20",
+        ),
+        (
+            "population",
+            json!("16"),
+            "expected a whole number >= 0; got the string \"16\"",
+        ),
+        (
+            "fitness_window",
+            json!(true),
+            "expected a whole number >= 0; got true",
+        ),
+        (
+            "max_evaluations",
+            json!([1]),
+            "expected a whole number >= 0; got an array",
+        ),
+    ];
+    for (field, value, message) in cases {
+        let error = parse::request(&solver_request(json!({ field: value })), MAX_CONTACTS)
+            .expect_err("not a whole number");
+        assert_eq!(error.path, format!("solver.{field}"), "{error}");
+        assert_eq!(error.message, message, "{field} = {value}");
+    }
+    let error = parse::request(
+        &solver_request(json!({"friction_model": {"pyramid": 1e10}})),
+        MAX_CONTACTS,
+    )
+    .expect_err("beyond u32");
+    assert_eq!(error.path, "solver.friction_model.pyramid", "{error}");
+    assert_eq!(
+        error.message,
+        "expected a whole number at most 4294967295; got 10000000000"
+    );
+    let error = parse::request(
+        &solver_request(json!({"friction_model": {"pyramid": 2.5}})),
+        MAX_CONTACTS,
+    )
+    .expect_err("a fraction");
+    assert_eq!(error.path, "solver.friction_model.pyramid", "{error}");
+}
+
+#[test]
+fn names_are_listed_when_wrong() {
+    let cases = [
+        (
+            json!({"method": "simplex"}),
+            "solver.method",
+            "expected one of \"exact\", \"ep\"; got the string \"simplex\"",
+        ),
+        (
+            json!({"method": 5}),
+            "solver.method",
+            "expected one of \"exact\", \"ep\"; got 5",
+        ),
+        (
+            json!({"objective": ["total"]}),
+            "solver.objective",
+            "expected one of \"total\", \"normal\"; got an array",
+        ),
+        (
+            json!({"encoding": "nul_space"}),
+            "solver.encoding",
+            "expected one of \"normal\", \"null_space\", \"dual\"; got the string \"nul_space\"",
+        ),
+        (
+            json!({"step_size": {}}),
+            "solver.step_size",
+            "expected one of \"fitness\", \"self_adaptive\"; got an object",
+        ),
+        (
+            json!({"friction_model": "pyramid"}),
+            "solver.friction_model",
+            "expected \"cone\" or {\"pyramid\": M}; got the string \"pyramid\"",
+        ),
+        (
+            json!({"friction_model": {"cone": 3}}),
+            "solver.friction_model",
+            "expected {\"pyramid\": M}: an object with the one key \"pyramid\"",
+        ),
+        (
+            json!({"weights": [1, 1, 1, 1, 1]}),
+            "solver.weights",
+            "expected an object; got an array",
+        ),
+    ];
+    for (solver, path, message) in cases {
+        let error = parse::request(&solver_request(solver.clone()), MAX_CONTACTS)
+            .expect_err("a wrong name");
+        assert_eq!(error.path, path, "{solver}: {error}");
+        assert_eq!(error.message, message, "{solver}");
+    }
+    // null is the same as leaving a name out.
+    let request = parse::request(
+        &solver_request(json!({"method": null, "encoding": null})),
+        MAX_CONTACTS,
+    )
+    .expect("null names are absent");
+    assert!(request.solver.ep().is_none());
 }

@@ -67,6 +67,7 @@ impl Run {
             optimum: None,
             lower_bound: None,
             detail: None,
+            limits_applied: Vec::new(),
         };
         if reference.status == Status::Optimal {
             let optimum = reference.objective_norm();
@@ -74,6 +75,7 @@ impl Run {
             let norm = solution.objective_norm();
             let gap = relative_gap(norm, optimum);
             solution.optimum = Some(Optimum {
+                of: core.objective.into(),
                 norm: optimum,
                 lower_bound,
                 gap,

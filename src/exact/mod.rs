@@ -137,6 +137,7 @@ pub fn solve_certified(
         optimum: None,
         lower_bound: lower_bound.map(|bound| bound.norm),
         detail: None,
+        limits_applied: Vec::new(),
     };
     let solver_status = format!("{:?}", answer.status);
     if accepted && !certified {

@@ -2,6 +2,9 @@
 //! mirror the JSON (see `api/openapi.yaml`) and become a [`super::Problem`] only through
 //! [`super::Problem::from_input`].
 
+use std::fmt;
+
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
 /// A grasp problem as it arrives in JSON.
@@ -32,11 +35,51 @@ pub struct ContactInput {
 }
 
 /// `mu`, or `[mu_1, mu_2]` along the two principal friction axes (eq. 4).
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum FrictionInput {
     Isotropic(f64),
     Orthotropic(Vec<f64>),
+}
+
+/// By hand rather than `untagged`: serde's untagged enums answer anything else with
+/// "data did not match any variant of untagged enum FrictionInput", and lose the path
+/// of a bad entry (`friction[1]`).
+impl<'de> Deserialize<'de> for FrictionInput {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(FrictionVisitor)
+    }
+}
+
+struct FrictionVisitor;
+
+impl<'de> Visitor<'de> for FrictionVisitor {
+    type Value = FrictionInput;
+
+    fn expecting(&self, formatter: &mut fmt::Formatter) -> fmt::Result {
+        formatter.write_str("mu as a number, or a pair [mu_1, mu_2]")
+    }
+
+    fn visit_f64<E: de::Error>(self, mu: f64) -> Result<FrictionInput, E> {
+        Ok(FrictionInput::Isotropic(mu))
+    }
+
+    fn visit_u64<E: de::Error>(self, mu: u64) -> Result<FrictionInput, E> {
+        Ok(FrictionInput::Isotropic(mu as f64))
+    }
+
+    fn visit_i64<E: de::Error>(self, mu: i64) -> Result<FrictionInput, E> {
+        // Refused by validation (`must be > 0`), with the path.
+        Ok(FrictionInput::Isotropic(mu as f64))
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<FrictionInput, A::Error> {
+        let mut values = Vec::new();
+        while let Some(value) = seq.next_element::<f64>()? {
+            values.push(value);
+        }
+        Ok(FrictionInput::Orthotropic(values))
+    }
 }
 
 /// A finger's joint torque limits (eq. 2) as it arrives in JSON.

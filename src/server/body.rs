@@ -50,7 +50,13 @@ impl FromRequest<App> for JsonBody {
                 if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
                     ApiError::PayloadTooLarge { limit }
                 } else {
-                    ApiError::UnreadableBody(rejection.body_text())
+                    // axum's and hyper's text ("Failed to buffer the request body: ...")
+                    // is about their internals, not the request.
+                    ApiError::UnreadableBody(
+                        "the body could not be read to its end: the connection closed or \
+                         sent a malformed chunk"
+                            .to_owned(),
+                    )
                 }
             })?;
         Ok(JsonBody(bytes))
@@ -74,8 +80,8 @@ fn is_json(content_type: Option<&axum::http::HeaderValue>) -> bool {
 /// shape (a wrong type, an unknown or missing field) is `invalid-request` (422) with the
 /// field's path.
 pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
-    if let Err(error) = serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
-        return Err(ApiError::MalformedJson(error.to_string()));
+    if let Some(detail) = parse::not_json(bytes) {
+        return Err(ApiError::MalformedJson(detail));
     }
     parse::from_json(bytes).map_err(|error: InputError| ApiError::Invalid(error))
 }

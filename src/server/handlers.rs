@@ -91,14 +91,17 @@ pub async fn solve(
     let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
     let mut config = SolverConfig::from_input(&solver, "solver")?;
+    config.note_limits(&input.solver, &solver, "solver");
     limits.admit(&problem, &mut config)?;
+    let limits_applied = config.limits_applied.clone();
     let request = Request::new(problem, config);
     let method = request.solver.method.kind();
     // Stops an EP whose client has gone (this future dropped) within one evaluation.
     let stop = CancellationToken::new();
     let _stop_when_dropped = stop.clone().drop_guard();
     let started = Instant::now();
-    let solution = app.on_worker(move || solve_until(&request, &stop)).await?;
+    let mut solution = app.on_worker(move || solve_until(&request, &stop)).await?;
+    solution.limits_applied = limits_applied;
     app.metrics
         .solve(method_label(method), "solve", started.elapsed());
     Ok(Json(solution))
@@ -165,6 +168,7 @@ pub async fn create_job(
     solver.method = Some(Method::Ep);
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
     let mut config = SolverConfig::from_input(&solver, "solver")?;
+    config.note_limits(&input.solver, &solver, "solver");
     let bytes = limits
         .admit(&problem, &mut config)?
         .map_or(0, |cost| cost.bytes);

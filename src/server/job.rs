@@ -253,6 +253,7 @@ impl Job {
             best: inner.best.clone(),
             solution: inner.solution.clone(),
             error: inner.error.clone(),
+            limits_applied: self.config.limits_applied.clone(),
             links: self.links(),
         }
     }

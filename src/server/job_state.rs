@@ -117,5 +117,8 @@ pub struct JobView {
     pub solution: Option<Solution>,
     /// Why a failed job failed.
     pub error: Option<String>,
+    /// The request's fields the service lowered to its limits; absent when none was.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub limits_applied: Vec<crate::request::LimitApplied>,
     pub links: Links,
 }
