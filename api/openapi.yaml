@@ -752,7 +752,11 @@ components:
         load:
           $ref: '#/components/schemas/Load'
         progress:
-          description: The last generation's record.
+          description: >-
+            The last generation's record. When `best` is of the same generation (always once
+            the job has converged or finished), its `best_norm` and `best_normal_norm` are
+            `best`'s `norm` and `normal_norm`: one best norm per view. While the job runs,
+            `best` is refreshed a few times a second and its `generation` says which one it is.
           anyOf:
             - { $ref: '#/components/schemas/GenerationRecord' }
             - { type: 'null' }

@@ -228,3 +228,42 @@ async fn a_capped_generation_limit_is_reported_in_the_answer() {
         ])
     );
 }
+
+/// A finished job's view shows one best norm: its last record's, its best's and its
+/// answer's are the same numbers (they were not: the record's are the EP's string in
+/// its own units, the best's the answer repaired and measured in world forces; for the
+/// dual encoding they differed by 1e-8 relative).
+#[tokio::test]
+async fn a_finished_jobs_view_shows_one_best_norm() {
+    let router = test_app();
+    for (objective, encoding) in [
+        ("normal", "null_space"),
+        ("normal", "normal"),
+        ("total", "dual"),
+    ] {
+        let request = json!({
+            "problem": example("paper-ex2-iso"),
+            "solver": {"objective": objective, "encoding": encoding, "max_generations": 3000}
+        });
+        let (status, _, body) = send(&router, post_json("/v1/jobs", &request)).await;
+        assert_eq!(status, StatusCode::CREATED);
+        let id = json_of(&body)["id"].as_str().unwrap().to_owned();
+        let view = loop {
+            let (_, _, body) = send(&router, get(&format!("/v1/jobs/{id}"))).await;
+            let view = json_of(&body);
+            if view["state"] == "done" {
+                break view;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+        };
+        let label = format!("{objective}/{encoding}: {view}");
+        assert_eq!(
+            view["progress"]["generation"], view["best"]["generation"],
+            "{label}"
+        );
+        for (record, best) in [("best_norm", "norm"), ("best_normal_norm", "normal_norm")] {
+            assert_eq!(view["progress"][record], view["best"][best], "{label}");
+            assert_eq!(view["best"][best], view["solution"][best], "{label}");
+        }
+    }
+}

@@ -240,6 +240,21 @@ impl Job {
     }
 
     fn view_of(&self, inner: &Inner) -> JobView {
+        // One best norm per view: a record's norms are the EP's best string measured in
+        // its own units, `best`'s the answer (repaired, measured in world forces), which
+        // differ in the last digits (1e-8 relative for the dual encoding's correction).
+        // When both are of the same generation the record shows the answer's, as its
+        // field docs say (`best_norm`: the answer as it stands).
+        let progress = inner.progress.map(|mut record| {
+            if let Some(best) = &inner.best
+                && best.generation == record.generation
+                && best.load_version == inner.load_version
+            {
+                record.best_norm = best.norm;
+                record.best_normal_norm = best.normal_norm;
+            }
+            record
+        });
         JobView {
             id: self.id.clone(),
             state: inner.state,
@@ -249,7 +264,7 @@ impl Job {
             evaluations: inner.progress.map_or(0, |record| record.evaluations),
             load_version: inner.load_version,
             load: inner.load.clone(),
-            progress: inner.progress,
+            progress,
             best: inner.best.clone(),
             solution: inner.solution.clone(),
             error: inner.error.clone(),
