@@ -190,7 +190,7 @@ fn deeply_nested_and_very_long_json() {
     // A document is an object, so the nesting that reaches the recursion limit is inside one.
     let deep_in_object = format!(r#"{{"deep": {deep}}}"#);
     let error = parse::from_json::<Value>(deep_in_object.as_bytes()).expect_err("nested");
-    assert!(error.message.contains("recursion"), "{error}");
+    assert!(error.message.contains("nested too deeply"), "{error}");
     let deep_field = format!(
         r#"{{"contacts": {}{}, "load": {{"force": [0, 0, 1]}}}}"#,
         "[".repeat(10_000),

@@ -52,8 +52,12 @@ pub fn not_json(bytes: &[u8]) -> Option<String> {
 pub fn syntax_detail(error: &serde_json::Error) -> String {
     let message = without_position(error);
     let words = syntax_words(&message);
-    // Valid JSON's grammar, but beyond what the API's numbers hold: the path says where.
-    if error.line() == 0 || message == "number out of range" {
+    // Valid JSON's grammar, but beyond what the API's numbers or the parser's depth
+    // hold: the path says where.
+    if error.line() == 0
+        || message == "number out of range"
+        || message == "recursion limit exceeded"
+    {
         words
     } else {
         format!(
@@ -93,7 +97,9 @@ fn syntax_words(message: &str) -> String {
         "expected `\"`" => "expected a double-quoted key".to_owned(),
         "trailing characters" => "unexpected characters after the JSON value".to_owned(),
         "trailing comma" => "a comma before a closing bracket".to_owned(),
-        "recursion limit exceeded" => "nested too deeply (at most 128 levels)".to_owned(),
+        "recursion limit exceeded" => {
+            "is nested too deeply: at most 128 levels of arrays and objects".to_owned()
+        }
         "number out of range" => {
             "must be a finite number (at most about 1.8e308 in magnitude)".to_owned()
         }
