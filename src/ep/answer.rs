@@ -60,6 +60,7 @@ impl Run {
                     closest: None,
                     optimum: None,
                     lower_bound: None,
+                    limits_applied: Vec::new(),
                     detail: Some(format!(
                         "no certified optimum to compare with: the exact reference solve was \
                          stopped before it finished ({reason})"
