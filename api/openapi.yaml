@@ -68,6 +68,47 @@ paths:
         '500': { $ref: '#/components/responses/Internal' }
         '503': { $ref: '#/components/responses/Unavailable' }
   /v1/jobs:
+    get:
+      tags: [jobs]
+      operationId: listJobs
+      summary: The jobs this server knows, newest first, a page at a time.
+      description: |
+        Live jobs and, for their retention time, finished ones, newest first. Filter by
+        state with `state` (repeat it or separate states by commas; a job matches any of
+        them). A page holds at most `limit` jobs (default 50, at most 500); when more
+        follow, `links.next` is the next page's URL path (its `cursor` is opaque: follow
+        the link). A job created after the first page was read does not appear on later
+        pages.
+      parameters:
+        - name: state
+          in: query
+          required: false
+          description: Only jobs in these states (comma-separated, or the parameter repeated).
+          style: form
+          explode: true
+          schema:
+            type: array
+            items: { $ref: '#/components/schemas/JobState' }
+        - name: limit
+          in: query
+          required: false
+          description: Jobs per page.
+          schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
+        - name: cursor
+          in: query
+          required: false
+          description: Where a page continues; from a previous page's `links.next`.
+          schema: { type: string, pattern: '^j[0-9a-f]{1,16}$' }
+      responses:
+        '200':
+          description: One page of jobs.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/JobList' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '422': { $ref: '#/components/responses/Invalid' }
     post:
       tags: [jobs]
       operationId: createJob
@@ -101,6 +142,7 @@ paths:
             WatchJob: { $ref: '#/components/links/WatchJob' }
             SetJobLoad: { $ref: '#/components/links/SetJobLoad' }
             CancelJob: { $ref: '#/components/links/CancelJob' }
+            GetJobHistory: { $ref: '#/components/links/GetJobHistory' }
         '400': { $ref: '#/components/responses/BadRequest' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -126,6 +168,7 @@ paths:
             WatchJob: { $ref: '#/components/links/WatchJob' }
             SetJobLoad: { $ref: '#/components/links/SetJobLoad' }
             CancelJob: { $ref: '#/components/links/CancelJob' }
+            GetJobHistory: { $ref: '#/components/links/GetJobHistory' }
         '404': { $ref: '#/components/responses/NotFound' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -134,11 +177,14 @@ paths:
       operationId: cancelJob
       summary: Cancel a job.
       description: |
-        The solver stops within one generation; watchers get `done` with state
-        `cancelled`. The body is the job's state when the cancel was asked.
+        The solver stops within one candidate evaluation; watchers get `done` with state
+        `cancelled`. The answer says what happened: the job's state after the cancel,
+        `cancelled` once it has stopped (the server waits up to 200 ms for that), or
+        `cancelling` while the solver stops, which the next GET shows until it has
+        (then `cancelled`). A job that finished on its own meanwhile shows how it ended.
       responses:
         '202':
-          description: Cancellation requested.
+          description: Cancelled, or cancelling.
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Job' }
@@ -157,15 +203,33 @@ paths:
       operationId: watchJob
       summary: The job's live event stream (server-sent events).
       description: |
-        First a `snapshot` (the job's state), then `progress` per generation, `load`
+        First a `snapshot` (the job's state, as GET shows it, with its convergence
+        `history`, as `GET .../history` shows it), then `progress` per generation, `load`
         when the EP takes a new load, `converged` each time the stop criterion is met,
         and `done` with the final Solution, after which the stream ends. Every event has
         an `id`, the job's event sequence number; they increase (a finished job's
-        snapshot and its replayed `done` share the `done`'s id). A watcher too slow to
-        keep up skips events and gets `lagged` with how many. `shutdown` ends a stream
-        when the server stops; it has an id of its own, one more than the last event's. Idle streams carry keep-alive comments. The `data` of
-        each event is JSON; `JobEvent` gives its schema for each event name.
+        snapshot takes the id before its `done`). A watcher too slow to keep up (the
+        server keeps each job's last `--stream-buffer` events) skips to the latest event
+        and gets `lagged` with how many it skipped; events are delivered in bursts, at
+        most about every millisecond (less often the more watchers a job has, up to
+        every 100 ms), so that watchers never slow the solver.
+
+        A client reconnecting with `Last-Event-ID` (as `EventSource` does) gets, without
+        a snapshot, every event after that one while the server still holds them, then
+        the live events; if it no longer holds them (or never sent that id), the stream
+        starts afresh with a `snapshot`, whose `history` stands for what was missed. A
+        client that has seen the `done` of a finished job gets 204 (which tells an
+        `EventSource` to stop reconnecting).
+
+        `shutdown` ends a stream when the server stops; it has an id of its own, one
+        more than the last event's. Idle streams carry keep-alive comments. The `data`
+        of each event is JSON; `JobEvent` gives its schema for each event name.
       parameters:
+        - name: Last-Event-ID
+          in: header
+          required: false
+          description: The id of the last event the client received (422 when not a whole number).
+          schema: { type: string }
         - name: every
           in: query
           required: false
@@ -178,11 +242,40 @@ paths:
             text/event-stream:
               # Under OpenAPI 3.1 the schema of an event stream describes each event.
               schema: { $ref: '#/components/schemas/JobEvent' }
+        '204':
+          description: The client has seen the finished job's `done` (`Last-Event-ID`); nothing more will come.
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '422': { $ref: '#/components/responses/Invalid' }
         '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/jobs/{id}/history:
+    parameters:
+      - $ref: '#/components/parameters/JobId'
+    get:
+      tags: [jobs]
+      operationId: getJobHistory
+      summary: The job's convergence history, for drawing its curve.
+      description: |
+        Per load version (`loads`, oldest first): the load and, for a load set by PUT,
+        its certified optimum; every improvement of the answer as it stands and a trace
+        of every `stride`-th generation (together at most 2048 points; when they fill,
+        the stride doubles and, if improvements alone fill them, every other earlier
+        improvement goes: `thinned`); the last generation (`latest`); and how the EP
+        converged under it. `finished` is how the job ended. The 8 latest load versions
+        keep their points, older ones their summary; beyond 64 load versions the oldest
+        are dropped (`dropped_loads`). Finished jobs keep their history as long as they
+        are retained; it counts against the job memory budget.
+      responses:
+        '200':
+          description: The history.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/JobHistory' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
   /v1/jobs/{id}/load:
     parameters:
       - $ref: '#/components/parameters/JobId'
@@ -310,6 +403,9 @@ components:
       parameters: { id: '$response.body#/id' }
     CancelJob:
       operationId: cancelJob
+      parameters: { id: '$response.body#/id' }
+    GetJobHistory:
+      operationId: getJobHistory
       parameters: { id: '$response.body#/id' }
   securitySchemes:
     bearer:
@@ -695,15 +791,137 @@ components:
         feasible: { type: boolean }
     JobState:
       type: string
-      enum: [queued, running, converged, done, cancelled, failed]
-      description: '`converged` is an online job parked after convergence, waiting for a new load.'
+      enum: [queued, running, converged, cancelling, done, cancelled, failed]
+      description: '`converged` is an online job parked after convergence, waiting for a new load; `cancelling` a job asked to stop whose solver has not yet (then `cancelled`).'
     JobLinks:
       type: object
-      required: [self, events, load]
+      required: [self, events, load, history]
       properties:
         self: { type: string }
         events: { type: string }
         load: { type: string }
+        history: { type: string }
+    JobSummary:
+      type: object
+      required: [id, state, online, created_unix_ms, generation, load_version, best_norm, links]
+      properties:
+        id: { type: string }
+        state: { $ref: '#/components/schemas/JobState' }
+        online: { type: boolean }
+        created_unix_ms: { type: integer, minimum: 0 }
+        generation: { type: integer, minimum: 0 }
+        load_version: { type: integer, minimum: 0 }
+        best_norm:
+          description: The best answer's norm so far (as `best.norm`), else the last generation's; null before the first generation.
+          type: [number, 'null']
+        links: { $ref: '#/components/schemas/JobLinks' }
+    JobList:
+      type: object
+      required: [jobs, links]
+      properties:
+        jobs:
+          type: array
+          items: { $ref: '#/components/schemas/JobSummary' }
+        links:
+          type: object
+          required: [self, next]
+          properties:
+            self: { type: string }
+            next:
+              description: The next page, when more jobs follow.
+              type: [string, 'null']
+    HistoryPoint:
+      type: object
+      required: [generation, evaluations, best_energy, best_norm, best_normal_norm, violation, elapsed_ms, improved]
+      properties:
+        generation: { type: integer, minimum: 0 }
+        evaluations: { type: integer, minimum: 0 }
+        best_energy: { $ref: '#/components/schemas/MaybeNumber' }
+        best_norm: { $ref: '#/components/schemas/MaybeNumber' }
+        best_normal_norm: { $ref: '#/components/schemas/MaybeNumber' }
+        violation: { $ref: '#/components/schemas/MaybeNumber' }
+        elapsed_ms: { $ref: '#/components/schemas/MaybeNumber' }
+        improved:
+          description: The answer as it stands improved here (feasible beats infeasible, then a smaller violation, then a smaller norm); else a trace point.
+          type: boolean
+    Answer:
+      type: object
+      required: [status, norm, normal_norm, feasible]
+      properties:
+        status: { $ref: '#/components/schemas/Status' }
+        norm: { $ref: '#/components/schemas/MaybeNumber' }
+        normal_norm: { $ref: '#/components/schemas/MaybeNumber' }
+        feasible: { type: boolean }
+    Ending:
+      description: An Answer and the generation it came at.
+      allOf:
+        - { $ref: '#/components/schemas/Answer' }
+        - type: object
+          required: [generation]
+          properties:
+            generation: { type: integer, minimum: 0 }
+    LoadHistory:
+      type: object
+      required: [load_version, from_generation, load, optimum, generations, improvements, stride, thinned, points, latest, converged]
+      properties:
+        load_version: { type: integer, minimum: 0 }
+        from_generation:
+          type: integer
+          minimum: 0
+          description: The last generation run under the previous load (0 for the first).
+        load: { $ref: '#/components/schemas/Load' }
+        optimum:
+          description: The load's certified optimum, when the server solved it (a PUT's).
+          anyOf:
+            - { $ref: '#/components/schemas/Answer' }
+            - { type: 'null' }
+        generations: { type: integer, minimum: 0, description: Generations run under this load. }
+        improvements: { type: integer, minimum: 0, description: Improvements seen under this load, kept or thinned. }
+        stride: { type: integer, minimum: 1 }
+        thinned: { type: boolean }
+        points:
+          type: array
+          maxItems: 2048
+          items: { $ref: '#/components/schemas/HistoryPoint' }
+        latest:
+          anyOf:
+            - { $ref: '#/components/schemas/HistoryPoint' }
+            - { type: 'null' }
+        converged:
+          anyOf:
+            - { $ref: '#/components/schemas/Ending' }
+            - { type: 'null' }
+    History:
+      type: object
+      required: [dropped_loads, loads, finished]
+      properties:
+        dropped_loads: { type: integer, minimum: 0 }
+        loads:
+          type: array
+          maxItems: 64
+          items: { $ref: '#/components/schemas/LoadHistory' }
+        finished:
+          description: How the job ended (null while it lives, and when it failed or was cancelled before its first generation).
+          anyOf:
+            - { $ref: '#/components/schemas/Ending' }
+            - { type: 'null' }
+    JobHistory:
+      allOf:
+        - { $ref: '#/components/schemas/History' }
+        - type: object
+          required: [id, state, links]
+          properties:
+            id: { type: string }
+            state: { $ref: '#/components/schemas/JobState' }
+            links: { $ref: '#/components/schemas/JobLinks' }
+    Snapshot:
+      description: The job as GET shows it, and its history.
+      allOf:
+        - { $ref: '#/components/schemas/Job' }
+        - type: object
+          required: [history]
+          properties:
+            history: { $ref: '#/components/schemas/History' }
     Job:
       type: object
       required: [id, state, online, created_unix_ms, generation, evaluations, load_version, load, progress, best, solution, error, links]
@@ -762,7 +980,7 @@ components:
             data:
               type: string
               contentMediaType: application/json
-              contentSchema: { $ref: '#/components/schemas/Job' }
+              contentSchema: { $ref: '#/components/schemas/Snapshot' }
         - type: object
           required: [event, id, data]
           properties:
@@ -859,7 +1077,7 @@ components:
         skipped:
           type: integer
           minimum: 1
-          description: Events this watcher skipped because it fell behind.
+          description: Events this watcher skipped because it fell behind; the latest event follows.
     ShutdownEvent:
       type: object
       required: [detail]

@@ -125,7 +125,10 @@ async fn jobs_beyond_the_memory_budget_get_503_with_retry_after() {
         ..Default::default()
     };
     let config = SolverConfig::from_input(&solver, "solver").unwrap();
-    let one = Cost::of(&problem, config.ep().unwrap()).bytes;
+    // A live job is counted for its run and, since issue 11, its event feed and the
+    // most its history can hold.
+    let one = Cost::of(&problem, config.ep().unwrap()).bytes
+        + grasp_force::server::job_overhead_bytes(&Config::default());
     let router = app(Config {
         workers: 2,
         queue: 8,
@@ -145,7 +148,11 @@ async fn jobs_beyond_the_memory_budget_get_503_with_retry_after() {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     loop {
         let (_, _, view) = send(&router, &this, "GET", None).await;
-        if view["state"] != "queued" && view["state"] != "running" && view["state"] != "parked" {
+        if view["state"] != "queued"
+            && view["state"] != "running"
+            && view["state"] != "parked"
+            && view["state"] != "cancelling"
+        {
             break;
         }
         assert!(

@@ -299,6 +299,21 @@ async fn real_responses_match_the_spec_schemas() {
         &finished,
     );
 
+    let history = server.get_json(&format!("/v1/jobs/{id}/history")).await;
+    check_response(
+        &spec,
+        "get",
+        "/v1/jobs/{id}/history",
+        200,
+        "application/json",
+        &history,
+    );
+    for query in ["", "?state=cancelled,done&limit=1"] {
+        let list = server.get_json(&format!("/v1/jobs{query}")).await;
+        check_response(&spec, "get", "/v1/jobs", 200, "application/json", &list);
+        assert!(!list["jobs"].as_array().unwrap().is_empty(), "{list}");
+    }
+
     let errors = [
         server.post_json("/v1/solve", &json!({"problem": {}})).await,
         server.get("/v1/jobs/nope").await,
@@ -306,9 +321,11 @@ async fn real_responses_match_the_spec_schemas() {
         server
             .put_load(&id, &json!({"force": [0.0, 0.0, 1.0]}))
             .await,
+        // GET /v1/jobs lists jobs now (it was 405): a bad page size is the error here.
+        server.get("/v1/jobs?limit=0").await,
         server
             .client
-            .get(server.url("/v1/jobs"))
+            .patch(server.url("/v1/jobs"))
             .send()
             .await
             .unwrap(),

@@ -171,6 +171,10 @@ impl Soak {
                 record.state = seen.state;
                 record.solution = seen.solution;
                 self.check_view(id, &record).await;
+                self.check_history(id, &record).await;
+                if let Some(done) = &seen.done {
+                    self.check_resume(id, done).await;
+                }
             }
             Err(broken) => self.tally.fail(format!("job {id}: recorder: {broken}")),
         }

@@ -8,13 +8,17 @@
 //! memory flat after warm-up, the open-streams and job gauges back to zero, a graceful
 //! exit on SIGTERM, and every finished job's Solution, and every sync solve's, equal to
 //! a direct library solve with the same seed (online jobs replayed through `Run::set_load`
-//! at the generations their `load` events name). Exits non-zero if any invariant fails.
+//! at the generations their `load` events name); every finished job's history agrees
+//! with its `done` and its `load` events, its stream resumed before `done`
+//! (`Last-Event-ID`) replays just that, and the job list pages newest first. Exits
+//! non-zero if any invariant fails.
 //!
 //! `cargo bench --bench soak -- --duration-secs 300` runs it in full; without `--bench`
 //! (as `cargo test --all-targets` runs bench binaries) it is a 3-second mini-soak with 50
 //! watchers and the same checks.
 
 mod disconnects;
+mod history;
 mod jobs;
 mod limits;
 mod memory;

@@ -76,10 +76,15 @@ impl Soak {
         }
     }
 
-    /// Health checks, metrics, unknown jobs, malformed and invalid bodies.
+    /// Health checks, metrics, the job list, unknown jobs, malformed and invalid bodies.
     async fn misc(&self, rng: &mut ChaCha8Rng) {
         let url = &self.url;
-        let (kind, request) = match rng.random_range(0..7) {
+        let (kind, request) = match rng.random_range(0..9) {
+            7 => return self.list_jobs(None).await,
+            8 => {
+                let state = ["running", "done", "cancelled", "converged"][rng.random_range(0..4)];
+                return self.list_jobs(Some(state)).await;
+            }
             0 => ("GET /healthz", self.api.get(format!("{url}/healthz"))),
             1 => ("GET /readyz", self.api.get(format!("{url}/readyz"))),
             2 => ("GET /metrics", self.api.get(format!("{url}/metrics"))),

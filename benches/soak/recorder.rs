@@ -34,6 +34,8 @@ impl Soak {
 /// What a recorder saw of a job.
 pub struct Seen {
     pub applied: Vec<(u64, u64)>,
+    /// The `done` event, for the replay check (`Last-Event-ID`).
+    pub done: Option<crate::support::SseEvent>,
     pub incomplete: Option<String>,
     pub state: String,
     pub solution: Option<Value>,
@@ -44,6 +46,7 @@ pub struct Seen {
 pub async fn record_events(mut stream: EventStream) -> Result<Seen, String> {
     let mut seen = Seen {
         applied: Vec::new(),
+        done: None,
         incomplete: None,
         state: String::new(),
         solution: None,
@@ -71,6 +74,7 @@ pub async fn record_events(mut stream: EventStream) -> Result<Seen, String> {
             "done" => {
                 seen.state = event.data["state"].as_str().unwrap_or_default().to_owned();
                 seen.solution = Some(event.data["solution"].clone()).filter(|s| !s.is_null());
+                seen.done = Some(event);
                 return match stream.next().await? {
                     None => Ok(seen),
                     Some(after) => Err(format!("`{}` after `done`", after.event)),

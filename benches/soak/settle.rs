@@ -11,11 +11,12 @@ use crate::support::{self, Server};
 use crate::tally::Tally;
 
 /// The gauges that must be back to zero once every client task has ended.
-pub const GAUGES: [&str; 6] = [
+pub const GAUGES: [&str; 7] = [
     "grasp_force_open_streams",
     "grasp_force_jobs{state=\"running\"}",
     "grasp_force_jobs{state=\"queued\"}",
     "grasp_force_jobs{state=\"converged\"}",
+    "grasp_force_jobs{state=\"cancelling\"}",
     "grasp_force_workers_busy",
     "grasp_force_queued",
 ];

@@ -1,12 +1,15 @@
 //! A job's event stream: how its events read as server-sent events, and the
 //! `text/event-stream` each watcher reads.
 //!
-//! A job publishes plain events into a tokio broadcast channel; every watcher has its
-//! own receiver and turns each event into its `event:`, `id:` and JSON `data:` lines
-//! here, the one place that knows the wire format. A watcher that falls further behind
-//! than the channel holds skips events and is told how many (`lagged`), so a slow client
-//! never slows the solver or the other watchers. Streams end after `done`, or with a
-//! `shutdown` event when the server stops.
+//! A job publishes plain events into its [`Feed`]; every watcher reads the feed at its
+//! own pace and turns each event into its `event:`, `id:` and JSON `data:` lines here,
+//! the one place that knows the wire format (an event's JSON is built once, by the
+//! first watcher that sends it, and shared). A watcher that falls further behind than
+//! the feed holds skips to the latest event and is told how many it skipped
+//! (`lagged`), so a slow client never slows the solver or the other watchers. A new
+//! stream starts with a `snapshot` that carries the job's history; a client resuming
+//! with `Last-Event-ID` gets the events it missed while the feed still holds them.
+//! Streams end after `done`, or with a `shutdown` event when the server stops.
 
 use std::collections::VecDeque;
 use std::convert::Infallible;
@@ -15,7 +18,6 @@ use std::sync::Arc;
 use axum::response::sse::Event;
 use futures::Stream;
 use serde::Serialize;
-use tokio::sync::broadcast::{self, error::RecvError};
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tokio_util::sync::CancellationToken;
 
@@ -23,8 +25,10 @@ use crate::ep::GenerationRecord;
 use crate::model::LoadInput;
 use crate::solution::Solution;
 
-use super::job::{Job, JobEvent, Published, WatchPermit};
-use super::job_state::JobState;
+use super::feed::{Feed, Watching};
+use super::history::History;
+use super::job::{Job, JobEvent, Notable, WatchPermit};
+use super::job_state::{JobState, JobView};
 use super::metrics::{GaugeGuard, Metrics};
 
 /// What an event says; its SSE `event:` name.
@@ -106,56 +110,58 @@ fn sse(id: u64, kind: EventKind, data: &impl Serialize) -> Event {
         .data(data)
 }
 
-/// A job's event as the stream sends it.
-fn to_sse(published: &Published) -> Event {
-    let id = published.id;
-    match &*published.event {
+/// The `data:` of a job's event, as JSON.
+fn render(event: &JobEvent) -> String {
+    let text = match event {
         JobEvent::Progress {
             record,
             load_version,
-        } => {
-            let data = ProgressData {
-                record,
-                load_version: *load_version,
-            };
-            sse(id, EventKind::Progress, &data)
-        }
-        JobEvent::Load {
-            load_version,
-            generation,
-            load,
-        } => {
-            let data = LoadData {
+        } => serde_json::to_string(&ProgressData {
+            record,
+            load_version: *load_version,
+        }),
+        JobEvent::Notable(notable) => match &**notable {
+            Notable::Load {
+                load_version,
+                generation,
+                load,
+            } => serde_json::to_string(&LoadData {
                 load_version: *load_version,
                 generation: *generation,
                 load,
-            };
-            sse(id, EventKind::Load, &data)
-        }
-        JobEvent::Converged {
-            load_version,
-            generation,
-            solution,
-        } => {
-            let data = ConvergedData {
+            }),
+            Notable::Converged {
+                load_version,
+                generation,
+                solution,
+            } => serde_json::to_string(&ConvergedData {
                 load_version: *load_version,
                 generation: *generation,
                 solution,
-            };
-            sse(id, EventKind::Converged, &data)
-        }
-        JobEvent::Done {
-            state,
-            solution,
-            error,
-        } => {
-            let data = DoneData {
+            }),
+            Notable::Done {
+                state,
+                solution,
+                error,
+            } => serde_json::to_string(&DoneData {
                 state: *state,
                 solution: solution.as_ref(),
                 error: error.as_deref(),
-            };
-            sse(id, EventKind::Done, &data)
-        }
+            }),
+        },
+    };
+    // These payloads are plain structs of numbers and strings: serialising cannot fail.
+    text.unwrap_or_else(|_| "null".to_owned())
+}
+
+fn kind_of(event: &JobEvent) -> EventKind {
+    match event {
+        JobEvent::Progress { .. } => EventKind::Progress,
+        JobEvent::Notable(notable) => match &**notable {
+            Notable::Load { .. } => EventKind::Load,
+            Notable::Converged { .. } => EventKind::Converged,
+            Notable::Done { .. } => EventKind::Done,
+        },
     }
 }
 
@@ -191,13 +197,29 @@ impl Streams {
     }
 }
 
+/// Where a watcher starts.
+pub enum Start {
+    /// A new stream: the snapshot, with the history, then the events after it.
+    Fresh,
+    /// A client that has seen the event with this id (`Last-Event-ID`).
+    After(u64),
+}
+
+/// What a stream opens with, decided before the response starts (a resume after the
+/// job's `done` gets 204 instead, which tells an `EventSource` to stop reconnecting).
+pub enum Opening {
+    Stream(Box<Watcher>),
+    NothingMore,
+}
+
 /// A watcher's state between two polls of its stream.
-struct Watcher {
-    receiver: broadcast::Receiver<Published>,
+pub struct Watcher {
+    feed: Arc<Feed<JobEvent>>,
+    _watching: Watching<JobEvent>,
     /// Events ready to send, in order.
     ready: VecDeque<Event>,
-    /// The id of the last event received (sent or thinned out).
-    last_id: u64,
+    /// The id of the next event to read from the feed.
+    next: u64,
     every: u64,
     ended: bool,
     shutdown: CancellationToken,
@@ -205,35 +227,74 @@ struct Watcher {
     _place: StreamPlace,
 }
 
-/// The SSE stream of one watcher: `snapshot` first, then the job's events (progress
-/// thinned to every `every`-th generation) until `done`, or `shutdown` when the server
-/// stops. A watcher of a finished job gets the snapshot and the `done` event.
-pub fn watch(
+/// `snapshot`: the job as `GET /v1/jobs/{id}` shows it, and its history.
+#[derive(Serialize)]
+struct SnapshotData<'a> {
+    #[serde(flatten)]
+    view: &'a JobView,
+    history: &'a History,
+}
+
+/// Opens a watcher of `job`: a fresh one gets the `snapshot` (with the history) first,
+/// then the events after it; one resuming after an event still in the feed gets the
+/// events after that one, without a gap; one resuming after an event the feed no longer
+/// holds (or never held) starts fresh, its snapshot's history standing for what it
+/// missed. `progress` is thinned to every `every`-th generation.
+pub fn open(
     job: &Job,
+    start: Start,
     every: u64,
     place: StreamPlace,
     shutdown: CancellationToken,
     metrics: Arc<Metrics>,
-) -> impl Stream<Item = Result<Event, Infallible>> + Send + 'static {
-    let subscription = job.subscribe();
-    let snapshot = sse(
-        subscription.snapshot_id,
-        EventKind::Snapshot,
-        &subscription.snapshot,
-    );
-    let mut ready = VecDeque::from([snapshot]);
-    let ended = subscription.done.is_some();
-    ready.extend(subscription.done.as_ref().map(to_sse));
-    let watcher = Watcher {
-        receiver: subscription.events,
+) -> Opening {
+    let feed = job.feed();
+    let resume = match start {
+        Start::After(seen) => {
+            let head = feed.head();
+            (seen <= head && seen + 1 >= feed.oldest(head)).then_some(seen)
+        }
+        Start::Fresh => None,
+    };
+    let (ready, next, feed) = match resume {
+        Some(seen) => {
+            let done_seen = job.state().is_finished() && seen >= feed.head();
+            if done_seen {
+                return Opening::NothingMore;
+            }
+            (VecDeque::new(), seen + 1, feed)
+        }
+        None => {
+            let subscription = job.subscribe();
+            let data = SnapshotData {
+                view: &subscription.snapshot,
+                history: &subscription.history,
+            };
+            let snapshot = sse(subscription.snapshot_id, EventKind::Snapshot, &data);
+            (
+                VecDeque::from([snapshot]),
+                subscription.snapshot_id + 1,
+                subscription.feed,
+            )
+        }
+    };
+    Opening::Stream(Box::new(Watcher {
+        _watching: feed.watch(),
+        feed,
         ready,
-        last_id: subscription.snapshot_id,
+        next,
         every: every.max(1),
-        ended,
+        ended: false,
         shutdown,
         metrics,
         _place: place,
-    };
+    }))
+}
+
+/// The SSE stream of one watcher, until `done`, or `shutdown` when the server stops.
+pub fn stream(
+    watcher: Box<Watcher>,
+) -> impl Stream<Item = Result<Event, Infallible>> + Send + 'static {
     futures::stream::unfold(watcher, |mut watcher| async move {
         let event = watcher.next().await?;
         Some((Ok(event), watcher))
@@ -250,46 +311,77 @@ impl Watcher {
             if self.ended {
                 return None;
             }
-            let received = tokio::select! {
+            let feed = self.feed.clone();
+            let bell = feed.bell();
+            tokio::pin!(bell);
+            // Enabled before looking, so that an event published after the look still
+            // rings for this watcher.
+            bell.as_mut().enable();
+            if self.read_available() {
+                continue;
+            }
+            tokio::select! {
                 biased;
                 () = self.shutdown.cancelled() => {
                     self.ended = true;
                     let data = ShutdownData { detail: "the server is shutting down" };
                     // An id of its own, after every event of the job sent or skipped: the
                     // job publishes nothing more to this watcher.
-                    self.last_id += 1;
-                    self.ready.push_back(sse(self.last_id, EventKind::Shutdown, &data));
-                    continue;
+                    self.ready.push_back(sse(self.next, EventKind::Shutdown, &data));
                 }
-                received = self.receiver.recv() => received,
-            };
-            match received {
-                Ok(event) => self.accept(&event),
-                Err(RecvError::Lagged(skipped)) => {
-                    // The skipped events are the `skipped` ids after the last one received;
-                    // the lagged event takes the id of the last of them.
-                    self.last_id += skipped;
-                    self.metrics.events_skipped(skipped);
-                    let data = LaggedData { skipped };
-                    self.ready
-                        .push_back(sse(self.last_id, EventKind::Lagged, &data));
-                }
-                // The job was dropped without a `done` (it cannot be, but end cleanly).
-                Err(RecvError::Closed) => self.ended = true,
+                () = bell => {}
             }
         }
     }
 
-    fn accept(&mut self, event: &Published) {
-        self.last_id = event.id;
-        if event.is_done() {
-            self.ended = true;
-        }
-        let thinned = event
-            .progress_generation()
-            .is_some_and(|generation| generation % self.every != 0);
-        if !thinned {
-            self.ready.push_back(to_sse(event));
+    /// Reads every event published since the last read, or, for a watcher that fell
+    /// further behind than the feed holds, a `lagged` count and the latest event.
+    /// False when there was nothing new.
+    fn read_available(&mut self) -> bool {
+        let mut read_any = false;
+        loop {
+            let head = self.feed.head();
+            if self.next > head || self.ended {
+                return read_any;
+            }
+            read_any = true;
+            if self.next < self.feed.oldest(head) {
+                // The skipped events are the ids from `next` to the one before the
+                // latest; the lagged event takes the id of the last of them.
+                let skipped = head - self.next;
+                self.metrics.events_skipped(skipped);
+                self.ready
+                    .push_back(sse(head - 1, EventKind::Lagged, &LaggedData { skipped }));
+                self.next = head;
+            }
+            let every = self.every;
+            let thinned = |event: &JobEvent| {
+                event
+                    .progress_generation()
+                    .is_some_and(|generation| generation % every != 0)
+            };
+            let id = self.next;
+            let Some(read) = self
+                .feed
+                .read(id, |event| (!thinned(event)).then(|| render(event)))
+            else {
+                // Overwritten while this watcher read: look at the head again.
+                continue;
+            };
+            self.next += 1;
+            if read.event.is_done() {
+                self.ended = true;
+            }
+            if let Some(data) = read.rendered
+                && !thinned(&read.event)
+            {
+                self.ready.push_back(
+                    Event::default()
+                        .id(id.to_string())
+                        .event(kind_of(&read.event).name())
+                        .data(&*data),
+                );
+            }
         }
     }
 }

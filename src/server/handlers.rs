@@ -1,12 +1,12 @@
 //! The endpoint handlers. Each parses its input into the library's validated types,
 //! hands solver work to a worker on the blocking pool, and answers; no solver math here.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use axum::Json;
 use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
-use axum::http::{HeaderValue, StatusCode, header};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::sse::{KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
@@ -23,8 +23,9 @@ use super::App;
 use super::body::{JsonBody, parse_json};
 use super::error::ApiError;
 use super::events;
+use super::history::{Answer, History};
 use super::job::Job;
-use super::job_state::{JobView, Links};
+use super::job_state::{JobState, JobSummary, JobView, Links};
 use super::metrics::{self, Gauges};
 use super::runner::{self, panic_message};
 
@@ -199,14 +200,182 @@ pub async fn get_job(
     Ok(Json(app.job(id)?.view()))
 }
 
-/// `DELETE /v1/jobs/{id}`: asks the job to stop (it does within one evaluation).
+/// How long DELETE waits for the solver to stop before it answers `cancelling`: the
+/// EP stops within one evaluation, so this is nearly always enough for `cancelled`.
+const CANCEL_WAIT: Duration = Duration::from_millis(200);
+
+/// `DELETE /v1/jobs/{id}`: stops the job (the EP does within one evaluation) and
+/// answers with what happened: `cancelled`, or `cancelling` if the solver has not
+/// stopped within [`CANCEL_WAIT`] (the next GET says `cancelled` once it has).
 pub async fn cancel_job(
     State(app): State<App>,
     id: Result<Path<String>, PathRejection>,
 ) -> Result<Response, ApiError> {
     let job = app.job(id)?;
     job.request_cancel()?;
+    let _ = tokio::time::timeout(CANCEL_WAIT, job.finished()).await;
     Ok((StatusCode::ACCEPTED, Json(job.view())).into_response())
+}
+
+/// `GET /v1/jobs/{id}/history`: the job's convergence history.
+pub async fn job_history(
+    State(app): State<App>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Json<HistoryView>, ApiError> {
+    let job = app.job(id)?;
+    let view = job.view();
+    Ok(Json(HistoryView {
+        id: view.id,
+        state: view.state,
+        history: job.history(),
+        links: view.links,
+    }))
+}
+
+/// The body of `GET /v1/jobs/{id}/history`.
+#[derive(Debug, Serialize)]
+pub struct HistoryView {
+    id: String,
+    state: JobState,
+    #[serde(flatten)]
+    history: History,
+    links: Links,
+}
+
+/// The page size of `GET /v1/jobs` when the query sets none, and the most it may ask.
+pub const LIST_DEFAULT_LIMIT: usize = 50;
+pub const LIST_MAX_LIMIT: usize = 500;
+
+/// `GET /v1/jobs`: the jobs this server knows, newest first, a page at a time.
+pub async fn list_jobs(
+    State(app): State<App>,
+    query: Result<Query<Vec<(String, String)>>, QueryRejection>,
+) -> Result<Json<JobList>, ApiError> {
+    let Query(pairs) = query.map_err(|rejection| ApiError::BadQuery(rejection.body_text()))?;
+    let query = ListQuery::parse(&pairs)?;
+    let page = app.jobs.list(&query.states, query.before, query.limit);
+    let jobs = page
+        .jobs
+        .iter()
+        .map(|job| JobSummary::of(job.view()))
+        .collect();
+    let this = query.link(query.before);
+    let next = page.next.map(|serial| query.link(Some(serial)));
+    Ok(Json(JobList {
+        jobs,
+        links: ListLinks { this, next },
+    }))
+}
+
+/// The query of `GET /v1/jobs`.
+struct ListQuery {
+    states: Vec<JobState>,
+    before: Option<u64>,
+    limit: usize,
+}
+
+impl ListQuery {
+    fn parse(pairs: &[(String, String)]) -> Result<ListQuery, ApiError> {
+        let mut query = ListQuery {
+            states: Vec::new(),
+            before: None,
+            limit: LIST_DEFAULT_LIMIT,
+        };
+        for (name, value) in pairs {
+            match name.as_str() {
+                "state" => {
+                    for name in value.split(',').filter(|name| !name.is_empty()) {
+                        let state = JobState::named(name).ok_or_else(|| {
+                            InputError::new(
+                                "state",
+                                format!(
+                                    "`{}` is not a job state; one of {}",
+                                    truncate(name),
+                                    JobState::ALL.map(JobState::name).join(", ")
+                                ),
+                            )
+                        })?;
+                        if !query.states.contains(&state) {
+                            query.states.push(state);
+                        }
+                    }
+                }
+                "cursor" => {
+                    query.before = Some(parse_cursor(value).ok_or_else(|| {
+                        InputError::new(
+                            "cursor",
+                            "not a cursor this server gave: use the `next` link of a page",
+                        )
+                    })?);
+                }
+                "limit" => {
+                    let limit: usize = value.parse().map_err(|_| {
+                        ApiError::BadQuery(format!(
+                            "limit: must be a whole number from 1 to {LIST_MAX_LIMIT}"
+                        ))
+                    })?;
+                    if !(1..=LIST_MAX_LIMIT).contains(&limit) {
+                        return Err(InputError::new(
+                            "limit",
+                            format!("must be from 1 to {LIST_MAX_LIMIT}"),
+                        )
+                        .into());
+                    }
+                    query.limit = limit;
+                }
+                // Other parameters are ignored, as on every endpoint.
+                _ => {}
+            }
+        }
+        Ok(query)
+    }
+
+    /// This query's link, from below `before`.
+    fn link(&self, before: Option<u64>) -> String {
+        let mut parts = Vec::new();
+        if !self.states.is_empty() {
+            let names: Vec<&str> = self.states.iter().map(|state| state.name()).collect();
+            parts.push(format!("state={}", names.join(",")));
+        }
+        if let Some(before) = before {
+            parts.push(format!("cursor={}", cursor(before)));
+        }
+        parts.push(format!("limit={}", self.limit));
+        format!("/v1/jobs?{}", parts.join("&"))
+    }
+}
+
+/// A cursor names the job a page continues below; clients treat it as opaque.
+fn cursor(serial: u64) -> String {
+    format!("j{serial:x}")
+}
+
+fn parse_cursor(text: &str) -> Option<u64> {
+    let digits = text.strip_prefix('j')?;
+    if digits.is_empty() || digits.len() > 16 {
+        return None;
+    }
+    u64::from_str_radix(digits, 16).ok()
+}
+
+/// A client's text echoed in a message, cut to a sane length.
+fn truncate(text: &str) -> String {
+    text.chars().take(40).collect()
+}
+
+/// The body of `GET /v1/jobs`.
+#[derive(Debug, Serialize)]
+pub struct JobList {
+    jobs: Vec<JobSummary>,
+    links: ListLinks,
+}
+
+#[derive(Debug, Serialize)]
+struct ListLinks {
+    #[serde(rename = "self")]
+    this: String,
+    /// The next page, when there is one.
+    next: Option<String>,
 }
 
 /// The answer to a load update.
@@ -237,7 +406,7 @@ pub async fn put_load(
         .on_worker(move || exact::solve(&problem, objective, friction_model))
         .await?;
     app.metrics.solve("exact", "load", started.elapsed());
-    let load_version = job.submit_load(load, &app.workers)?;
+    let load_version = job.submit_load(load, Some(Answer::of(&optimum)), &app.workers)?;
     Ok(Json(LoadAccepted {
         load_version,
         optimum,
@@ -252,10 +421,12 @@ pub struct EventsQuery {
     every: Option<u64>,
 }
 
-/// `GET /v1/jobs/{id}/events`: the job's live event stream.
+/// `GET /v1/jobs/{id}/events`: the job's live event stream; with `Last-Event-ID`, the
+/// events after that one (see [`events::open`]).
 pub async fn job_events(
     State(app): State<App>,
     id: Result<Path<String>, PathRejection>,
+    headers: HeaderMap,
     query: Result<Query<EventsQuery>, QueryRejection>,
 ) -> Result<Response, ApiError> {
     let job = app.job(id)?;
@@ -264,19 +435,40 @@ pub async fn job_events(
     if every == 0 {
         return Err(ApiError::BadQuery("every: must be at least 1".to_owned()));
     }
+    let start = match headers.get("last-event-id") {
+        None => events::Start::Fresh,
+        Some(value) => {
+            let seen = value
+                .to_str()
+                .ok()
+                .map(str::trim)
+                .and_then(|text| text.parse::<u64>().ok())
+                .ok_or_else(|| {
+                    InputError::new(
+                        "Last-Event-ID",
+                        "must be the id of an event this stream sent (a whole number)",
+                    )
+                })?;
+            events::Start::After(seen)
+        }
+    };
     app.refuse_if_draining()?;
     let place = app
         .streams
         .open(&job, &app.metrics)
         .ok_or(ApiError::TooManyStreams("too many event streams are open"))?;
-    let stream = events::watch(
+    let watcher = match events::open(
         &job,
+        start,
         every,
         place,
         app.shutdown.streams_closing().clone(),
         app.metrics.clone(),
-    );
-    Ok(Sse::new(stream)
+    ) {
+        events::Opening::Stream(watcher) => watcher,
+        events::Opening::NothingMore => return Ok(StatusCode::NO_CONTENT.into_response()),
+    };
+    Ok(Sse::new(events::stream(watcher))
         .keep_alive(KeepAlive::new().interval(app.config.keep_alive))
         .into_response())
 }

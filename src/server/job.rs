@@ -2,16 +2,22 @@
 //! the plain events it announces to its watchers.
 //!
 //! A [`Job`] is shared by its runner (see [`super::runner`]), the handlers and the
-//! watchers. Every change of its state and the event that announces it happen under one
-//! lock, so a watcher subscribing gets a snapshot and then exactly the events after it.
-//! Its channels, cancellation and wake-up stay private: callers say what they mean
-//! ([`Job::cancelled`], [`Job::load_arrived`], [`Job::try_watch`]). Events are domain
-//! data; `events` alone turns them into server-sent events.
+//! watchers. Its events go into its [`Feed`], a ring of the last events that watchers
+//! read at their own pace; its [`History`] keeps the convergence curve. The EP thread's
+//! per-generation work (a record into the history and the feed) takes neither the
+//! state lock nor anything a watcher waits on; the rarer changes (a load taken,
+//! convergence, the end) take the state lock, then the history's, then publish, and a
+//! subscriber takes the same locks in the same order, so that it gets a snapshot and
+//! then exactly the events after it. Its channels, cancellation and wake-up stay
+//! private: callers say what they mean ([`Job::cancelled`], [`Job::load_arrived`],
+//! [`Job::try_watch`]). Events are domain data; `events` alone turns them into
+//! server-sent events.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore, broadcast};
+use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore};
 use tokio_util::sync::CancellationToken;
 
 use crate::ep::GenerationRecord;
@@ -20,17 +26,26 @@ use crate::request::SolverConfig;
 use crate::solution::Solution;
 
 use super::error::ApiError;
+use super::feed::Feed;
+use super::history::{Answer, History};
 use super::job_state::{Best, JobState, JobView, Links, Outcome};
 use super::workers::{Ticket, Workers};
 
-/// What a job announces, as plain data.
-#[derive(Debug)]
+/// What a job announces, as plain data, cheap to copy: a generation's record inline,
+/// the rarer events behind an `Arc` shared by every watcher.
+#[derive(Debug, Clone)]
 pub enum JobEvent {
     /// The EP ran a generation under the load `load_version`.
     Progress {
         record: GenerationRecord,
         load_version: u64,
     },
+    Notable(Arc<Notable>),
+}
+
+/// The events that change what a job is doing.
+#[derive(Debug)]
+pub enum Notable {
     /// The EP took a new load; the generations after `generation` (the last one run
     /// under the previous load) run under it.
     Load {
@@ -52,26 +67,17 @@ pub enum JobEvent {
     },
 }
 
-/// An event as published. `id` is the job's event sequence number: every published event
-/// takes the next one, so a watcher can tell how many it skipped.
-#[derive(Debug, Clone)]
-pub struct Published {
-    pub id: u64,
-    /// Shared by every watcher's receiver.
-    pub event: Arc<JobEvent>,
-}
-
-impl Published {
+impl JobEvent {
     /// The generation of a `progress` event, for `?every=N` thinning.
     pub fn progress_generation(&self) -> Option<u64> {
-        match &*self.event {
+        match self {
             JobEvent::Progress { record, .. } => Some(record.generation),
-            _ => None,
+            JobEvent::Notable(_) => None,
         }
     }
 
     pub fn is_done(&self) -> bool {
-        matches!(&*self.event, JobEvent::Done { .. })
+        matches!(self, JobEvent::Notable(notable) if matches!(**notable, Notable::Done { .. }))
     }
 }
 
@@ -79,12 +85,12 @@ impl Published {
 pub struct Subscription {
     /// The job as of the event `snapshot_id`.
     pub snapshot: JobView,
-    /// The id of the last event the snapshot reflects.
+    /// Its convergence history as of the same event.
+    pub history: History,
+    /// The id of the last event the snapshot reflects (for a finished job, the one
+    /// before its `done`, which follows).
     pub snapshot_id: u64,
-    /// The events after the snapshot.
-    pub events: broadcast::Receiver<Published>,
-    /// The `done` event, if the job has finished.
-    pub done: Option<Published>,
+    pub feed: Arc<Feed<JobEvent>>,
 }
 
 /// A place among a job's watchers, given back when dropped.
@@ -97,6 +103,8 @@ pub struct WatchPermit {
 struct PendingLoad {
     load: Load,
     version: u64,
+    /// Its certified optimum, when the handler solved it.
+    optimum: Option<Answer>,
     /// The admission a parked job needs to run again.
     ticket: Option<Ticket>,
 }
@@ -104,15 +112,23 @@ struct PendingLoad {
 /// A job, shared by its runner, the handlers and the watchers.
 pub struct Job {
     pub id: String,
+    /// Its place in creation order (the list's order and cursor).
+    pub serial: u64,
     pub online: bool,
     /// The grasp and settings it was created with (the contacts never change).
     pub problem: Problem,
     pub config: SolverConfig,
     created_unix_ms: u64,
     cancel: CancellationToken,
+    /// Cancelled once the job has finished (its `done` is published).
+    finished: CancellationToken,
     /// Wakes a parked runner when a load arrives.
     wake: Notify,
-    events: broadcast::Sender<Published>,
+    /// A load waits in `Inner::pending`: the EP checks this before each generation
+    /// instead of taking the state lock.
+    load_waiting: AtomicBool,
+    feed: Arc<Feed<JobEvent>>,
+    history: Mutex<History>,
     /// One permit per watcher the job may have at once.
     watchers: Arc<Semaphore>,
     inner: Mutex<Inner>,
@@ -120,25 +136,29 @@ pub struct Job {
 
 struct Inner {
     state: JobState,
-    /// The id of the last event published.
-    seq: u64,
-    load_version: u64,
     /// The version the next accepted load takes.
     next_load_version: u64,
     load: LoadInput,
-    progress: Option<GenerationRecord>,
     best: Option<Best>,
     solution: Option<Solution>,
     error: Option<String>,
     pending: Option<PendingLoad>,
-    /// The `done` event, replayed to watchers of a finished job.
-    done: Option<Published>,
+}
+
+fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic while holding one of these locks cannot leave the state half-updated in a
+    // way that matters more than losing the job, so carry on with the data as it is.
+    mutex
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 impl Job {
-    /// A queued job; `buffer` events wait for a slow watcher, `max_watchers` watch at once.
+    /// A queued job; its feed keeps the last `buffer` events, `max_watchers` watch at
+    /// once.
     pub(super) fn new(
         id: String,
+        serial: u64,
         problem: Problem,
         config: SolverConfig,
         online: bool,
@@ -153,56 +173,50 @@ impl Job {
         let load = problem.load().to_input();
         Job {
             id,
+            serial,
             online,
             problem,
             config,
             created_unix_ms,
             cancel: CancellationToken::new(),
+            finished: CancellationToken::new(),
             wake: Notify::new(),
-            events: broadcast::channel(buffer.max(1)).0,
+            load_waiting: AtomicBool::new(false),
+            feed: Arc::new(Feed::new(buffer)),
+            history: Mutex::new(History::new(load.clone())),
             watchers: Arc::new(Semaphore::new(max_watchers.min(Semaphore::MAX_PERMITS))),
             inner: Mutex::new(Inner {
                 state: JobState::Queued,
-                seq: 0,
-                load_version: 0,
                 next_load_version: 1,
                 load,
-                progress: None,
                 best: None,
                 solution: None,
                 error: None,
                 pending: None,
-                done: None,
             }),
         }
     }
 
     fn lock(&self) -> MutexGuard<'_, Inner> {
-        // A panic while holding this lock cannot leave the state half-updated in a way
-        // that matters more than losing the job, so carry on with the data as it is.
-        self.inner
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner())
+        lock(&self.inner)
     }
 
-    /// Publishes an event under the state lock, taking the next id. Progress events are
-    /// not even shared out while nobody watches.
-    fn publish(&self, inner: &mut Inner, event: JobEvent) -> Option<Published> {
-        inner.seq += 1;
-        if matches!(event, JobEvent::Progress { .. }) && self.events.receiver_count() == 0 {
-            return None;
+    /// The task that wakes this job's watchers; it returns once the job has finished.
+    pub fn relay(&self) -> impl Future<Output = ()> + Send + 'static {
+        self.feed.clone().relay()
+    }
+
+    /// The state as clients see it: a job asked to stop is `cancelling` until it has.
+    fn state_of(&self, inner: &Inner) -> JobState {
+        if !inner.state.is_finished() && self.cancel.is_cancelled() {
+            JobState::Cancelling
+        } else {
+            inner.state
         }
-        let published = Published {
-            id: inner.seq,
-            event: Arc::new(event),
-        };
-        // An error only means nobody is watching right now.
-        let _ = self.events.send(published.clone());
-        Some(published)
     }
 
     pub fn state(&self) -> JobState {
-        self.lock().state
+        self.state_of(&self.lock())
     }
 
     /// Resolves once the job has been asked to stop.
@@ -212,6 +226,11 @@ impl Job {
 
     pub fn is_cancelled(&self) -> bool {
         self.cancel.is_cancelled()
+    }
+
+    /// Resolves once the job has finished.
+    pub async fn finished(&self) {
+        self.finished.cancelled().await;
     }
 
     /// Resolves when a load has been submitted since the last wait (possibly one the EP
@@ -231,25 +250,29 @@ impl Job {
         Links {
             events: format!("{this}/events"),
             load: format!("{this}/load"),
+            history: format!("{this}/history"),
             this,
         }
     }
 
     pub fn view(&self) -> JobView {
-        self.view_of(&self.lock())
+        let inner = self.lock();
+        let history = lock(&self.history);
+        self.view_of(&inner, &history)
     }
 
-    fn view_of(&self, inner: &Inner) -> JobView {
+    fn view_of(&self, inner: &Inner, history: &History) -> JobView {
+        let progress = history.latest();
         JobView {
             id: self.id.clone(),
-            state: inner.state,
+            state: self.state_of(inner),
             online: self.online,
             created_unix_ms: self.created_unix_ms,
-            generation: inner.progress.map_or(0, |record| record.generation),
-            evaluations: inner.progress.map_or(0, |record| record.evaluations),
-            load_version: inner.load_version,
+            generation: progress.map_or(0, |record| record.generation),
+            evaluations: progress.map_or(0, |record| record.evaluations),
+            load_version: history.load_version(),
             load: inner.load.clone(),
-            progress: inner.progress,
+            progress,
             best: inner.best.clone(),
             solution: inner.solution.clone(),
             error: inner.error.clone(),
@@ -257,16 +280,44 @@ impl Job {
         }
     }
 
-    /// A new watcher's snapshot, its receiver for the events after it, and the `done`
-    /// event if the job has finished.
+    /// The convergence history as it stands.
+    pub fn history(&self) -> History {
+        lock(&self.history).clone()
+    }
+
+    /// The bytes the history holds now.
+    pub fn history_bytes(&self) -> u64 {
+        lock(&self.history).bytes()
+    }
+
+    /// A new watcher's snapshot, with the history, and the feed it reads on from.
     pub fn subscribe(&self) -> Subscription {
         let inner = self.lock();
+        let history = lock(&self.history);
+        let head = self.feed.head();
+        let snapshot = self.view_of(&inner, &history);
+        let snapshot_id = if inner.state.is_finished() {
+            head.saturating_sub(1)
+        } else {
+            head
+        };
         Subscription {
-            events: self.events.subscribe(),
-            snapshot: self.view_of(&inner),
-            snapshot_id: inner.seq,
-            done: inner.done.clone(),
+            snapshot,
+            history: history.clone(),
+            snapshot_id,
+            feed: self.feed.clone(),
         }
+    }
+
+    /// The feed alone, for a watcher resuming after an event it has seen.
+    pub fn feed(&self) -> Arc<Feed<JobEvent>> {
+        self.feed.clone()
+    }
+
+    fn announce(&self, notable: Notable) -> u64 {
+        let last = matches!(notable, Notable::Done { .. });
+        self.feed
+            .publish(JobEvent::Notable(Arc::new(notable)), last)
     }
 
     pub fn set_running(&self) {
@@ -276,57 +327,62 @@ impl Job {
         }
     }
 
+    /// The EP thread, after each generation: O(1), without the state lock.
     pub fn record_progress(&self, record: &GenerationRecord) {
-        let mut inner = self.lock();
-        inner.progress = Some(*record);
-        let load_version = inner.load_version;
-        self.publish(
-            &mut inner,
+        let mut history = lock(&self.history);
+        history.observe(record);
+        let load_version = history.load_version();
+        // Published while the history is held, so that a subscriber's snapshot and
+        // history agree with the feed's head.
+        self.feed.publish(
             JobEvent::Progress {
                 record: *record,
                 load_version,
             },
+            false,
         );
     }
 
-    /// Takes a load accepted since the last generation, announcing it.
+    /// Takes a load accepted since the last generation, announcing it. Called before
+    /// every generation: one atomic load unless a load waits.
     pub fn take_pending_load(&self) -> Option<Load> {
+        if !self.load_waiting.load(Ordering::Acquire) {
+            return None;
+        }
         let mut inner = self.lock();
+        self.load_waiting.store(false, Ordering::Release);
         let pending = inner.pending.take()?;
-        inner.load_version = pending.version;
         inner.load = pending.load.to_input();
-        let generation = inner.progress.map_or(0, |record| record.generation);
         let load = inner.load.clone();
-        self.publish(
-            &mut inner,
-            JobEvent::Load {
-                load_version: pending.version,
-                generation,
-                load,
-            },
-        );
+        let mut history = lock(&self.history);
+        let generation = history.latest().map_or(0, |record| record.generation);
+        history.start_load(pending.version, generation, load.clone(), pending.optimum);
+        self.announce(Notable::Load {
+            load_version: pending.version,
+            generation,
+            load,
+        });
         Some(pending.load)
     }
 
     pub fn record_best(&self, solution: &Solution, generation: u64) {
+        let load_version = lock(&self.history).load_version();
         let mut inner = self.lock();
-        inner.best = Some(Best::of(solution, inner.load_version, generation));
+        inner.best = Some(Best::of(solution, load_version, generation));
     }
 
     pub fn record_converged(&self, solution: &Solution, generation: u64) {
         let mut inner = self.lock();
-        let load_version = inner.load_version;
+        let mut history = lock(&self.history);
+        let load_version = history.load_version();
         inner.best = Some(Best::of(solution, load_version, generation));
-        self.publish(
-            &mut inner,
-            JobEvent::Converged {
-                load_version,
-                generation,
-                solution: solution.clone(),
-            },
-        );
+        history.converged(generation, solution);
+        self.announce(Notable::Converged {
+            load_version,
+            generation,
+            solution: solution.clone(),
+        });
     }
-
     /// Parks an online job after convergence, unless a load arrived meanwhile (then the
     /// EP must evolve on and this returns false).
     pub fn park(&self) -> bool {
@@ -347,7 +403,14 @@ impl Job {
 
     /// Accepts a new load. A running job takes it at its next generation; a parked
     /// one needs a worker again, so it is admitted like new work (503 when full).
-    pub fn submit_load(&self, load: Load, workers: &Workers) -> Result<u64, ApiError> {
+    /// `optimum` is the load's certified optimum, when the caller solved it: the history
+    /// marks the load change with it.
+    pub fn submit_load(
+        &self,
+        load: Load,
+        optimum: Option<Answer>,
+        workers: &Workers,
+    ) -> Result<u64, ApiError> {
         let mut inner = self.lock();
         self.refuse_if_finished(&inner)?;
         let ticket = if inner.state == JobState::Converged {
@@ -365,8 +428,10 @@ impl Job {
         inner.pending = Some(PendingLoad {
             load,
             version,
+            optimum,
             ticket,
         });
+        self.load_waiting.store(true, Ordering::Release);
         drop(inner);
         self.wake.notify_one();
         Ok(version)
@@ -404,20 +469,23 @@ impl Job {
         };
         inner.state = state;
         inner.pending = None;
+        self.load_waiting.store(false, Ordering::Release);
+        let mut history = lock(&self.history);
         if let Some(solution) = &solution {
-            let generation = inner.progress.map_or(0, |record| record.generation);
-            inner.best = Some(Best::of(solution, inner.load_version, generation));
+            let generation = history.latest().map_or(0, |record| record.generation);
+            inner.best = Some(Best::of(solution, history.load_version(), generation));
         }
+        history.finish(solution.as_ref());
         inner.solution = solution;
         inner.error = error;
         let (solution, error) = (inner.solution.clone(), inner.error.clone());
-        inner.done = self.publish(
-            &mut inner,
-            JobEvent::Done {
-                state,
-                solution,
-                error,
-            },
-        );
+        self.announce(Notable::Done {
+            state,
+            solution,
+            error,
+        });
+        drop(history);
+        drop(inner);
+        self.finished.cancel();
     }
 }

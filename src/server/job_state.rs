@@ -17,16 +17,19 @@ pub enum JobState {
     Running,
     /// An online job parked after convergence, holding no worker, until a new load.
     Converged,
+    /// Asked to stop (DELETE, or the server shutting down); `cancelled` once it has.
+    Cancelling,
     Done,
     Cancelled,
     Failed,
 }
 
 impl JobState {
-    pub const ALL: [JobState; 6] = [
+    pub const ALL: [JobState; 7] = [
         JobState::Queued,
         JobState::Running,
         JobState::Converged,
+        JobState::Cancelling,
         JobState::Done,
         JobState::Cancelled,
         JobState::Failed,
@@ -39,11 +42,17 @@ impl JobState {
         )
     }
 
+    /// The state named `name`, as the API spells it.
+    pub fn named(name: &str) -> Option<JobState> {
+        JobState::ALL.into_iter().find(|state| state.name() == name)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             JobState::Queued => "queued",
             JobState::Running => "running",
             JobState::Converged => "converged",
+            JobState::Cancelling => "cancelling",
             JobState::Done => "done",
             JobState::Cancelled => "cancelled",
             JobState::Failed => "failed",
@@ -95,6 +104,7 @@ pub struct Links {
     pub this: String,
     pub events: String,
     pub load: String,
+    pub history: String,
 }
 
 /// A job as `GET /v1/jobs/{id}` and the `snapshot` event show it.
@@ -118,4 +128,40 @@ pub struct JobView {
     /// Why a failed job failed.
     pub error: Option<String>,
     pub links: Links,
+}
+
+/// A job as `GET /v1/jobs` lists it.
+#[derive(Debug, Clone, Serialize)]
+pub struct JobSummary {
+    pub id: String,
+    pub state: JobState,
+    pub online: bool,
+    pub created_unix_ms: u64,
+    pub generation: u64,
+    pub load_version: u64,
+    /// The best answer's norm so far (its objective's, as `best.norm`), or the last
+    /// generation's before the first refresh; none before the first generation.
+    #[serde(serialize_with = "crate::check::serialize_saturated_option")]
+    pub best_norm: Option<f64>,
+    pub links: Links,
+}
+
+impl JobSummary {
+    pub fn of(view: JobView) -> JobSummary {
+        let best_norm = view
+            .best
+            .as_ref()
+            .map(|best| best.norm)
+            .or(view.progress.map(|record| record.best_norm));
+        JobSummary {
+            id: view.id,
+            state: view.state,
+            online: view.online,
+            created_unix_ms: view.created_unix_ms,
+            generation: view.generation,
+            load_version: view.load_version,
+            best_norm,
+            links: view.links,
+        }
+    }
 }

@@ -20,7 +20,9 @@ use crate::request::SolverConfig;
 
 use super::config::Config;
 use super::error::ApiError;
-use super::job::Job;
+use super::feed::Feed;
+use super::history::History;
+use super::job::{Job, JobEvent};
 use super::job_state::JobState;
 
 /// All jobs the server knows.
@@ -53,9 +55,22 @@ struct Table {
 }
 
 /// What a retained job is counted for: its answer (forces, residuals, evidence per
-/// contact) and its record, generously.
+/// contact) and its record, generously; its event feed (kept for replay) and its
+/// history come on top.
 fn retained_bytes(contacts: usize) -> u64 {
     4096 + 512 * contacts as u64
+}
+
+/// The bytes a live job is counted for on top of its run's estimate, under `config`:
+/// its event feed (`--stream-buffer` events) and the most its history can hold.
+pub fn job_overhead_bytes(config: &Config) -> u64 {
+    Feed::<JobEvent>::bytes(config.stream_buffer) + History::MAX_BYTES
+}
+
+/// One page of [`Jobs::list`]: newest first, and the serial to continue below.
+pub struct Page {
+    pub jobs: Vec<Arc<Job>>,
+    pub next: Option<u64>,
 }
 
 impl Jobs {
@@ -94,7 +109,8 @@ impl Jobs {
         if table.live >= self.max_live {
             return Err(ApiError::Overloaded("too many jobs are alive"));
         }
-        let bytes = bytes.max(retained_bytes(problem.contacts().len()));
+        // A live job is counted for its run, its feed and the most its history can hold.
+        let bytes = bytes.max(retained_bytes(problem.contacts().len())) + self.overhead_bytes();
         while table.bytes.saturating_add(bytes) > self.memory_budget
             && let Some((id, _)) = table.finished.pop_front()
         {
@@ -111,6 +127,7 @@ impl Jobs {
         let id = format!("{:016x}", self.hasher.hash_one(serial));
         let job = Arc::new(Job::new(
             id.clone(),
+            serial,
             problem,
             config,
             online,
@@ -121,7 +138,48 @@ impl Jobs {
         table.held.insert(id, bytes);
         table.bytes += bytes;
         table.live += 1;
+        tokio::spawn(job.relay());
         Ok(job)
+    }
+
+    fn feed_bytes(&self) -> u64 {
+        Feed::<JobEvent>::bytes(self.stream_buffer)
+    }
+
+    /// What a live job is counted for besides its run: see [`job_overhead_bytes`].
+    fn overhead_bytes(&self) -> u64 {
+        Feed::<JobEvent>::bytes(self.stream_buffer) + History::MAX_BYTES
+    }
+
+    /// Known jobs in `states` (all when empty), newest first, from below the serial
+    /// `before`, at most `limit`; `next` is set when more follow.
+    pub fn list(&self, states: &[JobState], before: Option<u64>, limit: usize) -> Page {
+        let mut jobs: Vec<Arc<Job>> = self
+            .lock()
+            .jobs
+            .values()
+            .filter(|job| before.is_none_or(|before| job.serial < before))
+            .cloned()
+            .collect();
+        jobs.sort_unstable_by_key(|job| std::cmp::Reverse(job.serial));
+        let mut page = Vec::with_capacity(limit.min(jobs.len()));
+        let mut more = false;
+        for job in jobs {
+            if !states.is_empty() && !states.contains(&job.state()) {
+                continue;
+            }
+            if page.len() == limit {
+                more = true;
+                break;
+            }
+            page.push(job);
+        }
+        let next = if more {
+            page.last().map(|job| job.serial)
+        } else {
+            None
+        };
+        Page { jobs: page, next }
     }
 
     fn forget(table: &mut Table, id: &str) {
@@ -146,7 +204,9 @@ impl Jobs {
         let table = &mut *guard;
         table.live = table.live.saturating_sub(1);
         if let Some(job) = table.jobs.get(id) {
-            let retained = retained_bytes(job.problem.contacts().len());
+            let retained = retained_bytes(job.problem.contacts().len())
+                + self.feed_bytes()
+                + job.history_bytes();
             if let Some(held) = table.held.get_mut(id) {
                 table.bytes = table.bytes.saturating_sub(*held) + retained;
                 *held = retained;

@@ -9,6 +9,8 @@
 //! may cost), `write_timeout` (cutting off a client that stopped reading), `body` (JSON
 //! bodies), [`error`] (the problem+json mapping), `workers` (admission control), `job`
 //! (one job's state, commands and plain events), `job_state` (its state and view),
+//! `feed` (a job's ring of recent events, read by its watchers), `history` (its
+//! convergence history),
 //! `jobs` (the registry and the runner tasks), `runner` (a job's life), `events` (the
 //! events as SSE, and the stream limits), `metrics` (one Prometheus registry per
 //! server) and `shutdown`.
@@ -22,7 +24,9 @@ pub mod config;
 mod connections;
 pub mod error;
 mod events;
+mod feed;
 mod handlers;
+mod history;
 mod job;
 mod job_state;
 mod jobs;
@@ -45,6 +49,7 @@ use tracing::{info, warn};
 
 pub use config::{Config, Limits, LogFormat};
 pub use handlers::OPENAPI_YAML;
+pub use jobs::job_overhead_bytes;
 pub use routes::endpoints;
 
 use events::Streams;

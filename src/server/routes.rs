@@ -24,6 +24,7 @@ fn table() -> Vec<(&'static str, Method, MethodRouter<App>)> {
     vec![
         ("/v1/solve", Method::POST, post(handlers::solve)),
         ("/v1/jobs", Method::POST, post(handlers::create_job)),
+        ("/v1/jobs", Method::GET, get(handlers::list_jobs)),
         ("/v1/jobs/{id}", Method::GET, get(handlers::get_job)),
         (
             "/v1/jobs/{id}",
@@ -34,6 +35,11 @@ fn table() -> Vec<(&'static str, Method, MethodRouter<App>)> {
             "/v1/jobs/{id}/events",
             Method::GET,
             get(handlers::job_events),
+        ),
+        (
+            "/v1/jobs/{id}/history",
+            Method::GET,
+            get(handlers::job_history),
         ),
         ("/v1/jobs/{id}/load", Method::PUT, put(handlers::put_load)),
         ("/v1/openapi.yaml", Method::GET, get(handlers::openapi)),
