@@ -210,9 +210,10 @@ paths:
         an `id`, the job's event sequence number; they increase (a finished job's
         snapshot takes the id before its `done`). A watcher too slow to keep up (the
         server keeps each job's last `--stream-buffer` events) skips to the latest event
-        and gets `lagged` with how many it skipped; events are delivered in bursts, at
-        most about every millisecond (less often the more watchers a job has, up to
-        every 100 ms), so that watchers never slow the solver.
+        and gets `lagged` with how many it skipped; events are delivered in bursts: a job's watchers are
+        woken every millisecond per watcher (one watcher every millisecond, 64 every
+        64 ms, at most every second), so that together they cost the solver a bounded
+        share of the CPU however many they are.
 
         A client reconnecting with `Last-Event-ID` (as `EventSource` does) gets, without
         a snapshot, every event after that one while the server still holds them, then

@@ -185,7 +185,7 @@ async fn last_event_id_resumes_without_gaps_while_the_buffer_holds_the_events() 
     let replayed = server_support::EventStream::from_response(response)
         .collect_all()
         .await;
-    assert_eq!(replayed, [done.clone()]);
+    assert_eq!(replayed, std::slice::from_ref(done));
     server.stop().await;
 }
 
@@ -295,7 +295,7 @@ async fn the_job_list_pages_newest_first_and_filters_by_state() {
     // Filters: one state, several (a comma list, or the parameter repeated).
     assert_eq!(
         ids_of(&list(&server, "?state=converged").await),
-        [online.clone()]
+        std::slice::from_ref(&online)
     );
     assert_eq!(
         ids_of(&list(&server, "?state=done").await),
@@ -393,7 +393,7 @@ async fn delete_answers_what_happened_and_the_next_get_agrees() {
     }
     assert!(states.contains("cancelling"), "{states:?}");
     let listed = list(&server, "?state=cancelled").await;
-    assert_eq!(ids_of(&listed), [id.clone()]);
+    assert_eq!(ids_of(&listed), std::slice::from_ref(&id));
     assert_eq!(server.delete(&format!("/v1/jobs/{id}")).await.status(), 409);
     server.stop().await;
 }

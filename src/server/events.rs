@@ -220,6 +220,9 @@ pub struct Watcher {
     ready: VecDeque<Event>,
     /// The id of the next event to read from the feed.
     next: u64,
+    /// A resumed watcher's first read takes all the feed holds (its replay); later
+    /// reads at most the feed's batch limit.
+    replaying: bool,
     every: u64,
     ended: bool,
     shutdown: CancellationToken,
@@ -256,6 +259,7 @@ pub fn open(
         }
         Start::Fresh => None,
     };
+    let replaying = resume.is_some();
     let (ready, next, feed) = match resume {
         Some(seen) => {
             let done_seen = job.state().is_finished() && seen >= feed.head();
@@ -283,6 +287,7 @@ pub fn open(
         feed,
         ready,
         next,
+        replaying,
         every: every.max(1),
         ended: false,
         shutdown,
@@ -335,17 +340,26 @@ impl Watcher {
     }
 
     /// Reads every event published since the last read, or, for a watcher that fell
-    /// further behind than the feed holds, a `lagged` count and the latest event.
+    /// further behind than the feed holds (or than its batch limit), a `lagged` count
+    /// and the latest event.
     /// False when there was nothing new.
     fn read_available(&mut self) -> bool {
         let mut read_any = false;
+        let limit = if self.replaying {
+            u64::MAX
+        } else {
+            self.feed.batch_limit()
+        };
+        self.replaying = false;
+        let first = self.next;
         loop {
             let head = self.feed.head();
             if self.next > head || self.ended {
                 return read_any;
             }
             read_any = true;
-            if self.next < self.feed.oldest(head) {
+            let behind = head + 1 - first;
+            if self.next < self.feed.oldest(head) || (self.next == first && behind > limit) {
                 // The skipped events are the ids from `next` to the one before the
                 // latest; the lagged event takes the id of the last of them.
                 let skipped = head - self.next;

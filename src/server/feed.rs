@@ -17,14 +17,15 @@ use std::time::Duration;
 use tokio::sync::Notify;
 use tokio::sync::futures::Notified;
 
-/// The relay's pause after ringing the bell: a floor that bounds its own wake-ups, plus
-/// a share per watcher, so that many watchers are woken less often (each wake-up then
-/// carries more events, or a `lagged` jump). With 1,000 watchers the bell rings about
-/// every 100 ms.
+/// The relay's pause after ringing the bell: a millisecond per watcher (at least one,
+/// at most a second), so that a job's watchers together are woken about 1,000 times a
+/// second at most, however many they are: their cost to the server's CPU is bounded
+/// (each wake-up then carries more events, or a `lagged` jump). One watcher is woken
+/// every millisecond; 1,000 every second (BENCHMARKS.md, "Watchers").
 fn fan_out_pause(watchers: usize) -> Duration {
     const FLOOR: Duration = Duration::from_millis(1);
-    const PER_WATCHER: Duration = Duration::from_micros(100);
-    const CEILING: Duration = Duration::from_millis(100);
+    const PER_WATCHER: Duration = Duration::from_millis(1);
+    const CEILING: Duration = Duration::from_secs(1);
     PER_WATCHER
         .saturating_mul(u32::try_from(watchers).unwrap_or(u32::MAX))
         .clamp(FLOOR, CEILING)
@@ -117,7 +118,7 @@ impl<E: Clone> Feed<E> {
         let id = *written + 1;
         let overwritten = {
             let mut slot = self.slot(id);
-            let event = std::mem::replace(&mut slot.event, Some(event));
+            let event = slot.event.replace(event);
             let rendered = slot.rendered.take();
             slot.id = id;
             (event, rendered)
@@ -142,6 +143,16 @@ impl<E: Clone> Feed<E> {
     /// The oldest id still held, given the head.
     pub fn oldest(&self, head: u64) -> u64 {
         head.saturating_sub(self.slots.len() as u64 - 1).max(1)
+    }
+
+    /// The most events a live watcher takes in one wake-up before it counts as lagged
+    /// (and skips to the latest): the whole ring for one watcher, a share of it for
+    /// many (at least 16), so that the events all watchers send per second stay
+    /// bounded as their number grows, as their wake-ups do.
+    pub fn batch_limit(&self) -> u64 {
+        let capacity = self.slots.len();
+        let share = capacity / self.watchers.load(Ordering::Relaxed).max(1);
+        share.max(16).min(capacity) as u64
     }
 
     /// The event `id`, rendered by `render` unless already rendered (`render` returns
@@ -175,17 +186,20 @@ impl<E: Clone> Feed<E> {
         self.bell.notified()
     }
 
-    /// The relay: rings the bell after each publication, at most once per
-    /// [`fan_out_pause`], until the feed closes.
+    /// The relay: rings the bell [`fan_out_pause`] after a publication (at once for the
+    /// last), until the feed closes.
     pub async fn relay(self: Arc<Self>) {
         loop {
             self.kick.notified().await;
+            // The pause comes first: the events of the next `pause` ring together.
+            if !self.closed.load(Ordering::SeqCst) {
+                let pause = fan_out_pause(self.watchers.load(Ordering::Relaxed));
+                tokio::time::sleep(pause).await;
+            }
             self.bell.notify_waiters();
             if self.closed.load(Ordering::SeqCst) {
                 return;
             }
-            let pause = fan_out_pause(self.watchers.load(Ordering::Relaxed));
-            tokio::time::sleep(pause).await;
         }
     }
 }
@@ -225,7 +239,7 @@ mod tests {
     #[test]
     fn the_pause_grows_with_the_watchers_within_bounds() {
         assert_eq!(fan_out_pause(0), Duration::from_millis(1));
-        assert_eq!(fan_out_pause(100), Duration::from_millis(10));
-        assert_eq!(fan_out_pause(1_000_000), Duration::from_millis(100));
+        assert_eq!(fan_out_pause(64), Duration::from_millis(64));
+        assert_eq!(fan_out_pause(1_000_000), Duration::from_secs(1));
     }
 }
