@@ -209,8 +209,9 @@ paths:
         and `done` with the final Solution, after which the stream ends. Every event has
         an `id`, the job's event sequence number; they increase (a finished job's
         snapshot takes the id before its `done`). A watcher too slow to keep up (the
-        server keeps each job's last `--stream-buffer` events) skips to the latest event
-        and gets `lagged` with how many it skipped; events are delivered in bursts: a job's watchers are
+        server keeps each job's last `--stream-buffer` events; with many watchers, each
+        takes at most its share of them, but at least 16, per wake-up) skips to the
+        latest event and gets `lagged` with how many it skipped; events are delivered in bursts: a job's watchers are
         woken every millisecond per watcher (one watcher every millisecond, 64 every
         64 ms, at most every second), so that together they cost the solver a bounded
         share of the CPU however many they are.
