@@ -323,6 +323,8 @@ async fn the_job_list_pages_newest_first_and_filters_by_state() {
         ("?limit=0", 422, "limit"),
         ("?limit=501", 422, "limit"),
         ("?state=sleeping", 422, "state"),
+        ("?state=", 422, "state"),
+        ("?state=done,", 422, "state"),
         ("?cursor=abc", 422, "cursor"),
     ] {
         let response = server.get(&format!("/v1/jobs{query}")).await;

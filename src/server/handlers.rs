@@ -284,7 +284,8 @@ impl ListQuery {
         for (name, value) in pairs {
             match name.as_str() {
                 "state" => {
-                    for name in value.split(',').filter(|name| !name.is_empty()) {
+                    // An empty value (or piece) is no state: refused, not ignored.
+                    for name in value.split(',') {
                         let state = JobState::named(name).ok_or_else(|| {
                             InputError::new(
                                 "state",
