@@ -1065,3 +1065,79 @@ async fn every_event_id_increases_through_the_shutdown_event() {
     );
     server.stop().await;
 }
+
+/// Issue 11: a load the grasp cannot hold gets its proof in the PUT's answer, the job
+/// parks under it at once (no generation spent: the PUT's exact answer is the EP's
+/// reference), and the next load re-converges.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_infeasible_put_leaves_the_online_job_alive_for_the_next_load() {
+    let server = TestServer::start().await;
+    // Two fingers pinching along x: any force is held by squeezing, no moment about x.
+    let problem = json!({
+        "contacts": [
+            {"position": [-1, 0, 0], "normal": [1, 0, 0], "friction": 0.5},
+            {"position": [1, 0, 0], "normal": [-1, 0, 0], "friction": 0.5}],
+        "load": {"force": [0, 0, -1]}});
+    let id = server
+        .create_job(&json!({"problem": problem, "solver": {"seed": 5}, "online": true}))
+        .await;
+    let parked = server.wait_for_state(&id, &["converged", "done"]).await;
+    assert_eq!(parked["state"], "converged", "{parked}");
+
+    let response = server
+        .put_load(&id, &json!({"force": [0, 0, 0], "torque": [1, 0, 0]}))
+        .await;
+    assert_eq!(response.status(), 200);
+    let accepted: Value = response.json().await.unwrap();
+    assert_eq!(accepted["load_version"], 1, "{accepted}");
+    assert_eq!(accepted["optimum"]["status"], "infeasible", "{accepted}");
+    assert!(accepted["optimum"]["closest"].is_object(), "{accepted}");
+    let generation_before = parked["generation"].as_u64().unwrap();
+    let deadline = tokio::time::Instant::now() + PATIENCE;
+    let after_infeasible = loop {
+        let view = server.get_json(&format!("/v1/jobs/{id}")).await;
+        if view["state"] == "converged" && view["load_version"] == 1 {
+            break view;
+        }
+        assert!(
+            view["state"] == "queued" || view["state"] == "running" || view["state"] == "converged",
+            "the job stays alive: {view}"
+        );
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "the job parks: {view}"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    assert_eq!(
+        after_infeasible["generation"].as_u64().unwrap(),
+        generation_before,
+        "no generation spent on a proved-infeasible load: {after_infeasible}"
+    );
+
+    let response = server.put_load(&id, &json!({"force": [0, 0, -2]})).await;
+    assert_eq!(response.status(), 200);
+    let accepted: Value = response.json().await.unwrap();
+    assert_eq!(accepted["load_version"], 2, "{accepted}");
+    assert_eq!(accepted["optimum"]["status"], "optimal", "{accepted}");
+    let optimum = accepted["optimum"]["norm"].as_f64().unwrap();
+    let deadline = tokio::time::Instant::now() + PATIENCE;
+    let reconverged = loop {
+        let view = server.get_json(&format!("/v1/jobs/{id}")).await;
+        if view["state"] == "converged" && view["load_version"] == 2 {
+            break view;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "the job re-converges: {view}"
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    assert_eq!(reconverged["best"]["feasible"], true, "{reconverged}");
+    let norm = reconverged["best"]["norm"].as_f64().unwrap();
+    assert!(
+        (norm - optimum).abs() <= 1e-4 * optimum,
+        "{norm} against the certified {optimum}"
+    );
+    server.stop().await;
+}

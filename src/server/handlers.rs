@@ -410,7 +410,8 @@ pub async fn put_load(
     let job = app.job(id)?;
     let input: LoadInput = parse_json(&body)?;
     let load = Load::from_input(&input, "")?;
-    job.refuse_if_finished_now()?;
+    // One admission, before the work: a parked job's place to run again.
+    let reservation = job.reserve_load(&app.workers)?;
     let problem = job.problem.with_load(load);
     let (objective, friction_model) = (job.config.objective, job.config.friction_model);
     let started = Instant::now();
@@ -418,7 +419,16 @@ pub async fn put_load(
         .on_worker(move || exact::solve(&problem, objective, friction_model))
         .await?;
     app.metrics.solve("exact", "load", started.elapsed());
-    let load_version = job.submit_load(load, Some(Answer::of(&optimum)), &app.workers)?;
+    // The EP works with the cone: under it, this answer is the EP's reference too, and
+    // is not solved again (an infeasible one parks the job at once).
+    let reference = (friction_model == crate::method::FrictionModel::Cone).then(|| optimum.clone());
+    let load_version = job.submit_load(
+        load,
+        Some(Answer::of(&optimum)),
+        reference,
+        reservation,
+        &app.workers,
+    )?;
     Ok(Json(LoadAccepted {
         load_version,
         optimum,

@@ -105,7 +105,17 @@ struct PendingLoad {
     version: u64,
     /// Its certified optimum, when the handler solved it.
     optimum: Option<Answer>,
+    /// That exact answer itself when it is the EP's reference too (the job's friction
+    /// model is the cone, as the EP's): the EP takes it instead of solving it again.
+    reference: Option<Solution>,
     /// The admission a parked job needs to run again.
+    ticket: Option<Ticket>,
+}
+
+/// The admission of a load not yet submitted ([`Job::reserve_load`]): dropped, it frees
+/// its place.
+#[derive(Debug)]
+pub struct LoadReservation {
     ticket: Option<Ticket>,
 }
 
@@ -367,7 +377,7 @@ impl Job {
 
     /// Takes a load accepted since the last generation, announcing it. Called before
     /// every generation: one atomic load unless a load waits.
-    pub fn take_pending_load(&self) -> Option<Load> {
+    pub fn take_pending_load(&self) -> Option<(Load, Option<Solution>)> {
         if !self.load_waiting.load(Ordering::Acquire) {
             return None;
         }
@@ -384,7 +394,7 @@ impl Job {
             generation,
             load,
         });
-        Some(pending.load)
+        Some((pending.load, pending.reference))
     }
 
     pub fn record_best(&self, solution: &Solution, generation: u64) {
@@ -423,22 +433,45 @@ impl Job {
         Some(pending.ticket.take())
     }
 
-    /// Accepts a new load. A running job takes it at its next generation; a parked
-    /// one needs a worker again, so it is admitted like new work (503 when full).
-    /// `optimum` is the load's certified optimum, when the caller solved it: the history
-    /// marks the load change with it.
+    /// The admission a new load needs, taken before any work is done for it (the
+    /// PUT's exact solve): a parked job needs a worker again, so it is admitted like new
+    /// work (503 when full); a running one takes the load at its next generation.
+    pub fn reserve_load(&self, workers: &Workers) -> Result<LoadReservation, ApiError> {
+        let inner = self.lock();
+        self.refuse_if_finished(&inner)?;
+        let ticket = if inner.state == JobState::Converged {
+            Some(workers.try_admit().ok_or(ApiError::Overloaded(
+                "every worker is busy and the queue is full",
+            ))?)
+        } else {
+            None
+        };
+        Ok(LoadReservation { ticket })
+    }
+
+    /// Accepts a new load with the admission [`Job::reserve_load`] took. A running job
+    /// takes it at its next generation; a parked one runs again. `optimum` is the load's
+    /// certified optimum, when the caller solved it: the history marks the load change
+    /// with it; `reference`, the same answer as the EP's reference, spares the EP the
+    /// solve.
     pub fn submit_load(
         &self,
         load: Load,
         optimum: Option<Answer>,
+        reference: Option<Solution>,
+        reservation: LoadReservation,
         workers: &Workers,
     ) -> Result<u64, ApiError> {
         let mut inner = self.lock();
         self.refuse_if_finished(&inner)?;
         let ticket = if inner.state == JobState::Converged {
-            let ticket = workers.try_admit().ok_or(ApiError::Overloaded(
-                "every worker is busy and the queue is full",
-            ))?;
+            // Parked since the reservation was taken (rare): admit now.
+            let ticket = match reservation.ticket {
+                Some(ticket) => ticket,
+                None => workers.try_admit().ok_or(ApiError::Overloaded(
+                    "every worker is busy and the queue is full",
+                ))?,
+            };
             inner.state = JobState::Queued;
             Some(ticket)
         } else {
@@ -451,6 +484,7 @@ impl Job {
             load,
             version,
             optimum,
+            reference,
             ticket,
         });
         self.load_waiting.store(true, Ordering::Release);
@@ -465,10 +499,6 @@ impl Job {
         self.refuse_if_finished(&inner)?;
         self.cancel.cancel();
         Ok(())
-    }
-
-    pub fn refuse_if_finished_now(&self) -> Result<(), ApiError> {
-        self.refuse_if_finished(&self.lock())
     }
 
     fn refuse_if_finished(&self, inner: &Inner) -> Result<(), ApiError> {

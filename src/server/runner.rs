@@ -154,7 +154,9 @@ fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
         if status == Status::Cancelled {
             return Ok(Segment::Cancelled(solution));
         }
-        if status != Status::Converged {
+        // A load the grasp cannot hold (proved before the first generation under it)
+        // ends its segment like convergence: an online job parks and takes the next.
+        if status != Status::Converged && status != Status::Infeasible {
             return Ok(Segment::Finished(solution));
         }
         job.record_converged(&solution, run.generation());
@@ -191,7 +193,8 @@ impl Observer for JobObserver<'_> {
             return Next::Stop;
         }
         match self.job.take_pending_load() {
-            Some(load) => Next::Load(load),
+            Some((load, Some(reference))) => Next::LoadSolved(load, Box::new(reference)),
+            Some((load, None)) => Next::Load(load),
             None => Next::Continue,
         }
     }
