@@ -22,6 +22,21 @@ pub enum LogFormat {
     Json,
 }
 
+/// How the workers share out between short work and long work (see
+/// `server::workers`, "Fairness").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Fairness {
+    /// Short work is served first, and long work gives its worker back between
+    /// generations while short work waits.
+    #[default]
+    Yield,
+    /// `workers` more slots are kept for short work alone; long work never yields.
+    Reserve,
+    /// First come, first served; long work keeps its worker to the end (the behaviour
+    /// before fair workers, kept for benchmarks).
+    Off,
+}
+
 /// Everything the server runs with.
 #[derive(Debug, Clone)]
 pub struct Config {
@@ -30,6 +45,8 @@ pub struct Config {
     pub workers: usize,
     /// Work admitted beyond `workers`, waiting for one; past it the server answers 503.
     pub queue: usize,
+    /// How short work gets ahead of long jobs (`--fairness`, hidden: for benchmarks).
+    pub fairness: Fairness,
     pub limits: Limits,
     /// How long a finished job stays readable.
     pub retention: Duration,
@@ -137,6 +154,7 @@ impl Default for Config {
             addr: DEFAULT_ADDR.parse().expect("the default address parses"),
             workers: default_workers(),
             queue: DEFAULT_QUEUE,
+            fairness: Fairness::default(),
             limits: Limits::default(),
             retention: Duration::from_secs(DEFAULT_RETENTION_SECS),
             jobs_retained: DEFAULT_JOBS_RETAINED,

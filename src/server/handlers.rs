@@ -12,12 +12,11 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use tokio_util::sync::CancellationToken;
 
-use crate::ep::{Next, Observer, Run};
 use crate::error::{InputError, SolveError};
+use crate::exact;
 use crate::model::{Load, LoadInput, Problem, ProblemInput};
 use crate::request::{Method, Request, RequestInput, SolverConfig, SolverInput};
 use crate::solution::Solution;
-use crate::{exact, solve_observed};
 
 use super::App;
 use super::body::{JsonBody, parse_json};
@@ -27,6 +26,8 @@ use super::job::Job;
 use super::job_state::{JobView, Links};
 use super::metrics::{self, Gauges};
 use super::runner::{self, panic_message};
+use super::slices;
+use super::workers::{Lane, Ticket, lane_of_ep};
 
 /// The contract, served as written.
 pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
@@ -39,16 +40,15 @@ impl App {
         Ok(())
     }
 
-    /// Runs solver work on a worker of the blocking pool: refused at once (503) when every
-    /// worker is busy and the queue is full, queued otherwise.
+    /// Runs short solver work (an exact solve) on a worker of the blocking pool: refused
+    /// at once (503) when every worker is busy and the queue is full, queued otherwise,
+    /// ahead of long work.
     async fn on_worker<T: Send + 'static>(
         &self,
         work: impl FnOnce() -> Result<T, SolveError> + Send + 'static,
     ) -> Result<T, ApiError> {
-        let ticket = self.workers.try_admit().ok_or(ApiError::Overloaded(
-            "every worker is busy and the queue is full",
-        ))?;
-        let solved = async {
+        let ticket = self.admit_in(Lane::Short)?;
+        self.until_abandoned(async {
             let running = ticket.start().await;
             tokio::task::spawn_blocking(move || {
                 // The worker is held until the solver code really stops, even if the
@@ -58,9 +58,34 @@ impl App {
                 work()
             })
             .await
-        };
-        // At the end of the shutdown grace the work is abandoned (its thread cannot be
-        // aborted) and the client told so, rather than left to a closed connection.
+        })
+        .await
+    }
+
+    /// Solves an EP request on the workers in `lane`, in slices that give the worker
+    /// back to short work (see `slices`); admitted like [`App::on_worker`].
+    async fn ep_on_workers(&self, lane: Lane, request: Request) -> Result<Solution, ApiError> {
+        let ticket = self.admit_in(lane)?;
+        // Stops the EP whose client has gone (this future dropped) within one evaluation.
+        let stop = CancellationToken::new();
+        let _stop_when_dropped = stop.clone().drop_guard();
+        self.until_abandoned(slices::solve_ep(ticket, request, stop))
+            .await
+    }
+
+    fn admit_in(&self, lane: Lane) -> Result<Ticket, ApiError> {
+        self.workers.try_admit_in(lane).ok_or(ApiError::Overloaded(
+            "every worker is busy and the queue is full",
+        ))
+    }
+
+    /// The outcome of solver work, or 503 `shutting-down` at the end of the shutdown
+    /// grace: the work is abandoned then (its thread cannot be aborted) and the client
+    /// told so, rather than left to a closed connection.
+    async fn until_abandoned<T>(
+        &self,
+        solved: impl Future<Output = Result<Result<T, SolveError>, tokio::task::JoinError>>,
+    ) -> Result<T, ApiError> {
         let result = tokio::select! {
             result = solved => result,
             () = self.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
@@ -91,14 +116,15 @@ pub async fn solve(
     let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
     let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
     let mut config = SolverConfig::from_input(&solver, "solver")?;
-    limits.admit(&problem, &mut config)?;
+    let cost = limits.admit(&problem, &mut config)?;
     let request = Request::new(problem, config);
     let method = request.solver.method.kind();
-    // Stops an EP whose client has gone (this future dropped) within one evaluation.
-    let stop = CancellationToken::new();
-    let _stop_when_dropped = stop.clone().drop_guard();
     let started = Instant::now();
-    let solution = app.on_worker(move || solve_until(&request, &stop)).await?;
+    let solution = match cost {
+        // An EP solve: short or long by its estimated generation cost.
+        Some(cost) => app.ep_on_workers(lane_of_ep(&cost), request).await?,
+        None => app.on_worker(move || crate::solve(&request)).await?,
+    };
     app.metrics
         .solve(method_label(method), "solve", started.elapsed());
     Ok(Json(solution))
@@ -109,27 +135,6 @@ fn method_label(method: Method) -> &'static str {
     match method {
         Method::Exact => "exact",
         Method::Ep => "ep",
-    }
-}
-
-fn solve_until(request: &Request, stop: &CancellationToken) -> Result<Solution, SolveError> {
-    solve_observed(request, &mut UntilCancelled(stop))
-}
-
-/// Stops an EP run before its next generation once `stop` is cancelled.
-struct UntilCancelled<'a>(&'a CancellationToken);
-
-impl Observer for UntilCancelled<'_> {
-    fn cancelled(&self) -> bool {
-        self.0.is_cancelled()
-    }
-
-    fn before_step(&mut self, _run: &Run) -> Next {
-        if self.0.is_cancelled() {
-            Next::Stop
-        } else {
-            Next::Continue
-        }
     }
 }
 
@@ -310,6 +315,7 @@ pub async fn metrics(State(app): State<App>) -> Response {
         workers_busy: app.workers.busy(),
         queue: app.workers.queue_capacity(),
         queued: app.workers.queued(),
+        queued_short: app.workers.short_queued(),
         draining: app.shutdown.is_draining(),
     };
     (

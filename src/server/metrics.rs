@@ -68,6 +68,8 @@ pub struct Metrics {
     workers_busy: Gauge,
     queue_capacity: Gauge,
     queued: Gauge,
+    queued_short: Gauge,
+    worker_yields: Counter,
     open_connections: Gauge,
     open_streams: Gauge,
     events_sent: Counter,
@@ -84,6 +86,8 @@ pub struct Gauges {
     pub workers_busy: usize,
     pub queue: usize,
     pub queued: usize,
+    /// Of `queued`, the short work (exact solves, small EP solves).
+    pub queued_short: usize,
     pub draining: bool,
 }
 
@@ -123,6 +127,8 @@ impl Metrics {
             workers_busy: Gauge::default(),
             queue_capacity: Gauge::default(),
             queued: Gauge::default(),
+            queued_short: Gauge::default(),
+            worker_yields: Counter::default(),
             open_connections: Gauge::default(),
             open_streams: Gauge::default(),
             events_sent: Counter::default(),
@@ -170,6 +176,16 @@ impl Metrics {
             "grasp_force_queued",
             "Work waiting for a worker",
             metrics.queued.clone(),
+        );
+        registry.register(
+            "grasp_force_queued_short",
+            "Short work (exact solves, small EP solves) waiting for a worker",
+            metrics.queued_short.clone(),
+        );
+        registry.register(
+            "grasp_force_worker_yields",
+            "Times long work gave its worker back to waiting short work",
+            metrics.worker_yields.clone(),
         );
         registry.register(
             "grasp_force_open_connections",
@@ -241,6 +257,11 @@ impl Metrics {
         GaugeGuard::open(&self.open_streams)
     }
 
+    /// The counter of worker yields, which the worker pool increments.
+    pub fn worker_yields(&self) -> Counter {
+        self.worker_yields.clone()
+    }
+
     pub fn job_created(&self) {
         self.jobs_created.inc();
     }
@@ -264,6 +285,7 @@ impl Metrics {
         self.workers_busy.set(gauge_value(now.workers_busy));
         self.queue_capacity.set(gauge_value(now.queue));
         self.queued.set(gauge_value(now.queued));
+        self.queued_short.set(gauge_value(now.queued_short));
         self.draining.set(i64::from(now.draining));
         let mut text = String::new();
         // Writing into a String cannot fail.
@@ -287,6 +309,7 @@ mod tests {
             workers_busy: 1,
             queue: 8,
             queued: 0,
+            queued_short: 0,
             draining: false,
         }
     }
@@ -313,6 +336,9 @@ mod tests {
             "# TYPE grasp_force_jobs_created_total counter",
             "grasp_force_jobs_created_total 0",
             "grasp_force_workers 2",
+            "grasp_force_queued_short 0",
+            "# TYPE grasp_force_worker_yields_total counter",
+            "grasp_force_worker_yields_total 0",
             "grasp_force_open_streams 1",
             "grasp_force_rejected_total{reason=\"overloaded\"} 1",
             "# HELP grasp_force_draining 1 while the server shuts down.",

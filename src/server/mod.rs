@@ -7,7 +7,9 @@
 //! concept lives in its own file: [`config`] (limits and knobs), [`routes`] (the route
 //! table and layers), `handlers`, `connections` (the accept loop and what a connection
 //! may cost), `write_timeout` (cutting off a client that stopped reading), `body` (JSON
-//! bodies), [`error`] (the problem+json mapping), `workers` (admission control), `job`
+//! bodies), [`error`] (the problem+json mapping), `workers` (admission control and
+//! fairness between short and long work), `slices` (EP work that gives its worker back
+//! between generations), `job`
 //! (one job's state, commands and plain events), `job_state` (its state and view),
 //! `jobs` (the registry and the runner tasks), `runner` (a job's life), `events` (the
 //! events as SSE, and the stream limits), `metrics` (one Prometheus registry per
@@ -30,6 +32,7 @@ mod metrics;
 pub mod routes;
 mod runner;
 mod shutdown;
+mod slices;
 mod workers;
 mod write_timeout;
 
@@ -43,7 +46,7 @@ use std::time::Duration;
 use tokio::net::TcpListener;
 use tracing::{info, warn};
 
-pub use config::{Config, Limits, LogFormat};
+pub use config::{Config, Fairness, Limits, LogFormat};
 pub use handlers::OPENAPI_YAML;
 pub use routes::endpoints;
 
@@ -65,6 +68,10 @@ pub struct ServeArgs {
     /// Work that may wait for a worker; beyond it requests get 503 at once.
     #[arg(long, env = "GRASP_FORCE_QUEUE", default_value_t = config::DEFAULT_QUEUE)]
     pub queue: usize,
+    /// Benchmark hook, not for production: how short work gets ahead of long jobs
+    /// (`yield`, the default; `reserve`; `off`, first come first served).
+    #[arg(long, env = "GRASP_FORCE_FAIRNESS", value_enum, default_value_t = Fairness::Yield, hide = true)]
+    pub fairness: Fairness,
     /// Largest request body, in bytes (413 beyond).
     #[arg(long, env = "GRASP_FORCE_MAX_BODY_BYTES", default_value_t = config::DEFAULT_MAX_BODY_BYTES)]
     pub max_body_bytes: usize,
@@ -184,6 +191,7 @@ impl ServeArgs {
             addr: self.addr,
             workers: self.workers.unwrap_or_else(config::default_workers).max(1),
             queue: self.queue,
+            fairness: self.fairness,
             limits: Limits {
                 max_body_bytes: self.max_body_bytes,
                 max_contacts: self.max_contacts,
@@ -236,11 +244,14 @@ impl std::ops::Deref for App {
 
 impl App {
     fn new(config: Config) -> App {
+        let metrics = Arc::new(Metrics::new());
         App(Arc::new(Shared {
-            workers: Workers::new(config.workers, config.queue).with_stall(config.debug_stall),
+            workers: Workers::with_fairness(config.workers, config.queue, config.fairness)
+                .with_stall(config.debug_stall)
+                .counting_yields(metrics.worker_yields()),
             jobs: Arc::new(Jobs::new(&config)),
             streams: Streams::new(config.max_streams),
-            metrics: Arc::new(Metrics::new()),
+            metrics,
             shutdown: Shutdown::default(),
             config,
         }))

@@ -1,12 +1,16 @@
 //! A job's life: wait for a worker, evolve on the blocking pool one generation at a time
-//! (publishing each), park an online job after convergence, and finish.
+//! (publishing each), give the worker back to short work when it waits, park an online
+//! job after convergence, and finish.
 //!
 //! The EP runs in a blocking task, driven by [`Run::drive`] with an observer that checks
 //! the job's pending load before every generation and its cancellation also inside one,
 //! between evaluations ([`Observer::cancelled`]), so a cancel stops it within one
-//! evaluation (a blocking task cannot be aborted). The `Run` moves into the
-//! blocking task and back out when an online job parks; a parked job holds no worker and no thread. A panic in the solver ends as
-//! a `JoinError` here and fails only this job.
+//! evaluation (a blocking task cannot be aborted). Between two generations it also
+//! stops when short work waits for a worker ([`super::slices`]): it gives the worker
+//! back and queues again, ahead of jobs not yet started. The `Run` moves into the
+//! blocking task and back out when the job yields or an online job parks; a parked job
+//! holds no worker and no thread. A panic in the solver ends as a `JoinError` here and
+//! fails only this job.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -22,7 +26,8 @@ use crate::solution::{Solution, Status};
 use super::job::Job;
 use super::job_state::Outcome;
 use super::jobs::Jobs;
-use super::workers::{Ticket, Workers};
+use super::slices::Yielding;
+use super::workers::{Running, Ticket, Workers};
 
 /// How often a running job refreshes its "best so far" forces: each refresh costs a
 /// final-answer evaluation (with its exact reference solve), so not every generation.
@@ -42,6 +47,8 @@ enum Segment {
     Cancelled(Solution),
     /// An online job converged: here is its EP, to resume with a new load, and its answer.
     Parked(Box<Run>, Solution),
+    /// Short work wanted the worker: the EP, to resume once the job has one again.
+    Yielded(Box<Run>),
 }
 
 /// Runs a job to its end in the background.
@@ -70,32 +77,58 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
     let mut engine = Engine::Fresh(Box::new((job.problem.clone(), job.config.clone())));
     // The answer of the last convergence: what a parked job returns when it ends.
     let mut last_answer: Option<Solution> = None;
+    // Whether the job gave its worker back in the middle of its evolution.
+    let mut yielded = false;
     loop {
-        let running = tokio::select! {
-            biased;
-            () = job.cancelled() => {
-                return Outcome::Cancelled(last_answer.map(cancelled));
+        let running = if yielded {
+            // A cancel now is seen by the observer as soon as the job has its worker
+            // back (after the short work ahead of it: milliseconds); it needs one anyway
+            // to turn its run into an answer.
+            ticket.start().await
+        } else {
+            tokio::select! {
+                biased;
+                () = job.cancelled() => {
+                    return Outcome::Cancelled(last_answer.map(cancelled));
+                }
+                running = ticket.start() => running,
             }
-            running = ticket.start() => running,
         };
         job.set_running();
         let segment_job = job.clone();
         let span = Span::current();
+        let resuming = yielded;
         let segment = tokio::task::spawn_blocking(move || {
             let _entered = span.enter();
-            // The worker is held until the solver code really stops.
-            running.debug_stall();
-            let _running = running;
-            evolve(engine, &segment_job)
+            if !resuming {
+                running.debug_stall();
+            }
+            // The worker is held until the solver code really stops, and given back
+            // here when short work wants it.
+            let segment = evolve(engine, &segment_job, &running);
+            let resume = match &segment {
+                Ok(Segment::Yielded(_)) => Some(running.yield_slot()),
+                _ => None,
+            };
+            (segment, resume)
         })
         .await;
         let (ep, answer) = match segment {
             Err(join_error) => return Outcome::Failed(panic_message(join_error)),
-            Ok(Err(error)) => return Outcome::Failed(error.to_string()),
-            Ok(Ok(Segment::Cancelled(solution))) => return Outcome::Cancelled(Some(solution)),
-            Ok(Ok(Segment::Finished(solution))) => return Outcome::Finished(solution),
-            Ok(Ok(Segment::Parked(ep, answer))) => (ep, answer),
+            Ok((Err(error), _)) => return Outcome::Failed(error.to_string()),
+            Ok((Ok(Segment::Cancelled(solution)), _)) => {
+                return Outcome::Cancelled(Some(solution));
+            }
+            Ok((Ok(Segment::Finished(solution)), _)) => return Outcome::Finished(solution),
+            Ok((Ok(Segment::Yielded(ep)), resume)) => {
+                ticket = resume.expect("a yielded segment comes with its ticket");
+                engine = Engine::Resumed(ep);
+                yielded = true;
+                continue;
+            }
+            Ok((Ok(Segment::Parked(ep, answer)), _)) => (ep, answer),
         };
+        yielded = false;
         info!("job parked");
         ticket = match wait_parked(job, workers, idle).await {
             Wake::Load(ticket) => ticket,
@@ -137,19 +170,23 @@ async fn wait_parked(job: &Job, workers: &Workers, idle: Duration) -> Wake {
     }
 }
 
-/// The blocking part: evolves until the EP stops, the job is cancelled, or an online
-/// job converges with no new load waiting.
-fn evolve(engine: Engine, job: &Job) -> Result<Segment, SolveError> {
-    let mut observer = JobObserver {
+/// The blocking part: evolves until the EP stops, the job is cancelled, an online job
+/// converges with no new load waiting, or short work wants the worker.
+fn evolve(engine: Engine, job: &Job, running: &Running) -> Result<Segment, SolveError> {
+    let job_observer = JobObserver {
         job,
         best_refreshed: Instant::now(),
     };
+    let mut observer = Yielding::new(job_observer, running);
     let mut run = match engine {
         Engine::Fresh(fresh) => Box::new(Run::from_config_observed(&fresh.0, &fresh.1, &observer)?),
         Engine::Resumed(run) => run,
     };
     loop {
         let status = run.drive(&mut observer)?;
+        if observer.yielded() {
+            return Ok(Segment::Yielded(run));
+        }
         let solution = run.answer(status)?;
         if status == Status::Cancelled {
             return Ok(Segment::Cancelled(solution));

@@ -1,120 +1,414 @@
-//! Admission control for solver work: at most `workers` pieces of work on the blocking
-//! pool at once, at most `queue` more waiting, and an immediate refusal past that.
+//! Admission control and scheduling for solver work: at most `workers` pieces of work on
+//! the blocking pool at once, at most `queue` more waiting, an immediate refusal past
+//! that, and short work never stuck behind long work.
 //!
-//! Work is admitted with [`Workers::try_admit`] (never waits), then waits its turn with
-//! [`Ticket::start`], and runs on the blocking pool holding the [`Running`] permit, so
-//! async tasks never run solver code and the number of busy cores stays bounded.
+//! Work is admitted with [`Workers::try_admit_in`] (never waits), then waits its turn with
+//! [`Ticket::start`], and runs on the blocking pool holding the [`Running`] slot, so async
+//! tasks never run solver code and the number of busy cores stays bounded.
+//!
+//! # Fairness
+//!
+//! Work comes in two [`Lane`]s. *Short* work is an exact solve (on `/v1/solve`, and the
+//! optimum of a load update) or an EP solve on `/v1/solve` whose generations the cost
+//! model ([`crate::ep::Cost`]) estimates cheap ([`lane_of_ep`]); *long* work is a job's
+//! evolution, or an EP solve with expensive generations. Under the default policy,
+//! [`Fairness::Yield`]:
+//!
+//! - a free worker goes to the oldest waiting short work first, then to long work that
+//!   gave its worker back (oldest first), then to the oldest new long work;
+//! - long work gives its worker back between two generations whenever short work is
+//!   waiting ([`Running::should_yield`]), and queues again in front of the long work
+//!   that has not started ([`Running::yield_slot`]). A slice is at least one
+//!   generation, so a stream of short work slows long work but never stops it. A short
+//!   EP solve that has run past [`SHORT_WORK_BUDGET`] is treated as long from then on.
+//!
+//! So short work waits for at most one generation of long work (a millisecond or two
+//! at 48 contacts; BENCHMARKS.md, "Fair workers"), `--workers` still bounds the solver
+//! threads, and long work pays one atomic load per generation while nobody waits. A
+//! job's wall-time limit keeps counting while it waits for its worker back.
+//!
+//! [`Fairness::Reserve`] instead keeps `workers` more slots for short work alone (so up
+//! to twice `workers` solver threads, the operating system sharing the cores), and
+//! [`Fairness::Off`] is the first-come-first-served pool without yields; both are
+//! there for the comparison in `benches/fairness.rs`.
 
-use std::sync::Arc;
-use std::time::Duration;
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
-use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use prometheus_client::metrics::counter::Counter;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, oneshot};
 
-/// The worker pool's two bounds.
+use super::config::Fairness;
+use crate::ep::Cost;
+
+/// Which kind of work a piece of solver work is, for the scheduler.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lane {
+    /// Milliseconds at most: served first.
+    Short,
+    /// Seconds or minutes: gives its worker back between generations to short work.
+    Long,
+}
+
+/// An EP generation estimated below this many flops (a few tens of microseconds) makes
+/// an EP solve short work: the paper's examples are a few thousand flops a generation,
+/// the 48-contact null-space run a couple of million.
+pub const SHORT_GENERATION_FLOPS: f64 = 1e5;
+
+/// A short EP solve that has held its worker this long (its stop criterion not met yet)
+/// yields to waiting short work like long work.
+pub const SHORT_WORK_BUDGET: Duration = Duration::from_millis(5);
+
+/// The lane of an EP solve on `/v1/solve` of this estimated cost.
+pub fn lane_of_ep(cost: &Cost) -> Lane {
+    if cost.flops_per_generation <= SHORT_GENERATION_FLOPS {
+        Lane::Short
+    } else {
+        Lane::Long
+    }
+}
+
+/// The worker pool: its bounds, its queue and its policy.
 #[derive(Debug, Clone)]
 pub struct Workers {
-    /// `workers + queue` permits: one per admitted piece of work.
+    pool: Arc<Pool>,
+}
+
+#[derive(Debug)]
+struct Pool {
+    /// One permit per admitted piece of work, running or waiting.
     admitted: Arc<Semaphore>,
-    /// `workers` permits: one per piece of work on the blocking pool.
-    running: Arc<Semaphore>,
+    slots: Mutex<Slots>,
+    /// Short work waiting for a slot: what long work reads before each generation.
+    short_waiting: AtomicUsize,
+    /// Times long work gave its worker back (`grasp_force_worker_yields_total`).
+    yields: Counter,
     workers: usize,
+    /// Slots only short work may take ([`Fairness::Reserve`]); zero otherwise.
+    reserved: usize,
     queue: usize,
+    fairness: Fairness,
     /// The `--debug-stall-ms` test hook; zero in production.
     stall: Duration,
+}
+
+#[derive(Debug)]
+struct Slots {
+    free: usize,
+    reserved_free: usize,
+    /// Oldest first; which one a freed slot goes to is [`Slots::next_waiter`]'s choice.
+    waiters: VecDeque<Waiter>,
+    next_id: u64,
+}
+
+#[derive(Debug)]
+struct Waiter {
+    id: u64,
+    lane: Lane,
+    /// Long work that gave its worker back and waits to resume.
+    resuming: bool,
+    grant: oneshot::Sender<Slot>,
+}
+
+/// One worker slot, given back to the pool (to the next waiter) when dropped.
+#[derive(Debug)]
+struct Slot {
+    pool: Arc<Pool>,
+    reserved: bool,
+    /// False for a slot that never reached its waiter (it is handed on instead).
+    armed: bool,
 }
 
 /// Admitted work waiting for a worker.
 #[derive(Debug)]
 pub struct Ticket {
     admitted: OwnedSemaphorePermit,
-    running: Arc<Semaphore>,
-    stall: Duration,
+    pool: Arc<Pool>,
+    lane: Lane,
+    resuming: bool,
 }
 
 /// Work holding a worker; dropping it frees the worker and the admission.
 #[derive(Debug)]
 pub struct Running {
     _admitted: OwnedSemaphorePermit,
-    _running: OwnedSemaphorePermit,
-    stall: Duration,
+    _slot: Slot,
+    pool: Arc<Pool>,
+    lane: Lane,
+    /// When this slice got its worker.
+    started: Instant,
 }
 
 impl Workers {
-    pub fn new(workers: usize, queue: usize) -> Workers {
+    /// A pool of `workers` (at least one) and `queue` waiting places under `fairness`.
+    pub fn with_fairness(workers: usize, queue: usize, fairness: Fairness) -> Workers {
         let workers = workers.max(1);
+        let reserved = if fairness == Fairness::Reserve {
+            workers
+        } else {
+            0
+        };
         Workers {
-            admitted: Arc::new(Semaphore::new(workers + queue)),
-            running: Arc::new(Semaphore::new(workers)),
-            workers,
-            queue,
-            stall: Duration::ZERO,
+            pool: Arc::new(Pool {
+                admitted: Arc::new(Semaphore::new(workers + reserved + queue)),
+                slots: Mutex::new(Slots {
+                    free: workers,
+                    reserved_free: reserved,
+                    waiters: VecDeque::new(),
+                    next_id: 0,
+                }),
+                short_waiting: AtomicUsize::new(0),
+                yields: Counter::default(),
+                workers,
+                reserved,
+                queue,
+                fairness,
+                stall: Duration::ZERO,
+            }),
         }
     }
 
     /// With the `--debug-stall-ms` test hook: see [`Running::debug_stall`].
-    pub fn with_stall(mut self, stall: Duration) -> Workers {
-        self.stall = stall;
-        self
+    pub fn with_stall(self, stall: Duration) -> Workers {
+        self.set_up(|pool| Pool { stall, ..pool })
     }
 
-    /// Admits work if a worker or a queue place is free; `None` means answer 503 now.
+    /// Counting its yields in `yields` (the metrics registry's counter).
+    pub fn counting_yields(self, yields: Counter) -> Workers {
+        self.set_up(|pool| Pool { yields, ..pool })
+    }
+
+    fn set_up(self, change: impl FnOnce(Pool) -> Pool) -> Workers {
+        let pool = Arc::try_unwrap(self.pool).expect("set up before the pool is shared");
+        Workers {
+            pool: Arc::new(change(pool)),
+        }
+    }
+
+    /// Admits long work (a job) if a worker or a queue place is free; `None` means
+    /// answer 503 now.
     pub fn try_admit(&self) -> Option<Ticket> {
-        let admitted = self.admitted.clone().try_acquire_owned().ok()?;
-        Some(Ticket {
-            admitted,
-            running: self.running.clone(),
-            stall: self.stall,
-        })
+        self.try_admit_in(Lane::Long)
     }
 
-    /// Admits work, waiting for a place: only for work already accepted from a client
-    /// whose admission was lost, never for new requests.
+    /// Admits work of `lane` if a worker or a queue place is free; `None` means answer
+    /// 503 now.
+    pub fn try_admit_in(&self, lane: Lane) -> Option<Ticket> {
+        let admitted = self.pool.admitted.clone().try_acquire_owned().ok()?;
+        Some(self.ticket(admitted, lane))
+    }
+
+    /// Admits long work, waiting for a place: only for work already accepted from a
+    /// client whose admission was lost, never for new requests.
     pub async fn admit(&self) -> Ticket {
         let admitted = self
+            .pool
             .admitted
             .clone()
             .acquire_owned()
             .await
             .expect("the admission semaphore is never closed");
+        self.ticket(admitted, Lane::Long)
+    }
+
+    fn ticket(&self, admitted: OwnedSemaphorePermit, lane: Lane) -> Ticket {
         Ticket {
             admitted,
-            running: self.running.clone(),
-            stall: self.stall,
+            pool: self.pool.clone(),
+            lane,
+            resuming: false,
         }
     }
 
     pub fn capacity(&self) -> usize {
-        self.workers
+        self.pool.workers
     }
 
     pub fn queue_capacity(&self) -> usize {
-        self.queue
+        self.pool.queue
     }
 
-    /// Workers running solver code now.
+    /// Workers running solver code now (reserved short-work slots included).
     pub fn busy(&self) -> usize {
-        self.workers - self.running.available_permits()
+        let slots = self.pool.lock();
+        self.pool.workers + self.pool.reserved - slots.free - slots.reserved_free
     }
 
-    /// Admitted work waiting for a worker.
+    /// Admitted work waiting for a worker (long work that gave its worker back included).
     pub fn queued(&self) -> usize {
-        let admitted = self.workers + self.queue - self.admitted.available_permits();
-        admitted.saturating_sub(self.busy())
+        self.pool.lock().waiters.len()
+    }
+
+    /// Short work waiting for a worker.
+    pub fn short_queued(&self) -> usize {
+        self.pool.short_waiting.load(Ordering::Relaxed)
+    }
+
+    /// Times long work has given its worker back to short work.
+    #[cfg(test)]
+    fn yields(&self) -> u64 {
+        self.pool.yields.get()
+    }
+}
+
+impl Pool {
+    fn lock(&self) -> MutexGuard<'_, Slots> {
+        // The scheduler's state stays consistent at every step a panic could interrupt.
+        self.slots
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    fn prioritises_short(&self) -> bool {
+        self.fairness != Fairness::Off
+    }
+
+    /// A slot back from work that stopped: to the next waiter allowed on it, or free.
+    fn release(self: &Arc<Self>, reserved: bool) {
+        let mut slots = self.lock();
+        loop {
+            let Some(index) = slots.next_waiter(reserved, self.prioritises_short()) else {
+                if reserved {
+                    slots.reserved_free += 1;
+                } else {
+                    slots.free += 1;
+                }
+                return;
+            };
+            let waiter = slots.waiters.remove(index).expect("the index is in range");
+            if waiter.lane == Lane::Short {
+                self.short_waiting.fetch_sub(1, Ordering::Relaxed);
+            }
+            let slot = Slot {
+                pool: self.clone(),
+                reserved,
+                armed: true,
+            };
+            match waiter.grant.send(slot) {
+                Ok(()) => return,
+                // Its waiter has gone (and is removing itself): hand the slot on.
+                Err(mut slot) => slot.armed = false,
+            }
+        }
+    }
+
+    /// Takes a free slot for `lane` at once, if one is free.
+    fn try_take(self: &Arc<Self>, slots: &mut Slots, lane: Lane) -> Option<Slot> {
+        // A free general slot means nobody waits for one (a freed slot goes to a waiter
+        // first); a free reserved slot may coexist with long waiters, which cannot take it.
+        let reserved = if lane == Lane::Short && slots.reserved_free > 0 {
+            slots.reserved_free -= 1;
+            true
+        } else if slots.free > 0 {
+            slots.free -= 1;
+            false
+        } else {
+            return None;
+        };
+        Some(Slot {
+            pool: self.clone(),
+            reserved,
+            armed: true,
+        })
+    }
+
+    /// Waits for a slot for `lane`.
+    async fn acquire(self: &Arc<Self>, lane: Lane, resuming: bool) -> Slot {
+        let (id, granted) = {
+            let mut slots = self.lock();
+            if let Some(slot) = self.try_take(&mut slots, lane) {
+                return slot;
+            }
+            let (grant, granted) = oneshot::channel();
+            let id = slots.next_id;
+            slots.next_id += 1;
+            slots.waiters.push_back(Waiter {
+                id,
+                lane,
+                resuming,
+                grant,
+            });
+            if lane == Lane::Short {
+                self.short_waiting.fetch_add(1, Ordering::Relaxed);
+            }
+            (id, granted)
+        };
+        // If this future is dropped while waiting, the waiter leaves the queue; a slot
+        // already granted to it is dropped with the channel, which gives it back.
+        let leave = LeaveQueue { pool: self, id };
+        let slot = granted
+            .await
+            .expect("a waiter's channel is dropped only by granting it a slot");
+        std::mem::forget(leave);
+        slot
+    }
+
+    /// A waiter whose future was dropped leaves the queue.
+    fn leave(&self, id: u64) {
+        let mut slots = self.lock();
+        if let Some(index) = slots.waiters.iter().position(|waiter| waiter.id == id) {
+            let waiter = slots.waiters.remove(index).expect("the index is in range");
+            if waiter.lane == Lane::Short {
+                self.short_waiting.fetch_sub(1, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+impl Slots {
+    /// Which waiter a freed slot goes to: with priority, the oldest short work, then the
+    /// oldest resuming long work, then the oldest long work; without, the oldest. A
+    /// reserved slot goes to short work only.
+    fn next_waiter(&self, reserved: bool, prioritise: bool) -> Option<usize> {
+        let short = || {
+            self.waiters
+                .iter()
+                .position(|waiter| waiter.lane == Lane::Short)
+        };
+        if reserved {
+            return short();
+        }
+        if !prioritise {
+            return (!self.waiters.is_empty()).then_some(0);
+        }
+        short()
+            .or_else(|| self.waiters.iter().position(|waiter| waiter.resuming))
+            .or_else(|| (!self.waiters.is_empty()).then_some(0))
+    }
+}
+
+/// Removes a waiter from the queue when its future is dropped.
+struct LeaveQueue<'a> {
+    pool: &'a Pool,
+    id: u64,
+}
+
+impl Drop for LeaveQueue<'_> {
+    fn drop(&mut self) {
+        self.pool.leave(self.id);
+    }
+}
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        if self.armed {
+            self.pool.release(self.reserved);
+        }
     }
 }
 
 impl Ticket {
     /// Waits for a free worker.
     pub async fn start(self) -> Running {
-        let running = self
-            .running
-            .acquire_owned()
-            .await
-            .expect("the worker semaphore is never closed");
+        let slot = self.pool.acquire(self.lane, self.resuming).await;
         Running {
             _admitted: self.admitted,
-            _running: running,
-            stall: self.stall,
+            _slot: slot,
+            pool: self.pool,
+            lane: self.lane,
+            started: Instant::now(),
         }
     }
 }
@@ -124,8 +418,36 @@ impl Running {
     /// configured stall (nothing when it is zero), ignoring every cancellation, as solver
     /// code stuck in a long step would.
     pub fn debug_stall(&self) {
-        if !self.stall.is_zero() {
-            std::thread::sleep(self.stall);
+        if !self.pool.stall.is_zero() {
+            std::thread::sleep(self.pool.stall);
+        }
+    }
+
+    /// Whether this work should give its worker back now, between two generations:
+    /// short work is waiting, and this is long work (or short work past its budget).
+    /// One atomic load while nobody waits.
+    pub fn should_yield(&self) -> bool {
+        self.pool.fairness == Fairness::Yield
+            && self.pool.short_waiting.load(Ordering::Relaxed) > 0
+            && (self.lane == Lane::Long || self.started.elapsed() >= SHORT_WORK_BUDGET)
+    }
+
+    /// Gives the worker back (to the waiting short work) and keeps the admission: the
+    /// ticket waits for a worker again, as long work, ahead of long work not yet started.
+    pub fn yield_slot(self) -> Ticket {
+        self.pool.yields.inc();
+        let Running {
+            _admitted: admitted,
+            _slot: slot,
+            pool,
+            ..
+        } = self;
+        drop(slot);
+        Ticket {
+            admitted,
+            pool,
+            lane: Lane::Long,
+            resuming: true,
         }
     }
 }
@@ -134,16 +456,123 @@ impl Running {
 mod tests {
     use super::*;
 
+    /// Whether `future` is still pending after the runtime has had a chance to run it.
+    async fn pending<T>(future: &mut (impl Future<Output = T> + Unpin)) -> bool {
+        tokio::select! {
+            biased;
+            _ = future => false,
+            () = tokio::task::yield_now() => true,
+        }
+    }
+
+    impl Workers {
+        fn new(workers: usize, queue: usize) -> Workers {
+            Workers::with_fairness(workers, queue, Fairness::Yield)
+        }
+    }
+
     #[tokio::test]
     async fn refuses_work_past_workers_and_queue() {
         let workers = Workers::new(1, 1);
         let first = workers.try_admit().expect("a worker is free").start().await;
         let second = workers.try_admit().expect("the queue has room");
-        assert_eq!((workers.busy(), workers.queued()), (1, 1));
         assert!(workers.try_admit().is_none(), "both full: refused at once");
         drop(first);
         let _second = second.start().await;
         assert_eq!((workers.busy(), workers.queued()), (1, 0));
         assert!(workers.try_admit().is_some());
+    }
+
+    #[tokio::test]
+    async fn a_freed_worker_goes_to_short_work_before_older_long_work() {
+        let workers = Workers::new(1, 4);
+        let job = workers.try_admit().expect("free").start().await;
+        let mut queued_job = Box::pin(workers.try_admit().expect("room").start());
+        assert!(pending(&mut queued_job).await);
+        let mut solve = Box::pin(workers.try_admit_in(Lane::Short).expect("room").start());
+        assert!(pending(&mut solve).await);
+        assert_eq!((workers.queued(), workers.short_queued()), (2, 1));
+        drop(job);
+        let solve = solve.await;
+        assert!(pending(&mut queued_job).await, "the long work still waits");
+        drop(solve);
+        let _job = queued_job.await;
+        assert_eq!((workers.busy(), workers.queued()), (1, 0));
+    }
+
+    #[tokio::test]
+    async fn long_work_yields_to_short_work_and_resumes_before_new_long_work() {
+        let workers = Workers::new(1, 4);
+        let job = workers.try_admit().expect("free").start().await;
+        assert!(!job.should_yield(), "nobody waits");
+        let mut newer_job = Box::pin(workers.try_admit().expect("room").start());
+        assert!(pending(&mut newer_job).await);
+        assert!(!job.should_yield(), "long work does not yield to long work");
+        let mut solve = Box::pin(workers.try_admit_in(Lane::Short).expect("room").start());
+        assert!(pending(&mut solve).await);
+        assert!(job.should_yield());
+        let mut resumed = Box::pin(job.yield_slot().start());
+        let solve = solve.await;
+        assert_eq!(workers.yields(), 1);
+        assert!(
+            !solve.should_yield(),
+            "short work within its budget keeps its worker"
+        );
+        assert!(pending(&mut resumed).await);
+        drop(solve);
+        let _resumed = resumed.await;
+        assert!(pending(&mut newer_job).await, "the yielded job came first");
+    }
+
+    #[tokio::test]
+    async fn a_waiter_that_gives_up_leaves_the_queue() {
+        let workers = Workers::new(1, 4);
+        let job = workers.try_admit().expect("free").start().await;
+        let mut solve = Box::pin(workers.try_admit_in(Lane::Short).expect("room").start());
+        assert!(pending(&mut solve).await);
+        assert!(job.should_yield());
+        drop(solve);
+        assert_eq!((workers.queued(), workers.short_queued()), (0, 0));
+        assert!(!job.should_yield(), "nobody waits any more");
+        drop(job);
+        assert_eq!(workers.busy(), 0);
+        // Every slot came back: a full pool again.
+        let _again = workers.try_admit().expect("free").start().await;
+        assert_eq!(workers.busy(), 1);
+    }
+
+    #[tokio::test]
+    async fn without_fairness_work_is_served_in_order_and_never_yields() {
+        let workers = Workers::with_fairness(1, 4, Fairness::Off);
+        let job = workers.try_admit().expect("free").start().await;
+        let mut queued_job = Box::pin(workers.try_admit().expect("room").start());
+        assert!(pending(&mut queued_job).await);
+        let mut solve = Box::pin(workers.try_admit_in(Lane::Short).expect("room").start());
+        assert!(pending(&mut solve).await);
+        assert!(!job.should_yield());
+        drop(job);
+        let _job = queued_job.await;
+        assert!(pending(&mut solve).await, "first come, first served");
+    }
+
+    #[tokio::test]
+    async fn reserved_slots_take_short_work_while_long_work_holds_every_worker() {
+        let workers = Workers::with_fairness(1, 1, Fairness::Reserve);
+        let _job = workers.try_admit().expect("free").start().await;
+        let mut queued_job = Box::pin(workers.try_admit().expect("room").start());
+        assert!(
+            pending(&mut queued_job).await,
+            "long work cannot take a reserved slot"
+        );
+        let solve = workers
+            .try_admit_in(Lane::Short)
+            .expect("room")
+            .start()
+            .await;
+        assert!(!_job.should_yield(), "no yields under reservation");
+        assert_eq!(workers.busy(), 2);
+        assert!(workers.try_admit_in(Lane::Short).is_none(), "queue full");
+        drop(solve);
+        assert!(pending(&mut queued_job).await);
     }
 }
