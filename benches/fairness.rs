@@ -3,17 +3,19 @@
 //!
 //! - exact `/v1/solve` latency (paper-ex1-iso, sequential requests a few milliseconds
 //!   apart) as p50/p99, on an idle server and with both workers busy on long EP jobs
-//!   (48 contacts, `null_space`), under each `--fairness` policy: `yield` (the default),
-//!   `reserve`, and `off` (first come, first served: the behaviour before fair workers,
+//!   (48 contacts, `null_space`), under each `--fairness` policy: `reserve` (the
+//!   default), `yield`, and `off` (first come, first served: the behaviour before fair workers,
 //!   where a solve waits for a job to end, so its jobs have a 1.5 s time limit and it
 //!   gets only a few samples);
 //! - job throughput with nobody waiting: two such jobs run a fixed number of generations
-//!   side by side, and the sum of their generations per second (each from its own
-//!   clock, the final progress record) is compared between the policies, rounds
-//!   interleaved so that drift of the machine hits each policy alike;
+//!   side by side, compared between the policies, rounds interleaved so that drift of
+//!   the machine hits each policy alike: as the sum of their generations per second
+//!   (each from its own clock, the final progress record), and as generations per
+//!   second of the server's CPU time (/proc), which other load on the machine does not
+//!   skew;
 //! - job throughput while the exact solves stream in, from the same records.
 //!
-//! `cargo bench --bench fairness` takes 400 samples a scenario and 5 throughput rounds;
+//! `cargo bench --bench fairness` takes 400 samples a scenario and 3 throughput rounds;
 //! without `--bench` (as `cargo test --all-targets` runs it) 20 and 1.
 
 mod support;
@@ -292,21 +294,21 @@ fn main() {
 async fn run() {
     let full = support::is_bench_run();
     let (samples, off_samples, rounds, generations) = if full {
-        (400, 4, 5, 3000)
+        (400, 4, 3, 1000)
     } else {
-        (20, 2, 1, 300)
+        (20, 2, 1, 100)
     };
     let idle = {
-        let server = start("yield");
+        let server = start("reserve");
         solve_latencies(&client(), &server, samples, Duration::from_millis(5)).await
     };
-    let fair = busy_latencies("yield", samples, 600_000).await;
     let reserve = busy_latencies("reserve", samples, 600_000).await;
+    let fair = busy_latencies("yield", samples, 600_000).await;
     // Each sample waits for a job to end: short jobs, few samples.
     let off = busy_latencies("off", off_samples, 1_500).await;
 
     let mut rates: [(&str, Vec<f64>); 3] =
-        [("yield", vec![]), ("reserve", vec![]), ("off", vec![])];
+        [("reserve", vec![]), ("yield", vec![]), ("off", vec![])];
     for _ in 0..rounds {
         for (fairness, measured) in &mut rates {
             measured.push(throughput(fairness, generations).await);
@@ -330,22 +332,23 @@ async fn run() {
         &off.latencies,
     );
     println!(
-        "\nyields while measuring: yield {}, reserve {}",
-        fair.yields, reserve.yields
+        "\nyields while measuring: reserve {}, yield {}",
+        reserve.yields, fair.yields
     );
-    let off_rate = median(rates[2].1.clone());
+    let (off_wall, off_cpu) = (median(rates[2].1.clone()), median(rates[2].2.clone()));
     println!(
-        "\n| job throughput, 2 jobs x {generations} generations, nobody waiting | generations/s (median of {rounds}) | against `off` |\n|---|---:|---:|"
+        "\n| job throughput, 2 jobs x {generations} generations, nobody waiting (median of {rounds}) | generations/s | against `off` | generations per CPU second | against `off` |\n|---|---:|---:|---:|---:|"
     );
-    for (fairness, measured) in &rates {
-        let rate = median(measured.clone());
+    for (fairness, wall, cpu) in &rates {
+        let (wall, cpu) = (median(wall.clone()), median(cpu.clone()));
         println!(
-            "| `--fairness {fairness}` | {rate:.0} | {:.3} |",
-            rate / off_rate
+            "| `--fairness {fairness}` | {wall:.1} | {:.3} | {cpu:.1} | {:.3} |",
+            wall / off_wall,
+            cpu / off_cpu
         );
     }
     println!(
-        "\njobs' generations/s while exact solves arrive every ~5 ms: yield {:.0}, reserve {:.0}",
-        fair.rate, reserve.rate
+        "\njobs' generations/s while exact solves arrive every ~5 ms: reserve {:.0}, yield {:.0}",
+        reserve.rate, fair.rate
     );
 }

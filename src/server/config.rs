@@ -26,12 +26,13 @@ pub enum LogFormat {
 /// `server::workers`, "Fairness").
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Fairness {
-    /// Short work is served first, and long work gives its worker back between
-    /// generations while short work waits.
+    /// `workers` more slots are kept for short work alone, so it never waits for long
+    /// work; long work never yields.
     #[default]
-    Yield,
-    /// `workers` more slots are kept for short work alone; long work never yields.
     Reserve,
+    /// No reserved slots: short work is served first, and long work gives its worker
+    /// back between generations while short work waits.
+    Yield,
     /// First come, first served; long work keeps its worker to the end (the behaviour
     /// before fair workers, kept for benchmarks).
     Off,

@@ -62,15 +62,16 @@ pub struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "GRASP_FORCE_ADDR", default_value = config::DEFAULT_ADDR)]
     pub addr: SocketAddr,
-    /// Solver jobs and solves running at once [default: the number of cores].
+    /// Solver jobs and other long work running at once [default: the number of cores];
+    /// as many slots again are kept for short work (exact solves, small EP solves).
     #[arg(long, env = "GRASP_FORCE_WORKERS")]
     pub workers: Option<usize>,
     /// Work that may wait for a worker; beyond it requests get 503 at once.
     #[arg(long, env = "GRASP_FORCE_QUEUE", default_value_t = config::DEFAULT_QUEUE)]
     pub queue: usize,
     /// Benchmark hook, not for production: how short work gets ahead of long jobs
-    /// (`yield`, the default; `reserve`; `off`, first come first served).
-    #[arg(long, env = "GRASP_FORCE_FAIRNESS", value_enum, default_value_t = Fairness::Yield, hide = true)]
+    /// (`reserve`, the default; `yield`; `off`, first come first served).
+    #[arg(long, env = "GRASP_FORCE_FAIRNESS", value_enum, default_value_t = Fairness::Reserve, hide = true)]
     pub fairness: Fairness,
     /// Largest request body, in bytes (413 beyond).
     #[arg(long, env = "GRASP_FORCE_MAX_BODY_BYTES", default_value_t = config::DEFAULT_MAX_BODY_BYTES)]

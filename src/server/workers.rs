@@ -12,25 +12,28 @@
 //! optimum of a load update) or an EP solve on `/v1/solve` whose generations the cost
 //! model ([`crate::ep::Cost`]) estimates cheap ([`lane_of_ep`]); *long* work is a job's
 //! evolution, or an EP solve with expensive generations. Under the default policy,
-//! [`Fairness::Yield`]:
+//! [`Fairness::Reserve`], `workers` slots take any work and `workers` more are kept for
+//! short work: short work never waits for long work, only (rarely) for other short
+//! work, and the operating system shares the cores between its thread and the long
+//! runs' for the millisecond it takes. So there are at most `workers` long runs and
+//! `2 workers` solver threads at once; long work pays nothing while nobody waits.
 //!
-//! - a free worker goes to the oldest waiting short work first, then to long work that
-//!   gave its worker back (oldest first), then to the oldest new long work;
-//! - long work gives its worker back between two generations whenever short work is
-//!   waiting ([`Running::should_yield`]), and queues again in front of the long work
-//!   that has not started ([`Running::yield_slot`]). A slice is at least one
-//!   generation, so a stream of short work slows long work but never stops it. A short
-//!   EP solve that has run past [`SHORT_WORK_BUDGET`] is treated as long from then on.
+//! Under [`Fairness::Yield`] there are no reserved slots: a free worker goes to the
+//! oldest waiting short work first, then to long work that gave its worker back, then to
+//! the oldest new long work; and long work gives its worker back between two
+//! generations whenever short work waits ([`Running::should_yield`]), queueing again
+//! ahead of the long work not yet started ([`Running::yield_slot`]). That keeps the
+//! solver threads at `workers`, but short work waits for the end of a generation, which
+//! at 48 contacts (null space, a population of 2 d) is tens of milliseconds: measured
+//! side by side (BENCHMARKS.md, "Fair workers") it misses the few-milliseconds target
+//! that reserved slots meet, which is why they are the default.
 //!
-//! So short work waits for at most one generation of long work (a millisecond or two
-//! at 48 contacts; BENCHMARKS.md, "Fair workers"), `--workers` still bounds the solver
-//! threads, and long work pays one atomic load per generation while nobody waits. A
-//! job's wall-time limit keeps counting while it waits for its worker back.
-//!
-//! [`Fairness::Reserve`] instead keeps `workers` more slots for short work alone (so up
-//! to twice `workers` solver threads, the operating system sharing the cores), and
-//! [`Fairness::Off`] is the first-come-first-served pool without yields; both are
-//! there for the comparison in `benches/fairness.rs`.
+//! Under both, a slice is at least one generation (so yielding work always progresses),
+//! and a short EP solve still running after [`SHORT_WORK_BUDGET`] gives its slot to
+//! waiting short work between generations and queues again behind it, so a short
+//! solve the cost model misjudged cannot hold short work up. [`Fairness::Off`] is the
+//! first-come-first-served pool without yields, for the comparison in
+//! `benches/fairness.rs`. A job's wall-time limit keeps counting while it waits.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -58,7 +61,7 @@ pub enum Lane {
 pub const SHORT_GENERATION_FLOPS: f64 = 1e5;
 
 /// A short EP solve that has held its worker this long (its stop criterion not met yet)
-/// yields to waiting short work like long work.
+/// gives it to waiting short work between generations, and queues again behind it.
 pub const SHORT_WORK_BUDGET: Duration = Duration::from_millis(5);
 
 /// The lane of an EP solve on `/v1/solve` of this estimated cost.
@@ -424,29 +427,36 @@ impl Running {
     }
 
     /// Whether this work should give its worker back now, between two generations:
-    /// short work is waiting, and this is long work (or short work past its budget).
-    /// One atomic load while nobody waits.
+    /// short work is waiting, and this is long work under [`Fairness::Yield`], or short
+    /// work past its [`SHORT_WORK_BUDGET`]. One atomic load while nobody waits.
     pub fn should_yield(&self) -> bool {
-        self.pool.fairness == Fairness::Yield
-            && self.pool.short_waiting.load(Ordering::Relaxed) > 0
-            && (self.lane == Lane::Long || self.started.elapsed() >= SHORT_WORK_BUDGET)
+        let fairness = self.pool.fairness;
+        if fairness == Fairness::Off || self.pool.short_waiting.load(Ordering::Relaxed) == 0 {
+            return false;
+        }
+        match self.lane {
+            Lane::Long => fairness == Fairness::Yield,
+            Lane::Short => self.started.elapsed() >= SHORT_WORK_BUDGET,
+        }
     }
 
     /// Gives the worker back (to the waiting short work) and keeps the admission: the
-    /// ticket waits for a worker again, as long work, ahead of long work not yet started.
+    /// ticket waits for a worker again in its lane, long work ahead of long work not yet
+    /// started, short work behind the short work waiting.
     pub fn yield_slot(self) -> Ticket {
         self.pool.yields.inc();
         let Running {
             _admitted: admitted,
             _slot: slot,
             pool,
+            lane,
             ..
         } = self;
         drop(slot);
         Ticket {
             admitted,
             pool,
-            lane: Lane::Long,
+            lane,
             resuming: true,
         }
     }
@@ -553,6 +563,36 @@ mod tests {
         drop(job);
         let _job = queued_job.await;
         assert!(pending(&mut solve).await, "first come, first served");
+    }
+
+    #[tokio::test]
+    async fn short_work_past_its_budget_gives_way_to_waiting_short_work() {
+        let workers = Workers::with_fairness(1, 4, Fairness::Reserve);
+        let first = workers
+            .try_admit_in(Lane::Short)
+            .expect("free")
+            .start()
+            .await;
+        let second = workers
+            .try_admit_in(Lane::Short)
+            .expect("free")
+            .start()
+            .await;
+        let mut third = Box::pin(workers.try_admit_in(Lane::Short).expect("room").start());
+        assert!(
+            pending(&mut third).await,
+            "the reserved slot and the worker are taken"
+        );
+        std::thread::sleep(SHORT_WORK_BUDGET);
+        assert!(first.should_yield(), "past its budget, short work waits");
+        let mut again = Box::pin(first.yield_slot().start());
+        let third = third.await;
+        assert!(pending(&mut again).await);
+        drop(third);
+        let again = again.await;
+        assert!(!again.should_yield(), "a fresh slice, nobody waiting");
+        drop((again, second));
+        assert_eq!(workers.busy(), 0);
     }
 
     #[tokio::test]
