@@ -238,11 +238,28 @@ async fn busy_latencies(fairness: &str, samples: usize, time_limit_ms: u64) -> B
     }
 }
 
+/// CPU seconds (user and system) process `pid` has used.
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).expect("/proc/pid/stat");
+    // The fields after the command name (which may hold spaces) in parentheses.
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .expect("a stat line")
+        .1
+        .split_whitespace()
+        .collect();
+    let ticks =
+        fields[11].parse::<f64>().expect("utime") + fields[12].parse::<f64>().expect("stime");
+    // SAFETY: sysconf has no preconditions.
+    ticks / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
+}
+
 /// Two jobs of `generations` each, side by side on an otherwise idle server: the sum of
-/// their generations per second.
-async fn throughput(fairness: &str, generations: u64) -> f64 {
+/// their generations per second, and their generations per CPU second of the server.
+async fn throughput(fairness: &str, generations: u64) -> (f64, f64) {
     let server = start(fairness);
     let client = client();
+    let cpu_before = cpu_seconds(server.pid());
     let mut jobs = Vec::new();
     for seed in 0..WORKERS as u64 {
         jobs.push(
@@ -254,13 +271,19 @@ async fn throughput(fairness: &str, generations: u64) -> f64 {
             .await,
         );
     }
-    let mut total = 0.0;
+    let (mut total, mut done_generations) = (0.0, 0.0);
     for id in &jobs {
         let done = until_finished(&client, &server, id).await;
         assert_eq!(done["state"], "done", "{done}");
         total += rate(&done);
+        done_generations += done["progress"]["generation"]
+            .as_f64()
+            .expect("a generation");
     }
-    total
+    (
+        total,
+        done_generations / (cpu_seconds(server.pid()) - cpu_before),
+    )
 }
 
 fn row(what: &str, samples: &[Duration]) {
@@ -307,11 +330,16 @@ async fn run() {
     // Each sample waits for a job to end: short jobs, few samples.
     let off = busy_latencies("off", off_samples, 1_500).await;
 
-    let mut rates: [(&str, Vec<f64>); 3] =
-        [("reserve", vec![]), ("yield", vec![]), ("off", vec![])];
+    let mut rates: [(&str, Vec<f64>, Vec<f64>); 3] = [
+        ("reserve", vec![], vec![]),
+        ("yield", vec![], vec![]),
+        ("off", vec![], vec![]),
+    ];
     for _ in 0..rounds {
-        for (fairness, measured) in &mut rates {
-            measured.push(throughput(fairness, generations).await);
+        for (fairness, wall, cpu) in &mut rates {
+            let (per_second, per_cpu_second) = throughput(fairness, generations).await;
+            wall.push(per_second);
+            cpu.push(per_cpu_second);
         }
     }
 
@@ -320,15 +348,15 @@ async fn run() {
     );
     row("idle server", &idle);
     row(
-        "2 workers busy on long jobs, `--fairness yield` (default)",
-        &fair.latencies,
-    );
-    row(
-        "2 workers busy on long jobs, `--fairness reserve`",
+        "2 workers busy on long jobs, `--fairness reserve` (default)",
         &reserve.latencies,
     );
     row(
-        "2 workers busy on long jobs, `--fairness off`",
+        "2 workers busy on long jobs, `--fairness yield`",
+        &fair.latencies,
+    );
+    row(
+        "2 workers busy on long jobs (1.5 s limit), `--fairness off`: the first waits for a job to end, the rest find the server idle",
         &off.latencies,
     );
     println!(
