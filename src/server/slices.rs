@@ -84,7 +84,7 @@ impl Observer for UntilCancelled<'_> {
 
 /// How one slice of a `/v1/solve` EP run ended.
 enum Slice {
-    Answered(Result<Solution, SolveError>),
+    Answered(Box<Result<Solution, SolveError>>),
     /// Gave its worker back: the run, and the ticket to resume it with.
     Yielded(Box<Run>, Ticket),
 }
@@ -124,13 +124,13 @@ pub async fn solve_ep(
             match driven {
                 Ok((run, _)) if observer.yielded() => Slice::Yielded(run, running.yield_slot()),
                 // The worker is held until the answer (its exact reference solve) is in.
-                Ok((run, status)) => Slice::Answered(run.answer(status)),
-                Err(error) => Slice::Answered(Err(error)),
+                Ok((run, status)) => Slice::Answered(Box::new(run.answer(status))),
+                Err(error) => Slice::Answered(Box::new(Err(error))),
             }
         })
         .await?;
         match slice {
-            Slice::Answered(answer) => return Ok(answer),
+            Slice::Answered(answer) => return Ok(*answer),
             Slice::Yielded(yielded, resume) => {
                 run = Some(yielded);
                 ticket = resume;
