@@ -241,7 +241,10 @@ impl Workers {
 
     /// Admitted work waiting for a worker (long work that gave its worker back included).
     pub fn queued(&self) -> usize {
-        self.pool.lock().waiters.len()
+        let pool = &self.pool;
+        let admitted =
+            pool.workers + pool.reserved + pool.queue - pool.admitted.available_permits();
+        admitted.saturating_sub(self.busy())
     }
 
     /// Short work waiting for a worker.
@@ -486,6 +489,7 @@ mod tests {
         let workers = Workers::new(1, 1);
         let first = workers.try_admit().expect("a worker is free").start().await;
         let second = workers.try_admit().expect("the queue has room");
+        assert_eq!((workers.busy(), workers.queued()), (1, 1));
         assert!(workers.try_admit().is_none(), "both full: refused at once");
         drop(first);
         let _second = second.start().await;
