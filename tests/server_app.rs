@@ -267,3 +267,21 @@ async fn a_finished_jobs_view_shows_one_best_norm() {
         }
     }
 }
+
+/// Issue 11: an EP on `/v1/solve` on a grasp the exact solver proves infeasible answers
+/// `infeasible` with the proof before its first generation, not after its generation cap.
+#[tokio::test]
+async fn an_ep_solve_on_an_infeasible_grasp_answers_infeasible_at_once() {
+    let router = test_app();
+    let problem = grasp_force::scenario::infeasible(3, 6, Default::default());
+    let body = json!({
+        "problem": problem,
+        "solver": {"method": "ep", "encoding": "null_space", "max_generations": 100_000}
+    });
+    let (status, _, bytes) = send(&router, post_json("/v1/solve", &body)).await;
+    assert_eq!(status, StatusCode::OK);
+    let solution: Value = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(solution["status"], "infeasible", "{solution}");
+    assert!(solution["closest"]["certificate"].is_object(), "{solution}");
+    assert_eq!(solution["generations"], 0, "{solution}");
+}
