@@ -83,6 +83,10 @@ pub struct Workers {
 struct Pool {
     /// One permit per admitted piece of work, running or waiting.
     admitted: Arc<Semaphore>,
+    /// One permit per admitted piece of long work: `workers + queue`, so that long work
+    /// never takes the admission places of the reserved slots, and short work is still
+    /// admitted when jobs fill the queue.
+    long_admitted: Arc<Semaphore>,
     slots: Mutex<Slots>,
     /// Short work waiting for a slot: what long work reads before each generation.
     short_waiting: AtomicUsize,
@@ -124,10 +128,18 @@ struct Slot {
     armed: bool,
 }
 
+/// The admission places a piece of work holds: one of all, and for long work one of the
+/// long work's.
+#[derive(Debug)]
+struct Admission {
+    _all: OwnedSemaphorePermit,
+    _long: Option<OwnedSemaphorePermit>,
+}
+
 /// Admitted work waiting for a worker.
 #[derive(Debug)]
 pub struct Ticket {
-    admitted: OwnedSemaphorePermit,
+    admitted: Admission,
     pool: Arc<Pool>,
     lane: Lane,
     resuming: bool,
@@ -136,7 +148,7 @@ pub struct Ticket {
 /// Work holding a worker; dropping it frees the worker and the admission.
 #[derive(Debug)]
 pub struct Running {
-    _admitted: OwnedSemaphorePermit,
+    _admitted: Admission,
     _slot: Slot,
     pool: Arc<Pool>,
     lane: Lane,
@@ -156,6 +168,7 @@ impl Workers {
         Workers {
             pool: Arc::new(Pool {
                 admitted: Arc::new(Semaphore::new(workers + reserved + queue)),
+                long_admitted: Arc::new(Semaphore::new(workers + queue)),
                 slots: Mutex::new(Slots {
                     free: workers,
                     reserved_free: reserved,
@@ -199,24 +212,47 @@ impl Workers {
     /// Admits work of `lane` if a worker or a queue place is free; `None` means answer
     /// 503 now.
     pub fn try_admit_in(&self, lane: Lane) -> Option<Ticket> {
-        let admitted = self.pool.admitted.clone().try_acquire_owned().ok()?;
-        Some(self.ticket(admitted, lane))
+        let long = match lane {
+            Lane::Long => Some(self.pool.long_admitted.clone().try_acquire_owned().ok()?),
+            Lane::Short => None,
+        };
+        let all = self.pool.admitted.clone().try_acquire_owned().ok()?;
+        Some(self.ticket(
+            Admission {
+                _all: all,
+                _long: long,
+            },
+            lane,
+        ))
     }
 
     /// Admits long work, waiting for a place: only for work already accepted from a
     /// client whose admission was lost, never for new requests.
     pub async fn admit(&self) -> Ticket {
-        let admitted = self
+        let long = self
+            .pool
+            .long_admitted
+            .clone()
+            .acquire_owned()
+            .await
+            .expect("the admission semaphore is never closed");
+        let all = self
             .pool
             .admitted
             .clone()
             .acquire_owned()
             .await
             .expect("the admission semaphore is never closed");
-        self.ticket(admitted, Lane::Long)
+        self.ticket(
+            Admission {
+                _all: all,
+                _long: Some(long),
+            },
+            Lane::Long,
+        )
     }
 
-    fn ticket(&self, admitted: OwnedSemaphorePermit, lane: Lane) -> Ticket {
+    fn ticket(&self, admitted: Admission, lane: Lane) -> Ticket {
         Ticket {
             admitted,
             pool: self.pool.clone(),
@@ -618,5 +654,22 @@ mod tests {
         assert!(workers.try_admit_in(Lane::Short).is_none(), "queue full");
         drop(solve);
         assert!(pending(&mut queued_job).await);
+    }
+
+    #[tokio::test]
+    async fn long_work_never_takes_the_admission_places_of_the_reserved_slots() {
+        let workers = Workers::with_fairness(2, 3, Fairness::Reserve);
+        let long: Vec<Ticket> = (0..5)
+            .map(|_| workers.try_admit().expect("workers + queue places"))
+            .collect();
+        assert!(
+            workers.try_admit().is_none(),
+            "long work is bounded by workers + queue"
+        );
+        // Short work is still admitted, into the places the reserved slots keep.
+        let short = workers.try_admit_in(Lane::Short).expect("a reserved place");
+        drop(short);
+        drop(long);
+        assert!(workers.try_admit().is_some());
     }
 }
