@@ -202,7 +202,9 @@ fn replay_job(job: &JobRecord) -> Verdict {
     }
 }
 
-/// The server's runner, step for step: each new load between the generations its
+/// The server's runner, step for step: driven through `Run::drive` as the runner drives
+/// it (so that a load the exact reference proves infeasible ends its segment before its
+/// first generation, as on the server), each new load taken before the generation its
 /// `load` event names, then on to the stop criterion under the last one.
 fn warm_replay(
     job: &JobRecord,
@@ -210,34 +212,47 @@ fn warm_replay(
     config: &SolverConfig,
 ) -> Result<grasp_force::Solution, String> {
     let mut ep = Run::from_config(problem, config).map_err(|error| error.to_string())?;
+    let mut loads = std::collections::VecDeque::new();
     for (version, generation) in &job.applied {
         let input = job
             .loads
             .get(version)
             .ok_or_else(|| format!("load version {version} was never acknowledged"))?;
-        while ep.generation() < *generation {
-            ep.step();
-            if let Some(status) = ep.stop_reason()
-                && status != Status::Converged
-            {
-                return Err(format!(
-                    "the library stopped ({status:?}) at {} before load {version} at {generation}",
-                    ep.generation()
-                ));
-            }
-        }
-        if ep.generation() != *generation {
+        let load = Load::from_input(input, "").map_err(|error| error.to_string())?;
+        loads.push_back((*version, *generation, load));
+    }
+    let mut observer = LoadsAt { loads };
+    loop {
+        let status = ep.drive(&mut observer).map_err(|error| error.to_string())?;
+        let Some(&(version, generation, _)) = observer.loads.front() else {
+            return ep.answer(status).map_err(|error| error.to_string());
+        };
+        // Stopped before the next load: only a segment's end that parks an online job
+        // (converged, or proved infeasible) waits for it, at the generation it names.
+        if !matches!(status, Status::Converged | Status::Infeasible)
+            || ep.generation() != generation
+        {
             return Err(format!(
-                "load {version} at generation {generation}, the library is at {}",
+                "the library stopped ({status:?}) at {} before load {version} at {generation}",
                 ep.generation()
             ));
         }
-        ep.set_load(Load::from_input(input, "").map_err(|error| error.to_string())?);
     }
-    loop {
-        ep.step();
-        if let Some(status) = ep.stop_reason() {
-            return ep.answer(status).map_err(|error| error.to_string());
+}
+
+/// Hands the replayed run each load before the generation its `load` event names.
+struct LoadsAt {
+    loads: std::collections::VecDeque<(u64, u64, Load)>,
+}
+
+impl grasp_force::ep::Observer for LoadsAt {
+    fn before_step(&mut self, run: &Run) -> grasp_force::ep::Next {
+        match self.loads.front() {
+            Some(&(_, generation, _)) if run.generation() >= generation => {
+                let (_, _, load) = self.loads.pop_front().expect("a front load");
+                grasp_force::ep::Next::Load(load)
+            }
+            _ => grasp_force::ep::Next::Continue,
         }
     }
 }
