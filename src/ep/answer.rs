@@ -39,36 +39,10 @@ impl Run {
         let core = &solver.core;
         let (string, repaired) = repaired(solver, status);
         let elapsed_us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
-        let reference = match self.reference()? {
-            Ok(reference) => reference,
-            Err(reason) => {
-                let evidence = Evidence::of(&core.problem, &core.world_forces(&string));
-                return Ok(Solution {
-                    status,
-                    method: Method::Ep,
-                    objective: core.objective,
-                    encoding: Some(core.settings.encoding),
-                    contacts: evidence.contacts,
-                    norm: evidence.norm,
-                    normal_norm: evidence.normal_norm,
-                    residuals: evidence.residuals,
-                    feasible: evidence.feasible,
-                    iterations: None,
-                    generations: Some(core.generation),
-                    evaluations: Some(core.evaluations),
-                    elapsed_us,
-                    closest: None,
-                    optimum: None,
-                    lower_bound: None,
-                    limits_applied: Vec::new(),
-                    detail: Some(format!(
-                        "no certified optimum to compare with: the exact reference solve was \
-                         stopped before it finished ({reason})"
-                    )),
-                });
-            }
-        };
-        if reference.status == Status::Infeasible {
+        let reference = self.reference()?;
+        if let Ok(proof) = &reference
+            && proof.status == Status::Infeasible
+        {
             return Ok(Solution {
                 method: Method::Ep,
                 encoding: Some(core.settings.encoding),
@@ -82,7 +56,7 @@ impl Run {
                      violation of {:.3e}. Norms and residuals describe the closest grasp.",
                     repaired.violation
                 )),
-                ..reference
+                ..proof.clone()
             });
         }
         let evidence = Evidence::of(&core.problem, &core.world_forces(&string));
@@ -105,6 +79,16 @@ impl Run {
             lower_bound: None,
             detail: None,
             limits_applied: Vec::new(),
+        };
+        let reference = match reference {
+            Ok(reference) => reference,
+            Err(reason) => {
+                solution.detail = Some(format!(
+                    "no certified optimum to compare with: the exact reference solve was \
+                     stopped before it finished ({reason})"
+                ));
+                return Ok(solution);
+            }
         };
         if reference.status == Status::Optimal {
             let optimum = reference.objective_norm();
