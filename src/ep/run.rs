@@ -3,7 +3,7 @@
 //! caller drives the EP through ([`Run::drive`]), the CLI, `/v1/solve` and the service's
 //! jobs alike.
 
-use std::cell::RefCell;
+use std::cell::{Ref, RefCell};
 use std::time::Instant;
 
 use super::interrupt::{Interrupt, Interrupted};
@@ -274,6 +274,20 @@ impl Run {
     /// See [`Solver::best_feasible`].
     pub fn best_feasible(&self) -> Option<Evidence> {
         self.solver.best_feasible()
+    }
+
+    /// The certified optimum of the current load (the exact reference's answer, in
+    /// the objective's norm), once the reference is solved and holds the load; `None`
+    /// before, when the load is infeasible, or when the solve was stopped or failed.
+    /// Progress displays measure the gap against it.
+    pub fn reference_optimum(&self) -> Option<Ref<'_, Solution>> {
+        Ref::filter_map(self.reference.borrow(), |reference| match reference {
+            Some(Reference::Solved(solution)) if solution.status != Status::Infeasible => {
+                Some(&**solution)
+            }
+            _ => None,
+        })
+        .ok()
     }
 
     /// See [`Solver::best_feasible_norm`].
