@@ -12,7 +12,9 @@ RUN mkdir -p src benches examples \
         mkdir -p "$(dirname "benches/$bench")" && echo 'fn main() {}' > "benches/$bench.rs"; \
     done \
     && cargo fetch --locked
+COPY build.rs ./
 COPY src ./src
+COPY web ./web
 COPY api ./api
 COPY benches ./benches
 COPY examples ./examples

@@ -46,6 +46,7 @@ tags:
   - name: solve
   - name: jobs
   - name: operations
+  - name: viewer
 paths:
   /v1/solve:
     post:
@@ -344,6 +345,71 @@ paths:
                 type: object
                 required: [openapi, info, paths, components]
         '401': { $ref: '#/components/responses/Unauthorized' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+  /v1/examples:
+    get:
+      tags: [operations]
+      operationId: listExamples
+      summary: The example problems shipped with the server (the viewer offers them).
+      responses:
+        '200':
+          description: Each example's name, title, number of contacts, and the problem itself, ready to send as a request's `problem`.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/ExampleList' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+  /:
+    get:
+      tags: [viewer]
+      operationId: viewer
+      security: []
+      summary: The viewer page (HTML), served with a strict Content-Security-Policy; needs no token (it asks for one).
+      responses:
+        '200':
+          description: The page.
+          content:
+            text/html:
+              schema: { type: string }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+  /jobs/{id}:
+    parameters:
+      - { $ref: '#/components/parameters/JobId' }
+    get:
+      tags: [viewer]
+      operationId: viewJob
+      security: []
+      summary: The viewer page opened on one job (a link to share); the page asks the API for the job, so an unknown id shows the API's 404 there.
+      responses:
+        '200':
+          description: The page.
+          content:
+            text/html:
+              schema: { type: string }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+  /assets/{path}:
+    parameters:
+      - name: path
+        in: path
+        required: true
+        description: A file of the page (its scripts, styles, vendored libraries), which may contain `/`.
+        schema: { type: string }
+    get:
+      tags: [viewer]
+      operationId: viewerAsset
+      security: []
+      summary: One of the viewer page's files, embedded in the binary.
+      responses:
+        '200':
+          description: The file, with its media type.
+          content:
+            text/javascript: { schema: { type: string } }
+            text/css: { schema: { type: string } }
+        '404':
+          description: No such file (`asset-not-found`).
+          content:
+            application/problem+json:
+              schema: { $ref: '#/components/schemas/ProblemDetails' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
   /healthz:
     get:
@@ -904,7 +970,7 @@ components:
           description: The last generation run under the previous load (0 for the first).
         load: { $ref: '#/components/schemas/Load' }
         optimum:
-          description: The load's certified optimum, when the server solved it (a PUT's).
+          description: The load's certified optimum, when the server solved it -- a PUT's, or for the job's first load the EP's exact reference, once solved (null before, and when the job's limits stopped that solve).
           anyOf:
             - { $ref: '#/components/schemas/Answer' }
             - { type: 'null' }
@@ -957,7 +1023,7 @@ components:
             history: { $ref: '#/components/schemas/History' }
     Job:
       type: object
-      required: [id, state, online, created_unix_ms, generation, evaluations, load_version, load, progress, best, solution, error, links]
+      required: [id, state, online, created_unix_ms, generation, evaluations, load_version, load, problem, progress, best, solution, error, links]
       properties:
         id: { type: string }
         state: { $ref: '#/components/schemas/JobState' }
@@ -971,6 +1037,9 @@ components:
           description: The load the EP works on (0 is the job's first).
         load:
           $ref: '#/components/schemas/Load'
+        problem:
+          description: The problem as it was sent (its load is the job's first; `load` is the one the EP works on now), so that a client opening the job alone can draw the grasp.
+          $ref: '#/components/schemas/Problem'
         progress:
           description: >-
             The last generation's record. When `best` is of the same generation (always once
@@ -997,6 +1066,20 @@ components:
           type: array
           items: { $ref: '#/components/schemas/LimitApplied' }
         links: { $ref: '#/components/schemas/JobLinks' }
+    ExampleList:
+      type: object
+      required: [examples]
+      properties:
+        examples:
+          type: array
+          items:
+            type: object
+            required: [name, title, contacts, problem]
+            properties:
+              name: { type: string }
+              title: { type: string }
+              contacts: { type: integer, minimum: 1 }
+              problem: { $ref: '#/components/schemas/Problem' }
     LoadAccepted:
       type: object
       required: [load_version, optimum, links]
@@ -1147,6 +1230,7 @@ components:
             - urn:grasp-force:problem:not-found
             - urn:grasp-force:problem:method-not-allowed
             - urn:grasp-force:problem:job-not-found
+            - urn:grasp-force:problem:asset-not-found
             - urn:grasp-force:problem:job-finished
             - urn:grasp-force:problem:overloaded
             - urn:grasp-force:problem:too-many-streams

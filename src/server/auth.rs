@@ -1,6 +1,8 @@
 //! Optional bearer-token authentication: when the server has a token, every endpoint
 //! but the health checks (`/healthz`, `/readyz`, which orchestrators probe without
-//! credentials) requires `Authorization: Bearer <token>`; anything else is 401.
+//! credentials) and the viewer page's files (which hold nothing of the server's; the
+//! page asks for the token before its first API call) requires
+//! `Authorization: Bearer <token>`; anything else is 401.
 
 use std::sync::Arc;
 
@@ -51,7 +53,8 @@ pub async fn require_token(State(app): State<App>, request: Request, next: Next)
     let Some(token) = &app.config.token else {
         return next.run(request).await;
     };
-    if OPEN_PATHS.contains(&request.uri().path()) {
+    let path = request.uri().path();
+    if OPEN_PATHS.contains(&path) || super::page::is_page_path(path) {
         return next.run(request).await;
     }
     let presented = request

@@ -89,6 +89,10 @@ pub struct Config {
     /// worker thread, ignoring cancellation. Zero (off) but in shutdown tests.
     #[doc(hidden)]
     pub debug_stall: Duration,
+    /// Development hook (`--web-dir`, hidden): the viewer's files are read from this
+    /// directory at each request instead of the copy embedded in the binary.
+    #[doc(hidden)]
+    pub web_dir: Option<std::path::PathBuf>,
 }
 
 /// What one request may ask of the server.
@@ -174,6 +178,7 @@ impl Default for Config {
             body_read_timeout: Duration::from_millis(DEFAULT_BODY_READ_TIMEOUT_MS),
             write_timeout: Duration::from_millis(DEFAULT_WRITE_TIMEOUT_MS),
             debug_stall: Duration::ZERO,
+            web_dir: None,
         }
     }
 }

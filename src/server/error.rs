@@ -41,6 +41,8 @@ pub enum ApiError {
     RouteNotFound,
     MethodNotAllowed,
     JobNotFound(String),
+    /// A viewer asset (`/assets/...`) the page does not have.
+    AssetNotFound,
     /// The job has finished; it takes no more loads or cancellations.
     JobFinished {
         id: String,
@@ -66,7 +68,9 @@ impl ApiError {
             ApiError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
-            ApiError::RouteNotFound | ApiError::JobNotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::RouteNotFound | ApiError::JobNotFound(_) | ApiError::AssetNotFound => {
+                StatusCode::NOT_FOUND
+            }
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::JobFinished { .. } => StatusCode::CONFLICT,
             ApiError::Overloaded(_) | ApiError::TooManyStreams(_) | ApiError::ShuttingDown => {
@@ -90,6 +94,7 @@ impl ApiError {
             ApiError::RouteNotFound => "not-found",
             ApiError::MethodNotAllowed => "method-not-allowed",
             ApiError::JobNotFound(_) => "job-not-found",
+            ApiError::AssetNotFound => "asset-not-found",
             ApiError::JobFinished { .. } => "job-finished",
             ApiError::Overloaded(_) => "overloaded",
             ApiError::TooManyStreams(_) => "too-many-streams",
@@ -111,6 +116,7 @@ impl ApiError {
             ApiError::RouteNotFound => "No such resource",
             ApiError::MethodNotAllowed => "Method not allowed on this resource",
             ApiError::JobNotFound(_) => "No such job",
+            ApiError::AssetNotFound => "No such asset",
             ApiError::JobFinished { .. } => "The job has finished",
             ApiError::Overloaded(_) => "The server is at capacity",
             ApiError::TooManyStreams(_) => "Too many event streams",
@@ -139,6 +145,9 @@ impl ApiError {
             ),
             ApiError::RouteNotFound => "see /v1/openapi.yaml for the endpoints".to_owned(),
             ApiError::MethodNotAllowed => "the Allow header lists the methods".to_owned(),
+            ApiError::AssetNotFound => {
+                "the viewer page has no such file; it is served at /".to_owned()
+            }
             ApiError::JobNotFound(id) => match echoable(id) {
                 Some(id) => format!("no job `{id}`: it never existed or its retention has passed"),
                 // Not the shape of an id this server gives: not echoed (it could be

@@ -181,7 +181,9 @@ pub async fn create_job(
     let ticket = app.workers.try_admit().ok_or(ApiError::Overloaded(
         "every worker is busy and the queue is full",
     ))?;
-    let job = app.jobs.create(problem, config, input.online, bytes)?;
+    let job = app
+        .jobs
+        .create(problem, input.problem, config, input.online, bytes)?;
     app.metrics.job_created();
     runner::spawn(
         &app.jobs,

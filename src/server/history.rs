@@ -107,7 +107,9 @@ pub struct LoadHistory {
     /// The last generation run under the previous load (0 for the job's first load).
     pub from_generation: u64,
     pub load: LoadInput,
-    /// The certified optimum for this load, when the server solved it (a PUT's).
+    /// The certified optimum for this load: the PUT's answer, or for the job's first
+    /// load the EP's exact reference, once solved (absent while it is not, and when the
+    /// limits stopped that solve).
     pub optimum: Option<Answer>,
     /// Generations run under this load.
     pub generations: u64,
@@ -259,6 +261,19 @@ impl History {
         self.latest = Some(*record);
         if let Some(load) = self.loads.back_mut() {
             load.observe(record);
+        }
+    }
+
+    /// Whether the current load's certified optimum is known yet.
+    pub fn has_optimum(&self) -> bool {
+        self.loads.back().is_some_and(|load| load.optimum.is_some())
+    }
+
+    /// The current load's certified optimum, once the EP's exact reference has it (the
+    /// job's first load; a PUT's load comes with it).
+    pub fn note_optimum(&mut self, optimum: Answer) {
+        if let Some(load) = self.loads.back_mut() {
+            load.optimum.get_or_insert(optimum);
         }
     }
 

@@ -21,7 +21,7 @@ use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore};
 use tokio_util::sync::CancellationToken;
 
 use crate::ep::GenerationRecord;
-use crate::model::{Load, LoadInput, Problem};
+use crate::model::{Load, LoadInput, Problem, ProblemInput};
 use crate::request::SolverConfig;
 use crate::solution::Solution;
 
@@ -127,6 +127,10 @@ pub struct Job {
     pub online: bool,
     /// The grasp and settings it was created with (the contacts never change).
     pub problem: Problem,
+    /// The problem as the client sent it (its load is the job's first), for the view.
+    pub input: Arc<ProblemInput>,
+    /// Its size as JSON, counted in the job memory budget.
+    pub input_bytes: u64,
     pub config: SolverConfig,
     created_unix_ms: u64,
     cancel: CancellationToken,
@@ -169,7 +173,7 @@ impl Job {
     pub(super) fn new(
         id: String,
         serial: u64,
-        problem: Problem,
+        (problem, input, input_bytes): (Problem, Arc<ProblemInput>, u64),
         config: SolverConfig,
         online: bool,
         buffer: usize,
@@ -186,6 +190,8 @@ impl Job {
             serial,
             online,
             problem,
+            input,
+            input_bytes,
             config,
             created_unix_ms,
             cancel: CancellationToken::new(),
@@ -303,6 +309,7 @@ impl Job {
             evaluations: progress.map_or(0, |record| record.evaluations),
             load_version: history.load_version(),
             load: inner.load.clone(),
+            problem: self.input.clone(),
             progress,
             best: inner.best.clone(),
             solution: inner.solution.clone(),
@@ -359,9 +366,20 @@ impl Job {
         }
     }
 
-    /// The EP thread, after each generation: O(1), without the state lock.
-    pub fn record_progress(&self, record: &GenerationRecord) {
+    /// The EP thread, after each generation: O(1), without the state lock. `optimum`
+    /// gives the current load's certified optimum; it is asked only while the history
+    /// lacks it (the first generations of the job's first load).
+    pub fn record_progress(
+        &self,
+        record: &GenerationRecord,
+        optimum: impl FnOnce() -> Option<Answer>,
+    ) {
         let mut history = lock(&self.history);
+        if !history.has_optimum()
+            && let Some(optimum) = optimum()
+        {
+            history.note_optimum(optimum);
+        }
         history.observe(record);
         let load_version = history.load_version();
         // Published while the history is held, so that a subscriber's snapshot and

@@ -120,6 +120,9 @@ pub struct JobView {
     /// The load the EP is working on; 0 is the job's first.
     pub load_version: u64,
     pub load: LoadInput,
+    /// The problem as it was sent; its load is the job's first (`load` is the one the
+    /// EP works on now).
+    pub problem: std::sync::Arc<crate::model::ProblemInput>,
     /// The last generation's record.
     pub progress: Option<GenerationRecord>,
     pub best: Option<Best>,

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use tokio_util::task::TaskTracker;
 
-use crate::model::Problem;
+use crate::model::{Problem, ProblemInput};
 use crate::request::SolverConfig;
 
 use super::config::Config;
@@ -101,6 +101,7 @@ impl Jobs {
     pub fn create(
         &self,
         problem: Problem,
+        input: ProblemInput,
         config: SolverConfig,
         online: bool,
         bytes: u64,
@@ -110,7 +111,12 @@ impl Jobs {
             return Err(ApiError::Overloaded("too many jobs are alive"));
         }
         // A live job is counted for its run, its feed and the most its history can hold.
-        let bytes = bytes.max(retained_bytes(problem.contacts().len())) + self.overhead_bytes();
+        // The problem as sent is kept for the job's view (a shared link draws the
+        // grasp from it), and counted at its JSON size.
+        let input_bytes = serde_json::to_vec(&input).map_or(0, |json| json.len() as u64);
+        let bytes = bytes.max(retained_bytes(problem.contacts().len()))
+            + input_bytes
+            + self.overhead_bytes();
         while table.bytes.saturating_add(bytes) > self.memory_budget
             && let Some((id, _)) = table.finished.pop_front()
         {
@@ -128,7 +134,7 @@ impl Jobs {
         let job = Arc::new(Job::new(
             id.clone(),
             serial,
-            problem,
+            (problem, Arc::new(input), input_bytes),
             config,
             online,
             self.stream_buffer,
@@ -205,6 +211,7 @@ impl Jobs {
         table.live = table.live.saturating_sub(1);
         if let Some(job) = table.jobs.get(id) {
             let retained = retained_bytes(job.problem.contacts().len())
+                + job.input_bytes
                 + self.feed_bytes()
                 + job.history_bytes();
             if let Some(held) = table.held.get_mut(id) {

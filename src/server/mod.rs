@@ -15,7 +15,8 @@
 //! convergence history),
 //! `jobs` (the registry and the runner tasks), `runner` (a job's life), `events` (the
 //! events as SSE, and the stream limits), `metrics` (one Prometheus registry per
-//! server) and `shutdown`.
+//! server), `page` (the viewer page and its files, embedded by `build.rs`) and
+//! `shutdown`.
 //!
 //! Dependencies point one way: `job` knows nothing of SSE or metrics, `metrics` nothing
 //! of jobs; `events` reads jobs and counts in metrics; the handlers tie them together.
@@ -33,6 +34,7 @@ mod job;
 mod job_state;
 mod jobs;
 mod metrics;
+mod page;
 pub mod routes;
 mod runner;
 mod shutdown;
@@ -170,6 +172,10 @@ pub struct ServeArgs {
         hide = true
     )]
     pub debug_stall_ms: u64,
+    /// Development hook: serve the viewer page's files from this directory (`web/` of a
+    /// checkout) at each request, instead of the copy built into the binary.
+    #[arg(long, env = "GRASP_FORCE_WEB_DIR", hide = true)]
+    pub web_dir: Option<std::path::PathBuf>,
     /// Log format; the level comes from RUST_LOG (default `info`).
     #[arg(long, env = "GRASP_FORCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -224,6 +230,7 @@ impl ServeArgs {
             body_read_timeout: Duration::from_millis(self.body_read_timeout_ms.max(1)),
             write_timeout: Duration::from_millis(self.write_timeout_ms.max(1)),
             debug_stall: Duration::from_millis(self.debug_stall_ms),
+            web_dir: self.web_dir.clone(),
         }
     }
 }

@@ -18,6 +18,7 @@ use tracing::Level;
 use super::App;
 use super::error::ApiError;
 use super::handlers;
+use super::page;
 
 /// Every endpoint: path template, method, handler.
 fn table() -> Vec<(&'static str, Method, MethodRouter<App>)> {
@@ -43,17 +44,23 @@ fn table() -> Vec<(&'static str, Method, MethodRouter<App>)> {
         ),
         ("/v1/jobs/{id}/load", Method::PUT, put(handlers::put_load)),
         ("/v1/openapi.yaml", Method::GET, get(handlers::openapi)),
+        ("/v1/examples", Method::GET, get(page::examples)),
+        // The viewer: the page at its two addresses, and its files.
+        ("/", Method::GET, get(page::index)),
+        ("/jobs/{id}", Method::GET, get(page::job_page)),
+        ("/assets/{*path}", Method::GET, get(page::asset)),
         ("/healthz", Method::GET, get(handlers::healthz)),
         ("/readyz", Method::GET, get(handlers::readyz)),
         ("/metrics", Method::GET, get(handlers::metrics)),
     ]
 }
 
-/// The (method, path template) of every endpoint the server answers.
-pub fn endpoints() -> Vec<(Method, &'static str)> {
+/// The (method, path template) of every endpoint the server answers, in OpenAPI's
+/// spelling (axum's catch-all `{*path}` is the spec's `{path}`).
+pub fn endpoints() -> Vec<(Method, String)> {
     table()
         .into_iter()
-        .map(|(path, method, _)| (method, path))
+        .map(|(path, method, _)| (method, path.replace("{*", "{")))
         .collect()
 }
 

@@ -237,7 +237,10 @@ impl Observer for JobObserver<'_> {
     }
 
     fn after_step(&mut self, run: &Run, record: &GenerationRecord) -> Result<(), SolveError> {
-        self.job.record_progress(record);
+        self.job.record_progress(record, || {
+            run.reference_optimum()
+                .map(|optimum| super::history::Answer::of(&optimum))
+        });
         if self.best_refreshed.elapsed() >= BEST_INTERVAL {
             // Only the forces and their evidence are kept: the status passed is not shown.
             self.job
