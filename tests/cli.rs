@@ -210,3 +210,204 @@ fn a_request_file_missing_its_problem_is_told_so() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(stderr.trim_end(), "-: problem: is required");
 }
+
+/// An EP run on the 16-contact grasp that is still converging when it stops: its last
+/// generation is the generation cap, which the thinning below does not divide.
+fn unconverged_run(generations: u64) -> Vec<String> {
+    [
+        "solve",
+        &example("grasp-16"),
+        "--method",
+        "ep",
+        "--encoding",
+        "null_space",
+        "--seed",
+        "1",
+        "--max-generations",
+        &generations.to_string(),
+    ]
+    .map(str::to_owned)
+    .to_vec()
+}
+
+fn solution_of(stdout: &[u8]) -> Value {
+    serde_json::from_slice(stdout).expect("the Solution JSON on stdout")
+}
+
+fn generations_of(solution: &Value) -> u64 {
+    solution["generations"].as_u64().expect("an EP Solution")
+}
+
+/// The generation of every stderr line, each of which must be a progress record.
+fn json_progress_generations(stderr: &[u8]) -> Vec<u64> {
+    String::from_utf8_lossy(stderr)
+        .lines()
+        .map(|line| {
+            let record: Value = serde_json::from_str(line)
+                .unwrap_or_else(|error| panic!("not a JSON line ({error}): {line:?}"));
+            for field in ["best_norm", "violation", "elapsed_ms", "population"] {
+                assert!(record[field].is_number(), "{field} missing from {line}");
+            }
+            record["generation"].as_u64().expect("a generation")
+        })
+        .collect()
+}
+
+#[test]
+fn json_progress_is_thinned_by_every_and_ends_with_the_last_generation() {
+    let every = 7;
+    let output = grasp_force()
+        .args(unconverged_run(100))
+        .args(["--progress=json", "--every", &every.to_string()])
+        .output()
+        .expect("runs");
+    assert!(output.status.success());
+    let last = generations_of(&solution_of(&output.stdout));
+    let generations = json_progress_generations(&output.stderr);
+    let (&final_line, thinned) = generations.split_last().expect("progress lines");
+    assert_eq!(final_line, last, "the last line is the last generation");
+    let multiples: Vec<u64> = (1..=last / every).map(|k| k * every).collect();
+    let expected_thinned = if last.is_multiple_of(every) {
+        &multiples[..multiples.len() - 1]
+    } else {
+        &multiples[..]
+    };
+    assert_eq!(thinned, expected_thinned, "every 7th generation, in order");
+}
+
+#[test]
+fn a_bare_progress_writes_json_lines_when_stderr_is_not_a_terminal() {
+    let output = grasp_force()
+        .args(unconverged_run(30))
+        .arg("--progress")
+        .output()
+        .expect("runs");
+    assert!(output.status.success());
+    let last = generations_of(&solution_of(&output.stdout));
+    let generations = json_progress_generations(&output.stderr);
+    assert_eq!(generations, (1..=last).collect::<Vec<_>>());
+}
+
+#[test]
+fn every_needs_progress_and_a_positive_count() {
+    for flags in [&["--every", "3"][..], &["--progress=json", "--every", "0"]] {
+        let output = grasp_force()
+            .args(unconverged_run(10))
+            .args(flags)
+            .output()
+            .unwrap();
+        assert_eq!(output.status.code(), Some(2), "{flags:?}");
+        assert!(output.stdout.is_empty());
+    }
+}
+
+/// A pseudo-terminal: (master, slave).
+#[cfg(unix)]
+fn pseudo_terminal() -> (std::os::fd::OwnedFd, std::os::fd::OwnedFd) {
+    use std::os::fd::FromRawFd;
+    let (mut master, mut slave) = (-1, -1);
+    // SAFETY: openpty writes two descriptors into the two ints; the name, termios and
+    // window size pointers may be null.
+    let result = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(result, 0, "openpty: {}", std::io::Error::last_os_error());
+    for fd in [master, slave] {
+        // Not inherited by the children other tests spawn meanwhile: one holding the
+        // slave open would keep the master from reading end-of-file.
+        // SAFETY: fcntl on a descriptor this function owns.
+        assert_eq!(
+            unsafe { libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC) },
+            0
+        );
+    }
+    // SAFETY: both descriptors are open and owned by nothing else.
+    unsafe {
+        (
+            std::os::fd::OwnedFd::from_raw_fd(master),
+            std::os::fd::OwnedFd::from_raw_fd(slave),
+        )
+    }
+}
+
+/// The text a terminal ends up showing, line by line: what follows the last in-place
+/// rewrite of each line (`\r`, erase to the end of the line).
+fn terminal_lines(text: &str) -> Vec<String> {
+    text.split('\n')
+        .map(|line| {
+            let line = line.trim_end_matches('\r');
+            line.rsplit("\r\x1b[K").next().unwrap_or(line).to_owned()
+        })
+        .collect()
+}
+
+#[cfg(unix)]
+#[test]
+fn on_a_terminal_progress_is_one_line_rewritten_in_place_then_a_summary() {
+    use std::io::Read;
+
+    let (master, slave) = pseudo_terminal();
+    let child = grasp_force()
+        .args(unconverged_run(1500))
+        .arg("--progress")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(slave))
+        .spawn()
+        .expect("runs");
+    // The command (and with it the parent's copy of the slave) is gone: the master reads
+    // end-of-file (EIO on Linux) once the child has exited.
+    let reader = std::thread::spawn(move || {
+        let mut master = std::fs::File::from(master);
+        let mut seen = Vec::new();
+        let mut buffer = [0u8; 4096];
+        while let Ok(read @ 1..) = master.read(&mut buffer) {
+            seen.extend_from_slice(&buffer[..read]);
+        }
+        String::from_utf8_lossy(&seen).into_owned()
+    });
+    let output = child.wait_with_output().expect("the child exits");
+    let terminal = reader.join().expect("the reader");
+    assert!(output.status.success(), "{terminal}");
+    let solution = solution_of(&output.stdout);
+
+    assert!(
+        terminal.matches("\r\x1b[K").count() >= 2,
+        "the line is rewritten in place: {terminal:?}"
+    );
+    assert!(
+        !terminal.contains('{'),
+        "no JSON lines on a terminal: {terminal:?}"
+    );
+    let lines = terminal_lines(&terminal);
+    let generations = generations_of(&solution);
+    assert!(
+        lines
+            .iter()
+            .any(|line| line.starts_with(&format!("gen {generations} "))),
+        "the live line ends at the last generation: {lines:?}"
+    );
+    let status = solution["status"].as_str().unwrap();
+    let summary = lines
+        .iter()
+        .find(|line| line.split_whitespace().next() == Some(status))
+        .unwrap_or_else(|| panic!("no summary with status {status}: {lines:?}"));
+    let words: Vec<&str> = summary.split_whitespace().collect();
+    let shown = words
+        .windows(2)
+        .find(|pair| pair[0] == "norm")
+        .map(|pair| pair[1].parse::<f64>().expect("a number"))
+        .unwrap_or_else(|| panic!("no norm in the summary {summary:?}"));
+    // The summary shows the Solution's norm to 7 significant digits.
+    let norm = solution["norm"].as_f64().unwrap();
+    assert_eq!(format!("{shown:.6e}"), format!("{norm:.6e}"), "{summary}");
+    assert!(
+        summary.contains(&format!("generations {generations}")),
+        "{summary}"
+    );
+}

@@ -1,0 +1,14 @@
+//! The subcommands' own code: `solve` and its progress display, and `watch`, which shows
+//! a server's job the way `solve --progress` shows a local run. `serve` is the library's
+//! (`grasp_force::server::run_cli`).
+
+pub mod solve;
+pub mod watch;
+
+mod figures;
+mod live_line;
+mod progress;
+mod sparkline;
+mod standing;
+mod stdout;
+mod summary;
