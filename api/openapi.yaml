@@ -1040,6 +1040,16 @@ components:
         problem:
           description: The problem as it was sent (its load is the job's first; `load` is the one the EP works on now), so that a client opening the job alone can draw the grasp.
           $ref: '#/components/schemas/Problem'
+        solver:
+          description: The EP settings the job runs with, defaults filled in.
+          type: object
+          required: [objective, encoding, seed, max_generations, population]
+          properties:
+            objective: { type: string, enum: [total, normal] }
+            encoding: { type: string, enum: [normal, null_space, dual] }
+            seed: { type: integer, minimum: 0 }
+            max_generations: { type: integer, minimum: 1 }
+            population: { type: integer, minimum: 1 }
         progress:
           description: >-
             The last generation's record. When `best` is of the same generation (always once
@@ -1169,7 +1179,7 @@ components:
             load_version: { type: integer, minimum: 0 }
     LoadEvent:
       type: object
-      required: [load_version, generation, load]
+      required: [load_version, generation, load, optimum]
       properties:
         load_version: { type: integer, minimum: 1 }
         generation:
@@ -1177,6 +1187,11 @@ components:
           minimum: 0
           description: The last generation run under the previous load.
         load: { $ref: '#/components/schemas/Load' }
+        optimum:
+          description: The new load's certified optimum, the PUT's answer (null when it was not solved).
+          anyOf:
+            - { $ref: '#/components/schemas/Answer' }
+            - { type: 'null' }
     ConvergedEvent:
       type: object
       required: [load_version, generation, solution]

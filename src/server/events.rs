@@ -26,7 +26,7 @@ use crate::model::LoadInput;
 use crate::solution::Solution;
 
 use super::feed::{Feed, Watching};
-use super::history::History;
+use super::history::{Answer, History};
 use super::job::{Job, JobEvent, Notable, WatchPermit};
 use super::job_state::{JobState, JobView};
 use super::metrics::{GaugeGuard, Metrics};
@@ -72,6 +72,8 @@ struct LoadData<'a> {
     /// The last generation run under the previous load.
     generation: u64,
     load: &'a LoadInput,
+    /// The new load's certified optimum (the PUT's answer), when it was solved.
+    optimum: Option<&'a Answer>,
 }
 
 /// `converged`: the stop criterion was met for this load version.
@@ -125,10 +127,12 @@ fn render(event: &JobEvent) -> String {
                 load_version,
                 generation,
                 load,
+                optimum,
             } => serde_json::to_string(&LoadData {
                 load_version: *load_version,
                 generation: *generation,
                 load,
+                optimum: optimum.as_ref(),
             }),
             Notable::Converged {
                 load_version,

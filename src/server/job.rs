@@ -28,7 +28,7 @@ use crate::solution::Solution;
 use super::error::ApiError;
 use super::feed::Feed;
 use super::history::{Answer, History};
-use super::job_state::{Best, JobState, JobView, Links, Outcome};
+use super::job_state::{Best, JobSolver, JobState, JobView, Links, Outcome};
 use super::workers::{Ticket, Workers};
 
 /// What a job announces, as plain data, cheap to copy: a generation's record inline,
@@ -52,6 +52,8 @@ pub enum Notable {
         load_version: u64,
         generation: u64,
         load: LoadInput,
+        /// Its certified optimum, when the PUT solved it.
+        optimum: Option<Answer>,
     },
     /// The stop criterion was met for this load version.
     Converged {
@@ -310,6 +312,7 @@ impl Job {
             load_version: history.load_version(),
             load: inner.load.clone(),
             problem: self.input.clone(),
+            solver: JobSolver::of(&self.config),
             progress,
             best: inner.best.clone(),
             solution: inner.solution.clone(),
@@ -411,6 +414,7 @@ impl Job {
             load_version: pending.version,
             generation,
             load,
+            optimum: pending.optimum,
         });
         Some((pending.load, pending.reference))
     }

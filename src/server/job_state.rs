@@ -97,6 +97,33 @@ impl Best {
     }
 }
 
+/// A job's EP settings as a watcher needs them: which norm it minimises (the gap is
+/// measured in it) and how it runs (to tell overlaid jobs apart).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct JobSolver {
+    pub objective: crate::method::Objective,
+    pub encoding: crate::ep::Encoding,
+    pub seed: u64,
+    pub max_generations: u64,
+    pub population: usize,
+}
+
+impl JobSolver {
+    /// `None` for a config that is not the EP's (a job always is).
+    pub fn of(config: &crate::request::SolverConfig) -> Option<JobSolver> {
+        match &config.method {
+            crate::request::MethodConfig::Ep(settings) => Some(JobSolver {
+                objective: config.objective,
+                encoding: settings.encoding,
+                seed: settings.seed,
+                max_generations: settings.max_generations,
+                population: settings.population,
+            }),
+            crate::request::MethodConfig::Exact => None,
+        }
+    }
+}
+
 /// Where a job's resources live, for its links.
 #[derive(Debug, Clone, Serialize)]
 pub struct Links {
@@ -123,6 +150,10 @@ pub struct JobView {
     /// The problem as it was sent; its load is the job's first (`load` is the one the
     /// EP works on now).
     pub problem: std::sync::Arc<crate::model::ProblemInput>,
+    /// The EP settings it runs with, as resolved (defaults filled in); always there,
+    /// since a job runs the EP.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<JobSolver>,
     /// The last generation's record.
     pub progress: Option<GenerationRecord>,
     pub best: Option<Best>,

@@ -109,10 +109,14 @@ impl RemoteJob {
     /// The job as a stream's opening `snapshot` shows it.
     pub fn from_snapshot(data: &str) -> Result<RemoteJob, String> {
         let snapshot: wire::Snapshot = parse("snapshot", data)?;
-        let objective = snapshot.objective.or(snapshot
-            .solution
+        let objective = snapshot
+            .solver
             .as_ref()
-            .map(|solution| solution.objective));
+            .map(|solver| solver.objective)
+            .or(snapshot
+                .solution
+                .as_ref()
+                .map(|solution| solution.objective));
         let mut job = RemoteJob {
             state: snapshot.state,
             online: snapshot.online,

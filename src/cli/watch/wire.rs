@@ -14,13 +14,20 @@ pub struct Snapshot {
     #[serde(default)]
     pub online: bool,
     pub load_version: u64,
-    /// The objective, when the server says it (else the first Solution seen does).
+    /// The job's settings (`solver.objective` is the norm the gap is measured in),
+    /// when the server says them (else the first Solution seen does).
     #[serde(default)]
-    pub objective: Option<Objective>,
+    pub solver: Option<JobSolver>,
     pub progress: Option<Progress>,
     pub solution: Option<Solution>,
     #[serde(default)]
     pub history: History,
+}
+
+/// The job view's `solver`: only the objective matters here.
+#[derive(Debug, Deserialize)]
+pub struct JobSolver {
+    pub objective: Objective,
 }
 
 #[derive(Debug, Default, Deserialize)]
