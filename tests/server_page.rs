@@ -231,6 +231,9 @@ async fn a_job_carries_its_problem_and_its_first_loads_optimum() {
         .await;
     let view = server.wait_for_state(&id, &["converged"]).await;
     assert_eq!(view["problem"], problem, "the problem as sent");
+    assert_eq!(view["solver"]["encoding"], "null_space", "{}", view["solver"]);
+    assert_eq!(view["solver"]["objective"], "total", "{}", view["solver"]);
+    assert_eq!(view["solver"]["seed"], 3, "{}", view["solver"]);
     let exact = server
         .post_json(
             "/v1/solve",
@@ -258,6 +261,18 @@ async fn a_job_carries_its_problem_and_its_first_loads_optimum() {
     let data = &snapshot.data;
     assert_eq!(data["problem"], problem);
     assert_eq!(data["history"]["loads"][0]["optimum"], *optimum);
+    // A new load: its `load` event carries the PUT's certified optimum, so a watcher
+    // marks the change with it without asking for the history.
+    let accepted: Value = server
+        .put_load(&id, &json!({"force": [0.0, 2.0, -12.0]}))
+        .await
+        .json()
+        .await
+        .expect("JSON");
+    let events = stream.until("load").await;
+    let load = &events.last().expect("a load event").data;
+    assert_eq!(load["load_version"], accepted["load_version"], "{load}");
+    assert_eq!(load["optimum"]["norm"], accepted["optimum"]["norm"], "{load}");
     server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
 }
