@@ -78,6 +78,50 @@ paths:
         '422': { $ref: '#/components/responses/Invalid' }
         '500': { $ref: '#/components/responses/Internal' }
         '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/batch:
+    post:
+      tags: [solve]
+      operationId: scoreBatch
+      summary: Score many candidate grasps in one call, and rank them.
+      description: |
+        Each candidate (a problem, as `/v1/solve` takes under `problem`) is parsed,
+        validated and solved on its own with the batch's `solver`, on as many workers
+        as are free: one bad candidate never fails the batch (its result is an error
+        naming the field by its path, `candidates[3].contacts[1].normal`); only a bad
+        envelope is a 4xx. The batch holds its size in the server's batch capacity
+        (`--batch-capacity` candidates in flight; 503 with Retry-After when it does not
+        fit) and at most `--max-batch` candidates (422 beyond); its body may be up to
+        `--max-batch-bytes`. A client that closes the connection stops the batch: no
+        candidate is started after it has gone. Each EP candidate is bounded as an EP
+        solve on `/v1/solve` is.
+
+        With `Accept: application/x-ndjson` the results stream as they finish, one JSON
+        object a line (`BatchResult`, in any order, each with its `index`), and a last
+        line `BatchClosing` with the ranking; otherwise the answer is one JSON object
+        (`BatchAnswer`) with every result in input order.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/BatchRequest' }
+      responses:
+        '200':
+          description: One result per candidate, and the ranking.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/BatchAnswer' }
+            application/x-ndjson:
+              description: One `BatchResult` a line as each finishes, then one `BatchClosing` line.
+              schema: { type: string }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '405': { $ref: '#/components/responses/MethodNotAllowed' }
+        '408': { $ref: '#/components/responses/BodyTimeout' }
+        '413': { $ref: '#/components/responses/PayloadTooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '422': { $ref: '#/components/responses/Invalid' }
+        '500': { $ref: '#/components/responses/Internal' }
+        '503': { $ref: '#/components/responses/Unavailable' }
   /v1/jobs:
     get:
       tags: [jobs]
@@ -1076,6 +1120,85 @@ components:
           type: array
           items: { $ref: '#/components/schemas/LimitApplied' }
         links: { $ref: '#/components/schemas/JobLinks' }
+    BatchRequest:
+      type: object
+      additionalProperties: false
+      required: [candidates]
+      properties:
+        candidates:
+          description: The candidate grasps, each a `Problem`; at least one, at most the server's `--max-batch`. Each is validated on its own, so any JSON value is taken here, and one that is not a valid problem gets an error result (not a 4xx for the batch).
+          type: array
+          minItems: 1
+          items:
+            description: A `Problem` (see that schema), validated on its own.
+        solver: { $ref: '#/components/schemas/Solver' }
+        rank_by:
+          description: What the ranking sorts by, smallest first (default `norm`). Only candidates whose grasp holds the load are ranked.
+          type: string
+          enum: [norm, normal_norm]
+        forces:
+          description: Whether each result carries its contact forces (default false).
+          type: boolean
+    BatchResult:
+      description: One candidate's result, either its answer or its error.
+      oneOf:
+        - type: object
+          required: [index, status, norm, normal_norm, feasible, residuals]
+          properties:
+            index: { type: integer, minimum: 0 }
+            status: { $ref: '#/components/schemas/Status' }
+            norm: { type: number, minimum: 0 }
+            normal_norm: { type: number, minimum: 0 }
+            feasible: { type: boolean }
+            residuals: { $ref: '#/components/schemas/Residuals' }
+            contacts:
+              type: array
+              items: { $ref: '#/components/schemas/ContactForce' }
+            detail: { type: string }
+        - type: object
+          required: [index, error]
+          properties:
+            index: { type: integer, minimum: 0 }
+            error:
+              description: 'Why the candidate was not scored, as problem details: `invalid-request` (status 422) naming the field by its path in the batch, `stopped` (503: the batch stopped before it), or `internal` (500).'
+              type: object
+              required: [type, title, status, detail]
+              properties:
+                type: { type: string }
+                title: { type: string }
+                status: { type: integer }
+                detail: { type: string }
+                field: { type: string }
+    BatchSummary:
+      type: object
+      required: [candidates, scored, feasible, errors]
+      properties:
+        candidates: { type: integer, minimum: 1 }
+        scored: { type: integer, minimum: 0, description: Candidates solved. }
+        feasible: { type: integer, minimum: 0, description: Scored candidates whose grasp holds the load. }
+        errors: { type: integer, minimum: 0, description: Candidates with an error instead of an answer. }
+    BatchAnswer:
+      type: object
+      required: [results, ranking, summary, elapsed_ms]
+      properties:
+        results:
+          type: array
+          items: { $ref: '#/components/schemas/BatchResult' }
+        ranking:
+          description: The indices of the candidates that hold the load, best first by `rank_by` (ties by index).
+          type: array
+          items: { type: integer, minimum: 0 }
+        summary: { $ref: '#/components/schemas/BatchSummary' }
+        elapsed_ms: { type: number, minimum: 0 }
+    BatchClosing:
+      type: object
+      required: [ranking, summary, elapsed_ms]
+      properties:
+        ranking:
+          type: array
+          items: { type: integer, minimum: 0 }
+        summary: { $ref: '#/components/schemas/BatchSummary' }
+        elapsed_ms: { type: number, minimum: 0 }
     ExampleList:
       type: object
       required: [examples]

@@ -8,13 +8,15 @@
 //! optimum with a second-order cone solve, and [`ep`] is the paper's Evolutionary
 //! Programming solver. [`request`] holds a request's validated
 //! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it asks
-//! for; [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
+//! for; [`batch`] scores many candidate grasps with one set of settings and ranks them;
+//! [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
 //! seeded random grasps for tests and benchmarks.
 //!
 //! `server` is the HTTP service (`grasp-force serve`): axum on tokio, behind the cargo
 //! feature `server`, on by default. Without it (`--no-default-features`) the library
 //! builds with none of tokio, axum or hyper.
 
+pub mod batch;
 pub mod budget;
 pub mod certify;
 pub mod check;

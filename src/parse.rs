@@ -43,6 +43,28 @@ pub fn from_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, InputError> {
     Ok(value.0)
 }
 
+/// Reads a JSON value already parsed (one candidate of a batch) as `T`, an object,
+/// reporting the path of the field where it failed below `path` (`candidates[3]`), in
+/// the same words as [`from_json`]. A batch parses its envelope once and each candidate
+/// on its own, so that one bad candidate fails alone.
+pub fn from_value<T: DeserializeOwned>(
+    value: &serde_json::Value,
+    path: &str,
+) -> Result<T, InputError> {
+    serde_path_to_error::deserialize::<_, Object<T>>(value)
+        .map(|Object(value)| value)
+        .map_err(|error| {
+            let inner = error.path().to_string();
+            let full = match inner.as_str() {
+                "." => path.to_owned(),
+                inner if inner.starts_with('[') => format!("{path}{inner}"),
+                inner => crate::model::join_path(path, inner),
+            };
+            let (full, message) = wording::data_error(&full, error.inner());
+            InputError::new(full, message)
+        })
+}
+
 /// A JSON object read as `T`, and nothing else. serde's derived structs also take a
 /// JSON array of their fields in order (`[[...contacts], {...load}]` as a problem), which
 /// the wire format does not allow: every struct it has is an object.

@@ -231,7 +231,11 @@ async fn a_job_carries_its_problem_and_its_first_loads_optimum() {
         .await;
     let view = server.wait_for_state(&id, &["converged"]).await;
     assert_eq!(view["problem"], problem, "the problem as sent");
-    assert_eq!(view["solver"]["encoding"], "null_space", "{}", view["solver"]);
+    assert_eq!(
+        view["solver"]["encoding"], "null_space",
+        "{}",
+        view["solver"]
+    );
     assert_eq!(view["solver"]["objective"], "total", "{}", view["solver"]);
     assert_eq!(view["solver"]["seed"], 3, "{}", view["solver"]);
     let exact = server
@@ -272,7 +276,10 @@ async fn a_job_carries_its_problem_and_its_first_loads_optimum() {
     let events = stream.until("load").await;
     let load = &events.last().expect("a load event").data;
     assert_eq!(load["load_version"], accepted["load_version"], "{load}");
-    assert_eq!(load["optimum"]["norm"], accepted["optimum"]["norm"], "{load}");
+    assert_eq!(
+        load["optimum"]["norm"], accepted["optimum"]["norm"],
+        "{load}"
+    );
     server.delete(&format!("/v1/jobs/{id}")).await;
     server.stop().await;
 }

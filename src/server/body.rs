@@ -23,44 +23,63 @@ impl FromRequest<App> for JsonBody {
     type Rejection = ApiError;
 
     async fn from_request(request: Request, app: &App) -> Result<Self, ApiError> {
-        if !is_json(request.headers().get(header::CONTENT_TYPE)) {
-            return Err(ApiError::UnsupportedMediaType);
-        }
-        let limit = app.config.limits.max_body_bytes;
-        // A declared length over the limit is refused before the body is read: with
-        // `Expect: 100-continue` reading it would first tell the client to send it.
-        let declared = request
-            .headers()
-            .get(header::CONTENT_LENGTH)
-            .and_then(|value| value.to_str().ok())
-            .and_then(|value| value.trim().parse::<u64>().ok());
-        if declared.is_some_and(|length| length > limit as u64) {
-            return Err(ApiError::PayloadTooLarge { limit });
-        }
-        let timeout = app.config.body_read_timeout;
-        let read = tokio::time::timeout(timeout, Bytes::from_request(request, app));
-        let read = tokio::select! {
-            read = read => read,
-            // The grace period of a shutdown is over: a body still arriving is abandoned.
-            () = app.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
-        };
-        let bytes = read
-            .map_err(|_elapsed| ApiError::BodyTimeout { limit: timeout })?
-            .map_err(|rejection| {
-                if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-                    ApiError::PayloadTooLarge { limit }
-                } else {
-                    // axum's and hyper's text ("Failed to buffer the request body: ...")
-                    // is about their internals, not the request.
-                    ApiError::UnreadableBody(
-                        "the body could not be read to its end: the connection closed or \
-                         sent a malformed chunk"
-                            .to_owned(),
-                    )
-                }
-            })?;
-        Ok(JsonBody(bytes))
+        read_json(request, app, app.config.limits.max_body_bytes)
+            .await
+            .map(JsonBody)
     }
+}
+
+/// A batch's body: as [`JsonBody`], within the batch limit (`--max-batch-bytes`)
+/// instead, since it holds many problems.
+pub struct BatchBody(pub Bytes);
+
+impl FromRequest<App> for BatchBody {
+    type Rejection = ApiError;
+
+    async fn from_request(request: Request, app: &App) -> Result<Self, ApiError> {
+        read_json(request, app, app.config.max_batch_bytes)
+            .await
+            .map(BatchBody)
+    }
+}
+
+async fn read_json(request: Request, app: &App, limit: usize) -> Result<Bytes, ApiError> {
+    if !is_json(request.headers().get(header::CONTENT_TYPE)) {
+        return Err(ApiError::UnsupportedMediaType);
+    }
+    // A declared length over the limit is refused before the body is read: with
+    // `Expect: 100-continue` reading it would first tell the client to send it.
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|value| value.to_str().ok())
+        .and_then(|value| value.trim().parse::<u64>().ok());
+    if declared.is_some_and(|length| length > limit as u64) {
+        return Err(ApiError::PayloadTooLarge { limit });
+    }
+    let timeout = app.config.body_read_timeout;
+    let read = tokio::time::timeout(timeout, Bytes::from_request(request, app));
+    let read = tokio::select! {
+        read = read => read,
+        // The grace period of a shutdown is over: a body still arriving is abandoned.
+        () = app.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
+    };
+    let bytes = read
+        .map_err(|_elapsed| ApiError::BodyTimeout { limit: timeout })?
+        .map_err(|rejection| {
+            if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+                ApiError::PayloadTooLarge { limit }
+            } else {
+                // axum's and hyper's text ("Failed to buffer the request body: ...")
+                // is about their internals, not the request.
+                ApiError::UnreadableBody(
+                    "the body could not be read to its end: the connection closed or \
+                         sent a malformed chunk"
+                        .to_owned(),
+                )
+            }
+        })?;
+    Ok(bytes)
 }
 
 fn is_json(content_type: Option<&axum::http::HeaderValue>) -> bool {

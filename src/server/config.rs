@@ -49,6 +49,12 @@ pub struct Config {
     /// How short work gets ahead of long jobs (`--fairness`, hidden: for benchmarks).
     pub fairness: Fairness,
     pub limits: Limits,
+    /// Candidates in one batch, at most.
+    pub max_batch: usize,
+    /// A batch's body, at most (a single request's is `limits.max_body_bytes`).
+    pub max_batch_bytes: usize,
+    /// Candidates all batches in flight hold together, at most.
+    pub batch_capacity: usize,
     /// How long a finished job stays readable.
     pub retention: Duration,
     /// How many finished jobs stay readable; the oldest go first.
@@ -119,6 +125,11 @@ pub struct Limits {
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 pub const DEFAULT_QUEUE: usize = 64;
 pub const DEFAULT_MAX_BODY_BYTES: usize = 1 << 20;
+/// 10,000 four-contact candidates are about 6 MB of JSON; parsed, a batch holds about
+/// ten times its body while it runs.
+pub const DEFAULT_MAX_BATCH_BYTES: usize = 32 << 20;
+/// Two full batches in flight at once.
+pub const DEFAULT_BATCH_CAPACITY: usize = 2 * crate::batch::DEFAULT_MAX_CANDIDATES;
 pub const DEFAULT_MAX_POPULATION: usize = 4096;
 pub const DEFAULT_MAX_GENERATIONS: u64 = 100_000;
 pub const DEFAULT_SOLVE_TIME_LIMIT_MS: u64 = 10_000;
@@ -161,6 +172,9 @@ impl Default for Config {
             queue: DEFAULT_QUEUE,
             fairness: Fairness::default(),
             limits: Limits::default(),
+            max_batch: crate::batch::DEFAULT_MAX_CANDIDATES,
+            max_batch_bytes: DEFAULT_MAX_BATCH_BYTES,
+            batch_capacity: DEFAULT_BATCH_CAPACITY,
             retention: Duration::from_secs(DEFAULT_RETENTION_SECS),
             jobs_retained: DEFAULT_JOBS_RETAINED,
             max_live_jobs: DEFAULT_MAX_LIVE_JOBS,

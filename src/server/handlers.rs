@@ -34,7 +34,7 @@ use super::workers::{Lane, Ticket, lane_of_ep};
 pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
 
 impl App {
-    fn refuse_if_draining(&self) -> Result<(), ApiError> {
+    pub(super) fn refuse_if_draining(&self) -> Result<(), ApiError> {
         if self.shutdown.is_draining() {
             return Err(ApiError::ShuttingDown);
         }
@@ -74,7 +74,7 @@ impl App {
             .await
     }
 
-    fn admit_in(&self, lane: Lane) -> Result<Ticket, ApiError> {
+    pub(super) fn admit_in(&self, lane: Lane) -> Result<Ticket, ApiError> {
         self.workers.try_admit_in(lane).ok_or(ApiError::Overloaded(
             "every worker is busy and the queue is full",
         ))
@@ -526,6 +526,7 @@ pub async fn metrics(State(app): State<App>) -> Response {
         queued: app.workers.queued(),
         queued_short: app.workers.short_queued(),
         draining: app.shutdown.is_draining(),
+        batch_in_flight: app.batches.in_flight(),
     };
     (
         [(header::CONTENT_TYPE, metrics::CONTENT_TYPE)],

@@ -76,6 +76,9 @@ pub struct Metrics {
     events_skipped: Counter,
     rejected: Family<ReasonLabels, Counter>,
     draining: Gauge,
+    batch_candidates: Counter,
+    batch_scored: Counter,
+    batch_in_flight: Gauge,
 }
 
 /// Figures read from elsewhere when `/metrics` is scraped.
@@ -89,6 +92,8 @@ pub struct Gauges {
     /// Of `queued`, the short work (exact solves, small EP solves).
     pub queued_short: usize,
     pub draining: bool,
+    /// Candidates the batches in flight hold.
+    pub batch_in_flight: usize,
 }
 
 /// One open thing (a connection, an event stream) counted in its gauge until dropped.
@@ -135,6 +140,9 @@ impl Metrics {
             events_skipped: Counter::default(),
             rejected: Family::default(),
             draining: Gauge::default(),
+            batch_candidates: Counter::default(),
+            batch_scored: Counter::default(),
+            batch_in_flight: Gauge::default(),
             registry: Registry::default(),
         };
         registry.register(
@@ -217,6 +225,21 @@ impl Metrics {
             "1 while the server shuts down",
             metrics.draining.clone(),
         );
+        registry.register(
+            "grasp_force_batch_candidates",
+            "Candidates received in batches",
+            metrics.batch_candidates.clone(),
+        );
+        registry.register(
+            "grasp_force_batch_candidates_scored",
+            "Candidates of batches scored (solved; errors and stopped ones excluded)",
+            metrics.batch_scored.clone(),
+        );
+        registry.register(
+            "grasp_force_batch_candidates_in_flight",
+            "Candidates the batches in flight hold of the batch capacity",
+            metrics.batch_in_flight.clone(),
+        );
         Metrics {
             registry,
             ..metrics
@@ -262,6 +285,12 @@ impl Metrics {
         self.worker_yields.clone()
     }
 
+    /// A batch answered: its candidates, and how many were scored.
+    pub fn batch(&self, candidates: usize, scored: usize) {
+        self.batch_candidates.inc_by(candidates as u64);
+        self.batch_scored.inc_by(scored as u64);
+    }
+
     pub fn job_created(&self) {
         self.jobs_created.inc();
     }
@@ -287,6 +316,7 @@ impl Metrics {
         self.queued.set(gauge_value(now.queued));
         self.queued_short.set(gauge_value(now.queued_short));
         self.draining.set(i64::from(now.draining));
+        self.batch_in_flight.set(gauge_value(now.batch_in_flight));
         let mut text = String::new();
         // Writing into a String cannot fail.
         let _ = prometheus_text::encode(&mut text, &self.registry);
@@ -311,6 +341,7 @@ mod tests {
             queued: 0,
             queued_short: 0,
             draining: false,
+            batch_in_flight: 0,
         }
     }
 

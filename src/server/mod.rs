@@ -5,7 +5,7 @@
 //! module owns the flags ([`ServeArgs`]), the shared state ([`App`]), the router over it
 //! ([`app`], for in-process use) and the server's life ([`serve`], [`run_cli`]); each
 //! concept lives in its own file: [`config`] (limits and knobs), [`routes`] (the route
-//! table and layers), `handlers`, `connections` (the accept loop and what a connection
+//! table and layers), `handlers`, `batch` (many candidates in one call), `connections` (the accept loop and what a connection
 //! may cost), `write_timeout` (cutting off a client that stopped reading), `body` (JSON
 //! bodies), [`error`] (the problem+json mapping), `workers` (admission control and
 //! fairness between short and long work), `slices` (EP work that gives its worker back
@@ -22,6 +22,7 @@
 //! of jobs; `events` reads jobs and counts in metrics; the handlers tie them together.
 
 pub mod auth;
+mod batch;
 mod body;
 pub mod config;
 mod connections;
@@ -80,9 +81,19 @@ pub struct ServeArgs {
     /// (`reserve`, the default; `yield`; `off`, first come first served).
     #[arg(long, env = "GRASP_FORCE_FAIRNESS", value_enum, default_value_t = Fairness::Reserve, hide = true)]
     pub fairness: Fairness,
-    /// Largest request body, in bytes (413 beyond).
+    /// Largest request body, in bytes (413 beyond); a batch has its own limit.
     #[arg(long, env = "GRASP_FORCE_MAX_BODY_BYTES", default_value_t = config::DEFAULT_MAX_BODY_BYTES)]
     pub max_body_bytes: usize,
+    /// Most candidates in one batch (`POST /v1/batch`; 422 beyond).
+    #[arg(long, env = "GRASP_FORCE_MAX_BATCH", default_value_t = crate::batch::DEFAULT_MAX_CANDIDATES)]
+    pub max_batch: usize,
+    /// Largest batch body, in bytes (413 beyond).
+    #[arg(long, env = "GRASP_FORCE_MAX_BATCH_BYTES", default_value_t = config::DEFAULT_MAX_BATCH_BYTES)]
+    pub max_batch_bytes: usize,
+    /// Candidates all batches in flight may hold together; a batch that does not fit
+    /// gets 503 with Retry-After.
+    #[arg(long, env = "GRASP_FORCE_BATCH_CAPACITY", default_value_t = config::DEFAULT_BATCH_CAPACITY)]
+    pub batch_capacity: usize,
     /// Most contacts in one problem.
     #[arg(long, env = "GRASP_FORCE_MAX_CONTACTS", default_value_t = crate::model::MAX_CONTACTS)]
     pub max_contacts: usize,
@@ -204,6 +215,9 @@ impl ServeArgs {
             workers: self.workers.unwrap_or_else(config::default_workers).max(1),
             queue: self.queue,
             fairness: self.fairness,
+            max_batch: self.max_batch.max(1),
+            max_batch_bytes: self.max_batch_bytes,
+            batch_capacity: self.batch_capacity.max(self.max_batch.max(1)),
             limits: Limits {
                 max_body_bytes: self.max_body_bytes,
                 max_contacts: self.max_contacts,
@@ -244,6 +258,7 @@ pub struct Shared {
     workers: Workers,
     jobs: Arc<Jobs>,
     streams: Streams,
+    batches: batch::BatchCapacity,
     metrics: Arc<Metrics>,
     shutdown: Shutdown,
 }
@@ -264,6 +279,7 @@ impl App {
                 .counting_yields(metrics.worker_yields()),
             jobs: Arc::new(Jobs::new(&config)),
             streams: Streams::new(config.max_streams),
+            batches: batch::BatchCapacity::new(config.batch_capacity),
             metrics,
             shutdown: Shutdown::default(),
             config,

@@ -16,6 +16,7 @@ use tower_http::trace::{DefaultOnResponse, TraceLayer};
 use tracing::Level;
 
 use super::App;
+use super::batch;
 use super::error::ApiError;
 use super::handlers;
 use super::page;
@@ -24,6 +25,7 @@ use super::page;
 fn table() -> Vec<(&'static str, Method, MethodRouter<App>)> {
     vec![
         ("/v1/solve", Method::POST, post(handlers::solve)),
+        ("/v1/batch", Method::POST, post(batch::score)),
         ("/v1/jobs", Method::POST, post(handlers::create_job)),
         ("/v1/jobs", Method::GET, get(handlers::list_jobs)),
         ("/v1/jobs/{id}", Method::GET, get(handlers::get_job)),
@@ -66,9 +68,17 @@ pub fn endpoints() -> Vec<(Method, String)> {
 
 pub fn router(app: App) -> Router {
     let body_limit = app.config.limits.max_body_bytes;
+    let batch_limit = app.config.max_batch_bytes;
     let router = table()
         .into_iter()
         .fold(Router::new(), |router, (path, _, handler)| {
+            // A batch holds many problems: its own body limit, set inside the
+            // router's (the innermost limit is the one that applies).
+            let handler = if path == "/v1/batch" {
+                handler.layer(DefaultBodyLimit::max(batch_limit))
+            } else {
+                handler
+            };
             router.route(path, handler)
         })
         .fallback(handlers::not_found)

@@ -1,0 +1,298 @@
+//! Scoring many candidate grasps with one set of settings: what a planner asks when it
+//! samples contact sets for an object and keeps the best. Each candidate is parsed,
+//! validated and solved on its own, so one bad candidate fails alone (its result is an
+//! error naming the field by path, `candidates[3].contacts[1].normal`); the results are
+//! ranked at the end. The service's `POST /v1/batch` and the CLI's `score` are thin
+//! layers over this module: they decide where candidates run, it decides what a
+//! candidate's result is.
+
+use std::cmp::Ordering;
+
+use serde::{Deserialize, Serialize};
+
+use crate::budget::Budget;
+use crate::check::Residuals;
+use crate::error::{InputError, SolveError};
+use crate::exact;
+use crate::model::{Problem, ProblemInput};
+use crate::request::{MethodConfig, Request, SolverConfig};
+use crate::solution::{ContactForce, Solution, Status};
+
+/// The most candidates one batch may hold by default (`--max-batch` on the service).
+pub const DEFAULT_MAX_CANDIDATES: usize = 10_000;
+
+/// How the results are ranked, best first. Only candidates whose grasp holds the load
+/// (a feasible answer) are ranked; the others follow in no ranking.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RankBy {
+    /// The smallest total force norm first (the objective `total`'s measure).
+    #[default]
+    Norm,
+    /// The smallest norm of the normal forces first.
+    NormalNorm,
+}
+
+impl RankBy {
+    pub const NAMES: [&'static str; 2] = ["norm", "normal_norm"];
+}
+
+/// What every candidate of one batch is solved with.
+#[derive(Debug, Clone)]
+pub struct BatchSettings {
+    pub solver: SolverConfig,
+    pub rank_by: RankBy,
+    /// Whether each result carries its contact forces (they are most of its size).
+    pub forces: bool,
+    /// The most contacts a candidate may have.
+    pub max_contacts: usize,
+}
+
+/// One candidate's result, as the batch answers it: its index in the input, and its
+/// answer or its error.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateResult {
+    pub index: usize,
+    #[serde(flatten)]
+    pub outcome: Outcome,
+}
+
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Outcome {
+    Scored(Box<Scored>),
+    Failed { error: CandidateError },
+}
+
+/// A solved candidate: the answer's status and evidence (a Solution without the
+/// solver's bookkeeping), the forces when asked for.
+#[derive(Debug, Clone, Serialize)]
+pub struct Scored {
+    pub status: Status,
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub norm: f64,
+    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    pub normal_norm: f64,
+    pub feasible: bool,
+    pub residuals: Residuals,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contacts: Option<Vec<ContactForce>>,
+    /// Why the answer is not optimal, when the solver said.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+}
+
+/// A candidate that could not be scored, as a problem+json object (RFC 9457) of its own:
+/// invalid input names the field by its path in the batch.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateError {
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    pub title: &'static str,
+    pub status: u16,
+    pub detail: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+}
+
+impl CandidateError {
+    pub fn invalid(error: InputError) -> CandidateError {
+        CandidateError {
+            kind: "urn:grasp-force:problem:invalid-request",
+            title: "The candidate is invalid",
+            status: 422,
+            detail: error.to_string(),
+            field: Some(error.path),
+        }
+    }
+
+    /// The work was stopped (the client left, the deadline passed) before this
+    /// candidate was solved.
+    pub fn stopped(detail: impl Into<String>) -> CandidateError {
+        CandidateError {
+            kind: "urn:grasp-force:problem:stopped",
+            title: "The candidate was not solved",
+            status: 503,
+            detail: detail.into(),
+            field: None,
+        }
+    }
+
+    fn solver(message: String) -> CandidateError {
+        CandidateError {
+            kind: "urn:grasp-force:problem:internal",
+            title: "Internal error",
+            status: 500,
+            detail: message,
+            field: None,
+        }
+    }
+}
+
+impl CandidateResult {
+    /// Whether the candidate's grasp holds the load (it is ranked).
+    pub fn holds(&self) -> bool {
+        matches!(&self.outcome, Outcome::Scored(scored) if scored.feasible)
+    }
+
+    /// What the ranking sorts this result by: `None` when it is not ranked.
+    pub fn rank_key(&self, rank_by: RankBy) -> Option<f64> {
+        match &self.outcome {
+            Outcome::Scored(scored) if scored.feasible => Some(match rank_by {
+                RankBy::Norm => scored.norm,
+                RankBy::NormalNorm => scored.normal_norm,
+            }),
+            _ => None,
+        }
+    }
+}
+
+/// The path of candidate `index` in the batch.
+pub fn candidate_path(index: usize) -> String {
+    format!("candidates[{index}]")
+}
+
+/// Parses and validates candidate `index` (a problem, as `POST /v1/solve` takes it).
+pub fn parse_candidate(
+    value: &serde_json::Value,
+    index: usize,
+    max_contacts: usize,
+) -> Result<Problem, InputError> {
+    let path = candidate_path(index);
+    let input: ProblemInput = crate::parse::from_value(value, &path)?;
+    Problem::from_input_at(&input, max_contacts, &path)
+}
+
+/// Scores candidate `index` within `budget`: parse, validate, solve. A budget that
+/// stops the solve is the error `stopped`.
+pub fn score(
+    value: &serde_json::Value,
+    index: usize,
+    settings: &BatchSettings,
+    budget: &Budget,
+) -> CandidateResult {
+    let outcome = match parse_candidate(value, index, settings.max_contacts) {
+        Err(error) => Outcome::Failed {
+            error: CandidateError::invalid(error),
+        },
+        Ok(problem) => score_problem(problem, settings, budget),
+    };
+    CandidateResult { index, outcome }
+}
+
+/// Scores one validated candidate.
+pub fn score_problem(problem: Problem, settings: &BatchSettings, budget: &Budget) -> Outcome {
+    let request = Request::new(problem, settings.solver.clone());
+    match solve_within(&request, budget) {
+        Ok(solution) => Outcome::Scored(Box::new(Scored::of(solution, settings.forces))),
+        Err(SolveError::Input(error)) => Outcome::Failed {
+            error: CandidateError::invalid(error),
+        },
+        Err(SolveError::Stopped(reason)) => Outcome::Failed {
+            error: CandidateError::stopped(format!("the batch was stopped: {reason}")),
+        },
+        Err(SolveError::Solver(message)) => Outcome::Failed {
+            error: CandidateError::solver(message),
+        },
+    }
+}
+
+/// Solves a request within `budget`: the exact solver polls it every iteration, the EP
+/// between evaluations (and its own time limit as always).
+fn solve_within(request: &Request, budget: &Budget) -> Result<Solution, SolveError> {
+    let config = &request.solver;
+    match &config.method {
+        MethodConfig::Exact => exact::solve_within(
+            &request.problem,
+            config.objective,
+            config.friction_model,
+            budget,
+        ),
+        MethodConfig::Ep(_) => {
+            let mut observer = BudgetObserver(budget);
+            let solution = crate::solve_observed(request, &mut observer)?;
+            if solution.status == Status::Cancelled
+                && let Err(reason) = budget.poll()
+            {
+                return Err(SolveError::Stopped(reason));
+            }
+            Ok(solution)
+        }
+    }
+}
+
+/// Stops an EP run when its budget's cancel is raised.
+struct BudgetObserver<'a>(&'a Budget);
+
+impl crate::ep::Observer for BudgetObserver<'_> {
+    fn cancelled(&self) -> bool {
+        self.0
+            .cancel
+            .as_ref()
+            .is_some_and(crate::budget::CancelSignal::is_cancelled)
+    }
+
+    fn cancel_signal(&self) -> Option<crate::budget::CancelSignal> {
+        self.0.cancel.clone()
+    }
+}
+
+impl Scored {
+    fn of(solution: Solution, forces: bool) -> Scored {
+        Scored {
+            status: solution.status,
+            norm: solution.norm,
+            normal_norm: solution.normal_norm,
+            feasible: solution.feasible,
+            residuals: solution.residuals,
+            contacts: forces.then_some(solution.contacts),
+            detail: solution.detail,
+        }
+    }
+}
+
+/// The indices of the candidates that hold the load, best first by `rank_by` (ties by
+/// index, so the ranking is reproducible).
+pub fn rank(results: &[CandidateResult], rank_by: RankBy) -> Vec<usize> {
+    rank_keys(
+        results
+            .iter()
+            .filter_map(|result| result.rank_key(rank_by).map(|key| (key, result.index)))
+            .collect(),
+    )
+}
+
+/// The indices of `(key, index)` pairs, smallest key first (ties by index): the ranking
+/// of results already reduced to their keys (a stream that has sent them on).
+pub fn rank_keys(mut ranked: Vec<(f64, usize)>) -> Vec<usize> {
+    ranked.sort_by(|a, b| {
+        a.0.partial_cmp(&b.0)
+            .unwrap_or(Ordering::Equal)
+            .then(a.1.cmp(&b.1))
+    });
+    ranked.into_iter().map(|(_, index)| index).collect()
+}
+
+/// The batch in brief: how many candidates, how many were scored, held the load, or
+/// failed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Summary {
+    pub candidates: usize,
+    pub scored: usize,
+    pub feasible: usize,
+    pub errors: usize,
+}
+
+impl Summary {
+    pub fn add(&mut self, result: &CandidateResult) {
+        match &result.outcome {
+            Outcome::Scored(scored) => {
+                self.scored += 1;
+                if scored.feasible {
+                    self.feasible += 1;
+                }
+            }
+            Outcome::Failed { .. } => self.errors += 1,
+        }
+    }
+}

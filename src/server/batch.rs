@@ -1,0 +1,429 @@
+//! `POST /v1/batch`: many candidate grasps scored in one call (see [`crate::batch`]).
+//!
+//! The candidates run on the worker pool as long work, on as many workers as are free
+//! (at least one, or the batch is refused with 503): each worker takes the next
+//! candidate not yet taken, so the results come in as they finish. The answer is JSON
+//! (every result in input order, then the ranking) or, with `Accept:
+//! application/x-ndjson`, one line per result as it finishes and a closing line with the
+//! ranking, so a client reads the first result within milliseconds and may stop early.
+//!
+//! A batch holds its size in the server's batch capacity (`--batch-capacity`
+//! candidates in flight) until it ends, and stops when its client goes: the response
+//! (or its stream) dropped cancels the batch, and each worker stops before its next
+//! candidate (an exact solve in progress stops at its next iteration).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use axum::body::{Body, Bytes};
+use axum::extract::State;
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::{IntoResponse, Response};
+use futures::StreamExt;
+use serde::{Deserialize, Serialize};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc};
+use tokio_util::sync::{CancellationToken, DropGuard};
+
+use crate::batch::{self, BatchSettings, CandidateResult, RankBy, Summary};
+use crate::budget::{Budget, CancelSignal};
+use crate::error::InputError;
+use crate::request::{SolverConfig, SolverInput};
+
+use super::App;
+use super::body::BatchBody;
+use super::error::ApiError;
+use super::workers::{Lane, Running, Ticket};
+
+/// The media type of the streamed answer.
+pub const NDJSON: &str = "application/x-ndjson";
+
+/// Results buffered between the workers and the response: enough to keep the workers
+/// busy while the connection writes, few enough that a slow reader holds little.
+const RESULTS_BUFFERED: usize = 256;
+
+/// Results written in one chunk of the streamed answer, at most.
+const COALESCED: usize = 64;
+
+/// The body of `POST /v1/batch`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchInput {
+    /// Each a problem, parsed on its own (a bad one fails alone).
+    candidates: Vec<serde_json::Value>,
+    #[serde(default, deserialize_with = "crate::parse::object")]
+    solver: SolverInput,
+    #[serde(default)]
+    rank_by: Option<RankBy>,
+    /// Whether each result carries its contact forces.
+    #[serde(default)]
+    forces: bool,
+}
+
+/// The server's capacity for candidates in flight, over all batches.
+#[derive(Debug, Clone)]
+pub struct BatchCapacity {
+    candidates: Arc<Semaphore>,
+    total: usize,
+}
+
+impl BatchCapacity {
+    pub fn new(total: usize) -> BatchCapacity {
+        BatchCapacity {
+            candidates: Arc::new(Semaphore::new(total.min(Semaphore::MAX_PERMITS))),
+            total,
+        }
+    }
+
+    /// Places for `size` candidates, or `None` when the batches in flight hold them.
+    fn try_hold(&self, size: usize) -> Option<OwnedSemaphorePermit> {
+        let size = u32::try_from(size).ok()?;
+        self.candidates.clone().try_acquire_many_owned(size).ok()
+    }
+
+    /// Candidates in flight now.
+    pub fn in_flight(&self) -> usize {
+        self.total
+            .saturating_sub(self.candidates.available_permits())
+    }
+}
+
+/// What the workers of one batch share.
+struct Work {
+    candidates: Vec<serde_json::Value>,
+    next: AtomicUsize,
+    settings: BatchSettings,
+    stop: CancellationToken,
+    /// The batch's places in the capacity, given back when the last worker is done.
+    _held: OwnedSemaphorePermit,
+}
+
+/// `POST /v1/batch`.
+pub async fn score(
+    State(app): State<App>,
+    headers: HeaderMap,
+    BatchBody(body): BatchBody,
+) -> Result<Response, ApiError> {
+    app.refuse_if_draining()?;
+    let started = Instant::now();
+    let input: BatchInput = super::body::parse_json(&body)?;
+    drop(body);
+    let limits = app.config.limits;
+    let count = input.candidates.len();
+    if count == 0 {
+        return Err(InputError::new("candidates", "must hold at least one candidate").into());
+    }
+    if count > app.config.max_batch {
+        return Err(InputError::new(
+            "candidates",
+            format!(
+                "holds {count} candidates; this server takes at most {} in one batch",
+                app.config.max_batch
+            ),
+        )
+        .into());
+    }
+    let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
+    let solver: SolverConfig = SolverConfig::from_input(&solver, "solver")?;
+    let settings = BatchSettings {
+        solver,
+        rank_by: input.rank_by.unwrap_or_default(),
+        forces: input.forces,
+        max_contacts: limits.max_contacts,
+    };
+    let held = app.batches.try_hold(count).ok_or(ApiError::Overloaded(
+        "the batches in flight hold the server's batch capacity",
+    ))?;
+    let first = app.admit_in(Lane::Long)?;
+    let stop = CancellationToken::new();
+    let rank_by = settings.rank_by;
+    let work = Arc::new(Work {
+        candidates: input.candidates,
+        next: AtomicUsize::new(0),
+        settings,
+        stop: stop.clone(),
+        _held: held,
+    });
+    let (sender, results) = mpsc::channel(RESULTS_BUFFERED);
+    // As many workers as are free now, at least the one admitted: a batch does not
+    // queue behind itself, and leaves queued work its places.
+    let mut tickets = vec![first];
+    while tickets.len() < app.config.workers.min(count) {
+        match app.workers.try_admit_in(Lane::Long) {
+            Some(ticket) => tickets.push(ticket),
+            None => break,
+        }
+    }
+    for ticket in tickets {
+        tokio::spawn(run_worker(work.clone(), ticket, sender.clone()));
+    }
+    drop(sender);
+    // The grace of a shutdown over: the batch stops (its remaining candidates unsolved).
+    let expired = app.shutdown.expired().clone();
+    let stop_at_expiry = stop.clone();
+    tokio::spawn(async move {
+        tokio::select! {
+            () = expired.cancelled() => stop_at_expiry.cancel(),
+            () = stop_at_expiry.cancelled() => {}
+        }
+    });
+    let batch = InFlight {
+        results,
+        count,
+        rank_by,
+        started,
+        app: app.clone(),
+        stop: stop.drop_guard(),
+    };
+    if wants_ndjson(&headers) {
+        Ok(batch.streamed())
+    } else {
+        Ok(batch.collected().await.into_response())
+    }
+}
+
+/// Whether the client asked for the streamed answer.
+fn wants_ndjson(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(header::ACCEPT)
+        .iter()
+        .filter_map(|value| value.to_str().ok())
+        .flat_map(|value| value.split(','))
+        .any(|media| {
+            media
+                .split(';')
+                .next()
+                .is_some_and(|essence| essence.trim().eq_ignore_ascii_case(NDJSON))
+        })
+}
+
+/// One worker of a batch: takes candidates until none is left, the batch stops, or its
+/// worker is wanted by short work (then it queues again and goes on).
+async fn run_worker(work: Arc<Work>, mut ticket: Ticket, sender: mpsc::Sender<CandidateResult>) {
+    loop {
+        let running = ticket.start().await;
+        let shared = work.clone();
+        let sender = sender.clone();
+        let turn =
+            tokio::task::spawn_blocking(move || score_until_yield(&shared, running, &sender));
+        match turn.await {
+            Ok(Some(running)) => ticket = running.yield_slot(),
+            // Done, stopped, or a panic (the batch ends without the rest; the candidates
+            // not sent are reported unsolved by the response).
+            Ok(None) | Err(_) => return,
+        }
+    }
+}
+
+/// On a worker thread: scores candidates while there are some and nothing stops the
+/// batch; gives back the running worker when it should yield, `None` when done.
+fn score_until_yield(
+    work: &Work,
+    running: Running,
+    sender: &mpsc::Sender<CandidateResult>,
+) -> Option<Running> {
+    running.debug_stall();
+    let stop = work.stop.clone();
+    let budget = Budget::new(None, Some(CancelSignal::new(move || stop.is_cancelled())));
+    loop {
+        if work.stop.is_cancelled() {
+            return None;
+        }
+        let index = work.next.fetch_add(1, Ordering::Relaxed);
+        let Some(candidate) = work.candidates.get(index) else {
+            return None;
+        };
+        let result = batch::score(candidate, index, &work.settings, &budget);
+        // The response is gone: nobody reads the rest.
+        if sender.blocking_send(result).is_err() {
+            work.stop.cancel();
+            return None;
+        }
+        if running.should_yield() {
+            return Some(running);
+        }
+    }
+}
+
+/// A batch whose workers are running: its results as they come.
+struct InFlight {
+    results: mpsc::Receiver<CandidateResult>,
+    count: usize,
+    rank_by: RankBy,
+    started: Instant,
+    app: App,
+    /// Dropped with the response (the client gone): the workers stop.
+    stop: DropGuard,
+}
+
+/// The JSON answer.
+#[derive(Debug, Serialize)]
+struct Collected {
+    results: Vec<CandidateResult>,
+    ranking: Vec<usize>,
+    summary: Summary,
+    elapsed_ms: f64,
+}
+
+/// The closing line of the NDJSON answer.
+#[derive(Debug, Serialize)]
+struct Closing {
+    ranking: Vec<usize>,
+    summary: Summary,
+    elapsed_ms: f64,
+}
+
+impl InFlight {
+    async fn collected(mut self) -> axum::Json<Collected> {
+        let mut slots: Vec<Option<CandidateResult>> = vec![None; self.count];
+        while let Some(result) = self.results.recv().await {
+            let index = result.index;
+            slots[index] = Some(result);
+        }
+        let results: Vec<CandidateResult> = slots
+            .into_iter()
+            .enumerate()
+            .map(|(index, result)| result.unwrap_or_else(|| unsolved(index)))
+            .collect();
+        let mut summary = Summary {
+            candidates: self.count,
+            ..Summary::default()
+        };
+        results.iter().for_each(|result| summary.add(result));
+        let ranking = batch::rank(&results, self.rank_by);
+        self.record(&summary);
+        drop(self.stop);
+        axum::Json(Collected {
+            results,
+            ranking,
+            summary,
+            elapsed_ms: self.started.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    fn streamed(self) -> Response {
+        let InFlight {
+            results,
+            count,
+            rank_by,
+            started,
+            app,
+            stop,
+        } = self;
+        // The stream owns the stop guard: hyper drops it when the client goes.
+        let state = Streaming {
+            seen: vec![false; count],
+            rank_by,
+            keys: Vec::new(),
+            summary: Summary {
+                candidates: count,
+                ..Summary::default()
+            },
+            _stop: stop,
+        };
+        let lines = futures::stream::unfold((Some(results), state), move |(results, mut state)| {
+            let app = app.clone();
+            async move {
+                let mut results = results?;
+                match results.recv().await {
+                    Some(result) => {
+                        // Every result already waiting goes out in the same write: one
+                        // chunk per result would cost a syscall each.
+                        let mut lines = state.take(&result);
+                        let mut more = 1;
+                        while more < COALESCED
+                            && let Ok(result) = results.try_recv()
+                        {
+                            lines.extend_from_slice(&state.take(&result));
+                            more += 1;
+                        }
+                        Some((
+                            Ok::<_, std::convert::Infallible>(Bytes::from(lines)),
+                            (Some(results), state),
+                        ))
+                    }
+                    None => {
+                        let line = state.close(started, &app);
+                        Some((Ok(line), (None, state)))
+                    }
+                }
+            }
+        });
+        (
+            [(header::CONTENT_TYPE, HeaderValue::from_static(NDJSON))],
+            Body::from_stream(lines.boxed()),
+        )
+            .into_response()
+    }
+
+    fn record(&self, summary: &Summary) {
+        self.app.metrics.batch(summary.candidates, summary.scored);
+    }
+}
+
+/// The streamed answer's state: which candidates were sent, what the ranking needs.
+struct Streaming {
+    seen: Vec<bool>,
+    rank_by: RankBy,
+    /// The ranked candidates' keys and indices.
+    keys: Vec<(f64, usize)>,
+    summary: Summary,
+    _stop: DropGuard,
+}
+
+impl Streaming {
+    fn take(&mut self, result: &CandidateResult) -> Vec<u8> {
+        if let Some(seen) = self.seen.get_mut(result.index) {
+            *seen = true;
+        }
+        self.summary.add(result);
+        if let Some(key) = result.rank_key(self.rank_by) {
+            self.keys.push((key, result.index));
+        }
+        line(result)
+    }
+
+    /// The closing line: the candidates never sent (a stopped batch) first, each as an
+    /// unsolved result, then the ranking.
+    fn close(&mut self, started: Instant, app: &App) -> Bytes {
+        let mut text = Vec::new();
+        for (index, seen) in self.seen.iter().enumerate() {
+            if !seen {
+                let result = unsolved(index);
+                self.summary.add(&result);
+                text.extend_from_slice(&line(&result));
+            }
+        }
+        let ranking = batch::rank_keys(std::mem::take(&mut self.keys));
+        app.metrics
+            .batch(self.summary.candidates, self.summary.scored);
+        let closing = Closing {
+            ranking,
+            summary: self.summary,
+            elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+        };
+        text.extend_from_slice(&serde_json::to_vec(&closing).unwrap_or_default());
+        text.push(b'\n');
+        Bytes::from(text)
+    }
+}
+
+fn line(result: &CandidateResult) -> Vec<u8> {
+    // A result is numbers and strings: serialising cannot fail.
+    let mut text = serde_json::to_vec(result).unwrap_or_default();
+    text.push(b'\n');
+    text
+}
+
+/// The result of a candidate the batch never reached (it was stopped).
+fn unsolved(index: usize) -> CandidateResult {
+    CandidateResult {
+        index,
+        outcome: batch::Outcome::Failed {
+            error: batch::CandidateError::stopped(
+                "the batch stopped before this candidate was solved (the server is shutting \
+                 down, or a worker failed)",
+            ),
+        },
+    }
+}

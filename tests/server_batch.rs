@@ -1,0 +1,322 @@
+//! `POST /v1/batch` (issue 13): many candidates in one call, each solved on its own
+//! (one bad candidate fails alone, named by its path), answered as JSON in input order
+//! or streamed as NDJSON as they finish, with the same results and ranking either way;
+//! the envelope's errors are 4xx; a batch counts against the batch capacity by its
+//! size; a client that leaves stops the work.
+// These tests need the service, built with the `server` feature only.
+#![cfg(feature = "server")]
+
+mod server_support;
+
+use std::time::Duration;
+
+use grasp_force::scenario::{self, ScenarioOptions};
+use serde_json::{Value, json};
+use server_support::{TestServer, example, test_config};
+
+fn random_candidates(count: usize, contacts: usize, seed: u64) -> Vec<Value> {
+    (0..count)
+        .map(|index| {
+            serde_json::to_value(scenario::feasible(
+                seed + index as u64,
+                contacts,
+                ScenarioOptions::default(),
+            ))
+            .expect("a problem is JSON")
+        })
+        .collect()
+}
+
+async fn batch(server: &TestServer, body: &Value, accept: &str) -> reqwest::Response {
+    server
+        .client
+        .post(server.url("/v1/batch"))
+        .header("content-type", "application/json")
+        .header("accept", accept)
+        .body(body.to_string())
+        .send()
+        .await
+        .expect("the server answers")
+}
+
+/// The NDJSON answer's lines, as JSON.
+async fn ndjson(response: reqwest::Response) -> Vec<Value> {
+    assert_eq!(
+        response.headers()["content-type"],
+        "application/x-ndjson",
+        "the streamed media type"
+    );
+    let text = response.text().await.expect("a body");
+    text.lines()
+        .map(|line| serde_json::from_str(line).expect("each line is JSON"))
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn json_and_ndjson_answers_agree_and_each_candidate_is_its_exact_solve() {
+    let server = TestServer::start().await;
+    let mut candidates = random_candidates(12, 4, 7);
+    // A bad candidate among good ones, and one that is not a problem at all.
+    let mut bad = example("paper-ex1-iso");
+    bad["contacts"][1]["normal"] = json!([0.0, 0.0, 0.0]);
+    candidates.insert(3, bad);
+    candidates.insert(5, json!({"contacts": "three"}));
+    // One the grasp cannot hold: feasible but unranked.
+    candidates.push(
+        serde_json::to_value(scenario::infeasible(11, 3, ScenarioOptions::default()))
+            .expect("JSON"),
+    );
+    let body = json!({"candidates": candidates, "forces": true});
+    let answer: Value = batch(&server, &body, "application/json")
+        .await
+        .json()
+        .await
+        .expect("JSON");
+    let results = answer["results"].as_array().expect("results");
+    assert_eq!(results.len(), candidates.len());
+    for (index, result) in results.iter().enumerate() {
+        assert_eq!(result["index"], index, "input order");
+    }
+    assert_eq!(
+        results[3]["error"]["field"], "candidates[3].contacts[1].normal",
+        "{}",
+        results[3]
+    );
+    assert_eq!(results[3]["error"]["status"], 422);
+    assert_eq!(results[5]["error"]["field"], "candidates[5].contacts");
+    let infeasible = results.last().expect("a last result");
+    assert_eq!(infeasible["status"], "infeasible", "{infeasible}");
+    // Each scored candidate is what /v1/solve answers for it alone.
+    for (index, result) in results.iter().enumerate() {
+        if result.get("error").is_some() {
+            continue;
+        }
+        let alone: Value = server
+            .post_json(
+                "/v1/solve",
+                &json!({"problem": candidates[index], "solver": {"method": "exact"}}),
+            )
+            .await
+            .json()
+            .await
+            .expect("JSON");
+        assert_eq!(result["status"], alone["status"], "{index}");
+        assert_eq!(result["norm"], alone["norm"], "{index}");
+        assert_eq!(result["contacts"], alone["contacts"], "{index}: the forces");
+    }
+    // The ranking: every candidate that holds the load, smallest norm first.
+    let ranking: Vec<usize> = answer["ranking"]
+        .as_array()
+        .expect("a ranking")
+        .iter()
+        .map(|index| index.as_u64().expect("an index") as usize)
+        .collect();
+    let holding: Vec<usize> = (0..results.len())
+        .filter(|&index| results[index]["feasible"] == true)
+        .collect();
+    assert_eq!(ranking.len(), holding.len(), "{ranking:?}");
+    assert!(!ranking.contains(&3) && !ranking.contains(&(results.len() - 1)));
+    for pair in ranking.windows(2) {
+        let (a, b) = (&results[pair[0]]["norm"], &results[pair[1]]["norm"]);
+        assert!(a.as_f64() <= b.as_f64(), "{a} before {b}");
+    }
+    assert_eq!(answer["summary"]["candidates"], candidates.len());
+    assert_eq!(answer["summary"]["errors"], 2);
+
+    // The same batch streamed: the same results (in any order), then the ranking.
+    let lines = ndjson(batch(&server, &body, "application/x-ndjson").await).await;
+    let (closing, streamed) = lines.split_last().expect("lines");
+    assert_eq!(streamed.len(), candidates.len());
+    let mut by_index = vec![Value::Null; candidates.len()];
+    for line in streamed {
+        let index = line["index"].as_u64().expect("an index") as usize;
+        assert!(by_index[index].is_null(), "{index} twice");
+        by_index[index] = line.clone();
+    }
+    assert_eq!(by_index, *results, "NDJSON and JSON results agree");
+    assert_eq!(closing["ranking"], answer["ranking"]);
+    assert_eq!(closing["summary"], answer["summary"]);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_bad_envelope_is_a_problem_naming_its_field() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        max_batch: 5,
+        ..test_config()
+    })
+    .await;
+    let one = example("paper-ex1-iso");
+    for (body, field) in [
+        (json!({}), "candidates"),
+        (json!({"candidates": []}), "candidates"),
+        (json!({"candidates": one}), "candidates"),
+        (json!({"candidates": vec![one.clone(); 6]}), "candidates"),
+        (json!({"candidates": [one], "rank_by": "beauty"}), "rank_by"),
+        (
+            json!({"candidates": [one], "solver": {"method": "simplex"}}),
+            "solver.method",
+        ),
+        (json!({"candidates": [one], "extra": 1}), "extra"),
+    ] {
+        let response = batch(&server, &body, "application/json").await;
+        assert_eq!(response.status(), 422, "{body}");
+        let problem: Value = response.json().await.expect("JSON");
+        assert_eq!(problem["field"], field, "{problem}");
+        let detail = problem["detail"].as_str().expect("a detail");
+        for rust in ["sequence", "struct", "variant", "Vec<"] {
+            assert!(!detail.contains(rust), "serde wording in {detail}");
+        }
+    }
+    let response = server
+        .client
+        .post(server.url("/v1/batch"))
+        .header("content-type", "application/json")
+        .body("{\"candidates\": [")
+        .send()
+        .await
+        .expect("an answer");
+    assert_eq!(response.status(), 400, "not JSON");
+    server.stop().await;
+}
+
+/// A batch takes places in the batch capacity by its size: one larger than what is
+/// left is refused with 503 and Retry-After, at once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_batch_beyond_the_capacity_left_is_refused_with_retry_after() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        workers: 1,
+        max_batch: 400,
+        batch_capacity: 500,
+        ..test_config()
+    })
+    .await;
+    // Slow candidates, streamed, read slowly: the first batch holds 400 places.
+    let slow = random_candidates(400, 24, 1);
+    let first = batch(
+        &server,
+        &json!({"candidates": slow}),
+        "application/x-ndjson",
+    )
+    .await;
+    assert_eq!(first.status(), 200);
+    server
+        .wait_for_metric(
+            "grasp_force_batch_candidates_in_flight",
+            |held| held == 400.0,
+            "the first batch holds its places",
+        )
+        .await;
+    let second = batch(
+        &server,
+        &json!({"candidates": random_candidates(200, 4, 9)}),
+        "application/json",
+    )
+    .await;
+    assert_eq!(second.status(), 503);
+    assert!(second.headers().contains_key("retry-after"));
+    let problem: Value = second.json().await.expect("JSON");
+    assert_eq!(problem["type"], "urn:grasp-force:problem:overloaded");
+    // A smaller one fits beside it.
+    let small = batch(
+        &server,
+        &json!({"candidates": random_candidates(50, 4, 9)}),
+        "application/json",
+    )
+    .await;
+    assert_eq!(small.status(), 200);
+    drop(first);
+    server
+        .wait_for_metric(
+            "grasp_force_batch_candidates_in_flight",
+            |held| held == 0.0,
+            "a batch whose client left gives its places back",
+        )
+        .await;
+    server.stop().await;
+}
+
+/// A client that disconnects mid-batch stops the work: the workers go idle long before
+/// the batch could have finished, and most candidates are never solved.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_leaves_stops_the_batch() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        workers: 2,
+        ..test_config()
+    })
+    .await;
+    let count = 2000;
+    let candidates = random_candidates(count, 32, 3);
+    let mut response = batch(
+        &server,
+        &json!({"candidates": candidates}),
+        "application/x-ndjson",
+    )
+    .await;
+    assert_eq!(response.status(), 200);
+    // The first result arrives, then the client goes.
+    let first = response
+        .chunk()
+        .await
+        .expect("a chunk")
+        .expect("not the end");
+    let line: Value =
+        serde_json::from_slice(first.split(|&b| b == b'\n').next().unwrap()).expect("a JSON line");
+    assert!(line["index"].is_u64(), "{line}");
+    server
+        .wait_for_metric(
+            "grasp_force_workers_busy",
+            |busy| busy == 2.0,
+            "both workers",
+        )
+        .await;
+    drop(response);
+    server
+        .wait_for_metric(
+            "grasp_force_workers_busy",
+            |busy| busy == 0.0,
+            "the workers stop when the client leaves",
+        )
+        .await;
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let scored = server
+        .metric("grasp_force_batch_candidates_scored_total")
+        .await;
+    let solves = server.metric("grasp_force_batch_candidates_total").await;
+    assert!(
+        solves <= count as f64,
+        "{solves} candidates counted for one batch of {count}"
+    );
+    assert!(
+        scored < count as f64 / 2.0,
+        "{scored} of {count} candidates were scored for a client that left"
+    );
+    server.stop().await;
+}
+
+/// A batch is not held to the single-request body limit: it has its own.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_batch_has_its_own_body_limit() {
+    let server = TestServer::with_config(grasp_force::server::Config {
+        limits: grasp_force::server::Limits {
+            max_body_bytes: 4096,
+            ..Default::default()
+        },
+        max_batch_bytes: 1 << 20,
+        ..test_config()
+    })
+    .await;
+    let candidates = random_candidates(40, 4, 5);
+    let body = json!({"candidates": candidates});
+    assert!(body.to_string().len() > 4096);
+    let answer: Value = batch(&server, &body, "application/json")
+        .await
+        .json()
+        .await
+        .expect("JSON");
+    assert_eq!(answer["summary"]["scored"], 40, "{}", answer["summary"]);
+    let too_big = json!({"candidates": random_candidates(4000, 4, 5)});
+    let response = batch(&server, &too_big, "application/json").await;
+    assert_eq!(response.status(), 413);
+    server.stop().await;
+}
