@@ -1,0 +1,827 @@
+// The viewer page: pick or paste a problem, start an EP job (or an exact solve), and
+// watch it converge: the chart, the grasp in 3D, the live load, the answer. A job's
+// page has its own address (/jobs/{id}), so a link to a running job can be shared.
+// Everything the page shows comes from the API (api/openapi.yaml); this file wires the
+// panels together, job.js follows one job's event stream.
+
+import { api, ApiError, setToken, getToken, jsonErrorMessage } from './api.js';
+import { ConvergenceChart } from './chart.js';
+import { GraspView, violations } from './grasp3d.js';
+import { fmtGap, fmtInt, fmtNorm, fmtShort } from './format.js';
+import { JobWatcher } from './job.js';
+import { optimumFromAnswer } from './series.js';
+
+const $ = (id) => document.getElementById(id);
+
+const el = {
+  connection: $('connection'),
+  tokenPanel: $('token-panel'),
+  tokenForm: $('token-form'),
+  tokenInput: $('token-input'),
+  exampleSelect: $('example-select'),
+  editor: $('problem-editor'),
+  file: $('problem-file'),
+  error: $('error'),
+  method: $('method'),
+  encoding: $('encoding'),
+  objective: $('objective'),
+  seed: $('seed'),
+  maxGenerations: $('max-generations'),
+  timeLimit: $('time-limit'),
+  online: $('online'),
+  start: $('start-job'),
+  compare: $('compare-encodings'),
+  jobsList: $('jobs-list'),
+  jobsEmpty: $('jobs-empty'),
+  jobId: $('job-id'),
+  jobState: $('job-state'),
+  generation: $('generation'),
+  bestNorm: $('best-norm'),
+  optimumNorm: $('optimum-norm'),
+  optimumOf: $('optimum-of'),
+  gap: $('gap'),
+  loadVersion: $('load-version'),
+  cancel: $('cancel-job'),
+  jobLink: $('job-link'),
+  logNorm: $('log-norm'),
+  showGap: $('show-gap'),
+  showPopulation: $('show-population'),
+  showViolation: $('show-violation'),
+  chart: $('convergence-chart'),
+  record: $('chart-record'),
+  grasp: $('grasp-view'),
+  graspDescription: $('grasp-description'),
+  loadHint: $('load-hint'),
+  applyLoad: $('apply-load'),
+  loadResult: $('load-result'),
+  answerSummary: $('answer-summary'),
+  answerBody: document.querySelector('#answer-table tbody'),
+  answerResiduals: $('answer-residuals'),
+  download: $('download-solution'),
+};
+
+const LOAD_INPUTS = ['force', 'torque', 'point'].map((part) => ['x', 'y', 'z'].map((axis) => $(`load-${part}-${axis}`)));
+const FORCE_SLIDERS = ['x', 'y', 'z'].map((axis) => $(`load-force-${axis}-slider`));
+
+const state = {
+  examples: [],
+  /** The open job's watcher, and the overlaid ones (id -> watcher). */
+  main: null,
+  overlays: new Map(),
+  /** An exact solve's answer shown while no job is open: {problem, solution}. */
+  exact: null,
+  /** The problem in the editor, when it parses (for the preview). */
+  preview: null,
+  needToken: false,
+  /** What this page knows of jobs it started: id -> {encoding, objective}. */
+  started: new Map(),
+  loadShownFor: null,
+};
+
+const chart = new ConvergenceChart(el.chart, el.record);
+const grasp = new GraspView(el.grasp, (text) => {
+  el.graspDescription.textContent = text;
+});
+chart.showRecord(null);
+
+// ---------------------------------------------------------------- errors and the token
+
+function showError(err, context) {
+  el.error.textContent = '';
+  if (!err) {
+    el.editor.removeAttribute('aria-invalid');
+    return;
+  }
+  if (err instanceof ApiError && err.unauthorized) {
+    askForToken(err);
+  }
+  const head = document.createElement('div');
+  const status = err instanceof ApiError && err.status ? `${err.status}${err.title ? ` ${err.title}` : ''}: ` : '';
+  head.textContent = `${context ? `${context}: ` : ''}${status}${err.detail || err.message || String(err)}`;
+  el.error.append(head);
+  if (err instanceof ApiError && err.field != null) {
+    const field = document.createElement('div');
+    field.append('Field: ');
+    const code = document.createElement('span');
+    code.className = 'field';
+    code.textContent = err.field === '' ? '(the body as a whole)' : err.field;
+    field.append(code);
+    el.error.append(field);
+    el.editor.setAttribute('aria-invalid', 'true');
+  }
+  if (err instanceof ApiError && err.retryAfter) {
+    const retry = document.createElement('div');
+    retry.textContent = `The server asks to retry after ${err.retryAfter} s.`;
+    el.error.append(retry);
+  }
+}
+
+function clearError() {
+  showError(null);
+}
+
+function askForToken(err) {
+  const first = !state.needToken;
+  state.needToken = true;
+  el.tokenPanel.hidden = false;
+  el.connection.textContent = getToken() ? 'The server refused the token (401).' : 'The server needs a token (401).';
+  if (first) el.tokenInput.focus();
+  if (first) {
+    // The stream watchers stop on a 401; the route reopens them once a token is entered.
+    stopWatchers();
+    state.main = null;
+  }
+}
+
+el.tokenForm.addEventListener('submit', (e) => {
+  e.preventDefault();
+  setToken(el.tokenInput.value.trim());
+  el.tokenInput.value = '';
+  state.needToken = false;
+  el.tokenPanel.hidden = true;
+  clearError();
+  boot();
+});
+
+// ---------------------------------------------------------------- examples and the editor
+
+async function loadExamples() {
+  const body = await api.examples();
+  state.examples = Array.isArray(body.examples) ? body.examples : [];
+  const keep = el.exampleSelect.value;
+  el.exampleSelect.length = 1;
+  for (const ex of state.examples) {
+    const opt = document.createElement('option');
+    opt.value = ex.name;
+    opt.textContent = `${ex.name} — ${ex.title || ''} (${ex.contacts} contacts)`;
+    el.exampleSelect.append(opt);
+  }
+  if (keep) el.exampleSelect.value = keep;
+}
+
+el.exampleSelect.addEventListener('change', () => {
+  const ex = state.examples.find((x) => x.name === el.exampleSelect.value);
+  if (!ex) return;
+  el.editor.value = JSON.stringify(ex.problem, null, 2);
+  clearError();
+  editorChanged();
+});
+
+let editorTimer = null;
+el.editor.addEventListener('input', () => {
+  clearTimeout(editorTimer);
+  editorTimer = setTimeout(editorChanged, 250);
+});
+
+/** Parses the editor: `{problem, request}` or `{error}`. */
+function parseEditor() {
+  const text = el.editor.value;
+  if (!text.trim()) return { error: new Error('The editor is empty: choose an example, or paste a problem or a request.') };
+  let parsed;
+  try {
+    parsed = JSON.parse(text);
+  } catch (err) {
+    return { error: new Error(jsonErrorMessage(text, err)) };
+  }
+  if (!parsed || typeof parsed !== 'object' || Array.isArray(parsed)) {
+    return { error: new Error('Expected a JSON object: a problem ({"contacts", "load"}) or a request ({"problem", "solver"}).') };
+  }
+  if (Object.prototype.hasOwnProperty.call(parsed, 'problem')) return { problem: parsed.problem, request: parsed };
+  return { problem: parsed, request: null };
+}
+
+/** A pasted request sets the solver controls it names; a problem is previewed in 3D. */
+function editorChanged() {
+  const { problem, request, error } = parseEditor();
+  if (error) return;
+  el.editor.removeAttribute('aria-invalid');
+  if (request && request.solver && typeof request.solver === 'object') {
+    const s = request.solver;
+    if (s.method === 'exact' || s.method === 'ep') el.method.value = s.method;
+    if (['normal', 'null_space', 'dual'].includes(s.encoding)) el.encoding.value = s.encoding;
+    if (['total', 'normal'].includes(s.objective)) el.objective.value = s.objective;
+    for (const [key, input] of [['seed', el.seed], ['max_generations', el.maxGenerations], ['time_limit_ms', el.timeLimit]]) {
+      if (typeof s[key] === 'number') input.value = String(s[key]);
+    }
+  }
+  if (request && typeof request.online === 'boolean') el.online.checked = request.online;
+  state.preview = problem && typeof problem === 'object' ? problem : null;
+  if (!state.main && !state.exact) grasp.set(state.preview, null);
+}
+
+function readFile(file) {
+  const reader = new FileReader();
+  reader.onload = () => {
+    el.editor.value = String(reader.result);
+    el.exampleSelect.value = '';
+    clearError();
+    editorChanged();
+  };
+  reader.onerror = () => showError(new Error(`Could not read ${file.name}.`));
+  reader.readAsText(file);
+}
+
+el.file.addEventListener('change', () => {
+  if (el.file.files && el.file.files[0]) readFile(el.file.files[0]);
+});
+el.editor.addEventListener('dragover', (e) => {
+  e.preventDefault();
+  el.editor.classList.add('dragging');
+});
+el.editor.addEventListener('dragleave', () => el.editor.classList.remove('dragging'));
+el.editor.addEventListener('drop', (e) => {
+  e.preventDefault();
+  el.editor.classList.remove('dragging');
+  const file = e.dataTransfer && e.dataTransfer.files && e.dataTransfer.files[0];
+  if (file) readFile(file);
+});
+
+// ---------------------------------------------------------------- starting work
+
+const wholeNumber = (input, name) => {
+  const v = input.value.trim();
+  if (v === '') return undefined;
+  const n = Number(v);
+  if (!Number.isFinite(n)) throw new Error(`${name}: expected a whole number; got ${JSON.stringify(v)}`);
+  return n;
+};
+
+/** The request the controls and the editor make: `{request, method}`; throws on bad input. */
+function buildRequest(encodingOverride) {
+  const { problem, request, error } = parseEditor();
+  if (error) throw error;
+  const solver = { ...(request && request.solver && typeof request.solver === 'object' ? request.solver : {}) };
+  const method = el.method.value;
+  solver.method = method;
+  const objective = el.objective.value;
+  if (objective) solver.objective = objective;
+  if (method === 'exact') {
+    for (const k of ['encoding', 'seed', 'max_generations', 'max_evaluations', 'time_limit_ms', 'population', 'max_population', 'mutation_scale', 'fitness_window', 'step_size', 'weights']) delete solver[k];
+    return { method, request: { problem, solver } };
+  }
+  const encoding = encodingOverride || el.encoding.value;
+  if (encoding) solver.encoding = encoding;
+  else if (!encodingOverride && request && request.solver && request.solver.encoding == null) delete solver.encoding;
+  const seed = wholeNumber(el.seed, 'seed');
+  if (seed !== undefined) solver.seed = seed;
+  const maxGenerations = wholeNumber(el.maxGenerations, 'max generations');
+  if (maxGenerations !== undefined) solver.max_generations = maxGenerations;
+  const timeLimit = wholeNumber(el.timeLimit, 'time limit');
+  if (timeLimit !== undefined) solver.time_limit_ms = timeLimit;
+  return { method, request: { problem, solver, online: el.online.checked } };
+}
+
+function objectiveOfRequest(request) {
+  return request.solver && request.solver.objective === 'normal' ? 'normal_norm' : 'norm';
+}
+
+function defaultEncoding(request) {
+  if (request.solver && request.solver.encoding) return request.solver.encoding;
+  return request.solver && request.solver.objective === 'normal' ? 'null_space' : 'dual';
+}
+
+async function startJob(request) {
+  const job = await api.startJob(request);
+  state.started.set(job.id, { encoding: defaultEncoding(request), objective: objectiveOfRequest(request), problem: request.problem });
+  return job;
+}
+
+el.start.addEventListener('click', async () => {
+  clearError();
+  let built;
+  try {
+    built = buildRequest();
+  } catch (err) {
+    showError(err);
+    return;
+  }
+  el.start.disabled = true;
+  try {
+    if (built.method === 'exact') {
+      const solution = await api.solve(built.request);
+      openExact(built.request, solution);
+    } else {
+      const job = await startJob(built.request);
+      navigate(`/jobs/${job.id}`);
+    }
+    refreshJobs();
+  } catch (err) {
+    showError(err, built.method === 'exact' ? 'The solve was refused' : 'The job was refused');
+  } finally {
+    el.start.disabled = false;
+  }
+});
+
+el.compare.addEventListener('click', async () => {
+  clearError();
+  const ids = [];
+  try {
+    el.method.value = 'ep';
+    for (const encoding of ['normal', 'null_space', 'dual']) {
+      const { request } = buildRequest(encoding);
+      ids.push((await startJob(request)).id);
+    }
+  } catch (err) {
+    showError(err, 'The comparison could not start');
+    if (!ids.length) return;
+  }
+  navigate(`/jobs/${ids[0]}${ids.length > 1 ? `?overlay=${ids.slice(1).join(',')}` : ''}`);
+  refreshJobs();
+});
+
+// ---------------------------------------------------------------- routing
+
+function routeFromLocation() {
+  const m = /^\/jobs\/([^/]+)\/?$/.exec(location.pathname);
+  const params = new URLSearchParams(location.search);
+  const overlays = (params.get('overlay') || '').split(',').filter(Boolean);
+  return m ? { job: decodeURIComponent(m[1]), overlays } : { job: null, overlays: [] };
+}
+
+function navigate(path) {
+  if (location.pathname + location.search !== path) history.pushState(null, '', path);
+  applyRoute();
+}
+
+window.addEventListener('popstate', applyRoute);
+
+function applyRoute() {
+  if (state.needToken) return;
+  const route = routeFromLocation();
+  if (!route.job) {
+    closeJob();
+    render();
+    return;
+  }
+  if (!state.main || state.main.id !== route.job) openJob(route.job);
+  const want = new Set(route.overlays.filter((id) => id !== route.job));
+  for (const [id, w] of state.overlays) {
+    if (!want.has(id)) {
+      w.stop();
+      state.overlays.delete(id);
+    }
+  }
+  for (const id of want) if (!state.overlays.has(id)) state.overlays.set(id, makeWatcher(id, false));
+  updateChartJobs();
+  renderJobsList();
+}
+
+function makeWatcher(id, main) {
+  const known = state.started.get(id);
+  const every = Number(new URLSearchParams(location.search).get('every'));
+  const w = new JobWatcher(id, {
+    main,
+    known,
+    every: Number.isInteger(every) && every > 0 ? every : null,
+    onChange: (what) => changed(w, what),
+    onError: (err) => {
+      if (err instanceof ApiError && err.unauthorized) askForToken(err);
+      else if (main) showError(err, `Job ${id}`);
+    },
+  });
+  w.start();
+  return w;
+}
+
+function openJob(id) {
+  closeJob();
+  state.exact = null;
+  state.loadShownFor = null;
+  state.main = makeWatcher(id, true);
+  el.jobId.textContent = id;
+  el.jobLink.hidden = false;
+  el.jobLink.href = `/jobs/${id}`;
+  document.title = `grasp-force · job ${id}`;
+  updateChartJobs();
+}
+
+function closeJob() {
+  stopWatchers();
+  state.main = null;
+  el.jobId.textContent = '';
+  el.jobLink.hidden = true;
+  document.title = 'grasp-force viewer';
+  updateChartJobs();
+}
+
+function stopWatchers() {
+  if (state.main) state.main.stop();
+  for (const w of state.overlays.values()) w.stop();
+  state.overlays.clear();
+}
+
+function openExact(request, solution) {
+  if (location.pathname !== '/') history.pushState(null, '', '/');
+  closeJob();
+  state.exact = { problem: request.problem, solution, objective: objectiveOfRequest(request) };
+  grasp.set(request.problem, solution.contacts, request.problem.load);
+  render();
+}
+
+function updateChartJobs() {
+  const jobs = [];
+  if (state.main) jobs.push(state.main);
+  for (const w of state.overlays.values()) jobs.push(w);
+  chart.setJobs(jobs.map((w) => ({ id: w.id, label: w.label(), series: w.series })));
+  chartDirty = true;
+  schedule();
+}
+
+// ---------------------------------------------------------------- rendering (once per frame)
+
+let frame = 0;
+let chartDirty = true;
+let lastChart = 0;
+const CHART_INTERVAL_MS = 100;
+
+function schedule() {
+  if (frame) return;
+  frame = requestAnimationFrame(onFrame);
+}
+
+function onFrame(now) {
+  frame = 0;
+  for (const w of [state.main, ...state.overlays.values()]) if (w) w.flush();
+  render();
+  if (chartDirty) {
+    if (now - lastChart >= CHART_INTERVAL_MS) {
+      chartDirty = false;
+      lastChart = now;
+      chart.update();
+    } else {
+      schedule();
+    }
+  }
+}
+
+let mainState = null;
+function changed(w, what) {
+  if (what.series) chartDirty = true;
+  if (w === state.main && w.state !== mainState) {
+    // The list shows the server's view of the job: refresh it when its state moves.
+    mainState = w.state;
+    refreshJobs();
+  }
+  if (what.label) updateChartJobs();
+  if (w === state.main && what.view) {
+    const view = w.view;
+    if (view && (view.problem || w.problem)) {
+      grasp.set(w.problem, view.best ? view.best.contacts : null, view.load);
+      if (state.loadShownFor !== w.loadKey()) {
+        state.loadShownFor = w.loadKey();
+        showLoad(view.load);
+      }
+    }
+    if (what.problem && w.problem && !el.editor.value.trim()) {
+      el.editor.value = JSON.stringify(w.problem, null, 2);
+    }
+  }
+  schedule();
+}
+
+const setText = (node, text) => {
+  if (node.textContent !== text) node.textContent = text;
+};
+
+function render() {
+  const w = state.main;
+  if (w) renderJob(w);
+  else if (state.exact) renderExact(state.exact);
+  else renderNothing();
+}
+
+function renderNothing() {
+  for (const node of [el.jobState, el.generation, el.bestNorm, el.optimumNorm, el.gap, el.loadVersion]) setText(node, '—');
+  el.jobState.dataset.state = '';
+  el.cancel.disabled = true;
+  el.applyLoad.disabled = true;
+  setText(el.loadHint, 'Open an online job to change its load.');
+  renderAnswer(null);
+}
+
+function renderExact(exact) {
+  const s = exact.solution;
+  setText(el.jobState, s.status);
+  el.jobState.dataset.state = s.status;
+  setText(el.generation, '—');
+  setText(el.bestNorm, fmtNorm(s.norm));
+  setText(el.optimumOf, exact.objective === 'normal_norm' ? '‖r_n‖' : '‖r‖');
+  setText(el.optimumNorm, s.status === 'infeasible' ? 'infeasible' : fmtNorm(exact.objective === 'normal_norm' ? s.normal_norm : s.norm));
+  setText(el.gap, s.status === 'infeasible' ? '—' : '0 (exact)');
+  setText(el.loadVersion, '—');
+  el.cancel.disabled = true;
+  el.applyLoad.disabled = true;
+  setText(el.loadHint, 'An exact solve has no job; start an online EP job to change its load.');
+  renderAnswer({ problem: exact.problem, solution: s, contacts: s.contacts, status: s.status, source: 'exact solve' });
+}
+
+function renderJob(w) {
+  const d = w.display();
+  setText(el.jobState, d.state || '…');
+  el.jobState.dataset.state = d.state || '';
+  setText(el.generation, fmtInt(d.generation));
+  setText(el.bestNorm, fmtNorm(d.bestNorm));
+  setText(el.optimumOf, w.series.objective === 'normal_norm' ? '‖r_n‖' : '‖r‖');
+  setText(el.optimumNorm, d.optimum ? (d.optimum.value != null ? fmtNorm(d.optimum.value) : d.optimum.status || '—') : '—');
+  setText(el.gap, d.gap != null ? fmtGap(d.gap) : '—');
+  setText(el.loadVersion, d.loadVersion != null ? String(d.loadVersion) : '—');
+  const live = ['queued', 'running', 'converged', 'cancelling'].includes(d.state);
+  el.cancel.disabled = !live || d.state === 'cancelling';
+  const canLoad = !!(w.view && w.view.online) && ['running', 'converged'].includes(d.state);
+  el.applyLoad.disabled = !canLoad || applying;
+  setText(
+    el.loadHint,
+    canLoad ? 'Edit the load and apply it: the EP keeps its population and re-converges.' : w.view && !w.view.online ? 'This job is not online: it takes no new load.' : 'The job takes no new load now.',
+  );
+  const answer = w.answer();
+  renderAnswer(answer ? { ...answer, problem: w.problem } : null);
+}
+
+let answerKey = '';
+function renderAnswer(a) {
+  const key = a ? `${a.source}|${a.status}|${a.norm}|${a.generation}|${a.loadVersion}|${a.contacts ? a.contacts.length : 0}|${a.gap}` : '';
+  if (key === answerKey) return;
+  answerKey = key;
+  el.answerBody.textContent = '';
+  el.answerResiduals.textContent = '';
+  state.download = a && a.solution ? a.solution : null;
+  el.download.disabled = !state.download;
+  if (!a) {
+    el.answerSummary.textContent = 'No answer yet.';
+    return;
+  }
+  const s = a.solution;
+  const parts = [a.source];
+  if (a.status) parts.push(`status ${a.status}`);
+  if (a.generation != null) parts.push(`generation ${fmtInt(a.generation)}`);
+  if (a.loadVersion != null) parts.push(`load v${a.loadVersion}`);
+  el.answerSummary.textContent = parts.join(', ');
+  const contacts = a.contacts || [];
+  const excess = a.problem && contacts.length === (a.problem.contacts || []).length ? violations(a.problem, contacts) : [];
+  contacts.forEach((c, i) => {
+    const tr = document.createElement('tr');
+    const cells = [String(i), fmtShort(c.normal_force, 7), fmtShort(c.tangential[0], 7), fmtShort(c.tangential[1], 7), c.force.map((v) => fmtShort(v, 5)).join(', '), excess[i] ? fmtShort(excess[i].friction, 3) : '—'];
+    cells.forEach((text, k) => {
+      const td = document.createElement(k === 0 ? 'th' : 'td');
+      if (k === 0) td.scope = 'row';
+      td.textContent = text;
+      if (k === 5 && excess[i] && excess[i].friction > 1e-9) td.className = 'bad';
+      tr.append(td);
+    });
+    el.answerBody.append(tr);
+  });
+  const figures = [
+    ['‖r‖', fmtNorm(a.norm)],
+    ['‖r_n‖', fmtNorm(a.normalNorm)],
+    ['feasible', a.feasible == null ? '—' : a.feasible ? 'yes' : 'no'],
+    ['equilibrium residual', fmtShort(a.residuals && a.residuals.equilibrium, 3)],
+    ['friction residual', fmtShort(a.residuals && a.residuals.friction, 3)],
+    ['torque residual', fmtShort(a.residuals && a.residuals.torque, 3)],
+    ['gap to the optimum', a.gap != null ? fmtGap(a.gap) : '—'],
+  ];
+  if (s && s.lower_bound != null) figures.push(['certified lower bound', fmtNorm(s.lower_bound)]);
+  if (s && s.detail) figures.push(['detail', s.detail]);
+  for (const [name, value] of figures) {
+    const div = document.createElement('div');
+    const dt = document.createElement('dt');
+    dt.textContent = name;
+    const dd = document.createElement('dd');
+    dd.textContent = value;
+    div.append(dt, dd);
+    el.answerResiduals.append(div);
+  }
+}
+
+el.download.addEventListener('click', () => {
+  if (!state.download) return;
+  const blob = new Blob([JSON.stringify(state.download, null, 2) + '\n'], { type: 'application/json' });
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement('a');
+  a.href = url;
+  a.download = state.main ? `solution-${state.main.id}.json` : 'solution.json';
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+});
+
+el.cancel.addEventListener('click', async () => {
+  if (!state.main) return;
+  try {
+    await api.cancel(state.main.id);
+    state.main.refresh();
+  } catch (err) {
+    showError(err, 'Cancel');
+  }
+});
+
+for (const [input, key] of [[el.logNorm, 'logNorm'], [el.showGap, 'gap'], [el.showPopulation, 'population'], [el.showViolation, 'violation']]) {
+  input.addEventListener('change', () => {
+    chart.setOptions({ [key]: input.checked });
+    chartDirty = true;
+    schedule();
+  });
+}
+
+// ---------------------------------------------------------------- the live load
+
+function showLoad(load) {
+  if (!load) return;
+  const parts = [load.force, load.torque || [0, 0, 0], load.point || [0, 0, 0]];
+  parts.forEach((v, p) => v.forEach((x, a) => {
+    LOAD_INPUTS[p][a].value = String(x);
+  }));
+  const span = Math.max(10, ...load.force.map((x) => Math.ceil(Math.abs(x) * 2)));
+  FORCE_SLIDERS.forEach((s, a) => {
+    s.min = String(-span);
+    s.max = String(span);
+    s.step = String(span / 1000);
+    s.value = String(load.force[a]);
+  });
+}
+
+FORCE_SLIDERS.forEach((slider, a) => {
+  slider.addEventListener('input', () => {
+    LOAD_INPUTS[0][a].value = slider.value;
+  });
+  LOAD_INPUTS[0][a].addEventListener('input', () => {
+    const v = Number(LOAD_INPUTS[0][a].value);
+    if (Number.isFinite(v)) {
+      if (Math.abs(v) > Number(slider.max)) {
+        slider.max = String(Math.ceil(Math.abs(v) * 2));
+        slider.min = String(-Number(slider.max));
+      }
+      slider.value = String(v);
+    }
+  });
+});
+
+function readLoad() {
+  const names = ['force', 'torque', 'point'];
+  const load = {};
+  LOAD_INPUTS.forEach((inputs, p) => {
+    load[names[p]] = inputs.map((input, a) => {
+      const text = input.value.trim();
+      const v = text === '' ? 0 : Number(text);
+      if (!Number.isFinite(v)) throw new Error(`load.${names[p]}[${a}]: expected a number; got ${JSON.stringify(text)}`);
+      return v;
+    });
+  });
+  return load;
+}
+
+let applying = false;
+el.applyLoad.addEventListener('click', async () => {
+  const w = state.main;
+  if (!w) return;
+  clearError();
+  let load;
+  try {
+    load = readLoad();
+  } catch (err) {
+    showError(err);
+    return;
+  }
+  applying = true;
+  el.applyLoad.disabled = true;
+  el.loadResult.textContent = 'applying…';
+  try {
+    const answer = await api.setLoad(w.id, load);
+    w.loadAccepted(answer, load);
+    const opt = optimumFromAnswer(answer.optimum, w.series.objective);
+    el.loadResult.textContent = `load v${answer.load_version} accepted; certified optimum ${opt && opt.value != null ? fmtNorm(opt.value) : answer.optimum.status}`;
+  } catch (err) {
+    el.loadResult.textContent = 'refused';
+    showError(err, 'The load was refused');
+  } finally {
+    applying = false;
+    schedule();
+  }
+});
+
+// ---------------------------------------------------------------- the jobs list
+
+let jobsTimer = null;
+let jobsCache = [];
+
+let jobsInFlight = false;
+let jobsAgain = false;
+
+async function refreshJobs() {
+  if (jobsInFlight) {
+    jobsAgain = true;
+    return;
+  }
+  clearTimeout(jobsTimer);
+  if (state.needToken) return;
+  jobsInFlight = true;
+  try {
+    const body = await api.jobs(50);
+    jobsCache = Array.isArray(body.jobs) ? body.jobs : [];
+    renderJobsList();
+  } catch (err) {
+    if (err instanceof ApiError && err.unauthorized) {
+      jobsInFlight = false;
+      askForToken(err);
+      return;
+    }
+  }
+  jobsInFlight = false;
+  if (jobsAgain) {
+    jobsAgain = false;
+    refreshJobs();
+    return;
+  }
+  jobsTimer = setTimeout(refreshJobs, document.hidden ? 10000 : 2000);
+}
+
+function renderJobsList() {
+  const items = new Map([...el.jobsList.children].map((li) => [li.dataset.id, li]));
+  const seen = new Set();
+  let prev = null;
+  for (const job of jobsCache) {
+    seen.add(job.id);
+    let li = items.get(job.id);
+    if (!li) {
+      li = document.createElement('li');
+      li.dataset.id = job.id;
+      const a = document.createElement('a');
+      a.href = `/jobs/${job.id}`;
+      a.textContent = job.id;
+      a.addEventListener('click', (e) => {
+        if (e.button !== 0 || e.metaKey || e.ctrlKey || e.shiftKey || e.altKey) return;
+        e.preventDefault();
+        navigate(`/jobs/${job.id}`);
+      });
+      const label = document.createElement('label');
+      const box = document.createElement('input');
+      box.type = 'checkbox';
+      box.className = 'overlay';
+      box.addEventListener('change', () => toggleOverlay(job.id, box.checked));
+      label.append(box, ' overlay');
+      const meta = document.createElement('span');
+      meta.className = 'meta';
+      li.append(a, label, meta);
+    }
+    const known = state.started.get(job.id);
+    const meta = li.querySelector('.meta');
+    setText(meta, `${job.state} · generation ${fmtInt(job.generation)} · best ‖r‖ ${job.best_norm == null ? '—' : fmtShort(job.best_norm, 8)} · load v${job.load_version}${job.online ? ' · online' : ''}${known ? ` · ${known.encoding}` : ''} · ${new Date(job.created_unix_ms).toLocaleTimeString()}`);
+    const box = li.querySelector('input.overlay');
+    const isMain = state.main && state.main.id === job.id;
+    box.disabled = !state.main || isMain;
+    box.checked = state.overlays.has(job.id);
+    box.setAttribute('aria-label', `overlay job ${job.id} on the chart`);
+    li.classList.toggle('current', !!isMain);
+    if (isMain) li.querySelector('a').setAttribute('aria-current', 'page');
+    else li.querySelector('a').removeAttribute('aria-current');
+    // Keep the server's order (newest first) without rebuilding the list.
+    const want = prev ? prev.nextSibling : el.jobsList.firstChild;
+    if (want !== li) el.jobsList.insertBefore(li, want);
+    prev = li;
+  }
+  for (const [id, li] of items) if (!seen.has(id)) li.remove();
+  el.jobsEmpty.hidden = jobsCache.length > 0;
+}
+
+function toggleOverlay(id, on) {
+  const route = routeFromLocation();
+  if (!route.job) return;
+  const set = new Set(route.overlays);
+  if (on) set.add(id);
+  else set.delete(id);
+  const q = [...set].join(',');
+  navigate(`/jobs/${route.job}${q ? `?overlay=${q}` : ''}`);
+}
+
+// ---------------------------------------------------------------- start
+
+async function boot() {
+  el.connection.textContent = '';
+  try {
+    await loadExamples();
+    el.connection.textContent = 'Connected.';
+  } catch (err) {
+    if (err instanceof ApiError && err.unauthorized) {
+      showError(err, 'The server refused the page');
+      return;
+    }
+    showError(err, 'The examples could not be loaded');
+  }
+  refreshJobs();
+  applyRoute();
+}
+
+document.addEventListener('visibilitychange', () => {
+  if (!document.hidden) refreshJobs();
+});
+
+// For tests and automation: the page's state, read-only.
+window.graspForce = {
+  get main() {
+    return state.main;
+  },
+  chart,
+  grasp,
+};
+
+boot();

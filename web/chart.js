@@ -1,0 +1,319 @@
+// The convergence chart: uPlot (vendored, web/vendor/uplot) drawing each job's best
+// norm per generation against its certified optimum (a step line, one level per load
+// version), the relative gap on a log axis, and on demand the population and the
+// best string's constraint violation. Load changes are marked with their version and
+// new optimum; hovering (or the arrow keys when the chart has focus) shows the record.
+
+import uPlot from './vendor/uplot/uPlot.esm.js';
+import { alignGenerations } from './series.js';
+import { fmtGap, fmtInt, fmtNorm, fmtShort } from './format.js';
+
+// Okabe-Ito: distinct for the common colour-vision deficiencies; every job also has a
+// line dash of its own, so that colour is never the only cue.
+export const JOB_COLOURS = ['#0072B2', '#E69F00', '#009E73', '#CC79A7', '#56B4E9', '#D55E00'];
+export const JOB_DASHES = [[], [10, 4], [2, 3], [10, 3, 2, 3], [6, 6], [1, 5]];
+const OPTIMUM = '#000000';
+const POPULATION = '#666666';
+const VIOLATION = '#D55E00';
+
+function alpha(hex, a) {
+  const n = parseInt(hex.slice(1), 16);
+  return `rgba(${(n >> 16) & 255},${(n >> 8) & 255},${n & 255},${a})`;
+}
+
+export class ConvergenceChart {
+  /**
+   * `container`: where the chart goes; `recordEl`: where the hovered record is written.
+   */
+  constructor(container, recordEl) {
+    this.container = container;
+    this.recordEl = recordEl;
+    this.jobs = [];
+    this.options = { gap: true, population: false, violation: false, logNorm: true };
+    this.plot = null;
+    this.layoutKey = '';
+    this.data = null;
+    this.rows = null;
+    container.tabIndex = 0;
+    container.addEventListener('keydown', (e) => this.onKey(e));
+    new ResizeObserver(() => this.resize()).observe(container);
+  }
+
+  /** `jobs`: [{id, label, series}], the main job first. */
+  setJobs(jobs) {
+    this.jobs = jobs;
+  }
+
+  setOptions(options) {
+    Object.assign(this.options, options);
+  }
+
+  size() {
+    const width = Math.max(280, this.container.clientWidth - 4);
+    return { width, height: Math.max(220, Math.min(380, Math.round(width * 0.45))) };
+  }
+
+  resize() {
+    if (this.plot) this.plot.setSize(this.size());
+  }
+
+  layout() {
+    const o = this.options;
+    const series = [{ label: 'generation', value: (u, v) => fmtInt(v) }];
+    const roles = [];
+    this.jobs.forEach((job, k) => {
+      const colour = JOB_COLOURS[k % JOB_COLOURS.length];
+      const dash = JOB_DASHES[k % JOB_DASHES.length];
+      const norm = job.series.objective === 'normal_norm' ? '‖r_n‖' : '‖r‖';
+      series.push({
+        label: `${job.label}: best ${norm}`,
+        scale: 'norm',
+        stroke: colour,
+        width: 2,
+        dash,
+        spanGaps: true,
+        points: { show: false },
+        value: (u, v) => fmtShort(v, 8),
+      });
+      roles.push({ kind: 'norm', job: k });
+      if (k === 0) {
+        series.push({
+          label: 'certified optimum',
+          scale: 'norm',
+          stroke: OPTIMUM,
+          width: 1.5,
+          dash: [6, 3],
+          spanGaps: false,
+          points: { show: false },
+          paths: uPlot.paths.stepped({ align: 1 }),
+          value: (u, v) => fmtShort(v, 8),
+        });
+        roles.push({ kind: 'optimum', job: 0 });
+      }
+      if (o.gap) {
+        series.push({
+          label: `${job.label}: relative gap`,
+          scale: 'gap',
+          stroke: alpha(colour, 0.75),
+          width: 1,
+          dash: k === 0 ? [4, 2] : dash,
+          spanGaps: true,
+          points: { show: false },
+          value: (u, v) => fmtGap(v),
+        });
+        roles.push({ kind: 'gap', job: k });
+      }
+    });
+    if (this.jobs.length && o.population) {
+      series.push({
+        label: 'population',
+        scale: 'pop',
+        stroke: POPULATION,
+        width: 1,
+        dash: [1, 3],
+        spanGaps: true,
+        points: { show: false },
+        value: (u, v) => fmtInt(v),
+      });
+      roles.push({ kind: 'pop', job: 0 });
+    }
+    if (this.jobs.length && o.violation) {
+      series.push({
+        label: 'violation',
+        scale: 'viol',
+        stroke: VIOLATION,
+        width: 1,
+        dash: [6, 2, 1, 2],
+        spanGaps: true,
+        points: { show: false },
+        value: (u, v) => fmtShort(v, 3),
+      });
+      roles.push({ kind: 'viol', job: 0 });
+    }
+    const axisFont = '12px system-ui, sans-serif';
+    const logValues = (u, splits) => splits.map((v) => (v == null ? '' : v.toExponential(0)));
+    const axes = [
+      { label: 'generation', font: axisFont, labelFont: axisFont, values: (u, splits) => splits.map((v) => fmtShort(v, 4)) },
+      { scale: 'norm', label: o.logNorm ? 'norm (log)' : 'norm', font: axisFont, labelFont: axisFont, size: 60, values: (u, splits) => splits.map((v) => (v == null ? '' : fmtShort(v, 4))) },
+    ];
+    if (o.gap) axes.push({ scale: 'gap', side: 1, label: 'relative gap (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, values: logValues });
+    if (o.population) axes.push({ scale: 'pop', side: 1, label: 'population', font: axisFont, labelFont: axisFont, size: 55, grid: { show: false } });
+    if (o.violation) axes.push({ scale: 'viol', side: 1, label: 'violation (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, values: logValues });
+    return { series, roles, axes };
+  }
+
+  /** Rebuilds the data from the jobs' series and draws; rebuilds the chart when its layout changed. */
+  update() {
+    const key = JSON.stringify([this.options, this.jobs.map((j) => [j.id, j.label, j.series.objective])]);
+    const { series, roles, axes } = this.layout();
+    const o = this.options;
+    const data = this.buildData(roles);
+    if (!this.plot || key !== this.layoutKey) {
+      if (this.plot) this.plot.destroy();
+      this.layoutKey = key;
+      this.roles = roles;
+      const self = this;
+      this.plot = new uPlot(
+        {
+          ...this.size(),
+          series,
+          axes,
+          scales: {
+            x: { time: false },
+            norm: o.logNorm ? { distr: 3, log: 10 } : { auto: true },
+            gap: { distr: 3, log: 10 },
+            pop: { auto: true },
+            viol: { distr: 3, log: 10 },
+          },
+          legend: { live: true },
+          cursor: { drag: { x: true, y: false }, focus: { prox: 16 } },
+          hooks: {
+            draw: [(u) => self.drawLoadMarks(u)],
+            setCursor: [(u) => self.showRecord(u.cursor.idx)],
+          },
+        },
+        data,
+        this.container,
+      );
+    } else {
+      this.plot.setData(data);
+    }
+    this.data = data;
+    const main = this.jobs[0];
+    this.container.dataset.points = String(main ? main.series.length + (main.series.tail ? 1 : 0) : 0);
+    this.container.dataset.stride = String(main ? main.series.stride : 1);
+  }
+
+  buildData(roles) {
+    const cols = this.jobs.map((j) => j.series.columns());
+    const { x, index } = alignGenerations(cols.map((c) => c.gen));
+    const n = x.length;
+    this.rows = { x, index, cols };
+    const out = [x];
+    for (const role of roles) {
+      const k = role.job;
+      const job = this.jobs[k];
+      const c = cols[k];
+      const idx = index[k];
+      const y = job.series.objectiveColumn(c);
+      const col = new Array(n);
+      // The load version in force at each row (carried over rows this job has no point at).
+      let lv = c.lv.length ? c.lv[0] : 0;
+      for (let j = 0; j < n; j++) {
+        const i = idx[j];
+        if (i >= 0) lv = c.lv[i];
+        const opt = job.series.optimum(lv);
+        const optValue = opt ? opt.value : null;
+        switch (role.kind) {
+          case 'norm':
+            col[j] = i >= 0 ? y[i] : null;
+            break;
+          case 'optimum':
+            col[j] = optValue;
+            break;
+          case 'gap': {
+            const v = i >= 0 ? y[i] : null;
+            const g = v != null && optValue ? (v - optValue) / optValue : null;
+            col[j] = g != null && g > 0 ? g : null;
+            break;
+          }
+          case 'pop':
+            col[j] = i >= 0 ? c.pop[i] : null;
+            break;
+          case 'viol': {
+            const v = i >= 0 ? c.viol[i] : null;
+            col[j] = v != null && v > 0 ? v : null;
+            break;
+          }
+          default:
+            col[j] = null;
+        }
+      }
+      out.push(col);
+    }
+    return out;
+  }
+
+  drawLoadMarks(u) {
+    const main = this.jobs[0];
+    if (!main) return;
+    const ctx = u.ctx;
+    const { left, top, width, height } = u.bbox;
+    const dpr = window.devicePixelRatio || 1;
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(left, top, width, height);
+    ctx.clip();
+    ctx.font = `${Math.round(11 * dpr)}px system-ui, sans-serif`;
+    ctx.textBaseline = 'top';
+    let row = 0;
+    for (const load of main.series.loads.values()) {
+      if (load.version === 0 || load.fromGeneration == null) continue;
+      const px = u.valToPos(load.fromGeneration, 'x', true);
+      if (!(px >= left && px <= left + width)) continue;
+      ctx.strokeStyle = '#444';
+      ctx.lineWidth = dpr;
+      ctx.setLineDash([3 * dpr, 3 * dpr]);
+      ctx.beginPath();
+      ctx.moveTo(px, top);
+      ctx.lineTo(px, top + height);
+      ctx.stroke();
+      ctx.setLineDash([]);
+      const opt = load.optimum;
+      const text = `load v${load.version}` + (opt ? (opt.value != null ? ` · optimum ${fmtShort(opt.value, 7)}` : ` · ${opt.status}`) : '');
+      ctx.fillStyle = 'rgba(255,255,255,0.85)';
+      const tw = ctx.measureText(text).width;
+      const ty = top + 4 * dpr + (row % 3) * 14 * dpr;
+      ctx.fillRect(px + 3 * dpr, ty - dpr, tw + 4 * dpr, 13 * dpr);
+      ctx.fillStyle = '#000';
+      ctx.fillText(text, px + 5 * dpr, ty);
+      row++;
+    }
+    ctx.restore();
+  }
+
+  /** Writes the record under the cursor (row `idx` of the aligned data). */
+  showRecord(idx) {
+    if (!this.recordEl) return;
+    if (idx == null || !this.rows || idx >= this.rows.x.length) {
+      this.recordEl.textContent = 'Hover over the chart (or focus it and use the arrow keys) to read a generation’s record.';
+      return;
+    }
+    const parts = [`generation ${fmtInt(this.rows.x[idx])}`];
+    this.jobs.forEach((job, k) => {
+      const i = this.rows.index[k][idx];
+      if (i < 0) return;
+      const c = this.rows.cols[k];
+      const opt = job.series.optimum(c.lv[i]);
+      const y = job.series.objectiveColumn(c)[i];
+      const bits = [`best ‖r‖ ${fmtShort(c.norm[i], 10)}`, `‖r_n‖ ${fmtShort(c.normal[i], 10)}`];
+      if (opt && opt.value != null) bits.push(`optimum ${fmtShort(opt.value, 10)}`, `gap ${y != null ? fmtGap((y - opt.value) / opt.value) : '—'}`);
+      if (c.pop[i] != null) bits.push(`population ${fmtInt(c.pop[i])}`);
+      bits.push(`violation ${fmtShort(c.viol[i], 3)}`);
+      if (c.evals[i] != null) bits.push(`evaluations ${fmtInt(c.evals[i])}`);
+      if (c.elapsed[i] != null) bits.push(`${fmtShort(c.elapsed[i], 5)} ms`);
+      bits.push(`load v${c.lv[i]}`);
+      if (c.improved[i]) bits.push('improved');
+      parts.push(`${job.label}: ${bits.join(', ')}`);
+    });
+    this.recordEl.textContent = parts.join(' — ');
+  }
+
+  onKey(e) {
+    const u = this.plot;
+    if (!u || !this.rows || this.rows.x.length === 0) return;
+    const n = this.rows.x.length;
+    let idx = u.cursor.idx == null ? n - 1 : u.cursor.idx;
+    const step = e.shiftKey ? Math.max(1, Math.round(n / 20)) : 1;
+    if (e.key === 'ArrowLeft') idx -= step;
+    else if (e.key === 'ArrowRight') idx += step;
+    else if (e.key === 'Home') idx = 0;
+    else if (e.key === 'End') idx = n - 1;
+    else return;
+    e.preventDefault();
+    idx = Math.max(0, Math.min(n - 1, idx));
+    u.setCursor({ left: u.valToPos(this.rows.x[idx], 'x'), top: u.bbox.height / (2 * (window.devicePixelRatio || 1)) });
+  }
+}
+
+export { fmtNorm };
