@@ -44,6 +44,7 @@ const el = {
   cancel: $('cancel-job'),
   jobLink: $('job-link'),
   logNorm: $('log-norm'),
+  logGenerations: $('log-generations'),
   showGap: $('show-gap'),
   showPopulation: $('show-population'),
   showViolation: $('show-violation'),
@@ -325,6 +326,9 @@ el.compare.addEventListener('click', async () => {
     showError(err, 'The comparison could not start');
     if (!ids.length) return;
   }
+  // The encodings converge at paces a hundredfold apart: a log axis shows all three.
+  el.logGenerations.checked = true;
+  chart.setOptions({ logGenerations: true });
   navigate(`/jobs/${ids[0]}${ids.length > 1 ? `?overlay=${ids.slice(1).join(',')}` : ''}`);
   refreshJobs();
 });
@@ -429,28 +433,36 @@ function updateChartJobs() {
 
 // ---------------------------------------------------------------- rendering (once per frame)
 
+// Events only mark what changed; the page draws at most every RENDER_INTERVAL_MS, in an
+// animation frame: a job streaming 100,000 generations a second costs ten redraws a
+// second, not one per event.
 let frame = 0;
+let timer = 0;
 let chartDirty = true;
-let lastChart = 0;
-const CHART_INTERVAL_MS = 100;
+let lastRender = -Infinity;
+const RENDER_INTERVAL_MS = 100;
 
 function schedule() {
-  if (frame) return;
-  frame = requestAnimationFrame(onFrame);
+  if (frame || timer) return;
+  const wait = lastRender + RENDER_INTERVAL_MS - performance.now();
+  if (wait > 0) {
+    timer = setTimeout(() => {
+      timer = 0;
+      frame = requestAnimationFrame(onFrame);
+    }, wait);
+  } else {
+    frame = requestAnimationFrame(onFrame);
+  }
 }
 
 function onFrame(now) {
   frame = 0;
+  lastRender = now;
   for (const w of [state.main, ...state.overlays.values()]) if (w) w.flush();
   render();
   if (chartDirty) {
-    if (now - lastChart >= CHART_INTERVAL_MS) {
-      chartDirty = false;
-      lastChart = now;
-      chart.update();
-    } else {
-      schedule();
-    }
+    chartDirty = false;
+    chart.update();
   }
 }
 
@@ -615,7 +627,7 @@ el.cancel.addEventListener('click', async () => {
   }
 });
 
-for (const [input, key] of [[el.logNorm, 'logNorm'], [el.showGap, 'gap'], [el.showPopulation, 'population'], [el.showViolation, 'violation']]) {
+for (const [input, key] of [[el.logNorm, 'logNorm'], [el.logGenerations, 'logGenerations'], [el.showGap, 'gap'], [el.showPopulation, 'population'], [el.showViolation, 'violation']]) {
   input.addEventListener('change', () => {
     chart.setOptions({ [key]: input.checked });
     chartDirty = true;

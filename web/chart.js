@@ -29,7 +29,7 @@ export class ConvergenceChart {
     this.container = container;
     this.recordEl = recordEl;
     this.jobs = [];
-    this.options = { gap: true, population: false, violation: false, logNorm: true };
+    this.options = { gap: true, population: false, violation: false, logNorm: true, logGenerations: false };
     this.plot = null;
     this.layoutKey = '';
     this.data = null;
@@ -132,13 +132,23 @@ export class ConvergenceChart {
     }
     const axisFont = '12px system-ui, sans-serif';
     const logValues = (u, splits) => splits.map((v) => (v == null ? '' : v.toExponential(0)));
+    // Decades only (every other one, or fewer, over a wide range): uPlot's own log
+    // splits put a tick at every digit, a comb on a gap axis spanning 20 decades.
+    const decades = (u, axisIdx, min, max) => {
+      const lo = Math.floor(Math.log10(min));
+      const hi = Math.ceil(Math.log10(max));
+      const step = Math.max(1, Math.ceil((hi - lo) / 8));
+      const out = [];
+      for (let e = lo; e <= hi; e += step) out.push(10 ** e);
+      return out;
+    };
     const axes = [
-      { label: 'generation', font: axisFont, labelFont: axisFont, values: (u, splits) => splits.map((v) => fmtShort(v, 4)) },
+      { label: o.logGenerations ? 'generation (log)' : 'generation', font: axisFont, labelFont: axisFont, values: (u, splits) => splits.map((v) => (v == null ? '' : fmtShort(v, 4))) },
       { scale: 'norm', label: o.logNorm ? 'norm (log)' : 'norm', font: axisFont, labelFont: axisFont, size: 60, values: (u, splits) => splits.map((v) => (v == null ? '' : fmtShort(v, 4))) },
     ];
-    if (o.gap) axes.push({ scale: 'gap', side: 1, label: 'relative gap (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, values: logValues });
+    if (o.gap) axes.push({ scale: 'gap', side: 1, label: 'relative gap (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, splits: decades, values: logValues });
     if (o.population) axes.push({ scale: 'pop', side: 1, label: 'population', font: axisFont, labelFont: axisFont, size: 55, grid: { show: false } });
-    if (o.violation) axes.push({ scale: 'viol', side: 1, label: 'violation (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, values: logValues });
+    if (o.violation) axes.push({ scale: 'viol', side: 1, label: 'violation (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, splits: decades, values: logValues });
     return { series, roles, axes };
   }
 
@@ -159,7 +169,7 @@ export class ConvergenceChart {
           series,
           axes,
           scales: {
-            x: { time: false },
+            x: o.logGenerations ? { time: false, distr: 3, log: 10 } : { time: false },
             norm: o.logNorm ? { distr: 3, log: 10 } : { auto: true },
             gap: { distr: 3, log: 10 },
             pop: { auto: true },
@@ -182,11 +192,19 @@ export class ConvergenceChart {
     const main = this.jobs[0];
     this.container.dataset.points = String(main ? main.series.length + (main.series.tail ? 1 : 0) : 0);
     this.container.dataset.stride = String(main ? main.series.stride : 1);
+    this.container.dataset.lastGeneration = String(main ? main.series.lastGeneration() : -1);
   }
 
   buildData(roles) {
     const cols = this.jobs.map((j) => j.series.columns());
-    const { x, index } = alignGenerations(cols.map((c) => c.gen));
+    let { x, index } = alignGenerations(cols.map((c) => c.gen));
+    if (this.options.logGenerations && x.length && x[0] <= 0) {
+      // A log axis has no generation 0.
+      let k = 0;
+      while (k < x.length && x[k] <= 0) k++;
+      x = x.slice(k);
+      index = index.map((ix) => ix.slice(k));
+    }
     const n = x.length;
     this.rows = { x, index, cols };
     const out = [x];

@@ -5,16 +5,17 @@
 // it (its generation on the curve's stride, or a new load version); otherwise only its
 // raw text is kept as the newest record, parsed once per animation frame (`flush`).
 // The stream itself is thinned with `?every=N` when the job runs faster than the page
-// needs (about EVENTS_PER_SECOND events a second): the watcher reconnects with
+// needs (about EVENTS_PER_SECOND events a second: ten frames a second need no more): the watcher reconnects with
 // Last-Event-ID, so nothing is replayed and no snapshot is needed.
 
 import { api, ApiError, authHeaders, errorFrom } from './api.js';
 import { readEventStream } from './sse.js';
 import { Series, optimumFromAnswer } from './series.js';
 
-const EVENTS_PER_SECOND = 1000;
+const EVENTS_PER_SECOND = 250;
 const POLL_MS = 700;
 const LIVE = new Set(['queued', 'running', 'cancelling']);
+const FINISHED = new Set(['done', 'cancelled', 'failed']);
 
 const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
 
@@ -46,7 +47,8 @@ export class JobWatcher {
     this.known = known || null;
     this.onChange = onChange;
     this.onError = onError;
-    this.series = new Series(main ? 4096 : 2048);
+    // About two points per pixel of the chart's width: enough for its shape, cheap to redraw.
+    this.series = new Series(main ? 2048 : 1024);
     if (this.known) this.series.objective = this.known.objective;
     this.view = null;
     this.problem = this.known ? this.known.problem : null;
@@ -212,7 +214,11 @@ export class JobWatcher {
     } else {
       this.latestRaw = data;
     }
-    if (this.state !== 'running' && this.state !== 'cancelling') this.setState('running');
+    // A record newer than the job's view means it runs (again: a parked job took a new
+    // load). Records the server sent before the view it answered are not news, and a
+    // finished job does not run again.
+    const seen = this.view && typeof this.view.generation === 'number' ? this.view.generation : -1;
+    if (gen > seen && !FINISHED.has(this.state) && this.state !== 'running' && this.state !== 'cancelling') this.setState('running');
   }
 
   /** Once per frame: the newest record, parsed. */
@@ -254,6 +260,17 @@ export class JobWatcher {
     this.lastGen = Math.max(this.lastGen, this.series.lastGeneration());
     this.latestRaw = null;
     if (view.progress) this.lastProgress = { ...view.progress, load_version: view.load_version };
+    // A job already running fast: thin its stream at once, before the first second of
+    // events at full rate (the snapshot's last record gives the job's pace).
+    const p = view.progress;
+    if (!this.fixedEvery && LIVE.has(view.state) && p && p.elapsed_ms > 200 && p.generation > 0) {
+      const want = pow2AtLeast(p.generation / (p.elapsed_ms / 1000) / EVENTS_PER_SECOND);
+      if (want >= 2 * this.every) {
+        this.every = want;
+        this.lastRetune = performance.now();
+        if (this.conn) this.conn.abort();
+      }
+    }
     this.onChange({ series: true, view: true, problem: true });
   }
 
@@ -278,7 +295,7 @@ export class JobWatcher {
       const job = await api.job(this.id);
       if (this.stopped) return;
       // An event that changed the state after this GET was sent is newer than its answer.
-      if (seq !== this.stateSeq) job.state = this.state;
+      if (seq !== this.stateSeq && !FINISHED.has(job.state)) job.state = this.state;
       this.applyView(job);
       this.onChange({ view: true, series: true });
       await this.fetchOptimum();

@@ -109,6 +109,15 @@ async function ink(page, testid, rgb) {
 
 const BLUE = [0x00, 0x72, 0xb2]; // the first job's line, and the contact forces' arrows
 
+/** Waits until the chart's curve reaches `generation` (within 1%: a fast job's stream is thinned). */
+async function chartReaches(page, generation) {
+  const chart = page.getByTestId('convergence-chart');
+  await waitFor(async () => Number(await chart.getAttribute('data-last-generation')) >= Math.floor(0.99 * generation), {
+    timeout: 30_000,
+    describe: async () => `the chart ends at generation ${await chart.getAttribute('data-last-generation')}, the job is at ${generation}`,
+  });
+}
+
 /** Waits until the page and the API agree that the job is converged under `loadVersion`, and returns both. */
 async function waitConverged(page, base, id, loadVersion, token) {
   let api;
@@ -164,6 +173,7 @@ test('the open server: a job from an example, watched to convergence, then a new
       describe: async () => `optimum-norm ${await text(page, 'optimum-norm')} vs exact ${exact.norm}`,
     });
     assert.equal(sig7(shown['best-norm']), sig7(api.best.norm));
+    await chartReaches(page, api.generation);
     assert.ok((await text(page, 'best-norm')).replace(/[^0-9]/g, '').replace(/^0+/, '').length >= 7, 'at least 7 significant digits');
     assert.equal(await numberIn(page, 'generation'), api.generation);
     const gap = await numberIn(page, 'gap');
@@ -205,6 +215,7 @@ test('the open server: a job from an example, watched to convergence, then a new
     assert.equal(sig7(shown['optimum-norm']), sig7(accepted.optimum.norm));
     assert.equal(sig7(shown['best-norm']), sig7(api.best.norm));
     assert.deepEqual(api.load.force, force);
+    await chartReaches(page, api.generation);
     const gap = await numberIn(page, 'gap');
     assert.ok(gap >= 0 && gap < 1e-3, `re-converged far from the PUT's optimum: gap ${gap}`);
     // The chart marks the change: the load's first generation is on it.
@@ -213,7 +224,10 @@ test('the open server: a job from an example, watched to convergence, then a new
     firstFigures = await figures(page);
     await page.screenshot({ path: join(shots, 'reloaded.png'), fullPage: true });
     if (process.env.UPDATE_SCREENSHOT === '1') {
-      await page.screenshot({ path: join(shots, 'viewer.png'), clip: { x: 0, y: 0, width: 1400, height: 1000 } });
+      // The README's picture: the top of the page (status, chart, grasp), the stream settled.
+      await page.evaluate(() => window.scrollTo(0, 0));
+      await page.waitForTimeout(1000);
+      await page.screenshot({ path: join(shots, 'viewer.png'), fullPage: true, clip: { x: 0, y: 0, width: 1400, height: 1300 } });
       copyFileSync(join(shots, 'viewer.png'), join(repo, 'docs', 'viewer.png'));
     }
   });
@@ -228,6 +242,7 @@ test('a second page on the job URL shows the same state and numbers', async () =
   await waitFor(async () => (await text(page, 'optimum-norm')) === firstFigures['optimum-norm'], { timeout: 30_000, describe: async () => JSON.stringify(await figures(page)) });
   assert.deepEqual(await figures(page), firstFigures);
   assert.equal(await numberIn(page, 'generation'), api.generation);
+  await chartReaches(page, api.generation);
   // It drew the whole history, converged before it opened, and the grasp from the job's problem.
   const chart = await waitFor(async () => {
     const c = await ink(page, 'convergence-chart', BLUE);
