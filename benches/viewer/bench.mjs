@@ -2,15 +2,21 @@
 // while an EP job streams about 100,000 generations a second, and the heap after
 // 1,000,000 generations. Uses tests/browser's playwright-core and Debian's chromium.
 //
-//   node benches/viewer/bench.mjs BINARY [PORT] [--generations N] [--every N] [--web-dir DIR]
+//   node benches/viewer/bench.mjs BINARY [PORT] [--generations N] [--every N]
+//                                 [--page PATH] [--web-dir DIR] [--eval JS]
 //
 // (run `npm ci` in tests/browser first; scripts/browser.sh does). It starts
 // `BINARY serve` on 127.0.0.1:PORT with --max-generations above N, starts one EP job
 // on examples/paper-ex1-iso.json with the paper's `normal` encoding (which does not
-// meet its stop criterion on that grasp, so it runs to max_generations at full speed),
-// opens the job's page and samples CDP Performance.getMetrics once a second until the
-// job is done. `--every N` fixes the page's stream thinning (`?every=N` on the page's
-// address) instead of its adaptive default. Prints one JSON object.
+// meet its stop criterion on that grasp, so it runs to max_generations at full speed,
+// 150,000-200,000 generations a second here), opens the job's page and samples, once
+// a second until the job is done: CDP Performance.getMetrics (TaskDuration over wall
+// time = the main thread's busy share; ScriptDuration; JSHeapUsedSize), the CPU time
+// of the page's renderer process and of all of chromium (/proc), and the frame
+// intervals of a requestAnimationFrame loop. Then the heap after a forced GC.
+// `--every N` fixes the page's stream thinning (`?every=N` on the page's address)
+// instead of its adaptive default; `--page /` opens the front page instead of the
+// job's (what the browser costs without watching). Prints one JSON object.
 
 import { spawn } from 'node:child_process';
 import { readFileSync, readdirSync } from 'node:fs';
@@ -182,7 +188,7 @@ try {
   const frames = await page.evaluate(() => window.__frames.splice(0));
   // The page catches up with the finished job: its state and last generation shown.
   const caughtUp = Date.now();
-  await page
+  if (!pagePath) await page
     .waitForFunction((g) => document.querySelector('[data-testid=generation]').textContent.replace(/,/g, '') === String(g) && document.querySelector('[data-testid=job-state]').textContent === 'done', view.generation, { timeout: 20_000 })
     .catch(() => {});
   const catchUpMs = Date.now() - caughtUp;
@@ -219,7 +225,7 @@ try {
         heap_while_streaming_max_mb: round(Math.max(...streaming.map((s) => s.heap)) / 1e6, 2),
         heap_after_job_mb: round(endHeap / 1e6, 2),
         performance_memory_mb: round(perfMemory / 1e6, 2),
-        page_caught_up_ms: catchUpMs,
+        page_caught_up_ms: pagePath ? null : catchUpMs,
         page: page_,
         errors,
       },
