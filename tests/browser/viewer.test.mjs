@@ -192,6 +192,19 @@ test('the open server: a job from an example, watched to convergence, then a new
     const view = await ink(page, 'grasp-view', BLUE);
     assert.ok(view.drawn > 2000, `grasp view drew ${view.drawn} pixels`);
     assert.ok(view.near > 30, `no force arrows drawn (${view.near} blue pixels)`);
+    // Keyboard: the arrow keys orbit the focused 3D view (its picture changes) and move
+    // the chart's cursor (its record is read out).
+    const snap = () => page.getByTestId('grasp-view').evaluate((c) => c.toDataURL());
+    const before = await snap();
+    await page.getByTestId('grasp-view').focus();
+    for (let i = 0; i < 5; i++) await page.keyboard.press('ArrowLeft');
+    await waitFor(async () => (await snap()) !== before, { timeout: 10_000, describe: () => 'the 3D view did not turn' });
+    await page.getByTestId('convergence-chart').focus();
+    await page.keyboard.press('End');
+    await waitFor(async () => /generation [\d,]+ — /.test(await page.locator('#chart-record').textContent()), {
+      timeout: 10_000,
+      describe: async () => await page.locator('#chart-record').textContent(),
+    });
     // The jobs list links the job.
     await waitFor(async () => (await page.getByTestId('jobs-list').locator(`a[href="/jobs/${jobId}"]`).count()) === 1, { timeout: 30_000 });
     await page.screenshot({ path: join(shots, 'converged.png'), fullPage: true });
