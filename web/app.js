@@ -171,7 +171,10 @@ el.exampleSelect.addEventListener('change', () => {
 let editorTimer = null;
 el.editor.addEventListener('input', () => {
   clearTimeout(editorTimer);
-  editorTimer = setTimeout(editorChanged, 250);
+  editorTimer = setTimeout(() => {
+    editorTimer = null;
+    editorChanged();
+  }, 250);
 });
 
 /** Parses the editor: `{problem, request}` or `{error}`. */
@@ -287,7 +290,17 @@ async function startJob(request) {
   return job;
 }
 
+/** The editor's pending change, applied now (before a start reads the controls). */
+function flushEditor() {
+  if (editorTimer) {
+    clearTimeout(editorTimer);
+    editorTimer = null;
+    editorChanged();
+  }
+}
+
 el.start.addEventListener('click', async () => {
+  flushEditor();
   clearError();
   let built;
   try {
@@ -314,6 +327,7 @@ el.start.addEventListener('click', async () => {
 });
 
 el.compare.addEventListener('click', async () => {
+  flushEditor();
   clearError();
   const ids = [];
   try {

@@ -210,7 +210,7 @@ export class GraspView {
     const tol = 1e-7 * (Math.max(loadMagnitude, largest) || 1);
 
     // The camera orbits the centre.
-    const dist = (2.1 * spread) / this.zoom;
+    const dist = (2.5 * spread) / this.zoom;
     const eye = add(centre, mul([Math.cos(this.pitch) * Math.cos(this.yaw), Math.cos(this.pitch) * Math.sin(this.yaw), Math.sin(this.pitch)], dist));
     const fwd = unit(sub(centre, eye));
     let right = cross(fwd, [0, 0, 1]);

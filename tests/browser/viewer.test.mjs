@@ -238,6 +238,9 @@ test('the open server: a job from an example, watched to convergence, then a new
     await page.screenshot({ path: join(shots, 'reloaded.png'), fullPage: true });
     if (process.env.UPDATE_SCREENSHOT === '1') {
       // The README's picture: the top of the page (status, chart, grasp), the stream settled.
+      await page.getByTestId('grasp-view').focus();
+      await page.keyboard.press('Home');
+      await page.getByTestId('grasp-view').blur();
       await page.evaluate(() => window.scrollTo(0, 0));
       await page.waitForTimeout(1000);
       await page.screenshot({ path: join(shots, 'viewer.png'), fullPage: true, clip: { x: 0, y: 0, width: 1400, height: 1300 } });
