@@ -290,7 +290,7 @@ paths:
         - name: every
           in: query
           required: false
-          description: Send a `progress` event only for generations divisible by this.
+          description: At most one `progress` event per window of this many generations, the first the watcher sees in it (the generations divisible by it, unless the watcher lagged behind and skipped them); a watcher that skipped events gets `lagged` just before the next event it is sent, so no more `lagged` than other events.
           schema: { type: integer, minimum: 1, default: 1 }
       responses:
         '200':

@@ -230,14 +230,23 @@ async fn an_online_job_reconverges_on_a_new_load_for_every_watcher_and_cancels()
 
     let thinned_seen = thinned.until("converged").await;
     assert_eq!(thinned_seen[0].event, "load");
-    for event in thinned_seen
-        .iter()
-        .filter(|event| event.event == "progress")
-    {
-        assert_eq!(
-            event.data["generation"].as_u64().unwrap() % 3,
-            0,
-            "?every=3 thins progress"
+    // At most one progress per window of 3 generations: the multiple of 3 that opens
+    // it, unless the watcher lagged (a `lagged` then comes just before).
+    let mut last_window = None;
+    for (position, event) in thinned_seen.iter().enumerate() {
+        if event.event != "progress" {
+            continue;
+        }
+        let generation = event.data["generation"].as_u64().unwrap();
+        assert!(
+            last_window < Some(generation / 3),
+            "?every=3: one progress per window: {thinned_seen:#?}"
+        );
+        last_window = Some(generation / 3);
+        let lagged = position > 0 && thinned_seen[position - 1].event == "lagged";
+        assert!(
+            generation % 3 == 0 || lagged,
+            "?every=3 sends the multiples of 3 to a watcher that keeps up: {generation}"
         );
     }
 

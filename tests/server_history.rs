@@ -165,7 +165,9 @@ async fn last_event_id_resumes_without_gaps_while_the_buffer_holds_the_events() 
     assert_eq!(loads[1]["load"]["force"], load["force"]);
     assert_eq!(loads[1]["optimum"]["status"], "optimal");
     assert!(loads[1]["converged"]["norm"].is_number());
-    assert!(loads[0]["optimum"].is_null());
+    // The first load's optimum is the EP's exact reference, solved before its first
+    // generation (issue 12: a page opened late draws the line from it).
+    assert_eq!(loads[0]["optimum"]["status"], "optimal", "{}", loads[0]);
 
     // A whole number is wanted.
     let response = resume(&server, &id, "soon").await;

@@ -55,7 +55,7 @@ async fn get(router: &Router, path: &str, token: Option<&str>) -> Answer {
     }
 }
 
-fn header_of<'a>(answer: &'a Answer, name: header::HeaderName) -> &'a str {
+fn header_of(answer: &Answer, name: header::HeaderName) -> &str {
     answer
         .headers
         .get(name)
@@ -118,7 +118,10 @@ async fn every_file_the_page_references_is_served() {
             referenced += 1;
         }
     }
-    let _ = referenced; // The placeholder page may reference none.
+    assert!(
+        referenced >= 2,
+        "index.html names its script and its styles"
+    );
 }
 
 #[tokio::test]

@@ -230,9 +230,8 @@ fn score_until_yield(
             return None;
         }
         let index = work.next.fetch_add(1, Ordering::Relaxed);
-        let Some(candidate) = work.candidates.get(index) else {
-            return None;
-        };
+        // None left: this worker is done.
+        let candidate = work.candidates.get(index)?;
         let result = batch::score(candidate, index, &work.settings, &budget);
         // The response is gone: nobody reads the rest.
         if sender.blocking_send(result).is_err() {

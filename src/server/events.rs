@@ -227,7 +227,14 @@ pub struct Watcher {
     /// A resumed watcher's first read takes all the feed holds (its replay); later
     /// reads at most the feed's batch limit.
     replaying: bool,
+    /// `?every=N`: at most one `progress` per window of N generations (the first seen
+    /// in it), so a watcher that skips events still gets one per window.
     every: u64,
+    /// The window (`generation / every`) of the last `progress` sent.
+    last_window: Option<u64>,
+    /// Events skipped and not yet told: a `lagged` goes out just before the next event
+    /// sent, so a watcher that lags at every wake gets no more `lagged` than events.
+    untold_skipped: u64,
     ended: bool,
     shutdown: CancellationToken,
     metrics: Arc<Metrics>,
@@ -264,6 +271,10 @@ pub fn open(
         Start::Fresh => None,
     };
     let replaying = resume.is_some();
+    let every = every.max(1);
+    // A fresh watcher's snapshot covers its generation's window: the next progress is
+    // the first of the next window (a multiple of `every`, unless the watcher lags).
+    let mut last_window = None;
     let (ready, next, feed) = match resume {
         Some(seen) => {
             let done_seen = job.state().is_finished() && seen >= feed.head();
@@ -279,6 +290,10 @@ pub fn open(
                 history: &subscription.history,
             };
             let snapshot = sse(subscription.snapshot_id, EventKind::Snapshot, &data);
+            last_window = subscription
+                .snapshot
+                .progress
+                .map(|record| record.generation / every);
             (
                 VecDeque::from([snapshot]),
                 subscription.snapshot_id + 1,
@@ -292,7 +307,9 @@ pub fn open(
         ready,
         next,
         replaying,
-        every: every.max(1),
+        every,
+        last_window,
+        untold_skipped: 0,
         ended: false,
         shutdown,
         metrics,
@@ -365,18 +382,17 @@ impl Watcher {
             let behind = head + 1 - first;
             if self.next < self.feed.oldest(head) || (self.next == first && behind > limit) {
                 // The skipped events are the ids from `next` to the one before the
-                // latest; the lagged event takes the id of the last of them.
+                // latest; they are told with the next event sent.
                 let skipped = head - self.next;
                 self.metrics.events_skipped(skipped);
-                self.ready
-                    .push_back(sse(head - 1, EventKind::Lagged, &LaggedData { skipped }));
+                self.untold_skipped += skipped;
                 self.next = head;
             }
-            let every = self.every;
+            let (every, last_window) = (self.every, self.last_window);
             let thinned = |event: &JobEvent| {
                 event
                     .progress_generation()
-                    .is_some_and(|generation| generation % every != 0)
+                    .is_some_and(|generation| Some(generation / every) == last_window)
             };
             let id = self.next;
             let Some(read) = self
@@ -393,6 +409,15 @@ impl Watcher {
             if let Some(data) = read.rendered
                 && !thinned(&read.event)
             {
+                if let Some(generation) = read.event.progress_generation() {
+                    self.last_window = Some(generation / every);
+                }
+                if self.untold_skipped > 0 {
+                    // The id of the event before this one: the last skipped or thinned.
+                    let skipped = std::mem::take(&mut self.untold_skipped);
+                    self.ready
+                        .push_back(sse(id - 1, EventKind::Lagged, &LaggedData { skipped }));
+                }
                 self.ready.push_back(
                     Event::default()
                         .id(id.to_string())
