@@ -1,0 +1,217 @@
+"""score (streamed NDJSON) and score_all (one JSON answer) against the live server."""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+
+import pytest
+
+from grasp_force_client import Client, InvalidRequest, Result, ScoreStream
+from support import mixed_candidates, opposite_faces_grasp, unbalanced_wrench
+
+IN_FLIGHT = "grasp_force_batch_candidates_in_flight"
+
+
+def candidates_with_bad_ones(seed: int, count: int):
+    candidates = mixed_candidates(seed, count)
+    candidates[5]["contacts"][0]["normal"] = [0.0, 0.0, 0.0]
+    candidates[11] = "not a problem"
+    del candidates[17]["load"]
+    return candidates
+
+
+def assert_ranking(results, ranking, key: str) -> None:
+    """The ranking is every feasible result, smallest key first, ties by index."""
+    expected = sorted(
+        (getattr(r, key), r.index) for r in results if r.ok and r.feasible
+    )
+    assert ranking == [index for _, index in expected]
+    keys = [getattr(results[i], key) for i in ranking]
+    assert keys == sorted(keys)
+
+
+def test_streamed_and_json_answers_agree(gf: Client) -> None:
+    candidates = candidates_with_bad_ones(seed=11, count=60)
+    scores = gf.score_all(candidates)
+    assert [r.index for r in scores.results] == list(range(len(candidates)))
+
+    with gf.score(candidates) as stream:
+        streamed = list(stream)
+        assert stream.ranking is not None and stream.summary is not None
+        ranking, summary = stream.ranking, stream.summary
+    assert sorted(r.index for r in streamed) == list(range(len(candidates)))
+    by_index = {r.index: r for r in streamed}
+    for result in scores.results:
+        other = by_index[result.index]
+        assert (other.status, other.feasible, other.error) == (
+            result.status,
+            result.feasible,
+            result.error,
+        )
+        if result.ok:
+            assert other.norm == pytest.approx(result.norm, rel=1e-12)
+            assert other.normal_norm == pytest.approx(result.normal_norm, rel=1e-12)
+    assert ranking == scores.ranking
+    assert summary == scores.summary
+
+    assert_ranking(scores.results, scores.ranking, "norm")
+    feasible = [r for r in scores.results if r.ok and r.feasible]
+    infeasible = [r for r in scores.results if r.ok and not r.feasible]
+    # The sampler makes both kinds: the ranking has something to leave out.
+    assert feasible and infeasible
+    assert all(r.status == "infeasible" for r in infeasible)
+    assert scores.best is not None and scores.best.index == scores.ranking[0]
+    assert scores.best.norm == min(r.norm for r in feasible)
+    assert [r.index for r in scores.ranked()] == scores.ranking
+    assert summary.candidates == len(candidates)
+    assert summary.errors == 3
+    assert summary.scored == len(candidates) - 3
+    assert summary.feasible == len(feasible)
+
+
+def test_a_bad_candidate_is_an_error_result_naming_its_path(gf: Client) -> None:
+    candidates = candidates_with_bad_ones(seed=12, count=20)
+    results = {r.index: r for r in gf.score(candidates)}
+    errors = {index: r.error for index, r in results.items() if not r.ok}
+    assert set(errors) == {5, 11, 17}
+    assert errors[5].field == "candidates[5].contacts[0].normal"
+    assert errors[11].field == "candidates[11]"
+    assert errors[17].field == "candidates[17].load"
+    for index, error in errors.items():
+        assert error.status == 422
+        assert error.type == "urn:grasp-force:problem:invalid-request"
+        assert error.detail.startswith(f"{error.field}:")
+        assert results[index].status is None and results[index].norm is None
+    assert all(r.ok for index, r in results.items() if index not in errors)
+
+
+def test_rank_by_normal_norm_and_forces(gf: Client) -> None:
+    candidates = mixed_candidates(seed=13, count=40)
+    scores = gf.score_all(candidates, rank_by="normal_norm", forces=True)
+    assert_ranking(scores.results, scores.ranking, "normal_norm")
+    by_norm = gf.score_all(candidates)
+    assert_ranking(by_norm.results, by_norm.ranking, "norm")
+    assert all(r.contacts is None for r in by_norm.results)
+    for candidate, result in zip(candidates, scores.results):
+        assert result.contacts is not None
+        if result.status == "infeasible":
+            # As in a Solution: no forces hold it (the closest grasp is not in a result).
+            assert result.contacts == []
+            continue
+        assert len(result.contacts) == len(candidate["contacts"])
+        if result.feasible:
+            forces = [c["force"] for c in result.contacts]
+            weight = math.hypot(*candidate["load"]["force"])
+            wrench = unbalanced_wrench(candidate, forces)
+            assert math.hypot(*wrench[:3]) <= 1e-7 * weight
+            # Moments on a 0.1-sized box: compare over the box's size.
+            assert math.hypot(*wrench[3:]) <= 1e-7 * weight * 0.2
+
+
+def test_collect_gives_input_order_like_score_all(gf: Client) -> None:
+    candidates = mixed_candidates(seed=14, count=30)
+    collected = gf.score(candidates, solver={"method": "exact", "objective": "normal"}).collect()
+    scores = gf.score_all(candidates, solver={"method": "exact", "objective": "normal"})
+    assert [r.index for r in collected.results] == list(range(30))
+    assert collected.ranking == scores.ranking
+    assert [r.status for r in collected.results] == [r.status for r in scores.results]
+    assert [r.normal_norm for r in collected.results] == pytest.approx(
+        [r.normal_norm for r in scores.results], rel=1e-12
+    )
+
+
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ({"rank_by": "sideways"}, "rank_by"),
+        ({"solver": {"method": "simplex"}}, "solver.method"),
+        ({"solver": {"population": 1.5}}, "solver.population"),
+    ],
+)
+def test_a_bad_envelope_raises_with_its_field(gf: Client, body, field) -> None:
+    candidates = mixed_candidates(seed=15, count=3)
+    with pytest.raises(InvalidRequest) as streamed:
+        gf.score(candidates, **body)
+    with pytest.raises(InvalidRequest) as whole:
+        gf.score_all(candidates, **body)
+    for caught in (streamed, whole):
+        assert caught.value.status == 422
+        assert caught.value.field == field
+        assert caught.value.detail.startswith(f"{field}:")
+
+
+def test_no_candidates_raises(gf: Client) -> None:
+    with pytest.raises(InvalidRequest) as caught:
+        gf.score([])
+    assert caught.value.field == "candidates"
+
+
+def big_batch():
+    rng = random.Random(2024)
+    return [opposite_faces_grasp(rng, 32) for _ in range(2000)]
+
+
+def wait_for_zero(server, metric: str, timeout: float) -> float:
+    """Seconds until the server's gauge `metric` reads 0."""
+    started = time.monotonic()
+    while server.metric(metric) != 0:
+        assert time.monotonic() - started < timeout, f"{metric} stayed above 0"
+        time.sleep(0.02)
+    return time.monotonic() - started
+
+
+@pytest.fixture(scope="module")
+def full_batch_seconds(server) -> float:
+    """How long the big batch runs on, after its first result, when read to its end."""
+    candidates = big_batch()
+    with server.client() as gf:
+        stream = gf.score(candidates)
+        first = next(stream)
+        started = time.monotonic()
+        rest = list(stream)
+        seconds = time.monotonic() - started
+        assert 1 + len(rest) == 2000
+        assert stream.summary is not None and stream.summary.scored == 2000
+        assert isinstance(first, Result)
+    assert server.metric(IN_FLIGHT) == 0
+    return seconds
+
+
+@pytest.mark.parametrize("leave", ["close", "with", "break"])
+def test_leaving_a_stream_early_stops_the_batch(server, full_batch_seconds, leave) -> None:
+    candidates = big_batch()
+    with server.client() as gf:
+        if leave == "break":
+            # No name holds the stream: leaving the loop drops it, which closes it.
+            for result in gf.score(candidates):
+                assert result.ok
+                assert server.metric(IN_FLIGHT) >= 2000
+                break
+        elif leave == "with":
+            with gf.score(candidates) as stream:
+                assert next(stream).ok
+                assert server.metric(IN_FLIGHT) >= 2000
+            assert stream.closed
+        else:
+            stream = gf.score(candidates)
+            assert next(stream).ok
+            assert server.metric(IN_FLIGHT) >= 2000
+            stream.close()
+            assert stream.closed
+            # A closed stream yields nothing more.
+            assert list(stream) == []
+        dropped = wait_for_zero(server, IN_FLIGHT, timeout=max(30.0, 2 * full_batch_seconds))
+    # Stopped, not finished: the candidates let go far sooner than the rest would take.
+    print(f"let go after {dropped:.3f} s; the rest of the batch takes {full_batch_seconds:.3f} s")
+    assert dropped < full_batch_seconds / 3, (dropped, full_batch_seconds)
+    assert wait_for_zero(server, "grasp_force_workers_busy", timeout=5.0) < 5.0
+
+
+def test_a_stream_is_a_score_stream(gf: Client) -> None:
+    stream = gf.score(mixed_candidates(seed=16, count=2))
+    assert isinstance(stream, ScoreStream)
+    assert stream.ranking is None  # not before the closing line
+    assert len(list(stream)) == 2
+    assert stream.received == 2 and stream.ranking is not None and stream.closed
