@@ -12,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-binary=$(realpath "${1:-./target/release/grasp-force}")
+binary=$(realpath -m "${1:-./target/release/grasp-force}")
 [ -x "$binary" ] || { echo "no grasp-force binary at $binary" >&2; exit 1; }
 venv=$(realpath -m "${PYTHON_CLIENT_VENV:-.venv-python-client}")
 requirements=scripts/python-client-requirements.txt
