@@ -1133,9 +1133,10 @@ components:
             description: A `Problem` (see that schema), validated on its own.
         solver: { $ref: '#/components/schemas/Solver' }
         rank_by:
-          description: What the ranking sorts by, smallest first (default `norm`). Only candidates whose grasp holds the load are ranked.
-          type: string
-          enum: [norm, normal_norm]
+          description: What the ranking sorts by, smallest first (default `norm`, also when null). Only candidates whose grasp holds the load are ranked.
+          anyOf:
+            - { type: string, enum: [norm, normal_norm] }
+            - { type: 'null' }
         forces:
           description: Whether each result carries its contact forces (default false).
           type: boolean
