@@ -26,7 +26,7 @@ use nalgebra::Vector3;
 
 use crate::check::stable_norm;
 use crate::grasp::{TorqueRow, contact_frame, unit_torque_rows};
-use crate::method::{FrictionModel, Objective};
+use crate::method::{ContactLaw, FrictionModel, Objective};
 use crate::model::Problem;
 use crate::scale::Frame;
 
@@ -216,6 +216,19 @@ pub fn infeasibility(
     friction_model: FrictionModel,
     multipliers: &Multipliers,
 ) -> Option<Infeasibility> {
+    infeasibility_under(scaled, ContactLaw::Friction(friction_model), multipliers)
+}
+
+/// As [`infeasibility`], for contact forces in `law`'s set: the friction model's, or a
+/// friction-margin search's limits. For unlimited friction (the half-space `r_n >= 0`)
+/// `s_i = |(max(v_n, 0), v_t)|`; without friction (the ray along the normal)
+/// `s_i = max(v_n, 0)`. A proof under unlimited friction holds for every friction
+/// coefficient: the half-space holds every cone.
+pub fn infeasibility_under(
+    scaled: &Scaled,
+    law: ContactLaw,
+    multipliers: &Multipliers,
+) -> Option<Infeasibility> {
     let (linear, magnitude) = scaled.linear_part(multipliers);
     let terms = (6 + scaled.torque_rows.len()) as f64;
     let margin = linear - (16.0 + terms) * f64::EPSILON * magnitude;
@@ -227,10 +240,17 @@ pub fn infeasibility(
         .iter()
         .zip(scaled.contact_multipliers(multipliers))
         .map(|(contact, v)| {
-            let inner = inner_minimum(v, contact.mu, Objective::Total, friction_model);
-            // inner <= -1/2 |Pi(v)|^2, so this is at least |Pi(v)|; a little more for
-            // the square root's rounding.
-            (-2.0 * inner).max(0.0).sqrt() * (1.0 + 4.0 * f64::EPSILON)
+            let reach = match law {
+                ContactLaw::Friction(friction_model) => {
+                    let inner = inner_minimum(v, contact.mu, Objective::Total, friction_model);
+                    // inner <= -1/2 |Pi(v)|^2, so this is at least |Pi(v)|.
+                    (-2.0 * inner).max(0.0).sqrt()
+                }
+                ContactLaw::Unlimited => stable_norm([v[0].max(0.0), v[1], v[2]]),
+                ContactLaw::Frictionless => v[0].max(0.0),
+            };
+            // A little more for the rounding of the square root and the sum.
+            reach * (1.0 + 4.0 * f64::EPSILON)
         })
         .sum();
     let size = stable_norm(multipliers.wrench.iter().copied());
@@ -255,6 +275,43 @@ pub fn infeasibility(
         about: [centre.x, centre.y, centre.z],
         length: scaled.frame.length,
     })
+}
+
+/// The largest factor `t` such that, with every friction coefficient times `t`, each
+/// contact's `v_i = G_i^T y - A_i^T nu` still lies in the polar of its friction set
+/// (`v_n + t h(v_t) <= 0`, `h` the support function of the set's cross-section: the
+/// ellipse's `|(mu_1 v_1, mu_2 v_2)|`, the polygon's best vertex). The margin
+/// `y . w - sum sigma(nu)` does not depend on friction, so a Farkas certificate that
+/// proves infeasibility at one factor proves it at every factor up to `t` times it: a
+/// friction-margin search's dual bound. A proposal only: [`infeasibility`] checks it at
+/// the factor it is used at. 0 when a `v_i` is outside every polar, infinite when every
+/// `v_i` points into its normal.
+pub fn friction_reach(
+    scaled: &Scaled,
+    friction_model: FrictionModel,
+    multipliers: &Multipliers,
+) -> f64 {
+    scaled
+        .contacts
+        .iter()
+        .zip(scaled.contact_multipliers(multipliers))
+        .map(|(contact, v)| {
+            let mu = contact.mu;
+            let support = match friction_model {
+                FrictionModel::Cone => (mu[0] * v[1]).hypot(mu[1] * v[2]),
+                FrictionModel::Pyramid(sides) => pyramid_edges(mu, sides)
+                    .map(|edge| edge[1] * v[1] + edge[2] * v[2])
+                    .fold(f64::NEG_INFINITY, f64::max),
+            };
+            if v[0] > 0.0 || v[0].is_nan() || support.is_nan() {
+                0.0
+            } else if support <= 0.0 {
+                f64::INFINITY
+            } else {
+                -v[0] / support
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// `min_{r in K} phi(r) - v . r` over one contact's friction set `K` (the cone, or the

@@ -9,7 +9,9 @@
 //! Programming solver. [`request`] holds a request's validated
 //! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it asks
 //! for; [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
-//! seeded random grasps for tests and benchmarks.
+//! seeded random grasps for tests and benchmarks. [`quality`] computes grasp-quality
+//! measures (force closure, load and friction margins, the worst case over a list of
+//! loads) with the exact solver, on an [`exact::Family`] of persistent solvers.
 //!
 //! `server` is the HTTP service (`grasp-force serve`): axum on tokio, behind the cargo
 //! feature `server`, on by default. Without it (`--no-default-features`) the library
@@ -27,6 +29,7 @@ pub mod grasp;
 pub mod method;
 pub mod model;
 pub mod parse;
+pub mod quality;
 pub mod request;
 pub mod scale;
 pub mod scenario;

@@ -50,3 +50,15 @@ pub enum FrictionModel {
 
 /// The smallest and largest number of pyramid sides accepted.
 pub const PYRAMID_SIDES: std::ops::RangeInclusive<u32> = 3..=64;
+
+/// The set each contact force must lie in: the friction model's (the request's
+/// choice), or one of the two limits a friction-margin search checks directly: no
+/// friction at all (the force along the normal only, `r_t = 0`, `r_n >= 0`) and
+/// unlimited friction (the half-space `r_n >= 0`, any tangential force). The limits
+/// are internal to the library; a request chooses only the [`FrictionModel`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactLaw {
+    Friction(FrictionModel),
+    Frictionless,
+    Unlimited,
+}

@@ -185,6 +185,48 @@ impl Load {
         Ok(load)
     }
 
+    /// This load times `factor` (force and torque; the point stays): `None` when a
+    /// component or the balancing wrench is not finite then.
+    pub fn scaled(&self, factor: f64) -> Option<Load> {
+        let load = Load {
+            force: self.force * factor,
+            torque: self.torque * factor,
+            point: self.point,
+        };
+        load.balancing_wrench()
+            .iter()
+            .all(|w| w.is_finite())
+            .then_some(load)
+    }
+
+    /// A force `force` at `point`, with no pure torque: `None` when a component is not
+    /// finite or the balancing wrench is not.
+    pub fn force_at(force: Vector3<f64>, point: Vector3<f64>) -> Option<Load> {
+        Load::of(force, Vector3::zeros(), point)
+    }
+
+    /// A pure torque `torque`: `None` when a component is not finite.
+    pub fn pure_torque(torque: Vector3<f64>) -> Option<Load> {
+        Load::of(Vector3::zeros(), torque, Vector3::zeros())
+    }
+
+    fn of(force: Vector3<f64>, torque: Vector3<f64>, point: Vector3<f64>) -> Option<Load> {
+        let load = Load {
+            force,
+            torque,
+            point,
+        };
+        let finite = [force, torque, point]
+            .iter()
+            .all(|vector| vector.iter().all(|value| value.is_finite()));
+        (finite && load.balancing_wrench().iter().all(|w| w.is_finite())).then_some(load)
+    }
+
+    /// Whether the load is zero: no force and no torque.
+    pub fn is_zero(&self) -> bool {
+        self.balancing_wrench().iter().all(|&w| w == 0.0)
+    }
+
     /// The JSON form of this load.
     pub fn to_input(&self) -> LoadInput {
         LoadInput {
@@ -257,6 +299,56 @@ impl Problem {
             load,
         }
     }
+    /// The same grasp with every finger's joint-torque limits removed (force closure
+    /// ignores them).
+    pub fn without_joints(&self) -> Problem {
+        Problem {
+            contacts: self
+                .contacts
+                .iter()
+                .map(|contact| Contact {
+                    joints: None,
+                    ..contact.clone()
+                })
+                .collect(),
+            load: self.load,
+        }
+    }
+
+    /// The same grasp with every friction coefficient times `factor`: `None` unless
+    /// every scaled coefficient is a finite number > 0, as validation demands.
+    pub fn with_friction_scaled(&self, factor: f64) -> Option<Problem> {
+        let contacts = self
+            .contacts
+            .iter()
+            .map(|contact| {
+                let mu = contact.friction.mu.map(|mu| mu * factor);
+                mu.iter()
+                    .all(|mu| mu.is_finite() && *mu > 0.0)
+                    .then(|| Contact {
+                        friction: Friction { mu },
+                        ..contact.clone()
+                    })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(Problem {
+            contacts,
+            load: self.load,
+        })
+    }
+
+    /// Whether zero contact forces satisfy every joint-torque limit
+    /// (`tau_min <= 0 <= tau_max` for every joint): always so without limits.
+    pub fn limits_allow_zero_force(&self) -> bool {
+        self.contacts
+            .iter()
+            .filter_map(Contact::joints)
+            .all(|joints| {
+                joints.torque_min.iter().all(|&min| min <= 0.0)
+                    && joints.torque_max.iter().all(|&max| max >= 0.0)
+            })
+    }
+
     /// Total number of joint-torque limit pairs over all fingers.
     pub fn joint_count(&self) -> usize {
         self.contacts

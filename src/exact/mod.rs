@@ -16,23 +16,31 @@
 //! unbalanced wrench `||G r - w||` over forces inside the cones and torque limits.
 //!
 //! This file is the solve: tight then standard tolerances, the residual checks, the
-//! closest grasp and what an unsolved program means. `program` writes the programs,
-//! `clarabel` runs them.
+//! closest grasp and what an unsolved program means. `program` writes the programs (the
+//! main and closest ones, and for the quality measures the load-margin program and the
+//! friction limits), `clarabel` runs them, `family` keeps solvers to run related
+//! programs on (a [`Family`]), and `feasibility` answers "held or not?" alone, the
+//! oracle of the measures' searches.
 
 mod clarabel;
+mod family;
+mod feasibility;
 mod program;
 
 use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use self::clarabel::{Answer, Precision, run};
+pub(crate) use self::clarabel::{Answer, Cold, Precision, ProgramKind, Runner};
+pub use self::family::{Family, FamilyCounts};
+pub(crate) use self::feasibility::{Verdict, verdict};
 pub use self::program::{Cone, ConicProgram, SparseMatrix};
-use self::program::{closest_program, main_program, world_forces};
+pub(crate) use self::program::{Extreme, margin_program, world_forces};
+use self::program::{closest_program, main_program};
 use crate::budget::Budget;
 use crate::check::{saturated, stable_norm};
 use crate::error::SolveError;
-use crate::method::{FrictionModel, Method, Objective};
+use crate::method::{ContactLaw, FrictionModel, Method, Objective};
 use crate::model::Problem;
 use crate::scale::Frame;
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
@@ -95,18 +103,38 @@ pub fn solve_certified_within(
     friction_model: FrictionModel,
     budget: &Budget,
 ) -> Result<(Solution, Certificate), SolveError> {
+    certified_with(&mut Cold, problem, objective, friction_model, budget)
+}
+
+/// The certified solve, its programs run by `runner`: a new solver each ([`Cold`]) or a
+/// [`Family`]'s kept ones.
+pub(crate) fn certified_with(
+    runner: &mut dyn Runner,
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
     let units = Frame::of(problem);
     let scaled = crate::certify::Scaled::of(problem);
-    let program = main_program(problem, objective, friction_model, units);
-    let mut chosen = attempt(problem, &program, units, Precision::Tight, budget)?;
+    let law = ContactLaw::Friction(friction_model);
+    let program = main_program(problem, objective, law, units);
+    let mut chosen = attempt(runner, problem, &program, units, Precision::Tight, budget)?;
     chosen.bound(&scaled, objective, friction_model, 1.0);
     let mut chosen_program = program;
     if !chosen.certified(units.force) {
         // Clarabel sometimes stalls short of the tight tolerances and hands back a
         // reduced-accuracy iterate; a second solve at its standard tolerances then
         // usually lands on an answer that passes our checks.
-        let mut retry = attempt(problem, &chosen_program, units, Precision::Standard, budget)?;
+        let mut retry = attempt(
+            runner,
+            problem,
+            &chosen_program,
+            units,
+            Precision::Standard,
+            budget,
+        )?;
         retry.bound(&scaled, objective, friction_model, 1.0);
         if retry.better_than(&chosen) {
             chosen = retry;
@@ -120,8 +148,8 @@ pub fn solve_certified_within(
             force: chosen.objective_norm.max(f64::MIN_POSITIVE),
             ..units
         };
-        let program = main_program(problem, objective, friction_model, refined);
-        let mut retry = attempt(problem, &program, refined, Precision::Tight, budget)?;
+        let program = main_program(problem, objective, law, refined);
+        let mut retry = attempt(runner, problem, &program, refined, Precision::Tight, budget)?;
         retry.bound(
             &scaled,
             objective,
@@ -173,7 +201,20 @@ pub fn solve_certified_within(
         ));
     } else if !accepted {
         solution.lower_bound = None;
-        let outcome = closest_grasp(problem, friction_model, units, &scaled, budget)?;
+        let mut outcome = closest_grasp(runner, problem, friction_model, units, &scaled, budget)?;
+        if outcome.proved(units.force).is_none() && outcome.closest.is_some() {
+            // The closest grasp's dual leaks in proportion to its forces (its
+            // regularisation), which grow without bound when the least residual is
+            // approached only at infinity; Clarabel's own certificate of the main program
+            // then often proves what it cannot.
+            let main = main_program_certificate(&answer, &scaled, friction_model);
+            let bound = |proof: &Option<crate::certify::Infeasibility>| {
+                proof.map_or(0.0, |proof| proof.force_bound)
+            };
+            if bound(&main) > bound(&outcome.proof) {
+                outcome.proof = main;
+            }
+        }
         classify_unsolved(&mut solution, problem, &solver_status, outcome, units.force);
     }
     solution.elapsed_us = elapsed_us(started);
@@ -209,7 +250,11 @@ const REFINE_BELOW: f64 = 0.1;
 ///
 /// `force_ratio` is the program's force unit over the frame's: multipliers scale with
 /// the forces, so a program written in another force unit has its `z` scaled back.
-fn multipliers_of(z: &[f64], torque_rows: usize, force_ratio: f64) -> crate::certify::Multipliers {
+pub(crate) fn multipliers_of(
+    z: &[f64],
+    torque_rows: usize,
+    force_ratio: f64,
+) -> crate::certify::Multipliers {
     let mut wrench = [0.0; 6];
     for row in 0..6 {
         wrench[row] = -z.get(row).copied().unwrap_or(0.0) * force_ratio;
@@ -228,7 +273,7 @@ fn multipliers_of(z: &[f64], torque_rows: usize, force_ratio: f64) -> crate::cer
 /// scale). Raising each such normal force by its cone excess puts it on the cone, at the
 /// price of an equilibrium error of the same hair; the caller keeps the result only if
 /// every residual is then within tolerance.
-fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+pub(crate) fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
     problem
         .contacts()
         .iter()
@@ -239,19 +284,60 @@ fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f6
         .collect()
 }
 
+/// The other way back into the cones: each force outside its cone replaced by its
+/// Euclidean projection onto it ([`crate::certify::project_onto_cone`]), the least
+/// change of force. Where a friction coefficient is small the excess is a tangential
+/// error divided by it, many times the force error that caused it, and raising the
+/// normal force by it costs the equilibrium that much; the projection moves the force
+/// by about the error itself, mostly tangentially.
+pub(crate) fn project_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    problem
+        .contacts()
+        .iter()
+        .zip(forces)
+        .map(|(contact, force)| {
+            if crate::check::cone_excess(contact, force) == 0.0 {
+                return *force;
+            }
+            let local = contact.local_force(force);
+            contact.world_force(crate::certify::project_onto_cone(
+                local,
+                contact.friction().mu(),
+            ))
+        })
+        .collect()
+}
+
+/// World forces with their evidence.
+pub(crate) type Checked = (Vec<Vector3<f64>>, Evidence);
+
+/// `forces` if they pass every residual check of `problem`, else the first of their two
+/// polished versions that does ([`push_into_cones`], [`project_into_cones`]); the
+/// unpolished forces and their evidence when none does.
+pub(crate) fn checked_forces(
+    problem: &Problem,
+    forces: Vec<Vector3<f64>>,
+) -> Result<Checked, Checked> {
+    let evidence = Evidence::of(problem, &forces);
+    if evidence.feasible {
+        return Ok((forces, evidence));
+    }
+    for polished in [
+        push_into_cones(problem, &forces),
+        project_into_cones(problem, &forces),
+    ] {
+        let polished_evidence = Evidence::of(problem, &polished);
+        if polished_evidence.feasible {
+            return Ok((polished, polished_evidence));
+        }
+    }
+    Err((forces, evidence))
+}
+
 /// Whether all-zero forces are a valid grasp: a zero load, and joint limits that allow
 /// zero torque.
 fn zero_force_is_optimal(problem: &Problem) -> bool {
-    let no_load = problem.load().balancing_wrench().iter().all(|&w| w == 0.0);
-    let limits_allow_zero = problem
-        .contacts()
-        .iter()
-        .filter_map(|c| c.joints())
-        .all(|joints| {
-            joints.torque_min().iter().all(|&min| min <= 0.0)
-                && joints.torque_max().iter().all(|&max| max >= 0.0)
-        });
-    no_load && limits_allow_zero
+    problem.load().is_zero() && problem.limits_allow_zero_force()
 }
 
 /// One solve of the main program: Clarabel's answer and the evidence of its (possibly
@@ -320,13 +406,14 @@ impl Attempt {
 }
 
 fn attempt(
+    runner: &mut dyn Runner,
     problem: &Problem,
     program: &ConicProgram,
     units: Frame,
     precision: Precision,
     budget: &Budget,
 ) -> Result<Attempt, SolveError> {
-    let answer = run(program, precision, budget)?;
+    let answer = runner.run(ProgramKind::Main, program, precision, budget)?;
     let forces = if zero_force_is_optimal(problem) {
         // Nothing to balance and nothing forcing a finger to push: the objective is
         // non-negative and zero forces reach it, exactly. The interior-point answer
@@ -335,14 +422,13 @@ fn attempt(
     } else {
         world_forces(problem, &answer.x, units)
     };
-    let mut evidence = Evidence::of(problem, &forces);
-    if answer.is_solved() && !evidence.feasible {
-        let polished = push_into_cones(problem, &forces);
-        let polished_evidence = Evidence::of(problem, &polished);
-        if polished_evidence.feasible {
-            evidence = polished_evidence;
+    let evidence = if answer.is_solved() {
+        match checked_forces(problem, forces) {
+            Ok((_, evidence)) | Err((_, evidence)) => evidence,
         }
-    }
+    } else {
+        Evidence::of(problem, &forces)
+    };
     Ok(Attempt {
         answer,
         evidence,
@@ -415,6 +501,26 @@ fn classify_unsolved(
     }
 }
 
+/// Clarabel's certificate of a main program it found primal infeasible (`A^T z = 0`,
+/// `b . z < 0`, `z` in the dual cones), read as a Farkas direction on the equilibrium and
+/// torque rows and checked by [`crate::certify::infeasibility`]; `None` for any other
+/// status or a certificate that proves nothing.
+fn main_program_certificate(
+    answer: &Answer,
+    scaled: &crate::certify::Scaled,
+    friction_model: FrictionModel,
+) -> Option<crate::certify::Infeasibility> {
+    use ::clarabel::solver::SolverStatus;
+    if !matches!(
+        answer.status,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+    ) {
+        return None;
+    }
+    let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
+    crate::certify::infeasibility(scaled, friction_model, &multipliers)
+}
+
 /// What the closest-grasp program found, and what its dual proves.
 struct ClosestOutcome {
     closest: Option<Closest>,
@@ -435,16 +541,17 @@ impl ClosestOutcome {
 /// model at all), with the infeasibility its dual proves, at Clarabel's tight
 /// tolerances and, failing a proof, at its standard ones.
 fn closest_grasp(
+    runner: &mut dyn Runner,
     problem: &Problem,
     friction_model: FrictionModel,
     units: Frame,
     scaled: &crate::certify::Scaled,
     budget: &Budget,
 ) -> Result<ClosestOutcome, SolveError> {
-    let program = closest_program(problem, friction_model, units);
+    let program = closest_program(problem, ContactLaw::Friction(friction_model), units);
     let mut best: Option<ClosestOutcome> = None;
     for precision in [Precision::Tight, Precision::Standard] {
-        let answer = run(&program, precision, budget)?;
+        let answer = runner.run(ProgramKind::Closest, &program, precision, budget)?;
         let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
         let proof = crate::certify::infeasibility(scaled, friction_model, &multipliers);
         let closest = answer.is_solved().then(|| {

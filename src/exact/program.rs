@@ -6,7 +6,7 @@
 use nalgebra::{DMatrix, Vector3};
 
 use crate::grasp::{contact_frame, unit_torque_rows};
-use crate::method::{FrictionModel, Objective};
+use crate::method::{ContactLaw, FrictionModel, Objective};
 use crate::model::Problem;
 use crate::scale::Frame;
 
@@ -44,7 +44,10 @@ pub struct ConicProgram {
     pub cones: Vec<Cone>,
 }
 
-/// A sparse matrix as its non-zero entries `(row, column, value)`, each position once.
+/// A sparse matrix as its entries `(row, column, value)`, each position once. `A` keeps
+/// structural zeros (an entry of `G` that vanishes for this grasp), so that its pattern
+/// depends on the program's shape alone; a cold solve drops them, a [`super::Family`]
+/// keeps them to reuse one solver across programs of one shape.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SparseMatrix {
     pub nrows: usize,
@@ -75,28 +78,47 @@ impl SparseMatrix {
     }
 }
 
-/// How the program's parts are laid out; shared by the main and the closest program.
-pub(super) struct Layout {
+/// The variables after the 3n local forces, which decide the equilibrium rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Extra {
+    /// None: `G r = w`.
+    None,
+    /// The closest program's 6 wrench errors `e`: `G r - e = w`.
+    WrenchError,
+    /// The margin program's multiple `alpha` of the load: `G r - alpha w = 0`.
+    Multiple,
+}
+
+/// How the program's parts are laid out; shared by every program.
+struct Layout {
     contacts: usize,
-    /// Extra variables after the 3n forces (the closest program's 6 wrench errors).
-    extra: usize,
+    extra: Extra,
 }
 
 impl Layout {
+    fn forces(&self) -> usize {
+        3 * self.contacts
+    }
+
     fn columns(&self) -> usize {
-        3 * self.contacts + self.extra
+        self.forces()
+            + match self.extra {
+                Extra::None => 0,
+                Extra::WrenchError => 6,
+                Extra::Multiple => 1,
+            }
     }
 }
 
-pub(super) fn main_program(
+pub(crate) fn main_program(
     problem: &Problem,
     objective: Objective,
-    friction_model: FrictionModel,
+    law: ContactLaw,
     units: Frame,
 ) -> ConicProgram {
     let layout = Layout {
         contacts: problem.contacts().len(),
-        extra: 0,
+        extra: Extra::None,
     };
     let columns = layout.columns();
     let p = SparseMatrix::diagonal((0..columns).map(|column| {
@@ -106,20 +128,17 @@ pub(super) fn main_program(
             0.0
         }
     }));
-    constrained_program(problem, friction_model, units, &layout, p)
+    let q = vec![0.0; columns];
+    constrained_program(problem, law, units, &layout, p, q)
 }
 
-pub(super) fn closest_program(
-    problem: &Problem,
-    friction_model: FrictionModel,
-    units: Frame,
-) -> ConicProgram {
+pub(crate) fn closest_program(problem: &Problem, law: ContactLaw, units: Frame) -> ConicProgram {
     let layout = Layout {
         contacts: problem.contacts().len(),
-        extra: 6,
+        extra: Extra::WrenchError,
     };
     let columns = layout.columns();
-    let forces = 3 * layout.contacts;
+    let forces = layout.forces();
     let p = SparseMatrix::diagonal((0..columns).map(|column| {
         if column < forces {
             CLOSEST_REGULARISATION
@@ -127,53 +146,109 @@ pub(super) fn closest_program(
             1.0
         }
     }));
-    constrained_program(problem, friction_model, units, &layout, p)
+    let q = vec![0.0; columns];
+    constrained_program(problem, law, units, &layout, p, q)
 }
 
-/// The program with objective `1/2 x^T p x` under the equilibrium rows, then the
-/// friction and torque rows: what the main and the closest-grasp programs share.
-fn constrained_program(
+/// Which end of the held multiples of the load a margin program seeks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Extreme {
+    Largest,
+    Least,
+}
+
+/// The load-margin program: the largest (or least) `alpha >= 0` with `G r = alpha w`
+/// for forces inside the friction model and the torque limits, a linear objective
+/// `-alpha` (or `alpha`) over the same rows as the main program plus one column. Its last
+/// variable is `alpha`; its dual on the equilibrium rows is a Farkas direction for
+/// every multiple beyond the optimum (see `quality::load_margin`).
+pub(crate) fn margin_program(
     problem: &Problem,
     friction_model: FrictionModel,
     units: Frame,
+    extreme: Extreme,
+) -> ConicProgram {
+    let layout = Layout {
+        contacts: problem.contacts().len(),
+        extra: Extra::Multiple,
+    };
+    let columns = layout.columns();
+    let p = SparseMatrix {
+        nrows: columns,
+        ncols: columns,
+        entries: Vec::new(),
+    };
+    let mut q = vec![0.0; columns];
+    q[layout.forces()] = match extreme {
+        Extreme::Largest => -1.0,
+        Extreme::Least => 1.0,
+    };
+    constrained_program(
+        problem,
+        ContactLaw::Friction(friction_model),
+        units,
+        &layout,
+        p,
+        q,
+    )
+}
+
+/// The program with objective `1/2 x^T p x + q^T x` under the equilibrium rows, then the
+/// contact law's and the torque rows: what every program shares.
+fn constrained_program(
+    problem: &Problem,
+    law: ContactLaw,
+    units: Frame,
     layout: &Layout,
     p: SparseMatrix,
+    q: Vec<f64>,
 ) -> ConicProgram {
     let columns = layout.columns();
     let mut builder = RowBuilder::new(columns);
     equilibrium_rows(&mut builder, problem, units, layout);
-    let cones = friction_and_torque_rows(&mut builder, problem, friction_model, units);
+    let cones = law_and_torque_rows(&mut builder, problem, law, units, layout);
     let (a, b) = builder.finish();
-    ConicProgram {
-        p,
-        q: vec![0.0; columns],
-        a,
-        b,
-        cones,
-    }
+    ConicProgram { p, q, a, b, cones }
 }
 
-/// After the 6 equilibrium rows: the torque limits and pyramid faces (one nonnegative
-/// cone), then one Lorentz cone per contact for the exact friction model. Returns the
-/// cones of every row, the equilibrium's included.
-fn friction_and_torque_rows(
+/// After the 6 equilibrium rows: one nonnegative cone for the torque limits, then the
+/// law's linear rows (the pyramid's faces, or `r_n >= 0` for the two limits), then
+/// `alpha >= 0` for the margin program; a zero cone `r_t = 0` for the frictionless limit;
+/// one Lorentz cone per contact for the exact friction model. Returns the cones of every
+/// row, the equilibrium's included. The torque rows come first after the equilibrium
+/// (`exact::multipliers_of` reads their duals there).
+fn law_and_torque_rows(
     builder: &mut RowBuilder,
     problem: &Problem,
-    friction_model: FrictionModel,
+    law: ContactLaw,
     units: Frame,
+    layout: &Layout,
 ) -> Vec<Cone> {
-    let torque_rows = torque_limit_rows(builder, problem, units);
-    let pyramid_rows = match friction_model {
-        FrictionModel::Pyramid(sides) => pyramid_rows(builder, problem, sides),
-        FrictionModel::Cone => 0,
+    let mut nonnegative = torque_limit_rows(builder, problem, units);
+    nonnegative += match law {
+        ContactLaw::Friction(FrictionModel::Pyramid(sides)) => {
+            pyramid_rows(builder, problem, sides)
+        }
+        ContactLaw::Friction(FrictionModel::Cone) => 0,
+        ContactLaw::Frictionless | ContactLaw::Unlimited => pushing_rows(builder, problem),
     };
-    let mut cones = vec![Cone::Zero(6)];
-    if torque_rows + pyramid_rows > 0 {
-        cones.push(Cone::Nonnegative(torque_rows + pyramid_rows));
+    if layout.extra == Extra::Multiple {
+        builder.push([(layout.forces(), -1.0)], 0.0);
+        nonnegative += 1;
     }
-    if friction_model == FrictionModel::Cone {
-        cone_rows(builder, problem);
-        cones.extend((0..problem.contacts().len()).map(|_| Cone::SecondOrder(3)));
+    let mut cones = vec![Cone::Zero(6)];
+    if nonnegative > 0 {
+        cones.push(Cone::Nonnegative(nonnegative));
+    }
+    match law {
+        ContactLaw::Friction(FrictionModel::Cone) => {
+            cone_rows(builder, problem);
+            cones.extend((0..problem.contacts().len()).map(|_| Cone::SecondOrder(3)));
+        }
+        ContactLaw::Frictionless => {
+            cones.push(Cone::Zero(no_slip_rows(builder, problem)));
+        }
+        ContactLaw::Friction(FrictionModel::Pyramid(_)) | ContactLaw::Unlimited => {}
     }
     cones
 }
@@ -194,15 +269,15 @@ impl RowBuilder {
         }
     }
 
-    /// Appends the row whose entries are `(column, value)` (each column once; zeros are
-    /// left out).
+    /// Appends the row whose entries are `(column, value)` (each column once). A zero
+    /// value is kept as a structural zero: which entries a row has depends on the
+    /// program's shape only, never on the grasp's numbers, so that programs of one shape
+    /// share one sparsity pattern ([`super::Family`] reuses a solver across them).
     fn push(&mut self, row: impl IntoIterator<Item = (usize, f64)>, rhs: f64) {
         let index = self.b.len();
         for (column, value) in row {
             debug_assert!(column < self.columns);
-            if value != 0.0 {
-                self.entries.push((index, column, value));
-            }
+            self.entries.push((index, column, value));
         }
         self.b.push(rhs);
     }
@@ -217,9 +292,8 @@ impl RowBuilder {
     }
 }
 
-/// `G r (- e) = w` in the frame's units: force rows over the force unit, moment rows
-/// (about the frame's centre) over force unit times length. With `layout.extra == 6` the
-/// wrench error `e` joins each row.
+/// `G r (- e) = w`, or `G r - alpha w = 0`, in the frame's units: force rows over the
+/// force unit, moment rows (about the frame's centre) over force unit times length.
 fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame, layout: &Layout) {
     let wrench = units.scaled_wrench(problem.load());
     let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 6];
@@ -233,11 +307,20 @@ fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame, l
             }
         }
     }
+    let forces = layout.forces();
     for (row, mut entries) in rows.into_iter().enumerate() {
-        if layout.extra == 6 {
-            entries.push((3 * layout.contacts + row, -1.0));
-        }
-        builder.push(entries, wrench[row]);
+        let rhs = match layout.extra {
+            Extra::None => wrench[row],
+            Extra::WrenchError => {
+                entries.push((forces + row, -1.0));
+                wrench[row]
+            }
+            Extra::Multiple => {
+                entries.push((forces, -wrench[row]));
+                0.0
+            }
+        };
+        builder.push(entries, rhs);
     }
 }
 
@@ -272,6 +355,24 @@ fn cone_rows(builder: &mut RowBuilder, problem: &Problem) {
     }
 }
 
+/// `-r_n <= 0` for every contact: the fingers push, the limits' only friction-free row.
+fn pushing_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
+    for index in 0..problem.contacts().len() {
+        builder.push([(3 * index, -1.0)], 0.0);
+    }
+    problem.contacts().len()
+}
+
+/// `r_t1 = r_t2 = 0` for every contact (a zero cone): no friction at all.
+fn no_slip_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
+    for index in 0..problem.contacts().len() {
+        for component in 1..3 {
+            builder.push([(3 * index + component, 1.0)], 0.0);
+        }
+    }
+    2 * problem.contacts().len()
+}
+
 /// The faces of the pyramid inscribed in each (scaled) cone: its `sides` vertices lie on
 /// the cone, so every face `cos(theta) u + sin(theta) v <= cos(pi/sides) r_n`, with
 /// `(u, v) = (r_t1/mu_1, r_t2/mu_2)` and `theta` the face's mid-angle, cuts inside it.
@@ -293,7 +394,7 @@ fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usiz
 }
 
 /// The world forces of the program's variables `x` (the first 3n: local forces, scaled).
-pub(super) fn world_forces(problem: &Problem, x: &[f64], units: Frame) -> Vec<Vector3<f64>> {
+pub(crate) fn world_forces(problem: &Problem, x: &[f64], units: Frame) -> Vec<Vector3<f64>> {
     problem
         .contacts()
         .iter()

@@ -1,0 +1,236 @@
+//! Each grasp-quality measure's cost per candidate on random 4-contact grasps, with and
+//! without reusing Clarabel solvers: `cold` builds a solver for every conic program (as
+//! a one-off `exact::solve` does), `candidate` keeps one `Family` per candidate (reuse
+//! within a measure: the 12 unit wrenches, the bisection's steps, the load list), and
+//! `batch` keeps one `Family` for the whole batch (reuse across candidates of one shape
+//! too, as a batch endpoint's worker would). All three run the same algorithm and
+//! certify the same way. After criterion's timings the bench prints a table of medians
+//! with the speed-ups and the conic programs each measure solves. Run:
+//! `cargo bench --bench quality`.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use grasp_force::budget::Budget;
+use grasp_force::method::{FrictionModel, Objective};
+use grasp_force::model::{Load, LoadInput, MAX_CONTACTS, Problem};
+use grasp_force::quality::{self, Family};
+use grasp_force::scenario::{self, ScenarioOptions};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const SEED: u64 = 2026;
+const CANDIDATES: usize = 16;
+const CONTACTS: usize = 4;
+/// Loads per candidate for `worst_case`.
+const LOADS: usize = 8;
+
+struct Candidate {
+    problem: Problem,
+    loads: Vec<Load>,
+}
+
+/// Random 4-contact grasps (30% orthotropic, 30% torque-limited fingers), each with a
+/// list of loads around its own: scaled by 0.5-1.5 and tilted by up to 30%.
+fn candidates() -> Vec<Candidate> {
+    let mut rng = ChaCha8Rng::seed_from_u64(SEED);
+    (0..CANDIDATES as u64)
+        .map(|index| {
+            let input = scenario::feasible(SEED + index, CONTACTS, ScenarioOptions::MIXED);
+            let problem = Problem::from_input(&input, MAX_CONTACTS).expect("valid");
+            let base = *problem.load();
+            let loads = (0..LOADS)
+                .map(|_| {
+                    let scale = rng.random_range(0.5..1.5);
+                    let tilt = nalgebra::Vector3::new(
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.3..0.3),
+                        rng.random_range(-0.3..0.3),
+                    ) * base.force().norm();
+                    let input = LoadInput {
+                        force: (base.force() * scale + tilt).iter().copied().collect(),
+                        torque: Some((base.torque() * scale).iter().copied().collect()),
+                        point: Some(base.point().iter().copied().collect()),
+                    };
+                    Load::from_input(&input, "load").expect("valid")
+                })
+                .collect();
+            Candidate { problem, loads }
+        })
+        .collect()
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Measure {
+    Plain,
+    ForceClosure,
+    LoadMargin,
+    FrictionMargin,
+    WorstCase,
+}
+
+const MEASURES: [Measure; 5] = [
+    Measure::Plain,
+    Measure::ForceClosure,
+    Measure::LoadMargin,
+    Measure::FrictionMargin,
+    Measure::WorstCase,
+];
+
+impl Measure {
+    fn name(self) -> &'static str {
+        match self {
+            Measure::Plain => "exact_solve",
+            Measure::ForceClosure => "force_closure",
+            Measure::LoadMargin => "load_margin",
+            Measure::FrictionMargin => "friction_margin",
+            Measure::WorstCase => "worst_case_8_loads",
+        }
+    }
+
+    /// Runs the measure on one candidate; returns the conic programs it solved (the
+    /// family's runs, cold retries included).
+    fn run(self, family: &mut Family, candidate: &Candidate) -> u64 {
+        let before = family.counts();
+        let budget = Budget::UNLIMITED;
+        let cone = FrictionModel::Cone;
+        let problem = &candidate.problem;
+        match self {
+            Measure::Plain => {
+                black_box(family.solve_within(problem, Objective::Total, cone, &budget)).map(|_| ())
+            }
+            Measure::ForceClosure => {
+                black_box(quality::force_closure(family, problem, cone, &budget)).map(|_| ())
+            }
+            Measure::LoadMargin => {
+                black_box(quality::load_margin(family, problem, cone, &budget)).map(|_| ())
+            }
+            Measure::FrictionMargin => {
+                black_box(quality::friction_margin(family, problem, cone, &budget)).map(|_| ())
+            }
+            Measure::WorstCase => black_box(quality::worst_case(
+                family,
+                problem,
+                &candidate.loads,
+                Objective::Total,
+                cone,
+                &budget,
+            ))
+            .map(|_| ()),
+        }
+        .expect("the measure runs");
+        let after = family.counts();
+        (after.built + after.reused) - (before.built + before.reused)
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Reuse {
+    Cold,
+    Candidate,
+    Batch,
+}
+
+const REUSES: [Reuse; 3] = [Reuse::Cold, Reuse::Candidate, Reuse::Batch];
+
+impl Reuse {
+    fn name(self) -> &'static str {
+        match self {
+            Reuse::Cold => "cold",
+            Reuse::Candidate => "candidate",
+            Reuse::Batch => "batch",
+        }
+    }
+
+    fn family(self) -> Family {
+        match self {
+            Reuse::Cold => Family::cold(),
+            Reuse::Candidate | Reuse::Batch => Family::new(),
+        }
+    }
+}
+
+/// One pass over every candidate; returns the conic programs solved.
+fn batch(
+    measure: Measure,
+    reuse: Reuse,
+    batch_family: &mut Family,
+    candidates: &[Candidate],
+) -> u64 {
+    let mut programs = 0;
+    for candidate in candidates {
+        programs += match reuse {
+            Reuse::Batch => measure.run(batch_family, candidate),
+            Reuse::Cold | Reuse::Candidate => measure.run(&mut reuse.family(), candidate),
+        };
+    }
+    programs
+}
+
+fn quality_measures(criterion: &mut Criterion) {
+    let candidates = candidates();
+    let mut group = criterion.benchmark_group("quality");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+        .throughput(Throughput::Elements(CANDIDATES as u64));
+    for measure in MEASURES {
+        for reuse in REUSES {
+            let mut family = reuse.family();
+            group.bench_with_input(
+                BenchmarkId::new(measure.name(), reuse.name()),
+                &candidates,
+                |b, candidates| b.iter(|| batch(measure, reuse, &mut family, candidates)),
+            );
+        }
+    }
+    group.finish();
+    // `cargo test --all-targets` runs benches once as tests: skip the long table then.
+    if std::env::args().any(|arg| arg == "--bench") {
+        print_table(&candidates);
+    }
+}
+
+/// The median over `ROUNDS` passes of each measure's time per candidate for each kind of
+/// reuse, side by side, with the speed-ups over cold and the conic programs per
+/// candidate.
+fn print_table(candidates: &[Candidate]) {
+    const ROUNDS: usize = 15;
+    println!(
+        "\nmeasure | cold (us/candidate) | candidate family | batch family | \
+         speed-up candidate | speed-up batch | programs/candidate"
+    );
+    for measure in MEASURES {
+        let mut medians = Vec::new();
+        let mut programs = 0;
+        for reuse in REUSES {
+            let mut family = reuse.family();
+            // One pass to warm the batch family's solvers, as a long batch would be.
+            batch(measure, reuse, &mut family, candidates);
+            let mut times: Vec<f64> = (0..ROUNDS)
+                .map(|_| {
+                    let started = Instant::now();
+                    programs = batch(measure, reuse, &mut family, candidates);
+                    started.elapsed().as_secs_f64() * 1e6 / candidates.len() as f64
+                })
+                .collect();
+            times.sort_by(f64::total_cmp);
+            medians.push(times[ROUNDS / 2]);
+        }
+        println!(
+            "{} | {:.0} | {:.0} | {:.0} | {:.2}x | {:.2}x | {:.1}",
+            measure.name(),
+            medians[0],
+            medians[1],
+            medians[2],
+            medians[0] / medians[1],
+            medians[0] / medians[2],
+            programs as f64 / candidates.len() as f64
+        );
+    }
+}
+
+criterion_group!(benches, quality_measures);
+criterion_main!(benches);

@@ -1,0 +1,312 @@
+//! A family of related exact solves on persistent Clarabel solvers: the loads of one
+//! grasp (Boyd and Wegbreit's family of related force problems), the steps of a
+//! bisection over a friction factor, the twelve unit wrenches of a force-closure test,
+//! or candidates of one shape in a batch.
+//!
+//! Building a Clarabel solver does work that depends on the program's shape only: the
+//! equilibration, the KKT matrix's assembly, its fill-reducing ordering and symbolic
+//! factorisation, the allocation of every work vector. A [`Family`] keeps the solvers it
+//! built (at most [`MAX_SOLVERS`], the least recently used dropped first), each for one
+//! [`ProgramKind`], precision and shape (dimensions, cones, and the sparsity of `P` and
+//! `A`, structural zeros kept); a program that matches one overwrites its data
+//! (`update_P`, `update_q`, `update_A`, `update_b`) and solves again, any other gets a
+//! new solver. The interior-point method
+//! itself starts cold either way (Clarabel has no warm start).
+//!
+//! The certification is the cold solve's, line for line ([`super::solve_certified`]):
+//! a family answer claims nothing its checks did not verify. Clarabel applies the first
+//! program's equilibration to every later one, which suits programs of one grasp well
+//! and others less: an answer a kept solver leaves `inaccurate` is solved again cold,
+//! so that reuse never loses a certificate the cold solve would find.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::DefaultSolver;
+
+use super::clarabel::{
+    Answer, Precision, ProgramKind, Runner, Zeros, new_solver, settings_for, solve_within, to_csc,
+    to_csc_upper,
+};
+use super::program::{Cone, ConicProgram};
+use super::{Certificate, Cold, Verdict, certified_with};
+use crate::budget::Budget;
+use crate::error::SolveError;
+use crate::method::{ContactLaw, FrictionModel, Objective};
+use crate::model::Problem;
+use crate::solution::{Solution, Status};
+
+/// The most solvers a family keeps: enough for every program kind at both precisions and
+/// a few shapes (the two objectives, grasps of a few sizes), few enough that a batch
+/// of every shape keeps its memory bounded.
+const MAX_SOLVERS: usize = 16;
+
+/// Persistent solvers for a family of programs of one shape; see the module.
+pub struct Family {
+    slots: Vec<Slot>,
+    counts: FamilyCounts,
+    /// False for [`Family::cold`]: every run builds its own solver.
+    keep: bool,
+}
+
+impl Default for Family {
+    fn default() -> Family {
+        Family::new()
+    }
+}
+
+/// How a family's runs went: solvers built (`rescaled` of them because a kept solver's
+/// data had drifted too far from its equilibration), solvers reused with updated data,
+/// and answers solved again cold because the reused solver's certified nothing.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FamilyCounts {
+    pub built: u64,
+    pub rescaled: u64,
+    pub reused: u64,
+    pub cold_retries: u64,
+}
+
+struct Slot {
+    kind: ProgramKind,
+    precision: Precision,
+    shape: Shape,
+    /// The magnitudes of the data the solver was built for (and equilibrated to).
+    magnitudes: Magnitudes,
+    solver: DefaultSolver<f64>,
+}
+
+/// How far a kept solver's data may drift from the data it was built for, per row and
+/// per column of `A`, before it is built again: Clarabel equilibrates once, at
+/// construction, and applies that scaling to every update, which suits data of about
+/// the same magnitudes (one grasp's loads change `b` only; a friction search's cone rows
+/// shrink with its factor, by orders of magnitude from its first step to its last).
+const DRIFT: f64 = 4.0;
+
+/// The largest magnitude in each row and each column of `A`.
+#[derive(Debug, Clone, PartialEq)]
+struct Magnitudes {
+    rows: Vec<f64>,
+    columns: Vec<f64>,
+}
+
+impl Magnitudes {
+    fn of(matrix: &CscMatrix<f64>) -> Magnitudes {
+        let mut rows = vec![0.0_f64; matrix.m];
+        let mut columns = vec![0.0_f64; matrix.n];
+        for column in 0..matrix.n {
+            for entry in matrix.colptr[column]..matrix.colptr[column + 1] {
+                let size = matrix.nzval[entry].abs();
+                rows[matrix.rowval[entry]] = rows[matrix.rowval[entry]].max(size);
+                columns[column] = columns[column].max(size);
+            }
+        }
+        Magnitudes { rows, columns }
+    }
+
+    /// Within [`DRIFT`] of `other` everywhere (an empty row or column only where
+    /// `other`'s is empty too).
+    fn near(&self, other: &Magnitudes) -> bool {
+        let close =
+            |a: &f64, b: &f64| (*a == 0.0 && *b == 0.0) || (*a <= DRIFT * *b && *b <= DRIFT * *a);
+        self.rows.len() == other.rows.len()
+            && self.columns.len() == other.columns.len()
+            && self.rows.iter().zip(&other.rows).all(|(a, b)| close(a, b))
+            && self
+                .columns
+                .iter()
+                .zip(&other.columns)
+                .all(|(a, b)| close(a, b))
+    }
+}
+
+/// What a kept solver's data must match to be updated in place.
+#[derive(Debug, Clone, PartialEq)]
+struct Shape {
+    cones: Vec<Cone>,
+    p: Pattern,
+    a: Pattern,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Pattern {
+    nrows: usize,
+    ncols: usize,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+}
+
+impl Pattern {
+    fn of(matrix: &CscMatrix<f64>) -> Pattern {
+        Pattern {
+            nrows: matrix.m,
+            ncols: matrix.n,
+            colptr: matrix.colptr.clone(),
+            rowval: matrix.rowval.clone(),
+        }
+    }
+
+    fn matches(&self, matrix: &CscMatrix<f64>) -> bool {
+        self.nrows == matrix.m
+            && self.ncols == matrix.n
+            && self.colptr == matrix.colptr
+            && self.rowval == matrix.rowval
+    }
+}
+
+impl std::fmt::Debug for Family {
+    fn fmt(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        formatter
+            .debug_struct("Family")
+            .field("solvers", &self.slots.len())
+            .field("counts", &self.counts)
+            .finish()
+    }
+}
+
+impl Family {
+    pub fn new() -> Family {
+        Family {
+            slots: Vec::new(),
+            counts: FamilyCounts::default(),
+            keep: true,
+        }
+    }
+
+    /// A family that keeps nothing: every program gets a new solver, as a one-off
+    /// [`super::solve`] does. The same measures and certificates, without the reuse: the
+    /// baseline the reuse is measured against (`benches/quality.rs`).
+    pub fn cold() -> Family {
+        Family {
+            keep: false,
+            ..Family::new()
+        }
+    }
+
+    /// What the family's runs have done so far.
+    pub fn counts(&self) -> FamilyCounts {
+        self.counts
+    }
+
+    /// As [`super::solve_within`], on the family's solvers.
+    pub fn solve_within(
+        &mut self,
+        problem: &Problem,
+        objective: Objective,
+        friction_model: FrictionModel,
+        budget: &Budget,
+    ) -> Result<Solution, SolveError> {
+        self.solve_certified_within(problem, objective, friction_model, budget)
+            .map(|(solution, _)| solution)
+    }
+
+    /// As [`super::solve_certified_within`], on the family's solvers; an `inaccurate`
+    /// answer is solved again cold (see the module).
+    pub fn solve_certified_within(
+        &mut self,
+        problem: &Problem,
+        objective: Objective,
+        friction_model: FrictionModel,
+        budget: &Budget,
+    ) -> Result<(Solution, Certificate), SolveError> {
+        let kept = certified_with(self, problem, objective, friction_model, budget)?;
+        if kept.0.status != Status::Inaccurate || !self.keep {
+            return Ok(kept);
+        }
+        self.counts.cold_retries += 1;
+        super::solve_certified_within(problem, objective, friction_model, budget)
+    }
+}
+
+impl Family {
+    /// [`super::verdict`] on the family's solvers; a verdict of neither is sought again
+    /// cold, as [`Family::solve_certified_within`] does.
+    pub(crate) fn verdict(
+        &mut self,
+        problem: &Problem,
+        law: ContactLaw,
+        budget: &Budget,
+    ) -> Result<Verdict, SolveError> {
+        let kept = super::verdict(self, problem, law, budget)?;
+        if !matches!(kept, Verdict::Unknown) || !self.keep {
+            return Ok(kept);
+        }
+        self.counts.cold_retries += 1;
+        super::verdict(&mut Cold, problem, law, budget)
+    }
+}
+
+impl Runner for Family {
+    fn run(
+        &mut self,
+        kind: ProgramKind,
+        program: &ConicProgram,
+        precision: Precision,
+        budget: &Budget,
+    ) -> Result<Answer, SolveError> {
+        if !self.keep {
+            self.counts.built += 1;
+            return super::clarabel::run(program, precision, budget);
+        }
+        budget.poll().map_err(SolveError::Stopped)?;
+        let p = to_csc_upper(&program.p, Zeros::Keep);
+        let a = to_csc(&program.a, Zeros::Keep);
+        let matching = self.slots.iter().position(|slot| {
+            slot.kind == kind
+                && slot.precision == precision
+                && slot.shape.cones == program.cones
+                && slot.shape.p.matches(&p)
+                && slot.shape.a.matches(&a)
+        });
+        let magnitudes = Magnitudes::of(&a);
+        let reusable = match matching {
+            Some(index) if self.slots[index].magnitudes.near(&magnitudes) => Some(index),
+            Some(index) => {
+                // The same shape, but data the kept equilibration no longer suits.
+                self.slots.remove(index);
+                self.counts.rescaled += 1;
+                None
+            }
+            None => None,
+        };
+        let index = match reusable {
+            Some(index) => {
+                let solver = &mut self.slots[index].solver;
+                let updated = solver
+                    .update_P(&p.nzval)
+                    .and_then(|()| solver.update_q(&program.q))
+                    .and_then(|()| solver.update_A(&a.nzval))
+                    .and_then(|()| solver.update_b(&program.b));
+                updated.map_err(|error| {
+                    SolveError::Solver(format!("the data update was refused: {error}"))
+                })?;
+                self.counts.reused += 1;
+                index
+            }
+            None => {
+                let solver = new_solver(program, &p, &a, settings_for(precision, true))?;
+                if self.slots.len() >= MAX_SOLVERS {
+                    // The least recently used goes (the slots are kept in order of use).
+                    self.slots.remove(0);
+                }
+                self.slots.push(Slot {
+                    kind,
+                    precision,
+                    shape: Shape {
+                        cones: program.cones.clone(),
+                        p: Pattern::of(&p),
+                        a: Pattern::of(&a),
+                    },
+                    magnitudes,
+                    solver,
+                });
+                self.counts.built += 1;
+                self.slots.len() - 1
+            }
+        };
+        // Most recently used last.
+        let slot = self.slots.remove(index);
+        self.slots.push(slot);
+        let index = self.slots.len() - 1;
+        let solver = &mut self.slots[index].solver;
+        solve_within(solver, budget)?;
+        Ok(Answer::copied(solver))
+    }
+}

@@ -1,0 +1,118 @@
+//! Grasp-quality measures, computed by the exact solver: what a planner ranks candidate
+//! grasps by beyond the force norm. `docs/quality.md` has the definitions in full.
+//!
+//! - [`force_closure`]: every wrench can be balanced by forces inside the friction
+//!   cones (torque limits ignored). The balanceable wrenches `G K` form a convex cone, so
+//!   it is all of R^6 exactly when each of the 12 unit wrenches `+-e_k` is in it.
+//! - [`load_margin`]: the largest `alpha >= 0` with `alpha w` held inside the cones and
+//!   torque limits; one second-order cone program with `alpha` as a variable, its dual a
+//!   Farkas direction for every larger multiple.
+//! - [`friction_margin`]: the least factor `s >= 0` such that the load is held with every
+//!   `mu` times `s`; the two limits (no friction; the half-space `r_n >= 0`) solved
+//!   directly, then a bisection that each held step's forces shorten.
+//! - [`worst_case`]: the largest optimal norm over a list of loads, and which load.
+//!
+//! Every measure answers with its evidence: brackets whose held end is forces the
+//! library's residual checks passed and whose other end is a Farkas certificate
+//! [`crate::certify`] accepted, to the exact solver's own standards. A measure runs its
+//! programs on a [`Family`], whose persistent Clarabel solvers are updated rather than
+//! rebuilt between programs of one shape (the loads of a list, the steps of a search,
+//! the candidates of a batch); it obeys a [`Budget`] as [`crate::exact::solve_within`]
+//! does, and fails only as a solve does ([`SolveError`]).
+
+mod closure;
+mod friction_margin;
+mod load_margin;
+mod worst_case;
+
+use serde::{Deserialize, Serialize};
+
+pub use self::closure::{Direction, ForceClosure, UnitWrench, force_closure};
+pub use self::friction_margin::{
+    FRICTION_FACTOR_CAP, FRICTION_FACTOR_FLOOR, FRICTION_TOLERANCE, FrictionMargin, FrictionStatus,
+    friction_margin,
+};
+pub use self::load_margin::{LeastMultiple, LoadMargin, MarginStatus, load_margin};
+pub use self::worst_case::{WorstCase, worst_case};
+use crate::budget::Budget;
+use crate::error::{InputError, SolveError};
+pub use crate::exact::Family;
+use crate::method::{FrictionModel, Objective};
+use crate::model::{Load, Problem};
+
+/// A measure a request can ask for, by its JSON name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Measure {
+    ForceClosure,
+    LoadMargin,
+    FrictionMargin,
+    WorstCase,
+}
+
+/// One candidate's measures, as a batch answer carries them: each present when asked
+/// for.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_closure: Option<ForceClosure>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_margin: Option<LoadMargin>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_margin: Option<FrictionMargin>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst_case: Option<WorstCase>,
+}
+
+/// Computes the `measures` of one candidate on `family` (reused across them, and across
+/// candidates when the caller keeps it); `loads` is the list [`worst_case`] needs (an
+/// error names `loads` when it is asked for without one). `objective` is the norm
+/// `worst_case` ranks by, `friction_model` the cones every measure uses.
+pub fn score(
+    family: &mut Family,
+    problem: &Problem,
+    measures: &[Measure],
+    loads: &[Load],
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<Scores, SolveError> {
+    let mut scores = Scores::default();
+    for measure in measures {
+        match measure {
+            Measure::ForceClosure if scores.force_closure.is_none() => {
+                scores.force_closure =
+                    Some(force_closure(family, problem, friction_model, budget)?);
+            }
+            Measure::LoadMargin if scores.load_margin.is_none() => {
+                scores.load_margin = Some(load_margin(family, problem, friction_model, budget)?);
+            }
+            Measure::FrictionMargin if scores.friction_margin.is_none() => {
+                scores.friction_margin =
+                    Some(friction_margin(family, problem, friction_model, budget)?);
+            }
+            Measure::WorstCase if scores.worst_case.is_none() => {
+                scores.worst_case = Some(worst_case(
+                    family,
+                    problem,
+                    loads,
+                    objective,
+                    friction_model,
+                    budget,
+                )?);
+            }
+            _ => {}
+        }
+    }
+    Ok(scores)
+}
+
+/// A number JSON can carry: `None` for an infinity or NaN.
+fn finite(value: f64) -> Option<f64> {
+    value.is_finite().then_some(value)
+}
+
+/// The error of a measure that needs a list of loads and got none.
+fn no_loads() -> SolveError {
+    InputError::new("loads", "must hold at least one load").into()
+}
