@@ -23,10 +23,13 @@ fn main() {
             .map(|part| part.as_os_str().to_string_lossy().into_owned())
             .collect::<Vec<_>>()
             .join("/");
+        // The path is spelled from the crate's own `CARGO_MANIFEST_DIR` when the crate
+        // compiles, not this script's: a target directory shared by two checkouts
+        // keeps this script's output, which must not point into the other checkout.
+        let in_web = format!("/web/{relative}");
         writeln!(
             table,
-            "    ({relative:?}, include_bytes!({:?}) as &[u8]),",
-            file.display().to_string()
+            "    ({relative:?}, include_bytes!(concat!(env!(\"CARGO_MANIFEST_DIR\"), {in_web:?})) as &[u8]),"
         )
         .expect("writing to a String");
     }

@@ -1132,10 +1132,22 @@ components:
           items:
             description: A `Problem` (see that schema), validated on its own.
         solver: { $ref: '#/components/schemas/Solver' }
-        rank_by:
-          description: What the ranking sorts by, smallest first (default `norm`, also when null). Only candidates whose grasp holds the load are ranked.
+        measures:
+          description: 'Grasp-quality measures computed for each candidate with the exact solver (README and docs/quality.md define them): `force_closure`, `load_margin`, `friction_margin`, `worst_case` (over `loads`). Each comes with its evidence (certified brackets, Farkas certificates).'
+          type: array
+          items: { type: string, enum: [force_closure, load_margin, friction_margin, worst_case] }
+        loads:
+          description: The loads of `worst_case` (required by it, refused without it), at most 64; each as a problem's `load`.
           anyOf:
-            - { type: string, enum: [norm, normal_norm] }
+            - type: array
+              minItems: 1
+              maxItems: 64
+              items: { $ref: '#/components/schemas/Load' }
+            - { type: 'null' }
+        rank_by:
+          description: 'What the ranking sorts by (default `norm`, also when null): `norm` and `normal_norm` smallest first, `load_margin` largest first (unbounded first), `friction_margin` and `worst_case` smallest first; a ranking by a measure computes it. Only candidates whose grasp holds the load (and that have the measure) are ranked.'
+          anyOf:
+            - { type: string, enum: [norm, normal_norm, load_margin, friction_margin, worst_case] }
             - { type: 'null' }
         forces:
           description: Whether each result carries its contact forces (default false).
@@ -1155,6 +1167,46 @@ components:
             contacts:
               type: array
               items: { $ref: '#/components/schemas/ContactForce' }
+            measures:
+              description: The measures asked for, each with its evidence (docs/quality.md gives every field).
+              type: object
+              properties:
+                force_closure:
+                  type: object
+                  required: [holds, failed, wrenches]
+                  properties:
+                    holds: { type: [boolean, 'null'] }
+                    failed: { type: array }
+                    worst_norm: { type: number }
+                    wrenches: { type: array }
+                load_margin:
+                  type: object
+                  required: [status, value, lower, upper, solves]
+                  properties:
+                    status: { type: string, enum: [bounded, unbounded, none, inaccurate] }
+                    value: { type: [number, 'null'] }
+                    lower: { type: [number, 'null'] }
+                    upper: { type: [number, 'null'] }
+                    solves: { type: integer, minimum: 0 }
+                friction_margin:
+                  type: object
+                  required: [status, value, lower, upper, tolerance, solves]
+                  properties:
+                    status: { type: string, enum: [found, frictionless, none, beyond, inaccurate] }
+                    value: { type: [number, 'null'] }
+                    lower: { type: [number, 'null'] }
+                    upper: { type: [number, 'null'] }
+                    tolerance: { type: number }
+                    solves: { type: integer, minimum: 0 }
+                worst_case:
+                  type: object
+                  required: [status, load, norms]
+                  properties:
+                    status: { $ref: '#/components/schemas/Status' }
+                    load: { type: integer, minimum: 0 }
+                    norm: { type: number }
+                    lower_bound: { type: number }
+                    norms: { type: array, items: { type: [number, 'null'] } }
             detail: { type: string }
         - type: object
           required: [index, error]

@@ -14,7 +14,8 @@ use crate::budget::Budget;
 use crate::check::Residuals;
 use crate::error::{InputError, SolveError};
 use crate::exact;
-use crate::model::{Problem, ProblemInput};
+use crate::model::{Load, LoadInput, Problem, ProblemInput};
+use crate::quality::{self, Family, FrictionStatus, MarginStatus, Measure, Scores};
 use crate::request::{MethodConfig, Request, SolverConfig};
 use crate::solution::{ContactForce, Solution, Status};
 
@@ -22,7 +23,8 @@ use crate::solution::{ContactForce, Solution, Status};
 pub const DEFAULT_MAX_CANDIDATES: usize = 10_000;
 
 /// How the results are ranked, best first. Only candidates whose grasp holds the load
-/// (a feasible answer) are ranked; the others follow in no ranking.
+/// (a feasible answer) and that have the measure ranked by are ranked; the others
+/// follow in no ranking.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RankBy {
@@ -31,21 +33,118 @@ pub enum RankBy {
     Norm,
     /// The smallest norm of the normal forces first.
     NormalNorm,
+    /// The largest load margin first (unbounded before every bounded one).
+    LoadMargin,
+    /// The smallest friction margin first: the grasp that needs the least friction.
+    FrictionMargin,
+    /// The smallest worst-case norm over the `loads` first.
+    WorstCase,
 }
 
 impl RankBy {
-    pub const NAMES: [&'static str; 2] = ["norm", "normal_norm"];
+    pub const NAMES: [&'static str; 5] = [
+        "norm",
+        "normal_norm",
+        "load_margin",
+        "friction_margin",
+        "worst_case",
+    ];
+
+    /// The measure this ranking needs computed, if any.
+    pub fn measure(self) -> Option<Measure> {
+        match self {
+            RankBy::Norm | RankBy::NormalNorm => None,
+            RankBy::LoadMargin => Some(Measure::LoadMargin),
+            RankBy::FrictionMargin => Some(Measure::FrictionMargin),
+            RankBy::WorstCase => Some(Measure::WorstCase),
+        }
+    }
 }
 
 /// What every candidate of one batch is solved with.
 #[derive(Debug, Clone)]
 pub struct BatchSettings {
     pub solver: SolverConfig,
+    /// The grasp-quality measures computed for each candidate ([`crate::quality`]), in
+    /// the order asked, each once; the measure `rank_by` needs is among them.
+    pub measures: Vec<Measure>,
+    /// The loads of `worst_case` (empty unless it is asked for).
+    pub loads: Vec<Load>,
     pub rank_by: RankBy,
     /// Whether each result carries its contact forces (they are most of its size).
     pub forces: bool,
     /// The most contacts a candidate may have.
     pub max_contacts: usize,
+}
+
+/// The most loads a `worst_case` list may hold: each is a solve per candidate.
+pub const MAX_LOADS: usize = 64;
+
+impl BatchSettings {
+    /// Validates a batch's settings once, at the edge: `loads` (JSON, as sent) parsed
+    /// at `loads[i]`, required exactly when `worst_case` is measured; the measure
+    /// `rank_by` needs added when it was not asked for.
+    pub fn new(
+        solver: SolverConfig,
+        mut measures: Vec<Measure>,
+        loads: Option<&[serde_json::Value]>,
+        rank_by: Option<RankBy>,
+        forces: bool,
+        max_contacts: usize,
+    ) -> Result<BatchSettings, InputError> {
+        let rank_by = rank_by.unwrap_or_default();
+        if let Some(needed) = rank_by.measure()
+            && !measures.contains(&needed)
+        {
+            measures.push(needed);
+        }
+        let mut unique = Vec::with_capacity(measures.len());
+        for measure in measures {
+            if !unique.contains(&measure) {
+                unique.push(measure);
+            }
+        }
+        let wants_loads = unique.contains(&Measure::WorstCase);
+        let loads = match loads {
+            None if wants_loads => {
+                return Err(InputError::new(
+                    "loads",
+                    "is required by the measure `worst_case`: the loads to hold",
+                ));
+            }
+            None => Vec::new(),
+            Some(_) if !wants_loads => {
+                return Err(InputError::new(
+                    "loads",
+                    "is only used by the measure `worst_case`; add it to `measures`",
+                ));
+            }
+            Some([]) => return Err(InputError::new("loads", "must hold at least one load")),
+            Some(loads) if loads.len() > MAX_LOADS => {
+                return Err(InputError::new(
+                    "loads",
+                    format!("holds {} loads; at most {MAX_LOADS}", loads.len()),
+                ));
+            }
+            Some(loads) => loads
+                .iter()
+                .enumerate()
+                .map(|(index, value)| {
+                    let path = format!("loads[{index}]");
+                    let input: LoadInput = crate::parse::from_value(value, &path)?;
+                    Load::from_input(&input, &path)
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+        };
+        Ok(BatchSettings {
+            solver,
+            measures: unique,
+            loads,
+            rank_by,
+            forces,
+            max_contacts,
+        })
+    }
 }
 
 /// One candidate's result, as the batch answers it: its index in the input, and its
@@ -77,6 +176,9 @@ pub struct Scored {
     pub residuals: Residuals,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contacts: Option<Vec<ContactForce>>,
+    /// The measures asked for, each with its evidence.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measures: Option<Scores>,
     /// Why the answer is not optimal, when the solver said.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detail: Option<String>,
@@ -138,10 +240,32 @@ impl CandidateResult {
     /// What the ranking sorts this result by: `None` when it is not ranked.
     pub fn rank_key(&self, rank_by: RankBy) -> Option<f64> {
         match &self.outcome {
-            Outcome::Scored(scored) if scored.feasible => Some(match rank_by {
-                RankBy::Norm => scored.norm,
-                RankBy::NormalNorm => scored.normal_norm,
-            }),
+            // Smaller first: a margin that is better larger is negated.
+            Outcome::Scored(scored) if scored.feasible => match rank_by {
+                RankBy::Norm => Some(scored.norm),
+                RankBy::NormalNorm => Some(scored.normal_norm),
+                RankBy::LoadMargin => {
+                    let margin = scored.measures.as_ref()?.load_margin.as_ref()?;
+                    match margin.status {
+                        MarginStatus::Unbounded => Some(f64::NEG_INFINITY),
+                        MarginStatus::Bounded => margin.value.map(|value| -value),
+                        MarginStatus::None | MarginStatus::Inaccurate => None,
+                    }
+                }
+                RankBy::FrictionMargin => {
+                    let margin = scored.measures.as_ref()?.friction_margin.as_ref()?;
+                    match margin.status {
+                        FrictionStatus::Found | FrictionStatus::Frictionless => margin.value,
+                        _ => None,
+                    }
+                }
+                RankBy::WorstCase => {
+                    let worst = scored.measures.as_ref()?.worst_case.as_ref()?;
+                    (worst.status == Status::Optimal)
+                        .then_some(worst.norm)
+                        .flatten()
+                }
+            },
             _ => None,
         }
     }
@@ -163,28 +287,51 @@ pub fn parse_candidate(
     Problem::from_input_at(&input, max_contacts, &path)
 }
 
-/// Scores candidate `index` within `budget`: parse, validate, solve. A budget that
-/// stops the solve is the error `stopped`.
+/// Scores candidate `index` within `budget`: parse, validate, solve, measure. `family`
+/// holds the measures' persistent solvers; a caller scoring many candidates keeps one
+/// per thread. A budget that stops the work is the error `stopped`.
 pub fn score(
     value: &serde_json::Value,
     index: usize,
     settings: &BatchSettings,
+    family: &mut Family,
     budget: &Budget,
 ) -> CandidateResult {
     let outcome = match parse_candidate(value, index, settings.max_contacts) {
         Err(error) => Outcome::Failed {
             error: CandidateError::invalid(error),
         },
-        Ok(problem) => score_problem(problem, settings, budget),
+        Ok(problem) => score_problem(problem, settings, family, budget),
     };
     CandidateResult { index, outcome }
 }
 
-/// Scores one validated candidate.
-pub fn score_problem(problem: Problem, settings: &BatchSettings, budget: &Budget) -> Outcome {
+/// Scores one validated candidate: its solve, then its measures (also for a grasp that
+/// does not hold the load: how much more friction it needs is what a planner asks).
+pub fn score_problem(
+    problem: Problem,
+    settings: &BatchSettings,
+    family: &mut Family,
+    budget: &Budget,
+) -> Outcome {
     let request = Request::new(problem, settings.solver.clone());
-    match solve_within(&request, budget) {
-        Ok(solution) => Outcome::Scored(Box::new(Scored::of(solution, settings.forces))),
+    let scored = solve_within(&request, budget).and_then(|solution| {
+        let mut scored = Scored::of(solution, settings.forces);
+        if !settings.measures.is_empty() {
+            scored.measures = Some(quality::score(
+                family,
+                &request.problem,
+                &settings.measures,
+                &settings.loads,
+                request.solver.objective,
+                request.solver.friction_model,
+                budget,
+            )?);
+        }
+        Ok(scored)
+    });
+    match scored {
+        Ok(scored) => Outcome::Scored(Box::new(scored)),
         Err(SolveError::Input(error)) => Outcome::Failed {
             error: CandidateError::invalid(error),
         },
@@ -246,6 +393,7 @@ impl Scored {
             feasible: solution.feasible,
             residuals: solution.residuals,
             contacts: forces.then_some(solution.contacts),
+            measures: None,
             detail: solution.detail,
         }
     }

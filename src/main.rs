@@ -23,6 +23,9 @@ struct Cli {
 enum Command {
     /// Solve a problem (or a request) from FILE, `-` for stdin; prints the Solution JSON.
     Solve(cli::solve::SolveArgs),
+    /// Score many candidate grasps from FILE (a JSON array, a batch request, or NDJSON;
+    /// `-` for stdin); prints one NDJSON result a line, then the ranking.
+    Score(cli::score::ScoreArgs),
     /// Follow a job on a server live, until it ends; prints its final Solution JSON.
     Watch(cli::watch::WatchArgs),
     /// Run the HTTP service.
@@ -34,6 +37,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Solve(args) => cli::solve::solve(args),
         Command::Watch(args) => cli::watch::watch(args),
+        Command::Score(args) => cli::score::score(args),
         Command::Serve(args) => grasp_force::server::run_cli(*args),
     }
 }

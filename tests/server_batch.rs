@@ -158,6 +158,22 @@ async fn a_bad_envelope_is_a_problem_naming_its_field() {
             "solver.method",
         ),
         (json!({"candidates": [one], "extra": 1}), "extra"),
+        (
+            json!({"candidates": [one], "measures": ["beauty"]}),
+            "measures[0]",
+        ),
+        (
+            json!({"candidates": [one], "measures": ["worst_case"]}),
+            "loads",
+        ),
+        (
+            json!({"candidates": [one], "loads": [{"force": [0, 0, -1]}]}),
+            "loads",
+        ),
+        (
+            json!({"candidates": [one], "measures": ["worst_case"], "loads": [{"force": [0, 0]}]}),
+            "loads[0].force",
+        ),
     ] {
         let response = batch(&server, &body, "application/json").await;
         assert_eq!(response.status(), 422, "{body}");
@@ -318,5 +334,104 @@ async fn a_batch_has_its_own_body_limit() {
     let too_big = json!({"candidates": random_candidates(4000, 4, 5)});
     let response = batch(&server, &too_big, "application/json").await;
     assert_eq!(response.status(), 413);
+    server.stop().await;
+}
+
+/// The measures a batch asks for are the library's measures of each candidate
+/// (`grasp_force::quality`, cross-checked against independent computations in
+/// tests/quality.rs), and ranking by one orders the candidates by it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_batch_measures_each_candidate_as_the_library_does_and_ranks_by_a_measure() {
+    use grasp_force::budget::Budget;
+    use grasp_force::quality::{self, Family, Measure};
+    let server = TestServer::start().await;
+    let candidates = random_candidates(6, 4, 21);
+    let loads = json!([{"force": [0.0, 0.0, -5.0]}, {"force": [1.0, 0.5, -4.0]}]);
+    let body = json!({
+        "candidates": candidates,
+        "measures": ["force_closure", "load_margin", "friction_margin", "worst_case"],
+        "loads": loads,
+        "rank_by": "friction_margin",
+    });
+    let answer: Value = batch(&server, &body, "application/json")
+        .await
+        .json()
+        .await
+        .expect("JSON");
+    let parsed_loads: Vec<grasp_force::Load> = loads
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|load| grasp_force::parse::load(load.to_string().as_bytes()).expect("a load"))
+        .collect();
+    let mut family = Family::default();
+    for (index, candidate) in candidates.iter().enumerate() {
+        let problem = grasp_force::parse::problem(candidate.to_string().as_bytes()).unwrap();
+        let expected = quality::score(
+            &mut family,
+            &problem,
+            &[
+                Measure::ForceClosure,
+                Measure::LoadMargin,
+                Measure::FrictionMargin,
+                Measure::WorstCase,
+            ],
+            &parsed_loads,
+            grasp_force::method::Objective::Total,
+            grasp_force::method::FrictionModel::Cone,
+            &Budget::UNLIMITED,
+        )
+        .expect("the measures");
+        let measures = &answer["results"][index]["measures"];
+        for (name, value) in [
+            (
+                "force_closure",
+                json!(expected.force_closure.unwrap().holds),
+            ),
+            (
+                "load_margin",
+                json!(expected.load_margin.as_ref().unwrap().status),
+            ),
+            (
+                "friction_margin",
+                json!(expected.friction_margin.as_ref().unwrap().status),
+            ),
+            (
+                "worst_case",
+                json!(expected.worst_case.as_ref().unwrap().status),
+            ),
+        ] {
+            let field = if name == "force_closure" {
+                "holds"
+            } else {
+                "status"
+            };
+            assert_eq!(measures[name][field], value, "{index}: {name}: {measures}");
+        }
+        let (served, library) = (
+            measures["friction_margin"]["value"].as_f64(),
+            expected.friction_margin.unwrap().value,
+        );
+        match (served, library) {
+            (Some(a), Some(b)) => assert!((a - b).abs() <= 1e-6 * b.max(1e-9), "{a} vs {b}"),
+            (a, b) => assert_eq!(a, b, "{index}: friction margin"),
+        }
+    }
+    // Ranked by the friction margin, the least friction needed first.
+    let ranking = answer["ranking"].as_array().expect("a ranking");
+    let margins: Vec<f64> = ranking
+        .iter()
+        .map(|index| {
+            answer["results"][index.as_u64().unwrap() as usize]["measures"]["friction_margin"]
+                ["value"]
+                .as_f64()
+                .expect("a ranked candidate has its margin")
+        })
+        .collect();
+    assert!(!margins.is_empty());
+    assert!(
+        margins.windows(2).all(|pair| pair[0] <= pair[1]),
+        "{margins:?}"
+    );
     server.stop().await;
 }

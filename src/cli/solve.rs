@@ -72,7 +72,7 @@ pub struct SolveArgs {
     every: Option<u64>,
 }
 
-fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
+pub(super) fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
     if text == "cone" {
         return Ok(FrictionModel::Cone);
     }
@@ -90,7 +90,7 @@ fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
     Ok(FrictionModel::Pyramid(sides))
 }
 
-fn read_input(file: &str) -> std::io::Result<Vec<u8>> {
+pub(super) fn read_input(file: &str) -> std::io::Result<Vec<u8>> {
     if file == "-" {
         let mut bytes = Vec::new();
         std::io::stdin().read_to_end(&mut bytes)?;

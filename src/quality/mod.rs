@@ -50,6 +50,16 @@ pub enum Measure {
     WorstCase,
 }
 
+impl Measure {
+    /// Every measure's JSON name.
+    pub const NAMES: [&'static str; 4] = [
+        "force_closure",
+        "load_margin",
+        "friction_margin",
+        "worst_case",
+    ];
+}
+
 /// One candidate's measures, as a batch answer carries them: each present when asked
 /// for.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

@@ -28,6 +28,7 @@ use tokio_util::sync::{CancellationToken, DropGuard};
 use crate::batch::{self, BatchSettings, CandidateResult, RankBy, Summary};
 use crate::budget::{Budget, CancelSignal};
 use crate::error::InputError;
+use crate::quality::{Family, Measure};
 use crate::request::{SolverConfig, SolverInput};
 
 use super::App;
@@ -53,6 +54,12 @@ struct BatchInput {
     candidates: Vec<serde_json::Value>,
     #[serde(default, deserialize_with = "crate::parse::object")]
     solver: SolverInput,
+    /// Grasp-quality measures to compute for each candidate.
+    #[serde(default)]
+    measures: Vec<Measure>,
+    /// The loads of `worst_case`, parsed once for every candidate.
+    #[serde(default)]
+    loads: Option<Vec<serde_json::Value>>,
     #[serde(default)]
     rank_by: Option<RankBy>,
     /// Whether each result carries its contact forces.
@@ -125,12 +132,14 @@ pub async fn score(
     }
     let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
     let solver: SolverConfig = SolverConfig::from_input(&solver, "solver")?;
-    let settings = BatchSettings {
+    let settings = BatchSettings::new(
         solver,
-        rank_by: input.rank_by.unwrap_or_default(),
-        forces: input.forces,
-        max_contacts: limits.max_contacts,
-    };
+        input.measures,
+        input.loads.as_deref(),
+        input.rank_by,
+        input.forces,
+        limits.max_contacts,
+    )?;
     let held = app.batches.try_hold(count).ok_or(ApiError::Overloaded(
         "the batches in flight hold the server's batch capacity",
     ))?;
@@ -200,17 +209,24 @@ fn wants_ndjson(headers: &HeaderMap) -> bool {
 /// One worker of a batch: takes candidates until none is left, the batch stops, or its
 /// worker is wanted by short work (then it queues again and goes on).
 async fn run_worker(work: Arc<Work>, mut ticket: Ticket, sender: mpsc::Sender<CandidateResult>) {
+    // The measures' persistent solvers, kept across this worker's candidates and turns.
+    let mut family = Family::default();
     loop {
         let running = ticket.start().await;
         let shared = work.clone();
         let sender = sender.clone();
-        let turn =
-            tokio::task::spawn_blocking(move || score_until_yield(&shared, running, &sender));
+        let turn = tokio::task::spawn_blocking(move || {
+            let running = score_until_yield(&shared, running, &mut family, &sender);
+            (running, family)
+        });
         match turn.await {
-            Ok(Some(running)) => ticket = running.yield_slot(),
+            Ok((Some(running), kept)) => {
+                family = kept;
+                ticket = running.yield_slot();
+            }
             // Done, stopped, or a panic (the batch ends without the rest; the candidates
             // not sent are reported unsolved by the response).
-            Ok(None) | Err(_) => return,
+            Ok((None, _)) | Err(_) => return,
         }
     }
 }
@@ -220,6 +236,7 @@ async fn run_worker(work: Arc<Work>, mut ticket: Ticket, sender: mpsc::Sender<Ca
 fn score_until_yield(
     work: &Work,
     running: Running,
+    family: &mut Family,
     sender: &mpsc::Sender<CandidateResult>,
 ) -> Option<Running> {
     running.debug_stall();
@@ -232,7 +249,7 @@ fn score_until_yield(
         let index = work.next.fetch_add(1, Ordering::Relaxed);
         // None left: this worker is done.
         let candidate = work.candidates.get(index)?;
-        let result = batch::score(candidate, index, &work.settings, &budget);
+        let result = batch::score(candidate, index, &work.settings, family, &budget);
         // The response is gone: nobody reads the rest.
         if sender.blocking_send(result).is_err() {
             work.stop.cancel();

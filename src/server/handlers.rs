@@ -33,6 +33,12 @@ use super::workers::{Lane, Ticket, lane_of_ep};
 /// The contract, served as written.
 pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
 
+/// Exact solves of grasps with at most this many contacts run on the async worker
+/// ([`App::inline_on_worker`]): about 70-120 µs each (BENCHMARKS.md), about what one
+/// hop to the blocking pool and back costs, and within what a tokio task may hold its
+/// thread. Larger grasps take longer and go to the blocking pool.
+pub const INLINE_MAX_CONTACTS: usize = 4;
+
 impl App {
     pub(super) fn refuse_if_draining(&self) -> Result<(), ApiError> {
         if self.shutdown.is_draining() {
@@ -61,6 +67,32 @@ impl App {
             .await
         })
         .await
+    }
+
+    /// Runs short solver work small enough to run on the async worker that received it
+    /// ([`INLINE_MAX_CONTACTS`]): admitted and holding a worker slot like
+    /// [`App::on_worker`], but without the hop to the blocking pool and back, which
+    /// costs more than such a solve (about half of a small solve's request time; issue
+    /// 13). The test hook that stalls solver work turns this off, since a stall here
+    /// would stall the runtime.
+    async fn inline_on_worker<T>(
+        &self,
+        work: impl FnOnce() -> Result<T, SolveError> + Send + 'static,
+    ) -> Result<T, ApiError>
+    where
+        T: Send + 'static,
+    {
+        if !self.config.debug_stall.is_zero() {
+            return self.on_worker(work).await;
+        }
+        let ticket = self.admit_in(Lane::Short)?;
+        let running = tokio::select! {
+            running = ticket.start() => running,
+            () = self.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
+        };
+        let result = work();
+        drop(running);
+        result.map_err(ApiError::from)
     }
 
     /// Solves an EP request on the workers in `lane`, in slices that give the worker
@@ -126,6 +158,9 @@ pub async fn solve(
     let mut solution = match cost {
         // An EP solve: short or long by its estimated generation cost.
         Some(cost) => app.ep_on_workers(lane_of_ep(&cost), request).await?,
+        None if request.problem.contacts().len() <= INLINE_MAX_CONTACTS => {
+            app.inline_on_worker(move || crate::solve(&request)).await?
+        }
         None => app.on_worker(move || crate::solve(&request)).await?,
     };
     solution.limits_applied = limits_applied;
