@@ -37,12 +37,15 @@ fn score(args: &[&str], input: &str) -> (i32, Vec<Value>, String) {
         .stderr(Stdio::piped())
         .spawn()
         .expect("the binary runs");
-    child
+    // A command refused at its flags exits without reading stdin: the pipe closes.
+    let written = child
         .stdin
         .take()
         .expect("stdin")
-        .write_all(input.as_bytes())
-        .expect("input written");
+        .write_all(input.as_bytes());
+    if let Err(error) = written {
+        assert_eq!(error.kind(), std::io::ErrorKind::BrokenPipe, "{error}");
+    }
     let output = child.wait_with_output().expect("it exits");
     let lines = String::from_utf8(output.stdout)
         .expect("UTF-8")
