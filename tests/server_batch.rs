@@ -331,9 +331,23 @@ async fn a_batch_has_its_own_body_limit() {
         .await
         .expect("JSON");
     assert_eq!(answer["summary"]["scored"], 40, "{}", answer["summary"]);
-    let too_big = json!({"candidates": random_candidates(4000, 4, 5)});
-    let response = batch(&server, &too_big, "application/json").await;
-    assert_eq!(response.status(), 413);
+    // Over the batch limit: refused from its declared length, before the body (sent
+    // whole, the server's early answer races the client's writing into a broken pipe).
+    let mut stream = tokio::net::TcpStream::connect(server.addr).await.unwrap();
+    let head = format!(
+        "POST /v1/batch HTTP/1.1\r\nhost: test\r\ncontent-type: application/json\r\n\
+         content-length: {}\r\nexpect: 100-continue\r\n\r\n",
+        (1 << 20) + 1
+    );
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    stream.write_all(head.as_bytes()).await.unwrap();
+    let mut answer = vec![0; 4096];
+    let read = tokio::time::timeout(Duration::from_secs(10), stream.read(&mut answer))
+        .await
+        .expect("an answer in time")
+        .unwrap();
+    let answer = String::from_utf8_lossy(&answer[..read]);
+    assert!(answer.starts_with("HTTP/1.1 413"), "{answer}");
     server.stop().await;
 }
 
