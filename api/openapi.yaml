@@ -1137,13 +1137,10 @@ components:
           type: array
           items: { type: string, enum: [force_closure, load_margin, friction_margin, worst_case] }
         loads:
-          description: The loads of `worst_case` (required by it, refused without it), at most 64; each as a problem's `load`.
-          anyOf:
-            - type: array
-              minItems: 1
-              maxItems: 64
-              items: { $ref: '#/components/schemas/Load' }
-            - { type: 'null' }
+          description: The loads of `worst_case` (required by it, refused without it), at most 64 (422 beyond); each as a problem's `load`.
+          type: array
+          minItems: 1
+          items: { $ref: '#/components/schemas/Load' }
         rank_by:
           description: 'What the ranking sorts by (default `norm`, also when null): `norm` and `normal_norm` smallest first, `load_margin` largest first (unbounded first), `friction_margin` and `worst_case` smallest first; a ranking by a measure computes it. Only candidates whose grasp holds the load (and that have the measure) are ranked.'
           anyOf:

@@ -57,14 +57,22 @@ struct BatchInput {
     /// Grasp-quality measures to compute for each candidate.
     #[serde(default)]
     measures: Vec<Measure>,
-    /// The loads of `worst_case`, parsed once for every candidate.
-    #[serde(default)]
+    /// The loads of `worst_case`, parsed once for every candidate (an array when sent,
+    /// as every envelope field is typed: `null` is refused).
+    #[serde(default, deserialize_with = "some_array")]
     loads: Option<Vec<serde_json::Value>>,
     #[serde(default)]
     rank_by: Option<RankBy>,
     /// Whether each result carries its contact forces.
     #[serde(default)]
     forces: bool,
+}
+
+/// `loads` when sent: an array (not `null`).
+fn some_array<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<Vec<serde_json::Value>>, D::Error> {
+    Vec::deserialize(deserializer).map(Some)
 }
 
 /// The server's capacity for candidates in flight, over all batches.
