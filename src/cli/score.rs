@@ -14,10 +14,10 @@ use clap::Args;
 use grasp_force::batch::{self, BatchSettings, CandidateResult, RankBy, Summary};
 use grasp_force::budget::Budget;
 use grasp_force::quality::{Family, Measure};
-use grasp_force::request::{FrictionModel, Method, Objective, SolverConfig, SolverInput};
+use grasp_force::request::{SolverConfig, SolverInput};
 use serde::Deserialize;
 
-use super::solve::{parse_friction_model, read_input};
+use super::solve::{MethodFlags, read_input};
 
 #[derive(Args)]
 #[command(
@@ -36,15 +36,8 @@ pub struct ScoreArgs {
     /// Threads scoring candidates [default: the number of cores].
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
-    /// The solver [default: exact, or the file's].
-    #[arg(long, value_enum)]
-    method: Option<Method>,
-    /// The norm minimised [default: total, or the file's].
-    #[arg(long, value_enum)]
-    objective: Option<Objective>,
-    /// The exact solver's friction model: `cone` or `pyramid:M` [default: cone].
-    #[arg(long, value_name = "cone|pyramid:M", value_parser = parse_friction_model)]
-    friction_model: Option<FrictionModel>,
+    #[command(flatten)]
+    method: MethodFlags,
     /// Grasp-quality measures to compute, comma-separated: force_closure, load_margin,
     /// friction_margin, worst_case (README, "Grasp-quality measures").
     #[arg(long, value_delimiter = ',', value_parser = parse_measure)]
@@ -149,9 +142,7 @@ fn run(args: ScoreArgs) -> Result<ExitCode, String> {
         return Err(format!("{}: no candidates", args.file));
     }
     let mut solver = std::mem::take(&mut envelope.solver);
-    solver.method = args.method.or(solver.method);
-    solver.objective = args.objective.or(solver.objective);
-    solver.friction_model = args.friction_model.or(solver.friction_model);
+    args.method.apply(&mut solver);
     let solver = SolverConfig::from_input(&solver, "solver").map_err(|error| error.to_string())?;
     let loads = match &args.loads {
         Some(file) => {

@@ -7,7 +7,9 @@ use std::process::ExitCode;
 
 use clap::Args;
 use grasp_force::parse;
-use grasp_force::request::{Encoding, FrictionModel, Method, Objective, PYRAMID_SIDES};
+use grasp_force::request::{
+    Encoding, FrictionModel, Method, Objective, PYRAMID_SIDES, SolverInput,
+};
 
 use super::progress::{Progress, ProgressMode};
 use super::stdout;
@@ -25,16 +27,8 @@ use super::stdout;
 pub struct SolveArgs {
     /// A problem or a request (`{"problem": ..., "solver": ...}`); `-` reads stdin.
     file: String,
-    /// The solver [default: exact, or the request's].
-    #[arg(long, value_enum)]
-    method: Option<Method>,
-    /// The norm minimised [default: total, or the request's].
-    #[arg(long, value_enum)]
-    objective: Option<Objective>,
-    /// The exact solver's friction model: `cone`, the exact Coulomb cone, or
-    /// `pyramid:M`, an inscribed M-sided pyramid, 3 <= M <= 64 [default: cone].
-    #[arg(long, value_name = "cone|pyramid:M", value_parser = parse_friction_model)]
-    friction_model: Option<FrictionModel>,
+    #[command(flatten)]
+    method: MethodFlags,
     /// EP: how a string encodes the forces [default: dual for objective total,
     /// null_space for normal].
     #[arg(long, value_enum)]
@@ -72,7 +66,32 @@ pub struct SolveArgs {
     every: Option<u64>,
 }
 
-pub(super) fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
+/// The flags `solve` and `score` share: which solver, which norm, which cones. Each
+/// overrides the same field of the file's `solver` block.
+#[derive(Args)]
+pub(super) struct MethodFlags {
+    /// The solver [default: exact, or the request's].
+    #[arg(long, value_enum)]
+    method: Option<Method>,
+    /// The norm minimised [default: total, or the request's].
+    #[arg(long, value_enum)]
+    objective: Option<Objective>,
+    /// The exact solver's friction model: `cone`, the exact Coulomb cone, or
+    /// `pyramid:M`, an inscribed M-sided pyramid, 3 <= M <= 64 [default: cone].
+    #[arg(long, value_name = "cone|pyramid:M", value_parser = parse_friction_model)]
+    friction_model: Option<FrictionModel>,
+}
+
+impl MethodFlags {
+    /// Lays the flags given over `solver`.
+    pub(super) fn apply(&self, solver: &mut SolverInput) {
+        solver.method = self.method.or(solver.method);
+        solver.objective = self.objective.or(solver.objective);
+        solver.friction_model = self.friction_model.or(solver.friction_model);
+    }
+}
+
+fn parse_friction_model(text: &str) -> Result<FrictionModel, String> {
     if text == "cone" {
         return Ok(FrictionModel::Cone);
     }
@@ -116,9 +135,7 @@ pub fn solve(args: SolveArgs) -> ExitCode {
                 return ExitCode::from(2);
             }
         };
-    solver.method = args.method.or(solver.method);
-    solver.objective = args.objective.or(solver.objective);
-    solver.friction_model = args.friction_model.or(solver.friction_model);
+    args.method.apply(&mut solver);
     solver.encoding = args.encoding.or(solver.encoding);
     solver.seed = args.seed.or(solver.seed);
     solver.max_generations = args.max_generations.or(solver.max_generations);

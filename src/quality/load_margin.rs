@@ -97,6 +97,21 @@ pub struct LoadMargin {
     pub solves: u32,
 }
 
+impl LoadMargin {
+    /// An answer with no bracket: unbounded, empty (with its proof) or undecided.
+    fn unbracketed(status: MarginStatus, certificate: Option<FarkasCertificate>) -> LoadMargin {
+        LoadMargin {
+            status,
+            value: None,
+            lower: None,
+            upper: None,
+            certificate,
+            least: None,
+            solves: 0,
+        }
+    }
+}
+
 /// The load margin of `problem` under `friction_model`'s cones and its torque limits.
 pub fn load_margin(
     family: &mut Family,
@@ -129,33 +144,9 @@ pub fn load_margin(
             least: None,
             solves: 0,
         },
-        Found::Unbounded => LoadMargin {
-            status: MarginStatus::Unbounded,
-            value: None,
-            lower: None,
-            upper: None,
-            certificate: None,
-            least: None,
-            solves: 0,
-        },
-        Found::Empty(proof) => LoadMargin {
-            status: MarginStatus::None,
-            value: None,
-            lower: None,
-            upper: None,
-            certificate: Some(proof.into()),
-            least: None,
-            solves: 0,
-        },
-        Found::Unknown => LoadMargin {
-            status: MarginStatus::Inaccurate,
-            value: None,
-            lower: None,
-            upper: None,
-            certificate: None,
-            least: None,
-            solves: 0,
-        },
+        Found::Unbounded => LoadMargin::unbracketed(MarginStatus::Unbounded, None),
+        Found::Empty(proof) => LoadMargin::unbracketed(MarginStatus::None, Some(proof.into())),
+        Found::Unknown => LoadMargin::unbracketed(MarginStatus::Inaccurate, None),
     };
     let some_multiple_held = matches!(
         margin.status,

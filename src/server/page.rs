@@ -192,7 +192,7 @@ pub async fn examples() -> Response {
     (
         StatusCode::OK,
         [(header::CONTENT_TYPE, "application/json")],
-        body.clone(),
+        body.as_str(),
     )
         .into_response()
 }
