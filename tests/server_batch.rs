@@ -136,6 +136,14 @@ async fn json_and_ndjson_answers_agree_and_each_candidate_is_its_exact_solve() {
     assert_eq!(by_index, *results, "NDJSON and JSON results agree");
     assert_eq!(closing["ranking"], answer["ranking"]);
     assert_eq!(closing["summary"], answer["summary"]);
+    // The closing line came after the workers were done: the places are back.
+    assert_eq!(
+        server
+            .metric("grasp_force_batch_candidates_in_flight")
+            .await,
+        0.0,
+        "a batch read to its closing line holds no places"
+    );
     server.stop().await;
 }
 
@@ -241,6 +249,15 @@ async fn a_batch_beyond_the_capacity_left_is_refused_with_retry_after() {
     )
     .await;
     assert_eq!(small.status(), 200);
+    // Its answer came after its workers were done: its places are back already (the
+    // first batch may have finished by now too, into the socket's buffers).
+    let held = server
+        .metric("grasp_force_batch_candidates_in_flight")
+        .await;
+    assert!(
+        held <= 400.0,
+        "a finished batch gives its places back before it answers: {held} held"
+    );
     drop(first);
     server
         .wait_for_metric(

@@ -109,8 +109,22 @@ struct Work {
     next: AtomicUsize,
     settings: BatchSettings,
     stop: CancellationToken,
-    /// The batch's places in the capacity, given back when the last worker is done.
-    _held: OwnedSemaphorePermit,
+    /// The batch's places in the capacity: given back by the answer before its closing
+    /// line (every worker is done then), or with the last worker when the client left.
+    held: std::sync::Mutex<Option<OwnedSemaphorePermit>>,
+}
+
+impl Work {
+    /// Gives the batch's places back. Called once no worker scores any more: a client
+    /// that has read the closing line finds the capacity free.
+    fn release(&self) {
+        // A poisoned lock still holds the permit: take it all the same.
+        let permit = match self.held.lock() {
+            Ok(mut held) => held.take(),
+            Err(poisoned) => poisoned.into_inner().take(),
+        };
+        drop(permit);
+    }
 }
 
 /// `POST /v1/batch`.
@@ -159,7 +173,7 @@ pub async fn score(
         next: AtomicUsize::new(0),
         settings,
         stop: stop.clone(),
-        _held: held,
+        held: std::sync::Mutex::new(Some(held)),
     });
     let (sender, results) = mpsc::channel(RESULTS_BUFFERED);
     // As many workers as are free now, at least the one admitted: a batch does not
@@ -185,6 +199,7 @@ pub async fn score(
         }
     });
     let batch = InFlight {
+        work,
         results,
         count,
         rank_by,
@@ -271,6 +286,8 @@ fn score_until_yield(
 
 /// A batch whose workers are running: its results as they come.
 struct InFlight {
+    /// Kept for its capacity: released when the results end.
+    work: Arc<Work>,
     results: mpsc::Receiver<CandidateResult>,
     count: usize,
     rank_by: RankBy,
@@ -304,6 +321,8 @@ impl InFlight {
             let index = result.index;
             slots[index] = Some(result);
         }
+        // Every sender is gone: no worker scores any more.
+        self.work.release();
         let results: Vec<CandidateResult> = slots
             .into_iter()
             .enumerate()
@@ -327,6 +346,7 @@ impl InFlight {
 
     fn streamed(self) -> Response {
         let InFlight {
+            work,
             results,
             count,
             rank_by,
@@ -347,6 +367,7 @@ impl InFlight {
         };
         let lines = futures::stream::unfold((Some(results), state), move |(results, mut state)| {
             let app = app.clone();
+            let work = work.clone();
             async move {
                 let mut results = results?;
                 match results.recv().await {
@@ -367,6 +388,8 @@ impl InFlight {
                         ))
                     }
                     None => {
+                        // Every sender is gone: no worker scores any more.
+                        work.release();
                         let line = state.close(started, &app);
                         Some((Ok(line), (None, state)))
                     }
