@@ -89,9 +89,9 @@ impl Measure {
         }
     }
 
-    /// Runs the measure on one candidate; returns the conic programs it solved (the
-    /// family's runs, cold retries included).
-    fn run(self, family: &mut Family, candidate: &Candidate) -> u64 {
+    /// Runs the measure on one candidate; returns the conic programs the family ran and
+    /// their interior-point iterations (a cold retry's not counted).
+    fn run(self, family: &mut Family, candidate: &Candidate) -> Work {
         let before = family.counts();
         let budget = Budget::UNLIMITED;
         let cone = FrictionModel::Cone;
@@ -121,7 +121,27 @@ impl Measure {
         }
         .expect("the measure runs");
         let after = family.counts();
-        (after.built + after.reused) - (before.built + before.reused)
+        Work {
+            programs: (after.built + after.reused) - (before.built + before.reused),
+            iterations: after.iterations - before.iterations,
+            cold_retries: after.cold_retries - before.cold_retries,
+        }
+    }
+}
+
+/// What a pass cost in solver work.
+#[derive(Clone, Copy, Default)]
+struct Work {
+    programs: u64,
+    iterations: u64,
+    cold_retries: u64,
+}
+
+impl std::ops::AddAssign for Work {
+    fn add_assign(&mut self, other: Work) {
+        self.programs += other.programs;
+        self.iterations += other.iterations;
+        self.cold_retries += other.cold_retries;
     }
 }
 
@@ -151,21 +171,21 @@ impl Reuse {
     }
 }
 
-/// One pass over every candidate; returns the conic programs solved.
+/// One pass over every candidate; returns the solver work.
 fn batch(
     measure: Measure,
     reuse: Reuse,
     batch_family: &mut Family,
     candidates: &[Candidate],
-) -> u64 {
-    let mut programs = 0;
+) -> Work {
+    let mut work = Work::default();
     for candidate in candidates {
-        programs += match reuse {
+        work += match reuse {
             Reuse::Batch => measure.run(batch_family, candidate),
             Reuse::Cold | Reuse::Candidate => measure.run(&mut reuse.family(), candidate),
         };
     }
-    programs
+    work
 }
 
 fn quality_measures(criterion: &mut Criterion) {
@@ -194,40 +214,52 @@ fn quality_measures(criterion: &mut Criterion) {
 }
 
 /// The median over `ROUNDS` passes of each measure's time per candidate for each kind of
-/// reuse, side by side, with the speed-ups over cold and the conic programs per
-/// candidate.
+/// reuse, side by side, with the speed-ups over cold, and per candidate the conic
+/// programs, interior-point iterations and cold retries of each kind.
 fn print_table(candidates: &[Candidate]) {
     const ROUNDS: usize = 15;
+    let per = |value: u64| value as f64 / candidates.len() as f64;
     println!(
         "\nmeasure | cold (us/candidate) | candidate family | batch family | \
-         speed-up candidate | speed-up batch | programs/candidate"
+         speed-up candidate | speed-up batch | programs cold/candidate/batch | \
+         iterations cold/candidate/batch | cold retries candidate/batch"
     );
     for measure in MEASURES {
         let mut medians = Vec::new();
-        let mut programs = 0;
+        let mut work = Vec::new();
         for reuse in REUSES {
             let mut family = reuse.family();
             // One pass to warm the batch family's solvers, as a long batch would be.
             batch(measure, reuse, &mut family, candidates);
+            let mut last = Work::default();
             let mut times: Vec<f64> = (0..ROUNDS)
                 .map(|_| {
                     let started = Instant::now();
-                    programs = batch(measure, reuse, &mut family, candidates);
+                    last = batch(measure, reuse, &mut family, candidates);
                     started.elapsed().as_secs_f64() * 1e6 / candidates.len() as f64
                 })
                 .collect();
             times.sort_by(f64::total_cmp);
             medians.push(times[ROUNDS / 2]);
+            work.push(last);
         }
         println!(
-            "{} | {:.0} | {:.0} | {:.0} | {:.2}x | {:.2}x | {:.1}",
+            "{} | {:.0} | {:.0} | {:.0} | {:.2}x | {:.2}x | {:.1} / {:.1} / {:.1} | \
+             {:.0} / {:.0} / {:.0} | {:.2} / {:.2}",
             measure.name(),
             medians[0],
             medians[1],
             medians[2],
             medians[0] / medians[1],
             medians[0] / medians[2],
-            programs as f64 / candidates.len() as f64
+            per(work[0].programs),
+            per(work[1].programs),
+            per(work[2].programs),
+            per(work[0].iterations),
+            per(work[1].iterations),
+            per(work[2].iterations),
+            per(work[1].cold_retries),
+            per(work[2].cold_retries),
         );
     }
 }

@@ -16,8 +16,9 @@
 //! The certification is the cold solve's, line for line ([`super::solve_certified`]):
 //! a family answer claims nothing its checks did not verify. Clarabel applies the first
 //! program's equilibration to every later one, which suits programs of one grasp well
-//! and others less: an answer a kept solver leaves `inaccurate` is solved again cold,
-//! so that reuse never loses a certificate the cold solve would find.
+//! and others less: a kept solver whose data have drifted far from it is built again,
+//! and a plain solve a kept solver leaves `inaccurate` is solved again cold, so that
+//! reuse does not lose a certificate the cold solve would find there.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::DefaultSolver;
@@ -27,7 +28,7 @@ use super::clarabel::{
     to_csc_upper,
 };
 use super::program::{Cone, ConicProgram};
-use super::{Certificate, Cold, Verdict, certified_with};
+use super::{Certificate, Verdict, certified_with};
 use crate::budget::Budget;
 use crate::error::SolveError;
 use crate::method::{ContactLaw, FrictionModel, Objective};
@@ -62,6 +63,9 @@ pub struct FamilyCounts {
     pub rescaled: u64,
     pub reused: u64,
     pub cold_retries: u64,
+    /// Interior-point iterations over every run (the work itself, which reuse does not
+    /// save: Clarabel has no warm start).
+    pub iterations: u64,
 }
 
 struct Slot {
@@ -216,20 +220,17 @@ impl Family {
 }
 
 impl Family {
-    /// [`super::verdict`] on the family's solvers; a verdict of neither is sought again
-    /// cold, as [`Family::solve_certified_within`] does.
+    /// [`super::verdict`] on the family's solvers. A verdict of neither is not sought
+    /// again cold: near the boundary of the held loads, where it happens, the cold
+    /// solve certifies no more often (measured: 32 such verdicts cold against 24 kept
+    /// over the bench's friction searches), and the searches that ask go on without it.
     pub(crate) fn verdict(
         &mut self,
         problem: &Problem,
         law: ContactLaw,
         budget: &Budget,
     ) -> Result<Verdict, SolveError> {
-        let kept = super::verdict(self, problem, law, budget)?;
-        if !matches!(kept, Verdict::Unknown) || !self.keep {
-            return Ok(kept);
-        }
-        self.counts.cold_retries += 1;
-        super::verdict(&mut Cold, problem, law, budget)
+        super::verdict(self, problem, law, budget)
     }
 }
 
@@ -243,7 +244,9 @@ impl Runner for Family {
     ) -> Result<Answer, SolveError> {
         if !self.keep {
             self.counts.built += 1;
-            return super::clarabel::run(program, precision, budget);
+            let answer = super::clarabel::run(program, precision, budget)?;
+            self.counts.iterations += answer.iterations;
+            return Ok(answer);
         }
         budget.poll().map_err(SolveError::Stopped)?;
         let p = to_csc_upper(&program.p, Zeros::Keep);
@@ -307,6 +310,20 @@ impl Runner for Family {
         let index = self.slots.len() - 1;
         let solver = &mut self.slots[index].solver;
         solve_within(solver, budget)?;
-        Ok(Answer::copied(solver))
+        let answer = Answer::copied(solver);
+        self.counts.iterations += answer.iterations;
+        Ok(answer)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A family moves into a worker thread with its candidates.
+    #[test]
+    fn a_family_is_send() {
+        fn send<T: Send>() {}
+        send::<Family>();
     }
 }

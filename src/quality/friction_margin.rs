@@ -3,13 +3,14 @@
 //!
 //! The cones grow with `s` (`K(s) subset K(s')` for `s <= s'`), so the factors that hold
 //! form an interval `[s*, inf)` (or `(s*, inf)`) and a bisection finds its end. Its two
-//! limits are solved directly first: `s* = 0` when forces along the normals alone hold
-//! the load (no friction at all, `r_t = 0`); no factor works when not even the
+//! limits are solved directly: `s* = 0` when forces along the normals alone hold the
+//! load (no friction at all, `r_t = 0`), tried first; no factor works when not even the
 //! half-space `r_n >= 0` (any tangential force) holds it, which a Farkas certificate
-//! under that half-space proves for every `s` at once. Otherwise the bisection starts
-//! from `s = 1` (the grasp as it is), and every held step's forces shorten it: forces
-//! that hold at `s` use only the factor `max_i |(r_t1/mu_1, r_t2/mu_2)| / r_n` and hold
-//! at that factor too. Each step is a feasibility solve on a [`Family`] (the cones'
+//! under that half-space proves for every `s` at once, tried when `s = 1` (the grasp as
+//! it is, the search's first step) does not hold. Every held step's forces can shorten
+//! the bracket (forces that hold at `s` use only the factor
+//! `max_i |(r_t1/mu_1, r_t2/mu_2)| / r_n` and hold at that factor too), and every
+//! certificate is carried as far up as it proves (`certify::friction_reach`). Each step is a feasibility solve on a [`Family`] (the cones'
 //! rows change, their pattern does not). The bisection ends when its bracket is within
 //! [`FRICTION_TOLERANCE`] of its upper end, or when a step can certify neither way (a
 //! factor too near `s*` for the solver's tolerances): the bracket says which.
@@ -113,49 +114,60 @@ pub fn friction_margin(
         Verdict::NotHeld(proof, _) => answer.certificate = Some(proof.into()),
         Verdict::Unknown => {}
     }
-    // The half-space's forces, when they hold, say which factor would let them hold.
-    let hint = match search.limit(ContactLaw::Unlimited)? {
-        Verdict::NotHeld(proof, _) => {
-            answer.status = FrictionStatus::None;
-            answer.lower = None;
-            answer.certificate = Some(proof.into());
-            answer.solves = search.solves;
-            return Ok(answer);
-        }
-        Verdict::Held(forces) => Some(friction_use(problem, &forces)).filter(|s| s.is_finite()),
-        Verdict::Unknown => None,
-    };
     let mut bracket = Bracket {
         lower: 0.0,
         upper: None,
         certificate: answer.certificate,
     };
-    // An upper end: the grasp as it is, the half-space's factor, then doubling.
-    let mut candidates = vec![1.0];
-    candidates.extend(
-        hint.filter(|&s| s > 1.0 && s < FRICTION_FACTOR_CAP)
-            .map(|s| s * (1.0 + FRICTION_TOLERANCE)),
-    );
-    let mut next = 2.0;
-    while next <= FRICTION_FACTOR_CAP {
-        candidates.push(next);
-        next *= 2.0;
-    }
-    candidates.push(FRICTION_FACTOR_CAP);
-    for factor in candidates {
-        if factor <= bracket.lower {
-            continue;
+    // An upper end: the grasp as it is first.
+    match search.at(1.0, None)? {
+        Step::Held(upper) => bracket.upper = Some(upper),
+        Step::NotHeld(lower, proof) => {
+            bracket.lower = lower;
+            bracket.certificate = Some(proof);
         }
-        match search.at(factor, None)? {
-            Step::Held(upper) => {
-                bracket.upper = Some(upper);
-                break;
+        Step::Unknown => {}
+    }
+    if bracket.upper.is_none() {
+        // Unlimited friction: if even it does not hold, no factor does; if it does, its
+        // forces say which factor would let them hold. Then doubling.
+        let hint = match search.limit(ContactLaw::Unlimited)? {
+            Verdict::NotHeld(proof, _) => {
+                answer.status = FrictionStatus::None;
+                answer.lower = None;
+                answer.certificate = Some(proof.into());
+                answer.solves = search.solves;
+                return Ok(answer);
             }
-            Step::NotHeld(lower, proof) => {
-                bracket.lower = lower;
-                bracket.certificate = Some(proof);
+            Verdict::Held(forces) => Some(friction_use(problem, &forces)).filter(|s| s.is_finite()),
+            Verdict::Unknown => None,
+        };
+        let mut candidates: Vec<f64> = hint
+            .filter(|&s| s > 1.0 && s < FRICTION_FACTOR_CAP)
+            .map(|s| s * (1.0 + FRICTION_TOLERANCE))
+            .into_iter()
+            .collect();
+        let mut next = 2.0;
+        while next <= FRICTION_FACTOR_CAP {
+            candidates.push(next);
+            next *= 2.0;
+        }
+        candidates.push(FRICTION_FACTOR_CAP);
+        for factor in candidates {
+            if factor <= bracket.lower {
+                continue;
             }
-            Step::Unknown => {}
+            match search.at(factor, None)? {
+                Step::Held(upper) => {
+                    bracket.upper = Some(upper);
+                    break;
+                }
+                Step::NotHeld(lower, proof) => {
+                    bracket.lower = lower;
+                    bracket.certificate = Some(proof);
+                }
+                Step::Unknown => {}
+            }
         }
     }
     let Some(mut upper) = bracket.upper else {

@@ -3,7 +3,7 @@
 //! The multiples held, `A = { alpha >= 0 : G r = alpha w for some r in K within the
 //! torque limits }`, are the projection of a convex set: an interval. Its upper end
 //! `alpha* = max A` is one second-order cone program with `alpha` a variable
-//! ([`crate::exact::margin_program`]); unbounded (`null`) when forces that cause no
+//! (`exact::margin_program`); unbounded (`null`) when forces that cause no
 //! joint torque hold the load, so that every multiple is held (always so without torque
 //! limits, if the load is held at all). Zero forces hold the zero multiple whenever
 //! `tau_min <= 0 <= tau_max`, so then `A = [0, alpha*]` and `alpha* >= 1` exactly when
@@ -200,6 +200,22 @@ enum Found {
     Unknown,
 }
 
+impl Found {
+    const COMPLETE: u8 = 2;
+
+    /// How much it shows: both ends of a bracket, or a verdict on every multiple, are
+    /// complete; one end of a bracket is half of it.
+    fn shown(&self) -> u8 {
+        match self {
+            Found::Bracket { held, beyond } => {
+                u8::from(held.is_some()) + u8::from(beyond.is_some())
+            }
+            Found::Unknown => 0,
+            Found::Unbounded | Found::Empty(_) => Found::COMPLETE,
+        }
+    }
+}
+
 struct Search<'a> {
     family: &'a mut Family,
     problem: &'a Problem,
@@ -255,7 +271,7 @@ impl Search<'_> {
             let answer = self
                 .family
                 .run(ProgramKind::Margin, &program, precision, self.budget)?;
-            found = match answer.status {
+            let attempt = match answer.status {
                 S::Solved | S::AlmostSolved => {
                     let alpha = answer.x[alpha_column].max(0.0);
                     let forces = world_forces(self.problem, &answer.x, units);
@@ -276,12 +292,12 @@ impl Search<'_> {
                     .map_or(Found::Unknown, Found::Empty),
                 _ => Found::Unknown,
             };
-            let complete = match found {
-                Found::Bracket { held, beyond } => held.is_some() && beyond.is_some(),
-                Found::Unknown => false,
-                Found::Unbounded | Found::Empty(_) => true,
-            };
-            if complete {
+            // The standard tolerances' answer replaces the tight one's only if it shows
+            // more.
+            if attempt.shown() > found.shown() {
+                found = attempt;
+            }
+            if found.shown() == Found::COMPLETE {
                 break;
             }
         }
