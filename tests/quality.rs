@@ -443,7 +443,8 @@ proptest! {
         prop_assume!(plain != Status::Inaccurate);
         let held = plain == Status::Optimal;
         let mut family = Family::new();
-        let friction = quality::friction_margin(&mut family, &problem, CONE, &Budget::UNLIMITED).unwrap();
+        let friction =
+            quality::friction_margin(&mut family, &problem, CONE, &Budget::UNLIMITED).unwrap();
         match friction.status {
             FrictionStatus::Found => {
                 let (lower, upper) = (friction.lower.unwrap(), friction.upper.unwrap());
@@ -923,7 +924,8 @@ fn degenerate_grasps_have_measures() {
     let coincident = parsed(json!({
         "contacts": [
             {"position": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "friction": 0.5},
-            {"position": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, -1.0], "friction": [0.4, 0.7], "tangent": [1.0, 0.0, 0.0]}
+            {"position": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, -1.0],
+             "friction": [0.4, 0.7], "tangent": [1.0, 0.0, 0.0]}
         ],
         "load": {"force": [0.1, 0.0, 1.0]}
     }));

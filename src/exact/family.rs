@@ -56,7 +56,8 @@ impl Default for Family {
 
 /// How a family's runs went: solvers built (`rescaled` of them because a kept solver's
 /// data had drifted too far from its equilibration), solvers reused with updated data,
-/// and answers solved again cold because the reused solver's certified nothing.
+/// plain solves solved again cold because the kept solver's answer was `inaccurate`, and
+/// the interior-point iterations of every run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct FamilyCounts {
     pub built: u64,

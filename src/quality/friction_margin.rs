@@ -10,8 +10,9 @@
 //! it is, the search's first step) does not hold. Every held step's forces can shorten
 //! the bracket (forces that hold at `s` use only the factor
 //! `max_i |(r_t1/mu_1, r_t2/mu_2)| / r_n` and hold at that factor too), and every
-//! certificate is carried as far up as it proves (`certify::friction_reach`). Each step is a feasibility solve on a [`Family`] (the cones'
-//! rows change, their pattern does not). The bisection ends when its bracket is within
+//! certificate is carried as far up as it proves (`certify::friction_reach`). Each step
+//! is a feasibility solve on a [`Family`] (the cones' rows change, their pattern does
+//! not). The bisection ends when its bracket is within
 //! [`FRICTION_TOLERANCE`] of its upper end, or when a step can certify neither way (a
 //! factor too near `s*` for the solver's tolerances): the bracket says which.
 
