@@ -287,6 +287,18 @@ pub fn parse_candidate(
     Problem::from_input_at(&input, max_contacts, &path)
 }
 
+/// Parses and validates candidate `index` from its JSON text (one element of a batch's
+/// `candidates`, as the body has it), in the words of [`parse_candidate`].
+pub fn parse_candidate_text(
+    text: &[u8],
+    index: usize,
+    max_contacts: usize,
+) -> Result<Problem, InputError> {
+    let path = candidate_path(index);
+    let input: ProblemInput = crate::parse::from_json_at(text, &path)?;
+    Problem::from_input_at(&input, max_contacts, &path)
+}
+
 /// Scores candidate `index` within `budget`: parse, validate, solve, measure. `family`
 /// holds the measures' persistent solvers; a caller scoring many candidates keeps one
 /// per thread. A budget that stops the work is the error `stopped`.
@@ -297,7 +309,41 @@ pub fn score(
     family: &mut Family,
     budget: &Budget,
 ) -> CandidateResult {
-    let outcome = match parse_candidate(value, index, settings.max_contacts) {
+    scored(
+        parse_candidate(value, index, settings.max_contacts),
+        index,
+        settings,
+        family,
+        budget,
+    )
+}
+
+/// [`score`] for a candidate given as its JSON text: parsed straight into the problem,
+/// without a JSON value in between.
+pub fn score_text(
+    text: &[u8],
+    index: usize,
+    settings: &BatchSettings,
+    family: &mut Family,
+    budget: &Budget,
+) -> CandidateResult {
+    scored(
+        parse_candidate_text(text, index, settings.max_contacts),
+        index,
+        settings,
+        family,
+        budget,
+    )
+}
+
+fn scored(
+    parsed: Result<Problem, InputError>,
+    index: usize,
+    settings: &BatchSettings,
+    family: &mut Family,
+    budget: &Budget,
+) -> CandidateResult {
+    let outcome = match parsed {
         Err(error) => Outcome::Failed {
             error: CandidateError::invalid(error),
         },

@@ -3,6 +3,7 @@
 //! the API's words (`wording`), and the fields serde's derives would read too narrowly
 //! parsed by `fields`.
 
+mod batch_body;
 mod fields;
 mod wording;
 
@@ -17,6 +18,7 @@ use crate::error::InputError;
 use crate::model::{Load, LoadInput, MAX_CONTACTS, Problem, ProblemInput};
 use crate::request::{Request, RequestInput, SolverInput};
 
+pub use self::batch_body::{BatchScanner, Scan, ScannedBatch};
 pub(crate) use self::fields::{optional_count, optional_friction_model, optional_name};
 pub use self::wording::not_json;
 use self::wording::syntax_detail;
@@ -54,15 +56,37 @@ pub fn from_value<T: DeserializeOwned>(
     serde_path_to_error::deserialize::<_, Object<T>>(value)
         .map(|Object(value)| value)
         .map_err(|error| {
-            let inner = error.path().to_string();
-            let full = match inner.as_str() {
-                "." => path.to_owned(),
-                inner if inner.starts_with('[') => format!("{path}{inner}"),
-                inner => crate::model::join_path(path, inner),
-            };
+            let full = nested_path(path, &error.path().to_string());
             let (full, message) = wording::data_error(&full, error.inner());
             InputError::new(full, message)
         })
+}
+
+/// Reads `bytes`, JSON text found inside a larger body at `path` (one candidate of a
+/// batch, `candidates[3]`), as `T`, an object, with every error's path below `path`, in
+/// the same words as [`from_value`].
+pub fn from_json_at<T: DeserializeOwned>(bytes: &[u8], path: &str) -> Result<T, InputError> {
+    let mut deserializer = serde_json::Deserializer::from_slice(bytes);
+    let parsed = serde_path_to_error::deserialize::<_, Object<T>>(&mut deserializer)
+        .map(|Object(value)| value)
+        .map_err(|error| {
+            let full = nested_path(path, &error.path().to_string());
+            let (full, message) = wording::data_error(&full, error.inner());
+            InputError::new(full, message)
+        })?;
+    deserializer
+        .end()
+        .map_err(|error| InputError::new(path, syntax_detail(&error)))?;
+    Ok(parsed)
+}
+
+/// `inner`, a path serde_path_to_error found below `path`, written from the top.
+fn nested_path(path: &str, inner: &str) -> String {
+    match inner {
+        "." => path.to_owned(),
+        inner if inner.starts_with('[') => format!("{path}{inner}"),
+        inner => crate::model::join_path(path, inner),
+    }
 }
 
 /// A JSON object read as `T`, and nothing else. serde's derived structs also take a

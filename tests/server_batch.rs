@@ -192,6 +192,26 @@ async fn a_bad_envelope_is_a_problem_naming_its_field() {
             assert!(!detail.contains(rust), "serde wording in {detail}");
         }
     }
+    // Bodies that are not JSON, however far they get: 400, with where they stop.
+    for body in [
+        format!("{{\"candidates\": [{one}, {one},, {one}]}}"),
+        format!("{{\"candidates\": [{one}] \"forces\": true}}"),
+        format!("{{\"candidates\": [{one}]}} trailing"),
+        format!("{{\"candidates\": [{one}], \"candidates\": [{one}]}}"),
+    ] {
+        let response = server
+            .client
+            .post(server.url("/v1/batch"))
+            .header("content-type", "application/json")
+            .body(body.clone())
+            .send()
+            .await
+            .expect("an answer");
+        let status = response.status();
+        let problem: Value = response.json().await.expect("JSON");
+        assert!(status == 400 || status == 422, "{status} for {body}");
+        assert!(problem["detail"].as_str().is_some(), "{problem}");
+    }
     let response = server
         .client
         .post(server.url("/v1/batch"))
@@ -201,6 +221,83 @@ async fn a_bad_envelope_is_a_problem_naming_its_field() {
         .await
         .expect("an answer");
     assert_eq!(response.status(), 400, "not JSON");
+    server.stop().await;
+}
+
+/// A body sent in small chunks is scanned as it arrives: the same answer as sent whole,
+/// a candidate with a number beyond f64 fails alone, and members after the candidates
+/// still count.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_in_small_chunks_gives_the_answer_sent_whole() {
+    let server = TestServer::start().await;
+    let mut candidates: Vec<String> = random_candidates(9, 4, 21)
+        .iter()
+        .map(|candidate| candidate.to_string())
+        .collect();
+    let huge = candidates[2].replacen("\"friction\":", "\"friction\":1e400,\"x\":", 1);
+    candidates[2] = huge;
+    // Keys after the candidates: the settings are read at the end of the body.
+    let body = format!(
+        "{{ \"candidates\" : [ {} ] , \"forces\": true, \"rank_by\": \"normal_norm\" }}",
+        candidates.join(" , ")
+    );
+    let whole: Value = server
+        .client
+        .post(server.url("/v1/batch"))
+        .header("content-type", "application/json")
+        .body(body.clone())
+        .send()
+        .await
+        .expect("an answer")
+        .json()
+        .await
+        .expect("JSON");
+    let pieces: Vec<Result<Vec<u8>, std::io::Error>> = body
+        .as_bytes()
+        .chunks(97)
+        .map(|piece| Ok(piece.to_vec()))
+        .collect();
+    let chunked = server
+        .client
+        .post(server.url("/v1/batch"))
+        .header("content-type", "application/json")
+        .body(reqwest::Body::wrap_stream(futures::stream::iter(pieces)))
+        .send()
+        .await
+        .expect("an answer");
+    assert_eq!(chunked.status(), 200);
+    let chunked: Value = chunked.json().await.expect("JSON");
+    let without_time = |mut answer: Value| {
+        answer
+            .as_object_mut()
+            .expect("an object")
+            .remove("elapsed_ms");
+        answer
+    };
+    let (whole, chunked) = (without_time(whole), without_time(chunked));
+    assert_eq!(whole, chunked);
+    let results = whole["results"].as_array().expect("results");
+    assert_eq!(results.len(), 9);
+    assert_eq!(
+        results[2]["error"]["field"], "candidates[2].contacts[0].friction",
+        "{}",
+        results[2]
+    );
+    assert!(results[0]["contacts"].is_array(), "forces: true counted");
+    let ranked: Vec<f64> = whole["ranking"]
+        .as_array()
+        .expect("a ranking")
+        .iter()
+        .map(|index| {
+            results[index.as_u64().expect("an index") as usize]["normal_norm"]
+                .as_f64()
+                .expect("a norm")
+        })
+        .collect();
+    assert!(
+        ranked.windows(2).all(|pair| pair[0] <= pair[1]),
+        "ranked by normal_norm: {ranked:?}"
+    );
     server.stop().await;
 }
 

@@ -6,6 +6,8 @@
 //! (every result in input order, then the ranking) or, with `Accept:
 //! application/x-ndjson`, one line per result as it finishes and a closing line with the
 //! ranking, so a client reads the first result within milliseconds and may stop early.
+//! The body was scanned as it arrived ([`super::body::BatchBody`]): the workers parse
+//! each candidate from its text in the body when they take it.
 //!
 //! A batch holds its size in the server's batch capacity (`--batch-capacity`
 //! candidates in flight) until it ends, and stops when its client goes: the response
@@ -50,7 +52,8 @@ const COALESCED: usize = 64;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct BatchInput {
-    /// Each a problem, parsed on its own (a bad one fails alone).
+    /// Each a problem, parsed on its own (a bad one fails alone). Empty for a scanned
+    /// body: its envelope says `[]` where the elements were ([`Candidates`] has them).
     candidates: Vec<serde_json::Value>,
     #[serde(default, deserialize_with = "crate::parse::object")]
     solver: SolverInput,
@@ -103,9 +106,56 @@ impl BatchCapacity {
     }
 }
 
+/// A batch's candidates: each element's JSON text, by its range in one buffer (the
+/// body as it came), parsed by the worker that scores it.
+struct Candidates {
+    text: Bytes,
+    ranges: Vec<std::ops::Range<usize>>,
+}
+
+impl Candidates {
+    /// The envelope, validated, and the candidates of `body`: as scanned while it
+    /// arrived, or, for a body of another shape, from the ordinary parse of the whole
+    /// (whose errors are the ones said).
+    fn of(body: BatchBody) -> Result<(BatchInput, Candidates), ApiError> {
+        if let Some(scanned) = body.scanned {
+            let input: BatchInput = super::body::parse_json(&scanned.envelope)?;
+            let candidates = Candidates {
+                text: body.bytes,
+                ranges: scanned.candidates,
+            };
+            return Ok((input, candidates));
+        }
+        let mut input: BatchInput = super::body::parse_json(&body.bytes)?;
+        drop(body.bytes);
+        let mut text = Vec::new();
+        let mut ranges = Vec::with_capacity(input.candidates.len());
+        for candidate in std::mem::take(&mut input.candidates) {
+            let start = text.len();
+            // A value parsed from JSON writes back as JSON.
+            serde_json::to_writer(&mut text, &candidate).unwrap_or_default();
+            ranges.push(start..text.len());
+        }
+        let candidates = Candidates {
+            text: Bytes::from(text),
+            ranges,
+        };
+        Ok((input, candidates))
+    }
+
+    fn len(&self) -> usize {
+        self.ranges.len()
+    }
+
+    fn get(&self, index: usize) -> Option<&[u8]> {
+        let range = self.ranges.get(index)?;
+        self.text.get(range.clone())
+    }
+}
+
 /// What the workers of one batch share.
 struct Work {
-    candidates: Vec<serde_json::Value>,
+    candidates: Candidates,
     next: AtomicUsize,
     settings: BatchSettings,
     stop: CancellationToken,
@@ -131,26 +181,18 @@ impl Work {
 pub async fn score(
     State(app): State<App>,
     headers: HeaderMap,
-    BatchBody(body): BatchBody,
+    body: BatchBody,
 ) -> Result<Response, ApiError> {
     app.refuse_if_draining()?;
     let started = Instant::now();
-    let input: BatchInput = super::body::parse_json(&body)?;
-    drop(body);
+    let (input, candidates) = Candidates::of(body)?;
     let limits = app.config.limits;
-    let count = input.candidates.len();
+    let count = candidates.len();
     if count == 0 {
         return Err(InputError::new("candidates", "must hold at least one candidate").into());
     }
     if count > app.config.max_batch {
-        return Err(InputError::new(
-            "candidates",
-            format!(
-                "holds {count} candidates; this server takes at most {} in one batch",
-                app.config.max_batch
-            ),
-        )
-        .into());
+        return Err(super::body::too_many_candidates(count, &app).into());
     }
     let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
     let solver: SolverConfig = SolverConfig::from_input(&solver, "solver")?;
@@ -169,7 +211,7 @@ pub async fn score(
     let stop = CancellationToken::new();
     let rank_by = settings.rank_by;
     let work = Arc::new(Work {
-        candidates: input.candidates,
+        candidates,
         next: AtomicUsize::new(0),
         settings,
         stop: stop.clone(),
@@ -272,7 +314,7 @@ fn score_until_yield(
         let index = work.next.fetch_add(1, Ordering::Relaxed);
         // None left: this worker is done.
         let candidate = work.candidates.get(index)?;
-        let result = batch::score(candidate, index, &work.settings, family, &budget);
+        let result = batch::score_text(candidate, index, &work.settings, family, &budget);
         // The response is gone: nobody reads the rest.
         if sender.blocking_send(result).is_err() {
             work.stop.cancel();

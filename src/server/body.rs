@@ -7,6 +7,8 @@
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
 use axum::http::header;
+use bytes::BytesMut;
+use futures::StreamExt;
 
 use crate::error::InputError;
 use crate::parse;
@@ -30,25 +32,70 @@ impl FromRequest<App> for JsonBody {
 }
 
 /// A batch's body: as [`JsonBody`], within the batch limit (`--max-batch-bytes`)
-/// instead, since it holds many problems.
-pub struct BatchBody(pub Bytes);
+/// instead, since it holds many problems, and scanned as it arrives
+/// ([`parse::BatchScanner`]): when its last byte is in, its candidates are already
+/// found, so the first one is solving microseconds later, not after a parse of the
+/// whole body. `scanned` is `None` for a body of another shape (then it is parsed
+/// whole, in the ordinary way, with its errors).
+pub struct BatchBody {
+    pub bytes: Bytes,
+    pub scanned: Option<parse::ScannedBatch>,
+}
 
 impl FromRequest<App> for BatchBody {
     type Rejection = ApiError;
 
     async fn from_request(request: Request, app: &App) -> Result<Self, ApiError> {
-        read_json(request, app, app.config.max_batch_bytes)
-            .await
-            .map(BatchBody)
+        let limit = app.config.max_batch_bytes;
+        let declared = declared_length(&request, limit)?;
+        let mut buffer =
+            BytesMut::with_capacity(declared.map_or(64 * 1024, |length| length as usize));
+        let mut scanner = parse::BatchScanner::default();
+        let mut body = request.into_body().into_data_stream();
+        let read = async {
+            while let Some(chunk) = body.next().await {
+                let chunk = chunk.map_err(|_| unreadable())?;
+                if buffer.len() + chunk.len() > limit {
+                    return Err(ApiError::PayloadTooLarge { limit });
+                }
+                buffer.extend_from_slice(&chunk);
+                scanner.feed(&buffer);
+                // More candidates than a batch may hold: refused without reading on.
+                if scanner.candidates_found() > app.config.max_batch {
+                    return Err(too_many_candidates(scanner.candidates_found(), app).into());
+                }
+            }
+            Ok(())
+        };
+        within_read_limits(app, read).await??;
+        let bytes = buffer.freeze();
+        let scanned = scanner.finish(&bytes);
+        Ok(BatchBody { bytes, scanned })
     }
 }
 
-async fn read_json(request: Request, app: &App, limit: usize) -> Result<Bytes, ApiError> {
+/// The error for a batch of `count` candidates, more than this server takes.
+pub fn too_many_candidates(count: usize, app: &App) -> InputError {
+    InputError::new(
+        "candidates",
+        format!(
+            "holds {count} candidates{}; this server takes at most {} in one batch",
+            if count > app.config.max_batch {
+                " or more"
+            } else {
+                ""
+            },
+            app.config.max_batch
+        ),
+    )
+}
+
+/// The body's declared length, refused when over `limit` before the body is read:
+/// with `Expect: 100-continue` reading it would first tell the client to send it.
+fn declared_length(request: &Request, limit: usize) -> Result<Option<u64>, ApiError> {
     if !is_json(request.headers().get(header::CONTENT_TYPE)) {
         return Err(ApiError::UnsupportedMediaType);
     }
-    // A declared length over the limit is refused before the body is read: with
-    // `Expect: 100-continue` reading it would first tell the client to send it.
     let declared = request
         .headers()
         .get(header::CONTENT_LENGTH)
@@ -57,29 +104,44 @@ async fn read_json(request: Request, app: &App, limit: usize) -> Result<Bytes, A
     if declared.is_some_and(|length| length > limit as u64) {
         return Err(ApiError::PayloadTooLarge { limit });
     }
+    Ok(declared)
+}
+
+/// `read` within the body read timeout, abandoned when the grace of a shutdown is over.
+async fn within_read_limits<T>(
+    app: &App,
+    read: impl std::future::Future<Output = T>,
+) -> Result<T, ApiError> {
     let timeout = app.config.body_read_timeout;
-    let read = tokio::time::timeout(timeout, Bytes::from_request(request, app));
-    let read = tokio::select! {
-        read = read => read,
+    tokio::select! {
+        read = tokio::time::timeout(timeout, read) => {
+            read.map_err(|_elapsed| ApiError::BodyTimeout { limit: timeout })
+        }
         // The grace period of a shutdown is over: a body still arriving is abandoned.
-        () = app.shutdown.expired().cancelled() => return Err(ApiError::ShuttingDown),
-    };
-    let bytes = read
-        .map_err(|_elapsed| ApiError::BodyTimeout { limit: timeout })?
-        .map_err(|rejection| {
-            if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-                ApiError::PayloadTooLarge { limit }
-            } else {
-                // axum's and hyper's text ("Failed to buffer the request body: ...")
-                // is about their internals, not the request.
-                ApiError::UnreadableBody(
-                    "the body could not be read to its end: the connection closed or \
-                         sent a malformed chunk"
-                        .to_owned(),
-                )
-            }
-        })?;
-    Ok(bytes)
+        () = app.shutdown.expired().cancelled() => Err(ApiError::ShuttingDown),
+    }
+}
+
+fn unreadable() -> ApiError {
+    // axum's and hyper's text ("Failed to buffer the request body: ...") is about their
+    // internals, not the request.
+    ApiError::UnreadableBody(
+        "the body could not be read to its end: the connection closed or sent a \
+         malformed chunk"
+            .to_owned(),
+    )
+}
+
+async fn read_json(request: Request, app: &App, limit: usize) -> Result<Bytes, ApiError> {
+    declared_length(&request, limit)?;
+    let read = within_read_limits(app, Bytes::from_request(request, app)).await?;
+    read.map_err(|rejection| {
+        if rejection.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::PayloadTooLarge { limit }
+        } else {
+            unreadable()
+        }
+    })
 }
 
 fn is_json(content_type: Option<&axum::http::HeaderValue>) -> bool {
