@@ -70,13 +70,16 @@ pub fn from_json_at<T: DeserializeOwned>(bytes: &[u8], path: &str) -> Result<T, 
     let parsed = serde_path_to_error::deserialize::<_, Object<T>>(&mut deserializer)
         .map(|Object(value)| value)
         .map_err(|error| {
+            if wording::is_not_json(error.inner()) {
+                return InputError::new(path, wording::element_syntax_detail(error.inner()));
+            }
             let full = nested_path(path, &error.path().to_string());
             let (full, message) = wording::data_error(&full, error.inner());
             InputError::new(full, message)
         })?;
     deserializer
         .end()
-        .map_err(|error| InputError::new(path, syntax_detail(&error)))?;
+        .map_err(|error| InputError::new(path, wording::element_syntax_detail(&error)))?;
     Ok(parsed)
 }
 

@@ -225,8 +225,8 @@ async fn a_bad_envelope_is_a_problem_naming_its_field() {
 }
 
 /// A body sent in small chunks is scanned as it arrives: the same answer as sent whole,
-/// a candidate with a number beyond f64 fails alone, and members after the candidates
-/// still count.
+/// a candidate with a number beyond f64 or that is not JSON fails alone, and members
+/// after the candidates still count.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_body_in_small_chunks_gives_the_answer_sent_whole() {
     let server = TestServer::start().await;
@@ -236,6 +236,8 @@ async fn a_body_in_small_chunks_gives_the_answer_sent_whole() {
         .collect();
     let huge = candidates[2].replacen("\"friction\":", "\"friction\":1e400,\"x\":", 1);
     candidates[2] = huge;
+    // A candidate that is not JSON fails alone too, said inside it.
+    candidates[5] = "{\"contacts\": tru}".to_owned();
     // Keys after the candidates: the settings are read at the end of the body.
     let body = format!(
         "{{ \"candidates\" : [ {} ] , \"forces\": true, \"rank_by\": \"normal_norm\" }}",
@@ -282,6 +284,16 @@ async fn a_body_in_small_chunks_gives_the_answer_sent_whole() {
         results[2]["error"]["field"], "candidates[2].contacts[0].friction",
         "{}",
         results[2]
+    );
+    assert_eq!(
+        results[5]["error"]["field"], "candidates[5]",
+        "{}",
+        results[5]
+    );
+    let detail = results[5]["error"]["detail"].as_str().expect("a detail");
+    assert!(
+        detail.contains("is not valid JSON") && detail.contains("of the candidate"),
+        "{detail}"
     );
     assert!(results[0]["contacts"].is_array(), "forces: true counted");
     let ranked: Vec<f64> = whole["ranking"]

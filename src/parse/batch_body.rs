@@ -1,6 +1,7 @@
 //! A batch's body read as it arrives: the top-level object's members and the elements
-//! of its `candidates` array found by their byte ranges, each element checked to be JSON
-//! when it is complete. A 10,000-candidate body is about 12 MB; parsing it whole into
+//! of its `candidates` array found by their byte ranges, following only strings and
+//! brackets (a candidate's own syntax is checked when its worker parses it: a candidate
+//! that is not JSON fails alone, as any bad candidate does). A 10,000-candidate body is about 12 MB; parsing it whole into
 //! values after its last byte took longer than the first candidate's solve by two
 //! orders of magnitude. Scanned while it arrives, the body is ready a few microseconds
 //! after its last byte, and each candidate is parsed by the worker that solves it.
@@ -70,7 +71,9 @@ pub struct BatchScanner {
     state: Scan,
     /// Open brackets of the value in progress (below the object or the array).
     nesting: Vec<u8>,
+    /// Inside a string of the value in progress.
     in_string: bool,
+    /// Just after a backslash in a string (of a key or a value).
     escaped: bool,
     /// The value in progress: whose, and where it started.
     value: Option<(Inside, usize)>,
@@ -100,15 +103,44 @@ impl Default for BatchScanner {
     }
 }
 
+/// What one byte outside a value did.
+enum Step {
+    /// It was taken.
+    Taken,
+    /// It starts a value: scanned again as the value's first byte.
+    StartsValue,
+    /// It does not fit the plain shape.
+    Unusual,
+}
+
+/// The bytes that matter inside a value outside its strings: quotes, brackets, and the
+/// separators that end a value at its own level.
+const STRUCTURAL: [bool; 256] = {
+    let mut table = [false; 256];
+    let bytes = *b"\"[]{}, \t\n\r";
+    let mut index = 0;
+    while index < bytes.len() {
+        table[bytes[index] as usize] = true;
+        index += 1;
+    }
+    table
+};
+
 impl BatchScanner {
     /// Scans the bytes of `body` not seen yet (`body` is the whole body so far).
     pub fn feed(&mut self, body: &[u8]) -> Scan {
         while self.state == Scan::Plain && self.position < body.len() {
-            let byte = body[self.position];
-            if !self.step(body, byte) {
-                self.state = Scan::Unusual;
+            if self.value.is_some() {
+                if !self.skip_value(body) {
+                    self.state = Scan::Unusual;
+                }
+                continue;
             }
-            self.position += 1;
+            match self.step(body, body[self.position]) {
+                Step::Taken => self.position += 1,
+                Step::StartsValue => {}
+                Step::Unusual => self.state = Scan::Unusual,
+            }
         }
         self.state
     }
@@ -153,16 +185,13 @@ impl BatchScanner {
         })
     }
 
-    /// One byte; `false` when it does not fit the plain shape.
-    fn step(&mut self, body: &[u8], byte: u8) -> bool {
-        if self.value.is_some() {
-            return self.in_value(body, byte);
-        }
+    /// One byte of the object's or the array's own structure.
+    fn step(&mut self, body: &[u8], byte: u8) -> Step {
         if self.expect == Expect::Key {
             return self.in_key(body, byte);
         }
         if byte.is_ascii_whitespace() {
-            return true;
+            return Step::Taken;
         }
         match (self.expect, byte) {
             (Expect::Object, b'{') => self.expect = Expect::KeyOrEnd,
@@ -177,7 +206,7 @@ impl BatchScanner {
             (Expect::Value, b'[') if self.key_is_candidates(body) => {
                 if self.candidates_at.is_some() {
                     // Given twice: serde says so.
-                    return false;
+                    return Step::Unusual;
                 }
                 self.candidates_at = Some(self.members.len());
                 self.expect = Expect::ElementOrEnd;
@@ -185,10 +214,10 @@ impl BatchScanner {
             (Expect::Value, _) => {
                 if self.key_is_candidates(body) {
                     // Not an array: the ordinary parse words the error.
-                    return false;
+                    return Step::Unusual;
                 }
                 self.value = Some((Inside::Member, self.position));
-                return self.in_value(body, byte);
+                return Step::StartsValue;
             }
             (Expect::ElementOrEnd, b']') | (Expect::ElementEnd, b']') => {
                 self.expect = Expect::MemberEnd;
@@ -196,46 +225,44 @@ impl BatchScanner {
             (Expect::ElementEnd, b',') => self.expect = Expect::Element,
             (Expect::ElementOrEnd | Expect::Element, _) => {
                 self.value = Some((Inside::Element, self.position));
-                return self.in_value(body, byte);
+                return Step::StartsValue;
             }
-            _ => return false,
+            _ => return Step::Unusual,
         }
-        true
+        Step::Taken
     }
 
     fn start_key(&mut self) {
         self.expect = Expect::Key;
         self.key = self.position..self.position;
-        self.in_string = true;
     }
 
     /// A key's string: from its opening quote to its closing one.
-    fn in_key(&mut self, body: &[u8], byte: u8) -> bool {
+    fn in_key(&mut self, body: &[u8], byte: u8) -> Step {
         if self.key.start == usize::MAX {
             // After a comma: whitespace, then the key's quote.
             if byte.is_ascii_whitespace() {
-                return true;
+                return Step::Taken;
             }
             if byte != b'"' {
-                return false;
+                return Step::Unusual;
             }
             self.start_key();
-            return true;
+            return Step::Taken;
         }
         if self.escaped {
             self.escaped = false;
         } else if byte == b'\\' {
             self.escaped = true;
-        } else if byte == b'"' {
-            self.in_string = false;
+        } else if byte == b'"' && self.position > self.key.start {
             self.key.end = self.position + 1;
             // The key must be a JSON string (control characters, bad escapes).
             if serde_json::from_slice::<String>(&body[self.key.clone()]).is_err() {
-                return false;
+                return Step::Unusual;
             }
             self.expect = Expect::Colon;
         }
-        true
+        Step::Taken
     }
 
     fn key_is_candidates(&self, body: &[u8]) -> bool {
@@ -243,51 +270,70 @@ impl BatchScanner {
             .is_ok_and(|key| key == "candidates")
     }
 
-    /// A value in progress: strings, brackets, and where it ends at its own level.
-    fn in_value(&mut self, body: &[u8], byte: u8) -> bool {
-        if self.in_string {
-            if self.escaped {
-                self.escaped = false;
-            } else if byte == b'\\' {
-                self.escaped = true;
-            } else if byte == b'"' {
-                self.in_string = false;
-            }
-            return true;
-        }
-        match byte {
-            b'"' => self.in_string = true,
-            b'[' | b'{' => {
-                if self.nesting.len() >= MAX_DEPTH {
-                    return false;
+    /// A value in progress, from `position` to where it ends at its own level (left at
+    /// that byte, which is its container's) or to the end of what came so far. Only
+    /// its strings and brackets are followed: its own syntax is checked by whoever
+    /// parses it (a candidate's worker, the envelope's parse).
+    fn skip_value(&mut self, body: &[u8]) -> bool {
+        let mut at = self.position;
+        while at < body.len() {
+            if self.in_string {
+                if self.escaped {
+                    self.escaped = false;
+                    at += 1;
+                    continue;
                 }
-                self.nesting.push(byte);
+                match memchr::memchr2(b'"', b'\\', &body[at..]) {
+                    None => at = body.len(),
+                    Some(offset) => {
+                        at += offset;
+                        if body[at] == b'\\' {
+                            self.escaped = true;
+                        } else {
+                            self.in_string = false;
+                        }
+                        at += 1;
+                    }
+                }
+                continue;
             }
-            b']' | b'}' if !self.nesting.is_empty() => {
-                let open = self.nesting.pop();
-                let matching = if byte == b']' { b'[' } else { b'{' };
-                if open != Some(matching) {
-                    return false;
+            let byte = body[at];
+            if STRUCTURAL[usize::from(byte)] {
+                match byte {
+                    b'"' => self.in_string = true,
+                    b'[' | b'{' => {
+                        if self.nesting.len() >= MAX_DEPTH {
+                            return false;
+                        }
+                        self.nesting.push(byte);
+                    }
+                    b']' | b'}' if !self.nesting.is_empty() => {
+                        let matching = if byte == b']' { b'[' } else { b'{' };
+                        if self.nesting.pop() != Some(matching) {
+                            return false;
+                        }
+                    }
+                    _ if self.nesting.is_empty() => {
+                        self.position = at;
+                        return self.end_value();
+                    }
+                    _ => {}
                 }
             }
-            b',' | b']' | b'}' | b' ' | b'\t' | b'\n' | b'\r' if self.nesting.is_empty() => {
-                // The value ended just before this byte, at its own level: this byte is
-                // the container's, scanned again as such.
-                return self.end_value(body) && self.step(body, byte);
-            }
-            _ => {}
+            at += 1;
         }
+        self.position = at;
         true
     }
 
-    fn end_value(&mut self, body: &[u8]) -> bool {
+    /// The value in progress ended just before `position`.
+    fn end_value(&mut self) -> bool {
         let Some((inside, start)) = self.value.take() else {
             return false;
         };
         let range = start..self.position;
-        // Each value must be JSON on its own (the element's parse later relies on it;
-        // the envelope's values are parsed again whole).
-        if serde_json::from_slice::<serde::de::IgnoredAny>(&body[range.clone()]).is_err() {
+        // `[1,]`: a separator where a value should be.
+        if range.is_empty() {
             return false;
         }
         match inside {
@@ -390,9 +436,7 @@ mod tests {
             r#"{"candidates": [1,]}"#,
             r#"{"candidates": [1 2]}"#,
             r#"{"candidates": [1], }"#,
-            r#"{"candidates": [{"a": }]}"#,
             r#"{"candidates": [{"a": 1]]}"#,
-            r#"{"candidates": [tru]}"#,
             r#"{"candidates": {"a": 1}}"#,
             r#"{"candidates": [1], "candidates": [2]}"#,
             r#"{"candidates": [1]} x"#,
@@ -411,6 +455,16 @@ mod tests {
             "]".repeat(200)
         );
         assert_eq!(scan(&deep), None);
+    }
+
+    #[test]
+    fn an_elements_own_syntax_is_left_to_its_parse() {
+        let body = r#"{"candidates": [{"a": }, tru, {"b": [1,,2]}]}"#;
+        let scanned = scan(body).expect("plain");
+        assert_eq!(
+            texts(body, &scanned),
+            [r#"{"a": }"#, "tru", r#"{"b": [1,,2]}"#]
+        );
     }
 
     #[test]

@@ -68,6 +68,32 @@ pub fn syntax_detail(error: &serde_json::Error) -> String {
     }
 }
 
+/// Whether `error` says the text is not JSON at all, rather than JSON whose value a
+/// field cannot hold (a number beyond f64, nesting beyond the parser's depth: those
+/// are said at the field's path).
+pub(super) fn is_not_json(error: &serde_json::Error) -> bool {
+    if !(error.is_syntax() || error.is_eof()) {
+        return false;
+    }
+    let message = without_position(error);
+    message != "number out of range" && message != "recursion limit exceeded"
+}
+
+/// What is wrong with a candidate's text that is not JSON (with where, inside it): the
+/// candidate fails alone.
+pub(super) fn element_syntax_detail(error: &serde_json::Error) -> String {
+    let words = syntax_words(&without_position(error)).replace("the body ends", "it ends");
+    if error.line() == 0 {
+        words
+    } else {
+        format!(
+            "is not valid JSON: {words} (at line {}, column {} of the candidate)",
+            error.line(),
+            error.column()
+        )
+    }
+}
+
 /// serde_json's message without its " at line L column C" suffix.
 fn without_position(error: &serde_json::Error) -> String {
     let message = error.to_string();

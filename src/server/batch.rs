@@ -119,12 +119,19 @@ impl Candidates {
     /// (whose errors are the ones said).
     fn of(body: BatchBody) -> Result<(BatchInput, Candidates), ApiError> {
         if let Some(scanned) = body.scanned {
-            let input: BatchInput = super::body::parse_json(&scanned.envelope)?;
-            let candidates = Candidates {
-                text: body.bytes,
-                ranges: scanned.candidates,
-            };
-            return Ok((input, candidates));
+            match super::body::parse_json::<BatchInput>(&scanned.envelope) {
+                Ok(input) => {
+                    let candidates = Candidates {
+                        text: body.bytes,
+                        ranges: scanned.candidates,
+                    };
+                    return Ok((input, candidates));
+                }
+                // A member that is not JSON: said where it is in the body, by the
+                // ordinary parse below.
+                Err(ApiError::MalformedJson(_)) => {}
+                Err(error) => return Err(error),
+            }
         }
         let mut input: BatchInput = super::body::parse_json(&body.bytes)?;
         drop(body.bytes);
