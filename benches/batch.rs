@@ -101,6 +101,30 @@ fn in_process(candidates: &[Value]) -> f64 {
     best
 }
 
+/// Seconds to scan `body` as the server does while it arrives (in 64 KiB pieces), and
+/// to parse it whole into JSON values as the server did before (the fastest of 5).
+fn body_reading(body: &[u8]) -> (f64, f64) {
+    let mut scan = f64::INFINITY;
+    let mut whole = f64::INFINITY;
+    for _ in 0..5 {
+        let started = Instant::now();
+        let mut scanner = grasp_force::parse::BatchScanner::default();
+        let mut end = 0;
+        while end < body.len() {
+            end = (end + 65_536).min(body.len());
+            scanner.feed(&body[..end]);
+        }
+        let scanned = scanner.finish(body).expect("a plain body");
+        std::hint::black_box(scanned);
+        scan = scan.min(started.elapsed().as_secs_f64());
+        let started = Instant::now();
+        let value: Value = serde_json::from_slice(body).expect("JSON");
+        std::hint::black_box(value);
+        whole = whole.min(started.elapsed().as_secs_f64());
+    }
+    (scan, whole)
+}
+
 /// Seconds per `POST /v1/solve`'s work in-process: parse, solve, serialise.
 fn in_process_single(body: &[u8]) -> f64 {
     let mut best = f64::INFINITY;
@@ -281,6 +305,13 @@ fn main() {
 
     // 1. In-process, on core 0 (where the server's one worker will run).
     pin_to(0);
+    let (scan, whole) = body_reading(&body);
+    println!(
+        "reading the body in-process: scanned in 64 KiB pieces {:.2} ms ({:.0} MB/s); parsed whole into values {:.2} ms",
+        scan * 1e3,
+        body.len() as f64 / scan / 1e6,
+        whole * 1e3
+    );
     let per_candidate = in_process(&candidates);
     let single_body = {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/paper-ex1-iso.json");

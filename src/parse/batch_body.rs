@@ -126,6 +126,18 @@ const STRUCTURAL: [bool; 256] = {
     table
 };
 
+/// Inside brackets only quotes and brackets matter.
+const NESTED_STRUCTURAL: [bool; 256] = {
+    let mut table = [false; 256];
+    let bytes = *b"\"[]{}";
+    let mut index = 0;
+    while index < bytes.len() {
+        table[bytes[index] as usize] = true;
+        index += 1;
+    }
+    table
+};
+
 impl BatchScanner {
     /// Scans the bytes of `body` not seen yet (`body` is the whole body so far).
     pub fn feed(&mut self, body: &[u8]) -> Scan {
@@ -297,8 +309,22 @@ impl BatchScanner {
                 }
                 continue;
             }
+            // Most of a candidate is numbers and separators: skip to the next byte
+            // that matters in one tight loop (inside brackets, separators do not).
+            let table = if self.nesting.is_empty() {
+                &STRUCTURAL
+            } else {
+                &NESTED_STRUCTURAL
+            };
+            match body[at..].iter().position(|&byte| table[usize::from(byte)]) {
+                None => {
+                    at = body.len();
+                    continue;
+                }
+                Some(offset) => at += offset,
+            }
             let byte = body[at];
-            if STRUCTURAL[usize::from(byte)] {
+            {
                 match byte {
                     b'"' => self.in_string = true,
                     b'[' | b'{' => {
