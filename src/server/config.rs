@@ -42,6 +42,8 @@ pub enum Fairness {
 #[derive(Debug, Clone)]
 pub struct Config {
     pub addr: SocketAddr,
+    /// This replica's id in every job id it gives (`super::node`).
+    pub node_id: super::node::NodeId,
     /// Solver jobs (and sync solves) running at once on the blocking pool.
     pub workers: usize,
     /// Work admitted beyond `workers`, waiting for one; past it the server answers 503.
@@ -168,6 +170,7 @@ impl Default for Config {
     fn default() -> Config {
         Config {
             addr: DEFAULT_ADDR.parse().expect("the default address parses"),
+            node_id: super::node::NodeId::from_this_host(),
             workers: default_workers(),
             queue: DEFAULT_QUEUE,
             fairness: Fairness::default(),

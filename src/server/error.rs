@@ -178,12 +178,17 @@ impl ApiError {
     }
 }
 
-/// The longest job id a problem's detail repeats: the server's ids are 16 hex digits.
-const MAX_ECHOED_ID: usize = 32;
+/// The longest job id a problem's detail repeats: the server's ids are a node id (at
+/// most 63 characters), a `.` and 16 hex digits.
+const MAX_ECHOED_ID: usize = super::node::MAX_NODE_ID + 17;
 
 /// `id` if it is short and plain enough to repeat back to the client.
 fn echoable(id: &str) -> Option<&str> {
-    (id.len() <= MAX_ECHOED_ID && id.bytes().all(|byte| byte.is_ascii_alphanumeric())).then_some(id)
+    (id.len() <= MAX_ECHOED_ID
+        && id
+            .bytes()
+            .all(|byte| byte.is_ascii_alphanumeric() || byte == b'-' || byte == b'.'))
+    .then_some(id)
 }
 
 impl From<InputError> for ApiError {

@@ -26,6 +26,7 @@ use super::history::{Answer, History};
 use super::job::Job;
 use super::job_state::{JobState, JobSummary, JobView, Links};
 use super::metrics::{self, Gauges};
+use super::node::NodeId;
 use super::runner::{self, panic_message};
 use super::slices;
 use super::workers::{Lane, Ticket, lane_of_ep};
@@ -298,7 +299,7 @@ pub async fn list_jobs(
     query: Result<Query<Vec<(String, String)>>, QueryRejection>,
 ) -> Result<Json<JobList>, ApiError> {
     let Query(pairs) = query.map_err(|rejection| ApiError::BadQuery(rejection.body_text()))?;
-    let query = ListQuery::parse(&pairs)?;
+    let query = ListQuery::parse(&pairs, &app.config.node_id)?;
     let page = app.jobs.list(&query.states, query.before, query.limit);
     let jobs = page
         .jobs
@@ -315,14 +316,18 @@ pub async fn list_jobs(
 
 /// The query of `GET /v1/jobs`.
 struct ListQuery {
+    /// This replica's node id: a list is one replica's, and its links say which
+    /// (`node=`), so that a proxy routes the next page to the same replica.
+    node: String,
     states: Vec<JobState>,
     before: Option<u64>,
     limit: usize,
 }
 
 impl ListQuery {
-    fn parse(pairs: &[(String, String)]) -> Result<ListQuery, ApiError> {
+    fn parse(pairs: &[(String, String)], node: &NodeId) -> Result<ListQuery, ApiError> {
         let mut query = ListQuery {
+            node: node.as_str().to_owned(),
             states: Vec::new(),
             before: None,
             limit: LIST_DEFAULT_LIMIT,
@@ -346,6 +351,18 @@ impl ListQuery {
                             query.states.push(state);
                         }
                     }
+                }
+                // Behind a proxy, `node` picks the replica whose jobs are listed; one that
+                // reaches another replica was misrouted.
+                "node" if value != node.as_str() => {
+                    return Err(InputError::new(
+                        "node",
+                        format!(
+                            "`{}` is not this replica (`{node}`): each replica lists its own jobs",
+                            truncate(value)
+                        ),
+                    )
+                    .into());
                 }
                 "cursor" => {
                     query.before = Some(parse_cursor(value).ok_or_else(|| {
@@ -379,7 +396,7 @@ impl ListQuery {
 
     /// This query's link, from below `before`.
     fn link(&self, before: Option<u64>) -> String {
-        let mut parts = Vec::new();
+        let mut parts = vec![format!("node={}", self.node)];
         if !self.states.is_empty() {
             let names: Vec<&str> = self.states.iter().map(|state| state.name()).collect();
             parts.push(format!("state={}", names.join(",")));

@@ -24,12 +24,15 @@ use super::feed::Feed;
 use super::history::History;
 use super::job::{Job, JobEvent};
 use super::job_state::JobState;
+use super::node::{NodeId, job_id};
 
 /// All jobs the server knows.
 pub struct Jobs {
     table: Mutex<Table>,
     next: AtomicU64,
     hasher: RandomState,
+    /// The first part of every id (`super::node`).
+    node: NodeId,
     /// The runner of every job created, until it returns.
     runners: TaskTracker,
     retention: Duration,
@@ -79,6 +82,7 @@ impl Jobs {
             table: Mutex::default(),
             next: AtomicU64::new(1),
             hasher: RandomState::new(),
+            node: config.node_id.clone(),
             runners: TaskTracker::new(),
             retention: config.retention,
             retained: config.jobs_retained,
@@ -128,9 +132,10 @@ impl Jobs {
             ));
         }
         // Ids are unguessable enough to keep clients from stumbling on each other's jobs;
-        // they are not a security boundary.
+        // they are not a security boundary. The node id in front routes them to this
+        // replica behind a proxy.
         let serial = self.next.fetch_add(1, Ordering::Relaxed);
-        let id = format!("{:016x}", self.hasher.hash_one(serial));
+        let id = job_id(&self.node, self.hasher.hash_one(serial));
         let job = Arc::new(Job::new(
             id.clone(),
             serial,

@@ -35,6 +35,7 @@ mod job;
 mod job_state;
 mod jobs;
 mod metrics;
+pub mod node;
 mod page;
 pub mod routes;
 mod runner;
@@ -70,6 +71,11 @@ pub struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "GRASP_FORCE_ADDR", default_value = config::DEFAULT_ADDR)]
     pub addr: SocketAddr,
+    /// This replica's id, the first part of every job id it gives (`{node}.{16 hex}`), so
+    /// that a proxy routes job paths to it: a DNS label (lowercase letters, digits, `-`;
+    /// at most 63). Default: this host's name, made into one (a pod's name in Kubernetes).
+    #[arg(long, env = "GRASP_FORCE_NODE_ID", value_parser = node::NodeId::parse)]
+    pub node_id: Option<node::NodeId>,
     /// Solver jobs and other long work running at once [default: the number of cores];
     /// as many slots again are kept for short work (exact solves, small EP solves).
     #[arg(long, env = "GRASP_FORCE_WORKERS")]
@@ -212,6 +218,10 @@ impl ServeArgs {
     pub fn config(&self) -> Config {
         Config {
             addr: self.addr,
+            node_id: self
+                .node_id
+                .clone()
+                .unwrap_or_else(node::NodeId::from_this_host),
             workers: self.workers.unwrap_or_else(config::default_workers).max(1),
             queue: self.queue,
             fairness: self.fairness,
