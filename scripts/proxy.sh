@@ -36,8 +36,8 @@ if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
 fi
 
 # shellcheck disable=SC2086
-GRASP_FORCE_BIN="$binary" NGINX="$nginx" "$venv/bin/python" -m pytest -p no:cacheprovider \
+GRASP_FORCE_BIN="$binary" NGINX_BIN="$nginx" "$venv/bin/python" -m pytest -p no:cacheprovider \
   -ra -s ${PYTEST_ARGS:-} tests/proxy
 
 # The manifests: well-formed against the schemas, with the fields the README relies on.
-"$venv/bin/python" tests/proxy/check_kubernetes.py deploy
+NGINX_BIN="$nginx" "$venv/bin/python" tests/proxy/check_kubernetes.py deploy

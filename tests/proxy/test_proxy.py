@@ -1,7 +1,7 @@
 """Three grasp-force replicas behind nginx (deploy/nginx), on loopback ports.
 
 Run by scripts/proxy.sh, which installs nginx and this test's venv: GRASP_FORCE_BIN is
-the release binary, NGINX the nginx binary. The tests share one fleet and run in order:
+the release binary, NGINX_BIN the nginx binary (NGINX means something to nginx). The tests share one fleet and run in order:
 the last two take a replica away each (SIGKILL, then SIGTERM).
 """
 
@@ -26,7 +26,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 DEPLOY = ROOT / "deploy" / "nginx"
 BINARY = os.environ.get("GRASP_FORCE_BIN", str(ROOT / "target" / "release" / "grasp-force"))
-NGINX = os.environ.get("NGINX", shutil.which("nginx") or "/usr/sbin/nginx")
+NGINX = os.environ.get("NGINX_BIN", shutil.which("nginx") or "/usr/sbin/nginx")
 NODES = ["grasp-force-0", "grasp-force-1", "grasp-force-2"]
 GRACE_SECS = 8
 ID = re.compile(r"^([a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?)\.[0-9a-f]{16}$")

@@ -1,0 +1,16 @@
+# kubectl apply -k deploy/
+# The replicas (StatefulSet, Services, HPA, PDB) and the proxy (nginx Deployment), with
+# the proxy's ConfigMap made from the same routing file the loopback test runs
+# (nginx/grasp-force.conf) and the Kubernetes fleet file.
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+resources:
+  - kubernetes/namespace.yaml
+  - kubernetes/grasp-force.yaml
+  - kubernetes/proxy.yaml
+configMapGenerator:
+  - name: grasp-force-proxy
+    namespace: grasp-force
+    files:
+      - nginx/grasp-force.conf
+      - kubernetes/fleet.conf
