@@ -133,8 +133,14 @@ paths:
         them). A page holds at most `limit` jobs (default 50, at most 500); when more
         follow, `links.next` is the next page's URL path (its `cursor` is opaque: follow
         the link). A job created after the first page was read does not appear on later
-        pages.
+        pages. The list is this replica's: behind a proxy, `node` picks the replica (its
+        links carry `node=`, so later pages come from the same one).
       parameters:
+        - name: node
+          in: query
+          required: false
+          description: 'This replica''s node id (`--node-id`); another one is refused (422 at `node`). A proxy routes the request by it.'
+          schema: { type: string }
         - name: state
           in: query
           required: false
@@ -539,6 +545,7 @@ components:
       name: id
       in: path
       required: true
+      description: 'The job id as created: `{node id}.{16 hex digits}` (`JobIdentifier`); any other text names no job (404).'
       schema: { type: string }
   responses:
     Unauthorized:
@@ -948,7 +955,7 @@ components:
       type: object
       required: [id, state, online, created_unix_ms, generation, load_version, best_norm, links]
       properties:
-        id: { type: string }
+        id: { $ref: '#/components/schemas/JobIdentifier' }
         state: { $ref: '#/components/schemas/JobState' }
         online: { type: boolean }
         created_unix_ms: { type: integer, minimum: 0 }
@@ -958,6 +965,14 @@ components:
           description: The best answer's norm so far (as `best.norm`), else the last generation's; null before the first generation.
           type: [number, 'null']
         links: { $ref: '#/components/schemas/JobLinks' }
+    JobIdentifier:
+      description: >-
+        A job id: the node id of the replica that runs the job (`--node-id`: a DNS label,
+        lowercase letters, digits and `-`, at most 63), a `.`, and 16 hex digits, e.g.
+        `grasp-force-0.3f2a9c0d1e4b5a67`. Behind a proxy (deploy/nginx), the part before
+        the `.` routes every request on the job to its replica.
+      type: string
+      pattern: '^[a-z0-9]([a-z0-9-]{0,61}[a-z0-9])?\.[0-9a-f]{16}$'
     JobList:
       type: object
       required: [jobs, links]
@@ -1054,7 +1069,7 @@ components:
         - type: object
           required: [id, state, links]
           properties:
-            id: { type: string }
+            id: { $ref: '#/components/schemas/JobIdentifier' }
             state: { $ref: '#/components/schemas/JobState' }
             links: { $ref: '#/components/schemas/JobLinks' }
     Snapshot:
@@ -1069,7 +1084,7 @@ components:
       type: object
       required: [id, state, online, created_unix_ms, generation, evaluations, load_version, load, problem, progress, best, solution, error, links]
       properties:
-        id: { type: string }
+        id: { $ref: '#/components/schemas/JobIdentifier' }
         state: { $ref: '#/components/schemas/JobState' }
         online: { type: boolean }
         created_unix_ms: { type: integer, minimum: 0 }
@@ -1402,7 +1417,12 @@ components:
         status: { type: string, enum: [ok, ready] }
     ProblemDetails:
       type: object
-      description: RFC 9457 problem details.
+      description: >-
+        RFC 9457 problem details. The last two types come from the proxy of
+        deploy/nginx, never from a replica: `replica-unavailable` (502: the replica a job
+        id names does not answer, and the job is gone with it; 503 with `Retry-After`:
+        no replica could take stateless work; 504: a replica did not answer in time) and
+        `malformed-request` (400: the proxy could not read the request).
       required: [type, title, status, detail]
       properties:
         type:
@@ -1425,6 +1445,8 @@ components:
             - urn:grasp-force:problem:shutting-down
             - urn:grasp-force:problem:unauthorized
             - urn:grasp-force:problem:internal
+            - urn:grasp-force:problem:replica-unavailable
+            - urn:grasp-force:problem:malformed-request
         title: { type: string }
         status: { type: integer, minimum: 400, maximum: 599 }
         detail: { type: string }
