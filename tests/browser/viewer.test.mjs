@@ -160,7 +160,7 @@ test('the open server: a job from an example, watched to convergence, then a new
   await page.getByLabel('Seed').fill('1');
   await page.getByLabel(/^Online/).check();
   await page.getByTestId('start-job').click();
-  await page.waitForURL(/\/jobs\/[0-9A-Za-z]+$/, { timeout: 30_000 });
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
   jobUrl = page.url();
   jobId = jobUrl.split('/').pop();
 
@@ -339,7 +339,7 @@ test('with --token: refused without it, works once it is entered', async () => {
   await page.getByTestId('example-select').selectOption('paper-ex2-iso');
   await page.getByLabel(/^Online/).check();
   await page.getByTestId('start-job').click();
-  await page.waitForURL(/\/jobs\/[0-9A-Za-z]+$/, { timeout: 30_000 });
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
   const id = page.url().split('/').pop();
   const { api } = await waitConverged(page, TOKEN_BASE, id, 0, TOKEN);
   const problem = JSON.parse(await page.getByTestId('problem-editor').inputValue());
