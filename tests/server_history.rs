@@ -401,3 +401,58 @@ async fn delete_answers_what_happened_and_the_next_get_agrees() {
     assert_eq!(server.delete(&format!("/v1/jobs/{id}")).await.status(), 409);
     server.stop().await;
 }
+
+/// Behind a proxy each replica lists its own jobs: ids start with its node id, `node`
+/// names it (another replica's is refused), and the list's links carry it so that the
+/// next page is routed to the same replica.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_replica_lists_its_own_jobs_under_its_node_id() {
+    let node = grasp_force::server::node::NodeId::parse("replica-7").unwrap();
+    let server = TestServer::with_config(grasp_force::server::Config {
+        node_id: node,
+        ..test_config()
+    })
+    .await;
+    let body = json!({"problem": example("paper-ex1-iso"), "online": true});
+    let mut ids = Vec::new();
+    for _ in 0..3 {
+        let id = server.create_job(&body).await;
+        let (node, hex) = id.split_once('.').expect("{node}.{hex}");
+        assert_eq!(node, "replica-7");
+        assert!(
+            hex.len() == 16 && hex.bytes().all(|b| b.is_ascii_hexdigit()),
+            "{id}"
+        );
+        ids.push(id);
+    }
+    let page = list(&server, "?node=replica-7&limit=2").await;
+    assert_eq!(ids_of(&page), vec![ids[2].clone(), ids[1].clone()]);
+    let next = page["links"]["next"].as_str().unwrap();
+    assert!(next.starts_with("/v1/jobs?node=replica-7&"), "{next}");
+    assert_eq!(ids_of(&server.get_json(next).await), vec![ids[0].clone()]);
+    let plain = list(&server, "").await;
+    assert_eq!(plain["links"]["self"], "/v1/jobs?node=replica-7&limit=50");
+    let response = server.get("/v1/jobs?node=replica-8").await;
+    assert_eq!(response.status(), 422);
+    let problem: Value = response.json().await.unwrap();
+    assert_eq!(problem["field"], "node", "{problem}");
+    assert!(
+        problem["detail"].as_str().unwrap().contains("`replica-7`"),
+        "{problem}"
+    );
+    // An unknown id in the new format is echoed in the 404.
+    let response = server.get("/v1/jobs/replica-7.0123456789abcdef").await;
+    assert_eq!(response.status(), 404);
+    let problem: Value = response.json().await.unwrap();
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("`replica-7.0123456789abcdef`"),
+        "{problem}"
+    );
+    for id in &ids {
+        server.delete(&format!("/v1/jobs/{id}")).await;
+    }
+    server.stop().await;
+}
