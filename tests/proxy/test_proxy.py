@@ -2,7 +2,7 @@
 
 Run by scripts/proxy.sh, which installs nginx and this test's venv: GRASP_FORCE_BIN is
 the release binary, NGINX_BIN the nginx binary (NGINX means something to nginx). The tests share one fleet and run in order:
-the last two take a replica away each (SIGKILL, then SIGTERM).
+the last three take the replicas away (SIGKILL of one, SIGTERM of another, then SIGKILL of the last).
 """
 
 from __future__ import annotations
@@ -422,3 +422,14 @@ def test_sigterm_drains_a_replica_while_new_work_moves_away(fleet: Fleet, client
     assert batch.status_code == 200
     # The drained replica's job is gone with it.
     assert_problem(client.get(f"/v1/jobs/{job.json()['id']}"), 502, "replica-unavailable")
+
+
+def test_with_no_replica_left_the_proxy_answers_problem_details(fleet: Fleet, client: httpx.Client) -> None:
+    for replica in fleet.replicas.values():
+        if replica.process.poll() is None:
+            replica.process.send_signal(signal.SIGKILL)
+            replica.process.wait(5)
+    response = client.post("/v1/solve", json=SOLVE)
+    assert_problem(response, 503, "replica-unavailable")
+    assert response.headers["retry-after"] == "1"
+    assert_problem(client.get("/v1/examples"), 503, "replica-unavailable")
