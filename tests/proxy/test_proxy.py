@@ -1,8 +1,9 @@
 """Three grasp-force replicas behind nginx (deploy/nginx), on loopback ports.
 
 Run by scripts/proxy.sh, which installs nginx and this test's venv: GRASP_FORCE_BIN is
-the release binary, NGINX_BIN the nginx binary (NGINX means something to nginx). The tests share one fleet and run in order:
-the last three take the replicas away (SIGKILL of one, SIGTERM of another, then SIGKILL of the last).
+the release binary, NGINX_BIN the nginx binary (not NGINX: that name means something to
+nginx). The tests share one fleet and run in order: the last three take the replicas
+away (SIGKILL of one, SIGTERM of another, then SIGKILL of the last).
 """
 
 from __future__ import annotations
