@@ -6,6 +6,13 @@
 //! orders of magnitude. Scanned while it arrives, the body is ready a few microseconds
 //! after its last byte, and each candidate is parsed by the worker that solves it.
 //!
+//! Inside a candidate's brackets the body is taken 64 bytes at a time: its quotes,
+//! backslashes and brackets found as bit masks by vector compares, strings masked out by
+//! a prefix XOR of the quotes, and only the brackets outside strings followed one by one
+//! (a block with a backslash goes byte by byte). That reads 2.4 GB/s where the byte loop
+//! read 0.66 (BENCHMARKS.md): the body waiting in the socket when a client's last write
+//! returns is taken a few milliseconds later.
+//!
 //! The scanner is an accelerator, not a second parser: it accepts only the plain shape
 //! `{"key": value, ..., "candidates": [element, ...], ...}` and says [`Scan::Unusual`]
 //! for anything else (a syntax error, a key it cannot read, nesting beyond serde's
@@ -70,11 +77,14 @@ pub struct BatchScanner {
     expect: Expect,
     state: Scan,
     /// Open brackets of the value in progress (below the object or the array).
-    nesting: Vec<u8>,
+    nesting: Nesting,
     /// Inside a string of the value in progress.
     in_string: bool,
     /// Just after a backslash in a string (of a key or a value).
     escaped: bool,
+    /// Where the 64-byte blocks may take over again from the byte loop, after a block
+    /// with a backslash.
+    bytewise_until: usize,
     /// The value in progress: whose, and where it started.
     value: Option<(Inside, usize)>,
     key: Range<usize>,
@@ -91,15 +101,136 @@ impl Default for BatchScanner {
             position: 0,
             expect: Expect::Object,
             state: Scan::Plain,
-            nesting: Vec::new(),
+            nesting: Nesting::default(),
             in_string: false,
             escaped: false,
+            bytewise_until: 0,
             value: None,
             key: 0..0,
             members: Vec::new(),
             candidates_at: None,
             candidates: Vec::new(),
         }
+    }
+}
+
+/// The bytes [`BatchScanner::skip_block`] takes at once.
+const BLOCK: usize = 64;
+
+/// What a block did.
+enum Block {
+    /// The value goes on past it.
+    Inside,
+    /// The value's outermost bracket closed this many bytes into the block.
+    Closed(usize),
+    /// It holds a backslash: the byte loop takes it.
+    Escapes,
+    /// A bracket closed another kind, or the nesting went past [`MAX_DEPTH`].
+    Mismatched,
+}
+
+/// A block's bytes of interest, bit i for byte i.
+#[derive(Default)]
+struct Masks {
+    quote: u64,
+    backslash: u64,
+    open: u64,
+    close: u64,
+    /// `{` and `}` (the others of `open` and `close` are `[` and `]`).
+    curly: u64,
+}
+
+impl Masks {
+    /// SSE2, which every x86_64 has: 16 bytes compared at once, their results moved
+    /// into a mask.
+    #[cfg(target_arch = "x86_64")]
+    fn of(block: &[u8; BLOCK]) -> Masks {
+        use std::arch::x86_64::{
+            __m128i, _mm_cmpeq_epi8, _mm_loadu_si128, _mm_movemask_epi8, _mm_or_si128,
+            _mm_set1_epi8,
+        };
+        let mut masks = Masks::default();
+        for (lane, bytes) in block.chunks_exact(16).enumerate() {
+            let shift = 16 * lane;
+            // SAFETY: SSE2 is part of every x86_64 target; the unaligned load reads the
+            // 16 bytes of `bytes`.
+            unsafe {
+                let v = _mm_loadu_si128(bytes.as_ptr().cast::<__m128i>());
+                let equal = |byte: u8| _mm_cmpeq_epi8(v, _mm_set1_epi8(byte as i8));
+                let bits =
+                    |compared: __m128i| u64::from(_mm_movemask_epi8(compared) as u16) << shift;
+                let curly_open = equal(b'{');
+                let curly_close = equal(b'}');
+                masks.quote |= bits(equal(b'"'));
+                masks.backslash |= bits(equal(b'\\'));
+                masks.open |= bits(_mm_or_si128(equal(b'['), curly_open));
+                masks.close |= bits(_mm_or_si128(equal(b']'), curly_close));
+                masks.curly |= bits(_mm_or_si128(curly_open, curly_close));
+            }
+        }
+        masks
+    }
+
+    /// Elsewhere, byte by byte.
+    #[cfg(not(target_arch = "x86_64"))]
+    fn of(block: &[u8; BLOCK]) -> Masks {
+        let mut masks = Masks::default();
+        for (at, &byte) in block.iter().enumerate() {
+            let bit = 1u64 << at;
+            let set = |mask: &mut u64, is: bool| *mask |= if is { bit } else { 0 };
+            set(&mut masks.quote, byte == b'"');
+            set(&mut masks.backslash, byte == b'\\');
+            set(&mut masks.open, byte == b'[' || byte == b'{');
+            set(&mut masks.close, byte == b']' || byte == b'}');
+            set(&mut masks.curly, byte == b'{' || byte == b'}');
+        }
+        masks
+    }
+}
+
+/// Bit i of the result: the XOR of bits 0..=i of `bits` (inside a string after an odd
+/// number of quotes).
+fn prefix_xor(mut bits: u64) -> u64 {
+    bits ^= bits << 1;
+    bits ^= bits << 2;
+    bits ^= bits << 4;
+    bits ^= bits << 8;
+    bits ^= bits << 16;
+    bits ^= bits << 32;
+    bits
+}
+
+/// The open brackets of a value, innermost last: one bit each (set for `{`), at most
+/// [`MAX_DEPTH`].
+#[derive(Debug, Default, Clone, Copy)]
+struct Nesting {
+    kinds: u128,
+    depth: usize,
+}
+
+impl Nesting {
+    fn is_empty(&self) -> bool {
+        self.depth == 0
+    }
+
+    /// False past [`MAX_DEPTH`].
+    fn push(&mut self, curly: bool) -> bool {
+        if self.depth >= MAX_DEPTH {
+            return false;
+        }
+        self.kinds = self.kinds << 1 | u128::from(curly);
+        self.depth += 1;
+        true
+    }
+
+    /// False when nothing is open or the innermost bracket is of the other kind.
+    fn pop(&mut self, curly: bool) -> bool {
+        if self.depth == 0 || (self.kinds & 1 == 1) != curly {
+            return false;
+        }
+        self.kinds >>= 1;
+        self.depth -= 1;
+        true
     }
 }
 
@@ -309,6 +440,28 @@ impl BatchScanner {
                 }
                 continue;
             }
+            // Inside brackets, 64 bytes at a time while they hold no backslash.
+            if !self.nesting.is_empty()
+                && at >= self.bytewise_until
+                && let Some(block) = body
+                    .get(at..at + BLOCK)
+                    .and_then(|block| block.try_into().ok())
+            {
+                match self.skip_block(block) {
+                    Block::Inside => {
+                        at += BLOCK;
+                        continue;
+                    }
+                    Block::Closed(offset) => {
+                        at += offset;
+                        continue;
+                    }
+                    // The byte loop takes this block, without trying it again at
+                    // each byte.
+                    Block::Escapes => self.bytewise_until = at + BLOCK,
+                    Block::Mismatched => return false,
+                }
+            }
             // Most of a candidate is numbers and separators: skip to the next byte
             // that matters in one tight loop (inside brackets, separators do not).
             let table = if self.nesting.is_empty() {
@@ -324,32 +477,65 @@ impl BatchScanner {
                 Some(offset) => at += offset,
             }
             let byte = body[at];
-            {
-                match byte {
-                    b'"' => self.in_string = true,
-                    b'[' | b'{' => {
-                        if self.nesting.len() >= MAX_DEPTH {
-                            return false;
-                        }
-                        self.nesting.push(byte);
-                    }
-                    b']' | b'}' if !self.nesting.is_empty() => {
-                        let matching = if byte == b']' { b'[' } else { b'{' };
-                        if self.nesting.pop() != Some(matching) {
-                            return false;
-                        }
-                    }
-                    _ if self.nesting.is_empty() => {
-                        self.position = at;
-                        return self.end_value();
-                    }
-                    _ => {}
+            let taken = match byte {
+                b'"' => {
+                    self.in_string = true;
+                    true
                 }
+                b'[' | b'{' => self.nesting.push(byte == b'{'),
+                b']' | b'}' if !self.nesting.is_empty() => self.nesting.pop(byte == b'}'),
+                // A separator (or its container's bracket) at the value's own level.
+                _ if self.nesting.is_empty() => {
+                    self.position = at;
+                    return self.end_value();
+                }
+                _ => true,
+            };
+            // Past the deepest nesting allowed, or closing another kind of bracket.
+            if !taken {
+                return false;
             }
             at += 1;
         }
         self.position = at;
         true
+    }
+
+    /// 64 bytes of a value inside its brackets, outside a string or inside one (not
+    /// just after a backslash): its quotes and brackets found as bit masks, strings
+    /// masked out by a prefix XOR of the quotes, only the brackets outside strings
+    /// followed one by one. A block with a backslash is left to the byte loop.
+    fn skip_block(&mut self, block: &[u8; BLOCK]) -> Block {
+        let masks = Masks::of(block);
+        if masks.backslash != 0 {
+            return Block::Escapes;
+        }
+        // Bit i set: byte i is inside a string (its opening quote included).
+        let carry = if self.in_string { u64::MAX } else { 0 };
+        let in_string = prefix_xor(masks.quote) ^ carry;
+        let mut brackets = (masks.open | masks.close) & !in_string;
+        while brackets != 0 {
+            let at = brackets.trailing_zeros();
+            brackets &= brackets - 1;
+            let curly = masks.curly >> at & 1 == 1;
+            if masks.open >> at & 1 == 1 {
+                if !self.nesting.push(curly) {
+                    return Block::Mismatched;
+                }
+            } else {
+                if !self.nesting.pop(curly) {
+                    return Block::Mismatched;
+                }
+                if self.nesting.is_empty() {
+                    // Its last bracket: what follows is the byte loop's (a separator
+                    // ends the value there).
+                    self.in_string = false;
+                    return Block::Closed(at as usize + 1);
+                }
+            }
+        }
+        self.in_string = in_string >> 63 == 1;
+        Block::Inside
     }
 
     /// The value in progress ended just before `position`.
@@ -506,5 +692,68 @@ mod tests {
         assert_eq!(whole["candidates"].as_array().expect("an array"), &elements);
         let envelope: serde_json::Value = serde_json::from_slice(&scanned.envelope).expect("JSON");
         assert_eq!(envelope["loads"], whole["loads"]);
+    }
+
+    /// Long elements (past the 64-byte blocks), with brackets and escapes in their
+    /// strings and nesting across block edges, are found as serde finds them, fed whole
+    /// or in pieces of any size.
+    #[test]
+    fn long_elements_are_found_across_blocks() {
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, TestRunner};
+        let leaf = prop_oneof![
+            // Eighths: exact in binary, so they read back as written.
+            (-8000i64..8000).prop_map(|x| serde_json::json!(x as f64 / 8.0)),
+            "[\\[\\]{}\"\\\\a-z ]{0,40}".prop_map(serde_json::Value::String),
+            Just(serde_json::Value::Null),
+        ];
+        let value = leaf.prop_recursive(6, 96, 8, |inner| {
+            prop_oneof![
+                prop::collection::vec(inner.clone(), 0..8).prop_map(serde_json::Value::Array),
+                prop::collection::btree_map("[a-z\\]\\[\"]{1,12}", inner, 0..6)
+                    .prop_map(|map| serde_json::Value::Object(map.into_iter().collect())),
+            ]
+        });
+        let body = (
+            prop::collection::vec(value, 0..12),
+            any::<bool>(),
+            1usize..200,
+        );
+        let mut runner = TestRunner::new(Config::with_cases(256));
+        runner
+            .run(&body, |(elements, pretty, piece)| {
+                let whole = serde_json::json!({"rank_by": "norm", "candidates": elements});
+                let text = if pretty {
+                    serde_json::to_vec_pretty(&whole)
+                } else {
+                    serde_json::to_vec(&whole)
+                }
+                .expect("JSON");
+                let scanned = scan_in_pieces(&text, text.len()).expect("plain");
+                prop_assert_eq!(&scan_in_pieces(&text, piece), &Some(scanned.clone()));
+                let found: Vec<serde_json::Value> = scanned
+                    .candidates
+                    .iter()
+                    .map(|range| serde_json::from_slice(&text[range.clone()]).expect("element"))
+                    .collect();
+                prop_assert_eq!(&found, &elements);
+                Ok(())
+            })
+            .expect("every body scans as serde parses it");
+    }
+
+    /// A mismatched or too deep bracket inside a long element is refused in the blocks
+    /// as in the byte loop.
+    #[test]
+    fn mismatches_in_long_elements_are_refused() {
+        let padding = format!("[{}]", vec!["1.0"; 40].join(","));
+        for element in [
+            format!("{{\"a\": [{padding}}}]}}"),
+            format!("[{padding}, {{\"b\": {padding}]]"),
+            format!("{}{padding}{}", "[".repeat(130), "]".repeat(130)),
+        ] {
+            let body = format!("{{\"candidates\": [{element}]}}");
+            assert_eq!(scan(&body), None, "{body}");
+        }
     }
 }

@@ -41,12 +41,13 @@ use super::workers::{Lane, Running, Ticket};
 /// The media type of the streamed answer.
 pub const NDJSON: &str = "application/x-ndjson";
 
-/// Results buffered between the workers and the response: enough to keep the workers
-/// busy while the connection writes, few enough that a slow reader holds little.
-const RESULTS_BUFFERED: usize = 256;
+/// Groups of results buffered between the workers and the response: enough to keep
+/// the workers busy while the connection writes, few enough that a slow reader holds
+/// little.
+const RESULTS_BUFFERED: usize = 32;
 
-/// Results written in one chunk of the streamed answer, at most.
-const COALESCED: usize = 64;
+/// Groups written in one chunk of the streamed answer, at most.
+const COALESCED: usize = 16;
 
 /// The body of `POST /v1/batch`.
 #[derive(Debug, Deserialize)]
@@ -280,7 +281,11 @@ fn wants_ndjson(headers: &HeaderMap) -> bool {
 
 /// One worker of a batch: takes candidates until none is left, the batch stops, or its
 /// worker is wanted by short work (then it queues again and goes on).
-async fn run_worker(work: Arc<Work>, mut ticket: Ticket, sender: mpsc::Sender<CandidateResult>) {
+async fn run_worker(
+    work: Arc<Work>,
+    mut ticket: Ticket,
+    sender: mpsc::Sender<Vec<CandidateResult>>,
+) {
     // The measures' persistent solvers, kept across this worker's candidates and turns.
     let mut family = Family::default();
     loop {
@@ -305,31 +310,92 @@ async fn run_worker(work: Arc<Work>, mut ticket: Ticket, sender: mpsc::Sender<Ca
 
 /// On a worker thread: scores candidates while there are some and nothing stops the
 /// batch; gives back the running worker when it should yield, `None` when done.
+///
+/// Results go to the response in groups ([`Group`]): one send per result would wake
+/// the response task, switch threads and write a chunk for each, which on one core
+/// cost about a quarter of a 4-contact candidate's time.
 fn score_until_yield(
     work: &Work,
     running: Running,
     family: &mut Family,
-    sender: &mpsc::Sender<CandidateResult>,
+    sender: &mpsc::Sender<Vec<CandidateResult>>,
 ) -> Option<Running> {
     running.debug_stall();
     let stop = work.stop.clone();
     let budget = Budget::new(None, Some(CancelSignal::new(move || stop.is_cancelled())));
+    let mut group = Group::default();
     loop {
         if work.stop.is_cancelled() {
+            // Stopped by a shutdown: what was scored still goes out (to a response
+            // that is gone the send fails, harmlessly).
+            group.send(sender, work);
             return None;
         }
         let index = work.next.fetch_add(1, Ordering::Relaxed);
-        // None left: this worker is done.
-        let candidate = work.candidates.get(index)?;
+        let Some(candidate) = work.candidates.get(index) else {
+            // None left: this worker is done.
+            group.send(sender, work);
+            return None;
+        };
         let result = batch::score_text(candidate, index, &work.settings, family, &budget);
-        // The response is gone: nobody reads the rest.
-        if sender.blocking_send(result).is_err() {
-            work.stop.cancel();
+        if !group.add(result, sender, work) {
             return None;
         }
         if running.should_yield() {
-            return Some(running);
+            // What was scored goes out before the worker waits for its turn again.
+            return group.send(sender, work).then_some(running);
         }
+    }
+}
+
+/// A worker's results not yet sent: the first goes out at once (a client sees it
+/// within the candidate's own time), the rest every [`GROUP_INTERVAL`] or
+/// [`GROUP_SIZE`] results, whichever comes first.
+#[derive(Default)]
+struct Group {
+    results: Vec<CandidateResult>,
+    since: Option<Instant>,
+    sent_any: bool,
+}
+
+/// How long a result waits for the others of its group, at most.
+const GROUP_INTERVAL: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// Results sent together, at most.
+const GROUP_SIZE: usize = 64;
+
+impl Group {
+    /// Adds a result, sending the group when it is due; false when the response is
+    /// gone (the batch is stopped then).
+    fn add(
+        &mut self,
+        result: CandidateResult,
+        sender: &mpsc::Sender<Vec<CandidateResult>>,
+        work: &Work,
+    ) -> bool {
+        let now = Instant::now();
+        let since = *self.since.get_or_insert(now);
+        self.results.push(result);
+        let due = !self.sent_any
+            || self.results.len() >= GROUP_SIZE
+            || now.duration_since(since) >= GROUP_INTERVAL;
+        !due || self.send(sender, work)
+    }
+
+    /// Sends what is held; false when the response is gone (the batch is stopped then:
+    /// nobody reads the rest).
+    fn send(&mut self, sender: &mpsc::Sender<Vec<CandidateResult>>, work: &Work) -> bool {
+        self.since = None;
+        if self.results.is_empty() {
+            return true;
+        }
+        self.sent_any = true;
+        let results = std::mem::replace(&mut self.results, Vec::with_capacity(GROUP_SIZE));
+        if sender.blocking_send(results).is_err() {
+            work.stop.cancel();
+            return false;
+        }
+        true
     }
 }
 
@@ -337,7 +403,7 @@ fn score_until_yield(
 struct InFlight {
     /// Kept for its capacity: released when the results end.
     work: Arc<Work>,
-    results: mpsc::Receiver<CandidateResult>,
+    results: mpsc::Receiver<Vec<CandidateResult>>,
     count: usize,
     rank_by: RankBy,
     started: Instant,
@@ -366,9 +432,11 @@ struct Closing {
 impl InFlight {
     async fn collected(mut self) -> axum::Json<Collected> {
         let mut slots: Vec<Option<CandidateResult>> = vec![None; self.count];
-        while let Some(result) = self.results.recv().await {
-            let index = result.index;
-            slots[index] = Some(result);
+        while let Some(group) = self.results.recv().await {
+            for result in group {
+                let index = result.index;
+                slots[index] = Some(result);
+            }
         }
         // Every sender is gone: no worker scores any more.
         self.work.release();
@@ -420,15 +488,20 @@ impl InFlight {
             async move {
                 let mut results = results?;
                 match results.recv().await {
-                    Some(result) => {
-                        // Every result already waiting goes out in the same write: one
-                        // chunk per result would cost a syscall each.
-                        let mut lines = state.take(&result);
+                    Some(group) => {
+                        // Every group already waiting goes out in the same write: one
+                        // chunk per group would cost a syscall each.
+                        let mut lines = Vec::new();
+                        group
+                            .iter()
+                            .for_each(|result| state.take(result, &mut lines));
                         let mut more = 1;
                         while more < COALESCED
-                            && let Ok(result) = results.try_recv()
+                            && let Ok(group) = results.try_recv()
                         {
-                            lines.extend_from_slice(&state.take(&result));
+                            group
+                                .iter()
+                                .for_each(|result| state.take(result, &mut lines));
                             more += 1;
                         }
                         Some((
@@ -468,7 +541,8 @@ struct Streaming {
 }
 
 impl Streaming {
-    fn take(&mut self, result: &CandidateResult) -> Vec<u8> {
+    /// Notes `result` and writes its line to `lines`.
+    fn take(&mut self, result: &CandidateResult, lines: &mut Vec<u8>) {
         if let Some(seen) = self.seen.get_mut(result.index) {
             *seen = true;
         }
@@ -476,7 +550,7 @@ impl Streaming {
         if let Some(key) = result.rank_key(self.rank_by) {
             self.keys.push((key, result.index));
         }
-        line(result)
+        write_line(result, lines);
     }
 
     /// The closing line: the candidates never sent (a stopped batch) first, each as an
@@ -487,7 +561,7 @@ impl Streaming {
             if !seen {
                 let result = unsolved(index);
                 self.summary.add(&result);
-                text.extend_from_slice(&line(&result));
+                write_line(&result, &mut text);
             }
         }
         let ranking = batch::rank_keys(std::mem::take(&mut self.keys));
@@ -504,11 +578,15 @@ impl Streaming {
     }
 }
 
-fn line(result: &CandidateResult) -> Vec<u8> {
-    // A result is numbers and strings: serialising cannot fail.
-    let mut text = serde_json::to_vec(result).unwrap_or_default();
-    text.push(b'\n');
-    text
+fn write_line(result: &CandidateResult, lines: &mut Vec<u8>) {
+    let start = lines.len();
+    // A result is numbers and strings: serialising cannot fail (and if it did, its
+    // partial line is taken back).
+    if serde_json::to_writer(&mut *lines, result).is_err() {
+        lines.truncate(start);
+        return;
+    }
+    lines.push(b'\n');
 }
 
 /// The result of a candidate the batch never reached (it was stopped).
