@@ -73,6 +73,16 @@ impl Watch {
         }
     }
 
+    /// A line `wanted` accepts among those seen so far, else the next one it accepts: for
+    /// lines whose order between them is not fixed (a fast job converges before the
+    /// live line shows a generation).
+    fn seen_or_line(&mut self, what: &str, wanted: impl Fn(&str) -> bool) -> String {
+        if let Some(line) = self.seen.iter().find(|line| wanted(line)) {
+            return line.clone();
+        }
+        self.line(what, wanted)
+    }
+
     /// Waits for the watch to exit: its status, all of its stderr, and its stdout.
     fn finish(mut self) -> (ExitStatus, String, String) {
         let deadline = Instant::now() + PATIENCE;
@@ -183,7 +193,7 @@ fn watch_follows_an_online_job_through_a_load_change_until_it_is_cancelled() {
         "{opening}"
     );
     watch.line("showing a generation", |line| line.contains("  gen "));
-    watch.line("for convergence", |line| {
+    watch.seen_or_line("for convergence", |line| {
         line.starts_with("load 0 converged at generation ")
     });
 

@@ -6,9 +6,8 @@
 
 use std::sync::Arc;
 
-use axum::extract::{Request, State};
+use axum::extract::Request;
 use axum::http::header;
-use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
 use super::App;
@@ -49,27 +48,26 @@ const OPEN_PATHS: [&str; 2] = ["/healthz", "/readyz"];
 
 /// The middleware: passes the request on when no token is configured, the path is a
 /// health check, or the request presents the token.
-pub async fn require_token(State(app): State<App>, request: Request, next: Next) -> Response {
-    let Some(token) = &app.config.token else {
-        return next.run(request).await;
-    };
+/// The refusal of a request that needs the token and does not present it, `None` when
+/// it may go on (no token configured, an open path, or the right token). Called by the
+/// request-counting middleware ([`super::routes`]), so that a refusal is counted and
+/// the edge is one layer, not two.
+pub fn refusal(app: &App, request: &Request) -> Option<Response> {
+    let token = app.config.token.as_ref()?;
     let path = request.uri().path();
     if OPEN_PATHS.contains(&path) || super::page::is_page_path(path) {
-        return next.run(request).await;
+        return None;
     }
     let presented = request
         .headers()
         .get(header::AUTHORIZATION)
         .and_then(|value| bearer_credentials(value.as_bytes()));
     match presented {
-        Some(presented) if token.matches(presented) => next.run(request).await,
-        _ => ApiError::Unauthorized.into_response(),
+        Some(presented) if token.matches(presented) => None,
+        _ => Some(ApiError::Unauthorized.into_response()),
     }
 }
 
-/// The credentials of an `Authorization: Bearer <token>` header. The scheme is matched
-/// case-insensitively (RFC 7235 section 2.1: `bearer`, `BEARER`) and may be followed by
-/// more than one space; anything else is no bearer credentials at all.
 fn bearer_credentials(value: &[u8]) -> Option<&[u8]> {
     const SCHEME: &[u8] = b"bearer";
     let (scheme, rest) = value.split_at_checked(SCHEME.len())?;

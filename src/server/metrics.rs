@@ -28,8 +28,8 @@ const BUCKETS: [f64; 14] = [
 
 #[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
 struct RequestLabels {
-    route: String,
-    method: String,
+    route: &'static str,
+    method: &'static str,
     status: u16,
 }
 
@@ -247,11 +247,11 @@ impl Metrics {
     }
 
     /// One answered request: its route template, method and status.
-    pub fn request(&self, route: &str, method: &str, status: u16) {
+    pub fn request(&self, route: &'static str, method: &'static str, status: u16) {
         self.requests
             .get_or_create(&RequestLabels {
-                route: route.to_owned(),
-                method: method.to_owned(),
+                route,
+                method,
                 status,
             })
             .inc();

@@ -88,18 +88,17 @@ pub fn router(app: App) -> Router {
         .layer(CatchPanicLayer::custom(|_| {
             ApiError::Internal("the request handler panicked".to_owned()).into_response()
         }))
-        .layer(middleware::from_fn_with_state(
-            app.clone(),
-            super::auth::require_token,
-        ))
-        .layer(middleware::from_fn_with_state(app.clone(), count_request))
+        .layer(middleware::from_fn_with_state(app.clone(), edge))
         .layer(
             // Only a 500 (a bug) is the server's failure, logged at ERROR; the one other
             // 5xx it sends, 503, is admission control doing its job, logged with every
             // other response.
             TraceLayer::new(StatusInRangeAsFailures::new(500..=500).into_make_classifier())
                 .make_span_with(|request: &Request| {
+                    // The access log's span, under the access log's target: a server
+                    // run with `tower_http=warn` (no access log) does not build it.
                     tracing::info_span!(
+                        target: "tower_http::trace::make_span",
                         "request",
                         method = %request.method(),
                         route = route_of(request),
@@ -152,27 +151,60 @@ fn route_of(request: &Request) -> &str {
         .map_or("unmatched", MatchedPath::as_str)
 }
 
-/// Counts each request by route template (never the raw path: bounded label values),
-/// method and status, and each refusal of work by its reason.
+/// The edge of every request: the token checked ([`super::auth::refusal`]), then the
+/// request counted by route template (never the raw path: bounded label values),
+/// method and status, and each refusal of work by its reason. One middleware rather
+/// than two: each layer costs every request (BENCHMARKS.md, "Batches over HTTP").
+async fn edge(State(app): State<App>, request: Request, next: Next) -> Response {
+    count(&app, request, |request| async {
+        match super::auth::refusal(&app, &request) {
+            Some(refused) => refused,
+            None => next.run(request).await,
+        }
+    })
+    .await
+}
+
+/// The probe listener's edge: counted, no token.
 async fn count_request(State(app): State<App>, request: Request, next: Next) -> Response {
-    let route = route_of(&request).to_owned();
+    count(&app, request, |request| next.run(request)).await
+}
+
+async fn count<F, Fut>(app: &App, request: Request, run: F) -> Response
+where
+    F: FnOnce(Request) -> Fut,
+    Fut: std::future::Future<Output = Response>,
+{
+    let route = static_route(route_of(&request));
     let method = match *request.method() {
-        Method::GET
-        | Method::HEAD
-        | Method::POST
-        | Method::PUT
-        | Method::DELETE
-        | Method::PATCH
-        | Method::OPTIONS => request.method().as_str().to_owned(),
-        _ => "other".to_owned(),
+        Method::GET => "GET",
+        Method::HEAD => "HEAD",
+        Method::POST => "POST",
+        Method::PUT => "PUT",
+        Method::DELETE => "DELETE",
+        Method::PATCH => "PATCH",
+        Method::OPTIONS => "OPTIONS",
+        _ => "other",
     };
-    let response = next.run(request).await;
+    let response = run(request).await;
     app.metrics
-        .request(&route, &method, response.status().as_u16());
+        .request(route, method, response.status().as_u16());
     if let Some(error) = response.extensions().get::<ApiError>()
         && error.status() == axum::http::StatusCode::SERVICE_UNAVAILABLE
     {
         app.metrics.rejected(error.slug());
     }
     response
+}
+
+/// The route template as the table spells it (so the metric's label needs no copy);
+/// `unmatched` for a path no route took.
+fn static_route(matched: &str) -> &'static str {
+    static ROUTES: std::sync::LazyLock<Vec<&'static str>> =
+        std::sync::LazyLock::new(|| table().into_iter().map(|(path, _, _)| path).collect());
+    ROUTES
+        .iter()
+        .find(|route| **route == matched)
+        .copied()
+        .unwrap_or("unmatched")
 }
