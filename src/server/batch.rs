@@ -35,6 +35,7 @@ use crate::request::{SolverConfig, SolverInput};
 
 use super::App;
 use super::body::BatchBody;
+use super::buffers::BodyBuffers;
 use super::error::ApiError;
 use super::workers::{Lane, Running, Ticket};
 
@@ -112,19 +113,31 @@ impl BatchCapacity {
 struct Candidates {
     text: Bytes,
     ranges: Vec<std::ops::Range<usize>>,
+    /// Where the body's buffer goes back when the batch ends.
+    buffers: Arc<BodyBuffers>,
+}
+
+impl Drop for Candidates {
+    fn drop(&mut self) {
+        self.buffers.give_back(std::mem::take(&mut self.text));
+    }
 }
 
 impl Candidates {
     /// The envelope, validated, and the candidates of `body`: as scanned while it
     /// arrived, or, for a body of another shape, from the ordinary parse of the whole
     /// (whose errors are the ones said).
-    fn of(body: BatchBody) -> Result<(BatchInput, Candidates), ApiError> {
+    fn of(
+        body: BatchBody,
+        buffers: &Arc<BodyBuffers>,
+    ) -> Result<(BatchInput, Candidates), ApiError> {
         if let Some(scanned) = body.scanned {
             match super::body::parse_json::<BatchInput>(&scanned.envelope) {
                 Ok(input) => {
                     let candidates = Candidates {
                         text: body.bytes,
                         ranges: scanned.candidates,
+                        buffers: buffers.clone(),
                     };
                     return Ok((input, candidates));
                 }
@@ -134,8 +147,9 @@ impl Candidates {
                 Err(error) => return Err(error),
             }
         }
-        let mut input: BatchInput = super::body::parse_json(&body.bytes)?;
-        drop(body.bytes);
+        let parsed = super::body::parse_json::<BatchInput>(&body.bytes);
+        buffers.give_back(body.bytes);
+        let mut input = parsed?;
         let mut text = Vec::new();
         let mut ranges = Vec::with_capacity(input.candidates.len());
         for candidate in std::mem::take(&mut input.candidates) {
@@ -147,6 +161,7 @@ impl Candidates {
         let candidates = Candidates {
             text: Bytes::from(text),
             ranges,
+            buffers: buffers.clone(),
         };
         Ok((input, candidates))
     }
@@ -193,7 +208,7 @@ pub async fn score(
 ) -> Result<Response, ApiError> {
     app.refuse_if_draining()?;
     let started = Instant::now();
-    let (input, candidates) = Candidates::of(body)?;
+    let (input, candidates) = Candidates::of(body, &app.body_buffers)?;
     let limits = app.config.limits;
     let count = candidates.len();
     if count == 0 {

@@ -7,7 +7,6 @@
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
 use axum::http::header;
-use bytes::BytesMut;
 use futures::StreamExt;
 
 use crate::error::InputError;
@@ -48,8 +47,9 @@ impl FromRequest<App> for BatchBody {
     async fn from_request(request: Request, app: &App) -> Result<Self, ApiError> {
         let limit = app.config.max_batch_bytes;
         let declared = declared_length(&request, limit)?;
-        let mut buffer =
-            BytesMut::with_capacity(declared.map_or(64 * 1024, |length| length as usize));
+        let mut buffer = app
+            .body_buffers
+            .take(declared.map_or(64 * 1024, |length| length as usize));
         let mut scanner = parse::BatchScanner::default();
         let mut body = request.into_body().into_data_stream();
         let read = async {

@@ -7,7 +7,7 @@
 //! concept lives in its own file: [`config`] (limits and knobs), [`routes`] (the route
 //! table and layers), `handlers`, `batch` (many candidates in one call), `connections` (the accept loop and what a connection
 //! may cost), `write_timeout` (cutting off a client that stopped reading), `body` (JSON
-//! bodies), [`error`] (the problem+json mapping), `workers` (admission control and
+//! bodies), `buffers` (batch bodies' buffers, kept for the next batch), [`error`] (the problem+json mapping), `workers` (admission control and
 //! fairness between short and long work), `slices` (EP work that gives its worker back
 //! between generations), `job`
 //! (one job's state, commands and plain events), `job_state` (its state and view),
@@ -24,6 +24,7 @@
 pub mod auth;
 mod batch;
 mod body;
+mod buffers;
 pub mod config;
 mod connections;
 pub mod error;
@@ -269,6 +270,8 @@ pub struct Shared {
     jobs: Arc<Jobs>,
     streams: Streams,
     batches: batch::BatchCapacity,
+    /// Batch bodies' buffers, kept for the next batch.
+    body_buffers: Arc<buffers::BodyBuffers>,
     metrics: Arc<Metrics>,
     shutdown: Shutdown,
 }
@@ -290,6 +293,7 @@ impl App {
             jobs: Arc::new(Jobs::new(&config)),
             streams: Streams::new(config.max_streams),
             batches: batch::BatchCapacity::new(config.batch_capacity),
+            body_buffers: Arc::new(buffers::BodyBuffers::new(config.max_batch_bytes)),
             metrics,
             shutdown: Shutdown::default(),
             config,
