@@ -88,6 +88,19 @@ fn every_form_of_input_gives_the_same_results_and_ranking() {
             by_index[4]
         );
         assert_eq!(closing["summary"]["errors"], 1, "{closing}");
+        // The service's closing line's fields, and no others.
+        let mut fields: Vec<&str> = closing
+            .as_object()
+            .expect("an object")
+            .keys()
+            .map(String::as_str)
+            .collect();
+        fields.sort_unstable();
+        assert_eq!(fields, ["elapsed_ms", "ranking", "summary"], "{closing}");
+        assert!(
+            closing["elapsed_ms"].as_f64().is_some_and(|ms| ms >= 0.0),
+            "{closing}"
+        );
         answers.push((by_index, closing["ranking"].clone()));
     }
     assert!(

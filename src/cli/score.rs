@@ -2,8 +2,8 @@
 //! batch request `{"candidates": [...], "solver": ...}` as `POST /v1/batch` takes it,
 //! or NDJSON, one problem a line), scored on `--jobs` threads with the library's batch
 //! code ([`grasp_force::batch`]), one NDJSON result a line on stdout as each finishes,
-//! and a closing line with the ranking and the summary: the same lines the service
-//! streams.
+//! and a closing line with the ranking, the summary and `elapsed_ms`: the same lines
+//! the service streams.
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -136,6 +136,8 @@ pub fn score(args: ScoreArgs) -> ExitCode {
 fn run(args: ScoreArgs) -> Result<ExitCode, String> {
     let bytes =
         read_input(&args.file).map_err(|error| format!("cannot read {}: {error}", args.file))?;
+    // From the input read, as the service counts from the body read.
+    let started = std::time::Instant::now();
     let mut envelope =
         read_candidates(&bytes).map_err(|error| format!("{}: {error}", args.file))?;
     if envelope.candidates.is_empty() {
@@ -172,7 +174,7 @@ fn run(args: ScoreArgs) -> Result<ExitCode, String> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
         .clamp(1, envelope.candidates.len());
-    Ok(score_all(&envelope.candidates, &settings, threads))
+    Ok(score_all(&envelope.candidates, &settings, threads, started))
 }
 
 /// Scores on `threads` threads, each taking the next candidate not yet taken; this
@@ -181,6 +183,7 @@ fn score_all(
     candidates: &[serde_json::Value],
     settings: &BatchSettings,
     threads: usize,
+    started: std::time::Instant,
 ) -> ExitCode {
     let next = AtomicUsize::new(0);
     let (sender, results) = mpsc::sync_channel::<CandidateResult>(256);
@@ -227,10 +230,11 @@ fn score_all(
     if !written {
         return ExitCode::SUCCESS;
     }
-    let closing = serde_json::json!({
-        "ranking": batch::rank_keys(keys),
-        "summary": summary,
-    });
+    let closing = Closing {
+        ranking: batch::rank_keys(keys),
+        summary,
+        elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+    };
     let mut stdout = std::io::stdout().lock();
     match write_line(&mut stdout, &closing).and_then(|()| stdout.flush()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -240,6 +244,14 @@ fn score_all(
             ExitCode::FAILURE
         }
     }
+}
+
+/// The closing line: the service's, field for field and in its order.
+#[derive(serde::Serialize)]
+struct Closing {
+    ranking: Vec<usize>,
+    summary: Summary,
+    elapsed_ms: f64,
 }
 
 fn write_line(out: &mut impl Write, value: &impl serde::Serialize) -> std::io::Result<()> {

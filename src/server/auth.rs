@@ -46,8 +46,6 @@ impl std::fmt::Debug for Token {
 
 const OPEN_PATHS: [&str; 2] = ["/healthz", "/readyz"];
 
-/// The middleware: passes the request on when no token is configured, the path is a
-/// health check, or the request presents the token.
 /// The refusal of a request that needs the token and does not present it, `None` when
 /// it may go on (no token configured, an open path, or the right token). Called by the
 /// request-counting middleware ([`super::routes`]), so that a refusal is counted and
@@ -68,6 +66,9 @@ pub fn refusal(app: &App, request: &Request) -> Option<Response> {
     }
 }
 
+/// The credentials of an `Authorization: Bearer <token>` header. The scheme is matched
+/// case-insensitively (RFC 7235 section 2.1: `bearer`, `BEARER`) and may be followed by
+/// more than one space; anything else is no bearer credentials at all.
 fn bearer_credentials(value: &[u8]) -> Option<&[u8]> {
     const SCHEME: &[u8] = b"bearer";
     let (scheme, rest) = value.split_at_checked(SCHEME.len())?;

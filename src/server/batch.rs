@@ -15,7 +15,7 @@
 //! candidate (an exact solve in progress stops at its next iteration).
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use axum::body::{Body, Bytes};
@@ -185,6 +185,7 @@ struct Work {
     /// The batch's places in the capacity: given back by the answer before its closing
     /// line (every worker is done then), or with the last worker when the client left.
     held: std::sync::Mutex<Option<OwnedSemaphorePermit>>,
+    outbox: Outbox,
 }
 
 impl Work {
@@ -239,6 +240,7 @@ pub async fn score(
         settings,
         stop: stop.clone(),
         held: std::sync::Mutex::new(Some(held)),
+        outbox: Outbox::default(),
     });
     let (sender, results) = mpsc::channel(RESULTS_BUFFERED);
     // As many workers as are free now, at least the one admitted: a batch does not
@@ -250,10 +252,11 @@ pub async fn score(
             None => break,
         }
     }
+    work.outbox.workers.store(tickets.len(), Ordering::Relaxed);
     for ticket in tickets {
         tokio::spawn(run_worker(work.clone(), ticket, sender.clone()));
     }
-    drop(sender);
+    tokio::spawn(flush_every_interval(work.clone(), sender));
     // The grace of a shutdown over: the batch stops (its remaining candidates unsolved).
     let expired = app.shutdown.expired().clone();
     let stop_at_expiry = stop.clone();
@@ -301,6 +304,9 @@ async fn run_worker(
     mut ticket: Ticket,
     sender: mpsc::Sender<Vec<CandidateResult>>,
 ) {
+    // However this worker ends (done, stopped, a panic, its task dropped), the flusher
+    // learns it.
+    let _done = WorkerDone(work.clone());
     // The measures' persistent solvers, kept across this worker's candidates and turns.
     let mut family = Family::default();
     loop {
@@ -316,8 +322,8 @@ async fn run_worker(
                 family = kept;
                 ticket = running.yield_slot();
             }
-            // Done, stopped, or a panic (the batch ends without the rest; the candidates
-            // not sent are reported unsolved by the response).
+            // Done, stopped, or a panic (the batch ends without the rest; what was scored
+            // is in the outbox, the candidates never scored are reported unsolved).
             Ok((None, _)) | Err(_) => return,
         }
     }
@@ -325,10 +331,6 @@ async fn run_worker(
 
 /// On a worker thread: scores candidates while there are some and nothing stops the
 /// batch; gives back the running worker when it should yield, `None` when done.
-///
-/// Results go to the response in groups ([`Group`]): one send per result would wake
-/// the response task, switch threads and write a chunk for each, which on one core
-/// cost about a quarter of a 4-contact candidate's time.
 fn score_until_yield(
     work: &Work,
     running: Running,
@@ -338,79 +340,104 @@ fn score_until_yield(
     running.debug_stall();
     let stop = work.stop.clone();
     let budget = Budget::new(None, Some(CancelSignal::new(move || stop.is_cancelled())));
-    let mut group = Group::default();
     loop {
         if work.stop.is_cancelled() {
-            // Stopped by a shutdown: what was scored still goes out (to a response
-            // that is gone the send fails, harmlessly).
-            group.send(sender, work);
             return None;
         }
         let index = work.next.fetch_add(1, Ordering::Relaxed);
-        let Some(candidate) = work.candidates.get(index) else {
-            // None left: this worker is done.
-            group.send(sender, work);
-            return None;
-        };
+        // None left: this worker is done.
+        let candidate = work.candidates.get(index)?;
         let result = batch::score_text(candidate, index, &work.settings, family, &budget);
-        if !group.add(result, sender, work) {
+        if !work.outbox.post(result, sender) {
+            // The response is gone: nobody reads the rest.
+            work.stop.cancel();
             return None;
         }
         if running.should_yield() {
-            // What was scored goes out before the worker waits for its turn again.
-            return group.send(sender, work).then_some(running);
+            return Some(running);
         }
     }
 }
 
-/// A worker's results not yet sent: the first goes out at once (a client sees it
-/// within the candidate's own time), the rest every [`GROUP_INTERVAL`] or
-/// [`GROUP_SIZE`] results, whichever comes first.
+/// A batch's results scored and not yet sent. One send per result would wake the
+/// response task, switch threads and write a chunk for each, which on one core cost
+/// about a quarter of a 4-contact candidate's time (BENCHMARKS.md, "Batches over
+/// HTTP"). So the batch's first result goes out at once (a client sees it within the
+/// candidate's own time), and the rest in groups: by the worker that fills a group of
+/// [`GROUP_SIZE`], else by the batch's flusher every [`GROUP_INTERVAL`], so no result
+/// waits longer than that for a slow candidate scored after it.
 #[derive(Default)]
-struct Group {
-    results: Vec<CandidateResult>,
-    since: Option<Instant>,
-    sent_any: bool,
+struct Outbox {
+    pending: std::sync::Mutex<Vec<CandidateResult>>,
+    first_sent: AtomicBool,
+    /// Workers still running: the flusher's last flush follows the last of them.
+    workers: AtomicUsize,
+    all_done: CancellationToken,
 }
 
 /// How long a result waits for the others of its group, at most.
 const GROUP_INTERVAL: std::time::Duration = std::time::Duration::from_millis(2);
 
-/// Results sent together, at most.
+/// Results a worker sends together, at most.
 const GROUP_SIZE: usize = 64;
 
-impl Group {
-    /// Adds a result, sending the group when it is due; false when the response is
-    /// gone (the batch is stopped then).
-    fn add(
-        &mut self,
-        result: CandidateResult,
-        sender: &mpsc::Sender<Vec<CandidateResult>>,
-        work: &Work,
-    ) -> bool {
-        let now = Instant::now();
-        let since = *self.since.get_or_insert(now);
-        self.results.push(result);
-        let due = !self.sent_any
-            || self.results.len() >= GROUP_SIZE
-            || now.duration_since(since) >= GROUP_INTERVAL;
-        !due || self.send(sender, work)
+impl Outbox {
+    /// Adds a result, and sends the group when it is the batch's first result or full;
+    /// false when the response is gone.
+    fn post(&self, result: CandidateResult, sender: &mpsc::Sender<Vec<CandidateResult>>) -> bool {
+        let due = {
+            let mut pending = self.pending();
+            pending.push(result);
+            let first = !self.first_sent.swap(true, Ordering::Relaxed);
+            (first || pending.len() >= GROUP_SIZE).then(|| std::mem::take(&mut *pending))
+        };
+        due.is_none_or(|group| sender.blocking_send(group).is_ok())
     }
 
-    /// Sends what is held; false when the response is gone (the batch is stopped then:
-    /// nobody reads the rest).
-    fn send(&mut self, sender: &mpsc::Sender<Vec<CandidateResult>>, work: &Work) -> bool {
-        self.since = None;
-        if self.results.is_empty() {
-            return true;
+    /// What is pending, taken.
+    fn take(&self) -> Vec<CandidateResult> {
+        std::mem::take(&mut *self.pending())
+    }
+
+    fn pending(&self) -> std::sync::MutexGuard<'_, Vec<CandidateResult>> {
+        // Results pushed before a panic elsewhere are still results.
+        self.pending
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+/// Tells the outbox that a worker has ended (the flusher ends after the last).
+struct WorkerDone(Arc<Work>);
+
+impl Drop for WorkerDone {
+    fn drop(&mut self) {
+        let outbox = &self.0.outbox;
+        if outbox.workers.fetch_sub(1, Ordering::AcqRel) == 1 {
+            outbox.all_done.cancel();
         }
-        self.sent_any = true;
-        let results = std::mem::replace(&mut self.results, Vec::with_capacity(GROUP_SIZE));
-        if sender.blocking_send(results).is_err() {
+    }
+}
+
+/// The batch's flusher: sends what is pending every [`GROUP_INTERVAL`], and once more
+/// after the last worker has ended; its sender is the last, so the answer ends after
+/// that flush. A response that is gone stops the batch.
+async fn flush_every_interval(work: Arc<Work>, sender: mpsc::Sender<Vec<CandidateResult>>) {
+    let mut ticks = tokio::time::interval(GROUP_INTERVAL);
+    ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        let last = tokio::select! {
+            _ = ticks.tick() => false,
+            () = work.outbox.all_done.cancelled() => true,
+        };
+        let group = work.outbox.take();
+        if !group.is_empty() && sender.send(group).await.is_err() {
             work.stop.cancel();
-            return false;
+            return;
         }
-        true
+        if last {
+            return;
+        }
     }
 }
 

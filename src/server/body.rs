@@ -67,7 +67,10 @@ impl FromRequest<App> for BatchBody {
             }
             Ok(())
         };
-        within_read_limits(app, read).await??;
+        if let Err(error) = within_read_limits(app, read).await.and_then(|read| read) {
+            app.body_buffers.give_back(buffer.freeze());
+            return Err(error);
+        }
         let bytes = buffer.freeze();
         let scanned = scanner.finish(&bytes);
         Ok(BatchBody { bytes, scanned })

@@ -27,13 +27,15 @@ impl BodyBuffers {
     }
 
     /// An empty buffer for a body of about `capacity` bytes: the smallest kept one that
-    /// holds it, else a new one.
+    /// holds it and is not far larger (a small body does not take the buffer a large
+    /// one would want), else a new one.
     pub fn take(&self, capacity: usize) -> BytesMut {
+        let largest_fitting = capacity.max(1 << 20).saturating_mul(4);
         let mut idle = self.idle();
         let fitting = idle
             .iter()
             .enumerate()
-            .filter(|(_, buffer)| buffer.capacity() >= capacity)
+            .filter(|(_, buffer)| (capacity..=largest_fitting).contains(&buffer.capacity()))
             .min_by_key(|(_, buffer)| buffer.capacity())
             .map(|(at, _)| at);
         if let Some(at) = fitting {
@@ -113,6 +115,12 @@ mod tests {
         buffers.give_back(again.freeze());
         assert!(buffers.take(8192).capacity() >= 8192);
         assert_eq!(buffers.held(), 4096);
+        // Far larger than a small body needs: kept for a large one.
+        let buffers = BodyBuffers::new(64 << 20);
+        buffers.give_back(filled(32 << 20));
+        assert!(buffers.take(1000).capacity() < 32 << 20);
+        assert_eq!(buffers.held(), 32 << 20);
+        assert_eq!(buffers.take(20 << 20).capacity(), 32 << 20);
     }
 
     #[test]

@@ -94,7 +94,8 @@ pub struct ServeArgs {
     /// Most candidates in one batch (`POST /v1/batch`; 422 beyond).
     #[arg(long, env = "GRASP_FORCE_MAX_BATCH", default_value_t = crate::batch::DEFAULT_MAX_CANDIDATES)]
     pub max_batch: usize,
-    /// Largest batch body, in bytes (413 beyond).
+    /// Largest batch body, in bytes (413 beyond). An idle server keeps at most this much
+    /// of ended batches' body buffers for the next batch.
     #[arg(long, env = "GRASP_FORCE_MAX_BATCH_BYTES", default_value_t = config::DEFAULT_MAX_BATCH_BYTES)]
     pub max_batch_bytes: usize,
     /// Candidates all batches in flight may hold together; a batch that does not fit

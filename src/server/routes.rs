@@ -96,7 +96,8 @@ pub fn router(app: App) -> Router {
             TraceLayer::new(StatusInRangeAsFailures::new(500..=500).into_make_classifier())
                 .make_span_with(|request: &Request| {
                     // The access log's span, under the access log's target: a server
-                    // run with `tower_http=warn` (no access log) does not build it.
+                    // run with `tower_http=warn` (no access log) does not build it,
+                    // and its handlers' own log lines then carry no request fields.
                     tracing::info_span!(
                         target: "tower_http::trace::make_span",
                         "request",
