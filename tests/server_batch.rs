@@ -481,6 +481,14 @@ async fn results_do_not_wait_for_a_slow_candidate_after_them() {
         &arrived[..3],
         arrived[3]
     );
+    // The batch over, its body's buffer is kept for the next one, and shown.
+    server
+        .wait_for_metric(
+            "grasp_force_batch_buffers_bytes",
+            |bytes| bytes > 0.0,
+            "the body buffer kept",
+        )
+        .await;
     server.stop().await;
 }
 

@@ -74,8 +74,7 @@ impl BodyBuffers {
         idle.push(buffer);
     }
 
-    /// Bytes kept now.
-    #[cfg(test)]
+    /// Bytes kept now (`/metrics`: `grasp_force_batch_buffers_bytes`).
     pub fn held(&self) -> usize {
         held(&self.idle())
     }

@@ -579,6 +579,7 @@ pub async fn metrics(State(app): State<App>) -> Response {
         queued_short: app.workers.short_queued(),
         draining: app.shutdown.is_draining(),
         batch_in_flight: app.batches.in_flight(),
+        batch_buffers_bytes: app.body_buffers.held(),
     };
     (
         [(header::CONTENT_TYPE, metrics::CONTENT_TYPE)],

@@ -79,6 +79,7 @@ pub struct Metrics {
     batch_candidates: Counter,
     batch_scored: Counter,
     batch_in_flight: Gauge,
+    batch_buffers: Gauge,
 }
 
 /// Figures read from elsewhere when `/metrics` is scraped.
@@ -94,6 +95,8 @@ pub struct Gauges {
     pub draining: bool,
     /// Candidates the batches in flight hold.
     pub batch_in_flight: usize,
+    /// Bytes of ended batches' body buffers kept for the next batch.
+    pub batch_buffers_bytes: usize,
 }
 
 /// One open thing (a connection, an event stream) counted in its gauge until dropped.
@@ -143,6 +146,7 @@ impl Metrics {
             batch_candidates: Counter::default(),
             batch_scored: Counter::default(),
             batch_in_flight: Gauge::default(),
+            batch_buffers: Gauge::default(),
             registry: Registry::default(),
         };
         registry.register(
@@ -240,6 +244,11 @@ impl Metrics {
             "Candidates the batches in flight hold of the batch capacity",
             metrics.batch_in_flight.clone(),
         );
+        registry.register(
+            "grasp_force_batch_buffers_bytes",
+            "Bytes of ended batches' body buffers kept for the next batch (at most --max-batch-bytes)",
+            metrics.batch_buffers.clone(),
+        );
         Metrics {
             registry,
             ..metrics
@@ -317,6 +326,7 @@ impl Metrics {
         self.queued_short.set(gauge_value(now.queued_short));
         self.draining.set(i64::from(now.draining));
         self.batch_in_flight.set(gauge_value(now.batch_in_flight));
+        self.batch_buffers.set(gauge_value(now.batch_buffers_bytes));
         let mut text = String::new();
         // Writing into a String cannot fail.
         let _ = prometheus_text::encode(&mut text, &self.registry);
@@ -342,6 +352,7 @@ mod tests {
             queued_short: 0,
             draining: false,
             batch_in_flight: 0,
+            batch_buffers_bytes: 0,
         }
     }
 
@@ -374,6 +385,7 @@ mod tests {
             "grasp_force_rejected_total{reason=\"overloaded\"} 1",
             "# HELP grasp_force_draining 1 while the server shuts down.",
             "grasp_force_draining 0",
+            "grasp_force_batch_buffers_bytes 0",
         ] {
             assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
         }
