@@ -500,9 +500,12 @@ paths:
         `grasp_force_solve_duration_seconds{method,endpoint}` (histogram),
         `grasp_force_jobs{state}`, `grasp_force_jobs_created_total`,
         `grasp_force_workers`, `grasp_force_workers_busy`, `grasp_force_queue_capacity`,
-        `grasp_force_queued`, `grasp_force_open_streams`, `grasp_force_events_sent_total`,
-        `grasp_force_events_skipped_total`, `grasp_force_rejected_total{reason}`,
-        `grasp_force_draining`.
+        `grasp_force_queued`, `grasp_force_queued_short`, `grasp_force_worker_yields_total`,
+        `grasp_force_open_connections`, `grasp_force_open_streams`,
+        `grasp_force_events_sent_total`, `grasp_force_events_skipped_total`,
+        `grasp_force_rejected_total{reason}`, `grasp_force_draining`,
+        `grasp_force_batch_candidates_total`, `grasp_force_batch_candidates_scored_total`,
+        `grasp_force_batch_candidates_in_flight`, `grasp_force_batch_buffers_bytes`.
       responses:
         '200':
           description: The metrics.
