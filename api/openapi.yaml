@@ -291,8 +291,8 @@ paths:
         - name: Last-Event-ID
           in: header
           required: false
-          description: The id of the last event the client received (422 when not a whole number).
-          schema: { type: string }
+          description: The id of the last event the client received, a whole number (422 otherwise).
+          schema: { type: string, pattern: '^[0-9]{1,19}$' }
         - name: every
           in: query
           required: false

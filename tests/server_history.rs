@@ -169,11 +169,13 @@ async fn last_event_id_resumes_without_gaps_while_the_buffer_holds_the_events() 
     // generation (issue 12: a page opened late draws the line from it).
     assert_eq!(loads[0]["optimum"]["status"], "optimal", "{}", loads[0]);
 
-    // A whole number is wanted.
-    let response = resume(&server, &id, "soon").await;
-    assert_eq!(response.status(), 422);
-    let problem: Value = response.json().await.unwrap();
-    assert_eq!(problem["field"], "Last-Event-ID", "{problem}");
+    // A whole number is wanted, written in digits only (the spec's pattern).
+    for bad in ["soon", "+5", "-1", "1e3", "12345678901234567890"] {
+        let response = resume(&server, &id, bad).await;
+        assert_eq!(response.status(), 422, "{bad}");
+        let problem: Value = response.json().await.unwrap();
+        assert_eq!(problem["field"], "Last-Event-ID", "{problem}");
+    }
 
     // After the done event there is nothing more: 204, which stops an EventSource.
     assert_eq!(server.delete(&format!("/v1/jobs/{id}")).await.status(), 202);

@@ -512,10 +512,14 @@ pub async fn job_events(
     let start = match headers.get("last-event-id") {
         None => events::Start::Fresh,
         Some(value) => {
+            // Digits only, as the spec's pattern says (`u64` alone would take `+5`).
             let seen = value
                 .to_str()
                 .ok()
                 .map(str::trim)
+                .filter(|text| {
+                    (1..=19).contains(&text.len()) && text.bytes().all(|byte| byte.is_ascii_digit())
+                })
                 .and_then(|text| text.parse::<u64>().ok())
                 .ok_or_else(|| {
                     InputError::new(
