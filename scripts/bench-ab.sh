@@ -11,15 +11,7 @@ a=$1 b=$2 rounds=${3:-3}
 port=18500
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
-python3 - "$scratch/one.lua" <<'PY'
-import json, sys
-problem = json.load(open("examples/paper-ex1-iso.json"))
-body = json.dumps({"problem": problem, "solver": {"method": "exact"}})
-escaped = body.replace("\\", "\\\\").replace('"', '\\"')
-open(sys.argv[1], "w").write(
-    'wrk.method = "POST"\nwrk.headers["Content-Type"] = "application/json"\n'
-    f'wrk.body = "{escaped}"\n')
-PY
+scripts/wrk-solve-lua.sh "$scratch"
 for _ in $(seq "$rounds"); do
   for binary in "$a" "$b"; do
     # The per-request access log off, as the benches run the server.
@@ -31,8 +23,8 @@ for _ in $(seq "$rounds"); do
       curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
       sleep 0.1
     done
-    taskset -c 1 wrk -t1 -c4 -d1s -s "$scratch/one.lua" "http://127.0.0.1:$port/v1/solve" >/dev/null
-    rate=$(taskset -c 1 wrk -t1 -c4 -d5s -s "$scratch/one.lua" "http://127.0.0.1:$port/v1/solve" |
+    taskset -c 1 wrk -t1 -c4 -d1s -s "$scratch/post.lua" "http://127.0.0.1:$port/v1/solve" >/dev/null
+    rate=$(taskset -c 1 wrk -t1 -c4 -d5s -s "$scratch/post.lua" "http://127.0.0.1:$port/v1/solve" |
       awk '/Requests\/sec/ { print $2 }')
     echo "$binary $rate"
     kill "$server"

@@ -27,15 +27,7 @@ PIDS=()
 cleanup() { for pid in "${PIDS[@]}"; do kill "$pid" 2>/dev/null || true; done; wait 2>/dev/null || true; rm -rf "$WORK"; }
 trap cleanup EXIT
 
-python3 -c 'import json,sys; print(json.dumps({"problem": json.load(open(sys.argv[1])), "solver": {"method": "exact"}}))' \
-  examples/paper-ex1-iso.json > "$WORK/body.json"
-cat > "$WORK/post.lua" <<LUA
-wrk.method = "POST"
-wrk.headers["Content-Type"] = "application/json"
-local file = io.open("$WORK/body.json", "r")
-wrk.body = file:read("*a")
-file:close()
-LUA
+scripts/wrk-solve-lua.sh "$WORK"
 pin() { # pin CORE CMD...: under taskset when PIN=1 (exec: `pin ... &` leaves $! the command's pid)
   local core=$1; shift
   if [ "${PIN:-0}" = 1 ]; then exec taskset -c "$core" "$@"; else exec "$@"; fi

@@ -16,18 +16,10 @@ command -v wrk >/dev/null || { echo "wrk is missing: apt-get install -y wrk" >&2
 cargo build --release --quiet --bin grasp-force
 BIN=${CARGO_TARGET_DIR:-target}/release/grasp-force
 
-BODY=$(mktemp)
-LUA=$(mktemp --suffix .lua)
-trap 'rm -f "$BODY" "$LUA"; [ -n "${SERVER:-}" ] && kill "$SERVER" 2>/dev/null || true' EXIT
-python3 -c 'import json,sys; print(json.dumps({"problem": json.load(open(sys.argv[1])), "solver": {"method": "exact"}}))' \
-  examples/paper-ex1-iso.json > "$BODY"
-cat > "$LUA" <<LUA
-wrk.method = "POST"
-wrk.headers["Content-Type"] = "application/json"
-local file = io.open("$BODY", "r")
-wrk.body = file:read("*a")
-file:close()
-LUA
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"; [ -n "${SERVER:-}" ] && kill "$SERVER" 2>/dev/null || true' EXIT
+scripts/wrk-solve-lua.sh "$WORK"
+LUA=$WORK/post.lua
 
 RUST_LOG=warn "$BIN" serve --addr 127.0.0.1:$PORT --workers "$WORKERS" --queue 256 \
   --max-generations 1000000000 --job-time-limit-ms 60000 &

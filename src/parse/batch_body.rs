@@ -246,28 +246,21 @@ enum Step {
 
 /// The bytes that matter inside a value outside its strings: quotes, brackets, and the
 /// separators that end a value at its own level.
-const STRUCTURAL: [bool; 256] = {
-    let mut table = [false; 256];
-    let bytes = *b"\"[]{}, \t\n\r";
-    let mut index = 0;
-    while index < bytes.len() {
-        table[bytes[index] as usize] = true;
-        index += 1;
-    }
-    table
-};
+const STRUCTURAL: [bool; 256] = byte_table(b"\"[]{}, \t\n\r");
 
 /// Inside brackets only quotes and brackets matter.
-const NESTED_STRUCTURAL: [bool; 256] = {
+const NESTED_STRUCTURAL: [bool; 256] = byte_table(b"\"[]{}");
+
+/// A lookup table, true at `bytes`.
+const fn byte_table(bytes: &[u8]) -> [bool; 256] {
     let mut table = [false; 256];
-    let bytes = *b"\"[]{}";
     let mut index = 0;
     while index < bytes.len() {
         table[bytes[index] as usize] = true;
         index += 1;
     }
     table
-};
+}
 
 impl BatchScanner {
     /// Scans the bytes of `body` not seen yet (`body` is the whole body so far).
