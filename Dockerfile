@@ -8,7 +8,7 @@ WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 RUN mkdir -p src benches examples \
     && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
-    && for bench in exact ep server quality soak/main latency watchers fairness; do \
+    && for bench in exact ep server quality structured soak/main latency watchers fairness; do \
         mkdir -p "$(dirname "benches/$bench")" && echo 'fn main() {}' > "benches/$bench.rs"; \
     done \
     && cargo fetch --locked

@@ -26,6 +26,7 @@ mod clarabel;
 mod family;
 mod feasibility;
 mod program;
+mod structured;
 
 use std::time::Instant;
 
@@ -37,6 +38,7 @@ pub(crate) use self::feasibility::{Verdict, verdict};
 pub use self::program::{Cone, ConicProgram, SparseMatrix};
 pub(crate) use self::program::{Extreme, margin_program, world_forces};
 use self::program::{closest_program, main_program};
+pub use self::structured::{ProgramAnswer, StructuredCounts, StructuredSolver};
 use crate::budget::Budget;
 use crate::check::{saturated, stable_norm};
 use crate::error::SolveError;
@@ -57,6 +59,134 @@ pub struct Certificate {
     pub force_unit: f64,
     /// Clarabel's own solve time, in seconds (for measuring our overhead around it).
     pub solver_seconds: f64,
+    /// Which conic solver's answer this is.
+    pub solver: ConicSolver,
+    /// Why Clarabel ran where the structured solver was to: each program it handed on
+    /// (outside its class, or not solved), and a whole solve it did not certify.
+    pub notes: Vec<String>,
+}
+
+/// The conic solver behind an exact answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConicSolver {
+    /// The structure-exploiting interior-point method (`structured`), with Clarabel for
+    /// any program it hands on and for any solve it does not certify: the default.
+    Structured,
+    /// Clarabel alone: the reference the tests compare with.
+    Clarabel,
+}
+
+/// How many whole solves the structured solver's answer was not certified for, so that
+/// Clarabel answered instead (since the process started, every thread).
+static FALLBACKS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// What the structured solver did since the process started: programs it ran and
+/// handed to Clarabel, and whole solves Clarabel answered after it (`fallbacks`).
+pub fn structured_counts() -> (StructuredCounts, u64) {
+    (
+        structured::counts(),
+        FALLBACKS.load(std::sync::atomic::Ordering::Relaxed),
+    )
+}
+
+/// The main conic program of `problem` in its frame's units, as the exact solve writes
+/// it (for benchmarks and tests that run a solver on the program alone).
+pub fn main_program_of(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+) -> ConicProgram {
+    main_program(
+        problem,
+        objective,
+        ContactLaw::Friction(friction_model),
+        Frame::of(problem),
+    )
+}
+
+/// Clarabel's answer to `program` at the tight tolerances, cold: the reference the
+/// structured solver is measured against.
+pub fn clarabel_program(program: &ConicProgram) -> Result<ProgramAnswer, SolveError> {
+    let answer = clarabel::run(program, Precision::Tight, &Budget::UNLIMITED)?;
+    Ok(ProgramAnswer {
+        status: format!("{:?}", answer.status),
+        x: answer.x,
+        s: answer.s,
+        z: answer.z,
+        iterations: u32::try_from(answer.iterations).unwrap_or(u32::MAX),
+    })
+}
+
+/// [`solve_certified_within`] with the conic solver chosen: [`ConicSolver::Structured`]
+/// (the default) or Clarabel alone.
+pub fn solve_certified_using(
+    solver: ConicSolver,
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<(Solution, Certificate), SolveError> {
+    match solver {
+        ConicSolver::Clarabel => {
+            certified_with(&mut Cold, problem, objective, friction_model, budget)
+        }
+        ConicSolver::Structured => {
+            structured_then_clarabel(problem, objective, friction_model, budget)
+        }
+    }
+}
+
+/// The structured solver's certified solve; when our checks do not certify it (the
+/// answer would be `inaccurate`), Clarabel's, with the reason in `detail` and the
+/// certificate's notes.
+fn structured_then_clarabel(
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<(Solution, Certificate), SolveError> {
+    let (outcome, notes) = structured::with_workspace(|solver| {
+        let mut runner = structured::Structured::new(solver);
+        let outcome = certified_with(&mut runner, problem, objective, friction_model, budget);
+        (outcome, runner.notes)
+    });
+    let (solution, mut certificate) = outcome?;
+    // An optimum the checks accept must also be as exact as Clarabel's: the structured
+    // solver stops on the same tests, but its eliminated system can end a few digits
+    // short of them (it then reports `AlmostSolved`, which the checks still accept).
+    let violation = (solution.status == Status::Optimal)
+        .then(|| kkt_violation(&certificate))
+        .filter(|violation| !(*violation <= MAX_KKT_VIOLATION));
+    if solution.status != Status::Inaccurate && violation.is_none() {
+        certificate.solver = ConicSolver::Structured;
+        certificate.notes = notes;
+        return Ok((solution, certificate));
+    }
+    FALLBACKS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let reason = match (violation, notes.last()) {
+        (Some(violation), _) => {
+            format!("its optimum's KKT residual {violation:.1e} is above {MAX_KKT_VIOLATION:.0e}")
+        }
+        (None, Some(note)) => note.clone(),
+        (None, None) => format!(
+            "its answer was not certified: {}",
+            solution.detail.as_deref().unwrap_or("no detail")
+        ),
+    };
+    let (mut solution, mut certificate) =
+        certified_with(&mut Cold, problem, objective, friction_model, budget)?;
+    let said = format!(
+        "solved by Clarabel: the structured interior-point solver's answer was not \
+         certified ({reason})"
+    );
+    solution.detail = Some(match solution.detail.take() {
+        Some(detail) => format!("{detail}; {said}"),
+        None => said,
+    });
+    let mut notes = notes;
+    notes.push(format!("whole solve by Clarabel: {reason}"));
+    certificate.notes = notes;
+    Ok((solution, certificate))
 }
 
 /// Solves `problem` exactly for `objective` under `friction_model`.
@@ -103,7 +233,67 @@ pub fn solve_certified_within(
     friction_model: FrictionModel,
     budget: &Budget,
 ) -> Result<(Solution, Certificate), SolveError> {
-    certified_with(&mut Cold, problem, objective, friction_model, budget)
+    solve_certified_using(
+        ConicSolver::Structured,
+        problem,
+        objective,
+        friction_model,
+        budget,
+    )
+}
+
+/// The largest relative KKT residual the structured solver's optimum may have: a tenth
+/// of what the tests accept of any exact answer (Clarabel's are far below it).
+const MAX_KKT_VIOLATION: f64 = 1e-9;
+
+/// The largest of the KKT residuals of a certificate's primal-dual point, each relative
+/// to `1 + |x| + |z| + |b|` (the largest entries): stationarity `P x + q + A^T z`,
+/// primal feasibility `A x + s - b`, complementarity `s . z` (over the scale squared),
+/// and the distance of `s` and `z` outside their cones (the zero cone's `s` must vanish,
+/// its `z` is free).
+fn kkt_violation(certificate: &Certificate) -> f64 {
+    let program = &certificate.program;
+    let (x, s, z) = (&certificate.x, &certificate.s, &certificate.z);
+    if x.len() != program.a.ncols || s.len() != program.a.nrows || z.len() != s.len() {
+        return f64::INFINITY;
+    }
+    let largest = |v: &[f64]| v.iter().fold(0.0_f64, |acc, value| acc.max(value.abs()));
+    let scale = 1.0 + largest(x) + largest(z) + largest(&program.b);
+    let mut stationarity = program.q.clone();
+    for &(row, column, value) in &program.p.entries {
+        stationarity[row] += value * x[column];
+    }
+    let mut primal: Vec<f64> = s.iter().zip(&program.b).map(|(s, b)| s - b).collect();
+    for &(row, column, value) in &program.a.entries {
+        stationarity[column] += value * z[row];
+        primal[row] += value * x[column];
+    }
+    let complementarity = s.iter().zip(z).map(|(s, z)| s * z).sum::<f64>().abs();
+    let mut outside: f64 = 0.0;
+    let mut row = 0;
+    for cone in &program.cones {
+        let rows = row..row + cone.dimension();
+        match cone {
+            Cone::Zero(_) => outside = outside.max(largest(&s[rows.clone()])),
+            Cone::Nonnegative(_) => {
+                for index in rows.clone() {
+                    outside = outside.max(-s[index]).max(-z[index]);
+                }
+            }
+            Cone::SecondOrder(_) => {
+                for vector in [s, z] {
+                    let tail = stable_norm(vector[row + 1..rows.end].iter().copied());
+                    outside = outside.max(tail - vector[row]);
+                }
+            }
+        }
+        row = rows.end;
+    }
+    let worst = (largest(&stationarity) / scale)
+        .max(largest(&primal) / scale)
+        .max(complementarity / (scale * scale))
+        .max(outside / scale);
+    if worst.is_nan() { f64::INFINITY } else { worst }
 }
 
 /// The certified solve, its programs run by `runner`: a new solver each ([`Cold`]) or a
@@ -226,6 +416,8 @@ pub(crate) fn certified_with(
         z: answer.z,
         force_unit: units.force,
         solver_seconds: answer.solver_seconds,
+        solver: ConicSolver::Clarabel,
+        notes: Vec::new(),
     };
     Ok((solution, certificate))
 }

@@ -1,0 +1,377 @@
+//! The interior-point method's linear system, solved by blocks.
+//!
+//! Each iteration solves the quasi-definite KKT system
+//!
+//! ```text
+//! [ P + eps I     A^T       ] [x]   [r1]
+//! [ A         -(H + eps I)  ] [z] = [r2]
+//! ```
+//!
+//! with `H = W^T W` the cones' Nesterov-Todd scaling (zero on the zero cone's rows) and
+//! `eps` Clarabel's static regularisation. Every inequality row and cone touches one
+//! block of at most 3 columns ([`super::shape`]), so its `z` is eliminated into that
+//! block: `M_b = P_b + eps I + A_b^T (H_b + eps I)^-1 A_b`, a 3 x 3 positive definite
+//! matrix per contact. What remains couples the blocks through the zero-cone rows only
+//! (the 6 equilibrium rows): their Schur complement `S = sum_b C_b M_b^-1 C_b^T + eps I`,
+//! dense and positive definite, is factored once per iteration. The work is linear in
+//! the contacts, and nothing is allocated once the vectors have their sizes.
+//!
+//! The regularisation makes the system solvable when `G` is rank-deficient (coincident
+//! or collinear contacts), at the price of an error of order `eps`; iterative refinement
+//! against the unregularised matrix removes it, as Clarabel does.
+
+use super::cones::{Eigen, Scaling, apply};
+use super::shape::{Block, Layout, MAX_BLOCK, MAX_COUPLING, dot, gather};
+
+/// Clarabel's defaults: static regularisation `1e-8 + eps^2 * max |diag K|`, and
+/// refinement to `1e-12 + 1e-13 * |rhs|` in at most 10 steps, stopping when a step
+/// improves the error less than 5-fold.
+const STATIC_REGULARISATION: f64 = 1e-8;
+const REFINE_ABSTOL: f64 = 1e-12;
+const REFINE_RELTOL: f64 = 1e-13;
+const REFINE_MAX_STEPS: usize = 10;
+const REFINE_STOP_RATIO: f64 = 5.0;
+
+#[derive(Debug, Default)]
+pub(super) struct Kkt {
+    eps: f64,
+    /// Per block: the Cholesky factor of `M_b` (lower, row-major 3 x 3).
+    m_factor: Vec<[f64; 9]>,
+    /// Per nonnegative local row: `1 / (h + eps)`.
+    row_inverse: Vec<f64>,
+    /// Per second-order cone: `(H + eps I)^-1`.
+    cone_inverse: Vec<Eigen>,
+    /// Per block: `M_b^-1 C_b^T`, `[block][coupling row][place]`.
+    minv_ct: Vec<f64>,
+    /// The Schur complement's Cholesky factor, `nc x nc` row-major.
+    s_factor: Vec<f64>,
+    // Work vectors.
+    t: Vec<f64>,
+    rhat: Vec<f64>,
+    e1: Vec<f64>,
+    e2: Vec<f64>,
+    dx: Vec<f64>,
+    dz: Vec<f64>,
+    hz: Vec<f64>,
+}
+
+impl Kkt {
+    pub(super) fn resize(&mut self, layout: &Layout) {
+        let (n, m, blocks) = (layout.n, layout.m, layout.blocks.len());
+        self.m_factor.clear();
+        self.m_factor.resize(blocks, [0.0; 9]);
+        self.row_inverse.clear();
+        self.row_inverse.resize(layout.rows.len(), 0.0);
+        self.cone_inverse.clear();
+        self.cone_inverse
+            .resize(layout.cones.len(), [([0.0; 3], 0.0); 3]);
+        self.minv_ct.clear();
+        self.minv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
+        self.s_factor.clear();
+        self.s_factor.resize(layout.nc() * layout.nc(), 0.0);
+        for vector in [&mut self.rhat, &mut self.e1, &mut self.dx] {
+            vector.clear();
+            vector.resize(n, 0.0);
+        }
+        for vector in [&mut self.t, &mut self.e2, &mut self.dz, &mut self.hz] {
+            vector.clear();
+            vector.resize(m, 0.0);
+        }
+    }
+
+    /// Factors the system at the scaling `scaling`; false if a pivot is not positive
+    /// (a numerical failure: the regularised system is positive definite in theory).
+    pub(super) fn factor(&mut self, layout: &Layout, scaling: &Scaling) -> bool {
+        // The largest diagonal entry of the unregularised KKT matrix.
+        let mut max_diagonal: f64 = 0.0;
+        for block in &layout.blocks {
+            for i in 0..block.size {
+                max_diagonal = max_diagonal.max(block.p[4 * i].abs());
+            }
+        }
+        for row in &layout.rows {
+            let w = scaling.w[row.row];
+            max_diagonal = max_diagonal.max(w * w);
+        }
+        for cone in &layout.cones {
+            let h = scaling.soc_h(cone.start);
+            for i in 0..3 {
+                max_diagonal = max_diagonal.max(h[4 * i].abs());
+            }
+        }
+        self.eps = STATIC_REGULARISATION + f64::EPSILON * f64::EPSILON * max_diagonal;
+        let eps = self.eps;
+        // The cones' rows are eliminated through (H + eps I)^-1, Clarabel's
+        // regularised (2,2) block, which bounds it by 1 / eps where a slack meets its
+        // cone's boundary. For a second-order cone it comes from H's eigenvalues, known
+        // in closed form ([`Scaling::soc_regularised_inverse`]): forming H + eps I and
+        // inverting it would lose its small eigenvalue to cancellation.
+        for (index, row) in layout.rows.iter().enumerate() {
+            let w = scaling.w[row.row];
+            self.row_inverse[index] = 1.0 / (w * w + eps);
+        }
+        for (index, cone) in layout.cones.iter().enumerate() {
+            self.cone_inverse[index] = scaling.soc_regularised_inverse(cone.start, eps);
+        }
+        let nc = layout.nc();
+        for (b, block) in layout.blocks.iter().enumerate() {
+            let size = block.size;
+            let mut m = block.p;
+            for i in 0..size {
+                m[4 * i] += eps;
+            }
+            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
+                let row = &layout.rows[index];
+                let h = self.row_inverse[index];
+                for i in 0..size {
+                    for j in 0..size {
+                        m[3 * i + j] += row.a[i] * h * row.a[j];
+                    }
+                }
+            }
+            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
+                let a = &layout.cones[index].a;
+                // m += sum_k weight_k (A^T q_k)(A^T q_k)^T, A 3 x size.
+                for (q, weight) in &self.cone_inverse[index] {
+                    let mut aq = [0.0; MAX_BLOCK];
+                    for j in 0..size {
+                        aq[j] = a[j] * q[0] + a[3 + j] * q[1] + a[6 + j] * q[2];
+                    }
+                    for i in 0..size {
+                        for j in 0..size {
+                            m[3 * i + j] += weight * aq[i] * aq[j];
+                        }
+                    }
+                }
+            }
+            if !cholesky(&mut m, 3, size) {
+                return false;
+            }
+            self.m_factor[b] = m;
+            for k in 0..nc {
+                let start = (b * nc + k) * MAX_BLOCK;
+                let mut column = [0.0; MAX_BLOCK];
+                column[..size].copy_from_slice(&layout.ac(b, k)[..size]);
+                cholesky_solve(&m, 3, size, &mut column);
+                self.minv_ct[start..start + MAX_BLOCK].copy_from_slice(&column);
+            }
+        }
+        // S = sum_b C_b M_b^-1 C_b^T + eps I (the zero cone's H is zero).
+        let s = &mut self.s_factor;
+        s[..nc * nc].fill(0.0);
+        for (b, block) in layout.blocks.iter().enumerate() {
+            for i in 0..nc {
+                let ci = layout.ac(b, i);
+                for j in 0..=i {
+                    let start = (b * nc + j) * MAX_BLOCK;
+                    s[nc * i + j] += dot(ci, &self.minv_ct[start..start + MAX_BLOCK], block.size);
+                }
+            }
+        }
+        for i in 0..nc {
+            s[nc * i + i] += eps;
+        }
+        cholesky(&mut s[..nc * nc], nc, nc)
+    }
+
+    /// Solves the regularised system for `(x, z)`.
+    fn solve_regularised(
+        &mut self,
+        layout: &Layout,
+        (r1, r2): (&[f64], &[f64]),
+        x: &mut [f64],
+        z: &mut [f64],
+    ) {
+        let nc = layout.nc();
+        // t = (H + eps)^-1 r2 on the local rows; rhat = r1 + A_L^T t.
+        self.rhat.copy_from_slice(r1);
+        for (index, row) in layout.rows.iter().enumerate() {
+            let t = self.row_inverse[index] * r2[row.row];
+            scatter_add(&layout.blocks[row.block], &mut self.rhat, &row.a, t);
+        }
+        for (index, cone) in layout.cones.iter().enumerate() {
+            let r = [r2[cone.start], r2[cone.start + 1], r2[cone.start + 2]];
+            let t = apply(&self.cone_inverse[index], r);
+            let block = &layout.blocks[cone.block];
+            for i in 0..3 {
+                scatter_add(block, &mut self.rhat, &cone.a[3 * i..3 * i + 3], t[i]);
+            }
+        }
+        // y_b = M_b^-1 rhat_b (into x); rhs of S: C y - r2_C.
+        let mut zc = [0.0; MAX_COUPLING];
+        for k in 0..nc {
+            zc[k] = -r2[layout.coupling[k]];
+        }
+        for (b, block) in layout.blocks.iter().enumerate() {
+            let mut y = gather(block, &self.rhat);
+            cholesky_solve(&self.m_factor[b], 3, block.size, &mut y);
+            for k in 0..nc {
+                zc[k] += dot(layout.ac(b, k), &y, block.size);
+            }
+            for place in 0..block.size {
+                x[block.columns[place]] = y[place];
+            }
+        }
+        cholesky_solve(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
+        // x_b = y_b - M_b^-1 C_b^T z_C.
+        for (b, block) in layout.blocks.iter().enumerate() {
+            for k in 0..nc {
+                let start = (b * nc + k) * MAX_BLOCK;
+                for place in 0..block.size {
+                    x[block.columns[place]] -= self.minv_ct[start + place] * zc[k];
+                }
+            }
+        }
+        for k in 0..nc {
+            z[layout.coupling[k]] = zc[k];
+        }
+        // z_L = (H + eps)^-1 (A_L x - r2_L).
+        for (index, row) in layout.rows.iter().enumerate() {
+            let block = &layout.blocks[row.block];
+            let ax = dot(&row.a, &gather(block, x), block.size);
+            z[row.row] = self.row_inverse[index] * (ax - r2[row.row]);
+        }
+        for (index, cone) in layout.cones.iter().enumerate() {
+            let block = &layout.blocks[cone.block];
+            let xb = gather(block, x);
+            let mut v = [0.0; 3];
+            for i in 0..3 {
+                v[i] = dot(&cone.a[3 * i..3 * i + 3], &xb, block.size) - r2[cone.start + i];
+            }
+            let zc = apply(&self.cone_inverse[index], v);
+            z[cone.start..cone.start + 3].copy_from_slice(&zc);
+        }
+    }
+
+    /// `e = r - K (x, z)` with `K` unregularised; returns `||e||_inf`.
+    fn refine_error(
+        &mut self,
+        layout: &Layout,
+        scaling: &Scaling,
+        (r1, r2): (&[f64], &[f64]),
+        x: &[f64],
+        z: &[f64],
+    ) -> f64 {
+        layout.p_mul(x, &mut self.e1);
+        layout.at_mul(z, &mut self.e1, 1.0, 1.0);
+        scaling.mul_h(layout, z, &mut self.hz);
+        layout.a_mul(x, &mut self.e2, 1.0, 0.0);
+        let mut norm: f64 = 0.0;
+        for i in 0..layout.n {
+            self.e1[i] = r1[i] - self.e1[i];
+            norm = norm.max(self.e1[i].abs());
+        }
+        for i in 0..layout.m {
+            self.e2[i] = r2[i] - (self.e2[i] - self.hz[i]);
+            norm = norm.max(self.e2[i].abs());
+        }
+        if norm.is_finite() {
+            norm
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Solves the (unregularised) system for `(x, z)`: a regularised solve, then
+    /// iterative refinement. False when the result is not finite.
+    pub(super) fn solve(
+        &mut self,
+        layout: &Layout,
+        scaling: &Scaling,
+        rhs: (&[f64], &[f64]),
+        x: &mut [f64],
+        z: &mut [f64],
+    ) -> bool {
+        self.solve_regularised(layout, rhs, x, z);
+        let norm_rhs = rhs
+            .0
+            .iter()
+            .chain(rhs.1)
+            .fold(0.0_f64, |acc, value| acc.max(value.abs()));
+        let mut error = self.refine_error(layout, scaling, rhs, x, z);
+        if !error.is_finite() {
+            return false;
+        }
+        for _ in 0..REFINE_MAX_STEPS {
+            if error <= REFINE_ABSTOL + REFINE_RELTOL * norm_rhs {
+                break;
+            }
+            let (mut e1, mut e2) = (std::mem::take(&mut self.e1), std::mem::take(&mut self.e2));
+            let (mut dx, mut dz) = (std::mem::take(&mut self.dx), std::mem::take(&mut self.dz));
+            self.solve_regularised(layout, (&e1, &e2), &mut dx, &mut dz);
+            for i in 0..layout.n {
+                dx[i] += x[i];
+            }
+            for i in 0..layout.m {
+                dz[i] += z[i];
+            }
+            std::mem::swap(&mut self.e1, &mut e1);
+            std::mem::swap(&mut self.e2, &mut e2);
+            let last = error;
+            error = self.refine_error(layout, scaling, rhs, &dx, &dz);
+            let improved = last / error;
+            if improved > 1.0 && error.is_finite() {
+                x.copy_from_slice(&dx);
+                z.copy_from_slice(&dz);
+            }
+            self.dx = dx;
+            self.dz = dz;
+            if !error.is_finite() {
+                return false;
+            }
+            if improved < REFINE_STOP_RATIO {
+                break;
+            }
+        }
+        true
+    }
+}
+
+#[inline]
+fn scatter_add(block: &Block, out: &mut [f64], a: &[f64], t: f64) {
+    for place in 0..block.size {
+        out[block.columns[place]] += a[place] * t;
+    }
+}
+
+/// In-place Cholesky `A = L L^T` of the leading `size x size` of a row-major matrix of
+/// row stride `stride`; false unless every pivot is positive and finite.
+fn cholesky(a: &mut [f64], stride: usize, size: usize) -> bool {
+    for j in 0..size {
+        let mut pivot = a[stride * j + j];
+        for k in 0..j {
+            pivot -= a[stride * j + k] * a[stride * j + k];
+        }
+        if !(pivot > 0.0 && pivot.is_finite()) {
+            return false;
+        }
+        let root = pivot.sqrt();
+        a[stride * j + j] = root;
+        for i in j + 1..size {
+            let mut value = a[stride * i + j];
+            for k in 0..j {
+                value -= a[stride * i + k] * a[stride * j + k];
+            }
+            a[stride * i + j] = value / root;
+        }
+    }
+    true
+}
+
+/// Solves `L L^T x = b` in place.
+fn cholesky_solve(l: &[f64], stride: usize, size: usize, b: &mut [f64]) {
+    for i in 0..size {
+        let mut value = b[i];
+        for k in 0..i {
+            value -= l[stride * i + k] * b[k];
+        }
+        b[i] = value / l[stride * i + i];
+    }
+    for i in (0..size).rev() {
+        let mut value = b[i];
+        for k in i + 1..size {
+            value -= l[stride * k + i] * b[k];
+        }
+        b[i] = value / l[stride * i + i];
+    }
+}

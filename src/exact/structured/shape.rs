@@ -1,0 +1,416 @@
+//! Which conic programs the structured solver takes, and their data laid out by block.
+//!
+//! A program belongs to the class when its columns fall into small blocks (at most
+//! [`MAX_BLOCK`] columns: one contact's three forces, or one extra variable such as a
+//! wrench error or the margin's multiple) such that every inequality row and every
+//! second-order cone touches one block only, and `P` has no entry between blocks. The
+//! rows that couple blocks are then the zero-cone rows (the 6 equilibrium rows), at most
+//! [`MAX_COUPLING`] of them. The blocks are found from the pattern alone (a union-find
+//! over the columns each non-zero-cone row and each cone touches), so any program of this
+//! shape qualifies, whatever `program.rs` calls it; anything else is refused and goes to
+//! Clarabel.
+//!
+//! Loading reuses the vectors of the previous load: once a workspace has held a program
+//! of a given size, loading another of that size allocates nothing.
+
+use super::super::program::{Cone, ConicProgram};
+
+/// The largest block: a contact's three local forces.
+pub(super) const MAX_BLOCK: usize = 3;
+/// The most coupling rows the dense Schur complement takes (ours have 6).
+pub(super) const MAX_COUPLING: usize = 24;
+
+/// Why a program is outside the class.
+pub(super) type Unsupported = &'static str;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Kind {
+    Zero,
+    Nonnegative,
+    SecondOrder,
+}
+
+/// One cone of the program, in its row order.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Span {
+    pub(super) kind: Kind,
+    pub(super) start: usize,
+    pub(super) dim: usize,
+}
+
+/// A set of at most [`MAX_BLOCK`] columns that only coupling rows tie to others.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Block {
+    pub(super) columns: [usize; MAX_BLOCK],
+    pub(super) size: usize,
+    /// Its quadratic part, dense and row-major (`size x size` used of 3 x 3).
+    pub(super) p: [f64; 9],
+}
+
+/// A nonnegative row touching one block: `a . x_block + s = b`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LocalRow {
+    pub(super) row: usize,
+    pub(super) block: usize,
+    pub(super) a: [f64; MAX_BLOCK],
+}
+
+/// A 3-dimensional second-order cone touching one block: rows `start..start + 3`,
+/// `a` row-major 3 x block size (of 3 x 3).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LocalCone {
+    pub(super) start: usize,
+    pub(super) block: usize,
+    pub(super) a: [f64; 9],
+}
+
+/// A program of the class, by block.
+#[derive(Debug, Default)]
+pub(super) struct Layout {
+    pub(super) n: usize,
+    pub(super) m: usize,
+    pub(super) spans: Vec<Span>,
+    pub(super) blocks: Vec<Block>,
+    /// For each column, its block and place in it.
+    pub(super) column_place: Vec<(usize, usize)>,
+    /// The coupling (zero-cone) rows, in row order.
+    pub(super) coupling: Vec<usize>,
+    /// Coupling rows restricted to each block: `[block][coupling row][place]`.
+    pub(super) coupling_a: Vec<f64>,
+    /// Nonnegative rows, sorted by block; `rows_of[b]..rows_of[b + 1]` are block b's.
+    pub(super) rows: Vec<LocalRow>,
+    pub(super) rows_of: Vec<usize>,
+    /// Second-order cones, sorted by block likewise.
+    pub(super) cones: Vec<LocalCone>,
+    pub(super) cones_of: Vec<usize>,
+    pub(super) q: Vec<f64>,
+    pub(super) b: Vec<f64>,
+    /// `P` has no non-zero entry (a linear objective: the margin program).
+    pub(super) linear: bool,
+    /// The cones' degree: nonnegative rows plus second-order cones.
+    pub(super) degree: usize,
+    // Scratch for loading.
+    parent: Vec<usize>,
+    first: Vec<usize>,
+    row_slot: Vec<(Kind, usize, usize)>,
+    block_of_root: Vec<usize>,
+}
+
+impl Layout {
+    pub(super) fn nc(&self) -> usize {
+        self.coupling.len()
+    }
+
+    /// The coupling coefficients of block `b`, row `k`.
+    #[inline]
+    pub(super) fn ac(&self, block: usize, k: usize) -> &[f64] {
+        let start = (block * self.coupling.len() + k) * MAX_BLOCK;
+        &self.coupling_a[start..start + MAX_BLOCK]
+    }
+
+    /// Reads `program` into this layout, or says why it is outside the class.
+    pub(super) fn load(&mut self, program: &ConicProgram) -> Result<(), Unsupported> {
+        let (n, m) = (program.a.ncols, program.a.nrows);
+        if program.p.nrows != n || program.p.ncols != n || program.q.len() != n {
+            return Err("the objective does not match the constraint matrix");
+        }
+        if program.b.len() != m || n == 0 {
+            return Err("the program is empty or its right-hand side does not match");
+        }
+        self.n = n;
+        self.m = m;
+        // Cones in row order; each row's cone and the cone's index.
+        self.spans.clear();
+        self.row_slot.clear();
+        let mut start = 0;
+        self.degree = 0;
+        let (mut zeros, mut nonnegatives, mut seconds) = (0, 0, 0);
+        for cone in &program.cones {
+            let (kind, dim) = match *cone {
+                Cone::Zero(rows) => (Kind::Zero, rows),
+                Cone::Nonnegative(rows) => (Kind::Nonnegative, rows),
+                Cone::SecondOrder(rows) => (Kind::SecondOrder, rows),
+            };
+            if kind == Kind::SecondOrder && dim != 3 {
+                return Err("a second-order cone is not 3-dimensional");
+            }
+            self.degree += match kind {
+                Kind::Zero => 0,
+                Kind::Nonnegative => dim,
+                Kind::SecondOrder => 1,
+            };
+            self.spans.push(Span { kind, start, dim });
+            // (kind, union-find group, position among the kind's rows or cones)
+            for offset in 0..dim {
+                self.row_slot.push(match kind {
+                    Kind::Zero => (kind, start + offset, zeros + offset),
+                    Kind::Nonnegative => (kind, start + offset, nonnegatives + offset),
+                    Kind::SecondOrder => (kind, start, seconds),
+                });
+            }
+            match kind {
+                Kind::Zero => zeros += dim,
+                Kind::Nonnegative => nonnegatives += dim,
+                Kind::SecondOrder => seconds += 1,
+            }
+            start += dim;
+        }
+        if start != m {
+            return Err("the cones do not cover the rows");
+        }
+        // Union-find over the columns: each nonnegative row, each cone, and each entry
+        // of P ties the columns it touches (a group's first column stands for it).
+        self.parent.clear();
+        self.parent.extend(0..n);
+        self.first.clear();
+        self.first.resize(m, usize::MAX);
+        for &(row, column, value) in &program.a.entries {
+            if row >= m || column >= n || !value.is_finite() {
+                return Err("an entry of A is out of range or not finite");
+            }
+            let (kind, group, _) = self.row_slot[row];
+            if kind == Kind::Zero {
+                continue;
+            }
+            if self.first[group] == usize::MAX {
+                self.first[group] = column;
+            } else {
+                union(&mut self.parent, self.first[group], column);
+            }
+        }
+        for &(row, column, value) in &program.p.entries {
+            if row >= n || column >= n || !value.is_finite() {
+                return Err("an entry of P is out of range or not finite");
+            }
+            union(&mut self.parent, row, column);
+        }
+        // Blocks from the components, in column order.
+        self.block_of_root.clear();
+        self.block_of_root.resize(n, usize::MAX);
+        self.blocks.clear();
+        self.column_place.clear();
+        for column in 0..n {
+            let root = find(&mut self.parent, column);
+            if self.block_of_root[root] == usize::MAX {
+                self.block_of_root[root] = self.blocks.len();
+                self.blocks.push(Block::default());
+            }
+            let index = self.block_of_root[root];
+            let block = &mut self.blocks[index];
+            if block.size == MAX_BLOCK {
+                return Err("a block of columns tied by inequalities is larger than 3");
+            }
+            block.columns[block.size] = column;
+            self.column_place.push((index, block.size));
+            block.size += 1;
+        }
+        let blocks = self.blocks.len();
+        self.linear = true;
+        for &(row, column, value) in &program.p.entries {
+            let (block, i) = self.column_place[row];
+            let (_, j) = self.column_place[column];
+            self.blocks[block].p[3 * i + j] += value;
+            if value != 0.0 {
+                self.linear = false;
+            }
+        }
+        // Coupling rows, and each row's slot.
+        self.coupling.clear();
+        for span in &self.spans {
+            if span.kind == Kind::Zero {
+                self.coupling.extend(span.start..span.start + span.dim);
+            }
+        }
+        let nc = self.coupling.len();
+        if nc > MAX_COUPLING {
+            return Err("more equality rows than the dense Schur complement takes");
+        }
+        self.coupling_a.clear();
+        self.coupling_a.resize(blocks * nc * MAX_BLOCK, 0.0);
+        // Local rows and cones, built in row order then sorted by block (an unstable sort
+        // on a unique key: no allocation).
+        self.rows.clear();
+        self.cones.clear();
+        for span in &self.spans {
+            match span.kind {
+                Kind::Zero => {}
+                Kind::Nonnegative => {
+                    for row in span.start..span.start + span.dim {
+                        self.rows.push(LocalRow {
+                            row,
+                            block: usize::MAX,
+                            a: [0.0; MAX_BLOCK],
+                        });
+                    }
+                }
+                Kind::SecondOrder => self.cones.push(LocalCone {
+                    start: span.start,
+                    block: usize::MAX,
+                    a: [0.0; 9],
+                }),
+            }
+        }
+        for &(row, column, value) in &program.a.entries {
+            let (kind, _, position) = self.row_slot[row];
+            let (block, place) = self.column_place[column];
+            match kind {
+                Kind::Zero => {
+                    self.coupling_a[(block * nc + position) * MAX_BLOCK + place] += value;
+                }
+                Kind::Nonnegative => {
+                    let local = &mut self.rows[position];
+                    debug_assert!(local.block == usize::MAX || local.block == block);
+                    local.block = block;
+                    local.a[place] += value;
+                }
+                Kind::SecondOrder => {
+                    let local = &mut self.cones[position];
+                    debug_assert!(local.block == usize::MAX || local.block == block);
+                    local.block = block;
+                    local.a[3 * (row - local.start) + place] += value;
+                }
+            }
+        }
+        if self.rows.iter().any(|row| row.block == usize::MAX)
+            || self.cones.iter().any(|cone| cone.block == usize::MAX)
+        {
+            return Err("an inequality touches no variable");
+        }
+        self.rows.sort_unstable_by_key(|row| (row.block, row.row));
+        self.cones
+            .sort_unstable_by_key(|cone| (cone.block, cone.start));
+        ranges(
+            &mut self.rows_of,
+            self.rows.iter().map(|row| row.block),
+            blocks,
+        );
+        ranges(
+            &mut self.cones_of,
+            self.cones.iter().map(|cone| cone.block),
+            blocks,
+        );
+        self.q.clear();
+        self.q.extend_from_slice(&program.q);
+        self.b.clear();
+        self.b.extend_from_slice(&program.b);
+        if self.q.iter().chain(&self.b).any(|value| !value.is_finite()) {
+            return Err("q or b is not finite");
+        }
+        Ok(())
+    }
+
+    /// `out = alpha * A x + beta * out`.
+    pub(super) fn a_mul(&self, x: &[f64], out: &mut [f64], alpha: f64, beta: f64) {
+        for value in out.iter_mut() {
+            *value *= beta;
+        }
+        let nc = self.nc();
+        for (index, block) in self.blocks.iter().enumerate() {
+            let xb = gather(block, x);
+            for k in 0..nc {
+                let a = self.ac(index, k);
+                out[self.coupling[k]] += alpha * dot(a, &xb, block.size);
+            }
+        }
+        for row in &self.rows {
+            let xb = gather(&self.blocks[row.block], x);
+            out[row.row] += alpha * dot(&row.a, &xb, self.blocks[row.block].size);
+        }
+        for cone in &self.cones {
+            let block = &self.blocks[cone.block];
+            let xb = gather(block, x);
+            for i in 0..3 {
+                out[cone.start + i] += alpha * dot(&cone.a[3 * i..3 * i + 3], &xb, block.size);
+            }
+        }
+    }
+
+    /// `out = alpha * A^T z + beta * out`.
+    pub(super) fn at_mul(&self, z: &[f64], out: &mut [f64], alpha: f64, beta: f64) {
+        for value in out.iter_mut() {
+            *value *= beta;
+        }
+        let nc = self.nc();
+        for (index, block) in self.blocks.iter().enumerate() {
+            for k in 0..nc {
+                let a = self.ac(index, k);
+                let zk = alpha * z[self.coupling[k]];
+                for place in 0..block.size {
+                    out[block.columns[place]] += a[place] * zk;
+                }
+            }
+        }
+        for row in &self.rows {
+            let block = &self.blocks[row.block];
+            let zr = alpha * z[row.row];
+            for place in 0..block.size {
+                out[block.columns[place]] += row.a[place] * zr;
+            }
+        }
+        for cone in &self.cones {
+            let block = &self.blocks[cone.block];
+            for i in 0..3 {
+                let zi = alpha * z[cone.start + i];
+                for place in 0..block.size {
+                    out[block.columns[place]] += cone.a[3 * i + place] * zi;
+                }
+            }
+        }
+    }
+
+    /// `out = P x`.
+    pub(super) fn p_mul(&self, x: &[f64], out: &mut [f64]) {
+        for block in &self.blocks {
+            let xb = gather(block, x);
+            for i in 0..block.size {
+                out[block.columns[i]] = dot(&block.p[3 * i..3 * i + 3], &xb, block.size);
+            }
+        }
+    }
+}
+
+/// A block's entries of `x`.
+#[inline]
+pub(super) fn gather(block: &Block, x: &[f64]) -> [f64; MAX_BLOCK] {
+    let mut out = [0.0; MAX_BLOCK];
+    for place in 0..block.size {
+        out[place] = x[block.columns[place]];
+    }
+    out
+}
+
+#[inline]
+pub(super) fn dot(a: &[f64], b: &[f64], size: usize) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..size {
+        sum += a[i] * b[i];
+    }
+    sum
+}
+
+fn find(parent: &mut [usize], mut column: usize) -> usize {
+    while parent[column] != column {
+        parent[column] = parent[parent[column]];
+        column = parent[column];
+    }
+    column
+}
+
+fn union(parent: &mut [usize], a: usize, b: usize) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra != rb {
+        parent[ra.max(rb)] = ra.min(rb);
+    }
+}
+
+/// `out[b]..out[b + 1]`: the positions of block `b` in a list sorted by block.
+fn ranges(out: &mut Vec<usize>, keys: impl Iterator<Item = usize>, blocks: usize) {
+    out.clear();
+    out.resize(blocks + 1, 0);
+    for key in keys {
+        out[key + 1] += 1;
+    }
+    for b in 0..blocks {
+        out[b + 1] += out[b];
+    }
+}

@@ -1,0 +1,416 @@
+//! The structured interior-point solver against Clarabel, the independent reference:
+//! on thousands of generated grasps (feasible, infeasible, torque-limited, orthotropic,
+//! pyramid, degenerate, scaled from 1e-6 to 1e6) the default exact solve, whose conic
+//! programs the structured solver runs, reaches the same status as Clarabel alone, the
+//! same optimal norm to 1e-7 relative, and every optimal answer passes the KKT check
+//! written out here (from the duals, independently of both solvers) and the residual
+//! checks; every infeasible one carries a certificate. Each program handed to Clarabel
+//! and each whole solve Clarabel answered instead is counted, its reason printed, and
+//! their rate bounded.
+//!
+//! The full run (thousands of grasps) takes about a minute in release; in a debug
+//! build (CI's `cargo test --all-targets`) the case count is cut tenfold.
+
+use std::collections::BTreeMap;
+
+use grasp_force::exact::{self, Certificate, ConicSolver, StructuredSolver};
+use grasp_force::model::FrictionInput;
+use grasp_force::model::{MAX_CONTACTS, Problem, ProblemInput};
+use grasp_force::request::{FrictionModel, Objective};
+use grasp_force::scale::Frame;
+use grasp_force::scenario::{self, ScenarioOptions};
+use grasp_force::{Solution, Status};
+use nalgebra::DVector;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The largest of the KKT residuals of `certificate`, each relative to its scale (as
+/// tests/exact.rs checks it).
+fn kkt_violation(certificate: &Certificate) -> f64 {
+    let program = &certificate.program;
+    let x = DVector::from_column_slice(&certificate.x);
+    let s = DVector::from_column_slice(&certificate.s);
+    let z = DVector::from_column_slice(&certificate.z);
+    let q = DVector::from_column_slice(&program.q);
+    let b = DVector::from_column_slice(&program.b);
+    let p = program.p.to_dense();
+    let a = program.a.to_dense();
+    let scale = 1.0 + x.amax() + z.amax() + b.amax();
+    let stationarity = (&p * &x + &q + a.transpose() * &z).amax() / scale;
+    let primal = (&a * &x + &s - &b).amax() / scale;
+    let complementarity = s.dot(&z).abs() / (scale * scale);
+    let mut cone_violation: f64 = 0.0;
+    let mut row = 0;
+    for cone in &program.cones {
+        let rows = cone.dimension();
+        let slack = s.rows(row, rows);
+        let dual = z.rows(row, rows);
+        match cone {
+            exact::Cone::Zero(_) => cone_violation = cone_violation.max(slack.amax()),
+            exact::Cone::Nonnegative(_) => {
+                cone_violation = cone_violation.max(-slack.min()).max(-dual.min());
+            }
+            exact::Cone::SecondOrder(_) => {
+                for vector in [slack, dual] {
+                    let tail = vector.rows(1, rows - 1).norm();
+                    cone_violation = cone_violation.max(tail - vector[0]);
+                }
+            }
+        }
+        row += rows;
+    }
+    stationarity
+        .max(primal)
+        .max(complementarity)
+        .max(cone_violation / scale)
+}
+
+/// One generated case: what kind of grasp, and the problem.
+struct Case {
+    label: String,
+    problem: Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+}
+
+fn problem(input: &ProblemInput) -> Option<Problem> {
+    Problem::from_input(input, MAX_CONTACTS).ok()
+}
+
+/// The `index`-th case: feasible, infeasible, torque-limited, orthotropic, pyramid,
+/// degenerate (coincident or collinear contacts, zero load, tiny friction) and
+/// certified (binding torque limits) grasps of 2 to 16 contacts (now and then 32 or
+/// 64), a third of them rescaled by 1e-6..1e6 in length and force.
+fn case(index: u64) -> Option<Case> {
+    let mut rng = ChaCha8Rng::seed_from_u64(index ^ 0x5eed_2026);
+    let contacts = match rng.random_range(0..20) {
+        0 => 32,
+        1 => 64,
+        _ => rng.random_range(2..=16),
+    };
+    let options = ScenarioOptions {
+        orthotropic: rng.random_range(0.0..1.0),
+        torque_limited: rng.random_range(0.0..0.6),
+    };
+    let seed = rng.random::<u64>();
+    let kind = index % 8;
+    let (label, mut input) = match kind {
+        0 | 1 => ("feasible", scenario::feasible(seed, contacts, options)),
+        2 => ("infeasible", scenario::infeasible(seed, contacts, options)),
+        3 => (
+            "torque-limited",
+            scenario::feasible(
+                seed,
+                contacts,
+                ScenarioOptions {
+                    torque_limited: 1.0,
+                    ..options
+                },
+            ),
+        ),
+        4 => (
+            "orthotropic",
+            scenario::feasible(
+                seed,
+                contacts,
+                ScenarioOptions {
+                    orthotropic: 1.0,
+                    ..options
+                },
+            ),
+        ),
+        5 => ("pyramid", scenario::feasible(seed, contacts, options)),
+        6 => {
+            let mut input = scenario::feasible(seed, contacts.max(3), options);
+            let how = rng.random_range(0..4);
+            match how {
+                // Two fingers at the same place with the same normal.
+                0 => {
+                    let copy = input.contacts[0].clone();
+                    input.contacts.push(copy);
+                }
+                // Every contact on one line (G loses rank: no moment about it).
+                1 => {
+                    for contact in &mut input.contacts {
+                        contact.position[1] = 0.0;
+                        contact.position[2] = 0.0;
+                    }
+                }
+                // Nothing to hold.
+                2 => {
+                    input.load.force = vec![0.0; 3];
+                    input.load.torque = None;
+                }
+                // Nearly frictionless.
+                _ => {
+                    for contact in &mut input.contacts {
+                        contact.friction = FrictionInput::Isotropic(1e-3);
+                    }
+                }
+            }
+            ("degenerate", input)
+        }
+        _ => {
+            let problem = scenario::certified(seed, contacts.clamp(4, 8), options).ok()?;
+            return Some(Case {
+                label: "certified".to_owned(),
+                problem,
+                objective: Objective::Total,
+                friction_model: FrictionModel::Cone,
+            });
+        }
+    };
+    let mut label = label.to_owned();
+    if rng.random_range(0..3) == 0 {
+        let length = 10f64.powf(rng.random_range(-6.0..6.0));
+        let force = 10f64.powf(rng.random_range(-6.0..6.0));
+        input = scenario::rescaled(&input, length, force);
+        label.push_str(" scaled");
+    }
+    let friction_model = if kind == 5 {
+        FrictionModel::Pyramid([3, 4, 8][rng.random_range(0..3)])
+    } else {
+        FrictionModel::Cone
+    };
+    let objective = if rng.random_range(0..2) == 0 {
+        Objective::Total
+    } else {
+        Objective::Normal
+    };
+    Some(Case {
+        label,
+        problem: problem(&input)?,
+        objective,
+        friction_model,
+    })
+}
+
+fn objective_norm(solution: &Solution, objective: Objective) -> f64 {
+    match objective {
+        Objective::Total => solution.norm,
+        Objective::Normal => solution.normal_norm,
+    }
+}
+
+/// What the run saw: cases per status, and Clarabel's runs by reason.
+#[derive(Default)]
+struct Tally {
+    cases: usize,
+    statuses: BTreeMap<String, usize>,
+    delegated: BTreeMap<String, usize>,
+    whole_fallbacks: usize,
+    cases_with_clarabel: usize,
+    structured_us: f64,
+    clarabel_us: f64,
+}
+
+/// Checks one case against Clarabel; an error describes what differs.
+fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
+    let budget = grasp_force::budget::Budget::UNLIMITED;
+    let started = std::time::Instant::now();
+    let (ours, certificate) = exact::solve_certified_using(
+        ConicSolver::Structured,
+        &case.problem,
+        case.objective,
+        case.friction_model,
+        &budget,
+    )
+    .map_err(|error| format!("structured: {error}"))?;
+    tally.structured_us += started.elapsed().as_secs_f64() * 1e6;
+    let started = std::time::Instant::now();
+    let (reference, _) = exact::solve_certified_using(
+        ConicSolver::Clarabel,
+        &case.problem,
+        case.objective,
+        case.friction_model,
+        &budget,
+    )
+    .map_err(|error| format!("clarabel: {error}"))?;
+    tally.clarabel_us += started.elapsed().as_secs_f64() * 1e6;
+    tally.cases += 1;
+    *tally
+        .statuses
+        .entry(format!("{:?}", ours.status))
+        .or_default() += 1;
+    if !certificate.notes.is_empty() {
+        tally.cases_with_clarabel += 1;
+    }
+    for note in &certificate.notes {
+        if note.starts_with("whole solve") {
+            tally.whole_fallbacks += 1;
+        }
+        // Group the reasons by their words, without the numbers.
+        let key: String = note
+            .chars()
+            .map(|c| if c.is_ascii_digit() { '#' } else { c })
+            .collect();
+        *tally.delegated.entry(key).or_default() += 1;
+    }
+    if ours.status != reference.status
+        && !(reference.status == Status::Inaccurate
+            && matches!(ours.status, Status::Optimal | Status::Infeasible))
+    {
+        return Err(format!(
+            "status {:?} where Clarabel says {:?} ({:?} / {:?})",
+            ours.status, reference.status, ours.detail, reference.detail
+        ));
+    }
+    match ours.status {
+        Status::Optimal => {
+            let (a, b) = (
+                objective_norm(&ours, case.objective),
+                objective_norm(&reference, case.objective),
+            );
+            let scale = a.max(b).max(Frame::of(&case.problem).force);
+            if (a - b).abs() > 1e-7 * scale {
+                return Err(format!("optimal norm {a:e} where Clarabel's is {b:e}"));
+            }
+            if !ours.feasible {
+                return Err(format!("optimal but residuals {:?}", ours.residuals));
+            }
+            let bound = ours.lower_bound.ok_or("optimal without a lower bound")?;
+            if bound > a * (1.0 + 1e-9) + 1e-300 {
+                return Err(format!("lower bound {bound:e} above the norm {a:e}"));
+            }
+            let violation = kkt_violation(&certificate);
+            if !(violation < 1e-8) {
+                return Err(format!("KKT violation {violation:e}"));
+            }
+        }
+        Status::Infeasible => {
+            let proved = match &ours.closest {
+                Some(closest) => closest.certificate.is_some(),
+                None => ours.detail.is_some(),
+            };
+            if !proved || ours.feasible {
+                return Err("infeasible without its certificate".to_owned());
+            }
+        }
+        _ => {
+            if ours.detail.is_none() {
+                return Err("inaccurate without a detail".to_owned());
+            }
+        }
+    }
+    Ok(())
+}
+
+fn run_cases(count: u64) -> Tally {
+    let mut tally = Tally::default();
+    let mut failures = Vec::new();
+    let first: u64 = std::env::var("STRUCTURED_FIRST")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    for index in first..count {
+        let started = std::time::Instant::now();
+        if std::env::var_os("STRUCTURED_VERBOSE").is_some() {
+            println!("case {index}");
+        }
+        let Some(case) = case(index) else { continue };
+        let built = started.elapsed().as_secs_f64();
+        let outcome = check(&case, &mut tally);
+        let took = started.elapsed().as_secs_f64();
+        if took > 0.05 {
+            println!(
+                "slow case {index} ({}, {} contacts): built in {built:.3} s, {took:.3} s in all",
+                case.label,
+                case.problem.contacts().len()
+            );
+        }
+        if let Err(why) = outcome {
+            failures.push(format!(
+                "case {index} ({}, {} contacts, {:?}, {:?}): {why}",
+                case.label,
+                case.problem.contacts().len(),
+                case.objective,
+                case.friction_model
+            ));
+        }
+    }
+    println!("{} cases: {:?}", tally.cases, tally.statuses);
+    println!(
+        "cases where Clarabel ran: {} ({} whole solves); reasons:",
+        tally.cases_with_clarabel, tally.whole_fallbacks
+    );
+    for (reason, count) in &tally.delegated {
+        println!("  {count:5}  {reason}");
+    }
+    println!(
+        "mean certified solve: structured {:.1} us, Clarabel {:.1} us",
+        tally.structured_us / tally.cases.max(1) as f64,
+        tally.clarabel_us / tally.cases.max(1) as f64
+    );
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    tally
+}
+
+/// Thousands of grasps in release, a tenth of that in a debug build.
+#[test]
+fn generated_grasps_match_clarabel_and_pass_the_checks() {
+    let count = std::env::var("STRUCTURED_CASES")
+        .ok()
+        .and_then(|value| value.parse().ok())
+        .unwrap_or(if cfg!(debug_assertions) { 240 } else { 2400 });
+    let tally = run_cases(count);
+    assert!(
+        tally.cases as u64 >= count * 9 / 10,
+        "only {} cases built",
+        tally.cases
+    );
+    // The structured solver answers most cases itself (measured: 68 of 800 fall back,
+    // nearly all for a KKT residual between 1e-9 and 1e-7 that Clarabel's tighter
+    // answers do not have).
+    assert!(
+        tally.whole_fallbacks * 100 <= tally.cases * 15,
+        "{} of {} solves fell back to Clarabel",
+        tally.whole_fallbacks,
+        tally.cases
+    );
+    assert!(
+        tally.cases_with_clarabel * 100 <= tally.cases * 18,
+        "Clarabel ran in {} of {} cases",
+        tally.cases_with_clarabel,
+        tally.cases
+    );
+}
+
+#[test]
+fn paper_examples_solve_as_clarabel_does() {
+    for name in scenario::PAPER_EXAMPLES {
+        let problem = scenario::paper_example(name).unwrap();
+        for objective in [Objective::Total, Objective::Normal] {
+            let program = exact::main_program_of(&problem, objective, FrictionModel::Cone);
+            let mut solver = StructuredSolver::new();
+            let ours = solver.solve(&program).expect("in the class");
+            let reference = exact::clarabel_program(&program).unwrap();
+            // Clarabel reaches its tight tolerances; the structured solver may stop a few
+            // digits short of them (`AlmostSolved`), which the checks then judge.
+            assert_eq!(reference.status, "Solved", "{name}");
+            assert!(ours.status.contains("Solved"), "{name}: {}", ours.status);
+            let difference = ours
+                .x
+                .iter()
+                .zip(&reference.x)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(difference < 1e-6, "{name}: {difference:e}");
+            println!(
+                "{name} {objective:?}: {} iterations (Clarabel {})",
+                ours.iterations, reference.iterations
+            );
+            let case = Case {
+                label: name.to_owned(),
+                problem: problem.clone(),
+                objective,
+                friction_model: FrictionModel::Cone,
+            };
+            check(&case, &mut Tally::default()).unwrap_or_else(|why| panic!("{name}: {why}"));
+        }
+    }
+}
