@@ -885,7 +885,13 @@ components:
             library checked; the optimum lies between it and this answer's norm. `optimal` only
             when the two are within 1e-7 of the larger of the norm and the load's force scale.
           type: number
-        detail: { type: string }
+        detail:
+          description: >-
+            Why the answer is what it is, when that needs saying: an `inaccurate` or
+            `infeasible` verdict's reasons, or for an exact answer that Clarabel solved
+            because the default structured interior-point solver's answer was not certified,
+            that and why ("solved by Clarabel: ...").
+          type: string
         limits_applied:
           description: The request's fields the server lowered to its limits (absent when none was).
           type: array

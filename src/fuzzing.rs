@@ -1,6 +1,9 @@
 //! The body of the fuzz target (`fuzz/fuzz_targets/request.rs`) and of the test that
 //! replays its corpus in CI: parse a request, validate it, solve it on a tiny budget,
-//! and check that the answer is honest. Any panic here is a bug.
+//! and check that the answer is honest. Exact requests also run the structured
+//! interior-point solver on their main conic program directly (the default exact solve
+//! runs it too, with Clarabel behind it): it must not panic, and what it calls solved
+//! must be finite. Any panic here is a bug.
 
 use crate::request::Method;
 use crate::{Status, parse};
@@ -40,5 +43,31 @@ pub fn exercise(bytes: &[u8]) {
             Status::Optimal | Status::Infeasible | Status::Inaccurate
         ));
     }
-    serde_json::to_vec(&solution).expect("every solution serialises");
+    if request.solver.method.kind() == Method::Exact {
+        let program = crate::exact::main_program_of(
+            &request.problem,
+            request.solver.objective,
+            request.solver.friction_model,
+        );
+        if let Ok(answer) = crate::exact::StructuredSolver::new().solve(&program)
+            && answer.status.contains("Solved")
+        {
+            let finite = answer
+                .x
+                .iter()
+                .chain(&answer.s)
+                .chain(&answer.z)
+                .all(|value| value.is_finite());
+            assert!(finite, "a solved structured answer with a NaN: {answer:?}");
+        }
+    }
+    let wire = serde_json::to_vec(&solution).expect("every solution serialises");
+    // serde_json writes a non-finite number as `null`: the norms must stay numbers.
+    let value: serde_json::Value = serde_json::from_slice(&wire).expect("valid JSON");
+    for field in ["norm", "normal_norm"] {
+        assert!(
+            value[field].is_number(),
+            "{field} is not a number on the wire: {value}"
+        );
+    }
 }

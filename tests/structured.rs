@@ -273,7 +273,7 @@ fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
                 return Err(format!("lower bound {bound:e} above the norm {a:e}"));
             }
             let violation = kkt_violation(&certificate);
-            if !(violation < 1e-8) {
+            if violation.is_nan() || violation >= 1e-8 {
                 return Err(format!("KKT violation {violation:e}"));
             }
         }

@@ -156,7 +156,7 @@ fn structured_then_clarabel(
     // short of them (it then reports `AlmostSolved`, which the checks still accept).
     let violation = (solution.status == Status::Optimal)
         .then(|| kkt_violation(&certificate))
-        .filter(|violation| !(*violation <= MAX_KKT_VIOLATION));
+        .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
     if solution.status != Status::Inaccurate && violation.is_none() {
         certificate.solver = ConicSolver::Structured;
         certificate.notes = notes;

@@ -202,7 +202,8 @@ impl Ipm {
         let tolerances = Tolerances::full(precision);
         let mut status;
         let mut iterations: u32 = 0;
-        if !(warm && self.warm_start()) && !self.initial_point() {
+        let started = (warm && self.warm_start()) || self.initial_point();
+        if !started {
             return Ok(Outcome {
                 status: SolverStatus::NumericalError,
                 iterations,
@@ -362,7 +363,7 @@ impl Ipm {
             .chain(&self.v.s)
             .chain(&self.v.z)
             .all(|value| value.is_finite());
-        if !finite || !(self.v.tau > 0.0) {
+        if !finite || self.v.tau.is_nan() || self.v.tau <= 0.0 {
             return false;
         }
         // Shift both to a common, small margin relative to their size: far enough from
