@@ -56,6 +56,8 @@ impl Tolerances {
 }
 
 const MAX_ITERATIONS: u32 = 200;
+/// The duality gap (absolute or relative) below which every solve is refined.
+const REFINE_BELOW_GAP: f64 = 1e-6;
 const MAX_STEP_FRACTION: f64 = 0.99;
 const MIN_TERMINATE_STEP: f64 = 1e-4;
 
@@ -228,6 +230,11 @@ impl Ipm {
                 }
                 break;
             }
+            // Early iterations need no refinement (their steps only have to be good
+            // directions); near the optimum the systems are ill-conditioned and the
+            // answer's accuracy is the solves' accuracy.
+            self.kkt.refine = self.info.gap_rel.min(self.info.gap_abs) < REFINE_BELOW_GAP
+                || self.info.ktratio > 1.0;
             if !self.scaling.update(&self.layout, &self.v.s, &self.v.z) {
                 status = SolverStatus::NumericalError;
                 break;
@@ -295,6 +302,7 @@ impl Ipm {
     /// Clarabel's initial point for symmetric cones: the solution of the KKT system at
     /// identity scaling, shifted into the cones.
     fn initial_point(&mut self) -> bool {
+        self.kkt.refine = true;
         self.scaling.identity(&self.layout);
         if !self.kkt.factor(&self.layout, &self.scaling) {
             return false;

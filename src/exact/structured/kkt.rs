@@ -27,6 +27,8 @@ use super::shape::{Block, Layout, MAX_BLOCK, MAX_COUPLING, dot, gather};
 /// refinement to `1e-12 + 1e-13 * |rhs|` in at most 10 steps, stopping when a step
 /// improves the error less than 5-fold.
 const STATIC_REGULARISATION: f64 = 1e-8;
+/// The first regularisation tried, relative to the largest diagonal entry.
+const SMALL_REGULARISATION: f64 = 1e-14;
 const REFINE_ABSTOL: f64 = 1e-12;
 const REFINE_RELTOL: f64 = 1e-13;
 const REFINE_MAX_STEPS: usize = 10;
@@ -34,6 +36,11 @@ const REFINE_STOP_RATIO: f64 = 5.0;
 
 #[derive(Debug, Default)]
 pub(super) struct Kkt {
+    /// Whether solves refine against the unregularised matrix (the iteration turns it on
+    /// near the end, where the systems are ill-conditioned).
+    pub(super) refine: bool,
+    /// Whether the last factorisation needed Clarabel's regularisation.
+    regularised: bool,
     eps: f64,
     /// Per block: the Cholesky factor of `M_b` (lower, row-major 3 x 3).
     m_factor: Vec<[f64; 9]>,
@@ -99,8 +106,25 @@ impl Kkt {
                 max_diagonal = max_diagonal.max(h[4 * i].abs());
             }
         }
-        self.eps = STATIC_REGULARISATION + f64::EPSILON * f64::EPSILON * max_diagonal;
-        let eps = self.eps;
+        // A regularisation far below Clarabel's first: the blocks are positive definite
+        // through their cones, and the Schur complement is whenever `G` has full rank, so
+        // the solve is then accurate without refinement. Where a pivot fails (a
+        // rank-deficient `G`, a block no cone pins down), Clarabel's regularisation,
+        // and refinement of every solve, as it does.
+        self.regularised = false;
+        if self.factor_with(layout, scaling, SMALL_REGULARISATION * max_diagonal.max(1.0)) {
+            return true;
+        }
+        self.regularised = true;
+        self.factor_with(
+            layout,
+            scaling,
+            STATIC_REGULARISATION + f64::EPSILON * f64::EPSILON * max_diagonal,
+        )
+    }
+
+    fn factor_with(&mut self, layout: &Layout, scaling: &Scaling, eps: f64) -> bool {
+        self.eps = eps;
         // The cones' rows are eliminated through (H + eps I)^-1, Clarabel's
         // regularised (2,2) block, which bounds it by 1 / eps where a slack meets its
         // cone's boundary. For a second-order cone it comes from H's eigenvalues, known
@@ -148,23 +172,23 @@ impl Kkt {
                 return false;
             }
             self.m_factor[b] = m;
+            // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
+            let v = &mut self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
             for k in 0..nc {
-                let start = (b * nc + k) * MAX_BLOCK;
-                let mut column = [0.0; MAX_BLOCK];
-                column[..size].copy_from_slice(&layout.ac(b, k)[..size]);
-                cholesky_solve(&m, 3, size, &mut column);
-                self.minv_ct[start..start + MAX_BLOCK].copy_from_slice(&column);
+                let column = &mut v[k * MAX_BLOCK..(k + 1) * MAX_BLOCK];
+                column.copy_from_slice(layout.ac(b, k));
+                forward(&m, size, column);
             }
         }
-        // S = sum_b C_b M_b^-1 C_b^T + eps I (the zero cone's H is zero).
+        // S = sum_b V_b^T V_b + eps I (the zero cone's H is zero).
         let s = &mut self.s_factor;
         s[..nc * nc].fill(0.0);
         for (b, block) in layout.blocks.iter().enumerate() {
+            let v = &self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
             for i in 0..nc {
-                let ci = layout.ac(b, i);
+                let vi = &v[i * MAX_BLOCK..(i + 1) * MAX_BLOCK];
                 for j in 0..=i {
-                    let start = (b * nc + j) * MAX_BLOCK;
-                    s[nc * i + j] += dot(ci, &self.minv_ct[start..start + MAX_BLOCK], block.size);
+                    s[nc * i + j] += dot(vi, &v[j * MAX_BLOCK..(j + 1) * MAX_BLOCK], block.size);
                 }
             }
         }
@@ -202,24 +226,31 @@ impl Kkt {
         for k in 0..nc {
             zc[k] = -r2[layout.coupling[k]];
         }
+        // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
         for (b, block) in layout.blocks.iter().enumerate() {
             let mut y = gather(block, &self.rhat);
-            cholesky_solve(&self.m_factor[b], 3, block.size, &mut y);
+            forward(&self.m_factor[b], block.size, &mut y);
+            let v = &self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
             for k in 0..nc {
-                zc[k] += dot(layout.ac(b, k), &y, block.size);
+                zc[k] += dot(&v[k * MAX_BLOCK..(k + 1) * MAX_BLOCK], &y, block.size);
             }
             for place in 0..block.size {
                 x[block.columns[place]] = y[place];
             }
         }
         cholesky_solve(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
-        // x_b = y_b - M_b^-1 C_b^T z_C.
+        // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
         for (b, block) in layout.blocks.iter().enumerate() {
+            let v = &self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
+            let mut y = gather(block, x);
             for k in 0..nc {
-                let start = (b * nc + k) * MAX_BLOCK;
                 for place in 0..block.size {
-                    x[block.columns[place]] -= self.minv_ct[start + place] * zc[k];
+                    y[place] -= v[k * MAX_BLOCK + place] * zc[k];
                 }
+            }
+            backward(&self.m_factor[b], block.size, &mut y);
+            for place in 0..block.size {
+                x[block.columns[place]] = y[place];
             }
         }
         for k in 0..nc {
@@ -283,6 +314,7 @@ impl Kkt {
         z: &mut [f64],
     ) -> bool {
         self.solve_regularised(layout, rhs, x, z);
+        if !self.refine && !self.regularised { return x.iter().chain(z.iter()).all(|v| v.is_finite()); }
         let norm_rhs = rhs
             .0
             .iter()
@@ -345,33 +377,71 @@ fn cholesky(a: &mut [f64], stride: usize, size: usize) -> bool {
         if !(pivot > 0.0 && pivot.is_finite()) {
             return false;
         }
-        let root = pivot.sqrt();
-        a[stride * j + j] = root;
+        // The diagonal keeps the pivot's reciprocal: the solves multiply by it.
+        let reciprocal = 1.0 / pivot.sqrt();
+        a[stride * j + j] = reciprocal;
         for i in j + 1..size {
             let mut value = a[stride * i + j];
             for k in 0..j {
                 value -= a[stride * i + k] * a[stride * j + k];
             }
-            a[stride * i + j] = value / root;
+            a[stride * i + j] = value * reciprocal;
         }
     }
     true
 }
 
-/// Solves `L L^T x = b` in place.
+/// `b = L^-1 b` for a block's factor (stride 3, reciprocal diagonal).
+#[inline]
+fn forward(l: &[f64; 9], size: usize, b: &mut [f64]) {
+    if size == 3 {
+        b[0] *= l[0];
+        b[1] = (b[1] - l[3] * b[0]) * l[4];
+        b[2] = (b[2] - l[6] * b[0] - l[7] * b[1]) * l[8];
+        return;
+    }
+    for i in 0..size {
+        let mut value = b[i];
+        for k in 0..i {
+            value -= l[3 * i + k] * b[k];
+        }
+        b[i] = value * l[3 * i + i];
+    }
+}
+
+/// `b = L^-T b` for a block's factor.
+#[inline]
+fn backward(l: &[f64; 9], size: usize, b: &mut [f64]) {
+    if size == 3 {
+        b[2] *= l[8];
+        b[1] = (b[1] - l[7] * b[2]) * l[4];
+        b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
+        return;
+    }
+    for i in (0..size).rev() {
+        let mut value = b[i];
+        for k in i + 1..size {
+            value -= l[3 * k + i] * b[k];
+        }
+        b[i] = value * l[3 * i + i];
+    }
+}
+
+/// Solves `L L^T x = b` in place (`L` with its diagonal's reciprocals).
 fn cholesky_solve(l: &[f64], stride: usize, size: usize, b: &mut [f64]) {
     for i in 0..size {
         let mut value = b[i];
         for k in 0..i {
             value -= l[stride * i + k] * b[k];
         }
-        b[i] = value / l[stride * i + i];
+        b[i] = value * l[stride * i + i];
     }
     for i in (0..size).rev() {
         let mut value = b[i];
         for k in i + 1..size {
             value -= l[stride * k + i] * b[k];
         }
-        b[i] = value / l[stride * i + i];
+        b[i] = value * l[stride * i + i];
     }
 }
+
