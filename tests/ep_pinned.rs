@@ -8,8 +8,11 @@
 //! forces, norms, counts), as JSON text, whose numbers are the shortest strings that
 //! round-trip to the same f64. The certified optimum an answer carries (`optimum`) comes
 //! from the exact solver, not from the EP: it is kept out of the digest and compared to
-//! 1e-9 relative, so that the exact solver's own scaling may change by round-off without
-//! unpinning the EP.
+//! 1e-8 relative, so that the exact solver may change without unpinning the EP: it was
+//! 1e-9 while Clarabel alone answered (its scaling changed by round-off); the structured
+//! interior-point solver that is now the default agrees with Clarabel's optimum to about
+//! 1e-9 (its answers are held to a KKT residual of 1e-9, `exact::MAX_KKT_VIOLATION`), and
+//! on paper-ex2-iso after its load change differs from the pinned value by 1.8e-9.
 //!
 //! How the reference was obtained: written by this test (`PIN_EP_RUNS=write cargo test
 //! --test ep_pinned`) on the code before the issue-9 refactor (d8ba0e6), whose digest
@@ -279,8 +282,8 @@ fn seeded_ep_runs_are_pinned_bit_for_bit() {
         let now = evaluate(case);
         let optimum_agrees = match (now.optimum, case.optimum) {
             (Some((norm, gap)), Some((pinned_norm, pinned_gap))) => {
-                (norm - pinned_norm).abs() <= 1e-9 * pinned_norm.abs()
-                    && (gap - pinned_gap).abs() <= 1e-9 * (1.0 + pinned_gap.abs())
+                (norm - pinned_norm).abs() <= 1e-8 * pinned_norm.abs()
+                    && (gap - pinned_gap).abs() <= 1e-8 * (1.0 + pinned_gap.abs())
             }
             (None, None) => true,
             _ => false,
