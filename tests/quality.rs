@@ -85,6 +85,14 @@ fn assert_not_held_near(problems: &[Problem], what: &str) {
 /// The relative amounts a claim's point is moved by in [`assert_held_near`].
 const NEAR: [f64; 3] = [1e-3, 3e-3, 1e-2];
 
+/// The amounts above a least friction factor where a cold solve is asked to show the
+/// load held: [`NEAR`] and 3e-2. Just above the least factor the optimal forces grow
+/// without bound, and the cold solve may certify neither answer there (measured:
+/// "certified seed 1", least factor 0.7473: optimal norms from 20,000 down to 4,200
+/// from 1e-3 to 2e-2 above it, `inaccurate` from both Clarabel and the
+/// structured solver; held at 3e-2).
+const HELD_NEAR: [f64; 4] = [1e-3, 3e-3, 1e-2, 3e-2];
+
 fn at_multiple(problem: &Problem, multiple: f64) -> Problem {
     problem.with_load(problem.load().scaled(multiple).expect("a finite load"))
 }
@@ -296,7 +304,7 @@ fn the_friction_margin_brackets_the_least_factor() {
                 assert!(0.0 <= lower && lower <= upper, "{name}: {margin:?}");
                 let width = (upper - lower) / upper;
                 widths.push(width);
-                let above = NEAR.map(|e| at_friction(&problem, upper * (1.0 + e)));
+                let above = HELD_NEAR.map(|e| at_friction(&problem, upper * (1.0 + e)));
                 assert_held_near(&above, &format!("{name}: friction {upper} (1 + e)"));
                 if lower > 0.0 {
                     assert!(margin.certificate.is_some(), "{name}: lower is certified");

@@ -158,12 +158,11 @@ fn structured_then_clarabel(
         .then(|| kkt_violation(&certificate))
         .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
     // The answer's evidence must hold together: its lower bound (from the dual point)
-    // at most its norm. A primal point a little outside the constraints can have a norm
-    // below the optimum, and so below a valid bound; Clarabel's answer then.
+    // at most its norm, as the answer claims. A primal point a hair outside the
+    // constraints can have a norm below the optimum, and so below a valid bound (by
+    // 1e-11 relative, say); Clarabel's answer then.
     let crossed = match (solution.status, solution.lower_bound) {
-        (Status::Optimal, Some(bound)) => {
-            (bound > solution.norm * (1.0 + BOUND_SLACK)).then_some(bound)
-        }
+        (Status::Optimal, Some(bound)) => (bound > solution.norm).then_some(bound),
         _ => None,
     };
     if solution.status != Status::Inaccurate && violation.is_none() && crossed.is_none() {
@@ -259,9 +258,6 @@ pub fn solve_certified_within(
 /// The largest relative KKT residual the structured solver's optimum may have: a tenth
 /// of what the tests accept of any exact answer (Clarabel's are far below it).
 const MAX_KKT_VIOLATION: f64 = 1e-9;
-/// How far (relative) a structured answer's lower bound may sit above its norm (the
-/// accuracy its KKT residual is held to).
-const BOUND_SLACK: f64 = 1e-9;
 
 /// The largest of the KKT residuals of a certificate's primal-dual point, each relative
 /// to `1 + |x| + |z| + |b|` (the largest entries): stationarity `P x + q + A^T z`,

@@ -655,14 +655,11 @@ fn warm_shift(layout: &Layout, v: &mut [f64], margin: f64, primal: bool) {
 /// `x^T P y`.
 fn quad(layout: &Layout, x: &[f64], y: &[f64]) -> f64 {
     let mut sum = 0.0;
-    for block in &layout.blocks {
-        for i in 0..block.size {
-            for j in 0..block.size {
-                let p = block.p[3 * i + j];
-                if p != 0.0 {
-                    sum += x[block.columns[i]] * p * y[block.columns[j]];
-                }
-            }
+    for (b, block) in layout.blocks.iter().enumerate() {
+        let (xb, yb) = (&x[3 * b..3 * b + 3], &y[3 * b..3 * b + 3]);
+        for i in 0..3 {
+            let p = &block.p[3 * i..3 * i + 3];
+            sum += xb[i] * (p[0] * yb[0] + p[1] * yb[1] + p[2] * yb[2]);
         }
     }
     sum

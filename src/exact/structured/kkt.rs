@@ -21,7 +21,7 @@
 //! against the unregularised matrix removes it, as Clarabel does.
 
 use super::cones::{Eigen, Scaling, apply};
-use super::shape::{Block, Layout, MAX_BLOCK, MAX_COUPLING, dot, gather};
+use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, block_of, dot3};
 
 /// Clarabel's defaults: static regularisation `1e-8 + eps^2 * max |diag K|`, and
 /// refinement to `1e-12 + 1e-13 * |rhs|` in at most 10 steps, stopping when a step
@@ -54,7 +54,6 @@ pub(super) struct Kkt {
     s_factor: Vec<f64>,
     // Work vectors.
     t: Vec<f64>,
-    rhat: Vec<f64>,
     e1: Vec<f64>,
     e2: Vec<f64>,
     dx: Vec<f64>,
@@ -76,7 +75,7 @@ impl Kkt {
         self.minv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
         self.s_factor.clear();
         self.s_factor.resize(layout.nc() * layout.nc(), 0.0);
-        for vector in [&mut self.rhat, &mut self.e1, &mut self.dx] {
+        for vector in [&mut self.e1, &mut self.dx] {
             vector.clear();
             vector.resize(n, 0.0);
         }
@@ -142,57 +141,58 @@ impl Kkt {
             self.cone_inverse[index] = scaling.soc_regularised_inverse(cone.start, eps);
         }
         let nc = layout.nc();
+        let stride = nc * MAX_BLOCK;
         for (b, block) in layout.blocks.iter().enumerate() {
-            let size = block.size;
             let mut m = block.p;
-            for i in 0..size {
+            for i in 0..MAX_BLOCK {
                 m[4 * i] += eps;
             }
             for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let row = &layout.rows[index];
+                let a = &layout.rows[index].a;
                 let h = self.row_inverse[index];
-                for i in 0..size {
-                    for j in 0..size {
-                        m[3 * i + j] += row.a[i] * h * row.a[j];
+                for i in 0..MAX_BLOCK {
+                    let hai = h * a[i];
+                    for j in 0..MAX_BLOCK {
+                        m[3 * i + j] += hai * a[j];
                     }
                 }
             }
             for index in layout.cones_of[b]..layout.cones_of[b + 1] {
                 let a = &layout.cones[index].a;
-                // m += sum_k weight_k (A^T q_k)(A^T q_k)^T, A 3 x size.
+                // m += sum_k weight_k (A^T q_k)(A^T q_k)^T, A 3 x 3.
                 for (q, weight) in &self.cone_inverse[index] {
                     let mut aq = [0.0; MAX_BLOCK];
-                    for j in 0..size {
+                    for j in 0..MAX_BLOCK {
                         aq[j] = a[j] * q[0] + a[3 + j] * q[1] + a[6 + j] * q[2];
                     }
-                    for i in 0..size {
-                        for j in 0..size {
-                            m[3 * i + j] += weight * aq[i] * aq[j];
+                    for i in 0..MAX_BLOCK {
+                        let waqi = weight * aq[i];
+                        for j in 0..MAX_BLOCK {
+                            m[3 * i + j] += waqi * aq[j];
                         }
                     }
                 }
             }
-            if !cholesky(&mut m, 3, size) {
+            if !cholesky3(&mut m) {
                 return false;
             }
             self.m_factor[b] = m;
             // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
-            let v = &mut self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
-            for k in 0..nc {
-                let column = &mut v[k * MAX_BLOCK..(k + 1) * MAX_BLOCK];
-                column.copy_from_slice(layout.ac(b, k));
-                forward(&m, size, column);
+            let v = &mut self.minv_ct[b * stride..(b + 1) * stride];
+            v.copy_from_slice(&layout.coupling_a[b * stride..(b + 1) * stride]);
+            for column in v.chunks_exact_mut(MAX_BLOCK) {
+                forward(&m, column);
             }
         }
         // S = sum_b V_b^T V_b + eps I (the zero cone's H is zero).
         let s = &mut self.s_factor;
         s[..nc * nc].fill(0.0);
-        for (b, block) in layout.blocks.iter().enumerate() {
-            let v = &self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
+        for v in self.minv_ct[..layout.blocks.len() * stride].chunks_exact(stride) {
             for i in 0..nc {
                 let vi = &v[i * MAX_BLOCK..(i + 1) * MAX_BLOCK];
                 for j in 0..=i {
-                    s[nc * i + j] += dot(vi, &v[j * MAX_BLOCK..(j + 1) * MAX_BLOCK], block.size);
+                    let vj = &v[j * MAX_BLOCK..(j + 1) * MAX_BLOCK];
+                    s[nc * i + j] += vi[0] * vj[0] + vi[1] * vj[1] + vi[2] * vj[2];
                 }
             }
         }
@@ -202,7 +202,9 @@ impl Kkt {
         cholesky(&mut s[..nc * nc], nc, nc)
     }
 
-    /// Solves the regularised system for `(x, z)`.
+    /// Solves the regularised system for `(x, z)`, block by block: each block's rows
+    /// and cones eliminated into its right-hand side, the coupling rows' Schur
+    /// complement solved, then each block's variables and its rows' and cones' `z`.
     fn solve_regularised(
         &mut self,
         layout: &Layout,
@@ -211,70 +213,70 @@ impl Kkt {
         z: &mut [f64],
     ) {
         let nc = layout.nc();
-        // t = (H + eps)^-1 r2 on the local rows; rhat = r1 + A_L^T t.
-        self.rhat.copy_from_slice(r1);
-        for (index, row) in layout.rows.iter().enumerate() {
-            let t = self.row_inverse[index] * r2[row.row];
-            scatter_add(&layout.blocks[row.block], &mut self.rhat, &row.a, t);
-        }
-        for (index, cone) in layout.cones.iter().enumerate() {
-            let r = [r2[cone.start], r2[cone.start + 1], r2[cone.start + 2]];
-            let t = apply(&self.cone_inverse[index], r);
-            let block = &layout.blocks[cone.block];
-            for i in 0..3 {
-                scatter_add(block, &mut self.rhat, &cone.a[3 * i..3 * i + 3], t[i]);
-            }
-        }
-        // y_b = M_b^-1 rhat_b (into x); rhs of S: C y - r2_C.
+        let stride = nc * MAX_BLOCK;
+        // The right-hand side of S: C M^-1 rhat - r2_C.
         let mut zc = [0.0; MAX_COUPLING];
         for k in 0..nc {
             zc[k] = -r2[layout.coupling[k]];
         }
-        // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
-        for (b, block) in layout.blocks.iter().enumerate() {
-            let mut y = gather(block, &self.rhat);
-            forward(&self.m_factor[b], block.size, &mut y);
-            let v = &self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
-            for k in 0..nc {
-                zc[k] += dot(&v[k * MAX_BLOCK..(k + 1) * MAX_BLOCK], &y, block.size);
-            }
-            for place in 0..block.size {
-                x[block.columns[place]] = y[place];
-            }
-        }
-        cholesky_solve(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
-        // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
-        for (b, block) in layout.blocks.iter().enumerate() {
-            let v = &self.minv_ct[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
-            let mut y = gather(block, x);
-            for k in 0..nc {
-                for place in 0..block.size {
-                    y[place] -= v[k * MAX_BLOCK + place] * zc[k];
+        for b in 0..layout.blocks.len() {
+            // rhat_b = r1_b + A_b^T (H + eps)^-1 r2 over the block's rows and cones.
+            let mut y = block_of(r1, b);
+            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
+                let row = &layout.rows[index];
+                let t = self.row_inverse[index] * r2[row.row];
+                for place in 0..MAX_BLOCK {
+                    y[place] += row.a[place] * t;
                 }
             }
-            backward(&self.m_factor[b], block.size, &mut y);
-            for place in 0..block.size {
-                x[block.columns[place]] = y[place];
+            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
+                let cone = &layout.cones[index];
+                let r = &r2[cone.start..cone.start + 3];
+                let t = apply(&self.cone_inverse[index], [r[0], r[1], r[2]]);
+                for i in 0..3 {
+                    for place in 0..MAX_BLOCK {
+                        y[place] += cone.a[3 * i + place] * t[i];
+                    }
+                }
             }
+            // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
+            forward(&self.m_factor[b], &mut y);
+            let v = &self.minv_ct[b * stride..(b + 1) * stride];
+            for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
+                zc[k] += dot3(vk, &y);
+            }
+            x[3 * b..3 * b + 3].copy_from_slice(&y);
         }
+        cholesky_solve(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
         for k in 0..nc {
             z[layout.coupling[k]] = zc[k];
         }
-        // z_L = (H + eps)^-1 (A_L x - r2_L).
-        for (index, row) in layout.rows.iter().enumerate() {
-            let block = &layout.blocks[row.block];
-            let ax = dot(&row.a, &gather(block, x), block.size);
-            z[row.row] = self.row_inverse[index] * (ax - r2[row.row]);
-        }
-        for (index, cone) in layout.cones.iter().enumerate() {
-            let block = &layout.blocks[cone.block];
-            let xb = gather(block, x);
-            let mut v = [0.0; 3];
-            for i in 0..3 {
-                v[i] = dot(&cone.a[3 * i..3 * i + 3], &xb, block.size) - r2[cone.start + i];
+        for b in 0..layout.blocks.len() {
+            // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
+            let v = &self.minv_ct[b * stride..(b + 1) * stride];
+            let mut y = block_of(x, b);
+            for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
+                for place in 0..MAX_BLOCK {
+                    y[place] -= vk[place] * zc[k];
+                }
             }
-            let zc = apply(&self.cone_inverse[index], v);
-            z[cone.start..cone.start + 3].copy_from_slice(&zc);
+            backward(&self.m_factor[b], &mut y);
+            x[3 * b..3 * b + 3].copy_from_slice(&y);
+            // z = (H + eps)^-1 (A x - r2) on the block's rows and cones.
+            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
+                let row = &layout.rows[index];
+                z[row.row] = self.row_inverse[index] * (dot3(&row.a, &y) - r2[row.row]);
+            }
+            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
+                let cone = &layout.cones[index];
+                let r = &r2[cone.start..cone.start + 3];
+                let mut w = [0.0; 3];
+                for i in 0..3 {
+                    w[i] = dot3(&cone.a[3 * i..3 * i + 3], &y) - r[i];
+                }
+                let zc = apply(&self.cone_inverse[index], w);
+                z[cone.start..cone.start + 3].copy_from_slice(&zc);
+            }
         }
     }
 
@@ -365,13 +367,6 @@ impl Kkt {
     }
 }
 
-#[inline]
-fn scatter_add(block: &Block, out: &mut [f64], a: &[f64], t: f64) {
-    for place in 0..block.size {
-        out[block.columns[place]] += a[place] * t;
-    }
-}
-
 /// In-place Cholesky `A = L L^T` of the leading `size x size` of a row-major matrix of
 /// row stride `stride`; false unless every pivot is positive and finite.
 fn cholesky(a: &mut [f64], stride: usize, size: usize) -> bool {
@@ -397,40 +392,27 @@ fn cholesky(a: &mut [f64], stride: usize, size: usize) -> bool {
     true
 }
 
-/// `b = L^-1 b` for a block's factor (stride 3, reciprocal diagonal).
+/// The Cholesky factor of a block's 3 x 3 matrix, in place, with its diagonal's
+/// reciprocals; false unless every pivot is positive and finite.
 #[inline]
-fn forward(l: &[f64; 9], size: usize, b: &mut [f64]) {
-    if size == 3 {
-        b[0] *= l[0];
-        b[1] = (b[1] - l[3] * b[0]) * l[4];
-        b[2] = (b[2] - l[6] * b[0] - l[7] * b[1]) * l[8];
-        return;
-    }
-    for i in 0..size {
-        let mut value = b[i];
-        for k in 0..i {
-            value -= l[3 * i + k] * b[k];
-        }
-        b[i] = value * l[3 * i + i];
-    }
+fn cholesky3(a: &mut [f64; 9]) -> bool {
+    cholesky(a, 3, 3)
+}
+
+/// `b = L^-1 b` for a block's factor (reciprocal diagonal).
+#[inline]
+fn forward(l: &[f64; 9], b: &mut [f64]) {
+    b[0] *= l[0];
+    b[1] = (b[1] - l[3] * b[0]) * l[4];
+    b[2] = (b[2] - l[6] * b[0] - l[7] * b[1]) * l[8];
 }
 
 /// `b = L^-T b` for a block's factor.
 #[inline]
-fn backward(l: &[f64; 9], size: usize, b: &mut [f64]) {
-    if size == 3 {
-        b[2] *= l[8];
-        b[1] = (b[1] - l[7] * b[2]) * l[4];
-        b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
-        return;
-    }
-    for i in (0..size).rev() {
-        let mut value = b[i];
-        for k in i + 1..size {
-            value -= l[3 * k + i] * b[k];
-        }
-        b[i] = value * l[3 * i + i];
-    }
+fn backward(l: &[f64; 9], b: &mut [f64]) {
+    b[2] *= l[8];
+    b[1] = (b[1] - l[7] * b[2]) * l[4];
+    b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
 }
 
 /// Solves `L L^T x = b` in place (`L` with its diagonal's reciprocals).

@@ -106,7 +106,7 @@ impl StructuredSolver {
                 let v = &self.ipm.v;
                 Ok(ProgramAnswer {
                     status: format!("{status:?}"),
-                    x: v.x.clone(),
+                    x: self.ipm.layout.unpad(&v.x),
                     s: v.s.clone(),
                     z: v.z.clone(),
                     iterations,
@@ -128,7 +128,7 @@ impl StructuredSolver {
     ) -> Result<(SolverStatus, u32), Refusal> {
         let same_shape = self.solved
             && self.cones == program.cones
-            && self.ipm.layout.n == program.a.ncols
+            && self.ipm.layout.columns == program.a.ncols
             && self.ipm.layout.m == program.a.nrows;
         self.solved = false;
         if let Err(why) = self.ipm.layout.load(program) {
@@ -218,7 +218,7 @@ impl Runner for Structured<'_> {
                 let v = &self.solver.ipm.v;
                 return Ok(Answer {
                     status,
-                    x: v.x.clone(),
+                    x: self.solver.ipm.layout.unpad(&v.x),
                     s: v.s.clone(),
                     z: v.z.clone(),
                     iterations: u64::from(iterations),

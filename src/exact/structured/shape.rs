@@ -10,6 +10,14 @@
 //! shape qualifies, whatever `program.rs` calls it; anything else is refused and goes to
 //! Clarabel.
 //!
+//! Inside the solver every block has 3 columns, block `b` the variables `3b..3b + 3`:
+//! a smaller block (a wrench error, the margin's multiple) is padded with columns that
+//! nothing touches and `P` holds at 1 (their optimum is 0, and they add nothing to any
+//! product), so that every kernel works on fixed 3-vectors at known places, with no
+//! gather or scatter through column lists. [`Layout::unpad`] gives the program's `x`.
+//! The main program's columns already are its contacts' forces in order: there the
+//! padded variables are the program's.
+//!
 //! Loading reuses the vectors of the previous load: once a workspace has held a program
 //! of a given size, loading another of that size allocates nothing.
 
@@ -67,11 +75,14 @@ pub(super) struct LocalCone {
 /// A program of the class, by block.
 #[derive(Debug, Default)]
 pub(super) struct Layout {
+    /// The solver's variables: 3 per block.
     pub(super) n: usize,
+    /// The program's columns.
+    pub(super) columns: usize,
     pub(super) m: usize,
     pub(super) spans: Vec<Span>,
     pub(super) blocks: Vec<Block>,
-    /// For each column, its block and place in it.
+    /// For each program column, its block and place in it (variable `3 block + place`).
     pub(super) column_place: Vec<(usize, usize)>,
     /// The coupling (zero-cone) rows, in row order.
     pub(super) coupling: Vec<usize>,
@@ -101,13 +112,6 @@ impl Layout {
         self.coupling.len()
     }
 
-    /// The coupling coefficients of block `b`, row `k`.
-    #[inline]
-    pub(super) fn ac(&self, block: usize, k: usize) -> &[f64] {
-        let start = (block * self.coupling.len() + k) * MAX_BLOCK;
-        &self.coupling_a[start..start + MAX_BLOCK]
-    }
-
     /// Reads `program` into this layout, or says why it is outside the class.
     pub(super) fn load(&mut self, program: &ConicProgram) -> Result<(), Unsupported> {
         let (n, m) = (program.a.ncols, program.a.nrows);
@@ -117,7 +121,7 @@ impl Layout {
         if program.b.len() != m || n == 0 {
             return Err("the program is empty or its right-hand side does not match");
         }
-        self.n = n;
+        self.columns = n;
         self.m = m;
         // Cones in row order; each row's cone and the cone's index.
         self.spans.clear();
@@ -205,6 +209,7 @@ impl Layout {
             block.size += 1;
         }
         let blocks = self.blocks.len();
+        self.n = 3 * blocks;
         self.linear = true;
         for &(row, column, value) in &program.p.entries {
             let (block, i) = self.column_place[row];
@@ -212,6 +217,12 @@ impl Layout {
             self.blocks[block].p[3 * i + j] += value;
             if value != 0.0 {
                 self.linear = false;
+            }
+        }
+        // The padding's columns: held at 0 by a unit diagonal and a zero gradient.
+        for block in &mut self.blocks {
+            for place in block.size..MAX_BLOCK {
+                block.p[4 * place] = 1.0;
             }
         }
         // Coupling rows, and each row's slot.
@@ -290,7 +301,11 @@ impl Layout {
             blocks,
         );
         self.q.clear();
-        self.q.extend_from_slice(&program.q);
+        self.q.resize(self.n, 0.0);
+        for (column, &value) in program.q.iter().enumerate() {
+            let (block, place) = self.column_place[column];
+            self.q[3 * block + place] = value;
+        }
         self.b.clear();
         self.b.extend_from_slice(&program.b);
         if self.q.iter().chain(&self.b).any(|value| !value.is_finite()) {
@@ -305,22 +320,21 @@ impl Layout {
             *value *= beta;
         }
         let nc = self.nc();
-        for (index, block) in self.blocks.iter().enumerate() {
-            let xb = gather(block, x);
-            for k in 0..nc {
-                let a = self.ac(index, k);
-                out[self.coupling[k]] += alpha * dot(a, &xb, block.size);
+        for b in 0..self.blocks.len() {
+            let xb = block_of(x, b);
+            let coupling = &self.coupling_a[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
+            for (k, a) in coupling.chunks_exact(MAX_BLOCK).enumerate() {
+                out[self.coupling[k]] += alpha * dot3(a, &xb);
             }
         }
         for row in &self.rows {
-            let xb = gather(&self.blocks[row.block], x);
-            out[row.row] += alpha * dot(&row.a, &xb, self.blocks[row.block].size);
+            out[row.row] += alpha * dot3(&row.a, &block_of(x, row.block));
         }
         for cone in &self.cones {
-            let block = &self.blocks[cone.block];
-            let xb = gather(block, x);
-            for i in 0..3 {
-                out[cone.start + i] += alpha * dot(&cone.a[3 * i..3 * i + 3], &xb, block.size);
+            let xb = block_of(x, cone.block);
+            let y = &mut out[cone.start..cone.start + 3];
+            for (i, value) in y.iter_mut().enumerate() {
+                *value += alpha * dot3(&cone.a[3 * i..3 * i + 3], &xb);
             }
         }
     }
@@ -331,61 +345,66 @@ impl Layout {
             *value *= beta;
         }
         let nc = self.nc();
-        for (index, block) in self.blocks.iter().enumerate() {
-            for k in 0..nc {
-                let a = self.ac(index, k);
-                let zk = alpha * z[self.coupling[k]];
-                for place in 0..block.size {
-                    out[block.columns[place]] += a[place] * zk;
+        for b in 0..self.blocks.len() {
+            let mut sum = [0.0; MAX_BLOCK];
+            let coupling = &self.coupling_a[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
+            for (k, a) in coupling.chunks_exact(MAX_BLOCK).enumerate() {
+                let zk = z[self.coupling[k]];
+                for place in 0..MAX_BLOCK {
+                    sum[place] += a[place] * zk;
                 }
             }
-        }
-        for row in &self.rows {
-            let block = &self.blocks[row.block];
-            let zr = alpha * z[row.row];
-            for place in 0..block.size {
-                out[block.columns[place]] += row.a[place] * zr;
-            }
-        }
-        for cone in &self.cones {
-            let block = &self.blocks[cone.block];
-            for i in 0..3 {
-                let zi = alpha * z[cone.start + i];
-                for place in 0..block.size {
-                    out[block.columns[place]] += cone.a[3 * i + place] * zi;
+            for row in &self.rows[self.rows_of[b]..self.rows_of[b + 1]] {
+                let zr = z[row.row];
+                for place in 0..MAX_BLOCK {
+                    sum[place] += row.a[place] * zr;
                 }
+            }
+            for cone in &self.cones[self.cones_of[b]..self.cones_of[b + 1]] {
+                let zc = &z[cone.start..cone.start + 3];
+                for (i, &zi) in zc.iter().enumerate() {
+                    for place in 0..MAX_BLOCK {
+                        sum[place] += cone.a[3 * i + place] * zi;
+                    }
+                }
+            }
+            let y = &mut out[3 * b..3 * b + 3];
+            for place in 0..MAX_BLOCK {
+                y[place] += alpha * sum[place];
             }
         }
     }
 
     /// `out = P x`.
     pub(super) fn p_mul(&self, x: &[f64], out: &mut [f64]) {
-        for block in &self.blocks {
-            let xb = gather(block, x);
-            for i in 0..block.size {
-                out[block.columns[i]] = dot(&block.p[3 * i..3 * i + 3], &xb, block.size);
+        for (b, block) in self.blocks.iter().enumerate() {
+            let xb = block_of(x, b);
+            let y = &mut out[3 * b..3 * b + 3];
+            for (i, value) in y.iter_mut().enumerate() {
+                *value = dot3(&block.p[3 * i..3 * i + 3], &xb);
             }
         }
     }
+
+    /// The program's `x` from the solver's variables.
+    pub(super) fn unpad(&self, x: &[f64]) -> Vec<f64> {
+        self.column_place
+            .iter()
+            .map(|&(block, place)| x[3 * block + place])
+            .collect()
+    }
 }
 
-/// A block's entries of `x`.
+/// Block `b`'s three variables.
 #[inline]
-pub(super) fn gather(block: &Block, x: &[f64]) -> [f64; MAX_BLOCK] {
-    let mut out = [0.0; MAX_BLOCK];
-    for place in 0..block.size {
-        out[place] = x[block.columns[place]];
-    }
-    out
+pub(super) fn block_of(x: &[f64], b: usize) -> [f64; MAX_BLOCK] {
+    let xb = &x[3 * b..3 * b + 3];
+    [xb[0], xb[1], xb[2]]
 }
 
 #[inline]
-pub(super) fn dot(a: &[f64], b: &[f64], size: usize) -> f64 {
-    let mut sum = 0.0;
-    for i in 0..size {
-        sum += a[i] * b[i];
-    }
-    sum
+pub(super) fn dot3(a: &[f64], b: &[f64; MAX_BLOCK]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 fn find(parent: &mut [usize], mut column: usize) -> usize {
