@@ -671,13 +671,20 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// The 2-norm, scaled against overflow as Clarabel's `stable_norm` is.
 fn norm(v: &[f64]) -> f64 {
+    // The plain sum of squares where it neither overflows nor loses digits to underflow
+    // (every program here is in well-scaled units, so nearly always), scaled otherwise.
+    let squares: f64 = v.iter().map(|x| x * x).sum();
+    if squares.is_finite() && squares > 1e-250 {
+        return squares.sqrt();
+    }
     let scale = inf_norm(v);
     if scale == 0.0 || !scale.is_finite() {
         return scale;
     }
+    let inverse = 1.0 / scale;
     scale
         * v.iter()
-            .map(|x| (x / scale) * (x / scale))
+            .map(|x| (x * inverse) * (x * inverse))
             .sum::<f64>()
             .sqrt()
 }
