@@ -892,8 +892,11 @@ components:
           description: >-
             Exact answers: a certified lower bound on the objective's norm (`norm` for objective
             `total`, `normal_norm` for `normal`) over every valid grasp, from a dual point the
-            library checked; the optimum lies between it and this answer's norm. `optimal` only
-            when the two are within 1e-7 of the larger of the norm and the load's force scale.
+            library checked; the optimum lies between it and this answer's norm. Never above
+            that norm (where the forces, which pass the residual checks a hair outside the
+            constraints, have a norm a hair below the dual's bound, the norm is given: itself a
+            valid bound). `optimal` only when the two are within 1e-7 of the larger of the norm
+            and the load's force scale.
           type: number
         detail:
           description: >-

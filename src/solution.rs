@@ -195,7 +195,9 @@ pub struct Solution {
     /// The exact solver's certified lower bound on the objective's norm (`norm` for
     /// objective `total`, `normal_norm` for `normal`) over every valid grasp, from a dual
     /// point checked by `certify::lower_bound`: the optimum lies between it and this
-    /// answer's norm.
+    /// answer's norm. Never above that norm: where the forces (which pass the residual
+    /// checks, a hair outside the constraints) have a norm a hair below the dual's bound,
+    /// the norm is the bound given, itself a valid one.
     #[serde(
         default,
         skip_serializing_if = "Option::is_none",

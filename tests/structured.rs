@@ -200,9 +200,6 @@ struct Tally {
     delegated: BTreeMap<String, usize>,
     whole_fallbacks: usize,
     cases_with_clarabel: usize,
-    /// Clarabel's own optima whose lower bound is above their norm (by round-off): the
-    /// structured path hands such answers of its own to Clarabel.
-    clarabel_crossed: usize,
     structured_us: f64,
     clarabel_us: f64,
 }
@@ -230,13 +227,6 @@ fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
     )
     .map_err(|error| format!("clarabel: {error}"))?;
     tally.clarabel_us += started.elapsed().as_secs_f64() * 1e6;
-    if reference.status == Status::Optimal
-        && reference
-            .lower_bound
-            .is_some_and(|bound| bound > reference.norm)
-    {
-        tally.clarabel_crossed += 1;
-    }
     tally.cases += 1;
     *tally
         .statuses
@@ -279,7 +269,7 @@ fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
                 return Err(format!("optimal but residuals {:?}", ours.residuals));
             }
             let bound = ours.lower_bound.ok_or("optimal without a lower bound")?;
-            if bound > a * (1.0 + 1e-9) + 1e-300 {
+            if bound > a {
                 return Err(format!("lower bound {bound:e} above the norm {a:e}"));
             }
             let violation = kkt_violation(&certificate);
@@ -347,10 +337,6 @@ fn run_cases(count: u64) -> Tally {
         println!("  {count:5}  {reason}");
     }
     println!(
-        "Clarabel's optima with a lower bound above the norm: {}",
-        tally.clarabel_crossed
-    );
-    println!(
         "mean certified solve: structured {:.1} us, Clarabel {:.1} us",
         tally.structured_us / tally.cases.max(1) as f64,
         tally.clarabel_us / tally.cases.max(1) as f64
@@ -378,21 +364,20 @@ fn generated_grasps_match_clarabel_and_pass_the_checks() {
         tally.cases
     );
     // The structured solver answers nearly every case itself. Measured on the 2,400
-    // release cases: Clarabel ran in 116, 109 of them whole solves: 75 optima whose
-    // lower bound was above their norm (by round-off: Clarabel's own answers do that in
-    // 21 of these cases, and the structured ones more often, their last digits being
-    // less exact), 28 answers whose residuals our checks did not accept (and no
-    // infeasibility certificate verified), 6 optima with a KKT residual above 1e-9; in
-    // the other 7 cases Clarabel solved single programs the structured solver ended
-    // with `NumericalError` or `MaxIterations`.
+    // release cases: Clarabel ran in 41, 34 of them whole solves: 28 answers whose
+    // residuals our checks did not accept (and no infeasibility certificate verified),
+    // 6 optima with a KKT residual above 1e-9; in the other 7 cases Clarabel solved
+    // single programs the structured solver ended with `NumericalError` or
+    // `MaxIterations`. It was 68 of 800 before the structured solver's first
+    // regularisation dropped from Clarabel's 1e-8 to 1e-14.
     assert!(
-        tally.whole_fallbacks * 100 <= tally.cases * 7,
+        tally.whole_fallbacks * 100 <= tally.cases * 4,
         "{} of {} solves fell back to Clarabel",
         tally.whole_fallbacks,
         tally.cases
     );
     assert!(
-        tally.cases_with_clarabel * 100 <= tally.cases * 8,
+        tally.cases_with_clarabel * 100 <= tally.cases * 5,
         "Clarabel ran in {} of {} cases",
         tally.cases_with_clarabel,
         tally.cases

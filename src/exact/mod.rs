@@ -157,26 +157,13 @@ fn structured_then_clarabel(
     let violation = (solution.status == Status::Optimal)
         .then(|| kkt_violation(&certificate))
         .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
-    // The answer's evidence must hold together: its lower bound (from the dual point)
-    // at most its norm, as the answer claims. A primal point a hair outside the
-    // constraints can have a norm below the optimum, and so below a valid bound (by
-    // 1e-11 relative, say); Clarabel's answer then.
-    let crossed = match (solution.status, solution.lower_bound) {
-        (Status::Optimal, Some(bound)) => (bound > solution.norm).then_some(bound),
-        _ => None,
-    };
-    if solution.status != Status::Inaccurate && violation.is_none() && crossed.is_none() {
+    if solution.status != Status::Inaccurate && violation.is_none() {
         certificate.solver = ConicSolver::Structured;
         certificate.notes = notes;
         return Ok((solution, certificate));
     }
     FALLBACKS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let reason = match (violation, notes.last()) {
-        _ if crossed.is_some() => format!(
-            "its lower bound {:.10e} is above its norm {:.10e}",
-            crossed.unwrap_or_default(),
-            solution.norm
-        ),
         (Some(violation), _) => {
             format!("its optimum's KKT residual {violation:.1e} is above {MAX_KKT_VIOLATION:.0e}")
         }
@@ -393,6 +380,12 @@ pub(crate) fn certified_with(
         detail: None,
         limits_applied: Vec::new(),
     };
+    // The forces pass the residual checks, which allow a hair outside the constraints,
+    // so their norm can sit a hair (1e-11 relative, say) below the optimum and below the
+    // dual's bound. The norm is then the bound reported: still a valid lower bound (it
+    // is below the certified one), and an answer's bound never exceeds its norm.
+    let objective_norm = solution.objective_norm();
+    solution.lower_bound = solution.lower_bound.map(|bound| bound.min(objective_norm));
     let solver_status = format!("{:?}", answer.status);
     if accepted && !certified {
         solution.status = Status::Inaccurate;
