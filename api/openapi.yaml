@@ -505,7 +505,11 @@ paths:
         `grasp_force_events_sent_total`, `grasp_force_events_skipped_total`,
         `grasp_force_rejected_total{reason}`, `grasp_force_draining`,
         `grasp_force_batch_candidates_total`, `grasp_force_batch_candidates_scored_total`,
-        `grasp_force_batch_candidates_in_flight`, `grasp_force_batch_buffers_bytes`.
+        `grasp_force_batch_candidates_in_flight`, `grasp_force_batch_buffers_bytes`,
+        `grasp_force_structured_programs_total{outcome}` (`ran`, `delegated`: conic programs
+        the structured solver iterated on and handed to Clarabel, process-wide) and
+        `grasp_force_exact_fallbacks_total` (exact solves Clarabel answered again because the
+        structured solver's answer was not certified, process-wide).
       responses:
         '200':
           description: The metrics.

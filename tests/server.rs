@@ -883,6 +883,16 @@ async fn health_readiness_metrics_and_the_contract_are_served() {
     ] {
         assert!(text.contains(series), "{series} in\n{text}");
     }
+    // The exact solve ran on the structured solver: its programs are counted (process
+    // wide, so at least this one), and so are the solves Clarabel answered again.
+    let value = |series: &str| -> f64 {
+        text.lines()
+            .find_map(|line| line.strip_prefix(series)?.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{series} in\n{text}"))
+    };
+    assert!(value("grasp_force_structured_programs_total{outcome=\"ran\"}") >= 1.0);
+    assert!(value("grasp_force_structured_programs_total{outcome=\"delegated\"}") >= 0.0);
+    assert!(value("grasp_force_exact_fallbacks_total") >= 0.0);
     server.stop().await;
 }
 

@@ -49,6 +49,11 @@ struct ReasonLabels {
     reason: &'static str,
 }
 
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct OutcomeLabels {
+    outcome: &'static str,
+}
+
 fn solve_histogram() -> Histogram {
     Histogram::new(BUCKETS)
 }
@@ -80,6 +85,8 @@ pub struct Metrics {
     batch_scored: Counter,
     batch_in_flight: Gauge,
     batch_buffers: Gauge,
+    structured_programs: Family<OutcomeLabels, Counter>,
+    exact_fallbacks: Counter,
 }
 
 /// Figures read from elsewhere when `/metrics` is scraped.
@@ -147,6 +154,8 @@ impl Metrics {
             batch_scored: Counter::default(),
             batch_in_flight: Gauge::default(),
             batch_buffers: Gauge::default(),
+            structured_programs: Family::default(),
+            exact_fallbacks: Counter::default(),
             registry: Registry::default(),
         };
         registry.register(
@@ -249,6 +258,16 @@ impl Metrics {
             "Bytes of ended batches' body buffers kept for the next batch (at most --max-batch-bytes)",
             metrics.batch_buffers.clone(),
         );
+        registry.register(
+            "grasp_force_structured_programs",
+            "Conic programs the structured interior-point solver iterated on (ran) and handed to Clarabel (delegated: outside its class, or not solved), in this process",
+            metrics.structured_programs.clone(),
+        );
+        registry.register(
+            "grasp_force_exact_fallbacks",
+            "Exact solves Clarabel answered again because the structured solver's answer was not certified, in this process",
+            metrics.exact_fallbacks.clone(),
+        );
         Metrics {
             registry,
             ..metrics
@@ -327,10 +346,33 @@ impl Metrics {
         self.draining.set(i64::from(now.draining));
         self.batch_in_flight.set(gauge_value(now.batch_in_flight));
         self.batch_buffers.set(gauge_value(now.batch_buffers_bytes));
+        // The exact solver counts process-wide (every thread, every server): catch the
+        // counters up with it.
+        let (structured, fallbacks) = crate::exact::structured_counts();
+        for (outcome, count) in [
+            ("ran", structured.programs_run),
+            ("delegated", structured.programs_delegated),
+        ] {
+            catch_up(
+                &self
+                    .structured_programs
+                    .get_or_create(&OutcomeLabels { outcome }),
+                count,
+            );
+        }
+        catch_up(&self.exact_fallbacks, fallbacks);
         let mut text = String::new();
         // Writing into a String cannot fail.
         let _ = prometheus_text::encode(&mut text, &self.registry);
         text
+    }
+}
+
+/// Raises `counter` to `total` (a count kept elsewhere, which only grows).
+fn catch_up(counter: &Counter, total: u64) {
+    let now = counter.get();
+    if total > now {
+        counter.inc_by(total - now);
     }
 }
 
@@ -386,6 +428,8 @@ mod tests {
             "# HELP grasp_force_draining 1 while the server shuts down.",
             "grasp_force_draining 0",
             "grasp_force_batch_buffers_bytes 0",
+            "# TYPE grasp_force_structured_programs_total counter",
+            "# TYPE grasp_force_exact_fallbacks_total counter",
         ] {
             assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
         }
