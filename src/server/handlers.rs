@@ -35,7 +35,7 @@ use super::workers::{Lane, Ticket, lane_of_ep};
 pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
 
 /// Exact solves of grasps with at most this many contacts run on the async worker
-/// ([`App::inline_on_worker`]): about 70-120 µs each (BENCHMARKS.md), about what one
+/// ([`App::inline_on_worker`]): about 60-90 µs each (BENCHMARKS.md), about what one
 /// hop to the blocking pool and back costs, and within what a tokio task may hold its
 /// thread. Larger grasps take longer and go to the blocking pool.
 pub const INLINE_MAX_CONTACTS: usize = 4;
