@@ -418,3 +418,52 @@ fn paper_examples_solve_as_clarabel_does() {
         }
     }
 }
+
+/// A warm start keeps the last iterate, laid out by the last program's blocks: a program
+/// of the same size whose columns group into other blocks starts cold (before, its
+/// padded variables were read past the kept iterate's end).
+#[test]
+fn a_warm_start_on_other_blocks_starts_cold() {
+    use grasp_force::exact::{Cone, ConicProgram, SparseMatrix};
+    // min 1/2 |x|^2 with x0 + x1 + x2 = 1 and a second-order cone on three rows.
+    let program = |cone_entries: Vec<(usize, usize, f64)>| {
+        let mut entries = vec![(0, 0, 1.0), (0, 1, 1.0), (0, 2, 1.0)];
+        entries.extend(cone_entries);
+        ConicProgram {
+            p: SparseMatrix {
+                nrows: 3,
+                ncols: 3,
+                entries: (0..3).map(|i| (i, i, 1.0)).collect(),
+            },
+            q: vec![0.0; 3],
+            a: SparseMatrix {
+                nrows: 4,
+                ncols: 3,
+                entries,
+            },
+            b: vec![1.0, 0.0, 0.0, 0.0],
+            cones: vec![Cone::Zero(1), Cone::SecondOrder(3)],
+        }
+    };
+    // One block: the cone is (x0, x1, x2) and ties the three columns.
+    let one_block = program(vec![(1, 0, -1.0), (2, 1, -1.0), (3, 2, -1.0)]);
+    // Three blocks: the cone is (x0, 0, 0) (structural zeros on x0); x1, x2 are free.
+    let three_blocks = program(vec![(1, 0, -1.0), (2, 0, 0.0), (3, 0, 0.0)]);
+    let mut solver = StructuredSolver::new();
+    let first = solver.solve(&one_block).expect("in the class");
+    assert!(first.status.contains("Solved"), "{}", first.status);
+    for program in [&three_blocks, &one_block, &three_blocks] {
+        let answer = solver.solve_warm(program).expect("in the class");
+        assert_eq!(answer.x.len(), 3);
+        let reference = exact::clarabel_program(program).unwrap();
+        assert_eq!(answer.status, reference.status);
+        for (ours, theirs) in answer.x.iter().zip(&reference.x) {
+            assert!(
+                (ours - theirs).abs() < 1e-6,
+                "{:?} {:?}",
+                answer.x,
+                reference.x
+            );
+        }
+    }
+}

@@ -368,12 +368,12 @@ impl Metrics {
     }
 }
 
-/// Raises `counter` to `total` (a count kept elsewhere, which only grows).
+/// Raises `counter` to `total` (a count kept elsewhere, which only grows), in one atomic
+/// step: two scrapes at once must not both add the same difference.
 fn catch_up(counter: &Counter, total: u64) {
-    let now = counter.get();
-    if total > now {
-        counter.inc_by(total - now);
-    }
+    counter
+        .inner()
+        .fetch_max(total, std::sync::atomic::Ordering::Relaxed);
 }
 
 fn gauge_value(count: usize) -> i64 {

@@ -131,6 +131,9 @@ impl StructuredSolver {
             && self.ipm.layout.columns == program.a.ncols
             && self.ipm.layout.m == program.a.nrows;
         self.solved = false;
+        // A warm start keeps the last iterate, laid out by the last program's blocks: the
+        // new program must group its columns into the same blocks.
+        let blocks_before = (warm && same_shape).then(|| self.ipm.layout.column_place.clone());
         if let Err(why) = self.ipm.layout.load(program) {
             self.cones.clear();
             return Err(Refusal::Unsupported(why));
@@ -139,7 +142,7 @@ impl StructuredSolver {
             self.cones.clear();
             self.cones.extend_from_slice(&program.cones);
         }
-        let warm = warm && same_shape;
+        let warm = blocks_before.is_some_and(|before| before == self.ipm.layout.column_place);
         self.ipm.prepare(warm);
         let outcome = self
             .ipm
