@@ -9,6 +9,8 @@
 //! programs are already in well-scaled units ([`crate::scale::Frame`]), so there is no
 //! equilibration.
 
+use std::sync::LazyLock;
+
 use clarabel::solver::SolverStatus;
 
 use super::cones::{Scaling, shift_to_interior, step_length};
@@ -16,9 +18,10 @@ use super::kkt::Kkt;
 use super::shape::Layout;
 use crate::budget::{Budget, Interrupted};
 use crate::exact::Precision;
+use crate::exact::clarabel::settings_for;
 
-/// Clarabel's tolerances at each precision (see `exact::clarabel::settings_for`), and
-/// its reduced ones for an iteration that stopped early.
+/// Termination tolerances: Clarabel's full ones at a precision, or its reduced ones for an
+/// iteration that stopped early.
 #[derive(Debug, Clone, Copy)]
 struct Tolerances {
     gap_abs: f64,
@@ -29,37 +32,57 @@ struct Tolerances {
     ktratio: f64,
 }
 
-impl Tolerances {
-    fn full(precision: Precision) -> Tolerances {
-        let (gap, feas, ktratio) = match precision {
-            Precision::Tight => (1e-11, 1e-11, 1e-9),
-            Precision::Standard => (1e-8, 1e-8, 1e-6),
-        };
-        Tolerances {
-            gap_abs: gap,
-            gap_rel: gap,
-            feas,
-            infeas_abs: 1e-8,
-            infeas_rel: 1e-8,
-            ktratio,
+/// What stops and limits the iteration at a precision, read from the settings our
+/// Clarabel runs use (`exact::clarabel::settings_for`): both solvers stop on the same
+/// tests, written down once.
+#[derive(Debug, Clone, Copy)]
+struct Limits {
+    full: Tolerances,
+    reduced: Tolerances,
+    max_iterations: u32,
+    max_step_fraction: f64,
+    min_terminate_step: f64,
+}
+
+impl Limits {
+    fn of(precision: Precision) -> Limits {
+        // Built once: Clarabel's settings hold strings, not for every solve.
+        static TIGHT: LazyLock<Limits> = LazyLock::new(|| Limits::read(Precision::Tight));
+        static STANDARD: LazyLock<Limits> = LazyLock::new(|| Limits::read(Precision::Standard));
+        match precision {
+            Precision::Tight => *TIGHT,
+            Precision::Standard => *STANDARD,
         }
     }
 
-    const REDUCED: Tolerances = Tolerances {
-        gap_abs: 5e-5,
-        gap_rel: 5e-5,
-        feas: 1e-4,
-        infeas_abs: 5e-12,
-        infeas_rel: 5e-5,
-        ktratio: 1e-4,
-    };
+    fn read(precision: Precision) -> Limits {
+        let settings = settings_for(precision, false);
+        Limits {
+            full: Tolerances {
+                gap_abs: settings.tol_gap_abs,
+                gap_rel: settings.tol_gap_rel,
+                feas: settings.tol_feas,
+                infeas_abs: settings.tol_infeas_abs,
+                infeas_rel: settings.tol_infeas_rel,
+                ktratio: settings.tol_ktratio,
+            },
+            reduced: Tolerances {
+                gap_abs: settings.reduced_tol_gap_abs,
+                gap_rel: settings.reduced_tol_gap_rel,
+                feas: settings.reduced_tol_feas,
+                infeas_abs: settings.reduced_tol_infeas_abs,
+                infeas_rel: settings.reduced_tol_infeas_rel,
+                ktratio: settings.reduced_tol_ktratio,
+            },
+            max_iterations: settings.max_iter,
+            max_step_fraction: settings.max_step_fraction,
+            min_terminate_step: settings.min_terminate_step_length,
+        }
+    }
 }
 
-const MAX_ITERATIONS: u32 = 200;
 /// The duality gap (absolute or relative) below which every solve is refined.
 const REFINE_BELOW_GAP: f64 = 1e-6;
-const MAX_STEP_FRACTION: f64 = 0.99;
-const MIN_TERMINATE_STEP: f64 = 1e-4;
 
 /// A point of the embedding: `(x, s, z, tau, kappa)`.
 #[derive(Debug, Default)]
@@ -143,6 +166,8 @@ pub(super) struct Ipm {
     ds_const: Vec<f64>,
     norm_b: f64,
     norm_q: f64,
+    /// The combined step's fraction of the way to the boundary (the run's [`Limits`]).
+    max_step_fraction: f64,
 }
 
 /// How an iteration run ended: Clarabel's status and the iterations it took.
@@ -201,7 +226,8 @@ impl Ipm {
         budget: &Budget,
         warm: bool,
     ) -> Result<Outcome, Interrupted> {
-        let tolerances = Tolerances::full(precision);
+        let limits = Limits::of(precision);
+        self.max_step_fraction = limits.max_step_fraction;
         let mut status;
         let mut iterations: u32 = 0;
         let started = (warm && self.warm_start()) || self.initial_point();
@@ -222,7 +248,7 @@ impl Ipm {
             if !unlimited {
                 budget.poll()?;
             }
-            if let Some(done) = self.termination(&tolerances, iterations) {
+            if let Some(done) = self.termination(&limits, iterations) {
                 status = done;
                 if status == SolverStatus::InsufficientProgress {
                     self.v.copy_from(&self.prev);
@@ -260,7 +286,7 @@ impl Ipm {
                 break;
             }
             alpha = self.step_length(true);
-            if alpha <= MIN_TERMINATE_STEP {
+            if alpha <= limits.min_terminate_step {
                 status = SolverStatus::InsufficientProgress;
                 break;
             }
@@ -273,7 +299,7 @@ impl Ipm {
             SolverStatus::NumericalError
                 | SolverStatus::InsufficientProgress
                 | SolverStatus::MaxIterations
-        ) && let Some(almost) = self.convergence(&Tolerances::REDUCED, true)
+        ) && let Some(almost) = self.convergence(&limits.reduced, true)
         {
             status = almost;
         }
@@ -442,7 +468,8 @@ impl Ipm {
     }
 
     /// Clarabel's `check_termination`: a status when the iteration is done.
-    fn termination(&self, tolerances: &Tolerances, iterations: u32) -> Option<SolverStatus> {
+    fn termination(&self, limits: &Limits, iterations: u32) -> Option<SolverStatus> {
+        let tolerances = &limits.full;
         if let Some(status) = self.convergence(tolerances, false) {
             return Some(status);
         }
@@ -462,7 +489,7 @@ impl Ipm {
                 return Some(SolverStatus::InsufficientProgress);
             }
         }
-        (iterations == MAX_ITERATIONS).then_some(SolverStatus::MaxIterations)
+        (iterations == limits.max_iterations).then_some(SolverStatus::MaxIterations)
     }
 
     fn convergence(&self, t: &Tolerances, reduced: bool) -> Option<SolverStatus> {
@@ -605,7 +632,7 @@ impl Ipm {
         let (alpha_z, alpha_s) = step_length(&self.layout, (&v.z, &step.z), (&v.s, &step.s), alpha);
         let alpha = alpha_z.min(alpha_s);
         if combined {
-            alpha * MAX_STEP_FRACTION
+            alpha * self.max_step_fraction
         } else {
             alpha
         }
