@@ -1,13 +1,17 @@
 //! The exact solver: the paper's examples reach their certified optima, every optimal
-//! answer satisfies the KKT conditions of its own conic program (checked here from the
-//! solver's duals, independently of the solver), and infeasible grasps are reported so.
+//! answer satisfies the KKT conditions of its own conic program (checked by
+//! tests/kkt_support from the solver's duals, independently of the solver), and
+//! infeasible grasps are reported so.
 
-use grasp_force::exact::{self, Certificate, Cone};
+mod kkt_support;
+
+use grasp_force::exact;
 use grasp_force::model::{MAX_CONTACTS, Problem, ProblemInput};
 use grasp_force::request::{FrictionModel, Objective};
 use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::{Solution, Status};
-use nalgebra::{DMatrix, DVector};
+use kkt_support::kkt_violation;
+use nalgebra::DVector;
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
@@ -19,49 +23,6 @@ fn example(name: &str) -> Problem {
 
 fn problem(input: &ProblemInput) -> Problem {
     Problem::from_input(input, MAX_CONTACTS).expect("the generated problem is valid")
-}
-
-/// The largest of the KKT residuals of `certificate`, each relative to its scale:
-/// stationarity `P x + q + A^T z = 0`, primal feasibility `A x + s = b`, `s` in the cone,
-/// `z` in the dual cone (the same cones here, the zero cone's dual being free), and
-/// complementarity `s^T z = 0`.
-fn kkt_violation(certificate: &Certificate) -> f64 {
-    let program = &certificate.program;
-    let x = DVector::from_column_slice(&certificate.x);
-    let s = DVector::from_column_slice(&certificate.s);
-    let z = DVector::from_column_slice(&certificate.z);
-    let q = DVector::from_column_slice(&program.q);
-    let b = DVector::from_column_slice(&program.b);
-    let p: &DMatrix<f64> = &program.p.to_dense();
-    let a: &DMatrix<f64> = &program.a.to_dense();
-    let scale = 1.0 + x.amax() + z.amax() + b.amax();
-    let stationarity = (p * &x + &q + a.transpose() * &z).amax() / scale;
-    let primal = (a * &x + &s - &b).amax() / scale;
-    let complementarity = s.dot(&z).abs() / (scale * scale);
-    let mut cone_violation: f64 = 0.0;
-    let mut row = 0;
-    for cone in &program.cones {
-        let rows = cone.dimension();
-        let slack = s.rows(row, rows);
-        let dual = z.rows(row, rows);
-        match cone {
-            Cone::Zero(_) => cone_violation = cone_violation.max(slack.amax()),
-            Cone::Nonnegative(_) => {
-                cone_violation = cone_violation.max(-slack.min()).max(-dual.min());
-            }
-            Cone::SecondOrder(_) => {
-                for vector in [slack, dual] {
-                    let tail = vector.rows(1, rows - 1).norm();
-                    cone_violation = cone_violation.max(tail - vector[0]);
-                }
-            }
-        }
-        row += rows;
-    }
-    stationarity
-        .max(primal)
-        .max(complementarity)
-        .max(cone_violation / scale)
 }
 
 fn assert_certified_optimum(problem: &Problem, objective: Objective) -> Solution {

@@ -3,7 +3,7 @@
 //! pyramid, degenerate, scaled from 1e-6 to 1e6) the default exact solve, whose conic
 //! programs the structured solver runs, reaches the same status as Clarabel alone, the
 //! same optimal norm to 1e-7 relative, and every optimal answer passes the KKT check
-//! written out here (from the duals, independently of both solvers) and the residual
+//! of tests/kkt_support (from the duals, independently of both solvers) and the residual
 //! checks; every infeasible one carries a certificate. Each program handed to Clarabel
 //! and each whole solve Clarabel answered instead is counted, its reason printed, and
 //! their rate bounded.
@@ -11,59 +11,20 @@
 //! The full run (thousands of grasps) takes about a minute in release; in a debug
 //! build (CI's `cargo test --all-targets`) the case count is cut tenfold.
 
+mod kkt_support;
+
 use std::collections::BTreeMap;
 
-use grasp_force::exact::{self, Certificate, ConicSolver, StructuredSolver};
+use grasp_force::exact::{self, ConicSolver, StructuredSolver};
 use grasp_force::model::FrictionInput;
 use grasp_force::model::{MAX_CONTACTS, Problem, ProblemInput};
 use grasp_force::request::{FrictionModel, Objective};
 use grasp_force::scale::Frame;
 use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::{Solution, Status};
-use nalgebra::DVector;
+use kkt_support::kkt_violation;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// The largest of the KKT residuals of `certificate`, each relative to its scale (as
-/// tests/exact.rs checks it).
-fn kkt_violation(certificate: &Certificate) -> f64 {
-    let program = &certificate.program;
-    let x = DVector::from_column_slice(&certificate.x);
-    let s = DVector::from_column_slice(&certificate.s);
-    let z = DVector::from_column_slice(&certificate.z);
-    let q = DVector::from_column_slice(&program.q);
-    let b = DVector::from_column_slice(&program.b);
-    let p = program.p.to_dense();
-    let a = program.a.to_dense();
-    let scale = 1.0 + x.amax() + z.amax() + b.amax();
-    let stationarity = (&p * &x + &q + a.transpose() * &z).amax() / scale;
-    let primal = (&a * &x + &s - &b).amax() / scale;
-    let complementarity = s.dot(&z).abs() / (scale * scale);
-    let mut cone_violation: f64 = 0.0;
-    let mut row = 0;
-    for cone in &program.cones {
-        let rows = cone.dimension();
-        let slack = s.rows(row, rows);
-        let dual = z.rows(row, rows);
-        match cone {
-            exact::Cone::Zero(_) => cone_violation = cone_violation.max(slack.amax()),
-            exact::Cone::Nonnegative(_) => {
-                cone_violation = cone_violation.max(-slack.min()).max(-dual.min());
-            }
-            exact::Cone::SecondOrder(_) => {
-                for vector in [slack, dual] {
-                    let tail = vector.rows(1, rows - 1).norm();
-                    cone_violation = cone_violation.max(tail - vector[0]);
-                }
-            }
-        }
-        row += rows;
-    }
-    stationarity
-        .max(primal)
-        .max(complementarity)
-        .max(cone_violation / scale)
-}
 
 /// One generated case: what kind of grasp, and the problem.
 struct Case {
