@@ -48,8 +48,9 @@ pub(super) struct Kkt {
     row_inverse: Vec<f64>,
     /// Per second-order cone: `(H + eps I)^-1`.
     cone_inverse: Vec<Eigen>,
-    /// Per block: `M_b^-1 C_b^T`, `[block][coupling row][place]`.
-    minv_ct: Vec<f64>,
+    /// Per block: `V_b = L_b^-1 C_b^T` (`L_b` the factor of `M_b`, so that
+    /// `C_b M_b^-1 C_b^T = V_b^T V_b`), `[block][coupling row][place]`.
+    linv_ct: Vec<f64>,
     /// The Schur complement's Cholesky factor, `nc x nc` row-major.
     s_factor: Vec<f64>,
     // Work vectors.
@@ -71,8 +72,8 @@ impl Kkt {
         self.cone_inverse.clear();
         self.cone_inverse
             .resize(layout.cones.len(), [([0.0; 3], 0.0); 3]);
-        self.minv_ct.clear();
-        self.minv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
+        self.linv_ct.clear();
+        self.linv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
         self.s_factor.clear();
         self.s_factor.resize(layout.nc() * layout.nc(), 0.0);
         for vector in [&mut self.e1, &mut self.dx] {
@@ -173,12 +174,12 @@ impl Kkt {
                     }
                 }
             }
-            if !cholesky3(&mut m) {
+            if !cholesky(&mut m, 3, 3) {
                 return false;
             }
             self.m_factor[b] = m;
             // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
-            let v = &mut self.minv_ct[b * stride..(b + 1) * stride];
+            let v = &mut self.linv_ct[b * stride..(b + 1) * stride];
             v.copy_from_slice(&layout.coupling_a[b * stride..(b + 1) * stride]);
             for column in v.chunks_exact_mut(MAX_BLOCK) {
                 forward(&m, column);
@@ -187,7 +188,7 @@ impl Kkt {
         // S = sum_b V_b^T V_b + eps I (the zero cone's H is zero).
         let s = &mut self.s_factor;
         s[..nc * nc].fill(0.0);
-        for v in self.minv_ct[..layout.blocks.len() * stride].chunks_exact(stride) {
+        for v in self.linv_ct[..layout.blocks.len() * stride].chunks_exact(stride) {
             for i in 0..nc {
                 let vi = &v[i * MAX_BLOCK..(i + 1) * MAX_BLOCK];
                 for j in 0..=i {
@@ -241,7 +242,7 @@ impl Kkt {
             }
             // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
             forward(&self.m_factor[b], &mut y);
-            let v = &self.minv_ct[b * stride..(b + 1) * stride];
+            let v = &self.linv_ct[b * stride..(b + 1) * stride];
             for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
                 zc[k] += dot3(vk, &y);
             }
@@ -253,7 +254,7 @@ impl Kkt {
         }
         for b in 0..layout.blocks.len() {
             // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
-            let v = &self.minv_ct[b * stride..(b + 1) * stride];
+            let v = &self.linv_ct[b * stride..(b + 1) * stride];
             let mut y = block_of(x, b);
             for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
                 for place in 0..MAX_BLOCK {
@@ -390,13 +391,6 @@ fn cholesky(a: &mut [f64], stride: usize, size: usize) -> bool {
         }
     }
     true
-}
-
-/// The Cholesky factor of a block's 3 x 3 matrix, in place, with its diagonal's
-/// reciprocals; false unless every pivot is positive and finite.
-#[inline]
-fn cholesky3(a: &mut [f64; 9]) -> bool {
-    cholesky(a, 3, 3)
 }
 
 /// `b = L^-1 b` for a block's factor (reciprocal diagonal).

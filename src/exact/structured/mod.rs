@@ -128,7 +128,7 @@ impl StructuredSolver {
     ) -> Result<(SolverStatus, u32), Refusal> {
         let same_shape = self.solved
             && self.cones == program.cones
-            && self.ipm.layout.columns == program.a.ncols
+            && self.ipm.layout.column_place.len() == program.a.ncols
             && self.ipm.layout.m == program.a.nrows;
         self.solved = false;
         // A warm start keeps the last iterate, laid out by the last program's blocks: the

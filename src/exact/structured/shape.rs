@@ -49,7 +49,7 @@ pub(super) struct Span {
 /// A set of at most [`MAX_BLOCK`] columns that only coupling rows tie to others.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Block {
-    pub(super) columns: [usize; MAX_BLOCK],
+    /// How many of its 3 variables are the program's (the rest pad it).
     pub(super) size: usize,
     /// Its quadratic part, dense and row-major (`size x size` used of 3 x 3).
     pub(super) p: [f64; 9],
@@ -77,8 +77,6 @@ pub(super) struct LocalCone {
 pub(super) struct Layout {
     /// The solver's variables: 3 per block.
     pub(super) n: usize,
-    /// The program's columns.
-    pub(super) columns: usize,
     pub(super) m: usize,
     pub(super) spans: Vec<Span>,
     pub(super) blocks: Vec<Block>,
@@ -121,7 +119,6 @@ impl Layout {
         if program.b.len() != m || n == 0 {
             return Err("the program is empty or its right-hand side does not match");
         }
-        self.columns = n;
         self.m = m;
         // Cones in row order; each row's cone and the cone's index.
         self.spans.clear();
@@ -204,7 +201,6 @@ impl Layout {
             if block.size == MAX_BLOCK {
                 return Err("a block of columns tied by inequalities is larger than 3");
             }
-            block.columns[block.size] = column;
             self.column_place.push((index, block.size));
             block.size += 1;
         }
