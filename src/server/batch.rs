@@ -391,7 +391,15 @@ impl Outbox {
             let first = !self.first_sent.swap(true, Ordering::Relaxed);
             (first || pending.len() >= GROUP_SIZE).then(|| std::mem::take(&mut *pending))
         };
-        due.is_none_or(|group| sender.blocking_send(group).is_ok())
+        due.is_none_or(|group| {
+            let sent = sender.blocking_send(group).is_ok();
+            // The send woke the response task, whose runtime thread may share this
+            // core: without a yield the scheduler lets this thread run on for the rest
+            // of its slice (2-4 ms measured) before the group is written, which held
+            // the batch's first result that long (BENCHMARKS.md, "Batches over HTTP").
+            std::thread::yield_now();
+            sent
+        })
     }
 
     /// What is pending, taken.
