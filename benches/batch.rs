@@ -412,6 +412,9 @@ fn main() {
     let _ = std::fs::remove_dir_all(&scratch);
 }
 
+/// Batches of the full size timed per server, after a small one that warms it.
+const BATCH_RUNS: usize = 7;
+
 fn report_batch(
     label: &str,
     server: &Server,
@@ -429,7 +432,9 @@ fn report_batch(
             .expect("a body")
     };
     run_batch(server, &warm_body, warm);
-    let runs: Vec<BatchRun> = (0..3).map(|_| run_batch(server, body, count)).collect();
+    let runs: Vec<BatchRun> = (0..BATCH_RUNS)
+        .map(|_| run_batch(server, body, count))
+        .collect();
     for run in &runs {
         let rate = run.candidates as f64 / run.total.as_secs_f64();
         println!(
@@ -447,6 +452,23 @@ fn report_batch(
                 .unwrap_or_else(|| "before it".into()),
             run.rss_before_kib,
             run.rss_peak_kib,
+        );
+    }
+    let mut after_last: Vec<f64> = runs
+        .iter()
+        .filter_map(|run| run.first_from_sent)
+        .map(|d| d.as_secs_f64() * 1e3)
+        .collect();
+    after_last.sort_by(f64::total_cmp);
+    if let (Some(first), Some(worst)) = (runs.first(), after_last.last()) {
+        println!(
+            "batch, {label}: first result after the last byte over {} batches: median {:.2} ms, worst {worst:.2} ms (the first batch, into a new buffer: {})",
+            after_last.len(),
+            after_last[after_last.len() / 2],
+            first
+                .first_from_sent
+                .map(|d| format!("{:.2} ms", d.as_secs_f64() * 1e3))
+                .unwrap_or_else(|| "before it".into()),
         );
     }
     let _ = std::io::stdout().flush();

@@ -313,7 +313,7 @@ async fn run_worker(
         let running = ticket.start().await;
         let shared = work.clone();
         let sender = sender.clone();
-        let turn = tokio::task::spawn_blocking(move || {
+        let turn = super::workers::spawn_solver(move || {
             let running = score_until_yield(&shared, running, &mut family, &sender);
             (running, family)
         });

@@ -51,6 +51,7 @@ impl FromRequest<App> for BatchBody {
             .body_buffers
             .take(declared.map_or(64 * 1024, |length| length as usize));
         let mut scanner = parse::BatchScanner::default();
+        let mut mapped = 0;
         let mut body = request.into_body().into_data_stream();
         let read = async {
             while let Some(chunk) = body.next().await {
@@ -58,7 +59,7 @@ impl FromRequest<App> for BatchBody {
                 if buffer.len() + chunk.len() > limit {
                     return Err(ApiError::PayloadTooLarge { limit });
                 }
-                buffer.extend_from_slice(&chunk);
+                super::buffers::append(&mut buffer, &mut mapped, &chunk);
                 scanner.feed(&buffer);
                 // More candidates than a batch may hold: refused without reading on.
                 if scanner.candidates_found() > app.config.max_batch {

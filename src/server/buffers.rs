@@ -5,7 +5,8 @@
 //! time between a client's last byte and its first result (BENCHMARKS.md, "Batches over
 //! HTTP"). The buffer of a batch that has ended is kept instead (at most `limit` bytes
 //! of them: the server's idle memory grows by at most one large body), and the next
-//! batch's body is read into it.
+//! batch's body is read into it. A new buffer's pages are mapped a MiB at a time ahead of
+//! the body ([`append`]), not one fault at a time as it is copied in.
 
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
@@ -85,6 +86,56 @@ impl BodyBuffers {
     }
 }
 
+/// How far ahead of the bytes copied in a body's pages are mapped.
+const MAP_AHEAD: usize = 1 << 20;
+
+/// Appends `chunk` to a body's `buffer`, first having the kernel map the pages it will
+/// fill, up to a MiB ahead, in one call; `mapped` is how far the buffer is mapped (0
+/// for a new one). Copied into fresh memory, a 12 MB body took about 2,900 page faults,
+/// each a trap into the kernel: 4-5 ms here, of the time between a client's last byte
+/// and its first result. `MADV_POPULATE_WRITE` (Linux 5.14) maps them in one pass.
+/// Only as far ahead as the body has come: a client that declares a large body and
+/// sends little holds little memory.
+pub fn append(buffer: &mut BytesMut, mapped: &mut usize, chunk: &[u8]) {
+    let needed = buffer.len() + chunk.len();
+    if needed > buffer.capacity() {
+        // A new allocation: none of it mapped but what is copied into it.
+        buffer.reserve(chunk.len());
+        *mapped = buffer.len();
+    }
+    if needed > *mapped {
+        let upto = needed.saturating_add(MAP_AHEAD).min(buffer.capacity());
+        map_pages(buffer, *mapped..upto);
+        *mapped = upto;
+    }
+    buffer.extend_from_slice(chunk);
+}
+
+/// Maps the whole pages of `range` (offsets into `buffer`'s allocation); a hint, whose
+/// failure changes nothing (the pages then fault in as they are written).
+#[cfg(target_os = "linux")]
+fn map_pages(buffer: &BytesMut, range: std::ops::Range<usize>) {
+    const PAGE: usize = 4096;
+    let base = buffer.as_ptr() as usize;
+    let first = (base + range.start).next_multiple_of(PAGE);
+    let last = (base + range.end) / PAGE * PAGE;
+    if last > first {
+        // SAFETY: the range lies inside the buffer's own allocation (`range.end` is at
+        // most its capacity) and is page aligned; populating writes no byte a program
+        // can see (fresh pages read as zero, mapped ones are left as they are).
+        unsafe {
+            libc::madvise(
+                first as *mut libc::c_void,
+                last - first,
+                libc::MADV_POPULATE_WRITE,
+            );
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn map_pages(_buffer: &BytesMut, _range: std::ops::Range<usize>) {}
+
 fn held(idle: &[BytesMut]) -> usize {
     idle.iter().map(BytesMut::capacity).sum()
 }
@@ -120,6 +171,25 @@ mod tests {
         assert!(buffers.take(1000).capacity() < 32 << 20);
         assert_eq!(buffers.held(), 32 << 20);
         assert_eq!(buffers.take(20 << 20).capacity(), 32 << 20);
+    }
+
+    #[test]
+    fn appended_chunks_make_the_body_whatever_the_buffer_held() {
+        // Into a buffer too small (it grows), and into one large enough, mapped a MiB
+        // ahead: the same bytes, and never mapped past the allocation.
+        let chunks: Vec<Vec<u8>> = (0..40u8)
+            .map(|index| vec![index; 100_000 + 997 * usize::from(index)])
+            .collect();
+        let whole: Vec<u8> = chunks.concat();
+        for capacity in [10, 5 << 20, 8 << 20] {
+            let mut buffer = BytesMut::with_capacity(capacity);
+            let mut mapped = 0;
+            for chunk in &chunks {
+                append(&mut buffer, &mut mapped, chunk);
+                assert!(mapped >= buffer.len() && mapped <= buffer.capacity());
+            }
+            assert_eq!(&buffer[..], &whole[..], "capacity {capacity}");
+        }
     }
 
     #[test]

@@ -58,7 +58,7 @@ impl App {
         let ticket = self.admit_in(Lane::Short)?;
         self.until_abandoned(async {
             let running = ticket.start().await;
-            tokio::task::spawn_blocking(move || {
+            super::workers::spawn_solver(move || {
                 // The worker is held until the solver code really stops, even if the
                 // client has gone and this request's future was dropped.
                 running.debug_stall();

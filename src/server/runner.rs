@@ -98,7 +98,7 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
         let segment_job = job.clone();
         let span = Span::current();
         let resuming = yielded;
-        let segment = tokio::task::spawn_blocking(move || {
+        let segment = super::workers::spawn_solver(move || {
             let _entered = span.enter();
             if !resuming {
                 running.debug_stall();

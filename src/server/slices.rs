@@ -115,7 +115,7 @@ pub async fn solve_ep(
         let running = ticket.start().await;
         let (request, stop) = (request.clone(), stop.clone());
         let resumed = run.take();
-        let slice = tokio::task::spawn_blocking(move || {
+        let slice = super::workers::spawn_solver(move || {
             if resumed.is_none() {
                 running.debug_stall();
             }

@@ -73,6 +73,45 @@ pub fn lane_of_ep(cost: &Cost) -> Lane {
     }
 }
 
+/// How much lower than the async runtime's threads the solver threads run (a nice
+/// value; Linux weighs nice 5 at about a third of nice 0).
+const SOLVER_NICENESS: i32 = 5;
+
+/// Runs solver work on the blocking pool, on a thread that yields its core to the async
+/// runtime's threads. They read bodies and write answers and streams, in microseconds;
+/// at the same priority a runtime thread woken on a core where a solver runs waited
+/// for the rest of the solver's time slice, which held a batch's first result 2-6 ms
+/// (BENCHMARKS.md, "Batches over HTTP"). Solver threads only compete with each other as
+/// before: every one runs at the same lower priority.
+pub fn spawn_solver<T: Send + 'static>(
+    work: impl FnOnce() -> T + Send + 'static,
+) -> tokio::task::JoinHandle<T> {
+    tokio::task::spawn_blocking(move || {
+        lower_this_threads_priority();
+        work()
+    })
+}
+
+/// Once per blocking-pool thread (Linux's nice value is per thread; a thread cannot
+/// raise it back without privilege, and needs not: it stays a solver thread).
+fn lower_this_threads_priority() {
+    thread_local! {
+        static LOWERED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+    if LOWERED.get() {
+        return;
+    }
+    LOWERED.set(true);
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: setpriority reads only its arguments; `who` 0 is the calling thread
+        // on Linux. A refusal (a sandbox's filter) leaves the priority as it was.
+        unsafe {
+            libc::setpriority(libc::PRIO_PROCESS, 0, SOLVER_NICENESS);
+        }
+    }
+}
+
 /// The worker pool: its bounds, its queue and its policy.
 #[derive(Debug, Clone)]
 pub struct Workers {
