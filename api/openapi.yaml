@@ -730,10 +730,11 @@ components:
             objective `total`, `null_space` for `normal`.
           type: [string, 'null']
           enum: [normal, null_space, dual, null]
-        seed: { type: [integer, 'null'], minimum: 0 }
-        max_generations: { type: [integer, 'null'], minimum: 1 }
-        max_evaluations: { type: [integer, 'null'], minimum: 1 }
-        time_limit_ms: { type: [integer, 'null'], minimum: 1 }
+        # Unsigned 64-bit counts: a larger number is refused (422) naming the field.
+        seed: { type: [integer, 'null'], minimum: 0, maximum: 18446744073709551615 }
+        max_generations: { type: [integer, 'null'], minimum: 1, maximum: 18446744073709551615 }
+        max_evaluations: { type: [integer, 'null'], minimum: 1, maximum: 18446744073709551615 }
+        time_limit_ms: { type: [integer, 'null'], minimum: 1, maximum: 18446744073709551615 }
         population:
           description: At most the server's `--max-population`.
           type: [integer, 'null']
@@ -1122,8 +1123,8 @@ components:
           properties:
             objective: { type: string, enum: [total, normal] }
             encoding: { type: string, enum: [normal, null_space, dual] }
-            seed: { type: integer, minimum: 0 }
-            max_generations: { type: integer, minimum: 1 }
+            seed: { type: integer, minimum: 0, maximum: 18446744073709551615 }
+            max_generations: { type: integer, minimum: 1, maximum: 18446744073709551615 }
             population: { type: integer, minimum: 1 }
         progress:
           description: >-
