@@ -73,8 +73,8 @@ pub fn lane_of_ep(cost: &Cost) -> Lane {
     }
 }
 
-/// How much lower than the async runtime's threads the solver threads run (a nice
-/// value; Linux weighs nice 5 at about a third of nice 0).
+/// How much lower than the async runtime's threads the solver threads run (added to
+/// the process's nice value; Linux weighs 5 more at about a third of the CPU share).
 const SOLVER_NICENESS: i32 = 5;
 
 /// Runs solver work on the blocking pool, on a thread that yields its core to the async
@@ -104,10 +104,11 @@ fn lower_this_threads_priority() {
     LOWERED.set(true);
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: setpriority reads only its arguments; `who` 0 is the calling thread
-        // on Linux. A refusal (a sandbox's filter) leaves the priority as it was.
+        // SAFETY: nice reads only its argument. It adds to the calling thread's nice
+        // value on Linux (a server started at nice 10 runs its solvers at 15), and a
+        // refusal (a sandbox's filter) leaves the priority as it was.
         unsafe {
-            libc::setpriority(libc::PRIO_PROCESS, 0, SOLVER_NICENESS);
+            libc::nice(SOLVER_NICENESS);
         }
     }
 }
