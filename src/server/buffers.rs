@@ -1,12 +1,12 @@
 //! Batch bodies' buffers, kept for the next batch.
 //!
 //! A 10,000-candidate body is 12 MB. Read into a fresh buffer, it is memory the kernel
-//! maps a page at a time as the body is copied in: about 2,900 page faults, 3 ms of the
-//! time between a client's last byte and its first result (BENCHMARKS.md, "Batches over
-//! HTTP"). The buffer of a batch that has ended is kept instead (at most `limit` bytes
-//! of them: the server's idle memory grows by at most one large body), and the next
-//! batch's body is read into it. A new buffer's pages are mapped a MiB at a time ahead of
-//! the body ([`append`]), not one fault at a time as it is copied in.
+//! maps a page at a time as the body is copied in: about 2,900 page faults, which made
+//! the copies 5-7 ms instead of 0.3-0.9 (BENCHMARKS.md, "Batches over HTTP"). The
+//! buffer of a batch that has ended is kept instead (at most `limit` bytes of them: the
+//! server's idle memory grows by at most one large body), and the next batch's body is
+//! read into it. A new buffer's pages are mapped in bulk ahead of the body ([`append`]),
+//! not one fault at a time as it is copied in.
 
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
@@ -86,16 +86,16 @@ impl BodyBuffers {
     }
 }
 
-/// How far ahead of the bytes copied in a body's pages are mapped.
+/// How far ahead of the bytes copied in a body's pages are mapped, at most.
 const MAP_AHEAD: usize = 1 << 20;
 
 /// Appends `chunk` to a body's `buffer`, first having the kernel map the pages it will
-/// fill, up to a MiB ahead, in one call; `mapped` is how far the buffer is mapped (0
-/// for a new one). Copied into fresh memory, a 12 MB body took about 2,900 page faults,
-/// each a trap into the kernel: 4-5 ms here, of the time between a client's last byte
-/// and its first result. `MADV_POPULATE_WRITE` (Linux 5.14) maps them in one pass.
-/// Only as far ahead as the body has come: a client that declares a large body and
-/// sends little holds little memory.
+/// fill, and ahead of them as many as the body holds so far (up to a MiB), in one call;
+/// `mapped` is how far the buffer is mapped (0 for a new one). Copied into fresh memory,
+/// a 12 MB body took about 2,900 page faults, each a trap into the kernel;
+/// `MADV_POPULATE_WRITE` (Linux 5.14) maps them in bulk. Ahead only in proportion to
+/// what has come: a client that declares a large body and sends a few bytes makes the
+/// server map a few pages, not the body's length nor a MiB.
 pub fn append(buffer: &mut BytesMut, mapped: &mut usize, chunk: &[u8]) {
     let needed = buffer.len() + chunk.len();
     if needed > buffer.capacity() {
@@ -104,25 +104,36 @@ pub fn append(buffer: &mut BytesMut, mapped: &mut usize, chunk: &[u8]) {
         *mapped = buffer.len();
     }
     if needed > *mapped {
-        let upto = needed.saturating_add(MAP_AHEAD).min(buffer.capacity());
+        let upto = needed
+            .saturating_add(needed.min(MAP_AHEAD))
+            .min(buffer.capacity());
         map_pages(buffer, *mapped..upto);
         *mapped = upto;
     }
     buffer.extend_from_slice(chunk);
 }
 
-/// Maps the whole pages of `range` (offsets into `buffer`'s allocation); a hint, whose
-/// failure changes nothing (the pages then fault in as they are written).
+/// Maps the whole pages inside `range` (offsets into `buffer`'s allocation); a hint,
+/// whose failure changes nothing (the pages then fault in as they are written).
 #[cfg(target_os = "linux")]
 fn map_pages(buffer: &BytesMut, range: std::ops::Range<usize>) {
-    const PAGE: usize = 4096;
+    static PAGE: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    let page = *PAGE.get_or_init(|| {
+        // SAFETY: sysconf reads only its argument.
+        let size = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+        usize::try_from(size)
+            .ok()
+            .filter(|size| size.is_power_of_two())
+            .unwrap_or(4096)
+    });
     let base = buffer.as_ptr() as usize;
-    let first = (base + range.start).next_multiple_of(PAGE);
-    let last = (base + range.end) / PAGE * PAGE;
+    let first = (base + range.start).next_multiple_of(page);
+    let last = (base + range.end) / page * page;
     if last > first {
-        // SAFETY: the range lies inside the buffer's own allocation (`range.end` is at
-        // most its capacity) and is page aligned; populating writes no byte a program
-        // can see (fresh pages read as zero, mapped ones are left as they are).
+        // SAFETY: `first..last` is whole pages inside the buffer's own allocation
+        // (`range.end` is at most its capacity, and the end is rounded down);
+        // populating writes no byte a program can see (fresh pages read as zero,
+        // mapped ones are left as they are).
         unsafe {
             libc::madvise(
                 first as *mut libc::c_void,

@@ -3,8 +3,9 @@
 //! that, and short work never stuck behind long work.
 //!
 //! Work is admitted with [`Workers::try_admit_in`] (never waits), then waits its turn with
-//! [`Ticket::start`], and runs on the blocking pool holding the [`Running`] slot, so async
-//! tasks never run solver code and the number of busy cores stays bounded.
+//! [`Ticket::start`], and runs on the blocking pool holding the [`Running`] slot (or, for
+//! an exact solve of at most 4 contacts, inline on the runtime thread that received it,
+//! holding a slot all the same), so the number of busy cores stays bounded.
 //!
 //! # Fairness
 //!
@@ -73,16 +74,22 @@ pub fn lane_of_ep(cost: &Cost) -> Lane {
     }
 }
 
-/// How much lower than the async runtime's threads the solver threads run (added to
-/// the process's nice value; Linux weighs 5 more at about a third of the CPU share).
+/// How many nice levels the solver threads run above the process's own (a lower
+/// priority: Linux weighs 5 levels at about a third of the CPU share).
 const SOLVER_NICENESS: i32 = 5;
 
 /// Runs solver work on the blocking pool, on a thread that yields its core to the async
 /// runtime's threads. They read bodies and write answers and streams, in microseconds;
 /// at the same priority a runtime thread woken on a core where a solver runs waited
-/// for the rest of the solver's time slice, which held a batch's first result 2-6 ms
-/// (BENCHMARKS.md, "Batches over HTTP"). Solver threads only compete with each other as
-/// before: every one runs at the same lower priority.
+/// for the rest of the solver's time slice, which held a batch's first result 2-4 ms
+/// (BENCHMARKS.md, "Batches over HTTP"). The pool's solver threads compete with each
+/// other as before, all at the same lower priority. The exact solves of at most 4
+/// contacts that run inline on a runtime thread ([`super::handlers`]) keep its priority:
+/// under a flood of them, long work gets about a quarter of a contended core instead of
+/// half, which is short work first, as the lanes intend.
+///
+/// Nothing in the server calls `tokio::task::block_in_place`, which would hand a
+/// runtime core to a blocking-pool thread, possibly one lowered here: keep it so.
 pub fn spawn_solver<T: Send + 'static>(
     work: impl FnOnce() -> T + Send + 'static,
 ) -> tokio::task::JoinHandle<T> {
