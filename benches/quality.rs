@@ -1,11 +1,13 @@
-//! Each grasp-quality measure's cost per candidate on random 4-contact grasps, with and
-//! without reusing Clarabel solvers: `cold` builds a solver for every conic program (as
-//! a one-off `exact::solve` does), `candidate` keeps one `Family` per candidate (reuse
-//! within a measure: the 12 unit wrenches, the bisection's steps, the load list), and
-//! `batch` keeps one `Family` for the whole batch (reuse across candidates of one shape
-//! too, as a batch endpoint's worker would). All three run the same algorithm and
-//! certify the same way. After criterion's timings the bench prints a table of medians
-//! with the speed-ups and the conic programs each measure solves. Run:
+//! Each grasp-quality measure's cost per candidate on random 4-contact grasps, side by
+//! side: `clarabel` solves every conic program on a new Clarabel solver (the measures as
+//! they ran before the structured solver), `cold` on the structured solver first and a
+//! new Clarabel solver for what it leaves (as a one-off `exact::solve` does), `candidate`
+//! keeps one `Family` per candidate (reuse within a measure: the 12 unit wrenches, the
+//! bisection's steps, the load list), and `batch` keeps one `Family` for the whole batch
+//! (reuse across candidates of one shape too, as a batch endpoint's worker does). All
+//! run the same algorithm and certify the same way. After criterion's timings the bench
+//! prints a table of medians with the speed-ups over `clarabel` and the conic programs
+//! each measure solves (and how many of them went to Clarabel). Run:
 //! `cargo bench --bench quality`.
 
 use std::hint::black_box;
@@ -121,8 +123,11 @@ impl Measure {
         }
         .expect("the measure runs");
         let after = family.counts();
+        let clarabel = |counts: &grasp_force::exact::FamilyCounts| counts.built + counts.reused;
         Work {
-            programs: (after.built + after.reused) - (before.built + before.reused),
+            programs: (after.structured + clarabel(&after))
+                - (before.structured + clarabel(&before)),
+            on_clarabel: clarabel(&after) - clarabel(&before),
             iterations: after.iterations - before.iterations,
             cold_retries: after.cold_retries - before.cold_retries,
         }
@@ -133,6 +138,8 @@ impl Measure {
 #[derive(Clone, Copy, Default)]
 struct Work {
     programs: u64,
+    /// Of the programs, those Clarabel solved.
+    on_clarabel: u64,
     iterations: u64,
     cold_retries: u64,
 }
@@ -140,6 +147,7 @@ struct Work {
 impl std::ops::AddAssign for Work {
     fn add_assign(&mut self, other: Work) {
         self.programs += other.programs;
+        self.on_clarabel += other.on_clarabel;
         self.iterations += other.iterations;
         self.cold_retries += other.cold_retries;
     }
@@ -147,16 +155,18 @@ impl std::ops::AddAssign for Work {
 
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 enum Reuse {
+    Clarabel,
     Cold,
     Candidate,
     Batch,
 }
 
-const REUSES: [Reuse; 3] = [Reuse::Cold, Reuse::Candidate, Reuse::Batch];
+const REUSES: [Reuse; 4] = [Reuse::Clarabel, Reuse::Cold, Reuse::Candidate, Reuse::Batch];
 
 impl Reuse {
     fn name(self) -> &'static str {
         match self {
+            Reuse::Clarabel => "clarabel",
             Reuse::Cold => "cold",
             Reuse::Candidate => "candidate",
             Reuse::Batch => "batch",
@@ -165,6 +175,7 @@ impl Reuse {
 
     fn family(self) -> Family {
         match self {
+            Reuse::Clarabel => Family::clarabel(),
             Reuse::Cold => Family::cold(),
             Reuse::Candidate | Reuse::Batch => Family::new(),
         }
@@ -182,7 +193,9 @@ fn batch(
     for candidate in candidates {
         work += match reuse {
             Reuse::Batch => measure.run(batch_family, candidate),
-            Reuse::Cold | Reuse::Candidate => measure.run(&mut reuse.family(), candidate),
+            Reuse::Clarabel | Reuse::Cold | Reuse::Candidate => {
+                measure.run(&mut reuse.family(), candidate)
+            }
         };
     }
     work
@@ -213,16 +226,16 @@ fn quality_measures(criterion: &mut Criterion) {
     }
 }
 
-/// The median over `ROUNDS` passes of each measure's time per candidate for each kind of
-/// reuse, side by side, with the speed-ups over cold, and per candidate the conic
-/// programs, interior-point iterations and cold retries of each kind.
+/// The median over `ROUNDS` passes of each measure's time per candidate for each way of
+/// solving, side by side, with the speed-ups over Clarabel alone, and per candidate the
+/// conic programs (of them on Clarabel), interior-point iterations and cold retries.
 fn print_table(candidates: &[Candidate]) {
     const ROUNDS: usize = 15;
     let per = |value: u64| value as f64 / candidates.len() as f64;
     println!(
-        "\nmeasure | cold (us/candidate) | candidate family | batch family | \
-         speed-up candidate | speed-up batch | programs cold/candidate/batch | \
-         iterations cold/candidate/batch | cold retries candidate/batch"
+        "\nmeasure | clarabel (us/candidate) | cold | candidate family | batch family | \
+         speed-up cold / candidate / batch | programs (on Clarabel) clarabel / cold / candidate / batch | \
+         iterations clarabel / cold / candidate / batch | cold retries candidate/batch"
     );
     for measure in MEASURES {
         let mut medians = Vec::new();
@@ -243,23 +256,28 @@ fn print_table(candidates: &[Candidate]) {
             medians.push(times[ROUNDS / 2]);
             work.push(last);
         }
+        let programs: Vec<String> = work
+            .iter()
+            .map(|work| format!("{:.1} ({:.1})", per(work.programs), per(work.on_clarabel)))
+            .collect();
+        let iterations: Vec<String> = work
+            .iter()
+            .map(|work| format!("{:.0}", per(work.iterations)))
+            .collect();
         println!(
-            "{} | {:.0} | {:.0} | {:.0} | {:.2}x | {:.2}x | {:.1} / {:.1} / {:.1} | \
-             {:.0} / {:.0} / {:.0} | {:.2} / {:.2}",
+            "{} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2}x / {:.2}x / {:.2}x | {} | {} | {:.2} / {:.2}",
             measure.name(),
             medians[0],
             medians[1],
             medians[2],
+            medians[3],
             medians[0] / medians[1],
             medians[0] / medians[2],
-            per(work[0].programs),
-            per(work[1].programs),
-            per(work[2].programs),
-            per(work[0].iterations),
-            per(work[1].iterations),
-            per(work[2].iterations),
-            per(work[1].cold_retries),
+            medians[0] / medians[3],
+            programs.join(" / "),
+            iterations.join(" / "),
             per(work[2].cold_retries),
+            per(work[3].cold_retries),
         );
     }
 }

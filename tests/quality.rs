@@ -383,7 +383,11 @@ fn a_load_along_opposing_normals_needs_no_friction() {
         margin.upper.unwrap() <= 1e-3,
         "any squeeze will do: {margin:?}"
     );
-    assert_eq!(margin.lower, Some(0.0));
+    // The lower end is 0 or a factor so small that the squeeze it needs (the load over
+    // twice its friction) is beyond the force bound a certificate rules out: not held
+    // by the exact solver's standard, and certified so (the structured solver's dual
+    // finds that certificate at 6e-9, Clarabel's none above the search's floor).
+    assert!(margin.lower.unwrap() <= 1e-8, "{margin:?}");
     let small = [1e-3, 1e-2, 1e-1].map(|factor| at_friction(&sideways, factor));
     assert_held_near(&small, "sideways with little friction");
 }
@@ -789,11 +793,17 @@ fn the_worst_case_names_the_load_it_cannot_hold() {
 // ---------------------------------------------------------------------------------
 
 /// A family's answers are the cold solves' (statuses equal, optima within twice the
-/// certified gap), across grasps of several shapes in one family, and it reuses its
-/// solvers between programs of one shape.
+/// certified gap), across grasps of several shapes in one family, on the structured
+/// solver first (which then answers nearly every program) and on Clarabel alone (which
+/// then reuses its solvers between programs of one shape).
 #[test]
 fn a_family_answers_as_cold_solves_do() {
-    let mut family = Family::new();
+    for (mut family, clarabel_alone) in [(Family::new(), false), (Family::clarabel(), true)] {
+        answers_as_cold_solves_do(&mut family, clarabel_alone);
+    }
+}
+
+fn answers_as_cold_solves_do(family: &mut Family, clarabel_alone: bool) {
     for (name, problem) in grasps(0..6) {
         for objective in [Objective::Total, Objective::Normal] {
             for factor in [0.5, 1.0, 2.0] {
@@ -816,7 +826,16 @@ fn a_family_answers_as_cold_solves_do() {
         }
     }
     let counts = family.counts();
-    assert!(counts.reused > counts.built, "{counts:?}");
+    if clarabel_alone {
+        // Clarabel's solvers kept and updated between programs of one shape.
+        assert!(counts.reused > counts.built, "{counts:?}");
+    } else {
+        // The structured solver answers nearly every program itself.
+        assert!(
+            counts.structured > 10 * counts.delegated.max(1),
+            "{counts:?}"
+        );
+    }
 }
 
 /// Across one grasp's loads a family builds its solvers once and then only updates
@@ -825,20 +844,29 @@ fn a_family_answers_as_cold_solves_do() {
 fn a_family_reuses_its_solvers_across_a_grasps_loads() {
     let problem = problem(&scenario::feasible(5, 4, ScenarioOptions::MIXED));
     let loads = load_family(&problem, &mut ChaCha8Rng::seed_from_u64(3), 20);
-    let mut family = Family::new();
-    let worst = quality::worst_case(
-        &mut family,
-        &problem,
-        &loads,
-        Objective::Total,
-        CONE,
-        &Budget::UNLIMITED,
-    )
-    .unwrap();
-    assert_eq!(worst.status, Status::Optimal, "{worst:?}");
-    let counts = family.counts();
-    assert!(counts.built <= 3, "{counts:?}");
-    assert!(counts.reused >= 20 - counts.built, "{counts:?}");
+    for (mut family, clarabel_alone) in [(Family::clarabel(), true), (Family::new(), false)] {
+        let worst = quality::worst_case(
+            &mut family,
+            &problem,
+            &loads,
+            Objective::Total,
+            CONE,
+            &Budget::UNLIMITED,
+        )
+        .unwrap();
+        assert_eq!(worst.status, Status::Optimal, "{worst:?}");
+        let counts = family.counts();
+        assert!(counts.built <= 3, "{counts:?}");
+        if clarabel_alone {
+            assert!(counts.reused >= 20 - counts.built, "{counts:?}");
+        } else {
+            // One workspace for every load, nothing left to Clarabel.
+            assert!(
+                counts.structured >= 20 && counts.delegated == 0,
+                "{counts:?}"
+            );
+        }
+    }
 }
 
 /// Every measure stops when its budget says so, with the library's error: a cancelled

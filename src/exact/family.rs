@@ -1,7 +1,15 @@
-//! A family of related exact solves on persistent Clarabel solvers: the loads of one
-//! grasp (Boyd and Wegbreit's family of related force problems), the steps of a
-//! bisection over a friction factor, the twelve unit wrenches of a force-closure test,
-//! or candidates of one shape in a batch.
+//! A family of related exact solves on persistent solvers: the loads of one grasp (Boyd
+//! and Wegbreit's family of related force problems), the steps of a bisection over a
+//! friction factor, the twelve unit wrenches of a force-closure test, or candidates of
+//! one shape in a batch.
+//!
+//! A solve's programs and a friction verdict's go to the structured interior-point
+//! solver first, as a one-off solve does ([`super::structured`]), on the family's own
+//! workspace: a program of the last one's shape allocates nothing in it. What it does
+//! not take or does not solve goes to Clarabel, on the kept solvers below; a whole solve
+//! whose optimum its answers do not certify as exactly as Clarabel's, and a verdict they
+//! prove neither way, is done again on them. The margin and friction-limit programs of
+//! the searches are Clarabel's.
 //!
 //! Building a Clarabel solver does work that depends on the program's shape only: the
 //! equilibration, the KKT matrix's assembly, its fill-reducing ordering and symbolic
@@ -28,6 +36,7 @@ use super::clarabel::{
     to_csc_upper,
 };
 use super::program::{Cone, ConicProgram};
+use super::structured::{StructuredSolver, try_program};
 use super::{Certificate, Verdict, certified_with};
 use crate::budget::Budget;
 use crate::error::SolveError;
@@ -46,6 +55,9 @@ pub struct Family {
     counts: FamilyCounts,
     /// False for [`Family::cold`]: every run builds its own solver.
     keep: bool,
+    /// The structured solver's workspace, tried first; `None` for Clarabel alone
+    /// ([`Family::clarabel`], and while a whole solve is done again on Clarabel).
+    structured: Option<Box<StructuredSolver>>,
 }
 
 impl Default for Family {
@@ -54,12 +66,17 @@ impl Default for Family {
     }
 }
 
-/// How a family's runs went: solvers built (`rescaled` of them because a kept solver's
-/// data had drifted too far from its equilibration), solvers reused with updated data,
-/// plain solves solved again cold because the kept solver's answer was `inaccurate`, and
-/// the interior-point iterations of every run.
+/// How a family's runs went: programs the structured solver answered, and those it
+/// handed to Clarabel; Clarabel solvers built (`rescaled` of them because a kept
+/// solver's data had drifted too far from its equilibration), solvers reused with
+/// updated data, plain solves solved again on Clarabel because the structured answer
+/// was not certified as exactly (`clarabel_retries`) and again cold because the kept
+/// solver's answer was `inaccurate`, and the interior-point iterations of every run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct FamilyCounts {
+    pub structured: u64,
+    pub delegated: u64,
+    pub clarabel_retries: u64,
     pub built: u64,
     pub rescaled: u64,
     pub reused: u64,
@@ -172,15 +189,26 @@ impl Family {
             slots: Vec::new(),
             counts: FamilyCounts::default(),
             keep: true,
+            structured: Some(Box::default()),
         }
     }
 
-    /// A family that keeps nothing: every program gets a new solver, as a one-off
-    /// [`super::solve`] does. The same measures and certificates, without the reuse: the
-    /// baseline the reuse is measured against (`benches/quality.rs`).
+    /// A family that keeps no Clarabel solver: a program the structured solver leaves
+    /// gets a new one, as a one-off [`super::solve`] does. The same measures and
+    /// certificates, without the reuse: the baseline the reuse is measured against
+    /// (`benches/quality.rs`).
     pub fn cold() -> Family {
         Family {
             keep: false,
+            ..Family::new()
+        }
+    }
+
+    /// Clarabel alone, its solvers kept: the measures as they were solved before the
+    /// structured solver, for comparison (`benches/quality.rs`).
+    pub fn clarabel() -> Family {
+        Family {
+            structured: None,
             ..Family::new()
         }
     }
@@ -211,7 +239,19 @@ impl Family {
         friction_model: FrictionModel,
         budget: &Budget,
     ) -> Result<(Solution, Certificate), SolveError> {
-        let kept = certified_with(self, problem, objective, friction_model, budget)?;
+        let mut kept = certified_with(self, problem, objective, friction_model, budget)?;
+        if self.structured.is_some()
+            && let Some(reason) = super::not_certified_as_clarabel(&kept.0, &kept.1)
+        {
+            // As the one-off solve: the whole solve again on Clarabel, said in `detail`.
+            self.counts.clarabel_retries += 1;
+            super::count_fallback();
+            let workspace = self.structured.take();
+            let again = certified_with(self, problem, objective, friction_model, budget);
+            self.structured = workspace;
+            kept = again?;
+            super::say_solved_by_clarabel(&mut kept.0, &reason);
+        }
         if kept.0.status != Status::Inaccurate || !self.keep {
             return Ok(kept);
         }
@@ -231,7 +271,17 @@ impl Family {
         law: ContactLaw,
         budget: &Budget,
     ) -> Result<Verdict, SolveError> {
-        super::verdict(self, problem, law, budget)
+        let found = super::verdict(self, problem, law, budget)?;
+        if found != Verdict::Unknown || self.structured.is_none() {
+            return Ok(found);
+        }
+        // Near the boundary of the held loads the structured solver proves either side
+        // less often than Clarabel: ask Clarabel before giving up.
+        self.counts.clarabel_retries += 1;
+        let workspace = self.structured.take();
+        let again = super::verdict(self, problem, law, budget);
+        self.structured = workspace;
+        again
     }
 }
 
@@ -243,6 +293,22 @@ impl Runner for Family {
         precision: Precision,
         budget: &Budget,
     ) -> Result<Answer, SolveError> {
+        // The programs of a solve and of a friction verdict; the margin and the
+        // friction-limit programs (a load's largest multiple, no or unlimited friction)
+        // stay Clarabel's, whose answers the searches were tuned on: on the structured
+        // solver their brackets stayed wide and exact ends were missed.
+        let structured = matches!(kind, ProgramKind::Main | ProgramKind::Closest);
+        if structured && let Some(solver) = self.structured.as_deref_mut() {
+            match try_program(solver, kind, program, precision, budget)? {
+                Ok(answer) => {
+                    self.counts.structured += 1;
+                    self.counts.iterations += answer.iterations;
+                    return Ok(answer);
+                }
+                // Outside its class or not solved: Clarabel's, below.
+                Err(_why) => self.counts.delegated += 1,
+            }
+        }
         if !self.keep {
             self.counts.built += 1;
             let answer = super::clarabel::run(program, precision, budget)?;

@@ -151,30 +151,57 @@ fn structured_then_clarabel(
         (outcome, runner.notes)
     });
     let (solution, mut certificate) = outcome?;
-    // An optimum the checks accept must also be as exact as Clarabel's: the structured
-    // solver stops on the same tests, but its eliminated system can end a few digits
-    // short of them (it then reports `AlmostSolved`, which the checks still accept).
-    let violation = (solution.status == Status::Optimal)
-        .then(|| kkt_violation(&certificate))
-        .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
-    if solution.status != Status::Inaccurate && violation.is_none() {
+    let Some(reason) = not_certified_as_clarabel(&solution, &certificate) else {
         certificate.solver = ConicSolver::Structured;
         certificate.notes = notes;
         return Ok((solution, certificate));
-    }
-    FALLBACKS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let reason = match (violation, notes.last()) {
-        (Some(violation), _) => {
-            format!("its optimum's KKT residual {violation:.1e} is above {MAX_KKT_VIOLATION:.0e}")
-        }
-        (None, Some(note)) => note.clone(),
-        (None, None) => format!(
-            "its answer was not certified: {}",
-            solution.detail.as_deref().unwrap_or("no detail")
-        ),
     };
+    // A note says more than the checks' verdict when a program went to Clarabel.
+    let reason = match notes.last() {
+        Some(note) if solution.status == Status::Inaccurate => note.clone(),
+        _ => reason,
+    };
+    count_fallback();
     let (mut solution, mut certificate) =
         certified_with(&mut Cold, problem, objective, friction_model, budget)?;
+    say_solved_by_clarabel(&mut solution, &reason);
+    let mut notes = notes;
+    notes.push(format!("whole solve by Clarabel: {reason}"));
+    certificate.notes = notes;
+    Ok((solution, certificate))
+}
+
+/// Why a certified solve on the structured solver is not as good as Clarabel's (and is
+/// done again on Clarabel), or `None` when it is. An optimum the checks accept must also
+/// be as exact as Clarabel's: the structured solver stops on the same tests, but its
+/// eliminated system can end a few digits short of them (it then reports
+/// `AlmostSolved`, which the checks still accept).
+pub(crate) fn not_certified_as_clarabel(
+    solution: &Solution,
+    certificate: &Certificate,
+) -> Option<String> {
+    let violation = (solution.status == Status::Optimal)
+        .then(|| kkt_violation(certificate))
+        .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
+    match violation {
+        Some(violation) => Some(format!(
+            "its optimum's KKT residual {violation:.1e} is above {MAX_KKT_VIOLATION:.0e}"
+        )),
+        None if solution.status == Status::Inaccurate => Some(format!(
+            "its answer was not certified: {}",
+            solution.detail.as_deref().unwrap_or("no detail")
+        )),
+        None => None,
+    }
+}
+
+/// Counts a whole solve done again on Clarabel (`/metrics`), before it runs.
+pub(crate) fn count_fallback() {
+    FALLBACKS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Says in `detail` that Clarabel answered, and why.
+pub(crate) fn say_solved_by_clarabel(solution: &mut Solution, reason: &str) {
     let said = format!(
         "solved by Clarabel: the structured interior-point solver's answer was not \
          certified ({reason})"
@@ -183,10 +210,6 @@ fn structured_then_clarabel(
         Some(detail) => format!("{detail}; {said}"),
         None => said,
     });
-    let mut notes = notes;
-    notes.push(format!("whole solve by Clarabel: {reason}"));
-    certificate.notes = notes;
-    Ok((solution, certificate))
 }
 
 /// Solves `problem` exactly for `objective` under `friction_model`.

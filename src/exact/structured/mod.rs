@@ -214,34 +214,51 @@ impl Runner for Structured<'_> {
         precision: Precision,
         budget: &Budget,
     ) -> Result<Answer, SolveError> {
-        let started = Instant::now();
-        let why = match self.solver.run_program(program, precision, budget, false) {
-            Ok((status, iterations)) => {
-                PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
-                let v = &self.solver.ipm.v;
-                return Ok(Answer {
-                    status,
-                    x: self.solver.ipm.layout.unpad(&v.x),
-                    s: v.s.clone(),
-                    z: v.z.clone(),
-                    iterations: u64::from(iterations),
-                    solver_seconds: started.elapsed().as_secs_f64(),
-                });
+        match try_program(self.solver, kind, program, precision, budget)? {
+            Ok(answer) => Ok(answer),
+            Err(why) => {
+                self.notes.push(why);
+                super::clarabel::run(program, precision, budget)
             }
-            Err(Refusal::Stopped(interrupted)) => return Err(SolveError::Stopped(interrupted)),
-            Err(Refusal::Unsupported(why)) => {
-                format!("the {kind:?} program is outside the structured solver's class ({why})")
-            }
-            Err(Refusal::Unsolved(status, iterations)) => {
-                PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
-                format!(
-                    "the structured solver ended the {kind:?} program ({precision:?} \
-                     tolerances) with status {status:?} after {iterations} iterations"
-                )
-            }
-        };
-        PROGRAMS_DELEGATED.fetch_add(1, Ordering::Relaxed);
-        self.notes.push(why);
-        super::clarabel::run(program, precision, budget)
+        }
     }
+}
+
+/// One program on the structured solver: its answer, or why it is Clarabel's to solve
+/// (outside the class, or not solved), counted either way.
+pub(crate) fn try_program(
+    solver: &mut StructuredSolver,
+    kind: ProgramKind,
+    program: &ConicProgram,
+    precision: Precision,
+    budget: &Budget,
+) -> Result<Result<Answer, String>, SolveError> {
+    let started = Instant::now();
+    let why = match solver.run_program(program, precision, budget, false) {
+        Ok((status, iterations)) => {
+            PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
+            let v = &solver.ipm.v;
+            return Ok(Ok(Answer {
+                status,
+                x: solver.ipm.layout.unpad(&v.x),
+                s: v.s.clone(),
+                z: v.z.clone(),
+                iterations: u64::from(iterations),
+                solver_seconds: started.elapsed().as_secs_f64(),
+            }));
+        }
+        Err(Refusal::Stopped(interrupted)) => return Err(SolveError::Stopped(interrupted)),
+        Err(Refusal::Unsupported(why)) => {
+            format!("the {kind:?} program is outside the structured solver's class ({why})")
+        }
+        Err(Refusal::Unsolved(status, iterations)) => {
+            PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
+            format!(
+                "the structured solver ended the {kind:?} program ({precision:?} \
+                 tolerances) with status {status:?} after {iterations} iterations"
+            )
+        }
+    };
+    PROGRAMS_DELEGATED.fetch_add(1, Ordering::Relaxed);
+    Ok(Err(why))
 }
