@@ -1,7 +1,8 @@
 //! Each grasp-quality measure's cost per candidate on random 4-contact grasps, side by
-//! side: `clarabel` solves every conic program on a new Clarabel solver (the measures as
-//! they ran before the structured solver), `cold` on the structured solver first and a
-//! new Clarabel solver for what it leaves (as a one-off `exact::solve` does), `candidate`
+//! side: `clarabel` solves every conic program on Clarabel, its solvers kept for the
+//! whole batch (the measures as a batch worker ran them before the structured solver),
+//! `cold` on the structured solver first and a new Clarabel solver for what it leaves
+//! (`Family::cold`, as a one-off `exact::solve` does), `candidate`
 //! keeps one `Family` per candidate (reuse within a measure: the 12 unit wrenches, the
 //! bisection's steps, the load list), and `batch` keeps one `Family` for the whole batch
 //! (reuse across candidates of one shape too, as a batch endpoint's worker does). All

@@ -69,9 +69,11 @@ impl Default for Family {
 /// How a family's runs went: programs the structured solver answered, and those it
 /// handed to Clarabel; Clarabel solvers built (`rescaled` of them because a kept
 /// solver's data had drifted too far from its equilibration), solvers reused with
-/// updated data, plain solves solved again on Clarabel because the structured answer
-/// was not certified as exactly (`clarabel_retries`) and again cold because the kept
-/// solver's answer was `inaccurate`, and the interior-point iterations of every run.
+/// updated data, plain solves and verdicts done again on Clarabel because the structured
+/// answers did not certify them (`clarabel_retries`), plain solves done again cold
+/// because a kept Clarabel solver's answer was `inaccurate`, and the interior-point
+/// iterations of every run (a program the structured solver handed over counts its
+/// iterations there and Clarabel's).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct FamilyCounts {
     pub structured: u64,
@@ -239,44 +241,66 @@ impl Family {
         friction_model: FrictionModel,
         budget: &Budget,
     ) -> Result<(Solution, Certificate), SolveError> {
+        let before = self.counts.structured;
         let mut kept = certified_with(self, problem, objective, friction_model, budget)?;
-        if self.structured.is_some()
-            && let Some(reason) = super::not_certified_as_clarabel(&kept.0, &kept.1)
-        {
-            // As the one-off solve: the whole solve again on Clarabel, said in `detail`.
-            self.counts.clarabel_retries += 1;
-            super::count_fallback();
-            let workspace = self.structured.take();
-            let again = certified_with(self, problem, objective, friction_model, budget);
-            self.structured = workspace;
-            kept = again?;
-            super::say_solved_by_clarabel(&mut kept.0, &reason);
+        // Only an answer the structured solver had a part in is its to fail.
+        let structured_ran = self.counts.structured > before;
+        let mut not_certified = None;
+        if structured_ran {
+            match super::not_certified_as_clarabel(&kept.0, &kept.1) {
+                None => kept.1.solver = super::ConicSolver::Structured,
+                Some(reason) => {
+                    // As the one-off solve: the whole solve again on Clarabel (this
+                    // family's kept solvers), said in `detail`.
+                    self.counts.clarabel_retries += 1;
+                    super::count_fallback();
+                    let workspace = self.structured.take();
+                    let again = certified_with(self, problem, objective, friction_model, budget);
+                    self.structured = workspace;
+                    kept = again?;
+                    super::say_solved_by_clarabel(&mut kept.0, &reason);
+                    not_certified = Some(reason);
+                }
+            }
         }
         if kept.0.status != Status::Inaccurate || !self.keep {
             return Ok(kept);
         }
+        // A kept Clarabel solver left it `inaccurate`: a new one, as a one-off solve on
+        // Clarabel (the structured solver has had its turn).
         self.counts.cold_retries += 1;
-        super::solve_certified_within(problem, objective, friction_model, budget)
+        let mut cold = super::solve_certified_using(
+            super::ConicSolver::Clarabel,
+            problem,
+            objective,
+            friction_model,
+            budget,
+        )?;
+        if let Some(reason) = not_certified {
+            super::say_solved_by_clarabel(&mut cold.0, &reason);
+        }
+        Ok(cold)
     }
 }
 
 impl Family {
-    /// [`super::verdict`] on the family's solvers. A verdict of neither is not sought
-    /// again cold: near the boundary of the held loads, where it happens, the cold
-    /// solve certifies no more often (measured: 32 such verdicts cold against 24 kept
-    /// over the bench's friction searches), and the searches that ask go on without it.
+    /// [`super::verdict`] on the family's solvers. A verdict of neither that the
+    /// structured solver had a part in is sought again on Clarabel's kept solvers: near
+    /// the boundary of the held loads it proves either side less often. It is not
+    /// sought again cold: there, the cold solve certified no more often than a kept
+    /// Clarabel solver (measured: 32 such verdicts cold against 24 kept over the bench's
+    /// friction searches), and the searches that ask go on without it.
     pub(crate) fn verdict(
         &mut self,
         problem: &Problem,
         law: ContactLaw,
         budget: &Budget,
     ) -> Result<Verdict, SolveError> {
+        let before = self.counts.structured;
         let found = super::verdict(self, problem, law, budget)?;
-        if found != Verdict::Unknown || self.structured.is_none() {
+        if found != Verdict::Unknown || self.counts.structured == before {
             return Ok(found);
         }
-        // Near the boundary of the held loads the structured solver proves either side
-        // less often than Clarabel: ask Clarabel before giving up.
         self.counts.clarabel_retries += 1;
         let workspace = self.structured.take();
         let again = super::verdict(self, problem, law, budget);
@@ -306,7 +330,10 @@ impl Runner for Family {
                     return Ok(answer);
                 }
                 // Outside its class or not solved: Clarabel's, below.
-                Err(_why) => self.counts.delegated += 1,
+                Err((_why, iterations)) => {
+                    self.counts.delegated += 1;
+                    self.counts.iterations += iterations;
+                }
             }
         }
         if !self.keep {

@@ -15,9 +15,10 @@
 //! Every measure answers with its evidence: brackets whose held end is forces the
 //! library's residual checks passed and whose other end is a Farkas certificate
 //! [`crate::certify`] accepted, to the exact solver's own standards. A measure runs its
-//! programs on a [`Family`]: the structured solver's workspace first, then persistent
-//! Clarabel solvers that are updated rather than rebuilt between programs of one shape
-//! (the loads of a list, the steps of a search, the candidates of a batch); it obeys a [`Budget`] as [`crate::exact::solve_within`]
+//! programs on a [`Family`]: the structured solver's workspace first, then
+//! persistent Clarabel solvers that are updated rather than rebuilt between programs
+//! of one shape (the loads of a list, the steps of a search, the candidates of a
+//! batch); it obeys a [`Budget`] as [`crate::exact::solve_within`]
 //! does, and fails only as a solve does ([`SolveError`]).
 
 mod closure;

@@ -216,7 +216,7 @@ impl Runner for Structured<'_> {
     ) -> Result<Answer, SolveError> {
         match try_program(self.solver, kind, program, precision, budget)? {
             Ok(answer) => Ok(answer),
-            Err(why) => {
+            Err((why, _iterations)) => {
                 self.notes.push(why);
                 super::clarabel::run(program, precision, budget)
             }
@@ -225,15 +225,17 @@ impl Runner for Structured<'_> {
 }
 
 /// One program on the structured solver: its answer, or why it is Clarabel's to solve
-/// (outside the class, or not solved), counted either way.
+/// (outside the class, or not solved) with the iterations spent on it, counted either
+/// way.
 pub(crate) fn try_program(
     solver: &mut StructuredSolver,
     kind: ProgramKind,
     program: &ConicProgram,
     precision: Precision,
     budget: &Budget,
-) -> Result<Result<Answer, String>, SolveError> {
+) -> Result<Result<Answer, (String, u64)>, SolveError> {
     let started = Instant::now();
+    let mut spent = 0;
     let why = match solver.run_program(program, precision, budget, false) {
         Ok((status, iterations)) => {
             PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
@@ -253,6 +255,7 @@ pub(crate) fn try_program(
         }
         Err(Refusal::Unsolved(status, iterations)) => {
             PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
+            spent = u64::from(iterations);
             format!(
                 "the structured solver ended the {kind:?} program ({precision:?} \
                  tolerances) with status {status:?} after {iterations} iterations"
@@ -260,5 +263,5 @@ pub(crate) fn try_program(
         }
     };
     PROGRAMS_DELEGATED.fetch_add(1, Ordering::Relaxed);
-    Ok(Err(why))
+    Ok(Err((why, spent)))
 }
