@@ -3,13 +3,13 @@
 //! friction factor, the twelve unit wrenches of a force-closure test, or candidates of
 //! one shape in a batch.
 //!
-//! A solve's programs and a friction verdict's go to the structured interior-point
-//! solver first, as a one-off solve does ([`super::structured`]), on the family's own
-//! workspace: a program of the last one's shape allocates nothing in it. What it does
-//! not take or does not solve goes to Clarabel, on the kept solvers below; a whole solve
-//! whose optimum its answers do not certify as exactly as Clarabel's, and a verdict they
-//! prove neither way, is done again on them. The margin and friction-limit programs of
-//! the searches are Clarabel's.
+//! Every program but `load_margin`'s margin program goes to the structured
+//! interior-point solver first, as a one-off solve does ([`super::structured`]), on the
+//! family's own workspace: a program of the last one's shape allocates nothing in it.
+//! What it does not take or does not solve goes to Clarabel, on the kept solvers below;
+//! a whole solve whose optimum its answers do not certify as exactly as Clarabel's, and
+//! a verdict they prove neither way, is done again on them. The margin programs are
+//! Clarabel's.
 //!
 //! Building a Clarabel solver does work that depends on the program's shape only: the
 //! equilibration, the KKT matrix's assembly, its fill-reducing ordering and symbolic
@@ -317,11 +317,10 @@ impl Runner for Family {
         precision: Precision,
         budget: &Budget,
     ) -> Result<Answer, SolveError> {
-        // The programs of a solve and of a friction verdict; the margin and the
-        // friction-limit programs (a load's largest multiple, no or unlimited friction)
-        // stay Clarabel's, whose answers the searches were tuned on: on the structured
-        // solver their brackets stayed wide and exact ends were missed.
-        let structured = matches!(kind, ProgramKind::Main | ProgramKind::Closest);
+        // Every program but the margin program (a load's largest or least multiple),
+        // which stays Clarabel's: on the structured solver its brackets stayed wide and
+        // a least multiple went unfound (tests/quality.rs).
+        let structured = !matches!(kind, ProgramKind::Margin);
         if structured && let Some(solver) = self.structured.as_deref_mut() {
             match try_program(solver, kind, program, precision, budget)? {
                 Ok(answer) => {
