@@ -56,7 +56,8 @@ pub struct Family {
     /// False for [`Family::cold`]: every run builds its own solver.
     keep: bool,
     /// The structured solver's workspace, tried first; `None` for Clarabel alone
-    /// ([`Family::clarabel`], and while a whole solve is done again on Clarabel).
+    /// ([`Family::clarabel`], and while a solve or a verdict is done again on Clarabel:
+    /// `Family::on_clarabel`).
     structured: Option<Box<StructuredSolver>>,
 }
 
@@ -254,10 +255,9 @@ impl Family {
                     // family's kept solvers), said in `detail`.
                     self.counts.clarabel_retries += 1;
                     super::count_fallback();
-                    let workspace = self.structured.take();
-                    let again = certified_with(self, problem, objective, friction_model, budget);
-                    self.structured = workspace;
-                    kept = again?;
+                    kept = self.on_clarabel(|family| {
+                        certified_with(family, problem, objective, friction_model, budget)
+                    })?;
                     super::say_solved_by_clarabel(&mut kept.0, &reason);
                     not_certified = Some(reason);
                 }
@@ -302,10 +302,15 @@ impl Family {
             return Ok(found);
         }
         self.counts.clarabel_retries += 1;
+        self.on_clarabel(|family| super::verdict(family, problem, law, budget))
+    }
+
+    /// Runs `work` with the structured solver set aside: on Clarabel's solvers alone.
+    fn on_clarabel<T>(&mut self, work: impl FnOnce(&mut Family) -> T) -> T {
         let workspace = self.structured.take();
-        let again = super::verdict(self, problem, law, budget);
+        let done = work(self);
         self.structured = workspace;
-        again
+        done
     }
 }
 

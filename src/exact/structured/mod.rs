@@ -235,8 +235,7 @@ pub(crate) fn try_program(
     budget: &Budget,
 ) -> Result<Result<Answer, (String, u64)>, SolveError> {
     let started = Instant::now();
-    let mut spent = 0;
-    let why = match solver.run_program(program, precision, budget, false) {
+    let (why, spent) = match solver.run_program(program, precision, budget, false) {
         Ok((status, iterations)) => {
             PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
             let v = &solver.ipm.v;
@@ -250,15 +249,18 @@ pub(crate) fn try_program(
             }));
         }
         Err(Refusal::Stopped(interrupted)) => return Err(SolveError::Stopped(interrupted)),
-        Err(Refusal::Unsupported(why)) => {
-            format!("the {kind:?} program is outside the structured solver's class ({why})")
-        }
+        Err(Refusal::Unsupported(why)) => (
+            format!("the {kind:?} program is outside the structured solver's class ({why})"),
+            0,
+        ),
         Err(Refusal::Unsolved(status, iterations)) => {
             PROGRAM_RUNS.fetch_add(1, Ordering::Relaxed);
-            spent = u64::from(iterations);
-            format!(
-                "the structured solver ended the {kind:?} program ({precision:?} \
-                 tolerances) with status {status:?} after {iterations} iterations"
+            (
+                format!(
+                    "the structured solver ended the {kind:?} program ({precision:?} \
+                     tolerances) with status {status:?} after {iterations} iterations"
+                ),
+                u64::from(iterations),
             )
         }
     };
