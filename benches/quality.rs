@@ -193,10 +193,9 @@ fn batch(
     let mut work = Work::default();
     for candidate in candidates {
         work += match reuse {
-            Reuse::Batch => measure.run(batch_family, candidate),
-            Reuse::Clarabel | Reuse::Cold | Reuse::Candidate => {
-                measure.run(&mut reuse.family(), candidate)
-            }
+            // Clarabel alone as a batch worker ran it: one family for the whole batch.
+            Reuse::Clarabel | Reuse::Batch => measure.run(batch_family, candidate),
+            Reuse::Cold | Reuse::Candidate => measure.run(&mut reuse.family(), candidate),
         };
     }
     work
