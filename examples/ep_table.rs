@@ -278,8 +278,20 @@ fn main() {
             let runs: Vec<Run> = problems
                 .iter()
                 .zip(&optima)
-                .flat_map(|(problem, &optimum)| {
-                    (0..SEEDS).map(move |seed| run_ep(problem, optimum, encoding, step, seed))
+                .enumerate()
+                .flat_map(|(case, (problem, &optimum))| {
+                    (0..SEEDS).map(move |seed| {
+                        let run = run_ep(problem, optimum, encoding, step, seed);
+                        // `EP_TABLE_RUNS=1` lists every run (case, seed) on stderr.
+                        if std::env::var_os("EP_TABLE_RUNS").is_some() {
+                            eprintln!(
+                                "{name} case {case} seed {seed}: gap {:.1e}, {} generations, \
+                                 {:.2} ms, to 1e-4 {:?} ms",
+                                run.gap, run.generations, run.ms, run.ms_to_target
+                            );
+                        }
+                        run
+                    })
                 })
                 .collect();
             let summary = row(&format!("{label} | {name}"), &runs);
@@ -312,6 +324,6 @@ fn main() {
     );
     println!("|---|---|---|");
     for (label, null_space, dual) in ratios {
-        println!("| {label} | {null_space:.2} | {dual:.2} |");
+        println!("| {label} | {null_space:.3} | {dual:.3} |");
     }
 }

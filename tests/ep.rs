@@ -481,3 +481,82 @@ fn the_ep_can_move_to_a_blocking_thread() {
     fn assert_send<T: Send>() {}
     assert_send::<Run>();
 }
+
+/// The dual strategy's Newton step on its own (no ES around it), from the least-norm
+/// multipliers of the true problem (no margin), on generated grasps with orthotropic
+/// friction and torque-limited fingers: every step lowers the energy, the energy stays a
+/// lower bound of the certified optimum (weak duality: `-E(y) <= |f*|^2 / 2`), and where
+/// the steps end the forces `r(y)` are the optimal ones: their norm is the exact
+/// solver's optimum to 1e-7 and they balance the load to 1e-7 (scaled). The last steps
+/// end where the energy is flat to round-off: measured on 3,000 such grasps (seeds
+/// 0..600), 2,999 end within these bounds and one just outside (its norm 1.3e-7 below
+/// the optimum at residual 9e-9). The reference optimum is the
+/// exact solver's, certified by its KKT check.
+#[test]
+fn newton_steps_alone_reach_the_certified_optimum_of_the_dual() {
+    use grasp_force::ep::affine::Evaluator;
+    use grasp_force::ep::dual::DualEvaluator;
+    use grasp_force::ep::settings::DEFAULT_WEIGHTS;
+    let mut reached = 0;
+    let mut cases = 0;
+    for contacts in [3, 4, 5, 6, 8] {
+        for seed in 0..12 {
+            let problem =
+                random_feasible_grasp(7_000 + 100 * contacts as u64 + seed, contacts, MIXED);
+            let optimum = exact::solve(&problem, Objective::Total, FrictionModel::Cone)
+                .unwrap()
+                .norm;
+            let evaluator = Evaluator::new(
+                &problem,
+                Encoding::NullSpace,
+                Objective::Total,
+                DEFAULT_WEIGHTS,
+            );
+            let scale = evaluator.frame.force;
+            let mut dual = DualEvaluator::new(
+                &evaluator,
+                evaluator.scaled_wrench(problem.load()),
+                Objective::Total,
+            );
+            let mut string = dual.least_norm_multipliers();
+            let mut energy = dual.evaluate(&string);
+            let mut evaluations = 0;
+            let mut steps = 0;
+            while let Some(lower) = dual.newton_step(&mut string, energy, &mut evaluations) {
+                assert!(
+                    lower <= energy + 1e-13 * energy.abs().max(1.0),
+                    "a step raised the energy"
+                );
+                energy = lower;
+                steps += 1;
+                if steps == 200 {
+                    break;
+                }
+            }
+            // -E(y) is the dual function in scaled units: at most |f*|^2 / 2, to the
+            // reference's own accuracy (its answers may violate the constraints by
+            // 1e-9 of their scale, and its norm fall below the true optimum by about as
+            // much; measured up to 1.1e-8 on this square).
+            let bound = 0.5 * (optimum / scale).powi(2);
+            assert!(
+                -energy <= bound * (1.0 + 1e-7),
+                "{contacts} contacts, seed {seed}: dual value {} above the optimum's {bound}",
+                -energy
+            );
+            dual.evaluate(&string);
+            let norm = dual.forces().iter().map(|x| x * x).sum::<f64>().sqrt() * scale;
+            cases += 1;
+            if dual.residual() <= 1e-7 && (norm - optimum).abs() <= 1e-7 * optimum {
+                reached += 1;
+            } else {
+                eprintln!(
+                    "{contacts} contacts, seed {seed}: {steps} steps, residual {:.1e}, norm gap {:.1e}",
+                    dual.residual(),
+                    (norm - optimum) / optimum
+                );
+            }
+        }
+    }
+    eprintln!("{reached} of {cases}");
+    assert_eq!(reached, cases);
+}

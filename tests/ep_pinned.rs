@@ -18,8 +18,12 @@
 //! --test ep_pinned`) on the code before the issue-9 refactor (d8ba0e6), whose digest
 //! then also covered the residuals and `detail`, and passed unchanged after it (78f7f96).
 //! The digest was then narrowed to the fields above and rewritten once, on 78f7f96
-//! itself, before issue 10 changed how residuals are judged. Only `run` below follows the
-//! EP's API; the data file is what pins the behaviour.
+//! itself, before issue 10 changed how residuals are judged. The `dual` cases (and only
+//! they) were rewritten once more when the dual strategy gained its Newton step (issue
+//! 14, a change of behaviour, not a refactor): the 56 other cases kept their digests, and
+//! every rewritten case stops converged with a gap below its pinned one (the largest now
+//! 2.7e-11; the three that hit their generation limit before now converge). Only `run`
+//! below follows the EP's API; the data file is what pins the behaviour.
 
 use std::path::PathBuf;
 

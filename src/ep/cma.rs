@@ -225,6 +225,12 @@ impl Cma {
         self.energies.clear();
     }
 
+    /// Moves the mean to `mean` (a better point found outside the ES), keeping the
+    /// step size, the covariance and the paths: the next offspring are drawn around it.
+    pub fn move_mean(&mut self, mean: &[f64]) {
+        self.mean.copy_from_slice(mean);
+    }
+
     /// Writes `mean + sigma L N(0, I)` into `child`.
     pub fn sample(&mut self, rng: &mut ChaCha8Rng, child: &mut [f64]) {
         for value in self.draw.iter_mut() {

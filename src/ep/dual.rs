@@ -36,6 +36,18 @@ const RANK_TOLERANCE: f64 = 1e-10;
 /// Newton iterations of the orthotropic projection: it converges quadratically within a
 /// handful; the cap only guards against a pathological bracket.
 const PROJECTION_ITERATIONS: usize = 100;
+/// The Newton step's ridge: this share of the Hessian's largest diagonal entry plus
+/// the next times the gradient's norm (measured on the ep_table's grasps: 0.01 and 0.1
+/// reach a 1e-4 gap equally soon, 1 takes 2-10 times as many generations at 4 contacts);
+/// its Armijo share and its halvings before it gives up.
+const NEWTON_RIDGE: f64 = 1e-12;
+const NEWTON_GRADIENT_RIDGE: f64 = 0.1;
+const NEWTON_ARMIJO: f64 = 1e-4;
+const NEWTON_BACKTRACKS: usize = 30;
+/// The damping's ceiling (it grows with every halving a step needed).
+const NEWTON_MAX_DAMPING: f64 = 1e100;
+/// Energies this close (relative) are level: their difference is round-off.
+const NEWTON_LEVEL: f64 = 1e-13;
 
 /// Evaluates dual strings; allocates nothing per evaluation. Its matrices are shared
 /// between clones (they never change).
@@ -65,6 +77,42 @@ pub struct DualEvaluator {
     scratch_y: Vec<f64>,
     scratch_p: Vec<f64>,
     forces: Vec<f64>,
+    /// Scratch of the Newton step.
+    newton: NewtonWork,
+}
+
+/// The Newton step's vectors, sized on first use.
+#[derive(Debug, Clone, Default)]
+struct NewtonWork {
+    /// Per variable of `(lambda, nu)`: the energy's gradient, the side of zero its
+    /// multiplier moves on (0 for `lambda`, NaN when held), and the step's origin.
+    gradient: Vec<f64>,
+    side: Vec<f64>,
+    origin: Vec<f64>,
+    /// The variables that move, their Hessian (row-major, lower part) and step.
+    free: Vec<usize>,
+    hessian: Vec<f64>,
+    step: Vec<f64>,
+    /// One contact's rows of `B`: (place among the free variables, `b`, `J b`).
+    local: Vec<(usize, [f64; 3], [f64; 3])>,
+    /// The Levenberg-Marquardt damping, kept from step to step (0: not set yet).
+    damping: f64,
+    /// Per contact: the Jacobian of its cone's projection at the step's origin.
+    jacobians: Vec<[[f64; 3]; 3]>,
+}
+
+impl NewtonWork {
+    fn resize(&mut self, dimension: usize) {
+        for vector in [
+            &mut self.gradient,
+            &mut self.side,
+            &mut self.origin,
+            &mut self.step,
+        ] {
+            vector.resize(dimension, 0.0);
+        }
+        self.hessian.resize(dimension * dimension, 0.0);
+    }
 }
 
 impl DualEvaluator {
@@ -122,6 +170,7 @@ impl DualEvaluator {
             scratch_y: vec![0.0; columns],
             scratch_p: vec![0.0; 3 * contacts],
             forces: vec![0.0; 3 * contacts],
+            newton: NewtonWork::default(),
         }
     }
 
@@ -196,11 +245,7 @@ impl DualEvaluator {
             .map(|(lambda, w)| lambda * w)
             .sum();
         for (nu, &(lower, upper)) in self.scratch_y[6..].iter().zip(&self.bounds) {
-            let (mut lower, mut upper) = (lower + margin, upper - margin);
-            if lower > upper {
-                let middle = 0.5 * (lower + upper);
-                (lower, upper) = (middle, middle);
-            }
+            let (lower, upper) = shrunk(lower, upper, margin);
             dual -= if *nu > 0.0 { nu * upper } else { nu * lower };
         }
         for ((p, force), mu) in self
@@ -243,6 +288,217 @@ impl DualEvaluator {
         }
         let energy = -dual;
         if energy.is_finite() { energy } else { f64::MAX }
+    }
+
+    /// One damped Newton step on the multipliers of `string`, whose energy is at most
+    /// `energy`: the Lamarckian step of the dual strategy.
+    ///
+    /// In `y = (lambda, nu)` the energy's gradient is `G r(y) - w` in `lambda` and
+    /// `sigma_k'(nu_k) - a_k . r` in `nu_k` (`a_k` the torque row), and its generalised
+    /// Hessian `B J B^T`, `B = [G; -A]` and `J` the cones' projection Jacobians (closed
+    /// form for isotropic cones, central differences for orthotropic ones), block
+    /// diagonal. The support function `sigma_k` is linear on each side of `nu_k = 0`, so
+    /// the step is taken on the side a multiplier is on: one at zero moves only when its
+    /// limit is exceeded (towards that limit's side), and a step that would carry one
+    /// across zero stops it there (a projected Newton path). The step is cut back until
+    /// the energy falls by a share of what the gradient promises (Armijo's rule).
+    /// Returns the new energy, `string` moved, or `None` when no step lowers it (the
+    /// objective `normal`, whose dual is not smooth, never moves). Where the energy is
+    /// level to round-off, a full step that halves the residual is taken, and the energy
+    /// returned may then exceed `energy` by round-off.
+    pub fn newton_step(
+        &mut self,
+        string: &mut [f64],
+        energy: f64,
+        evaluations: &mut u64,
+    ) -> Option<f64> {
+        if self.objective != Objective::Total {
+            return None;
+        }
+        let mut work = std::mem::take(&mut self.newton);
+        let lower = self.newton_step_with(&mut work, string, energy, evaluations);
+        self.newton = work;
+        lower
+    }
+
+    fn newton_step_with(
+        &mut self,
+        work: &mut NewtonWork,
+        string: &mut [f64],
+        energy: f64,
+        evaluations: &mut u64,
+    ) -> Option<f64> {
+        let start = self.evaluate(string);
+        *evaluations += 1;
+        if !start.is_finite() || start >= f64::MAX {
+            return None;
+        }
+        let energy = energy.min(start);
+        let start_residual = self.residual();
+        let dimension = self.columns;
+        let columns = 3 * self.contacts;
+        let margin = self.margin;
+        torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
+        work.resize(dimension);
+        // Which variables move, and their gradient: every lambda; a nu on its side.
+        for row in 0..6 {
+            work.gradient[row] = self.grasp[row * columns..(row + 1) * columns]
+                .iter()
+                .zip(&self.forces)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                - self.wrench[row];
+            work.side[row] = 0.0;
+        }
+        for (k, &(lower, upper)) in self.bounds.iter().enumerate() {
+            let (lower, upper) = shrunk(lower, upper, margin);
+            let nu = self.scratch_y[6 + k];
+            let torque = self.scratch_torques[k];
+            let side = if nu > 0.0 || (nu == 0.0 && torque > upper) {
+                1.0
+            } else if nu < 0.0 || (nu == 0.0 && torque < lower) {
+                -1.0
+            } else {
+                f64::NAN
+            };
+            work.side[6 + k] = side;
+            work.gradient[6 + k] = if side > 0.0 { upper } else { lower } - torque;
+        }
+        work.jacobians.clear();
+        for (contact, mu) in self.mu.iter().enumerate() {
+            let p = &self.scratch_p[3 * contact..3 * contact + 3];
+            work.jacobians
+                .push(projection_jacobian([p[0] - margin, p[1], p[2]], *mu));
+        }
+        loop {
+            work.free.clear();
+            work.free
+                .extend((0..dimension).filter(|&index| !work.side[index].is_nan()));
+            let free = work.free.len();
+            // B J B^T over the free variables, contact by contact.
+            work.hessian[..free * free].fill(0.0);
+            for (contact, jacobian) in work.jacobians.iter().enumerate() {
+                work.local.clear();
+                for (place, &index) in work.free.iter().enumerate() {
+                    let b = if index < 6 {
+                        let g = &self.grasp[index * columns + 3 * contact..][..3];
+                        [g[0], g[1], g[2]]
+                    } else {
+                        let row = &self.torque_rows[index - 6];
+                        if row.contact != contact {
+                            continue;
+                        }
+                        [-row.row[0], -row.row[1], -row.row[2]]
+                    };
+                    let jb = [
+                        dot3(&jacobian[0], &b),
+                        dot3(&jacobian[1], &b),
+                        dot3(&jacobian[2], &b),
+                    ];
+                    work.local.push((place, b, jb));
+                }
+                for (first, &(i, b, _)) in work.local.iter().enumerate() {
+                    for &(j, _, jb) in &work.local[..=first] {
+                        work.hessian[i * free + j] += dot3(&b, &jb);
+                    }
+                }
+            }
+            // The generalised Hessian is flat where a cone projects to zero or G loses
+            // rank, and knows nothing of the kinks a step may cross, where curvature sets
+            // in: a damping term (Levenberg-Marquardt) keeps such steps short. It starts at
+            // a share of the gradient's size and adapts: quartered after a full step, grown
+            // by every halving the line search needed, so that steps become Newton's near
+            // the optimum and on long flat stretches alike.
+            let largest = (0..free)
+                .map(|i| work.hessian[i * free + i])
+                .fold(0.0_f64, f64::max);
+            if work.damping.is_nan() || work.damping <= 0.0 {
+                let gradient_norm = work
+                    .free
+                    .iter()
+                    .map(|&index| work.gradient[index] * work.gradient[index])
+                    .sum::<f64>()
+                    .sqrt();
+                work.damping = NEWTON_GRADIENT_RIDGE * gradient_norm;
+            }
+            let ridge = NEWTON_RIDGE * largest.max(f64::MIN_POSITIVE) + work.damping;
+            for i in 0..free {
+                work.hessian[i * free + i] += ridge;
+                work.step[i] = -work.gradient[work.free[i]];
+            }
+            if !cholesky_solve(
+                &mut work.hessian[..free * free],
+                free,
+                &mut work.step[..free],
+            ) {
+                return None;
+            }
+            // A multiplier at zero that the step would carry to its other side stays at
+            // zero (its limit's excess is the others' to remove): solve again without it.
+            let mut held = false;
+            for (place, &index) in work.free.iter().enumerate() {
+                if index >= 6
+                    && self.scratch_y[index] == 0.0
+                    && work.step[place] * work.side[index] < 0.0
+                {
+                    work.side[index] = f64::NAN;
+                    held = true;
+                }
+            }
+            if !held {
+                break;
+            }
+        }
+        // The start in (lambda, nu), and the projected path y(t).
+        work.origin[..6].copy_from_slice(&string[..6]);
+        work.origin[6..dimension].copy_from_slice(&self.scratch_y[6..]);
+        let mut length = 1.0;
+        for halvings in 0..NEWTON_BACKTRACKS {
+            let mut decrease = 0.0;
+            for (place, &index) in work.free.iter().enumerate() {
+                let origin = work.origin[index];
+                let mut value = origin + length * work.step[place];
+                if index >= 6 && value * work.side[index] < 0.0 {
+                    value = 0.0;
+                }
+                decrease += work.gradient[index] * (value - origin);
+                string[index] = if index < 6 {
+                    value
+                } else {
+                    value.signum() * value.abs().sqrt()
+                };
+            }
+            if decrease.is_nan() || decrease >= 0.0 {
+                // Stopped multipliers made this path ascend: a shorter one stops fewer.
+                length *= 0.5;
+                continue;
+            }
+            let trial = self.evaluate(string);
+            *evaluations += 1;
+            // Near the optimum the energy is flat to round-off and cannot rank a step;
+            // the residual (the gradient) still can: a full step that halves it, the
+            // energy level to round-off, is Newton's and is taken.
+            let level = halvings == 0
+                && (trial - energy).abs() <= NEWTON_LEVEL * energy.abs().max(1.0)
+                && self.residual() <= 0.5 * start_residual;
+            if level || (trial <= energy + NEWTON_ARMIJO * decrease && trial < energy) {
+                work.damping = if halvings == 0 {
+                    work.damping * 0.25
+                } else {
+                    (work.damping * 2f64.powi(halvings as i32)).min(NEWTON_MAX_DAMPING)
+                };
+                return Some(trial);
+            }
+            length *= 0.5;
+        }
+        // No step found: the next one derives its damping afresh.
+        work.damping = 0.0;
+        string[..6].copy_from_slice(&work.origin[..6]);
+        for index in 6..dimension {
+            let nu = work.origin[index];
+            string[index] = nu.signum() * nu.abs().sqrt();
+        }
+        None
     }
 
     /// The unbalanced wrench `|G r - w|` and the worst torque-limit excess of the last
@@ -358,6 +614,110 @@ pub fn project(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
     // On the boundary exactly: r_n = |(r_1/mu_1, r_2/mu_2)|.
     let projected_normal = ((a / mu[0]).powi(2) + (b / mu[1]).powi(2)).sqrt();
     [projected_normal, a, b]
+}
+
+/// A torque box `[lower, upper]` shrunk by `margin` on each side (to its middle when
+/// it is thinner than that).
+fn shrunk(lower: f64, upper: f64, margin: f64) -> (f64, f64) {
+    let (lower, upper) = (lower + margin, upper - margin);
+    if lower > upper {
+        let middle = 0.5 * (lower + upper);
+        (middle, middle)
+    } else {
+        (lower, upper)
+    }
+}
+
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Solves `A x = b` in place for a symmetric positive definite `A` (its lower part,
+/// row-major `size x size`, overwritten by its Cholesky factor); false unless every
+/// pivot is positive and finite.
+fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
+    for j in 0..size {
+        let mut pivot = a[size * j + j];
+        for k in 0..j {
+            pivot -= a[size * j + k] * a[size * j + k];
+        }
+        if !(pivot > 0.0 && pivot.is_finite()) {
+            return false;
+        }
+        let diagonal = pivot.sqrt();
+        a[size * j + j] = diagonal;
+        for i in j + 1..size {
+            let mut value = a[size * i + j];
+            for k in 0..j {
+                value -= a[size * i + k] * a[size * j + k];
+            }
+            a[size * i + j] = value / diagonal;
+        }
+    }
+    for i in 0..size {
+        let mut value = b[i];
+        for k in 0..i {
+            value -= a[size * i + k] * b[k];
+        }
+        b[i] = value / a[size * i + i];
+    }
+    for i in (0..size).rev() {
+        let mut value = b[i];
+        for k in i + 1..size {
+            value -= a[size * k + i] * b[k];
+        }
+        b[i] = value / a[size * i + i];
+    }
+    b.iter().all(|value| value.is_finite())
+}
+
+/// The Jacobian `dPi/dq` of [`project`] at `q` (symmetric; at a kink, one of the
+/// one-sided limits): the identity inside the cone, zero in its polar cone, and on the
+/// boundary in closed form for an isotropic cone, by central differences otherwise.
+fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
+    let [normal, first, second] = q;
+    let (u, v) = (first / mu[0], second / mu[1]);
+    if (u * u + v * v).sqrt() <= normal {
+        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    }
+    let reach = ((first * mu[0]).powi(2) + (second * mu[1]).powi(2)).sqrt();
+    if reach <= -normal {
+        return [[0.0; 3]; 3];
+    }
+    if mu[0] == mu[1] {
+        // Pi = (a, mu a t), a = (q_n + mu |q_t|) / (1 + mu^2), t = q_t / |q_t|.
+        let mu = mu[0];
+        let tangential = (first * first + second * second).sqrt();
+        let t = [first / tangential, second / tangential];
+        let a = (normal + mu * tangential) / (1.0 + mu * mu);
+        let c = 1.0 / (1.0 + mu * mu);
+        let bend = mu * a / tangential;
+        let mut jacobian = [[0.0; 3]; 3];
+        jacobian[0][0] = c;
+        for j in 0..2 {
+            jacobian[0][j + 1] = c * mu * t[j];
+            jacobian[j + 1][0] = c * mu * t[j];
+            for k in 0..2 {
+                let identity = if j == k { 1.0 } else { 0.0 };
+                jacobian[j + 1][k + 1] =
+                    c * mu * mu * t[j] * t[k] + bend * (identity - t[j] * t[k]);
+            }
+        }
+        return jacobian;
+    }
+    let size = normal.abs().max(first.abs()).max(second.abs());
+    let h = 1e-6 * size.max(f64::MIN_POSITIVE);
+    let mut jacobian = [[0.0; 3]; 3];
+    for k in 0..3 {
+        let (mut plus, mut minus) = (q, q);
+        plus[k] += h;
+        minus[k] -= h;
+        let (high, low) = (project(plus, mu), project(minus, mu));
+        for j in 0..3 {
+            jacobian[j][k] = (high[j] - low[j]) / (2.0 * h);
+        }
+    }
+    jacobian
 }
 
 #[cfg(test)]

@@ -33,6 +33,14 @@ const DUAL_ANCHOR_SEARCH: u64 = 2000;
 const DUAL_SIGMA_TOLERANCE: f64 = 1e-13;
 const DUAL_STALL_GENERATIONS: u64 = 100;
 const DUAL_ROUND_OFF: f64 = 1e-14;
+/// Newton steps on the CMA mean per generation (each ends early when it cannot lower
+/// the energy).
+const NEWTON_STEPS: usize = 3;
+/// The residual (scaled) of Newton's iterate below which, when no step lowers its energy
+/// any more, it stands at the optimum; after this many such generations the run has
+/// converged (the checks of those generations have pulled its forces inside).
+const NEWTON_SETTLED: f64 = 1e-12;
+const NEWTON_SETTLED_GENERATIONS: u64 = 5;
 
 /// The dual strategy's state: its evaluator, the CMA-ES that moves its strings, and
 /// what the last generation's best string means in forces.
@@ -55,6 +63,12 @@ pub struct Dual {
     last_improvement: u64,
     /// The margin that gave the latest anchor: where a new load's search starts.
     anchor_margin: f64,
+    /// The Newton iterate and its energy under the current margin (infinite when the
+    /// margin changed since).
+    newton_string: Vec<f64>,
+    newton_energy: f64,
+    /// Generations in a row in which Newton's iterate stood at the optimum.
+    newton_settled: u64,
 }
 
 impl Dual {
@@ -87,6 +101,9 @@ impl Dual {
             best_energy: f64::INFINITY,
             last_improvement: 0,
             anchor_margin: DUAL_MARGIN,
+            newton_string: Vec::new(),
+            newton_energy: f64::INFINITY,
+            newton_settled: 0,
         }
     }
 
@@ -186,6 +203,7 @@ impl Dual {
         let updated = self.cma.update(interrupt);
         core.population.sort();
         updated?;
+        self.newton(core);
         let energy = core.population.score(0).energy;
         if energy < self.best_energy - DUAL_ROUND_OFF * energy.abs() {
             self.best_energy = energy;
@@ -221,19 +239,79 @@ impl Dual {
         Ok(())
     }
 
-    /// Corrects the forces of the best dual string and of the CMA mean onto the balanced
-    /// set (`r - G^+ (G r - w)`, a null-space string), pulls them inside along the ray
-    /// from the anchor if there is one, and keeps the better feasible one. Without an
+    /// The Lamarckian step: a Newton iterate of its own, moved by Newton steps on the
+    /// multipliers ([`DualEvaluator::newton_step`]) every generation, from where it
+    /// stands or from the population's best string when the ES has found a better one.
+    /// A string better than the population's best joins the population and becomes the
+    /// CMA mean, so the ES samples around it. The ES still does what Newton cannot
+    /// alone: it finds the side of the kinks (a cone's apex, a torque limit switching
+    /// on) that Newton's local model does not see.
+    fn newton(&mut self, core: &mut Core) {
+        if self.objective != Objective::Total {
+            // Under `normal` the dual is not smooth: no Newton step to take.
+            return;
+        }
+        let best = core.population.score(0).energy;
+        let mut string = std::mem::take(&mut self.newton_string);
+        if string.is_empty() || best < self.newton_energy {
+            string.clear();
+            string.extend_from_slice(core.population.string(0));
+        }
+        let mut energy = f64::INFINITY;
+        for _ in 0..NEWTON_STEPS {
+            match self
+                .evaluator
+                .newton_step(&mut string, energy, &mut core.evaluations)
+            {
+                Some(lower) => energy = lower,
+                None => break,
+            }
+        }
+        if energy == f64::INFINITY {
+            // No step lowers the energy: at the true problem's optimum when the forces
+            // balance the load to round-off (a dual optimum's forces do, exactly).
+            energy = self.evaluator.evaluate(&string);
+            core.evaluations += 1;
+            let settled =
+                self.evaluator.margin() == 0.0 && self.evaluator.residual() <= NEWTON_SETTLED;
+            self.newton_settled = if settled { self.newton_settled + 1 } else { 0 };
+        } else {
+            self.newton_settled = 0;
+        }
+        self.newton_energy = energy;
+        if energy < best {
+            if core.population.is_full() {
+                core.population.truncate(core.population.len() / 2);
+            }
+            let index = core
+                .population
+                .push_with(|slot| slot.copy_from_slice(&string));
+            self.evaluate(core, index);
+            core.population.sort();
+            self.cma.move_mean(&string);
+            if energy < self.best_energy - DUAL_ROUND_OFF * energy.abs() {
+                self.best_energy = energy;
+                self.last_improvement = core.generation;
+            }
+        }
+        self.newton_string = string;
+    }
+
+    /// Corrects the forces of the best dual string, of the CMA mean and of Newton's
+    /// iterate onto the balanced set (`r - G^+ (G r - w)`, a null-space string), pulls
+    /// them inside along the ray from the anchor if there is one, and keeps the best
+    /// feasible one. Without an
     /// anchor, a corrected string strictly inside every cone and limit (the margin's
     /// doing) becomes the anchor, and the margin is dropped: from then on the ES
     /// minimises the true problem's dual.
     fn check(&mut self, core: &mut Core, interrupt: &Interrupt) -> Result<(), Interrupted> {
         let mut changed = false;
-        for candidate in 0..2 {
-            let string = if candidate == 0 {
-                core.population.string(0)
-            } else {
-                &self.cma.mean[..]
+        for candidate in 0..3 {
+            let string = match candidate {
+                0 => core.population.string(0),
+                1 => &self.cma.mean[..],
+                _ if self.newton_string.is_empty() => continue,
+                _ => &self.newton_string[..],
             };
             self.evaluator.evaluate(string);
             if candidate == 0 {
@@ -289,6 +367,7 @@ impl Dual {
         interrupt: &Interrupt,
     ) -> Result<(), Interrupted> {
         self.best_energy = f64::INFINITY;
+        self.newton_energy = f64::INFINITY;
         self.last_improvement = core.generation;
         core.search_generations = 0;
         core.history.clear();
@@ -313,6 +392,7 @@ impl Dual {
         };
         self.cma.restart(&start, self.initial_sigma);
         self.best_energy = f64::INFINITY;
+        self.newton_energy = f64::INFINITY;
         self.last_improvement = core.generation;
         core.search_generations = 0;
         self.reevaluate(core, interrupt)
@@ -326,7 +406,8 @@ impl Dual {
         core.anchor.is_some()
             && self.evaluator.margin() == 0.0
             && (self.cma.sigma <= DUAL_SIGMA_TOLERANCE * size.max(1.0)
-                || core.generation - self.last_improvement >= DUAL_STALL_GENERATIONS)
+                || core.generation - self.last_improvement >= DUAL_STALL_GENERATIONS
+                || self.newton_settled >= NEWTON_SETTLED_GENERATIONS)
     }
 
     /// `||r||`, `||r_n||` and the residual of the best string's own forces: in the
@@ -341,6 +422,7 @@ impl Dual {
             .set_wrench(core.evaluator.scaled_wrench(load));
         self.last_improvement = core.generation;
         self.best_energy = f64::INFINITY;
+        self.newton_energy = f64::INFINITY;
     }
 
     /// Without a strictly feasible anchor for the new load, shrink again, by the margin
@@ -348,6 +430,7 @@ impl Dual {
     pub(crate) fn anchor_kept(&mut self, core: &mut Core) {
         if core.anchor.is_none() {
             self.evaluator.set_margin(self.anchor_margin);
+            self.newton_energy = f64::INFINITY;
         }
     }
 
