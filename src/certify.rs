@@ -22,7 +22,7 @@
 //! lower it ([`inner_minimum`]), and the sum loses a round-off allowance, so the bound
 //! stays a bound in floating point too.
 
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, Vector3};
 
 use crate::check::stable_norm;
 use crate::grasp::{TorqueRow, contact_frame, unit_torque_rows};
@@ -90,6 +90,40 @@ impl Scaled {
 
     pub fn torque_row_count(&self) -> usize {
         self.torque_rows.len()
+    }
+
+    /// The scaled grasp matrix `G` (6 x 3n, each contact's local components: normal,
+    /// tangent, bitangent), so that `v_i = G_i^T y - A_i^T nu`.
+    pub(crate) fn grasp_matrix(&self) -> DMatrix<f64> {
+        let mut grasp = DMatrix::zeros(6, 3 * self.contacts.len());
+        for (index, contact) in self.contacts.iter().enumerate() {
+            for (component, axis) in contact.axes.iter().enumerate() {
+                let moment = contact.arm.cross(axis);
+                for row in 0..3 {
+                    grasp[(row, 3 * index + component)] = axis[row];
+                    grasp[(row + 3, 3 * index + component)] = moment[row];
+                }
+            }
+        }
+        grasp
+    }
+
+    /// The unit torque rows, their bounds over the force unit.
+    pub(crate) fn torque_rows(&self) -> &[TorqueRow] {
+        &self.torque_rows
+    }
+
+    /// The balancing wrench, scaled.
+    pub(crate) fn wrench(&self) -> [f64; 6] {
+        self.wrench
+    }
+
+    /// Each contact's `(1 / mu_1, 1 / mu_2)`.
+    pub(crate) fn inverse_mu(&self) -> Vec<[f64; 2]> {
+        self.contacts
+            .iter()
+            .map(|contact| [1.0 / contact.mu[0], 1.0 / contact.mu[1]])
+            .collect()
     }
 
     /// `v_i = G_i^T y - A_i^T nu` for every contact, in local components.

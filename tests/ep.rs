@@ -489,8 +489,8 @@ fn the_ep_can_move_to_a_blocking_thread() {
 /// the steps end the forces `r(y)` are the optimal ones: their norm is the exact
 /// solver's optimum to 1e-7 and they balance the load to 1e-7 (scaled). The last steps
 /// end where the energy is flat to round-off: measured on 3,000 such grasps (seeds
-/// 0..600), 2,999 end within these bounds and one just outside (its norm 1.3e-7 below
-/// the optimum at residual 9e-9). The reference optimum is the
+/// 0..600), all 3,000 end within these bounds (2,999 before the exact optimum was
+/// polished: the one outside was the reference's, 1.3e-7 above the optimum). The reference optimum is the
 /// exact solver's, certified by its KKT check.
 #[test]
 fn newton_steps_alone_reach_the_certified_optimum_of_the_dual() {

@@ -22,7 +22,8 @@
 //! they) were rewritten once more when the dual strategy gained its Newton step (issue
 //! 14, a change of behaviour, not a refactor): the 56 other cases kept their digests, and
 //! every rewritten case stops converged with a gap below its pinned one (the largest now
-//! 2.7e-11; the three that hit their generation limit before now converge). Only `run`
+//! 4e-16, against the exact optimum as polished since; the three that hit their
+//! generation limit before now converge). Only `run`
 //! below follows the EP's API; the data file is what pins the behaviour.
 
 use std::path::PathBuf;

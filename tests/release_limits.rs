@@ -1,7 +1,8 @@
 //! The release binary inside its limits (issue 10), on the 256 contacts x 32 joints dual
 //! request of `tests/repros/heavy-dual.json` (6 + 8192 numbers a string):
 //!
-//! - on `/v1/solve` (`time_limit_ms` 500, `--solve-time-limit-ms 2000`) it answers
+//! - on `/v1/solve` (`time_limit_ms` 500, `--solve-time-limit-ms 2000`, the objective
+//!   `normal`: under `total` the dual's Newton step converges in about 150 ms) it answers
 //!   within `SOLVE_BOUND`, the 500 ms limit plus a margin for what is not interruptible
 //!   (reading the request, one Clarabel setup, the answer's evidence): 527 ms measured on
 //!   the development machine under load. Everything else stops at the limit: the exact
@@ -111,7 +112,12 @@ async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits()
         .build()
         .unwrap();
     let server = Server::start(&client).await;
-    let body = heavy_dual();
+    // Under the objective `total` the dual's Newton step solves this request well within
+    // its limit (13 generations, about 150 ms); under `normal` the dual is not smooth, no
+    // Newton step is taken, and the ES alone runs into the limit: the heavy work whose
+    // limits this test is about.
+    let mut body = heavy_dual();
+    body["solver"]["objective"] = json!("normal");
 
     let started = Instant::now();
     let response = client
@@ -131,6 +137,33 @@ async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits()
     assert!(took <= SOLVE_BOUND, "the solve took {took:?}");
     let peak = server.peak_rss_kib();
     eprintln!("peak RSS after the solve: {peak} KiB");
+    assert!(peak <= MEMORY_BOUND_KIB, "peak RSS {peak} KiB");
+
+    // The request as shipped (objective `total`): converged or stopped at its limit,
+    // either way within the bound, and feasible; the Newton step's memory stays bounded
+    // (it moves at most 96 multipliers at once, not the 8,198 of a string).
+    let started = Instant::now();
+    let solution: Value = client
+        .post(format!("{}/v1/solve", server.base))
+        .json(&heavy_dual())
+        .send()
+        .await
+        .expect("an answer")
+        .json()
+        .await
+        .unwrap();
+    let took = started.elapsed();
+    eprintln!(
+        "solve (total): {took:?}, status {}, generations {}",
+        solution["status"], solution["generations"]
+    );
+    assert!(
+        solution["status"] == "converged" || solution["status"] == "time_limit",
+        "{solution}"
+    );
+    assert_eq!(solution["feasible"], true, "{solution}");
+    assert!(took <= SOLVE_BOUND, "the solve took {took:?}");
+    let peak = server.peak_rss_kib();
     assert!(peak <= MEMORY_BOUND_KIB, "peak RSS {peak} KiB");
 
     // The same request as a job, with a long limit: cancel it while it evolves.

@@ -2,7 +2,8 @@
 //! on thousands of generated grasps (feasible, infeasible, torque-limited, orthotropic,
 //! pyramid, degenerate, scaled from 1e-6 to 1e6) the default exact solve, whose conic
 //! programs the structured solver runs, reaches the same status as Clarabel alone, the
-//! same optimal norm to 1e-7 relative, and every optimal answer passes the KKT check
+//! same optimal norm to 1e-7 relative (under the objective `total` with cones, the same
+//! forces to 1e-8 in all but 1% of the cases), and every optimal answer passes the KKT check
 //! of tests/kkt_support (from the duals, independently of both solvers) and the residual
 //! checks; every infeasible one carries a certificate. Each program handed to Clarabel
 //! and each whole solve Clarabel answered instead is counted, its reason printed, and
@@ -163,7 +164,18 @@ struct Tally {
     cases_with_clarabel: usize,
     structured_us: f64,
     clarabel_us: f64,
+    /// Optimal answers under `total` and friction cones whose forces were compared, and
+    /// those (index, label, distance) further apart than `FORCES_APART`.
+    forces_compared: usize,
+    forces_apart: Vec<String>,
 }
+
+/// Under the objective `total` the optimal forces are unique (a strictly convex
+/// objective), and the exact solve polishes them on the dual (`exact::polish`) to
+/// round-off: the two solvers' forces agree to this share of the larger of the norm and
+/// the load's force scale (measured before the polish: 156 of 897 random grasps further
+/// apart than 1e-6, up to 1.4e-5; after it: none beyond 5.8e-11).
+const FORCES_APART: f64 = 1e-8;
 
 /// Checks one case against Clarabel; an error describes what differs.
 fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
@@ -225,6 +237,23 @@ fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
             let scale = a.max(b).max(Frame::of(&case.problem).force);
             if (a - b).abs() > 1e-7 * scale {
                 return Err(format!("optimal norm {a:e} where Clarabel's is {b:e}"));
+            }
+            if case.objective == Objective::Total && case.friction_model == FrictionModel::Cone {
+                let distance = ours
+                    .world_forces()
+                    .iter()
+                    .zip(reference.world_forces())
+                    .map(|(ours, theirs)| (ours - theirs).norm())
+                    .fold(0.0, f64::max);
+                tally.forces_compared += 1;
+                if distance > FORCES_APART * scale {
+                    tally.forces_apart.push(format!(
+                        "{} ({}): {:.1e}",
+                        case.problem.contacts().len(),
+                        case.label,
+                        distance / scale
+                    ));
+                }
             }
             if !ours.feasible {
                 return Err(format!("optimal but residuals {:?}", ours.residuals));
@@ -297,6 +326,20 @@ fn run_cases(count: u64) -> Tally {
     for (reason, count) in &tally.delegated {
         println!("  {count:5}  {reason}");
     }
+    println!(
+        "optimal forces compared (total, cones): {}; further apart than {FORCES_APART:e}: {} {:?}",
+        tally.forces_compared,
+        tally.forces_apart.len(),
+        tally.forces_apart
+    );
+    // Before the polish 839 of these 970 were further apart than 1e-8; after it, one
+    // degenerate, rescaled grasp of 11 contacts (6.1e-8).
+    assert!(
+        tally.forces_apart.len() * 100 <= tally.forces_compared,
+        "optimal forces further apart than {FORCES_APART:e} in {} of {} cases",
+        tally.forces_apart.len(),
+        tally.forces_compared
+    );
     println!(
         "mean certified solve: structured {:.1} us, Clarabel {:.1} us",
         tally.structured_us / tally.cases.max(1) as f64,

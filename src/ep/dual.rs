@@ -23,11 +23,11 @@
 //! ([`DualEvaluator::set_margin`]): `min over r in K + eps e_n` shifts the projection, and
 //! the solution of the shrunk problem, once corrected, is strictly inside the true one.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use super::affine::{Evaluator, torques_of};
+use super::affine::{DualParts, Evaluator, torques_of};
 use crate::grasp::TorqueRow;
 use crate::method::Objective;
 
@@ -44,8 +44,13 @@ const NEWTON_RIDGE: f64 = 1e-12;
 const NEWTON_GRADIENT_RIDGE: f64 = 0.1;
 const NEWTON_ARMIJO: f64 = 1e-4;
 const NEWTON_BACKTRACKS: usize = 30;
+/// The most multipliers a Newton step moves at once: its dense Cholesky costs the cube
+/// (96: about 0.3 M flops, a few generations' evaluations of a grasp that size).
+const NEWTON_MAX_FREE: usize = 96;
 /// The damping's ceiling (it grows with every halving a step needed).
 const NEWTON_MAX_DAMPING: f64 = 1e100;
+/// A gradient this small (scaled) is round-off: the multipliers are optimal.
+const NEWTON_DONE: f64 = 1e-15;
 /// Energies this close (relative) are level: their difference is round-off.
 const NEWTON_LEVEL: f64 = 1e-13;
 
@@ -70,8 +75,9 @@ pub struct DualEvaluator {
     /// Every cone is shifted up by this much along its axis and every torque box shrunk
     /// by it (scaled units): strictly feasible answers for the anchor search.
     margin: f64,
-    /// `(G G^T)^+`, 6 x 6, for the least-norm multipliers of a load.
-    gram_inverse: DMatrix<f64>,
+    /// `(G G^T)^+`, 6 x 6, for the least-norm multipliers of a load (computed on first
+    /// use: the exact solver's polish starts from multipliers of its own).
+    gram_inverse: OnceLock<DMatrix<f64>>,
     /// Scratch: the multipliers of a string, the induced `p`, and the forces of the last
     /// string evaluated.
     scratch_y: Vec<f64>,
@@ -111,7 +117,6 @@ impl NewtonWork {
         ] {
             vector.resize(dimension, 0.0);
         }
-        self.hessian.resize(dimension * dimension, 0.0);
     }
 }
 
@@ -119,7 +124,17 @@ impl DualEvaluator {
     /// Builds the dual of the grasp that `evaluator` (a null-space evaluator) encodes,
     /// under the balancing wrench `wrench` (scaled).
     pub fn new(evaluator: &Evaluator, wrench: [f64; 6], objective: Objective) -> DualEvaluator {
-        let parts = evaluator.dual_parts();
+        DualEvaluator::from_parts(evaluator.dual_parts(), wrench, objective)
+    }
+
+    /// The dual of the grasp whose scaled `G` (6 x 3n, local force components), unit
+    /// torque rows with their scaled bounds, and inverse friction coefficients are
+    /// `parts`, under the balancing wrench `wrench` in the same units.
+    pub fn from_parts(
+        parts: DualParts<'_>,
+        wrench: [f64; 6],
+        objective: Objective,
+    ) -> DualEvaluator {
         let (grasp, torque_rows, bounds, inverse_mu) = (
             parts.grasp,
             parts.torque_rows,
@@ -133,17 +148,6 @@ impl DualEvaluator {
         for force in 0..3 * contacts {
             for row in 0..6 {
                 grasp_transpose[force * 6 + row] = grasp[(row, force)];
-            }
-        }
-        let gram = grasp * grasp.transpose();
-        let eigen = SymmetricEigen::new(gram);
-        let largest = eigen.eigenvalues.amax();
-        let mut gram_inverse = DMatrix::zeros(6, 6);
-        for index in 0..6 {
-            let value = eigen.eigenvalues[index];
-            if value > RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE) {
-                let vector = eigen.eigenvectors.column(index);
-                gram_inverse += vector * vector.transpose() / value;
             }
         }
         let row_major = |matrix: &DMatrix<f64>| -> Vec<f64> {
@@ -166,7 +170,7 @@ impl DualEvaluator {
                 .collect(),
             objective,
             margin: 0.0,
-            gram_inverse,
+            gram_inverse: OnceLock::new(),
             scratch_y: vec![0.0; columns],
             scratch_p: vec![0.0; 3 * contacts],
             forces: vec![0.0; 3 * contacts],
@@ -196,13 +200,34 @@ impl DualEvaluator {
     /// `G^+ w` (torque multipliers zero): the dual counterpart of the null-space
     /// encoding's first string, and the optimum when no cone or limit is active.
     pub fn least_norm_multipliers(&self) -> Vec<f64> {
+        let inverse = self.gram_inverse.get_or_init(|| self.gram_pseudo_inverse());
         let mut string = vec![0.0; self.columns];
         for row in 0..6 {
             string[row] = (0..6)
-                .map(|column| self.gram_inverse[(row, column)] * self.wrench[column])
+                .map(|column| inverse[(row, column)] * self.wrench[column])
                 .sum();
         }
         string
+    }
+
+    /// `(G G^T)^+`, its eigenvalues below `RANK_TOLERANCE` of the largest counted zero.
+    fn gram_pseudo_inverse(&self) -> DMatrix<f64> {
+        let columns = 3 * self.contacts;
+        let row = |index: usize| &self.grasp[index * columns..(index + 1) * columns];
+        let gram = DMatrix::from_fn(6, 6, |i, j| {
+            row(i).iter().zip(row(j)).map(|(a, b)| a * b).sum::<f64>()
+        });
+        let eigen = SymmetricEigen::new(gram);
+        let largest = eigen.eigenvalues.amax();
+        let mut inverse = DMatrix::zeros(6, 6);
+        for index in 0..6 {
+            let value = eigen.eigenvalues[index];
+            if value > RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE) {
+                let vector = eigen.eigenvectors.column(index);
+                inverse += vector * vector.transpose() / value;
+            }
+        }
+        inverse
     }
 
     /// The forces (3n, scaled) of the last string evaluated.
@@ -364,6 +389,14 @@ impl DualEvaluator {
             work.side[6 + k] = side;
             work.gradient[6 + k] = if side > 0.0 { upper } else { lower } - torque;
         }
+        // At the optimum to round-off (the unbalanced wrench and each moving limit's
+        // torque excess at round-off): no step to take.
+        let largest_gradient = (0..dimension)
+            .filter(|&index| !work.side[index].is_nan())
+            .fold(0.0_f64, |acc, index| acc.max(work.gradient[index].abs()));
+        if largest_gradient <= NEWTON_DONE {
+            return None;
+        }
         work.jacobians.clear();
         for (contact, mu) in self.mu.iter().enumerate() {
             let p = &self.scratch_p[3 * contact..3 * contact + 3];
@@ -375,6 +408,14 @@ impl DualEvaluator {
             work.free
                 .extend((0..dimension).filter(|&index| !work.side[index].is_nan()));
             let free = work.free.len();
+            if free > NEWTON_MAX_FREE {
+                // A dense step over this many multipliers costs more than generations of
+                // the ES (and its Hessian grows as their square): left to the ES.
+                return None;
+            }
+            if work.hessian.len() < free * free {
+                work.hessian.resize(free * free, 0.0);
+            }
             // B J B^T over the free variables, contact by contact.
             work.hessian[..free * free].fill(0.0);
             for (contact, jacobian) in work.jacobians.iter().enumerate() {
@@ -557,6 +598,16 @@ pub fn project(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
         let scale = mu * projected_normal / tangential;
         return [projected_normal, first * scale, second * scale];
     }
+    orthotropic_boundary(p, mu).0
+}
+
+/// The projection of `p` onto the boundary of an orthotropic cone (`p` neither inside
+/// it nor in its polar cone), and the KKT multiplier `s` of the boundary constraint (see
+/// [`project`]).
+fn orthotropic_boundary(p: [f64; 3], mu: [f64; 2]) -> ([f64; 3], f64) {
+    let [normal, first, second] = p;
+    let c = [first * mu[0], second * mu[1]];
+    let reach = (c[0] * c[0] + c[1] * c[1]).sqrt();
     let squares = [mu[0] * mu[0], mu[1] * mu[1]];
     let tangential_of = |s: f64| -> (f64, f64) {
         let a = c[0] / (squares[0] + s);
@@ -613,7 +664,7 @@ pub fn project(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
     let b = second * squares[1] / (squares[1] + s);
     // On the boundary exactly: r_n = |(r_1/mu_1, r_2/mu_2)|.
     let projected_normal = ((a / mu[0]).powi(2) + (b / mu[1]).powi(2)).sqrt();
-    [projected_normal, a, b]
+    ([projected_normal, a, b], s)
 }
 
 /// A torque box `[lower, upper]` shrunk by `margin` on each side (to its middle when
@@ -673,7 +724,8 @@ fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
 
 /// The Jacobian `dPi/dq` of [`project`] at `q` (symmetric; at a kink, one of the
 /// one-sided limits): the identity inside the cone, zero in its polar cone, and on the
-/// boundary in closed form for an isotropic cone, by central differences otherwise.
+/// boundary in closed form for an isotropic cone and by implicit differentiation for an
+/// orthotropic one.
 fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
     let [normal, first, second] = q;
     let (u, v) = (first / mu[0], second / mu[1]);
@@ -705,9 +757,36 @@ fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
         }
         return jacobian;
     }
+    // By implicit differentiation of the boundary's KKT conditions `r - q + s grad g(r) =
+    // 0`, `g(r) = 0` (`g = 1/2 (|(r_1/mu_1, r_2/mu_2)|^2 - r_n^2)`): with `M = I + s
+    // Hess g` (diagonal) and `a = grad g(r)`, `J = M^-1 - (M^-1 a)(M^-1 a)^T / (a^T M^-1 a)`.
+    let (r, s) = orthotropic_boundary(q, mu);
+    let squares = [mu[0] * mu[0], mu[1] * mu[1]];
+    let m_inverse = [
+        1.0 / (1.0 - s),
+        squares[0] / (squares[0] + s),
+        squares[1] / (squares[1] + s),
+    ];
+    let a = [-r[0], r[1] / squares[0], r[2] / squares[1]];
+    let ma = [
+        m_inverse[0] * a[0],
+        m_inverse[1] * a[1],
+        m_inverse[2] * a[2],
+    ];
+    let curvature = a[0] * ma[0] + a[1] * ma[1] + a[2] * ma[2];
+    let mut jacobian = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            let diagonal = if i == j { m_inverse[i] } else { 0.0 };
+            jacobian[i][j] = diagonal - ma[i] * ma[j] / curvature;
+        }
+    }
+    if jacobian.iter().flatten().all(|value| value.is_finite()) {
+        return jacobian;
+    }
+    // At s = 1 (q_n = 0) M is singular: central differences there.
     let size = normal.abs().max(first.abs()).max(second.abs());
     let h = 1e-6 * size.max(f64::MIN_POSITIVE);
-    let mut jacobian = [[0.0; 3]; 3];
     for k in 0..3 {
         let (mut plus, mut minus) = (q, q);
         plus[k] += h;
@@ -722,7 +801,47 @@ fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
 
 #[cfg(test)]
 mod tests {
-    use super::project;
+    use super::{project, projection_jacobian};
+
+    /// The projection's Jacobian (closed form, implicit differentiation) is its central
+    /// difference quotient, on points inside, in the polar cone and on every side of an
+    /// isotropic and an orthotropic cone.
+    #[test]
+    fn projection_jacobian_is_the_derivative_of_the_projection() {
+        let cones = [[0.5, 0.5], [0.4, 0.9], [1.3, 0.2]];
+        let mut checked = 0;
+        for mu in cones {
+            for i in 0..9 {
+                for k in 0..12 {
+                    let angle = k as f64 * 0.53 + 0.1;
+                    let radius = 0.3 + 0.4 * i as f64;
+                    let q = [
+                        1.0 - 0.35 * i as f64,
+                        radius * angle.cos(),
+                        radius * angle.sin(),
+                    ];
+                    let jacobian = projection_jacobian(q, mu);
+                    let h = 1e-7;
+                    for column in 0..3 {
+                        let (mut plus, mut minus) = (q, q);
+                        plus[column] += h;
+                        minus[column] -= h;
+                        let (high, low) = (project(plus, mu), project(minus, mu));
+                        for row in 0..3 {
+                            let quotient = (high[row] - low[row]) / (2.0 * h);
+                            assert!(
+                                (jacobian[row][column] - quotient).abs() <= 1e-5,
+                                "q {q:?}, mu {mu:?}: J[{row}][{column}] = {} against {quotient}",
+                                jacobian[row][column]
+                            );
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 3 * 9 * 12);
+    }
 
     /// The projection is the nearest point of the cone: no cone point sampled on a fine
     /// grid is nearer, and the answer is in the cone.

@@ -16,7 +16,8 @@
 //! unbalanced wrench `||G r - w||` over forces inside the cones and torque limits.
 //!
 //! This file is the solve: tight then standard tolerances, the residual checks, the
-//! closest grasp and what an unsolved program means. `program` writes the programs (the
+//! closest grasp and what an unsolved program means; `polish` takes an optimum's forces
+//! to round-off. `program` writes the programs (the
 //! main and closest ones, and for the quality measures the load-margin program and the
 //! friction limits), `clarabel` runs them, `family` keeps solvers to run related
 //! programs on (a [`Family`]), and `feasibility` answers "held or not?" alone, the
@@ -25,6 +26,7 @@
 mod clarabel;
 mod family;
 mod feasibility;
+mod polish;
 mod program;
 mod structured;
 
@@ -275,8 +277,16 @@ const MAX_KKT_VIOLATION: f64 = 1e-9;
 /// and the distance of `s` and `z` outside their cones (the zero cone's `s` must vanish,
 /// its `z` is free).
 fn kkt_violation(certificate: &Certificate) -> f64 {
-    let program = &certificate.program;
-    let (x, s, z) = (&certificate.x, &certificate.s, &certificate.z);
+    kkt_violation_of(
+        &certificate.program,
+        &certificate.x,
+        &certificate.s,
+        &certificate.z,
+    )
+}
+
+/// [`kkt_violation`] of the point `(x, s, z)` of `program`.
+fn kkt_violation_of(program: &ConicProgram, x: &[f64], s: &[f64], z: &[f64]) -> f64 {
     if x.len() != program.a.ncols || s.len() != program.a.nrows || z.len() != s.len() {
         return f64::INFINITY;
     }
@@ -336,6 +346,7 @@ pub(crate) fn certified_with(
     let mut chosen = attempt(runner, problem, &program, units, Precision::Tight, budget)?;
     chosen.bound(&scaled, objective, friction_model, 1.0);
     let mut chosen_program = program;
+    let mut chosen_units = units;
     if !chosen.certified(units.force) {
         // Clarabel sometimes stalls short of the tight tolerances and hands back a
         // reduced-accuracy iterate; a second solve at its standard tolerances then
@@ -372,6 +383,32 @@ pub(crate) fn certified_with(
         if retry.better_than(&chosen) {
             chosen = retry;
             chosen_program = program;
+            chosen_units = refined;
+        }
+    }
+    if objective == Objective::Total
+        && friction_model == FrictionModel::Cone
+        && chosen.accepted()
+        && !zero_force_is_optimal(problem)
+    {
+        // The forces to round-off, not to the square root of the gap (`polish`).
+        let force_ratio = chosen_units.force / units.force;
+        if let Some(answer) = polish::polish(&chosen_program, &chosen.answer, &scaled, force_ratio)
+        {
+            let mut polished = Attempt::of(problem, answer, chosen_units);
+            polished.bound(&scaled, objective, friction_model, force_ratio);
+            // Kept only if certified as tightly, and a KKT point at least as good (on a
+            // degenerate grasp the cone rows' multipliers can come out ill-conditioned).
+            let kkt = |answer: &Answer| {
+                kkt_violation_of(&chosen_program, &answer.x, &answer.s, &answer.z)
+            };
+            if polished.accepted()
+                && polished.certified(units.force)
+                && polished.gap(units.force) <= chosen.gap(units.force) + POLISH_GAP_SLACK
+                && kkt(&polished.answer) <= kkt(&chosen.answer).max(MAX_KKT_VIOLATION)
+            {
+                chosen = polished;
+            }
         }
     }
     let program = chosen_program;
@@ -443,7 +480,8 @@ pub(crate) fn certified_with(
         x: answer.x,
         s: answer.s,
         z: answer.z,
-        force_unit: units.force,
+        // The program's own unit: the refined frame's when that answer was kept.
+        force_unit: chosen_units.force,
         solver_seconds: answer.solver_seconds,
         solver: ConicSolver::Clarabel,
         notes: Vec::new(),
@@ -457,6 +495,10 @@ pub(crate) fn certified_with(
 /// for optima far smaller than the load, whose relative accuracy an interior-point
 /// method cannot promise.
 pub const OPTIMALITY_GAP: f64 = 1e-7;
+/// A polished answer replaces the interior-point one when its certified gap is at most
+/// this much wider (relative): both are then round-off apart in the norm, and the
+/// polished forces are the optimum's to round-off.
+const POLISH_GAP_SLACK: f64 = 1e-12;
 /// `infeasible` needs a Farkas certificate that rules out every grasp whose contact
 /// forces are at most this multiple of the load's force scale (an exact certificate
 /// rules out every grasp).
@@ -635,27 +677,34 @@ fn attempt(
     budget: &Budget,
 ) -> Result<Attempt, SolveError> {
     let answer = runner.run(ProgramKind::Main, program, precision, budget)?;
-    let forces = if zero_force_is_optimal(problem) {
-        // Nothing to balance and nothing forcing a finger to push: the objective is
-        // non-negative and zero forces reach it, exactly. The interior-point answer
-        // would be zero only to its tolerance, which no relative check can judge.
-        vec![Vector3::zeros(); problem.contacts().len()]
-    } else {
-        world_forces(problem, &answer.x, units)
-    };
-    let evidence = if answer.is_solved() {
-        match checked_forces(problem, forces) {
-            Ok((_, evidence)) | Err((_, evidence)) => evidence,
+    Ok(Attempt::of(problem, answer, units))
+}
+
+impl Attempt {
+    /// `answer` judged: its forces (in `units`) and their residuals; no bound yet.
+    fn of(problem: &Problem, answer: Answer, units: Frame) -> Attempt {
+        let forces = if zero_force_is_optimal(problem) {
+            // Nothing to balance and nothing forcing a finger to push: the objective is
+            // non-negative and zero forces reach it, exactly. The interior-point answer
+            // would be zero only to its tolerance, which no relative check can judge.
+            vec![Vector3::zeros(); problem.contacts().len()]
+        } else {
+            world_forces(problem, &answer.x, units)
+        };
+        let evidence = if answer.is_solved() {
+            match checked_forces(problem, forces) {
+                Ok((_, evidence)) | Err((_, evidence)) => evidence,
+            }
+        } else {
+            Evidence::of(problem, &forces)
+        };
+        Attempt {
+            answer,
+            evidence,
+            lower_bound: None,
+            objective_norm: 0.0,
         }
-    } else {
-        Evidence::of(problem, &forces)
-    };
-    Ok(Attempt {
-        answer,
-        evidence,
-        lower_bound: None,
-        objective_norm: 0.0,
-    })
+    }
 }
 
 /// Decides what an unsolved (or solved but unverified) main program means, given the

@@ -1,0 +1,180 @@
+//! The last step of an optimal answer under the objective `total` and friction cones: a
+//! Newton polish on the dual.
+//!
+//! An interior-point answer certified to a duality gap `g` pins the optimal norm to `g`
+//! but the forces only to about `sqrt(g)`: measured before this step, the certified
+//! forces of 41 of 900 random grasps differed from Clarabel's by more than 1e-6 relative
+//! (up to 2e-5) while their norms agreed to 1e-8. The problem's dual function
+//! ([`crate::ep::dual::DualEvaluator`], the one the EP's `dual` encoding evolves) is
+//! maximised by the multipliers `y = (lambda, nu)` of the equilibrium and torque rows,
+//! and at its maximum the forces `r(y)`, each contact's projection onto its cone, are the
+//! optimal forces exactly. Started from the interior-point answer's own multipliers,
+//! damped Newton steps on it ([`DualEvaluator::newton_step`]) converge in a few steps to
+//! multipliers whose forces balance the load to round-off.
+//!
+//! The polished answer is written back in the program's terms, so that it is judged like
+//! any other: `x` the forces, `s = b - A x`, `z` the multipliers on the equilibrium and
+//! torque rows and, on each contact's cone rows, whatever makes `P x + A^T z = 0` hold
+//! (its 3 x 3 block of `A` is invertible), which is the cone's own multiplier
+//! `Pi(v) - v` seen through the rows' scaling. The caller keeps it only if our checks
+//! certify it at least as tightly as the interior-point answer (residuals, and a lower
+//! bound from its multipliers by [`crate::certify::lower_bound`]).
+
+use super::clarabel::Answer;
+use super::multipliers_of;
+use super::program::{Cone, ConicProgram};
+use crate::certify::Scaled;
+use crate::ep::affine::DualParts;
+use crate::ep::dual::DualEvaluator;
+use crate::method::Objective;
+
+/// Newton steps at most: from an interior-point answer a handful suffice; the cap only
+/// bounds the cost on a grasp where the steps stall at a kink.
+const POLISH_STEPS: usize = 30;
+/// A torque multiplier below this share of the largest multiplier starts at zero.
+const INACTIVE_MULTIPLIER: f64 = 1e-8;
+
+/// The polished answer to `program` (the main program, friction cones, objective
+/// `total`, in the units `force_ratio` times those of `scaled`), or `None` when there is
+/// nothing to polish: the answer not solved, a contact without friction (its cone has no
+/// interior to project onto), or multipliers that are not finite.
+pub(super) fn polish(
+    program: &ConicProgram,
+    answer: &Answer,
+    scaled: &Scaled,
+    force_ratio: f64,
+) -> Option<Answer> {
+    if !(answer.is_solved() && force_ratio > 0.0 && force_ratio.is_finite()) {
+        return None;
+    }
+    let inverse_mu = scaled.inverse_mu();
+    if inverse_mu
+        .iter()
+        .flatten()
+        .any(|inverse| !(inverse.is_finite() && *inverse > 0.0))
+    {
+        return None;
+    }
+    let torque_rows = scaled.torque_rows();
+    let contacts = inverse_mu.len();
+    let columns = 3 * contacts;
+    // The rows: 6 equilibrium, 2 per torque row (upper, lower), 3 per contact's cone.
+    let nonnegative = 2 * torque_rows.len();
+    let expected_cones = 1 + usize::from(nonnegative > 0) + contacts;
+    let cones_are_the_contacts = program.cones[program.cones.len().saturating_sub(contacts)..]
+        .iter()
+        .all(|cone| *cone == Cone::SecondOrder(3));
+    if program.q.len() != columns
+        || program.cones.len() != expected_cones
+        || !cones_are_the_contacts
+        || program.cones.first() != Some(&Cone::Zero(6))
+        || program.b.len() != 6 + nonnegative + 3 * contacts
+    {
+        return None;
+    }
+    let multipliers = multipliers_of(&answer.z, torque_rows.len(), force_ratio);
+    let grasp = scaled.grasp_matrix();
+    let bounds: Vec<(f64, f64)> = torque_rows
+        .iter()
+        .map(|row| (row.lower, row.upper))
+        .collect();
+    let parts = DualParts {
+        grasp: &grasp,
+        torque_rows,
+        torque_bounds: bounds,
+        inverse_mu: &inverse_mu,
+    };
+    let mut dual = DualEvaluator::from_parts(parts, scaled.wrench(), Objective::Total);
+    // A string holds each torque multiplier as `z` with `nu = z |z|`. An inactive limit's
+    // multiplier ends an interior-point run at the gap's size, not at zero; the Newton
+    // step moves a multiplier on its side of zero and holds one at zero while its limit
+    // is not exceeded, so it starts from zero.
+    let size = multipliers
+        .wrench
+        .iter()
+        .chain(&multipliers.torque)
+        .fold(1.0_f64, |acc, value| acc.max(value.abs()));
+    let mut string: Vec<f64> = multipliers
+        .wrench
+        .iter()
+        .copied()
+        .chain(multipliers.torque.iter().map(|&nu| {
+            if nu.abs() <= INACTIVE_MULTIPLIER * size {
+                0.0
+            } else {
+                nu.signum() * nu.abs().sqrt()
+            }
+        }))
+        .collect();
+    if !string.iter().all(|value| value.is_finite()) {
+        return None;
+    }
+    let mut energy = f64::INFINITY;
+    let mut evaluations = 0;
+    for _ in 0..POLISH_STEPS {
+        match dual.newton_step(&mut string, energy, &mut evaluations) {
+            Some(lower) => energy = lower,
+            None => break,
+        }
+    }
+    dual.evaluate(&string);
+    // Back to the program: forces in its units, its multipliers in its scaling.
+    let x: Vec<f64> = dual
+        .forces()
+        .iter()
+        .map(|force| force / force_ratio)
+        .collect();
+    let nu: Vec<f64> = string[6..].iter().map(|z| z * z.abs()).collect();
+    let mut z = vec![0.0; program.b.len()];
+    for row in 0..6 {
+        z[row] = -string[row] / force_ratio;
+    }
+    for (k, nu) in nu.iter().enumerate() {
+        z[6 + 2 * k] = nu.max(0.0) / force_ratio;
+        z[7 + 2 * k] = (-nu).max(0.0) / force_ratio;
+    }
+    // What the cone rows must supply: -(P x + A_rest^T z_rest), column by column.
+    let cone_start = 6 + nonnegative;
+    let mut need: Vec<f64> = program.q.iter().map(|q| -q).collect();
+    for &(row, column, value) in &program.p.entries {
+        need[row] -= value * x[column];
+    }
+    let mut blocks = vec![[0.0; 9]; contacts];
+    for &(row, column, value) in &program.a.entries {
+        if row < cone_start {
+            need[column] -= value * z[row];
+        } else {
+            // A cone row touches its own contact's three columns only.
+            let contact = (row - cone_start) / 3;
+            let local = column.checked_sub(3 * contact).filter(|local| *local < 3)?;
+            blocks[contact][3 * ((row - cone_start) % 3) + local] = value;
+        }
+    }
+    for (contact, block) in blocks.iter().enumerate() {
+        // Solve block^T z_c = need_c (block: rows = cone rows, columns = forces).
+        let matrix = nalgebra::Matrix3::from_row_slice(block).transpose();
+        let right = nalgebra::Vector3::new(
+            need[3 * contact],
+            need[3 * contact + 1],
+            need[3 * contact + 2],
+        );
+        let solved = matrix.lu().solve(&right)?;
+        z[cone_start + 3 * contact..cone_start + 3 * contact + 3]
+            .copy_from_slice(solved.as_slice());
+    }
+    let mut s = program.b.clone();
+    for &(row, column, value) in &program.a.entries {
+        s[row] -= value * x[column];
+    }
+    if !x.iter().chain(&s).chain(&z).all(|value| value.is_finite()) {
+        return None;
+    }
+    Some(Answer {
+        status: answer.status,
+        x,
+        s,
+        z,
+        iterations: answer.iterations,
+        solver_seconds: answer.solver_seconds,
+    })
+}
