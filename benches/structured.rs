@@ -136,7 +136,54 @@ fn warm(criterion: &mut Criterion) {
             answer
         })
     });
+    // The whole certified solve of each load in turn: on a family, which starts each
+    // from the other load's optimal multipliers (Newton steps on the dual, no
+    // interior-point run), and cold (the default one-off solve).
+    let problems: Vec<Problem> = [&input, &changed]
+        .iter()
+        .map(|input| Problem::from_input(input, MAX_CONTACTS).expect("valid"))
+        .collect();
+    let mut family = exact::Family::new();
+    family
+        .solve_within(
+            &problems[0],
+            Objective::Total,
+            FrictionModel::Cone,
+            &Budget::UNLIMITED,
+        )
+        .expect("solves");
+    group.bench_function("certified-family-warm", |b| {
+        b.iter(|| {
+            let solution = family
+                .solve_within(
+                    black_box(&problems[next]),
+                    Objective::Total,
+                    FrictionModel::Cone,
+                    &Budget::UNLIMITED,
+                )
+                .expect("solves");
+            next = 1 - next;
+            solution
+        })
+    });
+    group.bench_function("certified-cold", |b| {
+        b.iter(|| {
+            let solution = exact::solve(
+                black_box(&problems[next]),
+                Objective::Total,
+                FrictionModel::Cone,
+            )
+            .expect("solves");
+            next = 1 - next;
+            solution
+        })
+    });
     group.finish();
+    println!(
+        "family warm starts: {} of its solves ({:?})",
+        family.counts().warm_starts,
+        family.counts()
+    );
     // Iterations of each, for the record.
     let cold = solver.solve(&programs[0]).expect("in the class").iterations;
     let warm = solver.solve_warm(&programs[1]).expect("in the class");

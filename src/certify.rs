@@ -59,7 +59,12 @@ struct ScaledContact {
 
 impl Scaled {
     pub fn of(problem: &Problem) -> Scaled {
-        let frame = Frame::of(problem);
+        Scaled::in_frame(problem, Frame::of(problem))
+    }
+
+    /// The problem's data in `frame`'s units (a frame of the problem's own, its force
+    /// unit perhaps another: the exact solver's refined frame).
+    pub(crate) fn in_frame(problem: &Problem, frame: Frame) -> Scaled {
         let contacts = problem
             .contacts()
             .iter()

@@ -3,6 +3,8 @@
 //! loads the measures name, on generated grasps (feasible, infeasible, torque-limited,
 //! orthotropic) and on small grasps whose answer follows from their geometry.
 
+mod kkt_support;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -687,6 +689,86 @@ fn load_family(problem: &Problem, rng: &mut ChaCha8Rng, count: usize) -> Vec<Loa
         .collect()
 }
 
+/// A family's warm start (another load on the same grasp: Newton steps on the dual from
+/// the last optimum's multipliers, no interior-point run) reaches the optimum a cold
+/// solve reaches: the same status as Clarabel's, the same norm to 1e-9, the same forces
+/// as the default cold solve (the structured solver's, polished) to 1e-8 and as
+/// Clarabel's to 1e-6 (relative to the norm: on torque-limited grasps with large
+/// multipliers a constraint violation of 1e-13, well inside the checks' tolerance,
+/// moves the optimum by about 1e-8), its certificate passing the KKT check of
+/// tests/kkt_support; on grasps of 3 to 8 contacts with torque limits and orthotropic
+/// friction mixed in.
+#[test]
+fn a_familys_warm_start_reaches_the_cold_optimum() {
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let (mut solves, mut warm) = (0, 0);
+    let apart = |a: &grasp_force::Solution, b: &grasp_force::Solution| {
+        a.world_forces()
+            .iter()
+            .zip(b.world_forces())
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max)
+    };
+    for seed in 0..30u64 {
+        let contacts = 3 + (seed % 6) as usize;
+        let Ok(grasp) = scenario::certified(90_000 + seed, contacts, ScenarioOptions::MIXED) else {
+            continue;
+        };
+        let mut family = Family::new();
+        for load in load_family(&grasp, &mut rng, 6) {
+            let problem = grasp.with_load(load);
+            let (ours, certificate) = family
+                .solve_certified_within(&problem, Objective::Total, CONE, &Budget::UNLIMITED)
+                .unwrap();
+            let solve = |solver| {
+                exact::solve_certified_using(
+                    solver,
+                    &problem,
+                    Objective::Total,
+                    CONE,
+                    &Budget::UNLIMITED,
+                )
+                .unwrap()
+                .0
+            };
+            let (default, clarabel) = (
+                solve(exact::ConicSolver::Structured),
+                solve(exact::ConicSolver::Clarabel),
+            );
+            assert_eq!(
+                ours.status, clarabel.status,
+                "{:?} / {:?}",
+                ours.detail, clarabel.detail
+            );
+            solves += 1;
+            if ours.status != Status::Optimal {
+                continue;
+            }
+            let scale = clarabel.norm.max(f64::MIN_POSITIVE);
+            assert!(
+                (ours.norm - clarabel.norm).abs() <= 1e-9 * scale,
+                "{} / {}",
+                ours.norm,
+                clarabel.norm
+            );
+            let (from_default, from_clarabel) = (apart(&ours, &default), apart(&ours, &clarabel));
+            assert!(
+                from_default <= 1e-8 * scale,
+                "{from_default:e} from the default's forces"
+            );
+            assert!(
+                from_clarabel <= 1e-6 * scale,
+                "{from_clarabel:e} from Clarabel's forces"
+            );
+            let violation = kkt_support::kkt_violation(&certificate);
+            assert!(violation < 1e-8, "KKT violation {violation:e}");
+        }
+        warm += family.counts().warm_starts;
+    }
+    // Most loads after a grasp's first start warm.
+    assert!(warm * 2 >= solves, "{warm} warm starts in {solves} solves");
+}
+
 /// The worst case is the largest of the loads' cold optima, at the load that has it.
 #[test]
 fn the_worst_case_is_the_largest_cold_optimum() {
@@ -844,6 +926,7 @@ fn answers_as_cold_solves_do(family: &mut Family, clarabel_alone: bool) {
 fn a_family_reuses_its_solvers_across_a_grasps_loads() {
     let problem = problem(&scenario::feasible(5, 4, ScenarioOptions::MIXED));
     let loads = load_family(&problem, &mut ChaCha8Rng::seed_from_u64(3), 20);
+    let mut norms = Vec::new();
     for (mut family, clarabel_alone) in [(Family::clarabel(), true), (Family::new(), false)] {
         let worst = quality::worst_case(
             &mut family,
@@ -860,12 +943,24 @@ fn a_family_reuses_its_solvers_across_a_grasps_loads() {
         if clarabel_alone {
             assert!(counts.reused >= 20 - counts.built, "{counts:?}");
         } else {
-            // One workspace for every load, nothing left to Clarabel.
+            // One workspace for every load, nothing left to Clarabel; after the first
+            // load, most start from the last one's multipliers (a warm start) and need
+            // no interior-point run.
             assert!(
-                counts.structured >= 20 && counts.delegated == 0,
+                counts.structured + counts.warm_starts >= 20 && counts.delegated == 0,
                 "{counts:?}"
             );
+            assert!(counts.warm_starts >= 10, "{counts:?}");
         }
+        norms.push(worst.norms);
+    }
+    // The warm-started optima are Clarabel's (each certified by the same checks).
+    for (ours, theirs) in norms[1].iter().zip(&norms[0]) {
+        let (ours, theirs) = (ours.unwrap(), theirs.unwrap());
+        assert!(
+            (ours - theirs).abs() <= 1e-9 * theirs,
+            "{ours} against {theirs}"
+        );
     }
 }
 

@@ -31,6 +31,9 @@ use super::affine::{DualParts, Evaluator, torques_of};
 use crate::grasp::TorqueRow;
 use crate::method::Objective;
 
+/// How close to 1 the orthotropic projection's multiplier may come before its Jacobian
+/// is taken by central differences (the closed form loses eps / |1 - s|).
+const ORTHOTROPIC_SINGULAR: f64 = 1e-6;
 /// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
 const RANK_TOLERANCE: f64 = 1e-10;
 /// Newton iterations of the orthotropic projection: it converges quadratically within a
@@ -49,8 +52,14 @@ const NEWTON_BACKTRACKS: usize = 30;
 const NEWTON_MAX_FREE: usize = 96;
 /// The damping's ceiling (it grows with every halving a step needed).
 const NEWTON_MAX_DAMPING: f64 = 1e100;
-/// A gradient this small (scaled) is round-off: the multipliers are optimal.
+/// A gradient this small, relative to the largest of the load, the forces and the force
+/// unit, is round-off: no step is taken. (Where steps stop before it, on grasps whose multipliers
+/// are large, the energy's changes are round-off at gradients down to 1.4e-14: see
+/// [`DualEvaluator::newton_stationarity`].)
 const NEWTON_DONE: f64 = 1e-15;
+/// Multipliers held at zero and the step solved again at most this often per step
+/// (each pass costs a factorisation); beyond, the projected path stops the rest.
+const NEWTON_HOLD_PASSES: usize = 3;
 /// Energies this close (relative) are level: their difference is round-off.
 const NEWTON_LEVEL: f64 = 1e-13;
 
@@ -105,6 +114,10 @@ struct NewtonWork {
     damping: f64,
     /// Per contact: the Jacobian of its cone's projection at the step's origin.
     jacobians: Vec<[[f64; 3]; 3]>,
+    /// Whether the last step found the multipliers optimal (see `newton_at_optimum`), and
+    /// the largest moving multiplier's gradient it started from, relative.
+    at_optimum: bool,
+    stationarity: f64,
 }
 
 impl NewtonWork {
@@ -185,6 +198,7 @@ impl DualEvaluator {
 
     pub fn set_wrench(&mut self, wrench: [f64; 6]) {
         self.wrench = wrench;
+        self.newton.damping = 0.0;
     }
 
     pub fn margin(&self) -> f64 {
@@ -194,6 +208,7 @@ impl DualEvaluator {
     /// Shrinks every cone and torque box by `margin` (scaled; zero: the true problem).
     pub fn set_margin(&mut self, margin: f64) {
         self.margin = margin;
+        self.newton.damping = 0.0;
     }
 
     /// The multipliers whose forces `G^T lambda` are the least-norm balancing forces
@@ -321,7 +336,7 @@ impl DualEvaluator {
     /// In `y = (lambda, nu)` the energy's gradient is `G r(y) - w` in `lambda` and
     /// `sigma_k'(nu_k) - a_k . r` in `nu_k` (`a_k` the torque row), and its generalised
     /// Hessian `B J B^T`, `B = [G; -A]` and `J` the cones' projection Jacobians (closed
-    /// form for isotropic cones, central differences for orthotropic ones), block
+    /// form for isotropic cones, by implicit differentiation for orthotropic ones), block
     /// diagonal. The support function `sigma_k` is linear on each side of `nu_k = 0`, so
     /// the step is taken on the side a multiplier is on: one at zero moves only when its
     /// limit is exceeded (towards that limit's side), and a step that would carry one
@@ -341,9 +356,32 @@ impl DualEvaluator {
             return None;
         }
         let mut work = std::mem::take(&mut self.newton);
+        work.at_optimum = false;
+        work.stationarity = f64::INFINITY;
         let lower = self.newton_step_with(&mut work, string, energy, evaluations);
+        if lower.is_none() {
+            // Whatever stopped it (no descent, a failed factorisation), the next step
+            // derives its damping afresh.
+            work.damping = 0.0;
+        }
         self.newton = work;
         lower
+    }
+
+    /// Whether the last [`DualEvaluator::newton_step`] found the multipliers optimal:
+    /// every moving multiplier's gradient (the unbalanced wrench, each moving limit's
+    /// torque excess) at round-off. A step that merely failed to lower the energy says
+    /// nothing of the kind.
+    pub fn newton_at_optimum(&self) -> bool {
+        self.newton.at_optimum
+    }
+
+    /// The largest gradient of a moving multiplier where the last
+    /// [`DualEvaluator::newton_step`] started, relative to the larger of the load and the
+    /// forces (infinite before any step, or when it stopped before computing it): how
+    /// far from optimal the multipliers are when no step lowers the energy any more.
+    pub fn newton_stationarity(&self) -> f64 {
+        self.newton.stationarity
     }
 
     fn newton_step_with(
@@ -390,11 +428,24 @@ impl DualEvaluator {
             work.gradient[6 + k] = if side > 0.0 { upper } else { lower } - torque;
         }
         // At the optimum to round-off (the unbalanced wrench and each moving limit's
-        // torque excess at round-off): no step to take.
+        // torque excess at round-off, relative to the load's and the forces' size): no
+        // step to take.
+        let force_size = self
+            .forces
+            .iter()
+            .fold(0.0_f64, |acc, value| acc.max(value.abs()));
+        // (Scaled units: the load's force scale is 1.)
+        let gradient_scale = self
+            .wrench
+            .iter()
+            .fold(force_size, |acc, value| acc.max(value.abs()))
+            .max(1.0);
         let largest_gradient = (0..dimension)
             .filter(|&index| !work.side[index].is_nan())
             .fold(0.0_f64, |acc, index| acc.max(work.gradient[index].abs()));
-        if largest_gradient <= NEWTON_DONE {
+        work.stationarity = largest_gradient / gradient_scale;
+        if largest_gradient <= NEWTON_DONE * gradient_scale {
+            work.at_optimum = true;
             return None;
         }
         work.jacobians.clear();
@@ -403,6 +454,7 @@ impl DualEvaluator {
             work.jacobians
                 .push(projection_jacobian([p[0] - margin, p[1], p[2]], *mu));
         }
+        let mut passes = 0;
         loop {
             work.free.clear();
             work.free
@@ -477,15 +529,18 @@ impl DualEvaluator {
             // A multiplier at zero that the step would carry to its other side stays at
             // zero (its limit's excess is the others' to remove): solve again without it.
             let mut held = false;
-            for (place, &index) in work.free.iter().enumerate() {
-                if index >= 6
-                    && self.scratch_y[index] == 0.0
-                    && work.step[place] * work.side[index] < 0.0
-                {
-                    work.side[index] = f64::NAN;
-                    held = true;
+            if passes < NEWTON_HOLD_PASSES {
+                for (place, &index) in work.free.iter().enumerate() {
+                    if index >= 6
+                        && self.scratch_y[index] == 0.0
+                        && work.step[place] * work.side[index] < 0.0
+                    {
+                        work.side[index] = f64::NAN;
+                        held = true;
+                    }
                 }
             }
+            passes += 1;
             if !held {
                 break;
             }
@@ -762,6 +817,9 @@ fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
     // Hess g` (diagonal) and `a = grad g(r)`, `J = M^-1 - (M^-1 a)(M^-1 a)^T / (a^T M^-1 a)`.
     let (r, s) = orthotropic_boundary(q, mu);
     let squares = [mu[0] * mu[0], mu[1] * mu[1]];
+    // Near s = 1 (q_n near 0) M's first entry 1 / (1 - s) cancels against the rank-one
+    // term to about eps / (1 - s): central differences there.
+    let singular = (1.0 - s).abs() < ORTHOTROPIC_SINGULAR;
     let m_inverse = [
         1.0 / (1.0 - s),
         squares[0] / (squares[0] + s),
@@ -781,10 +839,9 @@ fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
             jacobian[i][j] = diagonal - ma[i] * ma[j] / curvature;
         }
     }
-    if jacobian.iter().flatten().all(|value| value.is_finite()) {
+    if !singular && jacobian.iter().flatten().all(|value| value.is_finite()) {
         return jacobian;
     }
-    // At s = 1 (q_n = 0) M is singular: central differences there.
     let size = normal.abs().max(first.abs()).max(second.abs());
     let h = 1e-6 * size.max(f64::MIN_POSITIVE);
     for k in 0..3 {

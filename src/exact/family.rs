@@ -21,6 +21,12 @@
 //! new solver. The interior-point method
 //! itself starts cold either way (Clarabel has no warm start).
 //!
+//! What does start warm is a solve of another load on the grasp of the family's last
+//! optimum (objective `total`, friction cones): Newton steps on the dual from that
+//! optimum's multipliers (`super::polish`), which a load change moves little, answer it
+//! without an interior-point run when our checks certify the point they reach; when they
+//! do not, the solve goes on as above ([`FamilyCounts::warm_starts`] counts the others).
+//!
 //! The certification is the cold solve's, line for line ([`super::solve_certified`]):
 //! a family answer claims nothing its checks did not verify. Clarabel applies the first
 //! program's equilibration to every later one, which suits programs of one grasp well
@@ -59,6 +65,17 @@ pub struct Family {
     /// ([`Family::clarabel`], and while a solve or a verdict is done again on Clarabel:
     /// `Family::on_clarabel`).
     structured: Option<Box<StructuredSolver>>,
+    /// The last optimum under `total` with cones: its grasp and its program's duals, the
+    /// warm start of the next load on that grasp.
+    last_optimum: Option<LastOptimum>,
+}
+
+struct LastOptimum {
+    contacts: Vec<crate::model::Contact>,
+    objective: Objective,
+    friction_model: FrictionModel,
+    z: Vec<f64>,
+    force_unit: f64,
 }
 
 impl Default for Family {
@@ -87,6 +104,9 @@ pub struct FamilyCounts {
     /// Interior-point iterations over every run (the work itself, which reuse does not
     /// save: Clarabel has no warm start).
     pub iterations: u64,
+    /// Solves answered from the last load's multipliers on the same grasp, without an
+    /// interior-point run (objective `total`, friction cones).
+    pub warm_starts: u64,
 }
 
 struct Slot {
@@ -193,6 +213,7 @@ impl Family {
             counts: FamilyCounts::default(),
             keep: true,
             structured: Some(Box::default()),
+            last_optimum: None,
         }
     }
 
@@ -242,8 +263,61 @@ impl Family {
         friction_model: FrictionModel,
         budget: &Budget,
     ) -> Result<(Solution, Certificate), SolveError> {
+        // Another load on the grasp of the last optimum: start from its multipliers
+        // (Boyd and Wegbreit's warm start for a family of related problems). Not for the
+        // baselines (`cold`, `clarabel`), which measure what the reuse gains.
+        let last = self.last_optimum.take().filter(|last| {
+            self.keep
+                && self.structured.is_some()
+                && last.objective == objective
+                && last.friction_model == friction_model
+                && last.contacts.as_slice() == problem.contacts()
+        });
+        let warm = last.as_ref().map(|last| super::WarmStart {
+            z: &last.z,
+            force_unit: last.force_unit,
+        });
+        let outcome = self.solve_certified_from(problem, objective, friction_model, budget, warm);
+        if let Ok((solution, certificate)) = &outcome {
+            if certificate
+                .notes
+                .iter()
+                .any(|note| note == super::WARM_NOTE)
+            {
+                self.counts.warm_starts += 1;
+            }
+            if solution.status == Status::Optimal
+                && objective == Objective::Total
+                && friction_model == FrictionModel::Cone
+            {
+                // Kept for the next load; the grasp's contacts copied only when new.
+                let contacts = match last {
+                    Some(last) => last.contacts,
+                    None => problem.contacts().to_vec(),
+                };
+                self.last_optimum = Some(LastOptimum {
+                    contacts,
+                    objective,
+                    friction_model,
+                    z: certificate.z.clone(),
+                    force_unit: certificate.force_unit,
+                });
+            }
+        }
+        outcome
+    }
+
+    fn solve_certified_from(
+        &mut self,
+        problem: &Problem,
+        objective: Objective,
+        friction_model: FrictionModel,
+        budget: &Budget,
+        warm: Option<super::WarmStart<'_>>,
+    ) -> Result<(Solution, Certificate), SolveError> {
         let before = self.counts.structured;
-        let mut kept = certified_with(self, problem, objective, friction_model, budget)?;
+        let mut kept =
+            super::certified_from(self, problem, objective, friction_model, budget, warm)?;
         // Only an answer the structured solver had a part in is its to fail.
         let structured_ran = self.counts.structured > before;
         let mut not_certified = None;

@@ -338,13 +338,82 @@ pub(crate) fn certified_with(
     friction_model: FrictionModel,
     budget: &Budget,
 ) -> Result<(Solution, Certificate), SolveError> {
+    certified_from(runner, problem, objective, friction_model, budget, None)
+}
+
+/// Multipliers to start a solve from: the optimal ones of another load on the same grasp
+/// (a [`Family`] keeps them), with the force unit of the program they came from.
+pub(crate) struct WarmStart<'a> {
+    pub(crate) z: &'a [f64],
+    pub(crate) force_unit: f64,
+}
+
+/// The note a certificate carries when its answer came from a warm start.
+pub(crate) const WARM_NOTE: &str = "warm start: Newton steps on the dual from another load's optimal multipliers, no \
+     interior-point run";
+
+/// [`certified_with`], first trying `warm` (objective `total`, friction cones): Newton
+/// steps on the dual from those multipliers (`polish`), kept only when our checks certify
+/// the point they reach as they would an interior-point answer (residuals, the lower
+/// bound from its multipliers, the KKT check); otherwise the interior-point solve.
+pub(crate) fn certified_from(
+    runner: &mut dyn Runner,
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+    warm: Option<WarmStart<'_>>,
+) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
     let units = Frame::of(problem);
     let scaled = crate::certify::Scaled::of(problem);
     let law = ContactLaw::Friction(friction_model);
     let program = main_program(problem, objective, law, units);
-    let mut chosen = attempt(runner, problem, &program, units, Precision::Tight, budget)?;
-    chosen.bound(&scaled, objective, friction_model, 1.0);
+    let polishable = objective == Objective::Total
+        && friction_model == FrictionModel::Cone
+        && !zero_force_is_optimal(problem);
+    let warm_attempt = warm
+        .filter(|warm| polishable && warm.force_unit > 0.0 && warm.force_unit.is_finite())
+        .and_then(|warm| {
+            let start = multipliers_of(
+                warm.z,
+                scaled.torque_row_count(),
+                warm.force_unit / units.force,
+            );
+            polish::polish_from(&program, &start, &scaled)
+        })
+        .map(|(x, s, z)| {
+            let answer = Answer {
+                status: ::clarabel::solver::SolverStatus::Solved,
+                x,
+                s,
+                z,
+                iterations: 0,
+                solver_seconds: 0.0,
+            };
+            let mut attempt = Attempt::of(problem, answer, units);
+            attempt.bound(&scaled, objective, friction_model, 1.0);
+            attempt
+        })
+        .filter(|attempt| {
+            attempt.accepted()
+                && attempt.certified(units.force)
+                && kkt_violation_of(
+                    &program,
+                    &attempt.answer.x,
+                    &attempt.answer.s,
+                    &attempt.answer.z,
+                ) <= MAX_KKT_VIOLATION
+        });
+    let warm_started = warm_attempt.is_some();
+    let mut chosen = match warm_attempt {
+        Some(attempt) => attempt,
+        None => {
+            let mut chosen = attempt(runner, problem, &program, units, Precision::Tight, budget)?;
+            chosen.bound(&scaled, objective, friction_model, 1.0);
+            chosen
+        }
+    };
     let mut chosen_program = program;
     let mut chosen_units = units;
     if !chosen.certified(units.force) {
@@ -386,26 +455,25 @@ pub(crate) fn certified_with(
             chosen_units = refined;
         }
     }
-    if objective == Objective::Total
-        && friction_model == FrictionModel::Cone
-        && chosen.accepted()
-        && !zero_force_is_optimal(problem)
-    {
-        // The forces to round-off, not to the square root of the gap (`polish`).
+    let warm_kept = warm_started && chosen_units.force == units.force;
+    if polishable && chosen.accepted() && !warm_kept {
+        // The forces to round-off, not to the square root of the gap (`polish`), in the
+        // kept program's own units.
         let force_ratio = chosen_units.force / units.force;
-        if let Some(answer) = polish::polish(&chosen_program, &chosen.answer, &scaled, force_ratio)
+        if let Some(answer) = polish::polish(problem, &chosen_program, &chosen.answer, chosen_units)
         {
             let mut polished = Attempt::of(problem, answer, chosen_units);
             polished.bound(&scaled, objective, friction_model, force_ratio);
-            // Kept only if certified as tightly, and a KKT point at least as good (on a
-            // degenerate grasp the cone rows' multipliers can come out ill-conditioned).
+            // Kept only if certified as tightly (to round-off of its own norm) and a
+            // KKT point at least as good (on a degenerate grasp the cone rows'
+            // multipliers can come out ill-conditioned).
             let kkt = |answer: &Answer| {
                 kkt_violation_of(&chosen_program, &answer.x, &answer.s, &answer.z)
             };
             if polished.accepted()
                 && polished.certified(units.force)
-                && polished.gap(units.force) <= chosen.gap(units.force) + POLISH_GAP_SLACK
-                && kkt(&polished.answer) <= kkt(&chosen.answer).max(MAX_KKT_VIOLATION)
+                && polished.width() <= chosen.width() + POLISH_GAP_SLACK * chosen.objective_norm
+                && kkt(&polished.answer) <= kkt(&chosen.answer)
             {
                 chosen = polished;
             }
@@ -484,7 +552,11 @@ pub(crate) fn certified_with(
         force_unit: chosen_units.force,
         solver_seconds: answer.solver_seconds,
         solver: ConicSolver::Clarabel,
-        notes: Vec::new(),
+        notes: if warm_kept {
+            vec![WARM_NOTE.to_owned()]
+        } else {
+            Vec::new()
+        },
     };
     Ok((solution, certificate))
 }
@@ -495,9 +567,9 @@ pub(crate) fn certified_with(
 /// for optima far smaller than the load, whose relative accuracy an interior-point
 /// method cannot promise.
 pub const OPTIMALITY_GAP: f64 = 1e-7;
-/// A polished answer replaces the interior-point one when its certified gap is at most
-/// this much wider (relative): both are then round-off apart in the norm, and the
-/// polished forces are the optimum's to round-off.
+/// A polished answer replaces the interior-point one when its certified interval is at
+/// most this much wider, relative to the norm: both are then round-off apart in the
+/// norm, and the polished forces are the optimum's to round-off.
 const POLISH_GAP_SLACK: f64 = 1e-12;
 /// `infeasible` needs a Farkas certificate that rules out every grasp whose contact
 /// forces are at most this multiple of the load's force scale (an exact certificate
@@ -660,11 +732,15 @@ impl Attempt {
 
     /// Accepted where the other is not, or a tighter certified interval `[lower, norm]`.
     fn better_than(&self, other: &Attempt) -> bool {
-        let width = |attempt: &Attempt| match attempt.lower_bound {
-            Some(bound) if attempt.accepted() => (attempt.objective_norm - bound.norm).max(0.0),
+        (self.accepted() && !other.accepted()) || self.width() < other.width()
+    }
+
+    /// The width of the certified interval `[lower, norm]` (infinite without one).
+    fn width(&self) -> f64 {
+        match self.lower_bound {
+            Some(bound) if self.accepted() => (self.objective_norm - bound.norm).max(0.0),
             _ => f64::INFINITY,
-        };
-        (self.accepted() && !other.accepted()) || width(self) < width(other)
+        }
     }
 }
 

@@ -23,30 +23,58 @@
 use super::clarabel::Answer;
 use super::multipliers_of;
 use super::program::{Cone, ConicProgram};
-use crate::certify::Scaled;
+use crate::certify::{Multipliers, Scaled};
 use crate::ep::affine::DualParts;
 use crate::ep::dual::DualEvaluator;
 use crate::method::Objective;
+use crate::model::Problem;
+use crate::scale::Frame;
 
 /// Newton steps at most: from an interior-point answer a handful suffice; the cap only
 /// bounds the cost on a grasp where the steps stall at a kink.
 const POLISH_STEPS: usize = 30;
+/// The relative gradient (`DualEvaluator::newton_stationarity`) at which steps that no
+/// longer lower the energy still count as the optimum reached.
+const POLISH_STATIONARY: f64 = 1e-12;
 /// A torque multiplier below this share of the largest multiplier starts at zero.
 const INACTIVE_MULTIPLIER: f64 = 1e-8;
 
-/// The polished answer to `program` (the main program, friction cones, objective
-/// `total`, in the units `force_ratio` times those of `scaled`), or `None` when there is
-/// nothing to polish: the answer not solved, a contact without friction (its cone has no
-/// interior to project onto), or multipliers that are not finite.
+/// The polished answer to `program` (the main program of `problem`, friction cones,
+/// objective `total`, in the frame `units`), or `None` when there is nothing to polish
+/// or the steps do not reach the optimum: the answer not solved, a contact without
+/// friction (its cone has no interior to project onto), multipliers that are not
+/// finite.
 pub(super) fn polish(
+    problem: &Problem,
     program: &ConicProgram,
     answer: &Answer,
-    scaled: &Scaled,
-    force_ratio: f64,
+    units: Frame,
 ) -> Option<Answer> {
-    if !(answer.is_solved() && force_ratio > 0.0 && force_ratio.is_finite()) {
+    if !answer.is_solved() {
         return None;
     }
+    // In the program's own units, so that round-off means the same in both.
+    let scaled = Scaled::in_frame(problem, units);
+    let start = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
+    let (x, s, z) = polish_from(program, &start, &scaled)?;
+    Some(Answer {
+        status: answer.status,
+        x,
+        s,
+        z,
+        iterations: answer.iterations,
+        solver_seconds: answer.solver_seconds,
+    })
+}
+
+/// Newton steps on the dual of `program` (its units those of `scaled`) from the
+/// multipliers `start`; the optimal point `(x, s, z)` in the program's terms, or `None`
+/// when the steps do not end at the optimum to round-off (see the module).
+pub(super) fn polish_from(
+    program: &ConicProgram,
+    start: &Multipliers,
+    scaled: &Scaled,
+) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let inverse_mu = scaled.inverse_mu();
     if inverse_mu
         .iter()
@@ -72,7 +100,7 @@ pub(super) fn polish(
     {
         return None;
     }
-    let multipliers = multipliers_of(&answer.z, torque_rows.len(), force_ratio);
+    let multipliers = start;
     let grasp = scaled.grasp_matrix();
     let bounds: Vec<(f64, f64)> = torque_rows
         .iter()
@@ -111,27 +139,35 @@ pub(super) fn polish(
     }
     let mut energy = f64::INFINITY;
     let mut evaluations = 0;
+    let mut at_optimum = false;
     for _ in 0..POLISH_STEPS {
         match dual.newton_step(&mut string, energy, &mut evaluations) {
             Some(lower) => energy = lower,
-            None => break,
+            None => {
+                // At the optimum, or stopped where the energy's changes are round-off
+                // with the forces balanced to 1e-12 of the load's size.
+                at_optimum =
+                    dual.newton_at_optimum() || dual.newton_stationarity() <= POLISH_STATIONARY;
+                break;
+            }
         }
     }
+    if !at_optimum {
+        // Stopped short (no descent seen, a step over too many multipliers, the cap):
+        // the forces of these multipliers need not balance the load.
+        return None;
+    }
     dual.evaluate(&string);
-    // Back to the program: forces in its units, its multipliers in its scaling.
-    let x: Vec<f64> = dual
-        .forces()
-        .iter()
-        .map(|force| force / force_ratio)
-        .collect();
+    // Back to the program (in the same units): the forces, the multipliers.
+    let x: Vec<f64> = dual.forces().to_vec();
     let nu: Vec<f64> = string[6..].iter().map(|z| z * z.abs()).collect();
     let mut z = vec![0.0; program.b.len()];
     for row in 0..6 {
-        z[row] = -string[row] / force_ratio;
+        z[row] = -string[row];
     }
     for (k, nu) in nu.iter().enumerate() {
-        z[6 + 2 * k] = nu.max(0.0) / force_ratio;
-        z[7 + 2 * k] = (-nu).max(0.0) / force_ratio;
+        z[6 + 2 * k] = nu.max(0.0);
+        z[7 + 2 * k] = (-nu).max(0.0);
     }
     // What the cone rows must supply: -(P x + A_rest^T z_rest), column by column.
     let cone_start = 6 + nonnegative;
@@ -169,12 +205,5 @@ pub(super) fn polish(
     if !x.iter().chain(&s).chain(&z).all(|value| value.is_finite()) {
         return None;
     }
-    Some(Answer {
-        status: answer.status,
-        x,
-        s,
-        z,
-        iterations: answer.iterations,
-        solver_seconds: answer.solver_seconds,
-    })
+    Some((x, s, z))
 }

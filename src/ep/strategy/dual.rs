@@ -2,9 +2,11 @@
 //! string is the 6 + K Lagrange multipliers of equilibrium and the torque limits (see
 //! [`crate::ep::dual`]); each offspring is drawn from a (mu/mu_w, lambda)-CMA-ES and joins
 //! the expanding population, which is kept as the paper's archive (grown every generation,
-//! halved at its ceiling). Every generation the forces of the best string and of the CMA
-//! mean are corrected onto equilibrium and repaired into the cones (`Dual::check`):
-//! that is where its feasible answers come from.
+//! halved at its ceiling). Every generation a Newton iterate of its own takes damped
+//! Newton steps on the multipliers (`Dual::newton`, the Lamarckian step), and the forces
+//! of the best string, of the CMA mean and of that iterate are corrected onto
+//! equilibrium and repaired into the cones (`Dual::check`): that is where its feasible
+//! answers come from.
 
 use crate::ep::affine::{Evaluator, Score};
 use crate::ep::cma::Cma;
@@ -33,8 +35,8 @@ const DUAL_ANCHOR_SEARCH: u64 = 2000;
 const DUAL_SIGMA_TOLERANCE: f64 = 1e-13;
 const DUAL_STALL_GENERATIONS: u64 = 100;
 const DUAL_ROUND_OFF: f64 = 1e-14;
-/// Newton steps on the CMA mean per generation (each ends early when it cannot lower
-/// the energy).
+/// Newton steps on the Newton iterate per generation (they end early when one cannot
+/// lower the energy).
 const NEWTON_STEPS: usize = 3;
 /// The residual (scaled) of Newton's iterate below which, when no step lowers its energy
 /// any more, it stands at the optimum; after this many such generations the run has
@@ -253,31 +255,49 @@ impl Dual {
         }
         let best = core.population.score(0).energy;
         let mut string = std::mem::take(&mut self.newton_string);
-        if string.is_empty() || best < self.newton_energy {
+        // The ES's best replaces the iterate only when better beyond round-off: at the
+        // optimum their energies tie, and restarting from the ES's string every
+        // generation would never let the iterate stand still there.
+        if string.is_empty()
+            || best < self.newton_energy - DUAL_ROUND_OFF * self.newton_energy.abs()
+        {
             string.clear();
             string.extend_from_slice(core.population.string(0));
         }
         let mut energy = f64::INFINITY;
+        let mut stopped = false;
         for _ in 0..NEWTON_STEPS {
             match self
                 .evaluator
                 .newton_step(&mut string, energy, &mut core.evaluations)
             {
                 Some(lower) => energy = lower,
-                None => break,
+                None => {
+                    stopped = true;
+                    break;
+                }
             }
         }
-        if energy == f64::INFINITY {
-            // No step lowers the energy: at the true problem's optimum when the forces
-            // balance the load to round-off (a dual optimum's forces do, exactly).
+        // Where the steps stopped: at the true problem's optimum when every moving
+        // multiplier's gradient is at round-off, or no step lowers the energy with the
+        // gradient below `NEWTON_SETTLED` (not merely no descent), and the forces balance
+        // the load (a dual optimum's forces do, exactly).
+        let at_optimum = stopped
+            && (self.evaluator.newton_at_optimum()
+                || self.evaluator.newton_stationarity() <= NEWTON_SETTLED);
+        let moved = energy < f64::INFINITY;
+        if !moved {
             energy = self.evaluator.evaluate(&string);
             core.evaluations += 1;
-            let settled =
-                self.evaluator.margin() == 0.0 && self.evaluator.residual() <= NEWTON_SETTLED;
-            self.newton_settled = if settled { self.newton_settled + 1 } else { 0 };
         } else {
-            self.newton_settled = 0;
+            // The forces of the iterate (the last step's trial is its evaluation).
+            self.evaluator.evaluate(&string);
+            core.evaluations += 1;
         }
+        let settled = at_optimum
+            && self.evaluator.margin() == 0.0
+            && self.evaluator.residual() <= NEWTON_SETTLED;
+        self.newton_settled = if settled { self.newton_settled + 1 } else { 0 };
         self.newton_energy = energy;
         if energy < best {
             if core.population.is_full() {
@@ -309,8 +329,16 @@ impl Dual {
         for candidate in 0..3 {
             let string = match candidate {
                 0 => core.population.string(0),
+                // The mean and the iterate are often the best string itself (after the
+                // iterate joined the population): checked once.
+                1 if self.cma.mean[..] == *core.population.string(0) => continue,
                 1 => &self.cma.mean[..],
                 _ if self.newton_string.is_empty() => continue,
+                _ if self.newton_string[..] == *core.population.string(0)
+                    || self.newton_string == self.cma.mean =>
+                {
+                    continue;
+                }
                 _ => &self.newton_string[..],
             };
             self.evaluator.evaluate(string);
@@ -368,6 +396,7 @@ impl Dual {
     ) -> Result<(), Interrupted> {
         self.best_energy = f64::INFINITY;
         self.newton_energy = f64::INFINITY;
+        self.newton_settled = 0;
         self.last_improvement = core.generation;
         core.search_generations = 0;
         core.history.clear();
@@ -393,6 +422,7 @@ impl Dual {
         self.cma.restart(&start, self.initial_sigma);
         self.best_energy = f64::INFINITY;
         self.newton_energy = f64::INFINITY;
+        self.newton_settled = 0;
         self.last_improvement = core.generation;
         core.search_generations = 0;
         self.reevaluate(core, interrupt)
@@ -423,6 +453,7 @@ impl Dual {
         self.last_improvement = core.generation;
         self.best_energy = f64::INFINITY;
         self.newton_energy = f64::INFINITY;
+        self.newton_settled = 0;
     }
 
     /// Without a strictly feasible anchor for the new load, shrink again, by the margin
@@ -431,6 +462,7 @@ impl Dual {
         if core.anchor.is_none() {
             self.evaluator.set_margin(self.anchor_margin);
             self.newton_energy = f64::INFINITY;
+            self.newton_settled = 0;
         }
     }
 
