@@ -101,8 +101,9 @@ pub struct FamilyCounts {
     pub rescaled: u64,
     pub reused: u64,
     pub cold_retries: u64,
-    /// Interior-point iterations over every run (the work itself, which reuse does not
-    /// save: Clarabel has no warm start).
+    /// Interior-point iterations over every run (the work itself: reusing a solver does
+    /// not save it, Clarabel having no warm start; a warm start from another load's
+    /// multipliers does, running none).
     pub iterations: u64,
     /// Solves answered from the last load's multipliers on the same grasp, without an
     /// interior-point run (objective `total`, friction cones).
@@ -266,31 +267,43 @@ impl Family {
         // Another load on the grasp of the last optimum: start from its multipliers
         // (Boyd and Wegbreit's warm start for a family of related problems). Not for the
         // baselines (`cold`, `clarabel`), which measure what the reuse gains.
-        let last = self.last_optimum.take().filter(|last| {
-            self.keep
-                && self.structured.is_some()
-                && last.objective == objective
-                && last.friction_model == friction_model
-                && last.contacts.as_slice() == problem.contacts()
-        });
+        let warms = self.keep && self.structured.is_some();
+        let same_grasp = warms
+            && self.last_optimum.as_ref().is_some_and(|last| {
+                last.objective == objective
+                    && last.friction_model == friction_model
+                    && last.contacts.as_slice() == problem.contacts()
+            });
+        let last = if same_grasp {
+            self.last_optimum.take()
+        } else {
+            None
+        };
         let warm = last.as_ref().map(|last| super::WarmStart {
             z: &last.z,
             force_unit: last.force_unit,
         });
         let outcome = self.solve_certified_from(problem, objective, friction_model, budget, warm);
-        if let Ok((solution, certificate)) = &outcome {
-            if certificate
-                .notes
-                .iter()
-                .any(|note| note == super::WARM_NOTE)
-            {
-                self.counts.warm_starts += 1;
+        let optimum = match &outcome {
+            Ok((solution, certificate)) => {
+                if certificate
+                    .notes
+                    .iter()
+                    .any(|note| note == super::WARM_NOTE)
+                {
+                    self.counts.warm_starts += 1;
+                }
+                (warms
+                    && solution.status == Status::Optimal
+                    && objective == Objective::Total
+                    && friction_model == FrictionModel::Cone)
+                    .then(|| (certificate.z.clone(), certificate.force_unit))
             }
-            if solution.status == Status::Optimal
-                && objective == Objective::Total
-                && friction_model == FrictionModel::Cone
-            {
-                // Kept for the next load; the grasp's contacts copied only when new.
+            Err(_) => None,
+        };
+        match (optimum, last) {
+            // Kept for the next load; the grasp's contacts copied only when new.
+            (Some((z, force_unit)), last) => {
                 let contacts = match last {
                     Some(last) => last.contacts,
                     None => problem.contacts().to_vec(),
@@ -299,10 +312,13 @@ impl Family {
                     contacts,
                     objective,
                     friction_model,
-                    z: certificate.z.clone(),
-                    force_unit: certificate.force_unit,
+                    z,
+                    force_unit,
                 });
             }
+            // No new optimum: the last one stays (another load may follow).
+            (None, Some(last)) => self.last_optimum = Some(last),
+            (None, None) => {}
         }
         outcome
     }

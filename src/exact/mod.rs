@@ -61,10 +61,12 @@ pub struct Certificate {
     pub force_unit: f64,
     /// Clarabel's own solve time, in seconds (for measuring our overhead around it).
     pub solver_seconds: f64,
-    /// Which conic solver's answer this is.
+    /// Which conic solver's answer this is (for a warm start's answer, neither's: its
+    /// note says so).
     pub solver: ConicSolver,
-    /// Why Clarabel ran where the structured solver was to: each program it handed on
-    /// (outside its class, or not solved), and a whole solve it did not certify.
+    /// What departed from the default path: each program the structured solver handed
+    /// to Clarabel (outside its class, or not solved), a whole solve it did not certify,
+    /// and an answer from a warm start ([`WARM_NOTE`]).
     pub notes: Vec<String>,
 }
 
@@ -349,7 +351,7 @@ pub(crate) struct WarmStart<'a> {
 }
 
 /// The note a certificate carries when its answer came from a warm start.
-pub(crate) const WARM_NOTE: &str = "warm start: Newton steps on the dual from another load's optimal multipliers, no \
+pub const WARM_NOTE: &str = "warm start: Newton steps on the dual from another load's optimal multipliers, no \
      interior-point run";
 
 /// [`certified_with`], first trying `warm` (objective `total`, friction cones): Newton
@@ -372,6 +374,10 @@ pub(crate) fn certified_from(
     let polishable = objective == Objective::Total
         && friction_model == FrictionModel::Cone
         && !zero_force_is_optimal(problem);
+    if warm.is_some() {
+        // The warm steps poll nothing; the budget is checked before them.
+        budget.poll().map_err(SolveError::Stopped)?;
+    }
     let warm_attempt = warm
         .filter(|warm| polishable && warm.force_unit > 0.0 && warm.force_unit.is_finite())
         .and_then(|warm| {
@@ -433,7 +439,7 @@ pub(crate) fn certified_from(
             chosen = retry;
         }
     }
-    if chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
+    if !warm_started && chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
         // An optimum far below the load's scale is pinned down by the interior-point
         // tolerances only in units of the load: written in units of the optimum itself,
         // the same program is solved to the same tolerances relative to it.
@@ -455,7 +461,9 @@ pub(crate) fn certified_from(
             chosen_units = refined;
         }
     }
-    let warm_kept = warm_started && chosen_units.force == units.force;
+    // A warm answer is the steps' own, already at the optimum: kept as it is (the
+    // retries and the refinement above run only on an interior-point answer).
+    let warm_kept = warm_started;
     if polishable && chosen.accepted() && !warm_kept {
         // The forces to round-off, not to the square root of the gap (`polish`), in the
         // kept program's own units.

@@ -12,6 +12,12 @@
 //! damped Newton steps on it ([`DualEvaluator::newton_step`]) converge in a few steps to
 //! multipliers whose forces balance the load to round-off.
 //!
+//! The same steps start a solve warm: from the optimal multipliers of another load on the
+//! same grasp (`polish_from`, used by `super::certified_from` for an [`super::Family`]).
+//! Either way the steps must end at the optimum (every moving multiplier's gradient at
+//! round-off, or no descent left with it below 1e-12 of the load); otherwise there is no
+//! polished answer.
+//!
 //! The polished answer is written back in the program's terms, so that it is judged like
 //! any other: `x` the forces, `s = b - A x`, `z` the multipliers on the equilibrium and
 //! torque rows and, on each contact's cone rows, whatever makes `P x + A^T z = 0` hold
@@ -140,6 +146,7 @@ pub(super) fn polish_from(
     let mut energy = f64::INFINITY;
     let mut evaluations = 0;
     let mut at_optimum = false;
+    let mut stopped = false;
     for _ in 0..POLISH_STEPS {
         match dual.newton_step(&mut string, energy, &mut evaluations) {
             Some(lower) => energy = lower,
@@ -148,9 +155,15 @@ pub(super) fn polish_from(
                 // with the forces balanced to 1e-12 of the load's size.
                 at_optimum =
                     dual.newton_at_optimum() || dual.newton_stationarity() <= POLISH_STATIONARY;
+                stopped = true;
                 break;
             }
         }
+    }
+    if !stopped {
+        // Every step taken (the last ones level steps at round-off, say): judged by where
+        // the last one started, which the point reached can only improve on.
+        at_optimum = dual.newton_stationarity() <= POLISH_STATIONARY;
     }
     if !at_optimum {
         // Stopped short (no descent seen, a step over too many multipliers, the cap):

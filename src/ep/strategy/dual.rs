@@ -259,6 +259,7 @@ impl Dual {
         // optimum their energies tie, and restarting from the ES's string every
         // generation would never let the iterate stand still there.
         if string.is_empty()
+            || self.newton_energy.is_infinite()
             || best < self.newton_energy - DUAL_ROUND_OFF * self.newton_energy.abs()
         {
             string.clear();
@@ -286,13 +287,15 @@ impl Dual {
             && (self.evaluator.newton_at_optimum()
                 || self.evaluator.newton_stationarity() <= NEWTON_SETTLED);
         let moved = energy < f64::INFINITY;
-        if !moved {
-            energy = self.evaluator.evaluate(&string);
+        // The evaluator holds the iterate's forces unless the last step's line search
+        // failed (it then holds its last trial's); its energy is needed when no step
+        // moved it.
+        if !moved || (stopped && !self.evaluator.newton_at_optimum()) {
+            let evaluated = self.evaluator.evaluate(&string);
             core.evaluations += 1;
-        } else {
-            // The forces of the iterate (the last step's trial is its evaluation).
-            self.evaluator.evaluate(&string);
-            core.evaluations += 1;
+            if !moved {
+                energy = evaluated;
+            }
         }
         let settled = at_optimum
             && self.evaluator.margin() == 0.0
