@@ -397,22 +397,15 @@ impl DualEvaluator {
             return None;
         }
         let energy = energy.min(start);
-        let start_residual = self.residual();
         let dimension = self.columns;
         let columns = 3 * self.contacts;
         let margin = self.margin;
         torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
         work.resize(dimension);
         // Which variables move, and their gradient: every lambda; a nu on its side.
-        for row in 0..6 {
-            work.gradient[row] = self.grasp[row * columns..(row + 1) * columns]
-                .iter()
-                .zip(&self.forces)
-                .map(|(a, b)| a * b)
-                .sum::<f64>()
-                - self.wrench[row];
-            work.side[row] = 0.0;
-        }
+        self.unbalanced_wrench(&mut work.gradient[..6]);
+        work.side[..6].fill(0.0);
+        let start_residual = self.residual_of(&work.gradient[..6]);
         for (k, &(lower, upper)) in self.bounds.iter().enumerate() {
             let (lower, upper) = shrunk(lower, upper, margin);
             let nu = self.scratch_y[6 + k];
@@ -587,8 +580,7 @@ impl DualEvaluator {
             }
             length *= 0.5;
         }
-        // No step found: the next one derives its damping afresh.
-        work.damping = 0.0;
+        // No step found (`newton_step` resets the damping).
         string[..6].copy_from_slice(&work.origin[..6]);
         for index in 6..dimension {
             let nu = work.origin[index];
@@ -600,20 +592,33 @@ impl DualEvaluator {
     /// The unbalanced wrench `|G r - w|` and the worst torque-limit excess of the last
     /// forces evaluated (scaled): how far `r(y)` is from feasible.
     pub fn residual(&mut self) -> f64 {
-        let forces = &self.forces;
+        let mut unbalanced = [0.0; 6];
+        self.unbalanced_wrench(&mut unbalanced);
+        torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
+        self.residual_of(&unbalanced)
+    }
+
+    /// `G r - w` for the last forces evaluated (scaled): the energy's gradient in
+    /// `lambda`.
+    fn unbalanced_wrench(&self, out: &mut [f64]) {
         let columns = 3 * self.contacts;
-        let mut unbalanced = 0.0;
-        for (row, w) in self.wrench.iter().enumerate() {
-            let value: f64 = self.grasp[row * columns..(row + 1) * columns]
+        for (row, (value, w)) in out.iter_mut().zip(&self.wrench).enumerate() {
+            *value = self.grasp[row * columns..(row + 1) * columns]
                 .iter()
-                .zip(forces)
+                .zip(&self.forces)
                 .map(|(a, b)| a * b)
                 .sum::<f64>()
                 - w;
-            unbalanced += value * value;
         }
-        let mut worst: f64 = unbalanced.sqrt();
-        torques_of(&self.torque_rows, forces, &mut self.scratch_torques);
+    }
+
+    /// [`DualEvaluator::residual`] from the unbalanced wrench and the torques already in
+    /// `scratch_torques`.
+    fn residual_of(&self, unbalanced: &[f64]) -> f64 {
+        let mut worst: f64 = unbalanced
+            .iter()
+            .fold(0.0, |sum, value| sum + value * value)
+            .sqrt();
         for (torque, &(lower, upper)) in self.scratch_torques.iter().zip(&self.bounds) {
             worst = worst.max(torque - upper).max(lower - torque);
         }

@@ -463,13 +463,18 @@ pub(crate) fn certified_from(
     }
     // A warm answer is the steps' own, already at the optimum: kept as it is (the
     // retries and the refinement above run only on an interior-point answer).
-    let warm_kept = warm_started;
-    if polishable && chosen.accepted() && !warm_kept {
+    if polishable && chosen.accepted() && !warm_started {
         // The forces to round-off, not to the square root of the gap (`polish`), in the
         // kept program's own units.
         let force_ratio = chosen_units.force / units.force;
-        if let Some(answer) = polish::polish(problem, &chosen_program, &chosen.answer, chosen_units)
-        {
+        let refined_scaled;
+        let program_scaled = if chosen_units.force == units.force {
+            &scaled
+        } else {
+            refined_scaled = crate::certify::Scaled::in_frame(problem, chosen_units);
+            &refined_scaled
+        };
+        if let Some(answer) = polish::polish(&chosen_program, &chosen.answer, program_scaled) {
             let mut polished = Attempt::of(problem, answer, chosen_units);
             polished.bound(&scaled, objective, friction_model, force_ratio);
             // Kept only if certified as tightly (to round-off of its own norm) and a
@@ -560,7 +565,7 @@ pub(crate) fn certified_from(
         force_unit: chosen_units.force,
         solver_seconds: answer.solver_seconds,
         solver: ConicSolver::Clarabel,
-        notes: if warm_kept {
+        notes: if warm_started {
             vec![WARM_NOTE.to_owned()]
         } else {
             Vec::new()
@@ -695,6 +700,31 @@ struct Attempt {
 }
 
 impl Attempt {
+    /// `answer` judged: its forces (in `units`) and their residuals; no bound yet.
+    fn of(problem: &Problem, answer: Answer, units: Frame) -> Attempt {
+        let forces = if zero_force_is_optimal(problem) {
+            // Nothing to balance and nothing forcing a finger to push: the objective is
+            // non-negative and zero forces reach it, exactly. The interior-point answer
+            // would be zero only to its tolerance, which no relative check can judge.
+            vec![Vector3::zeros(); problem.contacts().len()]
+        } else {
+            world_forces(problem, &answer.x, units)
+        };
+        let evidence = if answer.is_solved() {
+            match checked_forces(problem, forces) {
+                Ok((_, evidence)) | Err((_, evidence)) => evidence,
+            }
+        } else {
+            Evidence::of(problem, &forces)
+        };
+        Attempt {
+            answer,
+            evidence,
+            lower_bound: None,
+            objective_norm: 0.0,
+        }
+    }
+
     /// Clarabel called it solved and its forces pass our residual checks.
     fn accepted(&self) -> bool {
         self.answer.is_solved() && self.evidence.feasible
@@ -762,33 +792,6 @@ fn attempt(
 ) -> Result<Attempt, SolveError> {
     let answer = runner.run(ProgramKind::Main, program, precision, budget)?;
     Ok(Attempt::of(problem, answer, units))
-}
-
-impl Attempt {
-    /// `answer` judged: its forces (in `units`) and their residuals; no bound yet.
-    fn of(problem: &Problem, answer: Answer, units: Frame) -> Attempt {
-        let forces = if zero_force_is_optimal(problem) {
-            // Nothing to balance and nothing forcing a finger to push: the objective is
-            // non-negative and zero forces reach it, exactly. The interior-point answer
-            // would be zero only to its tolerance, which no relative check can judge.
-            vec![Vector3::zeros(); problem.contacts().len()]
-        } else {
-            world_forces(problem, &answer.x, units)
-        };
-        let evidence = if answer.is_solved() {
-            match checked_forces(problem, forces) {
-                Ok((_, evidence)) | Err((_, evidence)) => evidence,
-            }
-        } else {
-            Evidence::of(problem, &forces)
-        };
-        Attempt {
-            answer,
-            evidence,
-            lower_bound: None,
-            objective_norm: 0.0,
-        }
-    }
 }
 
 /// Decides what an unsolved (or solved but unverified) main program means, given the

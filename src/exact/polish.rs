@@ -33,8 +33,6 @@ use crate::certify::{Multipliers, Scaled};
 use crate::ep::affine::DualParts;
 use crate::ep::dual::DualEvaluator;
 use crate::method::Objective;
-use crate::model::Problem;
-use crate::scale::Frame;
 
 /// Newton steps at most: from an interior-point answer a handful suffice; the cap only
 /// bounds the cost on a grasp where the steps stall at a kink.
@@ -45,24 +43,17 @@ const POLISH_STATIONARY: f64 = 1e-12;
 /// A torque multiplier below this share of the largest multiplier starts at zero.
 const INACTIVE_MULTIPLIER: f64 = 1e-8;
 
-/// The polished answer to `program` (the main program of `problem`, friction cones,
-/// objective `total`, in the frame `units`), or `None` when there is nothing to polish
-/// or the steps do not reach the optimum: the answer not solved, a contact without
-/// friction (its cone has no interior to project onto), multipliers that are not
-/// finite.
-pub(super) fn polish(
-    problem: &Problem,
-    program: &ConicProgram,
-    answer: &Answer,
-    units: Frame,
-) -> Option<Answer> {
+/// The polished answer to `program` (a main program, friction cones, objective `total`,
+/// in the units of `scaled`: the same frame, so that round-off means the same in both),
+/// or `None` when there is nothing to polish or the steps do not reach the optimum: the
+/// answer not solved, a contact without friction (its cone has no interior to project
+/// onto), multipliers that are not finite.
+pub(super) fn polish(program: &ConicProgram, answer: &Answer, scaled: &Scaled) -> Option<Answer> {
     if !answer.is_solved() {
         return None;
     }
-    // In the program's own units, so that round-off means the same in both.
-    let scaled = Scaled::in_frame(problem, units);
     let start = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
-    let (x, s, z) = polish_from(program, &start, &scaled)?;
+    let (x, s, z) = polish_from(program, &start, scaled)?;
     Some(Answer {
         status: answer.status,
         x,

@@ -311,13 +311,17 @@ impl Dual {
                 .push_with(|slot| slot.copy_from_slice(&string));
             self.evaluate(core, index);
             core.population.sort();
+            // (`step` records the improvement, the iterate now being the best string.)
             self.cma.move_mean(&string);
-            if energy < self.best_energy - DUAL_ROUND_OFF * energy.abs() {
-                self.best_energy = energy;
-                self.last_improvement = core.generation;
-            }
         }
         self.newton_string = string;
+    }
+
+    /// The energies changed (a new margin or load): the iterate's energy is unknown and
+    /// it no longer stands at the optimum.
+    fn forget_newton_energy(&mut self) {
+        self.newton_energy = f64::INFINITY;
+        self.newton_settled = 0;
     }
 
     /// Corrects the forces of the best dual string, of the CMA mean and of Newton's
@@ -398,8 +402,7 @@ impl Dual {
         interrupt: &Interrupt,
     ) -> Result<(), Interrupted> {
         self.best_energy = f64::INFINITY;
-        self.newton_energy = f64::INFINITY;
-        self.newton_settled = 0;
+        self.forget_newton_energy();
         self.last_improvement = core.generation;
         core.search_generations = 0;
         core.history.clear();
@@ -424,8 +427,7 @@ impl Dual {
         };
         self.cma.restart(&start, self.initial_sigma);
         self.best_energy = f64::INFINITY;
-        self.newton_energy = f64::INFINITY;
-        self.newton_settled = 0;
+        self.forget_newton_energy();
         self.last_improvement = core.generation;
         core.search_generations = 0;
         self.reevaluate(core, interrupt)
@@ -455,8 +457,7 @@ impl Dual {
             .set_wrench(core.evaluator.scaled_wrench(load));
         self.last_improvement = core.generation;
         self.best_energy = f64::INFINITY;
-        self.newton_energy = f64::INFINITY;
-        self.newton_settled = 0;
+        self.forget_newton_energy();
     }
 
     /// Without a strictly feasible anchor for the new load, shrink again, by the margin
@@ -464,8 +465,7 @@ impl Dual {
     pub(crate) fn anchor_kept(&mut self, core: &mut Core) {
         if core.anchor.is_none() {
             self.evaluator.set_margin(self.anchor_margin);
-            self.newton_energy = f64::INFINITY;
-            self.newton_settled = 0;
+            self.forget_newton_energy();
         }
     }
 
