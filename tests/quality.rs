@@ -943,11 +943,12 @@ fn a_family_reuses_its_solvers_across_a_grasps_loads() {
         if clarabel_alone {
             assert!(counts.reused >= 20 - counts.built, "{counts:?}");
         } else {
-            // One workspace for every load, nothing left to Clarabel; after the first
-            // load, most start from the last one's multipliers (a warm start) and need
-            // no interior-point run.
+            // One workspace for every load, nothing left to Clarabel; the first load's
+            // Newton steps from the least-norm multipliers or its interior-point run,
+            // and after it most start from the last one's multipliers (a warm start).
             assert!(
-                counts.structured + counts.warm_starts >= 20 && counts.delegated == 0,
+                counts.structured + counts.warm_starts + counts.newton_answers >= 20
+                    && counts.delegated == 0,
                 "{counts:?}"
             );
             assert!(counts.warm_starts >= 10, "{counts:?}");

@@ -162,6 +162,8 @@ struct Tally {
     delegated: BTreeMap<String, usize>,
     whole_fallbacks: usize,
     cases_with_clarabel: usize,
+    /// Solves answered by the Newton steps on the dual from the least-norm multipliers.
+    newton_answers: usize,
     structured_us: f64,
     clarabel_us: f64,
     /// Optimal answers under `total` and friction cones whose forces were compared, and
@@ -205,10 +207,17 @@ fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
         .statuses
         .entry(format!("{:?}", ours.status))
         .or_default() += 1;
-    if !certificate.notes.is_empty() {
+    // The Newton steps' note says no program ran at all; every other note is a program
+    // or a solve handed to Clarabel.
+    let (newton, handed_on): (Vec<&String>, Vec<&String>) = certificate
+        .notes
+        .iter()
+        .partition(|note| note.as_str() == exact::NEWTON_NOTE);
+    tally.newton_answers += newton.len();
+    if !handed_on.is_empty() {
         tally.cases_with_clarabel += 1;
     }
-    for note in &certificate.notes {
+    for note in handed_on {
         if note.starts_with("whole solve") {
             tally.whole_fallbacks += 1;
         }
@@ -319,6 +328,10 @@ fn run_cases(count: u64) -> Tally {
         }
     }
     println!("{} cases: {:?}", tally.cases, tally.statuses);
+    println!(
+        "answered by the dual Newton steps: {} (no interior-point run)",
+        tally.newton_answers
+    );
     println!(
         "cases where Clarabel ran: {} ({} whole solves); reasons:",
         tally.cases_with_clarabel, tally.whole_fallbacks

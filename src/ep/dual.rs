@@ -225,6 +225,37 @@ impl DualEvaluator {
         string
     }
 
+    /// [`DualEvaluator::least_norm_multipliers`] by a Cholesky factorisation of `G G^T`
+    /// where it has full rank (a 6 x 6 solve, a tenth of the eigendecomposition's cost),
+    /// by the pseudo-inverse otherwise: the cold start of the exact solver's Newton
+    /// steps, where any start is as valid (the steps' end is what is checked) and only the
+    /// cost counts. Not the EP's first string, whose bits its pinned runs fix.
+    pub fn least_norm_start(&self) -> Vec<f64> {
+        let columns = 3 * self.contacts;
+        let row = |index: usize| &self.grasp[index * columns..(index + 1) * columns];
+        let mut gram = [0.0; 36];
+        let mut largest: f64 = 0.0;
+        for i in 0..6 {
+            for j in 0..=i {
+                let value = row(i).iter().zip(row(j)).map(|(a, b)| a * b).sum::<f64>();
+                gram[6 * i + j] = value;
+                gram[6 * j + i] = value;
+            }
+            largest = largest.max(gram[7 * i]);
+        }
+        let mut string = vec![0.0; self.columns];
+        string[..6].copy_from_slice(&self.wrench);
+        // A pivot far below the largest diagonal entry is G losing rank: the eigenvalues'
+        // cut-off decides which directions count, as for the EP.
+        let factored = cholesky_solve(&mut gram, 6, &mut string[..6])
+            && (0..6).all(|i| gram[7 * i] * gram[7 * i] > RANK_TOLERANCE * largest);
+        if factored {
+            string
+        } else {
+            self.least_norm_multipliers()
+        }
+    }
+
     /// `(G G^T)^+`, its eigenvalues below `RANK_TOLERANCE` of the largest counted zero.
     fn gram_pseudo_inverse(&self) -> DMatrix<f64> {
         let columns = 3 * self.contacts;

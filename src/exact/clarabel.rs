@@ -95,6 +95,13 @@ pub(crate) trait Runner {
         precision: Precision,
         budget: &Budget,
     ) -> Result<Answer, SolveError>;
+
+    /// Whether a certified solve on this runner first tries Newton steps on the dual
+    /// from the least-norm multipliers (`super::certified_from`): the structured path's
+    /// first step, not Clarabel's (the reference stays Clarabel's alone).
+    fn newton_first(&self) -> bool {
+        false
+    }
 }
 
 /// A new Clarabel solver for every run: the one-off solve.

@@ -108,6 +108,9 @@ pub struct FamilyCounts {
     /// Solves answered from the last load's multipliers on the same grasp, without an
     /// interior-point run (objective `total`, friction cones).
     pub warm_starts: u64,
+    /// Solves without a warm start answered by Newton steps on the dual from the
+    /// least-norm multipliers, without an interior-point run ([`super::NEWTON_NOTE`]).
+    pub newton_answers: u64,
 }
 
 struct Slot {
@@ -286,12 +289,12 @@ impl Family {
         let outcome = self.solve_certified_from(problem, objective, friction_model, budget, warm);
         let optimum = match &outcome {
             Ok((solution, certificate)) => {
-                if certificate
-                    .notes
-                    .iter()
-                    .any(|note| note == super::WARM_NOTE)
-                {
-                    self.counts.warm_starts += 1;
+                for note in &certificate.notes {
+                    if note == super::WARM_NOTE {
+                        self.counts.warm_starts += 1;
+                    } else if note == super::NEWTON_NOTE {
+                        self.counts.newton_answers += 1;
+                    }
                 }
                 (warms
                     && solution.status == Status::Optimal
@@ -405,6 +408,12 @@ impl Family {
 }
 
 impl Runner for Family {
+    /// With the structured solver (not for Clarabel alone, nor while a solve is done
+    /// again on Clarabel).
+    fn newton_first(&self) -> bool {
+        self.structured.is_some()
+    }
+
     fn run(
         &mut self,
         kind: ProgramKind,

@@ -157,7 +157,9 @@ fn structured_then_clarabel(
     let (solution, mut certificate) = outcome?;
     let Some(reason) = not_certified_as_clarabel(&solution, &certificate) else {
         certificate.solver = ConicSolver::Structured;
-        certificate.notes = notes;
+        // The runner's notes (programs it handed on) before the solve's own.
+        let own = std::mem::replace(&mut certificate.notes, notes);
+        certificate.notes.extend(own);
         return Ok((solution, certificate));
     };
     // A note says more than the checks' verdict when a program went to Clarabel.
@@ -354,10 +356,16 @@ pub(crate) struct WarmStart<'a> {
 pub const WARM_NOTE: &str = "warm start: Newton steps on the dual from another load's optimal multipliers, no \
      interior-point run";
 
-/// [`certified_with`], first trying `warm` (objective `total`, friction cones): Newton
-/// steps on the dual from those multipliers (`polish`), kept only when our checks certify
-/// the point they reach as they would an interior-point answer (residuals, the lower
-/// bound from its multipliers, the KKT check); otherwise the interior-point solve.
+/// The note a certificate carries when its answer came from Newton steps on the dual
+/// from the least-norm multipliers (the structured path's first try).
+pub const NEWTON_NOTE: &str = "dual Newton: Newton steps on the dual from the least-norm multipliers, no \
+     interior-point run";
+
+/// [`certified_with`], first trying Newton steps on the dual (objective `total`,
+/// friction cones; `polish`): from `warm`'s multipliers, or from the least-norm ones when
+/// the runner asks for it ([`Runner::newton_first`]). Their point is kept only when our
+/// checks certify it as they would an interior-point answer (residuals, the lower bound
+/// from its multipliers, the KKT check); otherwise the interior-point solve.
 pub(crate) fn certified_from(
     runner: &mut dyn Runner,
     problem: &Problem,
@@ -374,27 +382,34 @@ pub(crate) fn certified_from(
     let polishable = objective == Objective::Total
         && friction_model == FrictionModel::Cone
         && !zero_force_is_optimal(problem);
-    if warm.is_some() {
-        // The warm steps poll nothing; the budget is checked before them.
-        budget.poll().map_err(SolveError::Stopped)?;
-    }
-    let warm_attempt = warm
-        .filter(|warm| polishable && warm.force_unit > 0.0 && warm.force_unit.is_finite())
-        .and_then(|warm| {
-            let start = multipliers_of(
+    let start = warm
+        .filter(|warm| warm.force_unit > 0.0 && warm.force_unit.is_finite())
+        .map(|warm| {
+            multipliers_of(
                 warm.z,
                 scaled.torque_row_count(),
                 warm.force_unit / units.force,
-            );
-            polish::polish_from(&program, &start, &scaled)
-        })
-        .map(|(x, s, z)| {
+            )
+        });
+    let warm_start = start.is_some();
+    // Newton steps on the dual first: from a warm start's multipliers, or, on the
+    // structured path, from the least-norm ones. An interior-point run only when the
+    // point they reach is not certified as an interior-point answer would be.
+    let newton_first = polishable && (warm_start || runner.newton_first());
+    if newton_first {
+        // The steps poll nothing; the budget is checked before them.
+        budget.poll().map_err(SolveError::Stopped)?;
+    }
+    let newton_attempt = newton_first
+        .then(|| polish::polish_from(&program, start.as_ref(), &scaled))
+        .flatten()
+        .map(|polished| {
             let answer = Answer {
                 status: ::clarabel::solver::SolverStatus::Solved,
-                x,
-                s,
-                z,
-                iterations: 0,
+                x: polished.x,
+                s: polished.s,
+                z: polished.z,
+                iterations: polished.steps as u64,
                 solver_seconds: 0.0,
             };
             let mut attempt = Attempt::of(problem, answer, units);
@@ -411,8 +426,11 @@ pub(crate) fn certified_from(
                     &attempt.answer.z,
                 ) <= MAX_KKT_VIOLATION
         });
-    let warm_started = warm_attempt.is_some();
-    let mut chosen = match warm_attempt {
+    if newton_first && !warm_start {
+        polish::count_cold(newton_attempt.is_some());
+    }
+    let newton_answered = newton_attempt.is_some();
+    let mut chosen = match newton_attempt {
         Some(attempt) => attempt,
         None => {
             let mut chosen = attempt(runner, problem, &program, units, Precision::Tight, budget)?;
@@ -439,7 +457,7 @@ pub(crate) fn certified_from(
             chosen = retry;
         }
     }
-    if !warm_started && chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
+    if !newton_answered && chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
         // An optimum far below the load's scale is pinned down by the interior-point
         // tolerances only in units of the load: written in units of the optimum itself,
         // the same program is solved to the same tolerances relative to it.
@@ -461,9 +479,9 @@ pub(crate) fn certified_from(
             chosen_units = refined;
         }
     }
-    // A warm answer is the steps' own, already at the optimum: kept as it is (the
+    // An answer of the Newton steps is already at the optimum: kept as it is (the
     // retries and the refinement above run only on an interior-point answer).
-    if polishable && chosen.accepted() && !warm_started {
+    if polishable && chosen.accepted() && !newton_answered {
         // The forces to round-off, not to the square root of the gap (`polish`), in the
         // kept program's own units.
         let force_ratio = chosen_units.force / units.force;
@@ -564,11 +582,17 @@ pub(crate) fn certified_from(
         // The program's own unit: the refined frame's when that answer was kept.
         force_unit: chosen_units.force,
         solver_seconds: answer.solver_seconds,
-        solver: ConicSolver::Clarabel,
-        notes: if warm_started {
-            vec![WARM_NOTE.to_owned()]
+        // The Newton steps' answer is the structured path's; an interior-point answer's
+        // solver is the runner's to say (`structured_then_clarabel`, `Family`).
+        solver: if newton_answered {
+            ConicSolver::Structured
         } else {
-            Vec::new()
+            ConicSolver::Clarabel
+        },
+        notes: match (newton_answered, warm_start) {
+            (true, true) => vec![WARM_NOTE.to_owned()],
+            (true, false) => vec![NEWTON_NOTE.to_owned()],
+            (false, _) => Vec::new(),
         },
     };
     Ok((solution, certificate))

@@ -26,6 +26,8 @@
 //! certify it at least as tightly as the interior-point answer (residuals, and a lower
 //! bound from its multipliers by [`crate::certify::lower_bound`]).
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use super::clarabel::Answer;
 use super::multipliers_of;
 use super::program::{Cone, ConicProgram};
@@ -33,6 +35,29 @@ use crate::certify::{Multipliers, Scaled};
 use crate::ep::affine::DualParts;
 use crate::ep::dual::DualEvaluator;
 use crate::method::Objective;
+
+/// Cold solves (no warm start) the Newton steps answered, and those they left to the
+/// interior-point solver, since the process started (every thread).
+static COLD_ANSWERED: AtomicU64 = AtomicU64::new(0);
+static COLD_DECLINED: AtomicU64 = AtomicU64::new(0);
+
+/// Counts a cold solve's Newton try: answered, or left to the interior-point solver.
+pub(super) fn count_cold(answered: bool) {
+    let counter = if answered {
+        &COLD_ANSWERED
+    } else {
+        &COLD_DECLINED
+    };
+    counter.fetch_add(1, Ordering::Relaxed);
+}
+
+/// The counts of [`count_cold`]: (answered, declined).
+pub(super) fn cold_counts() -> (u64, u64) {
+    (
+        COLD_ANSWERED.load(Ordering::Relaxed),
+        COLD_DECLINED.load(Ordering::Relaxed),
+    )
+}
 
 /// Newton steps at most: from an interior-point answer a handful suffice; the cap only
 /// bounds the cost on a grasp where the steps stall at a kink.
@@ -53,7 +78,7 @@ pub(super) fn polish(program: &ConicProgram, answer: &Answer, scaled: &Scaled) -
         return None;
     }
     let start = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
-    let (x, s, z) = polish_from(program, &start, scaled)?;
+    let Polished { x, s, z, .. } = polish_from(program, Some(&start), scaled)?;
     Some(Answer {
         status: answer.status,
         x,
@@ -64,14 +89,24 @@ pub(super) fn polish(program: &ConicProgram, answer: &Answer, scaled: &Scaled) -
     })
 }
 
+/// The optimal point Newton steps on the dual reached, in the program's terms.
+pub(super) struct Polished {
+    pub(super) x: Vec<f64>,
+    pub(super) s: Vec<f64>,
+    pub(super) z: Vec<f64>,
+    /// The Newton steps taken.
+    pub(super) steps: usize,
+}
+
 /// Newton steps on the dual of `program` (its units those of `scaled`) from the
-/// multipliers `start`; the optimal point `(x, s, z)` in the program's terms, or `None`
+/// multipliers `start`, or from the least-norm multipliers `(G G^T)^-1 w` (torque
+/// multipliers zero) without one; the optimal point in the program's terms, or `None`
 /// when the steps do not end at the optimum to round-off (see the module).
 pub(super) fn polish_from(
     program: &ConicProgram,
-    start: &Multipliers,
+    start: Option<&Multipliers>,
     scaled: &Scaled,
-) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+) -> Option<Polished> {
     let inverse_mu = scaled.inverse_mu();
     if inverse_mu
         .iter()
@@ -97,7 +132,6 @@ pub(super) fn polish_from(
     {
         return None;
     }
-    let multipliers = start;
     let grasp = scaled.grasp_matrix();
     let bounds: Vec<(f64, f64)> = torque_rows
         .iter()
@@ -114,23 +148,28 @@ pub(super) fn polish_from(
     // multiplier ends an interior-point run at the gap's size, not at zero; the Newton
     // step moves a multiplier on its side of zero and holds one at zero while its limit
     // is not exceeded, so it starts from zero.
-    let size = multipliers
-        .wrench
-        .iter()
-        .chain(&multipliers.torque)
-        .fold(1.0_f64, |acc, value| acc.max(value.abs()));
-    let mut string: Vec<f64> = multipliers
-        .wrench
-        .iter()
-        .copied()
-        .chain(multipliers.torque.iter().map(|&nu| {
-            if nu.abs() <= INACTIVE_MULTIPLIER * size {
-                0.0
-            } else {
-                nu.signum() * nu.abs().sqrt()
-            }
-        }))
-        .collect();
+    let mut string: Vec<f64> = match start {
+        None => dual.least_norm_start(),
+        Some(multipliers) => {
+            let size = multipliers
+                .wrench
+                .iter()
+                .chain(&multipliers.torque)
+                .fold(1.0_f64, |acc, value| acc.max(value.abs()));
+            multipliers
+                .wrench
+                .iter()
+                .copied()
+                .chain(multipliers.torque.iter().map(|&nu| {
+                    if nu.abs() <= INACTIVE_MULTIPLIER * size {
+                        0.0
+                    } else {
+                        nu.signum() * nu.abs().sqrt()
+                    }
+                }))
+                .collect()
+        }
+    };
     if !string.iter().all(|value| value.is_finite()) {
         return None;
     }
@@ -138,9 +177,13 @@ pub(super) fn polish_from(
     let mut evaluations = 0;
     let mut at_optimum = false;
     let mut stopped = false;
+    let mut steps = 0;
     for _ in 0..POLISH_STEPS {
         match dual.newton_step(&mut string, energy, &mut evaluations) {
-            Some(lower) => energy = lower,
+            Some(lower) => {
+                energy = lower;
+                steps += 1;
+            }
             None => {
                 // At the optimum, or stopped where the energy's changes are round-off
                 // with the forces balanced to 1e-12 of the load's size.
@@ -209,5 +252,5 @@ pub(super) fn polish_from(
     if !x.iter().chain(&s).chain(&z).all(|value| value.is_finite()) {
         return None;
     }
-    Some((x, s, z))
+    Some(Polished { x, s, z, steps })
 }

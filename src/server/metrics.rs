@@ -86,6 +86,7 @@ pub struct Metrics {
     batch_in_flight: Gauge,
     batch_buffers: Gauge,
     structured_programs: Family<OutcomeLabels, Counter>,
+    newton_solves: Family<OutcomeLabels, Counter>,
     exact_fallbacks: Counter,
 }
 
@@ -155,6 +156,7 @@ impl Metrics {
             batch_in_flight: Gauge::default(),
             batch_buffers: Gauge::default(),
             structured_programs: Family::default(),
+            newton_solves: Family::default(),
             exact_fallbacks: Counter::default(),
             registry: Registry::default(),
         };
@@ -264,6 +266,11 @@ impl Metrics {
             metrics.structured_programs.clone(),
         );
         registry.register(
+            "grasp_force_newton_solves",
+            "Cold exact solves (objective total, friction cones) whose first try, Newton steps on the dual, was certified (answered) or left them to the interior-point solver (declined), in this process",
+            metrics.newton_solves.clone(),
+        );
+        registry.register(
             "grasp_force_exact_fallbacks",
             "Exact solves Clarabel answered again because the structured solver's answer was not certified, in this process",
             metrics.exact_fallbacks.clone(),
@@ -360,6 +367,15 @@ impl Metrics {
                 count,
             );
         }
+        for (outcome, count) in [
+            ("answered", structured.newton_answered),
+            ("declined", structured.newton_declined),
+        ] {
+            catch_up(
+                &self.newton_solves.get_or_create(&OutcomeLabels { outcome }),
+                count,
+            );
+        }
         catch_up(&self.exact_fallbacks, fallbacks);
         let mut text = String::new();
         // Writing into a String cannot fail.
@@ -430,6 +446,7 @@ mod tests {
             "grasp_force_batch_buffers_bytes 0",
             "# TYPE grasp_force_structured_programs_total counter",
             "# TYPE grasp_force_exact_fallbacks_total counter",
+            "# TYPE grasp_force_newton_solves_total counter",
         ] {
             assert!(text.lines().any(|l| l == line), "{line} in\n{text}");
         }

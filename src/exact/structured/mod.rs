@@ -34,17 +34,24 @@ static PROGRAM_RUNS: AtomicU64 = AtomicU64::new(0);
 static PROGRAMS_DELEGATED: AtomicU64 = AtomicU64::new(0);
 
 /// How often the structured solver ran a program itself, and how often it handed one to
-/// Clarabel (outside its class, or not solved).
+/// Clarabel (outside its class, or not solved); how often the Newton steps on the dual
+/// that a cold solve tries first answered it, and how often they left it to the
+/// interior-point solver.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StructuredCounts {
     pub programs_run: u64,
     pub programs_delegated: u64,
+    pub newton_answered: u64,
+    pub newton_declined: u64,
 }
 
 pub(crate) fn counts() -> StructuredCounts {
+    let (newton_answered, newton_declined) = super::polish::cold_counts();
     StructuredCounts {
         programs_run: PROGRAM_RUNS.load(Ordering::Relaxed),
         programs_delegated: PROGRAMS_DELEGATED.load(Ordering::Relaxed),
+        newton_answered,
+        newton_declined,
     }
 }
 
@@ -221,6 +228,10 @@ impl Runner for Structured<'_> {
                 super::clarabel::run(program, precision, budget)
             }
         }
+    }
+
+    fn newton_first(&self) -> bool {
+        true
     }
 }
 
