@@ -23,7 +23,14 @@
 //! 14, a change of behaviour, not a refactor): the 56 other cases kept their digests, and
 //! every rewritten case stops converged with a gap below its pinned one (the largest now
 //! 4e-16, against the exact optimum as polished since; the three that hit their
-//! generation limit before now converge). Only `run`
+//! generation limit before now converge). The same 19 were rewritten again when the
+//! Newton step stopped evaluating its start a second time (the previous step's accepted
+//! trial, still in place): with that evaluation still counted, every digest passed
+//! unchanged; counted no more, only their `evaluations` differ (status, generations and
+//! norms equal the previous pins). Then 8 of them once more when the Newton step
+//! solved its system by eliminating each contact's torque rows (the Hessian's arrow)
+//! instead of factorising it whole: the same steps in other rounding; the same statuses
+//! and generations, norms within 4.5e-13 relative of the previous pins. Only `run`
 //! below follows the EP's API; the data file is what pins the behaviour.
 
 use std::path::PathBuf;

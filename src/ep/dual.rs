@@ -47,9 +47,6 @@ const NEWTON_RIDGE: f64 = 1e-12;
 const NEWTON_GRADIENT_RIDGE: f64 = 0.1;
 const NEWTON_ARMIJO: f64 = 1e-4;
 const NEWTON_BACKTRACKS: usize = 30;
-/// The most multipliers a Newton step moves at once: its dense Cholesky costs the cube
-/// (96: about 0.3 M flops, a few generations' evaluations of a grasp that size).
-const NEWTON_MAX_FREE: usize = 96;
 /// The damping's ceiling (it grows with every halving a step needed).
 const NEWTON_MAX_DAMPING: f64 = 1e100;
 /// A gradient this small, relative to the largest of the load, the forces and the force
@@ -76,6 +73,10 @@ pub struct DualEvaluator {
     /// The torque rows (sparse, unit rows over their contact's forces), their scaled
     /// bounds, and scratch for their torques.
     torque_rows: Arc<[TorqueRow]>,
+    /// The torque rows' indices contact by contact: contact `c`'s are
+    /// `rows_by_contact[contact_rows[c]..contact_rows[c + 1]]`.
+    rows_by_contact: Arc<[usize]>,
+    contact_rows: Arc<[usize]>,
     bounds: Vec<(f64, f64)>,
     scratch_torques: Vec<f64>,
     wrench: [f64; 6],
@@ -92,6 +93,12 @@ pub struct DualEvaluator {
     scratch_y: Vec<f64>,
     scratch_p: Vec<f64>,
     forces: Vec<f64>,
+    /// Per contact, the last projection (objective `total`) and its orthotropic
+    /// boundary's multiplier (NaN where it was not on that boundary); the last string
+    /// evaluated and its energy (empty after the wrench or margin changed).
+    boundary: Vec<([f64; 3], f64)>,
+    last_string: Vec<f64>,
+    last_energy: f64,
     /// Scratch of the Newton step.
     newton: NewtonWork,
 }
@@ -104,12 +111,23 @@ struct NewtonWork {
     gradient: Vec<f64>,
     side: Vec<f64>,
     origin: Vec<f64>,
-    /// The variables that move, their Hessian (row-major, lower part) and step.
+    /// The variables that move (every `lambda`, then the moving torque multipliers
+    /// contact by contact) and their step.
     free: Vec<usize>,
-    hessian: Vec<f64>,
     step: Vec<f64>,
-    /// One contact's rows of `B`: (place among the free variables, `b`, `J b`).
-    local: Vec<(usize, [f64; 3], [f64; 3])>,
+    /// The Hessian's pieces (see `newton_step_with`): the `lambda` block (row-major,
+    /// lower part); per torque row, contact by contact, its index, `b`, `J b` and its
+    /// coupling to `lambda`.
+    lambda_block: Vec<f64>,
+    row_curvature: Vec<(usize, [f64; 3], [f64; 3])>,
+    coupling: Vec<[f64; 6]>,
+    /// Scratch of the elimination: the Schur complement over `lambda` and its right-hand
+    /// side, one contact's block, and per moving torque row `D^-1 C` and `D^-1 g`.
+    schur: Vec<f64>,
+    block: Vec<f64>,
+    eliminated: Vec<([f64; 6], f64)>,
+    moving: Vec<usize>,
+    column: Vec<f64>,
     /// The Levenberg-Marquardt damping, kept from step to step (0: not set yet).
     damping: f64,
     /// Per contact: the Jacobian of its cone's projection at the step's origin.
@@ -163,6 +181,15 @@ impl DualEvaluator {
                 grasp_transpose[force * 6 + row] = grasp[(row, force)];
             }
         }
+        let mut rows_by_contact: Vec<usize> = (0..torques).collect();
+        rows_by_contact.sort_by_key(|&k| torque_rows[k].contact);
+        let mut contact_rows = vec![0; contacts + 1];
+        for row in torque_rows {
+            contact_rows[row.contact + 1] += 1;
+        }
+        for contact in 0..contacts {
+            contact_rows[contact + 1] += contact_rows[contact];
+        }
         let row_major = |matrix: &DMatrix<f64>| -> Vec<f64> {
             (0..matrix.nrows())
                 .flat_map(|row| matrix.row(row).iter().copied().collect::<Vec<_>>())
@@ -174,6 +201,8 @@ impl DualEvaluator {
             columns,
             grasp: row_major(grasp).into(),
             torque_rows: torque_rows.into(),
+            rows_by_contact: rows_by_contact.into(),
+            contact_rows: contact_rows.into(),
             bounds,
             scratch_torques: vec![0.0; torques],
             wrench,
@@ -187,6 +216,9 @@ impl DualEvaluator {
             scratch_y: vec![0.0; columns],
             scratch_p: vec![0.0; 3 * contacts],
             forces: vec![0.0; 3 * contacts],
+            boundary: vec![([0.0; 3], f64::NAN); contacts],
+            last_string: Vec::new(),
+            last_energy: f64::NAN,
             newton: NewtonWork::default(),
         }
     }
@@ -199,6 +231,7 @@ impl DualEvaluator {
     pub fn set_wrench(&mut self, wrench: [f64; 6]) {
         self.wrench = wrench;
         self.newton.damping = 0.0;
+        self.last_string.clear();
     }
 
     pub fn margin(&self) -> f64 {
@@ -209,6 +242,7 @@ impl DualEvaluator {
     pub fn set_margin(&mut self, margin: f64) {
         self.margin = margin;
         self.newton.damping = 0.0;
+        self.last_string.clear();
     }
 
     /// The multipliers whose forces `G^T lambda` are the least-norm balancing forces
@@ -319,17 +353,19 @@ impl DualEvaluator {
             let (lower, upper) = shrunk(lower, upper, margin);
             dual -= if *nu > 0.0 { nu * upper } else { nu * lower };
         }
-        for ((p, force), mu) in self
+        for (((p, force), mu), boundary) in self
             .scratch_p
             .chunks_exact(3)
             .zip(self.forces.chunks_exact_mut(3))
             .zip(&self.mu)
+            .zip(self.boundary.iter_mut())
         {
             // r = eps e_n + r' with r' in the cone: the inner minimum of
             // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
             match self.objective {
                 Objective::Total => {
-                    let projected = project([p[0] - margin, p[1], p[2]], *mu);
+                    let (projected, multiplier) = project_keeping([p[0] - margin, p[1], p[2]], *mu);
+                    *boundary = (projected, multiplier);
                     let squared = projected.iter().map(|x| x * x).sum::<f64>();
                     dual += 0.5 * margin * margin - margin * p[0] - 0.5 * squared;
                     force[0] = projected[0] + margin;
@@ -358,7 +394,11 @@ impl DualEvaluator {
             }
         }
         let energy = -dual;
-        if energy.is_finite() { energy } else { f64::MAX }
+        let energy = if energy.is_finite() { energy } else { f64::MAX };
+        self.last_string.clear();
+        self.last_string.extend_from_slice(string);
+        self.last_energy = energy;
+        energy
     }
 
     /// One damped Newton step on the multipliers of `string`, whose energy is at most
@@ -422,8 +462,14 @@ impl DualEvaluator {
         energy: f64,
         evaluations: &mut u64,
     ) -> Option<f64> {
-        let start = self.evaluate(string);
-        *evaluations += 1;
+        // The last string evaluated is usually this one (the previous step's accepted
+        // trial): its forces are still in place.
+        let start = if self.last_string == string {
+            self.last_energy
+        } else {
+            *evaluations += 1;
+            self.evaluate(string)
+        };
         if !start.is_finite() || start >= f64::MAX {
             return None;
         }
@@ -475,59 +521,81 @@ impl DualEvaluator {
         work.jacobians.clear();
         for (contact, mu) in self.mu.iter().enumerate() {
             let p = &self.scratch_p[3 * contact..3 * contact + 3];
-            work.jacobians
-                .push(projection_jacobian([p[0] - margin, p[1], p[2]], *mu));
+            work.jacobians.push(projection_jacobian_at(
+                [p[0] - margin, p[1], p[2]],
+                *mu,
+                self.boundary[contact],
+            ));
+        }
+        // The Hessian `B J B^T` is an arrow: the 6 x 6 block of `lambda`, and each torque
+        // row coupled to `lambda` and to its own contact's other rows only (a row acts
+        // on one contact's forces). Its pieces that no held multiplier changes, once
+        // per step: per contact `J_c g_j` for the 6 rows `g_j` of `G`'s columns there,
+        // the `lambda` block, and per torque row `J_c b_k` and its coupling to `lambda`.
+        work.lambda_block.clear();
+        work.lambda_block.resize(36, 0.0);
+        work.row_curvature.clear();
+        work.coupling.clear();
+        for (contact, jacobian) in work.jacobians.iter().enumerate() {
+            let mut bent = [[0.0; 3]; 6];
+            for (row, bent) in bent.iter_mut().enumerate() {
+                let g = &self.grasp[row * columns + 3 * contact..][..3];
+                let g = [g[0], g[1], g[2]];
+                *bent = [
+                    dot3(&jacobian[0], &g),
+                    dot3(&jacobian[1], &g),
+                    dot3(&jacobian[2], &g),
+                ];
+            }
+            for i in 0..6 {
+                let g = &self.grasp[i * columns + 3 * contact..][..3];
+                let g = [g[0], g[1], g[2]];
+                for j in 0..=i {
+                    work.lambda_block[6 * i + j] += dot3(&g, &bent[j]);
+                }
+            }
+            for &k in
+                &self.rows_by_contact[self.contact_rows[contact]..self.contact_rows[contact + 1]]
+            {
+                let row = &self.torque_rows[k];
+                let b = [-row.row[0], -row.row[1], -row.row[2]];
+                let jb = [
+                    dot3(&jacobian[0], &b),
+                    dot3(&jacobian[1], &b),
+                    dot3(&jacobian[2], &b),
+                ];
+                let mut coupling = [0.0; 6];
+                for (value, bent) in coupling.iter_mut().zip(&bent) {
+                    *value = dot3(&b, bent);
+                }
+                work.row_curvature.push((k, b, jb));
+                work.coupling.push(coupling);
+            }
         }
         let mut passes = 0;
         loop {
             work.free.clear();
-            work.free
-                .extend((0..dimension).filter(|&index| !work.side[index].is_nan()));
-            let free = work.free.len();
-            if free > NEWTON_MAX_FREE {
-                // A dense step over this many multipliers costs more than generations of
-                // the ES (and its Hessian grows as their square): left to the ES.
-                return None;
-            }
-            if work.hessian.len() < free * free {
-                work.hessian.resize(free * free, 0.0);
-            }
-            // B J B^T over the free variables, contact by contact.
-            work.hessian[..free * free].fill(0.0);
-            for (contact, jacobian) in work.jacobians.iter().enumerate() {
-                work.local.clear();
-                for (place, &index) in work.free.iter().enumerate() {
-                    let b = if index < 6 {
-                        let g = &self.grasp[index * columns + 3 * contact..][..3];
-                        [g[0], g[1], g[2]]
-                    } else {
-                        let row = &self.torque_rows[index - 6];
-                        if row.contact != contact {
-                            continue;
-                        }
-                        [-row.row[0], -row.row[1], -row.row[2]]
-                    };
-                    let jb = [
-                        dot3(&jacobian[0], &b),
-                        dot3(&jacobian[1], &b),
-                        dot3(&jacobian[2], &b),
-                    ];
-                    work.local.push((place, b, jb));
-                }
-                for (first, &(i, b, _)) in work.local.iter().enumerate() {
-                    for &(j, _, jb) in &work.local[..=first] {
-                        work.hessian[i * free + j] += dot3(&b, &jb);
-                    }
-                }
-            }
+            work.free.extend(0..6);
+            work.free.extend(
+                work.row_curvature
+                    .iter()
+                    .map(|&(k, _, _)| 6 + k)
+                    .filter(|&index| !work.side[index].is_nan()),
+            );
             // The generalised Hessian is flat where a cone projects to zero or G loses
             // rank, and knows nothing of the kinks a step may cross, where curvature sets
             // in: a damping term (Levenberg-Marquardt) keeps such steps short. It starts at
             // a share of the gradient's size and adapts: quartered after a full step, grown
             // by every halving the line search needed, so that steps become Newton's near
             // the optimum and on long flat stretches alike.
-            let largest = (0..free)
-                .map(|i| work.hessian[i * free + i])
+            let largest = (0..6)
+                .map(|i| work.lambda_block[7 * i])
+                .chain(
+                    work.row_curvature
+                        .iter()
+                        .filter(|(k, _, _)| !work.side[6 + k].is_nan())
+                        .map(|(_, b, jb)| dot3(b, jb)),
+                )
                 .fold(0.0_f64, f64::max);
             if work.damping.is_nan() || work.damping <= 0.0 {
                 let gradient_norm = work
@@ -539,15 +607,7 @@ impl DualEvaluator {
                 work.damping = NEWTON_GRADIENT_RIDGE * gradient_norm;
             }
             let ridge = NEWTON_RIDGE * largest.max(f64::MIN_POSITIVE) + work.damping;
-            for i in 0..free {
-                work.hessian[i * free + i] += ridge;
-                work.step[i] = -work.gradient[work.free[i]];
-            }
-            if !cholesky_solve(
-                &mut work.hessian[..free * free],
-                free,
-                &mut work.step[..free],
-            ) {
+            if !self.solve_arrow(work, ridge) {
                 return None;
             }
             // A multiplier at zero that the step would carry to its other side stays at
@@ -620,6 +680,110 @@ impl DualEvaluator {
         None
     }
 
+    /// Solves `(H + ridge I) step = -gradient` over `work.free` into `work.step` (in the
+    /// order of `work.free`), `H` the arrow of `newton_step_with`: each contact's moving
+    /// torque rows eliminated through their own small block `D` (Cholesky), leaving the
+    /// 6 x 6 Schur complement over `lambda`. Time linear in the rows, where the dense
+    /// factorisation of the whole Hessian grew as their cube. False when a pivot is not
+    /// positive.
+    fn solve_arrow(&self, work: &mut NewtonWork, ridge: f64) -> bool {
+        work.schur.clear();
+        work.schur.extend_from_slice(&work.lambda_block);
+        let mut right = [0.0; 6];
+        for i in 0..6 {
+            work.schur[7 * i] += ridge;
+            right[i] = -work.gradient[i];
+        }
+        work.eliminated.clear();
+        let mut first = 0;
+        while first < work.row_curvature.len() {
+            // One contact's rows: they are consecutive in `row_curvature`.
+            let contact = self.torque_rows[work.row_curvature[first].0].contact;
+            let mut end = first;
+            while end < work.row_curvature.len()
+                && self.torque_rows[work.row_curvature[end].0].contact == contact
+            {
+                end += 1;
+            }
+            let mut moving = std::mem::take(&mut work.moving);
+            moving.clear();
+            moving.extend(
+                (first..end).filter(|&at| !work.side[6 + work.row_curvature[at].0].is_nan()),
+            );
+            first = end;
+            let size = moving.len();
+            if size == 0 {
+                work.moving = moving;
+                continue;
+            }
+            work.block.clear();
+            for &i in &moving {
+                for &j in &moving {
+                    let (_, b, _) = work.row_curvature[i];
+                    let (_, _, jb) = work.row_curvature[j];
+                    work.block.push(dot3(&b, &jb));
+                }
+            }
+            for i in 0..size {
+                work.block[i * size + i] += ridge;
+            }
+            if !cholesky_factor(&mut work.block, size) {
+                work.moving = moving;
+                return false;
+            }
+            // D^-1 C (C: the rows' coupling to lambda) and D^-1 g, column by column.
+            let start = work.eliminated.len();
+            for _ in 0..size {
+                work.eliminated.push(([0.0; 6], 0.0));
+            }
+            let mut column = std::mem::take(&mut work.column);
+            column.clear();
+            column.resize(size, 0.0);
+            for j in 0..7 {
+                for (value, &at) in column.iter_mut().zip(&moving) {
+                    *value = if j < 6 {
+                        work.coupling[at][j]
+                    } else {
+                        -work.gradient[6 + work.row_curvature[at].0]
+                    };
+                }
+                cholesky_substitute(&work.block, size, &mut column);
+                for (place, value) in column.iter().enumerate() {
+                    let entry = &mut work.eliminated[start + place];
+                    if j < 6 {
+                        entry.0[j] = *value;
+                    } else {
+                        entry.1 = *value;
+                    }
+                }
+            }
+            for (place, &at) in moving.iter().enumerate() {
+                let (solved, solved_right) = work.eliminated[start + place];
+                let coupling = &work.coupling[at];
+                for i in 0..6 {
+                    for j in 0..=i {
+                        work.schur[6 * i + j] -= coupling[i] * solved[j];
+                    }
+                    right[i] -= coupling[i] * solved_right;
+                }
+            }
+            work.moving = moving;
+            work.column = column;
+        }
+        if !cholesky_factor(&mut work.schur, 6) {
+            return false;
+        }
+        cholesky_substitute(&work.schur, 6, &mut right);
+        work.step[..6].copy_from_slice(&right);
+        for (place, (solved, solved_right)) in work.eliminated.iter().enumerate() {
+            let moved: f64 = solved.iter().zip(&right).map(|(x, d)| x * d).sum();
+            work.step[6 + place] = solved_right - moved;
+        }
+        work.step[..work.free.len()]
+            .iter()
+            .all(|value| value.is_finite())
+    }
+
     /// The unbalanced wrench `|G r - w|` and the worst torque-limit excess of the last
     /// forces evaluated (scaled): how far `r(y)` is from feasible.
     pub fn residual(&mut self) -> f64 {
@@ -671,25 +835,31 @@ impl DualEvaluator {
 /// closed form.
 #[inline]
 pub fn project(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
+    project_keeping(p, mu).0
+}
+
+/// [`project`], with the KKT multiplier `s` of an orthotropic cone's boundary when the
+/// projection lies there (NaN otherwise): what [`projection_jacobian_at`] needs of it.
+fn project_keeping(p: [f64; 3], mu: [f64; 2]) -> ([f64; 3], f64) {
     let [normal, first, second] = p;
     let u = first / mu[0];
     let v = second / mu[1];
     if (u * u + v * v).sqrt() <= normal {
-        return p;
+        return (p, f64::NAN);
     }
     let c = [first * mu[0], second * mu[1]];
     let reach = (c[0] * c[0] + c[1] * c[1]).sqrt();
     if reach <= -normal {
-        return [0.0; 3];
+        return ([0.0; 3], f64::NAN);
     }
     if mu[0] == mu[1] {
         let mu = mu[0];
         let tangential = (first * first + second * second).sqrt();
         let projected_normal = (normal + mu * tangential) / (1.0 + mu * mu);
         let scale = mu * projected_normal / tangential;
-        return [projected_normal, first * scale, second * scale];
+        return ([projected_normal, first * scale, second * scale], f64::NAN);
     }
-    orthotropic_boundary(p, mu).0
+    orthotropic_boundary(p, mu)
 }
 
 /// The projection of `p` onto the boundary of an orthotropic cone (`p` neither inside
@@ -778,6 +948,16 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 /// row-major `size x size`, overwritten by its Cholesky factor); false unless every
 /// pivot is positive and finite.
 fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
+    if !cholesky_factor(a, size) {
+        return false;
+    }
+    cholesky_substitute(a, size, b);
+    b.iter().all(|value| value.is_finite())
+}
+
+/// The Cholesky factor of a symmetric positive definite `A` (its lower part, row-major
+/// `size x size`) in place; false unless every pivot is positive and finite.
+fn cholesky_factor(a: &mut [f64], size: usize) -> bool {
     for j in 0..size {
         let mut pivot = a[size * j + j];
         for k in 0..j {
@@ -796,6 +976,11 @@ fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
             a[size * i + j] = value / diagonal;
         }
     }
+    true
+}
+
+/// Solves `L L^T x = b` in place, `L` from [`cholesky_factor`].
+fn cholesky_substitute(a: &[f64], size: usize, b: &mut [f64]) {
     for i in 0..size {
         let mut value = b[i];
         for k in 0..i {
@@ -810,14 +995,20 @@ fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
         }
         b[i] = value / a[size * i + i];
     }
-    b.iter().all(|value| value.is_finite())
 }
 
 /// The Jacobian `dPi/dq` of [`project`] at `q` (symmetric; at a kink, one of the
 /// one-sided limits): the identity inside the cone, zero in its polar cone, and on the
 /// boundary in closed form for an isotropic cone and by implicit differentiation for an
 /// orthotropic one.
+#[cfg(test)]
 fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
+    projection_jacobian_at(q, mu, project_keeping(q, mu))
+}
+
+/// [`projection_jacobian`] at `q` whose projection and boundary multiplier
+/// ([`project_keeping`]) are `kept`: the orthotropic boundary is not sought again.
+fn projection_jacobian_at(q: [f64; 3], mu: [f64; 2], kept: ([f64; 3], f64)) -> [[f64; 3]; 3] {
     let [normal, first, second] = q;
     let (u, v) = (first / mu[0], second / mu[1]);
     if (u * u + v * v).sqrt() <= normal {
@@ -851,7 +1042,7 @@ fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
     // By implicit differentiation of the boundary's KKT conditions `r - q + s grad g(r) =
     // 0`, `g(r) = 0` (`g = 1/2 (|(r_1/mu_1, r_2/mu_2)|^2 - r_n^2)`): with `M = I + s
     // Hess g` (diagonal) and `a = grad g(r)`, `J = M^-1 - (M^-1 a)(M^-1 a)^T / (a^T M^-1 a)`.
-    let (r, s) = orthotropic_boundary(q, mu);
+    let (r, s) = kept;
     let squares = [mu[0] * mu[0], mu[1] * mu[1]];
     // Near s = 1 (q_n near 0) M's first entry 1 / (1 - s) cancels against the rank-one
     // term to about eps / (1 - s): central differences there.
