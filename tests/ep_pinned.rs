@@ -30,7 +30,11 @@
 //! norms equal the previous pins). Then 8 of them once more when the Newton step
 //! solved its system by eliminating each contact's torque rows (the Hessian's arrow)
 //! instead of factorising it whole: the same steps in other rounding; the same statuses
-//! and generations, norms within 4.5e-13 relative of the previous pins. Only `run`
+//! and generations, norms within 4.5e-13 relative of the previous pins. And all 19 when
+//! the step's damping was capped at its share of the gradient (quadratic convergence
+//! near the optimum): the same statuses, generations within 2 of the previous pins
+//! (random-3 15 -> 13, random-6-limited 13 -> 14), norms within 8e-13 (random-6-limited
+//! now on its certified optimum, before 7.8e-13 below it). Only `run`
 //! below follows the EP's API; the data file is what pins the behaviour.
 
 use std::path::PathBuf;

@@ -597,15 +597,22 @@ impl DualEvaluator {
                         .map(|(_, b, jb)| dot3(b, jb)),
                 )
                 .fold(0.0_f64, f64::max);
-            if work.damping.is_nan() || work.damping <= 0.0 {
-                let gradient_norm = work
-                    .free
-                    .iter()
-                    .map(|&index| work.gradient[index] * work.gradient[index])
-                    .sum::<f64>()
-                    .sqrt();
-                work.damping = NEWTON_GRADIENT_RIDGE * gradient_norm;
-            }
+            let gradient_norm = work
+                .free
+                .iter()
+                .map(|&index| work.gradient[index] * work.gradient[index])
+                .sum::<f64>()
+                .sqrt();
+            // Never above its share of the gradient's size: a damping that only shrinks
+            // by quarters falls behind a gradient that Newton's steps square, and holds
+            // them to a linear rate (measured: 8.6 steps on average from the least-norm
+            // multipliers of random 4-contact grasps, 6.4 so capped).
+            let share = NEWTON_GRADIENT_RIDGE * gradient_norm;
+            work.damping = if work.damping.is_nan() || work.damping <= 0.0 {
+                share
+            } else {
+                work.damping.min(share)
+            };
             let ridge = NEWTON_RIDGE * largest.max(f64::MIN_POSITIVE) + work.damping;
             if !self.solve_arrow(work, ridge) {
                 return None;

@@ -186,7 +186,10 @@ pub(crate) fn not_certified_as_clarabel(
     solution: &Solution,
     certificate: &Certificate,
 ) -> Option<String> {
-    let violation = (solution.status == Status::Optimal)
+    // A certificate `certified_from` names the structured solver's came from Newton
+    // steps on the dual, kept only through the same KKT gate: not computed again.
+    let checked = certificate.solver == ConicSolver::Structured;
+    let violation = (solution.status == Status::Optimal && !checked)
         .then(|| kkt_violation(certificate))
         .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
     match violation {
@@ -376,7 +379,7 @@ pub(crate) fn certified_from(
 ) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
     let units = Frame::of(problem);
-    let scaled = crate::certify::Scaled::of(problem);
+    let scaled = crate::certify::Scaled::in_frame(problem, units);
     let law = ContactLaw::Friction(friction_model);
     let program = main_program(problem, objective, law, units);
     let polishable = objective == Objective::Total
