@@ -380,6 +380,15 @@ fn generated_grasps_match_clarabel_and_pass_the_checks() {
         "only {} cases built",
         tally.cases
     );
+    // Newton steps on the dual from the least-norm multipliers answer nearly every optimum
+    // under `total` with cones without an interior-point run: 959 of 970 in release when
+    // they became the first try (each through the checks above, like any answer).
+    assert!(
+        tally.newton_answers * 100 >= tally.forces_compared * 90,
+        "the Newton steps answered {} of {} optima",
+        tally.newton_answers,
+        tally.forces_compared
+    );
     // The structured solver answers nearly every case itself. Measured on the 2,400
     // release cases: Clarabel ran in 41, 34 of them whole solves: 28 answers whose
     // residuals our checks did not accept (and no infeasibility certificate verified),

@@ -62,6 +62,14 @@ pub(super) fn cold_counts() -> (u64, u64) {
 /// Newton steps at most: from an interior-point answer a handful suffice; the cap only
 /// bounds the cost on a grasp where the steps stall at a kink.
 const POLISH_STEPS: usize = 30;
+/// From this many steps on, steps whose gradient has not halved over the last
+/// `STALL_STEPS` and whose multipliers grew end the try (from the least-norm multipliers of random grasps, 3 to 64
+/// contacts, the steps reach the optimum in 6 to 8 on average, at most 13).
+const STALL_AFTER: usize = 8;
+const STALL_STEPS: usize = 4;
+/// ... while the multipliers grew more than this many times over them (the string's
+/// largest entry).
+const STALL_GROWTH: f64 = 4.0;
 /// The relative gradient (`DualEvaluator::newton_stationarity`) at which steps that no
 /// longer lower the energy still count as the optimum reached.
 const POLISH_STATIONARY: f64 = 1e-12;
@@ -178,11 +186,30 @@ pub(super) fn polish_from(
     let mut at_optimum = false;
     let mut stopped = false;
     let mut steps = 0;
+    // The stationarity after each of the last STALL_STEPS steps.
+    let mut history = [(f64::INFINITY, f64::INFINITY); STALL_STEPS];
     for _ in 0..POLISH_STEPS {
         match dual.newton_step(&mut string, energy, &mut evaluations) {
             Some(lower) => {
                 energy = lower;
                 steps += 1;
+                // Near the optimum the steps converge quadratically. A gradient that
+                // has not halved in STALL_STEPS steps, this late, while the multipliers
+                // keep growing, is the dual rising without bound (measured on
+                // infeasible grasps: the multipliers grow fourfold a step, the gradient
+                // stays the unbalanced load): the interior-point solver proves it.
+                let stationarity = dual.newton_stationarity();
+                let size = string
+                    .iter()
+                    .fold(0.0_f64, |acc, value| acc.max(value.abs()));
+                let (earlier_stationarity, earlier_size) = history[steps % STALL_STEPS];
+                if steps >= STALL_AFTER
+                    && stationarity > 0.5 * earlier_stationarity
+                    && size > STALL_GROWTH * earlier_size
+                {
+                    return None;
+                }
+                history[steps % STALL_STEPS] = (stationarity, size);
             }
             None => {
                 // At the optimum, or stopped where the energy's changes are round-off
