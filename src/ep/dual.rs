@@ -191,9 +191,11 @@ impl DualEvaluator {
             contact_rows[contact + 1] += contact_rows[contact];
         }
         let row_major = |matrix: &DMatrix<f64>| -> Vec<f64> {
-            (0..matrix.nrows())
-                .flat_map(|row| matrix.row(row).iter().copied().collect::<Vec<_>>())
-                .collect()
+            let mut entries = Vec::with_capacity(matrix.len());
+            for row in 0..matrix.nrows() {
+                entries.extend(matrix.row(row).iter());
+            }
+            entries
         };
         DualEvaluator {
             contacts,

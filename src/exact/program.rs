@@ -204,7 +204,7 @@ fn constrained_program(
     q: Vec<f64>,
 ) -> ConicProgram {
     let columns = layout.columns();
-    let mut builder = RowBuilder::new(columns);
+    let mut builder = RowBuilder::new(columns, problem.contacts().len());
     equilibrium_rows(&mut builder, problem, units, layout);
     let cones = law_and_torque_rows(&mut builder, problem, law, units, layout);
     let (a, b) = builder.finish();
@@ -261,11 +261,14 @@ struct RowBuilder {
 }
 
 impl RowBuilder {
-    fn new(columns: usize) -> RowBuilder {
+    /// Room for a grasp of `contacts` contacts: its 6 equilibrium rows (18 entries a
+    /// contact), 3 cone rows a contact and a few torque rows (the vectors only grow
+    /// beyond; reserved, a 4-contact program is built without reallocating).
+    fn new(columns: usize, contacts: usize) -> RowBuilder {
         RowBuilder {
             columns,
-            entries: Vec::new(),
-            b: Vec::new(),
+            entries: Vec::with_capacity(24 * contacts + 16),
+            b: Vec::with_capacity(6 * contacts + 8),
         }
     }
 
@@ -296,7 +299,9 @@ impl RowBuilder {
 /// force unit, moment rows (about the frame's centre) over force unit times length.
 fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame, layout: &Layout) {
     let wrench = units.scaled_wrench(problem.load());
-    let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); 6];
+    let mut rows: Vec<Vec<(usize, f64)>> = (0..6)
+        .map(|_| Vec::with_capacity(3 * problem.contacts().len() + 1))
+        .collect();
     for (index, contact) in problem.contacts().iter().enumerate() {
         let frame = contact_frame(contact);
         let moment_arm = units.arm(&contact.position()).cross_matrix() * frame;
