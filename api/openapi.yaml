@@ -507,7 +507,11 @@ paths:
         `grasp_force_batch_candidates_total`, `grasp_force_batch_candidates_scored_total`,
         `grasp_force_batch_candidates_in_flight`, `grasp_force_batch_buffers_bytes`,
         `grasp_force_structured_programs_total{outcome}` (`ran`, `delegated`: conic programs
-        the structured solver iterated on and handed to Clarabel, process-wide) and
+        the structured solver iterated on and handed to Clarabel, process-wide),
+        `grasp_force_newton_solves_total{outcome}` (`answered`, `declined`: cold exact
+        solves under objective `total` with friction cones whose first try, Newton steps on
+        the dual from the least-norm multipliers, was certified, or left them to the
+        interior-point solver, process-wide) and
         `grasp_force_exact_fallbacks_total` (exact solves Clarabel answered again because the
         structured solver's answer was not certified, process-wide).
       responses:
@@ -887,7 +891,13 @@ components:
         normal_norm: { type: number }
         residuals: { $ref: '#/components/schemas/Residuals' }
         feasible: { type: boolean }
-        iterations: { type: integer, minimum: 0 }
+        iterations:
+          description: >-
+            Exact answers: the interior-point iterations of the program answered, or the
+            Newton steps on the dual when those answered it (objective `total`, friction
+            cones; no interior-point run).
+          type: integer
+          minimum: 0
         generations: { type: integer, minimum: 0 }
         evaluations: { type: integer, minimum: 0 }
         elapsed_us: { type: integer, minimum: 0 }

@@ -15,9 +15,12 @@
 //! When the program is infeasible, a second program finds the closest grasp: the least
 //! unbalanced wrench `||G r - w||` over forces inside the cones and torque limits.
 //!
-//! This file is the solve: tight then standard tolerances, the residual checks, the
-//! closest grasp and what an unsolved program means; `polish` takes an optimum's forces
-//! to round-off. `program` writes the programs (the
+//! This file is the solve: under `total` with cones Newton steps on the dual first
+//! (`polish`, no program run when they reach a certified optimum), then tight and
+//! standard tolerances, the residual checks, the closest grasp and what an unsolved
+//! program means; `polish` also takes an interior-point optimum's forces to round-off.
+//! The structured interior-point solver (`structured`) runs the programs first,
+//! Clarabel what it leaves. `program` writes the programs (the
 //! main and closest ones, and for the quality measures the load-margin program and the
 //! friction limits), `clarabel` runs them, `family` keeps solvers to run related
 //! programs on (a [`Family`]), and `feasibility` answers "held or not?" alone, the

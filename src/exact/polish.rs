@@ -1,5 +1,5 @@
-//! The last step of an optimal answer under the objective `total` and friction cones: a
-//! Newton polish on the dual.
+//! Newton steps on the dual, under the objective `total` and friction cones: the exact
+//! solve's first try, its warm start, and the polish of an interior-point optimum.
 //!
 //! An interior-point answer certified to a duality gap `g` pins the optimal norm to `g`
 //! but the forces only to about `sqrt(g)`: measured before this step, the certified
@@ -12,19 +12,28 @@
 //! damped Newton steps on it ([`DualEvaluator::newton_step`]) converge in a few steps to
 //! multipliers whose forces balance the load to round-off.
 //!
-//! The same steps start a solve warm: from the optimal multipliers of another load on the
-//! same grasp (`polish_from`, used by `super::certified_from` for an [`super::Family`]).
-//! Either way the steps must end at the optimum (every moving multiplier's gradient at
-//! round-off, or no descent left with it below 1e-12 of the load); otherwise there is no
-//! polished answer.
+//! The same steps also answer a solve without any interior-point run (`polish_from`,
+//! used by `super::certified_from`): on the structured path, first, from the least-norm
+//! multipliers `(G G^T)^-1 w` (torque multipliers zero), whose forces `G^T lambda` are the
+//! least-norm balancing forces, and the optimum when no cone or limit is active; and on a
+//! [`super::Family`], from the optimal multipliers of another load on the same grasp. From
+//! the least-norm start they reach the optimum of random grasps in 6 to 8 steps on
+//! average (`examples/newton_share.rs`), with their damping capped at a share of the
+//! gradient, quadratically at the end. On an infeasible grasp the dual rises without
+//! bound: the multipliers grow fourfold a step while the gradient stays the unbalanced
+//! load, and the steps give up (`STALL_AFTER`), leaving the proof to the interior-point
+//! solver. Every way, the steps must end at the optimum (every moving multiplier's
+//! gradient at round-off, or no descent left with it below 1e-12 of the load); otherwise
+//! there is no answer of theirs.
 //!
 //! The polished answer is written back in the program's terms, so that it is judged like
 //! any other: `x` the forces, `s = b - A x`, `z` the multipliers on the equilibrium and
 //! torque rows and, on each contact's cone rows, whatever makes `P x + A^T z = 0` hold
 //! (its 3 x 3 block of `A` is invertible), which is the cone's own multiplier
 //! `Pi(v) - v` seen through the rows' scaling. The caller keeps it only if our checks
-//! certify it at least as tightly as the interior-point answer (residuals, and a lower
-//! bound from its multipliers by [`crate::certify::lower_bound`]).
+//! certify it as they would an interior-point answer (residuals, a lower bound from its
+//! multipliers by [`crate::certify::lower_bound`], the KKT check), and a polish only if
+//! at least as tightly as the interior-point answer it started from.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
