@@ -141,7 +141,8 @@ async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits()
 
     // The request as shipped (objective `total`): converged or stopped at its limit,
     // either way within the bound, and feasible; the Newton step's memory stays bounded
-    // (it moves at most 96 multipliers at once, not the 8,198 of a string).
+    // (its system is solved contact by contact, each contact's torque rows eliminated
+    // through their own block: memory linear in the 8,198 multipliers of a string).
     let started = Instant::now();
     let solution: Value = client
         .post(format!("{}/v1/solve", server.base))

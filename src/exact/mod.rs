@@ -403,11 +403,12 @@ pub(crate) fn certified_from(
     // point they reach is not certified as an interior-point answer would be.
     let newton_first = polishable && (warm_start || runner.newton_first());
     if newton_first {
-        // The steps poll nothing; the budget is checked before them.
+        // Checked before the steps (which poll it once a step, and give up when it is
+        // spent: the interior-point run's first poll then says so).
         budget.poll().map_err(SolveError::Stopped)?;
     }
     let newton_attempt = newton_first
-        .then(|| polish::polish_from(&program, start.as_ref(), &scaled))
+        .then(|| polish::polish_from(&program, start.as_ref(), &scaled, budget))
         .flatten()
         .map(|polished| {
             let answer = Answer {
@@ -498,7 +499,9 @@ pub(crate) fn certified_from(
             refined_scaled = crate::certify::Scaled::in_frame(problem, chosen_units);
             &refined_scaled
         };
-        if let Some(answer) = polish::polish(&chosen_program, &chosen.answer, program_scaled) {
+        if let Some(answer) =
+            polish::polish(&chosen_program, &chosen.answer, program_scaled, budget)
+        {
             let mut polished = Attempt::of(problem, answer, chosen_units);
             polished.bound(&scaled, objective, friction_model, force_ratio);
             // Kept only if certified as tightly (to round-off of its own norm) and a

@@ -40,6 +40,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use super::clarabel::Answer;
 use super::multipliers_of;
 use super::program::{Cone, ConicProgram};
+use crate::budget::Budget;
 use crate::certify::{Multipliers, Scaled};
 use crate::ep::affine::DualParts;
 use crate::ep::dual::DualEvaluator;
@@ -90,12 +91,17 @@ const INACTIVE_MULTIPLIER: f64 = 1e-8;
 /// or `None` when there is nothing to polish or the steps do not reach the optimum: the
 /// answer not solved, a contact without friction (its cone has no interior to project
 /// onto), multipliers that are not finite.
-pub(super) fn polish(program: &ConicProgram, answer: &Answer, scaled: &Scaled) -> Option<Answer> {
+pub(super) fn polish(
+    program: &ConicProgram,
+    answer: &Answer,
+    scaled: &Scaled,
+    budget: &Budget,
+) -> Option<Answer> {
     if !answer.is_solved() {
         return None;
     }
     let start = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
-    let Polished { x, s, z, .. } = polish_from(program, Some(&start), scaled)?;
+    let Polished { x, s, z, .. } = polish_from(program, Some(&start), scaled, budget)?;
     Some(Answer {
         status: answer.status,
         x,
@@ -118,11 +124,13 @@ pub(super) struct Polished {
 /// Newton steps on the dual of `program` (its units those of `scaled`) from the
 /// multipliers `start`, or from the least-norm multipliers `(G G^T)^-1 w` (torque
 /// multipliers zero) without one; the optimal point in the program's terms, or `None`
-/// when the steps do not end at the optimum to round-off (see the module).
+/// when the steps do not end at the optimum to round-off (see the module) or `budget`
+/// runs out first.
 pub(super) fn polish_from(
     program: &ConicProgram,
     start: Option<&Multipliers>,
     scaled: &Scaled,
+    budget: &Budget,
 ) -> Option<Polished> {
     let inverse_mu = scaled.inverse_mu();
     if inverse_mu
@@ -198,6 +206,11 @@ pub(super) fn polish_from(
     // The stationarity after each of the last STALL_STEPS steps.
     let mut history = [(f64::INFINITY, f64::INFINITY); STALL_STEPS];
     for _ in 0..POLISH_STEPS {
+        // A step of a large grasp costs milliseconds (256 contacts of 32 joints: about
+        // 1 ms): the budget is polled before each.
+        if budget.poll().is_err() {
+            return None;
+        }
         match dual.newton_step(&mut string, energy, &mut evaluations) {
             Some(lower) => {
                 energy = lower;
