@@ -177,7 +177,8 @@ pub struct Solution {
     pub residuals: Residuals,
     /// Whether every residual is within the documented tolerance (`check::FEASIBILITY_TOLERANCE`).
     pub feasible: bool,
-    /// Interior-point iterations (exact).
+    /// Exact: the interior-point iterations of the program answered, or the Newton steps
+    /// on the dual when those answered it (objective `total`, friction cones).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub iterations: Option<u64>,
     /// Generations run (EP).

@@ -36,6 +36,9 @@ use crate::method::Objective;
 const ORTHOTROPIC_SINGULAR: f64 = 1e-6;
 /// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
 const RANK_TOLERANCE: f64 = 1e-10;
+/// The least squared Cholesky pivot of `G G^T`, relative to its largest diagonal entry,
+/// for which `least_norm_start` solves by Cholesky rather than the pseudo-inverse.
+const CHOLESKY_PIVOT: f64 = 1e-6;
 /// Newton iterations of the orthotropic projection: it converges quadratically within a
 /// handful; the cap only guards against a pathological bracket.
 const PROJECTION_ITERATIONS: usize = 100;
@@ -281,10 +284,13 @@ impl DualEvaluator {
         }
         let mut string = vec![0.0; self.columns];
         string[..6].copy_from_slice(&self.wrench);
-        // A pivot far below the largest diagonal entry is G losing rank: the eigenvalues'
-        // cut-off decides which directions count, as for the EP.
+        // Every squared pivot is at least the smallest eigenvalue, so a pivot well above
+        // round-off does not prove G far from losing rank: only a well-conditioned Gram
+        // matrix (each squared pivot above CHOLESKY_PIVOT of the largest diagonal entry)
+        // is solved so; the rest by the pseudo-inverse, whose eigenvalue cut-off decides
+        // which directions count, as for the EP.
         let factored = cholesky_solve(&mut gram, 6, &mut string[..6])
-            && (0..6).all(|i| gram[7 * i] * gram[7 * i] > RANK_TOLERANCE * largest);
+            && (0..6).all(|i| gram[7 * i] * gram[7 * i] > CHOLESKY_PIVOT * largest);
         if factored {
             string
         } else {

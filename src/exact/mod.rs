@@ -62,14 +62,16 @@ pub struct Certificate {
     pub z: Vec<f64>,
     /// The force unit of `x`: world forces are `force_unit` times the scaled ones.
     pub force_unit: f64,
-    /// Clarabel's own solve time, in seconds (for measuring our overhead around it).
+    /// The conic solver's own time, in seconds (for measuring our overhead around it): the
+    /// interior-point run's, or the Newton steps' when they answered.
     pub solver_seconds: f64,
-    /// Which conic solver's answer this is (for a warm start's answer, neither's: its
-    /// note says so).
+    /// Which path's answer this is: [`ConicSolver::Structured`] also for an answer of the
+    /// Newton steps on the dual (its note says so).
     pub solver: ConicSolver,
-    /// What departed from the default path: each program the structured solver handed
-    /// to Clarabel (outside its class, or not solved), a whole solve it did not certify,
-    /// and an answer from a warm start ([`WARM_NOTE`]).
+    /// What departed from the interior-point path: an answer of the Newton steps from the
+    /// least-norm multipliers ([`NEWTON_NOTE`]) or from a warm start ([`WARM_NOTE`]),
+    /// each program the structured solver handed to Clarabel (outside its class, or not
+    /// solved), and a whole solve it did not certify.
     pub notes: Vec<String>,
 }
 
@@ -402,14 +404,17 @@ pub(crate) fn certified_from(
     // structured path, from the least-norm ones. An interior-point run only when the
     // point they reach is not certified as an interior-point answer would be.
     let newton_first = polishable && (warm_start || runner.newton_first());
-    if newton_first {
-        // Checked before the steps (which poll it once a step, and give up when it is
-        // spent: the interior-point run's first poll then says so).
-        budget.poll().map_err(SolveError::Stopped)?;
-    }
-    let newton_attempt = newton_first
-        .then(|| polish::polish_from(&program, start.as_ref(), &scaled, budget))
-        .flatten()
+    // The steps poll the budget before each step: a stop ends the solve (nothing was
+    // certified), counted as neither answered nor declined.
+    let newton_started = Instant::now();
+    let polished = if newton_first {
+        polish::polish_from(&program, start.as_ref(), &scaled, budget)
+            .map_err(SolveError::Stopped)?
+    } else {
+        None
+    };
+    let newton_seconds = newton_started.elapsed().as_secs_f64();
+    let newton_attempt = polished
         .map(|polished| {
             let answer = Answer {
                 status: ::clarabel::solver::SolverStatus::Solved,
@@ -417,7 +422,8 @@ pub(crate) fn certified_from(
                 s: polished.s,
                 z: polished.z,
                 iterations: polished.steps as u64,
-                solver_seconds: 0.0,
+                // The steps' own time (the certificate's conic solve time).
+                solver_seconds: newton_seconds,
             };
             let mut attempt = Attempt::of(problem, answer, units);
             attempt.bound(&scaled, objective, friction_model, 1.0);

@@ -40,7 +40,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use super::clarabel::Answer;
 use super::multipliers_of;
 use super::program::{Cone, ConicProgram};
-use crate::budget::Budget;
+use crate::budget::{Budget, Interrupted};
 use crate::certify::{Multipliers, Scaled};
 use crate::ep::affine::DualParts;
 use crate::ep::dual::DualEvaluator;
@@ -101,7 +101,8 @@ pub(super) fn polish(
         return None;
     }
     let start = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
-    let Polished { x, s, z, .. } = polish_from(program, Some(&start), scaled, budget)?;
+    // Stopped by the budget: the interior-point answer stands as it is.
+    let Polished { x, s, z, .. } = polish_from(program, Some(&start), scaled, budget).ok()??;
     Some(Answer {
         status: answer.status,
         x,
@@ -124,13 +125,30 @@ pub(super) struct Polished {
 /// Newton steps on the dual of `program` (its units those of `scaled`) from the
 /// multipliers `start`, or from the least-norm multipliers `(G G^T)^-1 w` (torque
 /// multipliers zero) without one; the optimal point in the program's terms, or `None`
-/// when the steps do not end at the optimum to round-off (see the module) or `budget`
-/// runs out first.
+/// when the steps do not end at the optimum to round-off (see the module); an error when
+/// `budget` runs out first.
 pub(super) fn polish_from(
     program: &ConicProgram,
     start: Option<&Multipliers>,
     scaled: &Scaled,
     budget: &Budget,
+) -> Result<Option<Polished>, Interrupted> {
+    budget.poll()?;
+    let mut interrupted = None;
+    let polished = steps_from(program, start, scaled, budget, &mut interrupted);
+    match interrupted {
+        Some(why) => Err(why),
+        None => Ok(polished),
+    }
+}
+
+/// [`polish_from`]'s work; `None` with `interrupted` set when the budget runs out.
+fn steps_from(
+    program: &ConicProgram,
+    start: Option<&Multipliers>,
+    scaled: &Scaled,
+    budget: &Budget,
+    interrupted: &mut Option<Interrupted>,
 ) -> Option<Polished> {
     let inverse_mu = scaled.inverse_mu();
     if inverse_mu
@@ -208,7 +226,8 @@ pub(super) fn polish_from(
     for _ in 0..POLISH_STEPS {
         // A step of a large grasp costs milliseconds (256 contacts of 32 joints: about
         // 1 ms): the budget is polled before each.
-        if budget.poll().is_err() {
+        if let Err(why) = budget.poll() {
+            *interrupted = Some(why);
             return None;
         }
         match dual.newton_step(&mut string, energy, &mut evaluations) {
