@@ -129,6 +129,43 @@ fn warm(criterion: &mut Criterion) {
             answer
         })
     });
+    // The Newton steps on the dual alone (the default certified solve's first try, its
+    // checks left out as the interior-point rows above leave them out): from the other
+    // load's optimal multipliers, and from the least-norm ones.
+    let problems_alone: Vec<Problem> = [&input, &changed]
+        .iter()
+        .map(|input| Problem::from_input(input, MAX_CONTACTS).expect("valid"))
+        .collect();
+    let optima: Vec<_> = (0..2)
+        .map(|k| {
+            exact::newton_program(&problems_alone[k], &programs[k], None)
+                .expect("the steps reach the optimum")
+        })
+        .collect();
+    group.bench_function("newton-warm", |b| {
+        b.iter(|| {
+            let answer = exact::newton_program(
+                black_box(&problems_alone[next]),
+                black_box(&programs[next]),
+                Some(&optima[1 - next]),
+            )
+            .expect("the steps reach the optimum");
+            next = 1 - next;
+            answer
+        })
+    });
+    group.bench_function("newton-cold", |b| {
+        b.iter(|| {
+            let answer = exact::newton_program(
+                black_box(&problems_alone[next]),
+                black_box(&programs[next]),
+                None,
+            )
+            .expect("the steps reach the optimum");
+            next = 1 - next;
+            answer
+        })
+    });
     group.bench_function("clarabel-cold", |b| {
         b.iter(|| {
             let answer = exact::clarabel_program(black_box(&programs[next])).expect("solves");
@@ -185,6 +222,13 @@ fn warm(criterion: &mut Criterion) {
         family.counts()
     );
     // Iterations of each, for the record.
+    println!(
+        "Newton steps at 4 contacts: cold {}, warm {}",
+        optima[1].iterations,
+        exact::newton_program(&problems_alone[1], &programs[1], Some(&optima[0]))
+            .expect("the steps reach the optimum")
+            .iterations
+    );
     let cold = solver.solve(&programs[0]).expect("in the class").iterations;
     let warm = solver.solve_warm(&programs[1]).expect("in the class");
     println!(

@@ -126,6 +126,30 @@ pub fn clarabel_program(program: &ConicProgram) -> Result<ProgramAnswer, SolveEr
     })
 }
 
+/// The Newton steps on the dual alone on `problem`'s main program under `total` with
+/// cones (as [`main_program_of`] writes it, in the problem's frame): from the program
+/// answer `start`'s multipliers (another load's optimum on the same grasp), or from the
+/// least-norm multipliers without one. Their point in the program's terms (`Solved`, the
+/// steps as `iterations`), or `None` when they do not reach the optimum. Nothing checks
+/// it: the benchmarks' "program alone" figure, beside the interior-point solver's.
+pub fn newton_program(
+    problem: &Problem,
+    program: &ConicProgram,
+    start: Option<&ProgramAnswer>,
+) -> Option<ProgramAnswer> {
+    let scaled = crate::certify::Scaled::of(problem);
+    let start = start.map(|answer| multipliers_of(&answer.z, scaled.torque_row_count(), 1.0));
+    let polished =
+        polish::polish_from(program, start.as_ref(), &scaled, &Budget::UNLIMITED).ok()??;
+    Some(ProgramAnswer {
+        status: "Solved".to_owned(),
+        x: polished.x,
+        s: polished.s,
+        z: polished.z,
+        iterations: u32::try_from(polished.steps).unwrap_or(u32::MAX),
+    })
+}
+
 /// [`solve_certified_within`] with the conic solver chosen: [`ConicSolver::Structured`]
 /// (the default) or Clarabel alone.
 pub fn solve_certified_using(
