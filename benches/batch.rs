@@ -1,8 +1,9 @@
 //! The planner's batch over HTTP against the same work in-process (issue 13), side by
 //! side in one run:
 //!
-//! 1. in-process: every candidate scored as a server worker scores it (parse,
-//!    validate, exact solve, the result's NDJSON line), one thread pinned to core 0;
+//! 1. in-process: every candidate scored as a server worker scores it (parse from its
+//!    JSON text, validate, exact solve, the result's NDJSON line), one thread pinned to
+//!    core 0;
 //! 2. `POST /v1/batch` with `Accept: application/x-ndjson` on the release server, with
 //!    one worker pinned to core 0 (the client on core 1), then with two workers on both
 //!    cores: candidates/s, the time to the first result line (from the first byte sent
@@ -72,7 +73,12 @@ fn candidates(count: usize) -> Vec<Value> {
         .collect()
 }
 
-/// Seconds per candidate in-process, scored as a server worker does.
+/// Seconds per candidate in-process, scored as a server worker does: from the
+/// candidate's JSON text (`batch::score_text`, as the worker gets it from the scanned
+/// body), to its NDJSON line. (Until 2026-12-24 this scored each candidate from a parsed
+/// `serde_json::Value`, whose numbers are already floats: less work than the server's,
+/// by the text's number parsing, so the ratios below were lower than the server's real
+/// overhead made them.)
 fn in_process(candidates: &[Value]) -> f64 {
     let solver = SolverConfig::from_input(
         &serde_json::from_value::<SolverInput>(json!({"method": "exact"})).expect("a solver"),
@@ -81,18 +87,22 @@ fn in_process(candidates: &[Value]) -> f64 {
     .expect("a solver");
     let settings =
         BatchSettings::new(solver, Vec::new(), None, None, false, 256).expect("settings");
+    let texts: Vec<Vec<u8>> = candidates
+        .iter()
+        .map(|candidate| serde_json::to_vec(candidate).expect("a candidate's text"))
+        .collect();
     let mut family = Family::default();
     let budget = Budget::UNLIMITED;
     // Warm up on a few, then time all of them, three times; the fastest pass counts.
-    for (index, candidate) in candidates.iter().take(50).enumerate() {
-        batch::score(candidate, index, &settings, &mut family, &budget);
+    for (index, text) in texts.iter().take(50).enumerate() {
+        batch::score_text(text, index, &settings, &mut family, &budget);
     }
     let mut best = f64::INFINITY;
     for _ in 0..3 {
         let started = Instant::now();
         let mut bytes = 0usize;
-        for (index, candidate) in candidates.iter().enumerate() {
-            let result = batch::score(candidate, index, &settings, &mut family, &budget);
+        for (index, text) in texts.iter().enumerate() {
+            let result = batch::score_text(text, index, &settings, &mut family, &budget);
             bytes += serde_json::to_vec(&result).expect("a line").len();
         }
         std::hint::black_box(bytes);
