@@ -390,7 +390,8 @@ fn generated_grasps_match_clarabel_and_pass_the_checks() {
         tally.forces_compared
     );
     // The structured solver answers nearly every case itself. Measured on the 2,400
-    // release cases: Clarabel ran in 41, 34 of them whole solves: 28 answers whose
+    // release cases before the Newton steps came first (with them: Clarabel in 27, 20
+    // whole solves): Clarabel ran in 41, 34 of them whole solves: 28 answers whose
     // residuals our checks did not accept (and no infeasibility certificate verified),
     // 6 optima with a KKT residual above 1e-9; in the other 7 cases Clarabel solved
     // single programs the structured solver ended with `NumericalError` or

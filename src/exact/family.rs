@@ -26,6 +26,8 @@
 //! optimum's multipliers (`super::polish`), which a load change moves little, answer it
 //! without an interior-point run when our checks certify the point they reach; when they
 //! do not, the solve goes on as above ([`FamilyCounts::warm_starts`] counts the others).
+//! Any other such solve tries the same steps first from the least-norm multipliers, as
+//! a one-off solve does ([`FamilyCounts::newton_answers`]).
 //!
 //! The certification is the cold solve's, line for line ([`super::solve_certified`]):
 //! a family answer claims nothing its checks did not verify. Clarabel applies the first
@@ -102,8 +104,8 @@ pub struct FamilyCounts {
     pub reused: u64,
     pub cold_retries: u64,
     /// Interior-point iterations over every run (the work itself: reusing a solver does
-    /// not save it, Clarabel having no warm start; a warm start from another load's
-    /// multipliers does, running none).
+    /// not save it, Clarabel having no warm start; a solve the Newton steps on the dual
+    /// answer, warm or from the least-norm multipliers, runs none).
     pub iterations: u64,
     /// Solves answered from the last load's multipliers on the same grasp, without an
     /// interior-point run (objective `total`, friction cones).

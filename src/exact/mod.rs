@@ -1,5 +1,7 @@
-//! The exact solver: the grasp problem as a second-order cone program solved by Clarabel,
-//! which certifies the optimum or proves infeasibility.
+//! The exact solver: the grasp problem as a second-order cone program, solved by Newton
+//! steps on its dual (objective `total`, friction cones), else by the structured
+//! interior-point solver, with Clarabel as the fallback and the reference; every answer
+//! certified (the optimum) or proved (infeasibility) by our own checks.
 //!
 //! Clarabel solves `min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`. Our `x` is the
 //! stacked local contact forces `r` (eq. 7) in scaled units: forces are divided by a
@@ -52,7 +54,9 @@ use crate::model::Problem;
 use crate::scale::Frame;
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
 
-/// Clarabel's primal-dual answer to a [`ConicProgram`]: the evidence of optimality.
+/// The primal-dual answer to the main program, from the Newton steps on the dual, the
+/// structured interior-point solver or Clarabel (`solver`, `notes`): the evidence of
+/// optimality.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Certificate {
     pub program: ConicProgram,
@@ -78,8 +82,10 @@ pub struct Certificate {
 /// The conic solver behind an exact answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ConicSolver {
-    /// The structure-exploiting interior-point method (`structured`), with Clarabel for
-    /// any program it hands on and for any solve it does not certify: the default.
+    /// The structured path, the default: Newton steps on the dual first (objective
+    /// `total`, cones; cold or warm, their answers named so too), the structure-exploiting
+    /// interior-point method (`structured`), and Clarabel for any program it hands on and
+    /// for any solve it does not certify.
     Structured,
     /// Clarabel alone: the reference the tests compare with.
     Clarabel,
@@ -259,9 +265,10 @@ pub fn solve(
     solve_certified(problem, objective, friction_model).map(|(solution, _)| solution)
 }
 
-/// As [`solve`], within `budget`: Clarabel polls it once per interior-point iteration,
-/// and a solve it stops is [`SolveError::Stopped`] (nothing was certified; the setup of
-/// one program is not interruptible).
+/// As [`solve`], within `budget`: the Newton steps poll it before each step and the
+/// interior-point solvers once per iteration, and a solve it stops is
+/// [`SolveError::Stopped`] (nothing was certified; the setup of one program is not
+/// interruptible).
 pub fn solve_within(
     problem: &Problem,
     objective: Objective,

@@ -268,7 +268,7 @@ fn steps_from(
         at_optimum = dual.newton_stationarity() <= POLISH_STATIONARY;
     }
     if !at_optimum {
-        // Stopped short (no descent seen, a step over too many multipliers, the cap):
+        // Stopped short (no descent seen, a failed factorisation, the cap):
         // the forces of these multipliers need not balance the load.
         return None;
     }
