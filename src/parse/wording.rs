@@ -3,8 +3,8 @@
 //! serde and serde_json phrase their errors for Rust programmers: "invalid type: sequence,
 //! expected f64 at line 1 column 256", "unknown variant `simplex`, expected `exact` or
 //! `ep`", "missing field `normal`" (reported at the parent's path). A client sees JSON,
-//! so this module rewrites each of serde's message forms as "expected <what the API
-//! takes>; got <what was sent>", names a missing field by its own path, and keeps the
+//! so this module rewrites each of serde's message forms as "expected \<what the API
+//! takes\>; got \<what was sent\>", names a missing field by its own path, and keeps the
 //! line and column only for bodies that are not JSON at all (where no field path
 //! exists). The forms are serde's `de::Error` defaults and serde_json's syntax codes;
 //! a message of another form (the parsers' own, in `super::fields`) is already in the

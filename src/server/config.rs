@@ -216,7 +216,7 @@ impl Default for Limits {
 
 impl Limits {
     /// Applies the limits that need the parsed problem to a validated EP request: its
-    /// defaults sized within `max_population` ([`EpSettings::population_limit`]), and its
+    /// defaults sized within `max_population` ([`crate::ep::EpSettings::population_limit`]), and its
     /// estimated bytes ([`Cost`]) within `max_run_bytes`, refused otherwise at the field
     /// that drives them. Returns the estimate (`None` for the exact solver).
     pub fn admit(

@@ -326,7 +326,7 @@ pub const PROBE_MAX_CONNECTIONS: usize = 64;
 /// accepting, cancels every job, ends every stream with a final event, and waits for
 /// in-flight requests up to the configured grace period; then answers every request
 /// still waiting for solver work 503 `shutting-down` and returns, within the grace
-/// plus [`FLUSH_MARGIN`], whatever the solver threads are doing.
+/// plus `FLUSH_MARGIN`, whatever the solver threads are doing.
 pub async fn serve(
     listener: TcpListener,
     config: Config,

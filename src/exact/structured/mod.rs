@@ -68,7 +68,7 @@ pub struct ProgramAnswer {
 
 /// The solver and its workspace: every vector sized by the last program's shape, so
 /// that solving another program of that shape allocates nothing (beyond the answer a
-/// [`Runner`] must hand back), and a program that differs only in `b` can start from
+/// `Runner` must hand back), and a program that differs only in `b` can start from
 /// the last answer ([`StructuredSolver::solve_warm`]).
 #[derive(Debug, Default)]
 pub struct StructuredSolver {
