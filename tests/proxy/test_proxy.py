@@ -30,6 +30,8 @@ BINARY = os.environ.get("GRASP_FORCE_BIN", str(ROOT / "target" / "release" / "gr
 NGINX = os.environ.get("NGINX_BIN", shutil.which("nginx") or "/usr/sbin/nginx")
 NODES = ["grasp-force-0", "grasp-force-1", "grasp-force-2"]
 GRACE_SECS = 10
+# Candidates of the batch in flight when a replica drains.
+LONG_BATCH = 4000
 ID = re.compile(r"^([a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?)\.[0-9a-f]{16}$")
 PROBLEM = json.loads((ROOT / "examples" / "paper-ex1-iso.json").read_text())
 SOLVE = {"problem": PROBLEM, "solver": {"method": "exact"}}
@@ -385,12 +387,16 @@ def test_sigterm_drains_a_replica_while_new_work_moves_away(fleet: Fleet, client
     stream = Events(f"{fleet.url}/v1/jobs/{job.json()['id']}/events")
     stream.wait_for(lambda kind, _: kind == "snapshot", "snapshot")
     load = Load(fleet.url, jobs=True)
-    # A long batch a client sent to the replica itself (one to a few seconds of work): in
-    # flight when the drain starts, it keeps the replica draining, and is answered.
+    # A long batch a client sent to the replica itself (one to a few seconds of work: a
+    # plain exact solve of this grasp now takes some 35 us, so each candidate also asks
+    # for two measures, about 0.55 ms a candidate on one core): in flight when the drain
+    # starts, it keeps the replica draining, and is answered.
     grasp16 = json.loads((ROOT / "examples" / "grasp-16.json").read_text())
     long_batch: list[httpx.Response] = []
     sender = threading.Thread(target=lambda: long_batch.append(httpx.post(
-        f"{draining.url}/v1/batch", json={"candidates": [grasp16] * 2000, "solver": {"method": "exact"}},
+        f"{draining.url}/v1/batch",
+        json={"candidates": [grasp16] * LONG_BATCH, "solver": {"method": "exact"},
+              "measures": ["force_closure", "load_margin"]},
         timeout=60)), daemon=True)
     time.sleep(0.5)
     sender.start()
@@ -409,7 +415,7 @@ def test_sigterm_drains_a_replica_while_new_work_moves_away(fleet: Fleet, client
     assert last == "shutdown" or (last == "done" and data["state"] == "cancelled"), stream.kinds()[-3:]
     sender.join(GRACE_SECS + 5)
     assert long_batch and long_batch[0].status_code == 200, long_batch
-    assert len(long_batch[0].json()["results"]) == 2000
+    assert len(long_batch[0].json()["results"]) == LONG_BATCH
     assert draining.process.wait(GRACE_SECS + 5) == 0
     time.sleep(0.5)
     results = load.stop()
