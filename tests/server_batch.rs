@@ -324,11 +324,13 @@ async fn a_batch_beyond_the_capacity_left_is_refused_with_retry_after() {
         ..test_config()
     })
     .await;
-    // Slow candidates, streamed, read slowly: the first batch holds 400 places.
+    // Slow candidates, streamed, read slowly: the first batch holds 400 places. (Force
+    // closure makes them slow: a plain exact solve of 24 contacts takes some 45 us since
+    // the Newton steps on the dual came first, and 400 would be done in 20 ms.)
     let slow = random_candidates(400, 24, 1);
     let first = batch(
         &server,
-        &json!({"candidates": slow}),
+        &json!({"candidates": slow, "measures": ["force_closure"]}),
         "application/x-ndjson",
     )
     .await;
@@ -389,9 +391,12 @@ async fn a_client_that_leaves_stops_the_batch() {
     .await;
     let count = 2000;
     let candidates = random_candidates(count, 32, 3);
+    // With force closure each (a dozen solves): a plain exact solve of 32 contacts takes
+    // some 60 us since the Newton steps on the dual came first, so the whole batch would
+    // end in about 60 ms, close to the time the client takes to see its workers busy.
     let mut response = batch(
         &server,
-        &json!({"candidates": candidates}),
+        &json!({"candidates": candidates, "measures": ["force_closure"]}),
         "application/x-ndjson",
     )
     .await;

@@ -153,6 +153,12 @@ def big_batch():
     return [opposite_faces_grasp(rng, 32) for _ in range(2000)]
 
 
+# Each big-batch candidate also asks for force closure (a dozen solves): a plain exact
+# solve of 32 contacts takes some 60 us since the server's Newton steps on the dual came
+# first, and the whole batch would end in about as long as a client takes to leave it.
+BIG_MEASURES = ["force_closure"]
+
+
 def wait_for_zero(server, metric: str, timeout: float) -> float:
     """Seconds until the server's gauge `metric` reads 0."""
     started = time.monotonic()
@@ -167,7 +173,7 @@ def full_batch_seconds(server) -> float:
     """How long the big batch runs on, after its first result, when read to its end."""
     candidates = big_batch()
     with server.client() as gf:
-        stream = gf.score(candidates)
+        stream = gf.score(candidates, measures=BIG_MEASURES)
         first = next(stream)
         started = time.monotonic()
         rest = list(stream)
@@ -185,17 +191,17 @@ def test_leaving_a_stream_early_stops_the_batch(server, full_batch_seconds, leav
     with server.client() as gf:
         if leave == "break":
             # No name holds the stream: leaving the loop drops it, which closes it.
-            for result in gf.score(candidates):
+            for result in gf.score(candidates, measures=BIG_MEASURES):
                 assert result.ok
                 assert server.metric(IN_FLIGHT) >= 2000
                 break
         elif leave == "with":
-            with gf.score(candidates) as stream:
+            with gf.score(candidates, measures=BIG_MEASURES) as stream:
                 assert next(stream).ok
                 assert server.metric(IN_FLIGHT) >= 2000
             assert stream.closed
         else:
-            stream = gf.score(candidates)
+            stream = gf.score(candidates, measures=BIG_MEASURES)
             assert next(stream).ok
             assert server.metric(IN_FLIGHT) >= 2000
             stream.close()
