@@ -142,30 +142,21 @@ fn warm(criterion: &mut Criterion) {
                 .expect("the steps reach the optimum")
         })
         .collect();
-    group.bench_function("newton-warm", |b| {
-        b.iter(|| {
-            let answer = exact::newton_program(
-                black_box(&problems_alone[next]),
-                black_box(&programs[next]),
-                Some(&optima[1 - next]),
-            )
-            .expect("the steps reach the optimum");
-            next = 1 - next;
-            answer
-        })
-    });
-    group.bench_function("newton-cold", |b| {
-        b.iter(|| {
-            let answer = exact::newton_program(
-                black_box(&problems_alone[next]),
-                black_box(&programs[next]),
-                None,
-            )
-            .expect("the steps reach the optimum");
-            next = 1 - next;
-            answer
-        })
-    });
+    for (label, warm) in [("newton-warm", true), ("newton-cold", false)] {
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                let start = warm.then(|| &optima[1 - next]);
+                let answer = exact::newton_program(
+                    black_box(&problems_alone[next]),
+                    black_box(&programs[next]),
+                    start,
+                )
+                .expect("the steps reach the optimum");
+                next = 1 - next;
+                answer
+            })
+        });
+    }
     group.bench_function("clarabel-cold", |b| {
         b.iter(|| {
             let answer = exact::clarabel_program(black_box(&programs[next])).expect("solves");

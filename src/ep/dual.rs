@@ -270,18 +270,8 @@ impl DualEvaluator {
     /// steps, where any start is as valid (the steps' end is what is checked) and only the
     /// cost counts. Not the EP's first string, whose bits its pinned runs fix.
     pub fn least_norm_start(&self) -> Vec<f64> {
-        let columns = 3 * self.contacts;
-        let row = |index: usize| &self.grasp[index * columns..(index + 1) * columns];
-        let mut gram = [0.0; 36];
-        let mut largest: f64 = 0.0;
-        for i in 0..6 {
-            for j in 0..=i {
-                let value = row(i).iter().zip(row(j)).map(|(a, b)| a * b).sum::<f64>();
-                gram[6 * i + j] = value;
-                gram[6 * j + i] = value;
-            }
-            largest = largest.max(gram[7 * i]);
-        }
+        let mut gram = self.gram();
+        let largest = (0..6).map(|i| gram[7 * i]).fold(0.0_f64, f64::max);
         let mut string = vec![0.0; self.columns];
         string[..6].copy_from_slice(&self.wrench);
         // Every squared pivot is at least the smallest eigenvalue, so a pivot well above
@@ -298,13 +288,24 @@ impl DualEvaluator {
         }
     }
 
-    /// `(G G^T)^+`, its eigenvalues below `RANK_TOLERANCE` of the largest counted zero.
-    fn gram_pseudo_inverse(&self) -> DMatrix<f64> {
+    /// `G G^T` (scaled), row-major.
+    fn gram(&self) -> [f64; 36] {
         let columns = 3 * self.contacts;
         let row = |index: usize| &self.grasp[index * columns..(index + 1) * columns];
-        let gram = DMatrix::from_fn(6, 6, |i, j| {
-            row(i).iter().zip(row(j)).map(|(a, b)| a * b).sum::<f64>()
-        });
+        let mut gram = [0.0; 36];
+        for i in 0..6 {
+            for j in 0..=i {
+                let value = row(i).iter().zip(row(j)).map(|(a, b)| a * b).sum::<f64>();
+                gram[6 * i + j] = value;
+                gram[6 * j + i] = value;
+            }
+        }
+        gram
+    }
+
+    /// `(G G^T)^+`, its eigenvalues below `RANK_TOLERANCE` of the largest counted zero.
+    fn gram_pseudo_inverse(&self) -> DMatrix<f64> {
+        let gram = DMatrix::from_row_slice(6, 6, &self.gram());
         let eigen = SymmetricEigen::new(gram);
         let largest = eigen.eigenvalues.amax();
         let mut inverse = DMatrix::zeros(6, 6);

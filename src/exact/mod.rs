@@ -444,7 +444,6 @@ pub(crate) fn certified_from(
     } else {
         None
     };
-    let newton_seconds = newton_started.elapsed().as_secs_f64();
     let newton_attempt = polished
         .map(|polished| {
             let answer = Answer {
@@ -454,7 +453,7 @@ pub(crate) fn certified_from(
                 z: polished.z,
                 iterations: polished.steps as u64,
                 // The steps' own time (the certificate's conic solve time).
-                solver_seconds: newton_seconds,
+                solver_seconds: newton_started.elapsed().as_secs_f64(),
             };
             let mut attempt = Attempt::of(problem, answer, units);
             attempt.bound(&scaled, objective, friction_model, 1.0);
