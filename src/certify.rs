@@ -93,6 +93,11 @@ impl Scaled {
         }
     }
 
+    /// The same grasp under `load`, in the same frame: only the scaled wrench changes.
+    pub(crate) fn set_load(&mut self, load: &crate::model::Load) {
+        self.wrench = self.frame.scaled_wrench(load);
+    }
+
     pub fn torque_row_count(&self) -> usize {
         self.torque_rows.len()
     }
@@ -414,20 +419,31 @@ pub fn inner_minimum(
 /// over the bracket when the two coefficients do.
 pub fn project_onto_cone(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
     let [normal, first, second] = p;
-    if (first / mu[0]).hypot(second / mu[1]) <= normal {
+    if norm2(first / mu[0], second / mu[1]) <= normal {
         return p;
     }
     let c = [first * mu[0], second * mu[1]];
-    if c[0].hypot(c[1]) <= -normal {
+    if norm2(c[0], c[1]) <= -normal {
         return [0.0; 3];
+    }
+    if mu[0] == mu[1] {
+        // The circular cone in closed form: `r_n = (p_n + mu |p_t|) / (1 + mu^2)`,
+        // `r_t = mu r_n p_t / |p_t|` (|p_t| > 0 here: `p` is outside the cone and not in
+        // its polar cone).
+        let mu = mu[0];
+        let tangential = norm2(first, second);
+        let projected_normal = (normal + mu * tangential) / (1.0 + mu * mu);
+        let scale = mu * projected_normal / tangential;
+        return [projected_normal, first * scale, second * scale];
     }
     let squares = [mu[0] * mu[0], mu[1] * mu[1]];
     let psi = |s: f64| -> (f64, f64) {
-        let a = c[0] / (squares[0] + s);
-        let b = c[1] / (squares[1] + s);
-        let t = a.hypot(b);
+        let inverse = [1.0 / (squares[0] + s), 1.0 / (squares[1] + s)];
+        let a = c[0] * inverse[0];
+        let b = c[1] * inverse[1];
+        let t = norm2(a, b);
         let dt = if t > 0.0 {
-            -(a * a / (squares[0] + s) + b * b / (squares[1] + s)) / t
+            -(a * a * inverse[0] + b * b * inverse[1]) / t
         } else {
             0.0
         };
@@ -438,7 +454,16 @@ pub fn project_onto_cone(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
         low = high;
         high *= 2.0;
     }
-    let mut s = 0.5 * (low + high);
+    // From the root of the circular cone of the mean coefficient when it lies in the
+    // bracket (Newton's method then needs a few steps fewer than from its middle).
+    let mean = 0.5 * (mu[0] + mu[1]);
+    let tangential = norm2(first, second);
+    let guess = (mean * tangential - normal * mean * mean) / (mean * tangential + normal);
+    let mut s = if guess > low && guess < high {
+        guess
+    } else {
+        0.5 * (low + high)
+    };
     for _ in 0..400 {
         let (value, slope) = psi(s);
         if value == 0.0 {
@@ -462,7 +487,19 @@ pub fn project_onto_cone(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
     }
     let a = first * squares[0] / (squares[0] + s);
     let b = second * squares[1] / (squares[1] + s);
-    [(a / mu[0]).hypot(b / mu[1]), a, b]
+    [norm2(a / mu[0], b / mu[1]), a, b]
+}
+
+/// `|(a, b)|`: `sqrt(a^2 + b^2)` where its squares neither overflow nor underflow (a
+/// few ulps, against `hypot`'s one, at a fraction of its cost), `hypot` elsewhere.
+#[inline]
+fn norm2(a: f64, b: f64) -> f64 {
+    let squared = a * a + b * b;
+    if squared.is_normal() && squared < 1e300 {
+        squared.sqrt()
+    } else {
+        a.hypot(b)
+    }
 }
 
 fn pyramid_edges(mu: [f64; 2], sides: u32) -> impl Iterator<Item = [f64; 3]> {

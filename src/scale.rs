@@ -14,7 +14,7 @@
 use nalgebra::Vector3;
 
 use crate::check::stable_norm;
-use crate::model::{Load, Problem};
+use crate::model::{Contact, Load, Problem};
 
 /// The frame a grasp is judged in: moments about `centre` (the mean contact position),
 /// lengths in units of `length` (the farthest contact from the centre), forces in units
@@ -29,31 +29,37 @@ pub struct Frame {
 
 impl Frame {
     pub fn of(problem: &Problem) -> Frame {
-        let contacts = problem.contacts();
-        let count = contacts.len().max(1) as f64;
-        // Each position divided first: a sum of positions near f64::MAX would overflow.
-        let centre = contacts.iter().fold(Vector3::zeros(), |sum, contact| {
-            sum + contact.position() / count
-        });
-        let length = contacts
-            .iter()
-            .map(|contact| stable_norm((contact.position() - centre).iter().copied()))
-            .fold(0.0, f64::max);
+        let (centre, spread) = spread_of(problem.contacts());
         // A single contact (or coincident ones) has no spread: the load's distance from
         // it is the only length left, and keeps its moment representable.
-        let length = if length.is_normal() {
-            length
+        let length = if spread.is_normal() {
+            spread
         } else {
             let distance = stable_norm((problem.load().point() - centre).iter().copied());
             if distance.is_normal() { distance } else { 1.0 }
         };
-        let (force, moment) = moment_about(problem.load(), &centre, length);
-        let force = stable_norm(force.iter().copied()).max(stable_norm(moment.iter().copied()));
-        let force = if force.is_normal() { force } else { 1.0 };
         Frame {
             centre,
             length,
-            force,
+            force: force_unit(problem.load(), &centre, length),
+        }
+    }
+
+    /// Whether this frame's length is its contacts' spread (not the load's distance, as
+    /// for a single contact): then the frame of another load on the same contacts is
+    /// [`Frame::for_load`].
+    pub(crate) fn length_is_spread(&self, problem: &Problem) -> bool {
+        let (centre, spread) = spread_of(problem.contacts());
+        spread.is_normal() && centre == self.centre && spread == self.length
+    }
+
+    /// The frame of `load` on this frame's contacts, when its length is their spread
+    /// ([`Frame::length_is_spread`]): the same centre and length, `load`'s force unit
+    /// (what [`Frame::of`] computes, without going over the contacts again).
+    pub(crate) fn for_load(&self, load: &Load) -> Frame {
+        Frame {
+            force: force_unit(load, &self.centre, self.length),
+            ..*self
         }
     }
 
@@ -84,6 +90,28 @@ impl Frame {
 /// The load's force and its moment about `centre` divided by `length`, computed as
 /// `((point - centre) / length) x force + torque / length` so that neither overflows
 /// where the quotient is representable.
+/// The contacts' mean position and their largest distance from it.
+fn spread_of(contacts: &[Contact]) -> (Vector3<f64>, f64) {
+    let count = contacts.len().max(1) as f64;
+    // Each position divided first: a sum of positions near f64::MAX would overflow.
+    let centre = contacts.iter().fold(Vector3::zeros(), |sum, contact| {
+        sum + contact.position() / count
+    });
+    let spread = contacts
+        .iter()
+        .map(|contact| stable_norm((contact.position() - centre).iter().copied()))
+        .fold(0.0, f64::max);
+    (centre, spread)
+}
+
+/// The force unit of `load` about `centre` with moments over `length`: its force, or
+/// its moment over the length, whichever is larger (1 when that is zero or not finite).
+fn force_unit(load: &Load, centre: &Vector3<f64>, length: f64) -> f64 {
+    let (force, moment) = moment_about(load, centre, length);
+    let force = stable_norm(force.iter().copied()).max(stable_norm(moment.iter().copied()));
+    if force.is_normal() { force } else { 1.0 }
+}
+
 fn moment_about(load: &Load, centre: &Vector3<f64>, length: f64) -> (Vector3<f64>, Vector3<f64>) {
     let arm = (load.point() - centre) / length;
     (

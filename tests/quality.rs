@@ -701,7 +701,7 @@ fn load_family(problem: &Problem, rng: &mut ChaCha8Rng, count: usize) -> Vec<Loa
 #[test]
 fn a_familys_warm_start_reaches_the_cold_optimum() {
     let mut rng = ChaCha8Rng::seed_from_u64(77);
-    let (mut solves, mut warm) = (0, 0);
+    let (mut solves, mut warm, mut prepared) = (0, 0, 0);
     let apart = |a: &grasp_force::Solution, b: &grasp_force::Solution| {
         a.world_forces()
             .iter()
@@ -764,9 +764,102 @@ fn a_familys_warm_start_reaches_the_cold_optimum() {
             assert!(violation < 1e-8, "KKT violation {violation:e}");
         }
         warm += family.counts().warm_starts;
+        prepared += family.counts().prepared;
     }
-    // Most loads after a grasp's first start warm.
+    // Most loads after a grasp's first start warm, and from the third load on a grasp
+    // most of those on the grasp kept prepared for it.
     assert!(warm * 2 >= solves, "{warm} warm starts in {solves} solves");
+    assert!(
+        prepared * 2 >= warm,
+        "{prepared} of {warm} warm starts prepared"
+    );
+}
+
+/// A family's grasp kept prepared for another load (`exact::PREPARED_NOTE`: its program,
+/// scaled data and dual reused, only the load written in) answers as the cold solve
+/// does: the same status, the same norm to 1e-9, the same forces to 1e-8 (relative to
+/// the norm), a certificate passing the KKT check. A load whose force scale is ten
+/// times the kept frame's is solved on a grasp prepared anew; and a certificate the
+/// caller still holds keeps its own program when the next load is written in (each held
+/// certificate passes the KKT check after the whole series).
+#[test]
+fn a_prepared_grasp_answers_as_the_cold_solve() {
+    let apart = |a: &grasp_force::Solution, b: &grasp_force::Solution| {
+        a.world_forces()
+            .iter()
+            .zip(b.world_forces())
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max)
+    };
+    let (mut optimal, mut prepared) = (0, 0);
+    for seed in 0..24u64 {
+        let contacts = 3 + (seed % 6) as usize;
+        let grasp = problem(&scenario::feasible(seed, contacts, ScenarioOptions::MIXED));
+        let base = grasp.load();
+        // Scaled and tilted copies of the load; the fourth ten times the third.
+        let loads: Vec<Load> = [
+            (1.0, 0.0),
+            (1.1, 0.05),
+            (0.9, -0.05),
+            (9.0, -0.5),
+            (10.0, 0.3),
+            (1.05, 0.02),
+        ]
+        .iter()
+        .map(|&(scale, tilt)| {
+            let force = base.force() * scale
+                + nalgebra::Vector3::new(tilt, -tilt, 0.5 * tilt) * base.force().norm();
+            let input = grasp_force::model::LoadInput {
+                force: force.iter().copied().collect(),
+                torque: Some((base.torque() * scale).iter().copied().collect()),
+                point: Some(base.point().iter().copied().collect()),
+            };
+            Load::from_input(&input, "load").unwrap()
+        })
+        .collect();
+        let mut family = Family::new();
+        let mut held = Vec::new();
+        for load in loads {
+            let problem = grasp.with_load(load);
+            let (ours, certificate) = family
+                .solve_certified_within(&problem, Objective::Total, CONE, &Budget::UNLIMITED)
+                .unwrap();
+            let (cold, _) =
+                exact::solve_certified_within(&problem, Objective::Total, CONE, &Budget::UNLIMITED)
+                    .unwrap();
+            assert_eq!(ours.status, cold.status, "seed {seed}: {:?}", ours.detail);
+            if ours.status != Status::Optimal {
+                continue;
+            }
+            optimal += 1;
+            let scale = cold.norm.max(f64::MIN_POSITIVE);
+            assert!(
+                (ours.norm - cold.norm).abs() <= 1e-9 * scale,
+                "seed {seed}: {} / {}",
+                ours.norm,
+                cold.norm
+            );
+            let from_cold = apart(&ours, &cold);
+            assert!(
+                from_cold <= 1e-8 * scale,
+                "seed {seed}: {from_cold:e} from the cold forces"
+            );
+            held.push(certificate);
+        }
+        for certificate in &held {
+            let violation = kkt_support::kkt_violation(certificate);
+            assert!(violation < 1e-8, "seed {seed}: KKT violation {violation:e}");
+        }
+        prepared += family.counts().prepared;
+    }
+    assert!(optimal >= 60, "{optimal} optima");
+    // Of the six loads on each grasp, the third and the fifth run on a prepared grasp
+    // (the fourth's force scale is nine times the kept frame's, and the sixth's a tenth
+    // of the fifth's: each is solved on a grasp prepared anew). Measured: 48 of 132.
+    assert!(
+        prepared >= optimal / 3,
+        "{prepared} prepared of {optimal} optima"
+    );
 }
 
 /// The worst case is the largest of the loads' cold optima, at the load that has it.

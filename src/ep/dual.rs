@@ -96,14 +96,13 @@ pub struct DualEvaluator {
     scratch_y: Vec<f64>,
     scratch_p: Vec<f64>,
     forces: Vec<f64>,
-    /// Per contact, the last projection (objective `total`) and its orthotropic
-    /// boundary's multiplier (NaN where it was not on that boundary); the last string
+    /// Per contact, the last projection (objective `total`) and where it lies; the last string
     /// evaluated and its energy (empty after the wrench or margin changed).
-    boundary: Vec<([f64; 3], f64)>,
+    boundary: Vec<([f64; 3], Projected)>,
     last_string: Vec<f64>,
     last_energy: f64,
     /// Scratch of the Newton step.
-    newton: NewtonWork,
+    newton: Option<Box<NewtonWork>>,
 }
 
 /// The Newton step's vectors, sized on first use.
@@ -221,11 +220,16 @@ impl DualEvaluator {
             scratch_y: vec![0.0; columns],
             scratch_p: vec![0.0; 3 * contacts],
             forces: vec![0.0; 3 * contacts],
-            boundary: vec![([0.0; 3], f64::NAN); contacts],
+            boundary: vec![([0.0; 3], Projected::Apex); contacts],
             last_string: Vec::new(),
             last_energy: f64::NAN,
-            newton: NewtonWork::default(),
+            newton: None,
         }
+    }
+
+    /// The contacts whose forces the multipliers induce.
+    pub fn contacts(&self) -> usize {
+        self.contacts
     }
 
     /// The string length `6 + K`.
@@ -235,8 +239,37 @@ impl DualEvaluator {
 
     pub fn set_wrench(&mut self, wrench: [f64; 6]) {
         self.wrench = wrench;
-        self.newton.damping = 0.0;
+        self.reset_damping();
         self.last_string.clear();
+    }
+
+    /// [`DualEvaluator::set_wrench`], keeping the last evaluation: its forces do not
+    /// depend on the wrench, and its energy moves by `-lambda . (w' - w)` (the next
+    /// Newton step from that string need not evaluate it again).
+    pub fn move_wrench(&mut self, wrench: [f64; 6]) {
+        let kept = self.last_energy.is_finite()
+            && self.last_energy < f64::MAX
+            && self.last_string.len() == self.columns;
+        if kept {
+            let shift: f64 = self.last_string[..6]
+                .iter()
+                .zip(wrench.iter().zip(&self.wrench))
+                .map(|(lambda, (new, old))| lambda * (new - old))
+                .sum();
+            self.last_energy -= shift;
+        }
+        if !(kept && self.last_energy.is_finite() && self.last_energy < f64::MAX) {
+            self.last_string.clear();
+        }
+        self.wrench = wrench;
+        self.reset_damping();
+    }
+
+    /// The next Newton step derives its damping afresh.
+    fn reset_damping(&mut self) {
+        if let Some(work) = self.newton.as_mut() {
+            work.damping = 0.0;
+        }
     }
 
     pub fn margin(&self) -> f64 {
@@ -246,7 +279,7 @@ impl DualEvaluator {
     /// Shrinks every cone and torque box by `margin` (scaled; zero: the true problem).
     pub fn set_margin(&mut self, margin: f64) {
         self.margin = margin;
-        self.newton.damping = 0.0;
+        self.reset_damping();
         self.last_string.clear();
     }
 
@@ -280,7 +313,11 @@ impl DualEvaluator {
         // is solved so; the rest by the pseudo-inverse, whose eigenvalue cut-off decides
         // which directions count, as for the EP.
         let factored = cholesky_solve(&mut gram, 6, &mut string[..6])
-            && (0..6).all(|i| gram[7 * i] * gram[7 * i] > CHOLESKY_PIVOT * largest);
+            && (0..6).all(|i| {
+                // (The factor's diagonal holds each pivot's reciprocal.)
+                let pivot = 1.0 / gram[7 * i];
+                pivot * pivot > CHOLESKY_PIVOT * largest
+            });
         if factored {
             string
         } else {
@@ -373,8 +410,9 @@ impl DualEvaluator {
             // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
             match self.objective {
                 Objective::Total => {
-                    let (projected, multiplier) = project_keeping([p[0] - margin, p[1], p[2]], *mu);
-                    *boundary = (projected, multiplier);
+                    let (projected, side) =
+                        project_keeping([p[0] - margin, p[1], p[2]], *mu, boundary.1);
+                    *boundary = (projected, side);
                     let squared = projected.iter().map(|x| x * x).sum::<f64>();
                     dual += 0.5 * margin * margin - margin * p[0] - 0.5 * squared;
                     force[0] = projected[0] + margin;
@@ -410,6 +448,14 @@ impl DualEvaluator {
         energy
     }
 
+    /// [`DualEvaluator::evaluate`], unless `string` is the last string evaluated (its
+    /// forces are then in place already).
+    pub fn evaluate_unless_last(&mut self, string: &[f64]) {
+        if self.last_string != string {
+            self.evaluate(string);
+        }
+    }
+
     /// One damped Newton step on the multipliers of `string`, whose energy is at most
     /// `energy`: the Lamarckian step of the dual strategy.
     ///
@@ -435,7 +481,8 @@ impl DualEvaluator {
         if self.objective != Objective::Total {
             return None;
         }
-        let mut work = std::mem::take(&mut self.newton);
+        // Taken out for the step (a pointer's move: the step needs it and `self` apart).
+        let mut work = self.newton.take().unwrap_or_default();
         work.at_optimum = false;
         work.stationarity = f64::INFINITY;
         let lower = self.newton_step_with(&mut work, string, energy, evaluations);
@@ -444,7 +491,7 @@ impl DualEvaluator {
             // derives its damping afresh.
             work.damping = 0.0;
         }
-        self.newton = work;
+        self.newton = Some(work);
         lower
     }
 
@@ -453,7 +500,7 @@ impl DualEvaluator {
     /// torque excess) at round-off. A step that merely failed to lower the energy says
     /// nothing of the kind.
     pub fn newton_at_optimum(&self) -> bool {
-        self.newton.at_optimum
+        self.newton.as_ref().is_some_and(|work| work.at_optimum)
     }
 
     /// The largest gradient of a moving multiplier where the last
@@ -461,7 +508,9 @@ impl DualEvaluator {
     /// forces (infinite before any step, or when it stopped before computing it): how
     /// far from optimal the multipliers are when no step lowers the energy any more.
     pub fn newton_stationarity(&self) -> f64 {
-        self.newton.stationarity
+        self.newton
+            .as_ref()
+            .map_or(f64::INFINITY, |work| work.stationarity)
     }
 
     fn newton_step_with(
@@ -484,7 +533,6 @@ impl DualEvaluator {
         }
         let energy = energy.min(start);
         let dimension = self.columns;
-        let columns = 3 * self.contacts;
         let margin = self.margin;
         torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
         work.resize(dimension);
@@ -530,10 +578,12 @@ impl DualEvaluator {
         work.jacobians.clear();
         for (contact, mu) in self.mu.iter().enumerate() {
             let p = &self.scratch_p[3 * contact..3 * contact + 3];
+            let (projected, side) = self.boundary[contact];
             work.jacobians.push(projection_jacobian_at(
                 [p[0] - margin, p[1], p[2]],
                 *mu,
-                self.boundary[contact],
+                projected,
+                side,
             ));
         }
         // The Hessian `B J B^T` is an arrow: the 6 x 6 block of `lambda`, and each torque
@@ -546,21 +596,38 @@ impl DualEvaluator {
         work.row_curvature.clear();
         work.coupling.clear();
         for (contact, jacobian) in work.jacobians.iter().enumerate() {
-            let mut bent = [[0.0; 3]; 6];
-            for (row, bent) in bent.iter_mut().enumerate() {
-                let g = &self.grasp[row * columns + 3 * contact..][..3];
-                let g = [g[0], g[1], g[2]];
-                *bent = [
-                    dot3(&jacobian[0], &g),
-                    dot3(&jacobian[1], &g),
-                    dot3(&jacobian[2], &g),
-                ];
+            // `G_c^T`, 3 x 6 (contiguous in `grasp_transpose`), and `M = J_c G_c^T`, whose
+            // columns are `J_c g_j`: six lanes a row, as the sums below run.
+            let rows = &self.grasp_transpose[18 * contact..18 * contact + 18];
+            let mut transposed = [[0.0; 6]; 3];
+            for (k, row) in transposed.iter_mut().enumerate() {
+                row.copy_from_slice(&rows[6 * k..6 * k + 6]);
             }
-            for i in 0..6 {
-                let g = &self.grasp[i * columns + 3 * contact..][..3];
-                let g = [g[0], g[1], g[2]];
-                for j in 0..=i {
-                    work.lambda_block[6 * i + j] += dot3(&g, &bent[j]);
+            let side = self.boundary[contact].1;
+            let bent = match side {
+                // The identity: `M = G_c^T`.
+                Projected::Inside => transposed,
+                Projected::Apex => [[0.0; 6]; 3],
+                Projected::Circle(_) | Projected::Ellipse(_) => {
+                    let mut bent = [[0.0; 6]; 3];
+                    for (k, bent) in bent.iter_mut().enumerate() {
+                        for j in 0..6 {
+                            bent[j] = jacobian[k][0] * transposed[0][j]
+                                + jacobian[k][1] * transposed[1][j]
+                                + jacobian[k][2] * transposed[2][j];
+                        }
+                    }
+                    bent
+                }
+            };
+            if side != Projected::Apex {
+                // The `lambda` block gains `G_c M` (the whole square; its lower part is read).
+                for i in 0..6 {
+                    let (g0, g1, g2) = (transposed[0][i], transposed[1][i], transposed[2][i]);
+                    let row = &mut work.lambda_block[6 * i..6 * i + 6];
+                    for j in 0..6 {
+                        row[j] += g0 * bent[0][j] + g1 * bent[1][j] + g2 * bent[2][j];
+                    }
                 }
             }
             for &k in
@@ -574,8 +641,8 @@ impl DualEvaluator {
                     dot3(&jacobian[2], &b),
                 ];
                 let mut coupling = [0.0; 6];
-                for (value, bent) in coupling.iter_mut().zip(&bent) {
-                    *value = dot3(&b, bent);
+                for (j, value) in coupling.iter_mut().enumerate() {
+                    *value = b[0] * bent[0][j] + b[1] * bent[1][j] + b[2] * bent[2][j];
                 }
                 work.row_curvature.push((k, b, jb));
                 work.coupling.push(coupling);
@@ -851,48 +918,81 @@ impl DualEvaluator {
 /// closed form.
 #[inline]
 pub fn project(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
-    project_keeping(p, mu).0
+    project_keeping(p, mu, Projected::Apex).0
 }
 
-/// [`project`], with the KKT multiplier `s` of an orthotropic cone's boundary when the
-/// projection lies there (NaN otherwise): what [`projection_jacobian_at`] needs of it.
-fn project_keeping(p: [f64; 3], mu: [f64; 2]) -> ([f64; 3], f64) {
+/// Where a point's projection onto its cone lies, with what the projection's Jacobian
+/// needs of it ([`projection_jacobian_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Projected {
+    /// Inside the cone: the point itself.
+    Inside,
+    /// In the polar cone: the apex.
+    Apex,
+    /// On a circular cone's boundary; the point's tangential size `|q_t|`.
+    Circle(f64),
+    /// On an orthotropic cone's boundary; the KKT multiplier `s` of the boundary.
+    Ellipse(f64),
+}
+
+/// [`project`], with where the projection lies. `hint`, when it is an orthotropic
+/// boundary's, is that of a nearby point (the contact's previous evaluation), where the
+/// 1-D Newton iteration starts.
+fn project_keeping(p: [f64; 3], mu: [f64; 2], hint: Projected) -> ([f64; 3], Projected) {
     let [normal, first, second] = p;
+    if mu[0] == mu[1] {
+        // The circular cone in closed form: inside when `|p_t| <= mu p_n`, in the polar
+        // cone when `mu |p_t| <= -p_n`, else `r_n = (p_n + mu |p_t|) / (1 + mu^2)`.
+        let mu = mu[0];
+        let tangential = (first * first + second * second).sqrt();
+        if tangential <= mu * normal {
+            return (p, Projected::Inside);
+        }
+        if mu * tangential <= -normal {
+            return ([0.0; 3], Projected::Apex);
+        }
+        let projected_normal = (normal + mu * tangential) / (1.0 + mu * mu);
+        let scale = mu * projected_normal / tangential;
+        return (
+            [projected_normal, first * scale, second * scale],
+            Projected::Circle(tangential),
+        );
+    }
     let u = first / mu[0];
     let v = second / mu[1];
     if (u * u + v * v).sqrt() <= normal {
-        return (p, f64::NAN);
+        return (p, Projected::Inside);
     }
     let c = [first * mu[0], second * mu[1]];
     let reach = (c[0] * c[0] + c[1] * c[1]).sqrt();
     if reach <= -normal {
-        return ([0.0; 3], f64::NAN);
+        return ([0.0; 3], Projected::Apex);
     }
-    if mu[0] == mu[1] {
-        let mu = mu[0];
-        let tangential = (first * first + second * second).sqrt();
-        let projected_normal = (normal + mu * tangential) / (1.0 + mu * mu);
-        let scale = mu * projected_normal / tangential;
-        return ([projected_normal, first * scale, second * scale], f64::NAN);
-    }
-    orthotropic_boundary(p, mu)
+    let hint = match hint {
+        Projected::Ellipse(s) => s,
+        _ => f64::NAN,
+    };
+    let (projected, s) = orthotropic_boundary(p, mu, hint);
+    (projected, Projected::Ellipse(s))
 }
 
 /// The projection of `p` onto the boundary of an orthotropic cone (`p` neither inside
 /// it nor in its polar cone), and the KKT multiplier `s` of the boundary constraint (see
 /// [`project`]).
-fn orthotropic_boundary(p: [f64; 3], mu: [f64; 2]) -> ([f64; 3], f64) {
+fn orthotropic_boundary(p: [f64; 3], mu: [f64; 2], hint: f64) -> ([f64; 3], f64) {
     let [normal, first, second] = p;
     let c = [first * mu[0], second * mu[1]];
     let reach = (c[0] * c[0] + c[1] * c[1]).sqrt();
     let squares = [mu[0] * mu[0], mu[1] * mu[1]];
     let tangential_of = |s: f64| -> (f64, f64) {
-        let a = c[0] / (squares[0] + s);
-        let b = c[1] / (squares[1] + s);
+        // (Two reciprocals, not four divisions: the iteration's path is their latency.)
+        let inverse = [1.0 / (squares[0] + s), 1.0 / (squares[1] + s)];
+        let a = c[0] * inverse[0];
+        let b = c[1] * inverse[1];
         let t = (a * a + b * b).sqrt();
         // dT/ds = -(1/T) sum c_j^2 / (mu_j^2 + s)^3
         let derivative = if t > 0.0 {
-            -(a * a / (squares[0] + s) + b * b / (squares[1] + s)) / t
+            -(a * a * inverse[0] + b * b * inverse[1]) / t
         } else {
             0.0
         };
@@ -902,16 +1002,27 @@ fn orthotropic_boundary(p: [f64; 3], mu: [f64; 2]) -> ([f64; 3], f64) {
         let (t, dt) = tangential_of(s);
         ((1.0 - s) * t - normal, -t + (1.0 - s) * dt)
     };
-    // Bracket: psi(0) > 0; psi(1) = -p_n <= 0 when p_n >= 0, else grow the upper end.
+    // Bracket: psi(0) > 0; psi(1) = -p_n (no T needed) <= 0 when p_n >= 0, else grow
+    // the upper end.
     let (mut low, mut high) = (0.0_f64, 1.0_f64);
-    while psi(high).0 > 0.0 && high < 1e300 {
+    if -normal > 0.0 {
         low = high;
         high *= 2.0;
+        while psi(high).0 > 0.0 && high < 1e300 {
+            low = high;
+            high *= 2.0;
+        }
     }
-    // Start from the isotropic root with the mean friction coefficient.
-    let mean = 0.5 * (mu[0] + mu[1]);
-    let tangential = (first * first + second * second).sqrt();
-    let guess = (mean * tangential - normal * mean * mean) / (mean * tangential + normal);
+    // Start from the multiplier of a nearby point's projection when there is one (the
+    // previous evaluation's, a Newton step away), else from the isotropic root with the
+    // mean friction coefficient.
+    let guess = if hint > low && hint < high {
+        hint
+    } else {
+        let mean = 0.5 * (mu[0] + mu[1]);
+        let tangential = (first * first + second * second).sqrt();
+        (mean * tangential - normal * mean * mean) / (mean * tangential + normal)
+    };
     let mut s = if guess > low && guess < high {
         guess
     } else {
@@ -971,8 +1082,12 @@ fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
     b.iter().all(|value| value.is_finite())
 }
 
-/// The Cholesky factor of a symmetric positive definite `A` (its lower part, row-major
-/// `size x size`) in place; false unless every pivot is positive and finite.
+/// The Cholesky factor `L` of a symmetric positive definite `A` (its lower part,
+/// row-major `size x size`) in place, its diagonal holding the reciprocals `1 / L_jj`
+/// (the substitutions multiply by them: a division's latency, a dozen times a solve on
+/// the path of every Newton step, is several multiplications'); false unless every pivot
+/// is positive and finite.
+#[inline(always)]
 fn cholesky_factor(a: &mut [f64], size: usize) -> bool {
     for j in 0..size {
         let mut pivot = a[size * j + j];
@@ -982,34 +1097,35 @@ fn cholesky_factor(a: &mut [f64], size: usize) -> bool {
         if !(pivot > 0.0 && pivot.is_finite()) {
             return false;
         }
-        let diagonal = pivot.sqrt();
-        a[size * j + j] = diagonal;
+        let inverse = 1.0 / pivot.sqrt();
+        a[size * j + j] = inverse;
         for i in j + 1..size {
             let mut value = a[size * i + j];
             for k in 0..j {
                 value -= a[size * i + k] * a[size * j + k];
             }
-            a[size * i + j] = value / diagonal;
+            a[size * i + j] = value * inverse;
         }
     }
     true
 }
 
 /// Solves `L L^T x = b` in place, `L` from [`cholesky_factor`].
+#[inline(always)]
 fn cholesky_substitute(a: &[f64], size: usize, b: &mut [f64]) {
     for i in 0..size {
         let mut value = b[i];
         for k in 0..i {
             value -= a[size * i + k] * b[k];
         }
-        b[i] = value / a[size * i + i];
+        b[i] = value * a[size * i + i];
     }
     for i in (0..size).rev() {
         let mut value = b[i];
         for k in i + 1..size {
             value -= a[size * k + i] * b[k];
         }
-        b[i] = value / a[size * i + i];
+        b[i] = value * a[size * i + i];
     }
 }
 
@@ -1019,46 +1135,49 @@ fn cholesky_substitute(a: &[f64], size: usize, b: &mut [f64]) {
 /// orthotropic one.
 #[cfg(test)]
 fn projection_jacobian(q: [f64; 3], mu: [f64; 2]) -> [[f64; 3]; 3] {
-    projection_jacobian_at(q, mu, project_keeping(q, mu))
+    let (projected, side) = project_keeping(q, mu, Projected::Apex);
+    projection_jacobian_at(q, mu, projected, side)
 }
 
-/// [`projection_jacobian`] at `q` whose projection and boundary multiplier
-/// ([`project_keeping`]) are `kept`: the orthotropic boundary is not sought again.
-fn projection_jacobian_at(q: [f64; 3], mu: [f64; 2], kept: ([f64; 3], f64)) -> [[f64; 3]; 3] {
+/// [`projection_jacobian`] at `q` whose projection ([`project_keeping`]) is `projected`,
+/// lying where `side` says: neither the case nor the orthotropic boundary is sought
+/// again.
+fn projection_jacobian_at(
+    q: [f64; 3],
+    mu: [f64; 2],
+    projected: [f64; 3],
+    side: Projected,
+) -> [[f64; 3]; 3] {
     let [normal, first, second] = q;
-    let (u, v) = (first / mu[0], second / mu[1]);
-    if (u * u + v * v).sqrt() <= normal {
-        return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    }
-    let reach = ((first * mu[0]).powi(2) + (second * mu[1]).powi(2)).sqrt();
-    if reach <= -normal {
-        return [[0.0; 3]; 3];
-    }
-    if mu[0] == mu[1] {
-        // Pi = (a, mu a t), a = (q_n + mu |q_t|) / (1 + mu^2), t = q_t / |q_t|.
-        let mu = mu[0];
-        let tangential = (first * first + second * second).sqrt();
-        let t = [first / tangential, second / tangential];
-        let a = (normal + mu * tangential) / (1.0 + mu * mu);
-        let c = 1.0 / (1.0 + mu * mu);
-        let bend = mu * a / tangential;
-        let mut jacobian = [[0.0; 3]; 3];
-        jacobian[0][0] = c;
-        for j in 0..2 {
-            jacobian[0][j + 1] = c * mu * t[j];
-            jacobian[j + 1][0] = c * mu * t[j];
-            for k in 0..2 {
-                let identity = if j == k { 1.0 } else { 0.0 };
-                jacobian[j + 1][k + 1] =
-                    c * mu * mu * t[j] * t[k] + bend * (identity - t[j] * t[k]);
+    let s = match side {
+        Projected::Inside => return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        Projected::Apex => return [[0.0; 3]; 3],
+        Projected::Circle(tangential) => {
+            // Pi = (a, mu a t), a = (q_n + mu |q_t|) / (1 + mu^2), t = q_t / |q_t|.
+            let mu = mu[0];
+            let t = [first / tangential, second / tangential];
+            let a = projected[0];
+            let c = 1.0 / (1.0 + mu * mu);
+            let bend = mu * a / tangential;
+            let mut jacobian = [[0.0; 3]; 3];
+            jacobian[0][0] = c;
+            for j in 0..2 {
+                jacobian[0][j + 1] = c * mu * t[j];
+                jacobian[j + 1][0] = c * mu * t[j];
+                for k in 0..2 {
+                    let identity = if j == k { 1.0 } else { 0.0 };
+                    jacobian[j + 1][k + 1] =
+                        c * mu * mu * t[j] * t[k] + bend * (identity - t[j] * t[k]);
+                }
             }
+            return jacobian;
         }
-        return jacobian;
-    }
+        Projected::Ellipse(s) => s,
+    };
     // By implicit differentiation of the boundary's KKT conditions `r - q + s grad g(r) =
     // 0`, `g(r) = 0` (`g = 1/2 (|(r_1/mu_1, r_2/mu_2)|^2 - r_n^2)`): with `M = I + s
     // Hess g` (diagonal) and `a = grad g(r)`, `J = M^-1 - (M^-1 a)(M^-1 a)^T / (a^T M^-1 a)`.
-    let (r, s) = kept;
+    let r = projected;
     let squares = [mu[0] * mu[0], mu[1] * mu[1]];
     // Near s = 1 (q_n near 0) M's first entry 1 / (1 - s) cancels against the rank-one
     // term to about eps / (1 - s): central differences there.

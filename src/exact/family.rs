@@ -43,6 +43,7 @@ use super::clarabel::{
     Answer, Precision, ProgramKind, Runner, Zeros, new_solver, settings_for, solve_within, to_csc,
     to_csc_upper,
 };
+use super::prepared::PreparedGrasp;
 use super::program::{Cone, ConicProgram};
 use super::structured::{StructuredSolver, try_program};
 use super::{Certificate, Verdict, certified_with};
@@ -78,6 +79,9 @@ struct LastOptimum {
     friction_model: FrictionModel,
     z: Vec<f64>,
     force_unit: f64,
+    /// The grasp's program, scaled data and dual, once a warm start has answered on it
+    /// (`super::prepared`).
+    prepared: Option<PreparedGrasp>,
 }
 
 impl Default for Family {
@@ -110,6 +114,10 @@ pub struct FamilyCounts {
     /// Solves answered from the last load's multipliers on the same grasp, without an
     /// interior-point run (objective `total`, friction cones).
     pub warm_starts: u64,
+    /// Of those, the solves answered on the grasp kept prepared for another load
+    /// (`super::prepared`): its program, scaled data and dual reused, only the load
+    /// written in.
+    pub prepared: u64,
     /// Solves without a warm start answered by Newton steps on the dual from the
     /// least-norm multipliers, without an interior-point run ([`super::NEWTON_NOTE`]).
     pub newton_answers: u64,
@@ -279,21 +287,30 @@ impl Family {
                     && last.friction_model == friction_model
                     && last.contacts.as_slice() == problem.contacts()
             });
-        let last = if same_grasp {
+        let mut last = if same_grasp {
             self.last_optimum.take()
         } else {
             None
         };
-        let warm = last.as_ref().map(|last| super::WarmStart {
-            z: &last.z,
-            force_unit: last.force_unit,
-        });
-        let outcome = self.solve_certified_from(problem, objective, friction_model, budget, warm);
+        let (warm, prepared) = match last.as_mut() {
+            Some(last) => (
+                Some(super::WarmStart {
+                    z: &last.z,
+                    force_unit: last.force_unit,
+                }),
+                Some(&mut last.prepared),
+            ),
+            None => (None, None),
+        };
+        let outcome =
+            self.solve_certified_from(problem, objective, friction_model, budget, warm, prepared);
         let optimum = match &outcome {
             Ok((solution, certificate)) => {
                 for note in &certificate.notes {
                     if note == super::WARM_NOTE {
                         self.counts.warm_starts += 1;
+                    } else if note == super::PREPARED_NOTE {
+                        self.counts.prepared += 1;
                     } else if note == super::NEWTON_NOTE {
                         self.counts.newton_answers += 1;
                     }
@@ -309,9 +326,9 @@ impl Family {
         match (optimum, last) {
             // Kept for the next load; the grasp's contacts copied only when new.
             (Some((z, force_unit)), last) => {
-                let contacts = match last {
-                    Some(last) => last.contacts,
-                    None => problem.contacts().to_vec(),
+                let (contacts, prepared) = match last {
+                    Some(last) => (last.contacts, last.prepared),
+                    None => (problem.contacts().to_vec(), None),
                 };
                 self.last_optimum = Some(LastOptimum {
                     contacts,
@@ -319,6 +336,7 @@ impl Family {
                     friction_model,
                     z,
                     force_unit,
+                    prepared,
                 });
             }
             // No new optimum: the last one stays (another load may follow).
@@ -335,10 +353,18 @@ impl Family {
         friction_model: FrictionModel,
         budget: &Budget,
         warm: Option<super::WarmStart<'_>>,
+        prepared: Option<&mut Option<PreparedGrasp>>,
     ) -> Result<(Solution, Certificate), SolveError> {
         let before = self.counts.structured;
-        let mut kept =
-            super::certified_from(self, problem, objective, friction_model, budget, warm)?;
+        let mut kept = super::certified_from(
+            self,
+            problem,
+            objective,
+            friction_model,
+            budget,
+            warm,
+            prepared,
+        )?;
         // Only an answer the structured solver had a part in is its to fail.
         let structured_ran = self.counts.structured > before;
         let mut not_certified = None;

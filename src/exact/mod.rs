@@ -32,9 +32,11 @@ mod clarabel;
 mod family;
 mod feasibility;
 mod polish;
+mod prepared;
 mod program;
 mod structured;
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -42,6 +44,7 @@ use nalgebra::Vector3;
 pub(crate) use self::clarabel::{Answer, Cold, Precision, ProgramKind, Runner};
 pub use self::family::{Family, FamilyCounts};
 pub(crate) use self::feasibility::{Verdict, verdict};
+use self::prepared::PreparedGrasp;
 pub use self::program::{Cone, ConicProgram, SparseMatrix};
 pub(crate) use self::program::{Extreme, margin_program, world_forces};
 use self::program::{closest_program, main_program};
@@ -59,7 +62,9 @@ use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
 /// optimality.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Certificate {
-    pub program: ConicProgram,
+    /// The main program the answer solves (shared with a [`Family`]'s grasp prepared for
+    /// its next load, which writes a copy if this one is still held).
+    pub program: Arc<ConicProgram>,
     pub status: String,
     pub x: Vec<f64>,
     pub s: Vec<f64>,
@@ -381,7 +386,15 @@ pub(crate) fn certified_with(
     friction_model: FrictionModel,
     budget: &Budget,
 ) -> Result<(Solution, Certificate), SolveError> {
-    certified_from(runner, problem, objective, friction_model, budget, None)
+    certified_from(
+        runner,
+        problem,
+        objective,
+        friction_model,
+        budget,
+        None,
+        None,
+    )
 }
 
 /// Multipliers to start a solve from: the optimal ones of another load on the same grasp
@@ -395,6 +408,11 @@ pub(crate) struct WarmStart<'a> {
 pub const WARM_NOTE: &str = "warm start: Newton steps on the dual from another load's optimal multipliers, no \
      interior-point run";
 
+/// The note a certificate carries, after [`WARM_NOTE`], when its warm start ran on the
+/// grasp a [`Family`] kept prepared for another load (`prepared`): no program built.
+pub const PREPARED_NOTE: &str = "prepared grasp: the family's program, scaled data and dual of this grasp, \
+     with the new load written in";
+
 /// The note a certificate carries when its answer came from Newton steps on the dual
 /// from the least-norm multipliers (the structured path's first try).
 pub const NEWTON_NOTE: &str = "dual Newton: Newton steps on the dual from the least-norm multipliers, no \
@@ -405,6 +423,11 @@ pub const NEWTON_NOTE: &str = "dual Newton: Newton steps on the dual from the le
 /// the runner asks for it ([`Runner::newton_first`]). Their point is kept only when our
 /// checks certify it as they would an interior-point answer (residuals, the lower bound
 /// from its multipliers, the KKT check); otherwise the interior-point solve.
+///
+/// `prepared` is a family's slot for the grasp of `warm` prepared for another load
+/// ([`PreparedGrasp`]): a grasp kept there is solved on, and when it is not (or its
+/// answer is not certified) and the warm start's steps answer on the path below, the
+/// grasp they solved is kept there for the next load.
 pub(crate) fn certified_from(
     runner: &mut dyn Runner,
     problem: &Problem,
@@ -412,15 +435,32 @@ pub(crate) fn certified_from(
     friction_model: FrictionModel,
     budget: &Budget,
     warm: Option<WarmStart<'_>>,
+    prepared: Option<&mut Option<PreparedGrasp>>,
 ) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
+    let polishable = objective == Objective::Total
+        && friction_model == FrictionModel::Cone
+        && !zero_force_is_optimal(problem);
+    let mut prepared = prepared;
+    if polishable
+        && let Some(warm) = &warm
+        && let Some(Some(grasp)) = prepared.as_deref_mut()
+        && let Some(done) = on_prepared(
+            grasp,
+            problem,
+            objective,
+            friction_model,
+            budget,
+            warm,
+            started,
+        )?
+    {
+        return Ok(done);
+    }
     let units = Frame::of(problem);
     let scaled = crate::certify::Scaled::in_frame(problem, units);
     let law = ContactLaw::Friction(friction_model);
     let program = main_program(problem, objective, law, units);
-    let polishable = objective == Objective::Total
-        && friction_model == FrictionModel::Cone
-        && !zero_force_is_optimal(problem);
     let start = warm
         .filter(|warm| warm.force_unit > 0.0 && warm.force_unit.is_finite())
         .map(|warm| {
@@ -438,11 +478,15 @@ pub(crate) fn certified_from(
     // The steps poll the budget before each step: a stop ends the solve (nothing was
     // certified), counted as neither answered nor declined.
     let newton_started = Instant::now();
-    let polished = if newton_first {
-        polish::polish_from(&program, start.as_ref(), &scaled, budget)
-            .map_err(SolveError::Stopped)?
+    let mut dual = if newton_first {
+        polish::dual_of(&program, &scaled)
     } else {
         None
+    };
+    let polished = match dual.as_mut() {
+        Some(dual) => polish::polish_on(dual, &program, start.as_ref(), budget)
+            .map_err(SolveError::Stopped)?,
+        None => None,
     };
     let newton_attempt = polished
         .map(|polished| {
@@ -473,6 +517,9 @@ pub(crate) fn certified_from(
         polish::count_cold(newton_attempt.is_some());
     }
     let newton_answered = newton_attempt.is_some();
+    // Kept for the family's next load on this grasp (from the second load on: a batch's
+    // candidates, each a grasp of its own, keep nothing), once the certificate is made.
+    let prepare = newton_answered && warm_start;
     let mut chosen = match newton_attempt {
         Some(attempt) => attempt,
         None => {
@@ -564,32 +611,7 @@ pub(crate) fn certified_from(
         lower_bound,
         ..
     } = chosen;
-    let mut solution = Solution {
-        status: Status::Optimal,
-        method: Method::Exact,
-        objective,
-        encoding: None,
-        contacts: evidence.contacts,
-        norm: evidence.norm,
-        normal_norm: evidence.normal_norm,
-        residuals: evidence.residuals,
-        feasible: evidence.feasible,
-        iterations: Some(answer.iterations),
-        generations: None,
-        evaluations: None,
-        elapsed_us: 0,
-        closest: None,
-        optimum: None,
-        lower_bound: lower_bound.map(|bound| bound.norm),
-        detail: None,
-        limits_applied: Vec::new(),
-    };
-    // The forces pass the residual checks, which allow a hair outside the constraints,
-    // so their norm can sit a hair (1e-11 relative, say) below the optimum and below the
-    // dual's bound. The norm is then the bound reported: still a valid lower bound (it
-    // is below the certified one), and an answer's bound never exceeds its norm.
-    let objective_norm = solution.objective_norm();
-    solution.lower_bound = solution.lower_bound.map(|bound| bound.min(objective_norm));
+    let mut solution = solution_of(objective, &answer, evidence, lower_bound);
     let solver_status = format!("{:?}", answer.status);
     if accepted && !certified {
         solution.status = Status::Inaccurate;
@@ -619,7 +641,7 @@ pub(crate) fn certified_from(
     }
     solution.elapsed_us = elapsed_us(started);
     let certificate = Certificate {
-        program,
+        program: Arc::new(program),
         status: solver_status,
         x: answer.x,
         s: answer.s,
@@ -640,7 +662,131 @@ pub(crate) fn certified_from(
             (false, _) => Vec::new(),
         },
     };
+    if prepare
+        && let Some(slot) = prepared
+        && let Some(dual) = dual
+    {
+        *slot = Some(PreparedGrasp::new(
+            problem,
+            units,
+            Arc::clone(&certificate.program),
+            scaled,
+            dual,
+        ));
+    }
     Ok((solution, certificate))
+}
+
+/// The optimal [`Solution`] of an answer's forces (`evidence`) and the bound its dual
+/// proves, before any verdict other than `optimal` and the time taken.
+fn solution_of(
+    objective: Objective,
+    answer: &Answer,
+    evidence: Evidence,
+    lower_bound: Option<crate::certify::LowerBound>,
+) -> Solution {
+    let mut solution = Solution {
+        status: Status::Optimal,
+        method: Method::Exact,
+        objective,
+        encoding: None,
+        contacts: evidence.contacts,
+        norm: evidence.norm,
+        normal_norm: evidence.normal_norm,
+        residuals: evidence.residuals,
+        feasible: evidence.feasible,
+        iterations: Some(answer.iterations),
+        generations: None,
+        evaluations: None,
+        elapsed_us: 0,
+        closest: None,
+        optimum: None,
+        lower_bound: lower_bound.map(|bound| bound.norm),
+        detail: None,
+        limits_applied: Vec::new(),
+    };
+    // The forces pass the residual checks, which allow a hair outside the constraints,
+    // so their norm can sit a hair (1e-11 relative, say) below the optimum and below the
+    // dual's bound. The norm is then the bound reported: still a valid lower bound (it
+    // is below the certified one), and an answer's bound never exceeds its norm.
+    let objective_norm = solution.objective_norm();
+    solution.lower_bound = solution.lower_bound.map(|bound| bound.min(objective_norm));
+    solution
+}
+
+/// The warm solve of `problem` on a family's grasp prepared for it ([`PreparedGrasp`]):
+/// Newton steps on the kept dual from `warm`'s multipliers, their point judged as
+/// `certified_from` judges the warm start's (residuals against `problem`'s own scales,
+/// the gap against its own frame's force unit, the KKT residual), and kept only so certified;
+/// `None` (the caller solves as without it) when the grasp is not in the problem's frame
+/// ([`PreparedGrasp::set_load`]) or the steps' point is not certified.
+fn on_prepared(
+    grasp: &mut PreparedGrasp,
+    problem: &Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &Budget,
+    warm: &WarmStart<'_>,
+    started: Instant,
+) -> Result<Option<(Solution, Certificate)>, SolveError> {
+    if !(warm.force_unit > 0.0 && warm.force_unit.is_finite()) {
+        return Ok(None);
+    }
+    let Some(units) = grasp.set_load(problem) else {
+        return Ok(None);
+    };
+    let start = multipliers_of(
+        warm.z,
+        grasp.scaled.torque_row_count(),
+        warm.force_unit / grasp.frame.force,
+    );
+    let newton_started = Instant::now();
+    let Some(polished) = polish::polish_on(&mut grasp.dual, &grasp.program, Some(&start), budget)
+        .map_err(SolveError::Stopped)?
+    else {
+        return Ok(None);
+    };
+    let answer = Answer {
+        status: ::clarabel::solver::SolverStatus::Solved,
+        x: polished.x,
+        s: polished.s,
+        z: polished.z,
+        iterations: polished.steps as u64,
+        solver_seconds: newton_started.elapsed().as_secs_f64(),
+    };
+    let mut attempt = Attempt::of(problem, answer, grasp.frame);
+    attempt.bound(&grasp.scaled, objective, friction_model, 1.0);
+    let certified = attempt.accepted()
+        && attempt.certified(units.force)
+        && kkt_violation_of(
+            &grasp.program,
+            &attempt.answer.x,
+            &attempt.answer.s,
+            &attempt.answer.z,
+        ) <= MAX_KKT_VIOLATION;
+    if !certified {
+        return Ok(None);
+    }
+    let Attempt {
+        answer,
+        evidence,
+        lower_bound,
+        ..
+    } = attempt;
+    let mut solution = solution_of(objective, &answer, evidence, lower_bound);
+    solution.elapsed_us = elapsed_us(started);
+    let certificate = Certificate {
+        program: Arc::clone(&grasp.program),
+        status: format!("{:?}", answer.status),
+        x: answer.x,
+        s: answer.s,
+        z: answer.z,
+        force_unit: grasp.frame.force,
+        solver_seconds: answer.solver_seconds,
+        solver: ConicSolver::Structured,
+        notes: vec![WARM_NOTE.to_owned(), PREPARED_NOTE.to_owned()],
+    };
+    Ok(Some((solution, certificate)))
 }
 
 /// `optimal` needs the certified lower bound on the objective's norm within this

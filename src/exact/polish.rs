@@ -125,31 +125,24 @@ pub(super) struct Polished {
 /// Newton steps on the dual of `program` (its units those of `scaled`) from the
 /// multipliers `start`, or from the least-norm multipliers `(G G^T)^-1 w` (torque
 /// multipliers zero) without one; the optimal point in the program's terms, or `None`
-/// when the steps do not end at the optimum to round-off (see the module); an error when
-/// `budget` runs out first.
+/// when the program is not one the dual describes or the steps do not end at the
+/// optimum to round-off (see the module); an error when `budget` runs out first.
 pub(super) fn polish_from(
     program: &ConicProgram,
     start: Option<&Multipliers>,
     scaled: &Scaled,
     budget: &Budget,
 ) -> Result<Option<Polished>, Interrupted> {
-    budget.poll()?;
-    let mut interrupted = None;
-    let polished = steps_from(program, start, scaled, budget, &mut interrupted);
-    match interrupted {
-        Some(why) => Err(why),
-        None => Ok(polished),
+    match dual_of(program, scaled) {
+        Some(mut dual) => polish_on(&mut dual, program, start, budget),
+        None => Ok(None),
     }
 }
 
-/// [`polish_from`]'s work; `None` with `interrupted` set when the budget runs out.
-fn steps_from(
-    program: &ConicProgram,
-    start: Option<&Multipliers>,
-    scaled: &Scaled,
-    budget: &Budget,
-    interrupted: &mut Option<Interrupted>,
-) -> Option<Polished> {
+/// The dual of `program` (a main program under friction cones and objective `total`, in
+/// the units of `scaled`), or `None` when `program` is not of that form or a contact has
+/// no friction (its cone has no interior to project onto).
+pub(super) fn dual_of(program: &ConicProgram, scaled: &Scaled) -> Option<DualEvaluator> {
     let inverse_mu = scaled.inverse_mu();
     if inverse_mu
         .iter()
@@ -160,14 +153,13 @@ fn steps_from(
     }
     let torque_rows = scaled.torque_rows();
     let contacts = inverse_mu.len();
-    let columns = 3 * contacts;
     // The rows: 6 equilibrium, 2 per torque row (upper, lower), 3 per contact's cone.
     let nonnegative = 2 * torque_rows.len();
     let expected_cones = 1 + usize::from(nonnegative > 0) + contacts;
     let cones_are_the_contacts = program.cones[program.cones.len().saturating_sub(contacts)..]
         .iter()
         .all(|cone| *cone == Cone::SecondOrder(3));
-    if program.q.len() != columns
+    if program.q.len() != 3 * contacts
         || program.cones.len() != expected_cones
         || !cones_are_the_contacts
         || program.cones.first() != Some(&Cone::Zero(6))
@@ -186,7 +178,40 @@ fn steps_from(
         torque_bounds: bounds,
         inverse_mu: &inverse_mu,
     };
-    let mut dual = DualEvaluator::from_parts(parts, scaled.wrench(), Objective::Total);
+    Some(DualEvaluator::from_parts(
+        parts,
+        scaled.wrench(),
+        Objective::Total,
+    ))
+}
+
+/// [`polish_from`] on `dual`, the dual of `program` ([`dual_of`], its wrench the
+/// program's): kept by the caller, so that a family's next load on the grasp reuses it.
+pub(super) fn polish_on(
+    dual: &mut DualEvaluator,
+    program: &ConicProgram,
+    start: Option<&Multipliers>,
+    budget: &Budget,
+) -> Result<Option<Polished>, Interrupted> {
+    // (The budget is polled before each step.)
+    let mut interrupted = None;
+    let polished = steps_from(dual, program, start, budget, &mut interrupted);
+    match interrupted {
+        Some(why) => Err(why),
+        None => Ok(polished),
+    }
+}
+
+/// [`polish_on`]'s work; `None` with `interrupted` set when the budget runs out.
+fn steps_from(
+    dual: &mut DualEvaluator,
+    program: &ConicProgram,
+    start: Option<&Multipliers>,
+    budget: &Budget,
+    interrupted: &mut Option<Interrupted>,
+) -> Option<Polished> {
+    let contacts = dual.contacts();
+    let nonnegative = 2 * (dual.dimension() - 6);
     // A string holds each torque multiplier as `z` with `nu = z |z|`. An inactive limit's
     // multiplier ends an interior-point run at the gap's size, not at zero; the Newton
     // step moves a multiplier on its side of zero and holds one at zero while its limit
@@ -213,7 +238,7 @@ fn steps_from(
                 .collect()
         }
     };
-    if !string.iter().all(|value| value.is_finite()) {
+    if string.len() != dual.dimension() || !string.iter().all(|value| value.is_finite()) {
         return None;
     }
     let mut energy = f64::INFINITY;
@@ -272,15 +297,16 @@ fn steps_from(
         // the forces of these multipliers need not balance the load.
         return None;
     }
-    dual.evaluate(&string);
+    // (Usually the last string evaluated: the step that found it optimal reused it.)
+    dual.evaluate_unless_last(&string);
     // Back to the program (in the same units): the forces, the multipliers.
     let x: Vec<f64> = dual.forces().to_vec();
-    let nu: Vec<f64> = string[6..].iter().map(|z| z * z.abs()).collect();
     let mut z = vec![0.0; program.b.len()];
     for row in 0..6 {
         z[row] = -string[row];
     }
-    for (k, nu) in nu.iter().enumerate() {
+    for (k, value) in string[6..].iter().enumerate() {
+        let nu = value * value.abs();
         z[6 + 2 * k] = nu.max(0.0);
         z[7 + 2 * k] = (-nu).max(0.0);
     }
@@ -303,15 +329,24 @@ fn steps_from(
     }
     for (contact, block) in blocks.iter().enumerate() {
         // Solve block^T z_c = need_c (block: rows = cone rows, columns = forces).
-        let matrix = nalgebra::Matrix3::from_row_slice(block).transpose();
-        let right = nalgebra::Vector3::new(
+        let rows = cone_start + 3 * contact..cone_start + 3 * contact + 3;
+        let need = [
             need[3 * contact],
             need[3 * contact + 1],
             need[3 * contact + 2],
-        );
-        let solved = matrix.lu().solve(&right)?;
-        z[cone_start + 3 * contact..cone_start + 3 * contact + 3]
-            .copy_from_slice(solved.as_slice());
+        ];
+        let diagonal = [1, 2, 3, 5, 6, 7].iter().all(|&at| block[at] == 0.0);
+        if diagonal && [0, 4, 8].iter().all(|&at| block[at] != 0.0) {
+            // The main program's cone rows scale each force component alone (`A`'s
+            // block is diagonal): what the LU below computes there, without it.
+            for (k, row) in rows.enumerate() {
+                z[row] = need[k] / block[4 * k];
+            }
+            continue;
+        }
+        let matrix = nalgebra::Matrix3::from_row_slice(block).transpose();
+        let solved = matrix.lu().solve(&nalgebra::Vector3::from(need))?;
+        z[rows].copy_from_slice(solved.as_slice());
     }
     let mut s = program.b.clone();
     for &(row, column, value) in &program.a.entries {
