@@ -34,11 +34,12 @@
 //! the step's damping was capped at its share of the gradient (quadratic convergence
 //! near the optimum): the same statuses, generations within 2 of the previous pins
 //! (random-3 15 -> 13, random-6-limited 13 -> 14), norms within 8e-13 (random-6-limited
-//! now on its certified optimum, before 7.8e-13 below it). And all 19 once more when the
-//! step was made cheaper (each orthotropic projection's 1-D Newton iteration started from
-//! the contact's previous multiplier, with two reciprocals where it divided four times;
-//! the Cholesky factors keeping reciprocal pivots): the same statuses and generations,
-//! norms within 6.1e-13 relative of the previous pins (the 56 other cases unchanged).
+//! now on its certified optimum, before 7.8e-13 below it). And 11 of them (the
+//! orthotropic and torque-limited ones) once more when the step was made cheaper: each
+//! orthotropic projection's 1-D Newton iteration starts from the contact's previous
+//! multiplier, takes one more Newton correction once at round-off, and computes two
+//! reciprocals where it divided four times. The same statuses and generations, norms
+//! within 6.1e-13 relative of the previous pins (the other 64 cases unchanged).
 //! Only `run`
 //! below follows the EP's API; the data file is what pins the behaviour.
 

@@ -313,11 +313,7 @@ impl DualEvaluator {
         // is solved so; the rest by the pseudo-inverse, whose eigenvalue cut-off decides
         // which directions count, as for the EP.
         let factored = cholesky_solve(&mut gram, 6, &mut string[..6])
-            && (0..6).all(|i| {
-                // (The factor's diagonal holds each pivot's reciprocal.)
-                let pivot = 1.0 / gram[7 * i];
-                pivot * pivot > CHOLESKY_PIVOT * largest
-            });
+            && (0..6).all(|i| gram[7 * i] * gram[7 * i] > CHOLESKY_PIVOT * largest);
         if factored {
             string
         } else {
@@ -410,9 +406,8 @@ impl DualEvaluator {
             // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
             match self.objective {
                 Objective::Total => {
-                    let (projected, side) =
-                        project_keeping([p[0] - margin, p[1], p[2]], *mu, boundary.1);
-                    *boundary = (projected, side);
+                    *boundary = project_keeping([p[0] - margin, p[1], p[2]], *mu, boundary.1);
+                    let projected = boundary.0;
                     let squared = projected.iter().map(|x| x * x).sum::<f64>();
                     dual += 0.5 * margin * margin - margin * p[0] - 0.5 * squared;
                     force[0] = projected[0] + margin;
@@ -1032,7 +1027,18 @@ fn orthotropic_boundary(p: [f64; 3], mu: [f64; 2], hint: f64) -> ([f64; 3], f64)
     let round_off = 8.0 * f64::EPSILON * (normal.abs() + reach / squares[0].min(squares[1]));
     for _ in 0..PROJECTION_ITERATIONS {
         let (value, slope) = psi(s);
-        if value.abs() <= round_off || high - low <= 1e-15 * high {
+        if value.abs() <= round_off {
+            // At round-off, and one Newton step further (its value and slope are at
+            // hand): a start as close as the hint meets the test at once, `s` then only
+            // as exact as the test, and the dual's steps stalled on a nearly flat dual
+            // (2.7e-7 from Clarabel's forces, `examples/force_agreement.rs`).
+            let newton = s - value / slope;
+            if slope < 0.0 && newton > low && newton < high {
+                s = newton;
+            }
+            break;
+        }
+        if high - low <= 1e-15 * high {
             break;
         }
         if value > 0.0 {
@@ -1082,11 +1088,12 @@ fn cholesky_solve(a: &mut [f64], size: usize, b: &mut [f64]) -> bool {
     b.iter().all(|value| value.is_finite())
 }
 
-/// The Cholesky factor `L` of a symmetric positive definite `A` (its lower part,
-/// row-major `size x size`) in place, its diagonal holding the reciprocals `1 / L_jj`
-/// (the substitutions multiply by them: a division's latency, a dozen times a solve on
-/// the path of every Newton step, is several multiplications'); false unless every pivot
-/// is positive and finite.
+/// The Cholesky factor of a symmetric positive definite `A` (its lower part, row-major
+/// `size x size`) in place; false unless every pivot is positive and finite.
+///
+/// (It divides by each pivot: multiplying by reciprocals, a little faster, moved the
+/// Newton steps' end on a nearly flat dual from 2.0e-10 of Clarabel's forces to 2.7e-9,
+/// `examples/force_agreement.rs`.)
 #[inline(always)]
 fn cholesky_factor(a: &mut [f64], size: usize) -> bool {
     for j in 0..size {
@@ -1097,14 +1104,14 @@ fn cholesky_factor(a: &mut [f64], size: usize) -> bool {
         if !(pivot > 0.0 && pivot.is_finite()) {
             return false;
         }
-        let inverse = 1.0 / pivot.sqrt();
-        a[size * j + j] = inverse;
+        let diagonal = pivot.sqrt();
+        a[size * j + j] = diagonal;
         for i in j + 1..size {
             let mut value = a[size * i + j];
             for k in 0..j {
                 value -= a[size * i + k] * a[size * j + k];
             }
-            a[size * i + j] = value * inverse;
+            a[size * i + j] = value / diagonal;
         }
     }
     true
@@ -1118,14 +1125,14 @@ fn cholesky_substitute(a: &[f64], size: usize, b: &mut [f64]) {
         for k in 0..i {
             value -= a[size * i + k] * b[k];
         }
-        b[i] = value * a[size * i + i];
+        b[i] = value / a[size * i + i];
     }
     for i in (0..size).rev() {
         let mut value = b[i];
         for k in i + 1..size {
             value -= a[size * k + i] * b[k];
         }
-        b[i] = value * a[size * i + i];
+        b[i] = value / a[size * i + i];
     }
 }
 
