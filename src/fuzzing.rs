@@ -3,7 +3,10 @@
 //! and check that the answer is honest. Exact requests also run the structured
 //! interior-point solver on their main conic program directly (the default exact solve
 //! runs it too, with Clarabel behind it): it must not panic, and what it calls solved
-//! must be finite. Any panic here is a bug.
+//! must be finite. They are also solved on an exact `Family` under the request's load
+//! and two others on the same grasp (twice it, then 2.2 times it: the third on the grasp
+//! the family keeps prepared for another load), each answer as honest as the first.
+//! Any panic here is a bug.
 
 use crate::request::Method;
 use crate::{Status, parse};
@@ -59,6 +62,38 @@ pub fn exercise(bytes: &[u8]) {
                 .chain(&answer.z)
                 .all(|value| value.is_finite());
             assert!(finite, "a solved structured answer with a NaN: {answer:?}");
+        }
+    }
+    if request.solver.method.kind() == Method::Exact {
+        let mut family = crate::exact::Family::new();
+        let budget = crate::budget::Budget::new(
+            Some(std::time::Instant::now() + std::time::Duration::from_millis(50)),
+            None,
+        );
+        for factor in [1.0, 2.0, 2.2] {
+            let Some(load) = request.problem.load().scaled(factor) else {
+                break;
+            };
+            let problem = request.problem.with_load(load);
+            let Ok(answer) = family.solve_within(
+                &problem,
+                request.solver.objective,
+                request.solver.friction_model,
+                &budget,
+            ) else {
+                continue;
+            };
+            assert!(!answer.norm.is_nan(), "a NaN norm on a family: {answer:?}");
+            assert!(matches!(
+                answer.status,
+                Status::Optimal | Status::Infeasible | Status::Inaccurate
+            ));
+            if answer.status == Status::Optimal {
+                assert!(answer.feasible, "optimal but infeasible on a family: {answer:?}");
+            }
+            if answer.status == Status::Infeasible {
+                assert!(!answer.feasible);
+            }
         }
     }
     let wire = serde_json::to_vec(&solution).expect("every solution serialises");
