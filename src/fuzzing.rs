@@ -89,7 +89,10 @@ pub fn exercise(bytes: &[u8]) {
                 Status::Optimal | Status::Infeasible | Status::Inaccurate
             ));
             if answer.status == Status::Optimal {
-                assert!(answer.feasible, "optimal but infeasible on a family: {answer:?}");
+                assert!(
+                    answer.feasible,
+                    "optimal but infeasible on a family: {answer:?}"
+                );
             }
             if answer.status == Status::Infeasible {
                 assert!(!answer.feasible);

@@ -27,7 +27,11 @@
 //! without an interior-point run when our checks certify the point they reach; when they
 //! do not, the solve goes on as above ([`FamilyCounts::warm_starts`] counts the others).
 //! Any other such solve tries the same steps first from the least-norm multipliers, as
-//! a one-off solve does ([`FamilyCounts::newton_answers`]).
+//! a one-off solve does ([`FamilyCounts::newton_answers`]). Once a warm start has
+//! answered on a grasp, the family also keeps that grasp prepared for its next load
+//! (`super::prepared`: the main program, the scaled data and the dual, into which the
+//! next load's six equilibrium rows and wrench are written), so that from the third load
+//! on a grasp no program is built at all ([`FamilyCounts::prepared`]).
 //!
 //! The certification is the cold solve's, line for line ([`super::solve_certified`]):
 //! a family answer claims nothing its checks did not verify. Clarabel applies the first

@@ -26,7 +26,8 @@
 //! main and closest ones, and for the quality measures the load-margin program and the
 //! friction limits), `clarabel` runs them, `family` keeps solvers to run related
 //! programs on (a [`Family`]), and `feasibility` answers "held or not?" alone, the
-//! oracle of the measures' searches.
+//! oracle of the measures' searches; `prepared` is a family's grasp kept for its next
+//! load (its program, scaled data and dual, the load written in).
 
 mod clarabel;
 mod family;
@@ -78,7 +79,8 @@ pub struct Certificate {
     /// Newton steps on the dual (its note says so).
     pub solver: ConicSolver,
     /// What departed from the interior-point path: an answer of the Newton steps from the
-    /// least-norm multipliers ([`NEWTON_NOTE`]) or from a warm start ([`WARM_NOTE`]),
+    /// least-norm multipliers ([`NEWTON_NOTE`]) or from a warm start ([`WARM_NOTE`], with
+    /// [`PREPARED_NOTE`] when it ran on a family's prepared grasp),
     /// each program the structured solver handed to Clarabel (outside its class, or not
     /// solved), and a whole solve it did not certify.
     pub notes: Vec<String>,
