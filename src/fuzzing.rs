@@ -4,8 +4,9 @@
 //! interior-point solver on their main conic program directly (the default exact solve
 //! runs it too, with Clarabel behind it): it must not panic, and what it calls solved
 //! must be finite. They are also solved on an exact `Family` under the request's load
-//! and two others on the same grasp (twice it, then 2.2 times it: the third on the grasp
-//! the family keeps prepared for another load), each answer as honest as the first.
+//! and three others on the same grasp (twice it, 2.2 times it, 0.6 times it: the last two
+//! on the grasp the family keeps prepared for another load, in a force unit larger and
+//! then smaller than their own), each answer as honest as the first.
 //! Any panic here is a bug.
 
 use crate::request::Method;
@@ -70,7 +71,7 @@ pub fn exercise(bytes: &[u8]) {
             Some(std::time::Instant::now() + std::time::Duration::from_millis(50)),
             None,
         );
-        for factor in [1.0, 2.0, 2.2] {
+        for factor in [1.0, 2.0, 2.2, 0.6] {
             let Some(load) = request.problem.load().scaled(factor) else {
                 break;
             };

@@ -87,9 +87,6 @@ impl Frame {
     }
 }
 
-/// The load's force and its moment about `centre` divided by `length`, computed as
-/// `((point - centre) / length) x force + torque / length` so that neither overflows
-/// where the quotient is representable.
 /// The contacts' mean position and their largest distance from it.
 fn spread_of(contacts: &[Contact]) -> (Vector3<f64>, f64) {
     let count = contacts.len().max(1) as f64;
@@ -112,6 +109,9 @@ fn force_unit(load: &Load, centre: &Vector3<f64>, length: f64) -> f64 {
     if force.is_normal() { force } else { 1.0 }
 }
 
+/// The load's force and its moment about `centre` divided by `length`, computed as
+/// `((point - centre) / length) x force + torque / length` so that neither overflows
+/// where the quotient is representable.
 fn moment_about(load: &Load, centre: &Vector3<f64>, length: f64) -> (Vector3<f64>, Vector3<f64>) {
     let arm = (load.point() - centre) / length;
     (

@@ -88,6 +88,10 @@ pub struct DualEvaluator {
     /// Every cone is shifted up by this much along its axis and every torque box shrunk
     /// by it (scaled units): strictly feasible answers for the anchor search.
     margin: f64,
+    /// The load's force scale in these units: 1 when they are the load's own frame's,
+    /// another when a load is written into a grasp kept in another load's frame
+    /// (`exact::prepared`). The Newton steps judge their gradient against it.
+    force_scale: f64,
     /// `(G G^T)^+`, 6 x 6, for the least-norm multipliers of a load (computed on first
     /// use: the exact solver's polish starts from multipliers of its own).
     gram_inverse: OnceLock<DMatrix<f64>>,
@@ -96,8 +100,9 @@ pub struct DualEvaluator {
     scratch_y: Vec<f64>,
     scratch_p: Vec<f64>,
     forces: Vec<f64>,
-    /// Per contact, the last projection (objective `total`) and where it lies; the last string
-    /// evaluated and its energy (empty after the wrench or margin changed).
+    /// Per contact, the last projection (objective `total`) and where it lies; the last
+    /// string evaluated and its energy (empty after the margin changed or the wrench was
+    /// set, kept with its energy moved when the wrench was moved: `move_wrench`).
     boundary: Vec<([f64; 3], Projected)>,
     last_string: Vec<f64>,
     last_energy: f64,
@@ -216,6 +221,7 @@ impl DualEvaluator {
                 .collect(),
             objective,
             margin: 0.0,
+            force_scale: 1.0,
             gram_inverse: OnceLock::new(),
             scratch_y: vec![0.0; columns],
             scratch_p: vec![0.0; 3 * contacts],
@@ -245,8 +251,10 @@ impl DualEvaluator {
 
     /// [`DualEvaluator::set_wrench`], keeping the last evaluation: its forces do not
     /// depend on the wrench, and its energy moves by `-lambda . (w' - w)` (the next
-    /// Newton step from that string need not evaluate it again).
-    pub fn move_wrench(&mut self, wrench: [f64; 6]) {
+    /// Newton step from that string need not evaluate it again). `force_scale` is the
+    /// new load's force scale in the evaluator's units.
+    pub fn move_wrench(&mut self, wrench: [f64; 6], force_scale: f64) {
+        self.force_scale = force_scale;
         let kept = self.last_energy.is_finite()
             && self.last_energy < f64::MAX
             && self.last_string.len() == self.columns;
@@ -556,12 +564,13 @@ impl DualEvaluator {
             .forces
             .iter()
             .fold(0.0_f64, |acc, value| acc.max(value.abs()));
-        // (Scaled units: the load's force scale is 1.)
+        // (Scaled units: the load's force scale is `force_scale`, 1 in the load's own
+        // frame.)
         let gradient_scale = self
             .wrench
             .iter()
             .fold(force_size, |acc, value| acc.max(value.abs()))
-            .max(1.0);
+            .max(self.force_scale);
         let largest_gradient = (0..dimension)
             .filter(|&index| !work.side[index].is_nan())
             .fold(0.0_f64, |acc, index| acc.max(work.gradient[index].abs()));

@@ -337,21 +337,39 @@ fn kkt_violation(certificate: &Certificate) -> f64 {
 
 /// [`kkt_violation`] of the point `(x, s, z)` of `program`.
 fn kkt_violation_of(program: &ConicProgram, x: &[f64], s: &[f64], z: &[f64]) -> f64 {
+    kkt_violation_in(program, x, s, z, 1.0)
+}
+
+/// [`kkt_violation_of`] with the point and `b` in a force unit `1 / unit` times the
+/// program's (`x`, `s`, `z` and `b` each times `unit`; `q` as it is, zero in every main
+/// program): the residuals a program in the problem's own frame would have, for a point
+/// of one written in another load's frame (`on_prepared`). With `unit` 1, the program's
+/// own residuals exactly.
+fn kkt_violation_in(program: &ConicProgram, x: &[f64], s: &[f64], z: &[f64], unit: f64) -> f64 {
     if x.len() != program.a.ncols || s.len() != program.a.nrows || z.len() != s.len() {
         return f64::INFINITY;
     }
     let largest = |v: &[f64]| v.iter().fold(0.0_f64, |acc, value| acc.max(value.abs()));
-    let scale = 1.0 + largest(x) + largest(z) + largest(&program.b);
+    let scale = 1.0 + unit * largest(x) + unit * largest(z) + unit * largest(&program.b);
     let mut stationarity = program.q.clone();
     for &(row, column, value) in &program.p.entries {
-        stationarity[row] += value * x[column];
+        stationarity[row] += value * (unit * x[column]);
     }
-    let mut primal: Vec<f64> = s.iter().zip(&program.b).map(|(s, b)| s - b).collect();
+    let mut primal: Vec<f64> = s
+        .iter()
+        .zip(&program.b)
+        .map(|(s, b)| unit * s - unit * b)
+        .collect();
     for &(row, column, value) in &program.a.entries {
-        stationarity[column] += value * z[row];
-        primal[row] += value * x[column];
+        stationarity[column] += value * (unit * z[row]);
+        primal[row] += value * (unit * x[column]);
     }
-    let complementarity = s.iter().zip(z).map(|(s, z)| s * z).sum::<f64>().abs();
+    let complementarity = s
+        .iter()
+        .zip(z)
+        .map(|(s, z)| (unit * s) * (unit * z))
+        .sum::<f64>()
+        .abs();
     let mut outside: f64 = 0.0;
     let mut row = 0;
     for cone in &program.cones {
@@ -372,6 +390,8 @@ fn kkt_violation_of(program: &ConicProgram, x: &[f64], s: &[f64], z: &[f64]) -> 
         }
         row = rows.end;
     }
+    // (Each cone's excess is linear in `s` and `z`.)
+    let outside = unit * outside;
     let worst = (largest(&stationarity) / scale)
         .max(largest(&primal) / scale)
         .max(complementarity / (scale * scale))
@@ -758,13 +778,16 @@ fn on_prepared(
     };
     let mut attempt = Attempt::of(problem, answer, grasp.frame);
     attempt.bound(&grasp.scaled, objective, friction_model, 1.0);
+    // The KKT residual as the problem's own frame would have it (the kept frame's force
+    // unit over the problem's own times the point and `b`), as a cold solve judges it.
     let certified = attempt.accepted()
         && attempt.certified(units.force)
-        && kkt_violation_of(
+        && kkt_violation_in(
             &grasp.program,
             &attempt.answer.x,
             &attempt.answer.s,
             &attempt.answer.z,
+            grasp.frame.force / units.force,
         ) <= MAX_KKT_VIOLATION;
     if !certified {
         return Ok(None);

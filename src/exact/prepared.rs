@@ -13,8 +13,11 @@
 //! the new load's own force scale is within [`FORCE_RATIO`] of it: a program in a force
 //! unit other than its frame's is as valid (the refined frame of `super::certified_from`
 //! is one), the certificate says which unit its program is in, and the judgement of the
-//! answer (its residuals, its gap) is against the new load's own scales, as a cold
-//! solve's.
+//! answer is against the new load's own scales, as a cold solve's: its residuals, its
+//! gap, and its KKT residual with the point and `b` rewritten in the load's own force
+//! unit (`super::kkt_violation_in`). The Newton steps judge their gradient against the
+//! new load's force scale in the kept units too (`force_scale` of
+//! [`DualEvaluator::move_wrench`]).
 
 use std::sync::Arc;
 
@@ -86,7 +89,7 @@ impl PreparedGrasp {
         }
         Arc::make_mut(&mut self.program).b[..6].copy_from_slice(&wrench);
         self.scaled.set_load(problem.load());
-        self.dual.move_wrench(wrench);
+        self.dual.move_wrench(wrench, ratio);
         Some(own)
     }
 }
