@@ -198,6 +198,31 @@ mod tests {
         );
     }
 
+    /// Another load's frame on the same contacts, without going over them again, is the
+    /// frame `Frame::of` finds (bit for bit) when the length is the contacts' spread; a
+    /// single contact's length is the load's distance, which `length_is_spread` says.
+    #[test]
+    fn another_loads_frame_is_the_frame_of_the_problem_with_it() {
+        for seed in 0..40 {
+            let input =
+                crate::scenario::feasible(seed, 2 + (seed % 7) as usize, Default::default());
+            let grasp = Problem::from_input(&input, 64).expect("valid");
+            let frame = Frame::of(&grasp);
+            assert!(frame.length_is_spread(&grasp), "seed {seed}");
+            for factor in [0.3, 1.0, 2.5, 1e6] {
+                let load = grasp.load().scaled(factor).expect("finite");
+                let moved = grasp.with_load(load);
+                assert_eq!(
+                    frame.for_load(moved.load()),
+                    Frame::of(&moved),
+                    "seed {seed}"
+                );
+            }
+        }
+        let single = problem([5.0, -2.0, 0.0], [0.0, 3.0, 4.0]);
+        assert!(!Frame::of(&single).length_is_spread(&single));
+    }
+
     #[test]
     fn the_frame_follows_extreme_inputs_without_overflow() {
         let problem = problem([1e200, 0.0, 0.0], [0.0, 0.0, 3e300]);

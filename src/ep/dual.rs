@@ -1238,6 +1238,54 @@ fn projection_jacobian_at(
 mod tests {
     use super::{project, projection_jacobian};
 
+    /// A moved wrench keeps the last evaluation: its forces are the same and its energy is
+    /// the one a fresh evaluation under the new wrench finds, to round-off.
+    #[test]
+    fn a_moved_wrench_keeps_the_last_evaluation() {
+        use crate::certify::Scaled;
+        use crate::ep::affine::DualParts;
+        use crate::method::Objective;
+        for seed in 0..20 {
+            let input =
+                crate::scenario::feasible(seed, 3 + (seed % 5) as usize, Default::default());
+            let problem = crate::Problem::from_input(&input, 64).expect("valid");
+            let scaled = Scaled::of(&problem);
+            let grasp = scaled.grasp_matrix();
+            let inverse_mu = scaled.inverse_mu();
+            let parts = || DualParts {
+                grasp: &grasp,
+                torque_rows: scaled.torque_rows(),
+                torque_bounds: scaled
+                    .torque_rows()
+                    .iter()
+                    .map(|row| (row.lower, row.upper))
+                    .collect(),
+                inverse_mu: &inverse_mu,
+            };
+            let wrench = scaled.wrench();
+            let moved: [f64; 6] = std::array::from_fn(|k| 1.3 * wrench[k] + 0.01 * k as f64);
+            let mut kept = super::DualEvaluator::from_parts(parts(), wrench, Objective::Total);
+            let string: Vec<f64> = (0..kept.dimension())
+                .map(|k| 0.1 * (k as f64 + 1.0) * if k % 2 == 0 { 1.0 } else { -1.0 })
+                .collect();
+            kept.evaluate(&string);
+            let forces = kept.forces().to_vec();
+            kept.move_wrench(moved, 1.0);
+            assert_eq!(
+                kept.last_string, string,
+                "seed {seed}: the evaluation is kept"
+            );
+            let mut fresh = super::DualEvaluator::from_parts(parts(), moved, Objective::Total);
+            let energy = fresh.evaluate(&string);
+            assert_eq!(fresh.forces(), forces.as_slice(), "seed {seed}");
+            assert!(
+                (kept.last_energy - energy).abs() <= 1e-13 * energy.abs().max(1.0),
+                "seed {seed}: {} against {energy}",
+                kept.last_energy
+            );
+        }
+    }
+
     /// The projection's Jacobian (closed form, implicit differentiation) is its central
     /// difference quotient, on points inside, in the polar cone and on every side of an
     /// isotropic and an orthotropic cone.
