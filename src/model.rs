@@ -160,8 +160,11 @@ impl Load {
 
     /// Validates a load; `path` prefixes every error (`load`, or `` for a bare load body).
     pub fn from_input(input: &LoadInput, path: &str) -> Result<Load, InputError> {
-        let root = FieldPath::Text(path);
-        let at = |field: &'static str| FieldPath::Field(&root, field);
+        Load::from_input_at(input, &FieldPath::Text(path))
+    }
+
+    fn from_input_at(input: &LoadInput, path: &FieldPath<'_>) -> Result<Load, InputError> {
+        let at = |field: &'static str| FieldPath::Field(path, field);
         let force = vector3(&input.force, &at("force"))?;
         let torque = match &input.torque {
             Some(values) => vector3(values, &at("torque"))?,
@@ -259,24 +262,24 @@ impl Problem {
         max_contacts: usize,
         path: &str,
     ) -> Result<Problem, InputError> {
-        let contacts_path = join_path(path, "contacts");
+        // Each path is written out only when an error names it.
+        let root = FieldPath::Text(path);
+        let contacts_path = FieldPath::Field(&root, "contacts");
         if input.contacts.is_empty() {
             return Err(InputError::new(
-                contacts_path,
+                contacts_path.render(),
                 "must hold at least one contact",
             ));
         }
         if input.contacts.len() > max_contacts {
             return Err(InputError::new(
-                contacts_path,
+                contacts_path.render(),
                 format!(
                     "holds {} contacts; at most {max_contacts} are allowed",
                     input.contacts.len()
                 ),
             ));
         }
-        // Each contact's path is written out only if one of its fields is invalid.
-        let contacts_path = FieldPath::Text(&contacts_path);
         let contacts = input
             .contacts
             .iter()
@@ -285,7 +288,7 @@ impl Problem {
                 Contact::from_input(contact, &FieldPath::Index(&contacts_path, index))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let load = Load::from_input(&input.load, &join_path(path, "load"))?;
+        let load = Load::from_input_at(&input.load, &FieldPath::Field(&root, "load"))?;
         Ok(Problem { contacts, load })
     }
 

@@ -34,6 +34,15 @@ fn parsed(json: serde_json::Value) -> Problem {
     grasp_force::parse::problem(&serde_json::to_vec(&json).unwrap()).expect("a valid problem")
 }
 
+/// The largest distance between two answers' world forces, contact by contact.
+fn forces_apart(a: &grasp_force::Solution, b: &grasp_force::Solution) -> f64 {
+    a.world_forces()
+        .iter()
+        .zip(b.world_forces())
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max)
+}
+
 /// The plain exact solve (cold) of `problem`: the independent computation.
 fn status(problem: &Problem) -> Status {
     exact::solve(problem, Objective::Total, CONE)
@@ -702,13 +711,6 @@ fn load_family(problem: &Problem, rng: &mut ChaCha8Rng, count: usize) -> Vec<Loa
 fn a_familys_warm_start_reaches_the_cold_optimum() {
     let mut rng = ChaCha8Rng::seed_from_u64(77);
     let (mut solves, mut warm, mut prepared) = (0, 0, 0);
-    let apart = |a: &grasp_force::Solution, b: &grasp_force::Solution| {
-        a.world_forces()
-            .iter()
-            .zip(b.world_forces())
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max)
-    };
     for seed in 0..30u64 {
         let contacts = 3 + (seed % 6) as usize;
         let Ok(grasp) = scenario::certified(90_000 + seed, contacts, ScenarioOptions::MIXED) else {
@@ -751,7 +753,10 @@ fn a_familys_warm_start_reaches_the_cold_optimum() {
                 ours.norm,
                 clarabel.norm
             );
-            let (from_default, from_clarabel) = (apart(&ours, &default), apart(&ours, &clarabel));
+            let (from_default, from_clarabel) = (
+                forces_apart(&ours, &default),
+                forces_apart(&ours, &clarabel),
+            );
             assert!(
                 from_default <= 1e-8 * scale,
                 "{from_default:e} from the default's forces"
@@ -784,13 +789,6 @@ fn a_familys_warm_start_reaches_the_cold_optimum() {
 /// certificate passes the KKT check after the whole series).
 #[test]
 fn a_prepared_grasp_answers_as_the_cold_solve() {
-    let apart = |a: &grasp_force::Solution, b: &grasp_force::Solution| {
-        a.world_forces()
-            .iter()
-            .zip(b.world_forces())
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max)
-    };
     let (mut optimal, mut prepared) = (0, 0);
     for seed in 0..24u64 {
         let contacts = 3 + (seed % 6) as usize;
@@ -839,7 +837,7 @@ fn a_prepared_grasp_answers_as_the_cold_solve() {
                 ours.norm,
                 cold.norm
             );
-            let from_cold = apart(&ours, &cold);
+            let from_cold = forces_apart(&ours, &cold);
             assert!(
                 from_cold <= 1e-8 * scale,
                 "seed {seed}: {from_cold:e} from the cold forces"

@@ -426,6 +426,19 @@ pub(crate) struct WarmStart<'a> {
     pub(crate) force_unit: f64,
 }
 
+impl WarmStart<'_> {
+    /// Its multipliers for a program of `torque_rows` torque rows in force unit
+    /// `force_unit`; `None` when its own force unit is not a finite number > 0.
+    fn multipliers(
+        &self,
+        torque_rows: usize,
+        force_unit: f64,
+    ) -> Option<crate::certify::Multipliers> {
+        (self.force_unit > 0.0 && self.force_unit.is_finite())
+            .then(|| multipliers_of(self.z, torque_rows, self.force_unit / force_unit))
+    }
+}
+
 /// The note a certificate carries when its answer came from a warm start.
 pub const WARM_NOTE: &str = "warm start: Newton steps on the dual from another load's optimal multipliers, no \
      interior-point run";
@@ -467,15 +480,7 @@ pub(crate) fn certified_from(
     if polishable
         && let Some(warm) = &warm
         && let Some(Some(grasp)) = prepared.as_deref_mut()
-        && let Some(done) = on_prepared(
-            grasp,
-            problem,
-            objective,
-            friction_model,
-            budget,
-            warm,
-            started,
-        )?
+        && let Some(done) = on_prepared(grasp, problem, objective, budget, warm, started)?
     {
         return Ok(done);
     }
@@ -483,15 +488,7 @@ pub(crate) fn certified_from(
     let scaled = crate::certify::Scaled::in_frame(problem, units);
     let law = ContactLaw::Friction(friction_model);
     let program = main_program(problem, objective, law, units);
-    let start = warm
-        .filter(|warm| warm.force_unit > 0.0 && warm.force_unit.is_finite())
-        .map(|warm| {
-            multipliers_of(
-                warm.z,
-                scaled.torque_row_count(),
-                warm.force_unit / units.force,
-            )
-        });
+    let start = warm.and_then(|warm| warm.multipliers(scaled.torque_row_count(), units.force));
     let warm_start = start.is_some();
     // Newton steps on the dual first: from a warm start's multipliers, or, on the
     // structured path, from the least-norm ones. An interior-point run only when the
@@ -510,31 +507,10 @@ pub(crate) fn certified_from(
             .map_err(SolveError::Stopped)?,
         None => None,
     };
-    let newton_attempt = polished
-        .map(|polished| {
-            let answer = Answer {
-                status: ::clarabel::solver::SolverStatus::Solved,
-                x: polished.x,
-                s: polished.s,
-                z: polished.z,
-                iterations: polished.steps as u64,
-                // The steps' own time (the certificate's conic solve time).
-                solver_seconds: newton_started.elapsed().as_secs_f64(),
-            };
-            let mut attempt = Attempt::of(problem, answer, units);
-            attempt.bound(&scaled, objective, friction_model, 1.0);
-            attempt
-        })
-        .filter(|attempt| {
-            attempt.accepted()
-                && attempt.certified(units.force)
-                && kkt_violation_of(
-                    &program,
-                    &attempt.answer.x,
-                    &attempt.answer.s,
-                    &attempt.answer.z,
-                ) <= MAX_KKT_VIOLATION
-        });
+    let newton_attempt = polished.and_then(|polished| {
+        let answer = polished.into_answer(newton_started.elapsed().as_secs_f64());
+        certified_newton(problem, answer, &program, units, &scaled, units.force)
+    });
     if newton_first && !warm_start {
         polish::count_cold(newton_attempt.is_some());
     }
@@ -699,6 +675,36 @@ pub(crate) fn certified_from(
     Ok((solution, certificate))
 }
 
+/// The point the Newton steps on the dual reached (`answer`, in the terms of `program`,
+/// written in `program_units` with `scaled` the problem's data in the same units), judged
+/// as any answer to `problem` under `total` with cones, the steps' only objective and
+/// friction model: its residuals against the problem's own scales, the lower bound from
+/// its multipliers, the gap against `own_force` (the force unit of the problem's own
+/// frame), and the KKT residual at most [`MAX_KKT_VIOLATION`] with the point written in
+/// that unit (`kkt_violation_in`; exactly `kkt_violation_of` when the program is in the
+/// problem's own frame). `None` unless all of that holds.
+fn certified_newton(
+    problem: &Problem,
+    answer: Answer,
+    program: &ConicProgram,
+    program_units: Frame,
+    scaled: &crate::certify::Scaled,
+    own_force: f64,
+) -> Option<Attempt> {
+    let mut attempt = Attempt::of(problem, answer, program_units);
+    attempt.bound(scaled, Objective::Total, FrictionModel::Cone, 1.0);
+    let certified = attempt.accepted()
+        && attempt.certified(own_force)
+        && kkt_violation_in(
+            program,
+            &attempt.answer.x,
+            &attempt.answer.s,
+            &attempt.answer.z,
+            program_units.force / own_force,
+        ) <= MAX_KKT_VIOLATION;
+    certified.then_some(attempt)
+}
+
 /// The optimal [`Solution`] of an answer's forces (`evidence`) and the bound its dual
 /// proves, before any verdict other than `optimal` and the time taken.
 fn solution_of(
@@ -746,52 +752,34 @@ fn on_prepared(
     grasp: &mut PreparedGrasp,
     problem: &Problem,
     objective: Objective,
-    friction_model: FrictionModel,
     budget: &Budget,
     warm: &WarmStart<'_>,
     started: Instant,
 ) -> Result<Option<(Solution, Certificate)>, SolveError> {
-    if !(warm.force_unit > 0.0 && warm.force_unit.is_finite()) {
+    // (The kept frame and its torque rows are the ones `set_load` keeps.)
+    let Some(start) = warm.multipliers(grasp.scaled.torque_row_count(), grasp.frame.force) else {
         return Ok(None);
-    }
+    };
     let Some(units) = grasp.set_load(problem) else {
         return Ok(None);
     };
-    let start = multipliers_of(
-        warm.z,
-        grasp.scaled.torque_row_count(),
-        warm.force_unit / grasp.frame.force,
-    );
     let newton_started = Instant::now();
     let Some(polished) = polish::polish_on(&mut grasp.dual, &grasp.program, Some(&start), budget)
         .map_err(SolveError::Stopped)?
     else {
         return Ok(None);
     };
-    let answer = Answer {
-        status: ::clarabel::solver::SolverStatus::Solved,
-        x: polished.x,
-        s: polished.s,
-        z: polished.z,
-        iterations: polished.steps as u64,
-        solver_seconds: newton_started.elapsed().as_secs_f64(),
-    };
-    let mut attempt = Attempt::of(problem, answer, grasp.frame);
-    attempt.bound(&grasp.scaled, objective, friction_model, 1.0);
-    // The KKT residual as the problem's own frame would have it (the kept frame's force
-    // unit over the problem's own times the point and `b`), as a cold solve judges it.
-    let certified = attempt.accepted()
-        && attempt.certified(units.force)
-        && kkt_violation_in(
-            &grasp.program,
-            &attempt.answer.x,
-            &attempt.answer.s,
-            &attempt.answer.z,
-            grasp.frame.force / units.force,
-        ) <= MAX_KKT_VIOLATION;
-    if !certified {
+    let answer = polished.into_answer(newton_started.elapsed().as_secs_f64());
+    let Some(attempt) = certified_newton(
+        problem,
+        answer,
+        &grasp.program,
+        grasp.frame,
+        &grasp.scaled,
+        units.force,
+    ) else {
         return Ok(None);
-    }
+    };
     let Attempt {
         answer,
         evidence,

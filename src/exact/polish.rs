@@ -122,6 +122,21 @@ pub(super) struct Polished {
     pub(super) steps: usize,
 }
 
+impl Polished {
+    /// The point as a solved answer of its own: the steps as its iterations, `seconds`
+    /// (the steps' time) as the conic solve's.
+    pub(super) fn into_answer(self, seconds: f64) -> Answer {
+        Answer {
+            status: ::clarabel::solver::SolverStatus::Solved,
+            x: self.x,
+            s: self.s,
+            z: self.z,
+            iterations: self.steps as u64,
+            solver_seconds: seconds,
+        }
+    }
+}
+
 /// Newton steps on the dual of `program` (its units those of `scaled`) from the
 /// multipliers `start`, or from the least-norm multipliers `(G G^T)^-1 w` (torque
 /// multipliers zero) without one; the optimal point in the program's terms, or `None`
