@@ -603,13 +603,7 @@ pub(crate) fn certified_from(
     let program = chosen_program;
     let accepted = chosen.accepted();
     let certified = chosen.certified(units.force);
-    let Attempt {
-        answer,
-        evidence,
-        lower_bound,
-        ..
-    } = chosen;
-    let mut solution = solution_of(objective, &answer, evidence, lower_bound);
+    let (mut solution, answer) = solution_of(objective, chosen);
     let solver_status = format!("{:?}", answer.status);
     if accepted && !certified {
         solution.status = Status::Inaccurate;
@@ -705,14 +699,15 @@ fn certified_newton(
     certified.then_some(attempt)
 }
 
-/// The optimal [`Solution`] of an answer's forces (`evidence`) and the bound its dual
-/// proves, before any verdict other than `optimal` and the time taken.
-fn solution_of(
-    objective: Objective,
-    answer: &Answer,
-    evidence: Evidence,
-    lower_bound: Option<crate::certify::LowerBound>,
-) -> Solution {
+/// The optimal [`Solution`] of an attempt's forces (its evidence) and the bound its dual
+/// proves, before any verdict other than `optimal` and the time taken; and its answer.
+fn solution_of(objective: Objective, attempt: Attempt) -> (Solution, Answer) {
+    let Attempt {
+        answer,
+        evidence,
+        lower_bound,
+        ..
+    } = attempt;
     let mut solution = Solution {
         status: Status::Optimal,
         method: Method::Exact,
@@ -739,7 +734,7 @@ fn solution_of(
     // is below the certified one), and an answer's bound never exceeds its norm.
     let objective_norm = solution.objective_norm();
     solution.lower_bound = solution.lower_bound.map(|bound| bound.min(objective_norm));
-    solution
+    (solution, answer)
 }
 
 /// The warm solve of `problem` on a family's grasp prepared for it ([`PreparedGrasp`]):
@@ -780,13 +775,7 @@ fn on_prepared(
     ) else {
         return Ok(None);
     };
-    let Attempt {
-        answer,
-        evidence,
-        lower_bound,
-        ..
-    } = attempt;
-    let mut solution = solution_of(objective, &answer, evidence, lower_bound);
+    let (mut solution, answer) = solution_of(objective, attempt);
     solution.elapsed_us = elapsed_us(started);
     let certificate = Certificate {
         program: Arc::clone(&grasp.program),
