@@ -9,7 +9,7 @@ import { ConvergenceChart } from './chart.js';
 import { GraspView, violations } from './grasp3d.js';
 import { fmtGap, fmtInt, fmtNorm, fmtShort } from './format.js';
 import { JobWatcher } from './job.js';
-import { optimumFromAnswer } from './series.js';
+import { FEASIBILITY_TOLERANCE, optimumFromAnswer } from './series.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -37,6 +37,8 @@ const el = {
   jobState: $('job-state'),
   generation: $('generation'),
   bestNorm: $('best-norm'),
+  bestNote: $('best-note'),
+  stateDetail: $('state-detail'),
   optimumNorm: $('optimum-norm'),
   optimumOf: $('optimum-of'),
   gap: $('gap'),
@@ -58,7 +60,25 @@ const el = {
   answerSummary: $('answer-summary'),
   answerBody: document.querySelector('#answer-table tbody'),
   answerResiduals: $('answer-residuals'),
+  answerNorm: $('answer-norm'),
+  answerNormalNorm: $('answer-normal-norm'),
+  answerFeasible: $('answer-feasible'),
+  answerEquilibrium: $('answer-equilibrium'),
+  answerFriction: $('answer-friction'),
+  answerTorque: $('answer-torque'),
+  answerGap: $('answer-gap'),
+  answerBoundRow: $('answer-bound-row'),
+  answerLowerBound: $('answer-lower-bound'),
+  answerDetailRow: $('answer-detail-row'),
+  answerDetail: $('answer-detail'),
   download: $('download-solution'),
+  comparePanel: $('compare-panel'),
+  compareLimits: $('compare-limits'),
+  compareChart: $('compare-chart'),
+  compareRecord: $('compare-record'),
+  compareCaption: $('compare-caption'),
+  compareBody: document.querySelector('#compare-table tbody'),
+  closeCompare: $('close-compare'),
 };
 
 const LOAD_INPUTS = ['force', 'torque', 'point'].map((part) => ['x', 'y', 'z'].map((axis) => $(`load-${part}-${axis}`)));
@@ -77,9 +97,13 @@ const state = {
   /** What this page knows of jobs it started: id -> {encoding, objective}. */
   started: new Map(),
   loadShownFor: null,
+  /** The comparison of the encodings: {watchers: [{encoding, watcher}], limits}, or null. */
+  compare: null,
 };
 
 const chart = new ConvergenceChart(el.chart, el.record);
+// The encodings converge at paces a hundredfold apart: a log axis shows all three.
+const compareChart = new ConvergenceChart(el.compareChart, el.compareRecord, { logGenerations: true, gap: false });
 const grasp = new GraspView(el.grasp, (text) => {
   el.graspDescription.textContent = text;
 });
@@ -251,11 +275,11 @@ const wholeNumber = (input, name) => {
 };
 
 /** The request the controls and the editor make: `{request, method}`; throws on bad input. */
-function buildRequest(encodingOverride) {
+function buildRequest(encodingOverride, methodOverride) {
   const { problem, request, error } = parseEditor();
   if (error) throw error;
   const solver = { ...(request && request.solver && typeof request.solver === 'object' ? request.solver : {}) };
-  const method = el.method.value;
+  const method = methodOverride || el.method.value;
   solver.method = method;
   const objective = el.objective.value;
   if (objective) solver.objective = objective;
@@ -326,26 +350,178 @@ el.start.addEventListener('click', async () => {
   }
 });
 
+// The comparison runs each encoding in a job of its own, bounded and not online, so
+// that all three end by themselves (the paper's encoding may never find a feasible
+// string on a large grasp): at most COMPARE_MAX_GENERATIONS generations and
+// COMPARE_TIME_LIMIT_MS each, fewer when the controls ask for fewer. The jobs are
+// drawn in their own panel; the open job, its chart and its address are left alone.
+export const COMPARE_MAX_GENERATIONS = 20000;
+export const COMPARE_TIME_LIMIT_MS = 20000;
+const ENCODINGS = ['normal', 'null_space', 'dual'];
+
 el.compare.addEventListener('click', async () => {
   flushEditor();
   clearError();
-  const ids = [];
+  const requests = [];
   try {
-    el.method.value = 'ep';
-    for (const encoding of ['normal', 'null_space', 'dual']) {
-      const { request } = buildRequest(encoding);
-      ids.push((await startJob(request)).id);
+    for (const encoding of ENCODINGS) {
+      const { request } = buildRequest(encoding, 'ep');
+      const s = request.solver;
+      s.max_generations = Math.min(s.max_generations || COMPARE_MAX_GENERATIONS, COMPARE_MAX_GENERATIONS);
+      s.time_limit_ms = Math.min(s.time_limit_ms || COMPARE_TIME_LIMIT_MS, COMPARE_TIME_LIMIT_MS);
+      request.online = false;
+      requests.push({ encoding, request });
     }
   } catch (err) {
     showError(err, 'The comparison could not start');
-    if (!ids.length) return;
+    return;
   }
-  // The encodings converge at paces a hundredfold apart: a log axis shows all three.
-  el.logGenerations.checked = true;
-  chart.setOptions({ logGenerations: true });
-  navigate(`/jobs/${ids[0]}${ids.length > 1 ? `?overlay=${ids.slice(1).join(',')}` : ''}`);
+  closeCompare();
+  el.compare.disabled = true;
+  const runs = [];
+  try {
+    for (const { encoding, request } of requests) runs.push({ encoding, id: (await startJob(request)).id, request });
+  } catch (err) {
+    showError(err, 'The comparison could not start');
+  } finally {
+    el.compare.disabled = false;
+  }
+  if (!runs.length) return;
+  const limits = requests[0].request.solver;
+  state.compare = {
+    limits: { generations: limits.max_generations, timeMs: limits.time_limit_ms },
+    runs: runs.map((run) => ({ ...run, watcher: null, lastState: null })),
+  };
+  for (const run of state.compare.runs) {
+    const w = new JobWatcher(run.id, {
+      main: false,
+      known: state.started.get(run.id),
+      onChange: (what) => compareChanged(run, what),
+      onError: (err) => {
+        if (err instanceof ApiError && err.unauthorized) askForToken(err);
+      },
+    });
+    run.watcher = w;
+    w.start();
+  }
+  el.comparePanel.hidden = false;
+  setText(
+    el.compareLimits,
+    `Three jobs on this problem, one per encoding, each at most ${fmtInt(limits.max_generations)} generations or ${fmtInt(limits.time_limit_ms / 1000)} s, not online: they end by themselves. The open job is left as it is.`,
+  );
+  updateCompareChart();
   refreshJobs();
 });
+
+function closeCompare() {
+  if (!state.compare) return;
+  for (const run of state.compare.runs) if (run.watcher) run.watcher.stop();
+  state.compare = null;
+  el.comparePanel.hidden = true;
+  compareChart.setJobs([]);
+}
+
+el.closeCompare.addEventListener('click', () => {
+  closeCompare();
+  renderJobsList();
+});
+
+function updateCompareChart() {
+  if (!state.compare) return;
+  compareChart.setJobs(state.compare.runs.map((run) => ({ id: run.id, label: run.watcher.label(), series: run.watcher.series })));
+  compareDirty = true;
+  schedule();
+}
+
+let compareDirty = false;
+function compareChanged(run, what) {
+  if (!state.compare || !state.compare.runs.includes(run)) return;
+  if (what.series) compareDirty = true;
+  if (what.label) updateCompareChart();
+  if (run.watcher.state !== run.lastState) {
+    // The jobs list shows the server's view: fetch it again when a compared job moves
+    // on (a job that converged in a dozen generations was listed as queued).
+    run.lastState = run.watcher.state;
+    refreshJobs();
+  }
+  schedule();
+}
+
+/** What one compared job shows: from its final Solution once it ended, else its best so far. */
+function compareRow(run) {
+  const w = run.watcher;
+  const d = w.display();
+  const sol = w.final;
+  const view = w.view || {};
+  const best = view.best || null;
+  return {
+    encoding: run.encoding,
+    id: run.id,
+    state: w.state || '…',
+    ended: ['done', 'cancelled', 'failed'].includes(w.state),
+    generation: sol && typeof sol.generations === 'number' ? sol.generations : d.generation,
+    norm: sol ? sol.norm : d.bestNorm,
+    feasible: sol ? sol.feasible : best ? best.feasible : null,
+    status: sol ? sol.status : null,
+    gap: sol && sol.optimum && sol.feasible ? sol.optimum.gap : d.gap,
+    residuals: sol ? sol.residuals : best ? best.residuals : null,
+  };
+}
+
+function renderCompare() {
+  if (!state.compare) return;
+  const rows = state.compare.runs.map(compareRow);
+  const trs = new Map([...el.compareBody.children].map((tr) => [tr.dataset.encoding, tr]));
+  for (const row of rows) {
+    let tr = trs.get(row.encoding);
+    if (!tr) {
+      tr = document.createElement('tr');
+      tr.dataset.encoding = row.encoding;
+      for (const k of ['encoding', 'job', 'state', 'generation', 'norm', 'feasible', 'gap']) {
+        const td = document.createElement(k === 'encoding' ? 'th' : 'td');
+        if (k === 'encoding') td.scope = 'row';
+        td.className = k;
+        tr.append(td);
+      }
+      el.compareBody.append(tr);
+    }
+    tr.dataset.state = row.state;
+    tr.dataset.feasible = row.feasible == null ? '' : String(row.feasible);
+    const cell = (k) => tr.querySelector(`.${k}`);
+    setText(cell('encoding'), row.encoding);
+    if (!cell('job').firstChild) {
+      const a = document.createElement('a');
+      a.href = `/jobs/${row.id}`;
+      a.textContent = row.id.length > 6 ? row.id.slice(-6) : row.id;
+      a.title = `open job ${row.id}`;
+      cell('job').append(a);
+    }
+    setText(cell('state'), row.status ? `${row.state} (${row.status})` : row.state);
+    setText(cell('generation'), fmtInt(row.generation));
+    setText(cell('norm'), fmtShort(row.norm, 8));
+    setText(cell('feasible'), row.feasible == null ? '—' : row.feasible ? 'yes' : 'no');
+    cell('feasible').className = `feasible${row.feasible === true ? ' good' : row.feasible === false ? ' bad' : ''}`;
+    setText(cell('gap'), row.feasible && row.gap != null ? fmtGap(row.gap) : '—');
+  }
+  setText(el.compareCaption, compareCaption(rows));
+}
+
+/** The comparison's caption: which encodings ended with feasible forces, which did not, which still run. */
+function compareCaption(rows) {
+  const ended = rows.filter((r) => r.ended);
+  const feasible = ended.filter((r) => r.feasible === true).map((r) => r.encoding);
+  const notFeasible = ended.filter((r) => r.feasible !== true);
+  const running = rows.filter((r) => !r.ended).map((r) => r.encoding);
+  const parts = [];
+  if (feasible.length) parts.push(`Ended feasible (inside every cone and torque limit, balancing the load): ${feasible.join(', ')}.`);
+  for (const r of notFeasible) {
+    const res = r.residuals;
+    const why = res ? ` (residuals: equilibrium ${fmtShort(res.equilibrium, 2)}, friction ${fmtShort(res.friction, 2)}, torque ${fmtShort(res.torque, 2)})` : '';
+    parts.push(`Ended not feasible: ${r.encoding} after ${fmtInt(r.generation)} generations, ${r.state === 'done' ? `status ${r.status}` : r.state}; its forces are no valid grasp${why}.`);
+  }
+  if (running.length) parts.push(`Still running: ${running.join(', ')}.`);
+  return parts.join(' ');
+}
 
 // ---------------------------------------------------------------- routing
 
@@ -432,7 +608,8 @@ function openExact(request, solution) {
   if (location.pathname !== '/') history.pushState(null, '', '/');
   closeJob();
   state.exact = { problem: request.problem, solution, objective: objectiveOfRequest(request) };
-  grasp.set(request.problem, solution.contacts, request.problem.load);
+  const infeasibleLoad = solution.status === 'infeasible';
+  grasp.set(request.problem, (infeasibleLoad && closestOf(solution)) || solution.contacts, request.problem.load, { feasible: solution.feasible, residuals: solution.residuals, infeasibleLoad });
   render();
 }
 
@@ -473,26 +650,36 @@ function onFrame(now) {
   frame = 0;
   lastRender = now;
   for (const w of [state.main, ...state.overlays.values()]) if (w) w.flush();
+  if (state.compare) for (const run of state.compare.runs) run.watcher.flush();
   render();
+  renderCompare();
   if (chartDirty) {
     chartDirty = false;
     chart.update();
   }
+  if (compareDirty && state.compare) {
+    compareDirty = false;
+    compareChart.update();
+  }
 }
 
-let mainState = null;
+const watchedStates = new WeakMap();
 function changed(w, what) {
   if (what.series) chartDirty = true;
-  if (w === state.main && w.state !== mainState) {
-    // The list shows the server's view of the job: refresh it when its state moves.
-    mainState = w.state;
+  if (watchedStates.get(w) !== w.state) {
+    // The list shows the server's view of the jobs: refresh it when a watched one moves.
+    watchedStates.set(w, w.state);
     refreshJobs();
   }
   if (what.label) updateChartJobs();
   if (w === state.main && what.view) {
     const view = w.view;
     if (view && (view.problem || w.problem)) {
-      grasp.set(w.problem, view.best ? view.best.contacts : null, view.load);
+      const lv = w.loadVersion();
+      const infeasibleLoad = w.infeasibleLoad(lv);
+      const closest = infeasibleLoad ? closestOf(w.final || w.solutions.get(lv)) : null;
+      const forces = closest || (view.best ? view.best.contacts : null);
+      grasp.set(w.problem, forces, view.load, view.best || infeasibleLoad ? { feasible: view.best ? view.best.feasible : null, residuals: view.best ? view.best.residuals : null, infeasibleLoad } : null);
       if (state.loadShownFor !== w.loadKey()) {
         state.loadShownFor = w.loadKey();
         showLoad(view.load);
@@ -518,6 +705,8 @@ function render() {
 
 function renderNothing() {
   for (const node of [el.jobState, el.generation, el.bestNorm, el.optimumNorm, el.gap, el.loadVersion]) setText(node, '—');
+  setText(el.bestNote, '');
+  setText(el.stateDetail, '');
   el.jobState.dataset.state = '';
   el.cancel.disabled = true;
   el.applyLoad.disabled = true;
@@ -525,12 +714,29 @@ function renderNothing() {
   renderAnswer(null);
 }
 
+/** An infeasible answer's closest forces (Closest.contacts), or null. */
+function closestOf(solution) {
+  return solution && solution.closest && Array.isArray(solution.closest.contacts) && solution.closest.contacts.length ? solution.closest.contacts : null;
+}
+
+/** What an infeasible load means, in words: the certificate the server checked. */
+function infeasibleText(version, solution) {
+  const which = version == null ? 'this load' : `load v${version}`;
+  const closest = solution && solution.closest;
+  const left = closest && typeof closest.residual === 'number' ? ` The closest forces leave ${fmtShort(closest.residual, 4)} (force units) of it unbalanced; their norm is no answer.` : '';
+  return `Infeasible: no grasp inside the friction cones and torque limits balances ${which}. A Farkas certificate, checked by the server, proves it: along one wrench direction, every such grasp falls short of what the load needs.${left}`;
+}
+
 function renderExact(exact) {
   const s = exact.solution;
+  const infeasible = s.status === 'infeasible';
   setText(el.jobState, s.status);
   el.jobState.dataset.state = s.status;
   setText(el.generation, '—');
-  setText(el.bestNorm, fmtNorm(s.norm));
+  setText(el.bestNorm, infeasible ? 'infeasible' : fmtNorm(s.norm));
+  setText(el.bestNote, '');
+  setText(el.stateDetail, infeasible ? infeasibleText(null, s) : '');
+  el.stateDetail.classList.toggle('bad', infeasible);
   setText(el.optimumOf, exact.objective === 'normal_norm' ? '‖r_n‖' : '‖r‖');
   setText(el.optimumNorm, s.status === 'infeasible' ? 'infeasible' : fmtNorm(exact.objective === 'normal_norm' ? s.normal_norm : s.norm));
   setText(el.gap, s.status === 'infeasible' ? '—' : '0 (exact)');
@@ -538,18 +744,43 @@ function renderExact(exact) {
   el.cancel.disabled = true;
   el.applyLoad.disabled = true;
   setText(el.loadHint, 'An exact solve has no job; start an online EP job to change its load.');
-  renderAnswer({ problem: exact.problem, solution: s, contacts: s.contacts, status: s.status, source: 'exact solve' });
+  renderAnswer({
+    problem: exact.problem,
+    solution: s,
+    contacts: infeasible ? closestOf(s) || s.contacts : s.contacts,
+    closestShown: infeasible && !!closestOf(s),
+    status: s.status,
+    source: 'exact solve',
+    norm: s.norm,
+    normalNorm: s.normal_norm,
+    residuals: s.residuals,
+    feasible: s.feasible,
+    gap: infeasible ? null : 0,
+    detail: s.detail || null,
+  });
 }
 
 function renderJob(w) {
   const d = w.display();
-  setText(el.jobState, d.state || '…');
-  el.jobState.dataset.state = d.state || '';
+  // A job parked (or ended) on a certified infeasible load has no answer to be green about.
+  const infeasible = d.infeasibleLoad && ['converged', 'done'].includes(d.state);
+  setText(el.jobState, infeasible ? 'infeasible' : d.state || '…');
+  el.jobState.dataset.state = infeasible ? 'infeasible' : d.state || '';
+  el.jobState.title = infeasible ? `The job is ${d.state}; its load is infeasible.` : '';
   setText(el.generation, fmtInt(d.generation));
-  setText(el.bestNorm, fmtNorm(d.bestNorm));
+  setText(el.bestNorm, d.infeasibleLoad ? 'infeasible' : fmtNorm(d.bestNorm));
+  setText(
+    el.bestNote,
+    !d.infeasibleLoad && d.bestFeasible === false && d.bestNorm != null
+      ? `no feasible string yet: not an answer${typeof d.bestViolation === 'number' ? ` (violation ${fmtShort(d.bestViolation, 2)}, feasible at ${FEASIBILITY_TOLERANCE})` : ''}`
+      : '',
+  );
+  const lv = d.loadVersion;
+  setText(el.stateDetail, d.infeasibleLoad ? `${infeasibleText(lv, w.final || w.solutions.get(lv))} The job is ${d.state}${d.state === 'converged' ? ': parked, it takes a new load' : ''}.` : '');
+  el.stateDetail.classList.toggle('bad', !!d.infeasibleLoad);
   setText(el.optimumOf, w.series.objective === 'normal_norm' ? '‖r_n‖' : '‖r‖');
   setText(el.optimumNorm, d.optimum ? (d.optimum.value != null ? fmtNorm(d.optimum.value) : d.optimum.status || '—') : '—');
-  setText(el.gap, d.gap != null ? fmtGap(d.gap) : '—');
+  setText(el.gap, d.gap != null && !d.infeasibleLoad ? fmtGap(d.gap) : '—');
   setText(el.loadVersion, d.loadVersion != null ? String(d.loadVersion) : '—');
   const live = ['queued', 'running', 'converged', 'cancelling'].includes(d.state);
   el.cancel.disabled = !live || d.state === 'cancelling';
@@ -565,24 +796,29 @@ function renderJob(w) {
 
 let answerKey = '';
 function renderAnswer(a) {
-  const key = a ? `${a.source}|${a.status}|${a.norm}|${a.generation}|${a.loadVersion}|${a.contacts ? a.contacts.length : 0}|${a.gap}` : '';
+  const key = a ? `${a.source}|${a.status}|${a.norm}|${a.feasible}|${a.generation}|${a.loadVersion}|${a.contacts ? a.contacts.length : 0}|${a.gap}` : '';
   if (key === answerKey) return;
   answerKey = key;
   el.answerBody.textContent = '';
-  el.answerResiduals.textContent = '';
   state.download = a && a.solution ? a.solution : null;
   el.download.disabled = !state.download;
+  renderAnswerFigures(a);
   if (!a) {
     el.answerSummary.textContent = 'No answer yet.';
     return;
   }
-  const s = a.solution;
+  let contacts = a.contacts || [];
+  let closestShown = !!a.closestShown;
+  if (a.status === 'infeasible' && !contacts.length && closestOf(a.solution)) {
+    contacts = closestOf(a.solution);
+    closestShown = true;
+  }
   const parts = [a.source];
   if (a.status) parts.push(`status ${a.status}`);
   if (a.generation != null) parts.push(`generation ${fmtInt(a.generation)}`);
   if (a.loadVersion != null) parts.push(`load v${a.loadVersion}`);
+  if (a.status === 'infeasible') parts.push('no grasp balances the load' + (closestShown ? '; the table shows the closest forces, which leave part of it unbalanced' : ''));
   el.answerSummary.textContent = parts.join(', ');
-  const contacts = a.contacts || [];
   const excess = a.problem && contacts.length === (a.problem.contacts || []).length ? violations(a.problem, contacts) : [];
   contacts.forEach((c, i) => {
     const tr = document.createElement('tr');
@@ -596,26 +832,25 @@ function renderAnswer(a) {
     });
     el.answerBody.append(tr);
   });
-  const figures = [
-    ['‖r‖', fmtNorm(a.norm)],
-    ['‖r_n‖', fmtNorm(a.normalNorm)],
-    ['feasible', a.feasible == null ? '—' : a.feasible ? 'yes' : 'no'],
-    ['equilibrium residual', fmtShort(a.residuals && a.residuals.equilibrium, 3)],
-    ['friction residual', fmtShort(a.residuals && a.residuals.friction, 3)],
-    ['torque residual', fmtShort(a.residuals && a.residuals.torque, 3)],
-    ['gap to the optimum', a.gap != null ? fmtGap(a.gap) : '—'],
-  ];
-  if (s && s.lower_bound != null) figures.push(['certified lower bound', fmtNorm(s.lower_bound)]);
-  if (s && s.detail) figures.push(['detail', s.detail]);
-  for (const [name, value] of figures) {
-    const div = document.createElement('div');
-    const dt = document.createElement('dt');
-    dt.textContent = name;
-    const dd = document.createElement('dd');
-    dd.textContent = value;
-    div.append(dt, dd);
-    el.answerResiduals.append(div);
-  }
+}
+
+/** The Answer panel's figures: the answer's norms, feasibility and residuals, as the API gave them. */
+function renderAnswerFigures(a) {
+  const r = a && a.residuals;
+  setText(el.answerNorm, fmtNorm(a && a.norm));
+  setText(el.answerNormalNorm, fmtNorm(a && a.normalNorm));
+  setText(el.answerFeasible, !a || a.feasible == null ? '—' : a.feasible ? 'yes' : 'no');
+  el.answerFeasible.dataset.feasible = !a || a.feasible == null ? '' : String(a.feasible);
+  setText(el.answerEquilibrium, fmtShort(r && r.equilibrium, 3));
+  setText(el.answerFriction, fmtShort(r && r.friction, 3));
+  setText(el.answerTorque, fmtShort(r && r.torque, 3));
+  setText(el.answerGap, a && a.gap != null ? (a.gap === 0 && a.source === 'exact solve' ? '0 (exact)' : fmtGap(a.gap)) : '—');
+  const s = a && a.solution;
+  el.answerBoundRow.hidden = !(s && s.lower_bound != null);
+  setText(el.answerLowerBound, s && s.lower_bound != null ? fmtNorm(s.lower_bound) : '—');
+  const detail = (a && a.detail) || (s && s.detail) || '';
+  el.answerDetailRow.hidden = !detail;
+  setText(el.answerDetail, detail);
 }
 
 el.download.addEventListener('click', () => {
@@ -847,7 +1082,11 @@ window.graspForce = {
     return state.main;
   },
   chart,
+  compareChart,
   grasp,
+  get compare() {
+    return state.compare;
+  },
 };
 
 boot();

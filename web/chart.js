@@ -3,10 +3,16 @@
 // version), the relative gap on a log axis, and on demand the population and the
 // best string's constraint violation. Load changes are marked with their version and
 // new optimum; hovering (or the arrow keys when the chart has focus) shows the record.
+//
+// A job's line is its best norm so far among feasible strings (series.js bestSoFar):
+// it never rises within a load. Before a load's first feasible string, the best
+// string's norm is drawn as hollow markers of the job's colour, apart from the line,
+// and named "infeasible" in the legend: such a norm is no answer and may lie below the
+// certified optimum.
 
 import uPlot from './vendor/uplot/uPlot.esm.js';
-import { alignGenerations } from './series.js';
-import { fmtGap, fmtInt, fmtNorm, fmtShort } from './format.js';
+import { alignGenerations, bestSoFar, feasibleViolation } from './series.js';
+import { fmtAxis, fmtGap, fmtInt, fmtNorm, fmtShort } from './format.js';
 
 // Okabe-Ito: distinct for the common colour-vision deficiencies; every job also has a
 // line dash of its own, so that colour is never the only cue.
@@ -25,11 +31,11 @@ export class ConvergenceChart {
   /**
    * `container`: where the chart goes; `recordEl`: where the hovered record is written.
    */
-  constructor(container, recordEl) {
+  constructor(container, recordEl, options = {}) {
     this.container = container;
     this.recordEl = recordEl;
     this.jobs = [];
-    this.options = { gap: true, population: false, violation: false, logNorm: true, logGenerations: false };
+    this.options = { gap: true, population: false, violation: false, logNorm: true, logGenerations: false, ...options };
     this.plot = null;
     this.layoutKey = '';
     this.data = null;
@@ -53,8 +59,15 @@ export class ConvergenceChart {
     return { width, height: Math.max(220, Math.min(380, Math.round(width * 0.45))) };
   }
 
+  /** Whether the chart is too narrow for more than one right axis. */
+  narrow() {
+    return this.container.clientWidth < 600;
+  }
+
   resize() {
-    if (this.plot) this.plot.setSize(this.size());
+    if (!this.plot) return;
+    if (this.narrow() !== this.wasNarrow) this.update();
+    else this.plot.setSize(this.size());
   }
 
   layout() {
@@ -66,7 +79,7 @@ export class ConvergenceChart {
       const dash = JOB_DASHES[k % JOB_DASHES.length];
       const norm = job.series.objective === 'normal_norm' ? '‖r_n‖' : '‖r‖';
       series.push({
-        label: `${job.label}: best ${norm}`,
+        label: `${job.label}: best feasible ${norm}`,
         scale: 'norm',
         stroke: colour,
         width: 2,
@@ -76,6 +89,16 @@ export class ConvergenceChart {
         value: (u, v) => fmtShort(v, 8),
       });
       roles.push({ kind: 'norm', job: k });
+      series.push({
+        label: `${job.label}: infeasible ${norm}`,
+        scale: 'norm',
+        stroke: colour,
+        width: 1.5,
+        paths: () => null,
+        points: { show: true, size: 6, width: 1.5, stroke: colour, fill: '#ffffff' },
+        value: (u, v) => fmtShort(v, 8),
+      });
+      roles.push({ kind: 'infeasible', job: k });
       if (k === 0) {
         series.push({
           label: 'certified optimum',
@@ -132,29 +155,26 @@ export class ConvergenceChart {
     }
     const axisFont = '12px system-ui, sans-serif';
     const logValues = (u, splits) => splits.map((v) => (v == null ? '' : v.toExponential(0)));
-    // Decades only (every other one, or fewer, over a wide range): uPlot's own log
-    // splits put a tick at every digit, a comb on a gap axis spanning 20 decades.
-    const decades = (u, axisIdx, min, max) => {
-      const lo = Math.floor(Math.log10(min));
-      const hi = Math.ceil(Math.log10(max));
-      const step = Math.max(1, Math.ceil((hi - lo) / 8));
-      const out = [];
-      for (let e = lo; e <= hi; e += step) out.push(10 ** e);
-      return out;
-    };
     const axes = [
-      { label: o.logGenerations ? 'generation (log)' : 'generation', font: axisFont, labelFont: axisFont, values: (u, splits) => splits.map((v) => (v == null ? '' : fmtShort(v, 4))) },
+      // Compact labels (100k, 1M): a long generation number at the right end ran into
+      // the right axis' lowest label.
+      { label: o.logGenerations ? 'generation (log)' : 'generation', font: axisFont, labelFont: axisFont, values: (u, splits) => splits.map((v) => (v == null ? '' : fmtAxis(v))) },
       { scale: 'norm', label: o.logNorm ? 'norm (log)' : 'norm', font: axisFont, labelFont: axisFont, size: 60, values: (u, splits) => splits.map((v) => (v == null ? '' : fmtShort(v, 4))) },
     ];
-    if (o.gap) axes.push({ scale: 'gap', side: 1, label: 'relative gap (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, splits: decades, values: logValues });
-    if (o.population) axes.push({ scale: 'pop', side: 1, label: 'population', font: axisFont, labelFont: axisFont, size: 55, grid: { show: false } });
-    if (o.violation) axes.push({ scale: 'viol', side: 1, label: 'violation (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, splits: decades, values: logValues });
+    const right = [];
+    if (o.gap) right.push({ scale: 'gap', side: 1, label: 'relative gap (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, splits: decades, values: logValues });
+    if (o.population) right.push({ scale: 'pop', side: 1, label: 'population', font: axisFont, labelFont: axisFont, size: 55, grid: { show: false } });
+    if (o.violation) right.push({ scale: 'viol', side: 1, label: 'violation (log)', font: axisFont, labelFont: axisFont, size: 60, grid: { show: false }, splits: decades, values: logValues });
+    // On a narrow screen three right axes left the plot no width: there only the first
+    // is drawn (the others' series still are, and the legend and the record give their values).
+    right.forEach((axis, k) => axes.push(this.narrow() && k > 0 ? { ...axis, show: false } : axis));
     return { series, roles, axes };
   }
 
   /** Rebuilds the data from the jobs' series and draws; rebuilds the chart when its layout changed. */
   update() {
-    const key = JSON.stringify([this.options, this.jobs.map((j) => [j.id, j.label, j.series.objective])]);
+    this.wasNarrow = this.narrow();
+    const key = JSON.stringify([this.options, this.wasNarrow, this.jobs.map((j) => [j.id, j.label, j.series.objective])]);
     const { series, roles, axes } = this.layout();
     const o = this.options;
     const data = this.buildData(roles);
@@ -171,9 +191,9 @@ export class ConvergenceChart {
           scales: {
             x: o.logGenerations ? { time: false, distr: 3, log: 10 } : { time: false },
             norm: o.logNorm ? { distr: 3, log: 10 } : { auto: true },
-            gap: { distr: 3, log: 10 },
+            gap: { distr: 3, log: 10, range: paddedLogRange },
             pop: { auto: true },
-            viol: { distr: 3, log: 10 },
+            viol: { distr: 3, log: 10, range: paddedLogRange },
           },
           legend: { live: true },
           cursor: { drag: { x: true, y: false }, focus: { prox: 16 } },
@@ -208,12 +228,14 @@ export class ConvergenceChart {
     const n = x.length;
     this.rows = { x, index, cols };
     const out = [x];
+    const bests = this.jobs.map((job, k) => bestSoFar(job.series.objectiveColumn(cols[k]), cols[k].viol, cols[k].lv));
+    this.bests = bests;
     for (const role of roles) {
       const k = role.job;
       const job = this.jobs[k];
       const c = cols[k];
       const idx = index[k];
-      const y = job.series.objectiveColumn(c);
+      const best = bests[k];
       const col = new Array(n);
       // The load version in force at each row (carried over rows this job has no point at).
       let lv = c.lv.length ? c.lv[0] : 0;
@@ -224,13 +246,17 @@ export class ConvergenceChart {
         const optValue = opt ? opt.value : null;
         switch (role.kind) {
           case 'norm':
-            col[j] = i >= 0 ? y[i] : null;
+            col[j] = i >= 0 ? best.feasible[i] : null;
+            break;
+          case 'infeasible':
+            col[j] = i >= 0 ? best.infeasible[i] : null;
             break;
           case 'optimum':
             col[j] = optValue;
             break;
           case 'gap': {
-            const v = i >= 0 ? y[i] : null;
+            // Of the feasible best only: an infeasible string's "gap" means nothing.
+            const v = i >= 0 ? best.feasible[i] : null;
             const g = v != null && optValue ? (v - optValue) / optValue : null;
             col[j] = g != null && g > 0 ? g : null;
             break;
@@ -265,6 +291,7 @@ export class ConvergenceChart {
     ctx.font = `${Math.round(11 * dpr)}px system-ui, sans-serif`;
     ctx.textBaseline = 'top';
     let row = 0;
+    const placed = [];
     for (const load of main.series.loads.values()) {
       if (load.version === 0 || load.fromGeneration == null) continue;
       const px = u.valToPos(load.fromGeneration, 'x', true);
@@ -282,12 +309,19 @@ export class ConvergenceChart {
       ctx.fillStyle = 'rgba(255,255,255,0.85)';
       const tw = ctx.measureText(text).width;
       const ty = top + 4 * dpr + (row % 3) * 14 * dpr;
-      ctx.fillRect(px + 3 * dpr, ty - dpr, tw + 4 * dpr, 13 * dpr);
+      // Right of the line when it fits, else left of it: a change late in the run was
+      // labelled past the plot's right edge, and cut.
+      let bx = px + 3 * dpr;
+      if (bx + tw + 4 * dpr > left + width) bx = Math.max(left, px - 3 * dpr - tw - 4 * dpr);
+      ctx.fillRect(bx, ty - dpr, tw + 4 * dpr, 13 * dpr);
       ctx.fillStyle = '#000';
-      ctx.fillText(text, px + 5 * dpr, ty);
+      ctx.fillText(text, bx + 2 * dpr, ty);
+      placed.push({ version: load.version, text, left: bx / dpr, right: (bx + tw + 4 * dpr) / dpr });
       row++;
     }
     ctx.restore();
+    // For tests: where each label went, in CSS pixels of the canvas, and the plot's box.
+    this.container.dataset.marks = JSON.stringify({ plot: { left: left / dpr, right: (left + width) / dpr }, labels: placed });
   }
 
   /** Writes the record under the cursor (row `idx` of the aligned data). */
@@ -305,6 +339,8 @@ export class ConvergenceChart {
       const opt = job.series.optimum(c.lv[i]);
       const y = job.series.objectiveColumn(c)[i];
       const bits = [`best ‖r‖ ${fmtShort(c.norm[i], 10)}`, `‖r_n‖ ${fmtShort(c.normal[i], 10)}`];
+      if (!feasibleViolation(c.viol[i])) bits.push('infeasible (no answer yet)');
+      else if (this.bests && this.bests[k].feasible[i] != null && this.bests[k].feasible[i] !== y[i]) bits.push(`best so far ${fmtShort(this.bests[k].feasible[i], 10)}`);
       if (opt && opt.value != null) bits.push(`optimum ${fmtShort(opt.value, 10)}`, `gap ${y != null ? fmtGap((y - opt.value) / opt.value) : '—'}`);
       if (c.pop[i] != null) bits.push(`population ${fmtInt(c.pop[i])}`);
       bits.push(`violation ${fmtShort(c.viol[i], 3)}`);
@@ -332,6 +368,35 @@ export class ConvergenceChart {
     idx = Math.max(0, Math.min(n - 1, idx));
     u.setCursor({ left: u.valToPos(this.rows.x[idx], 'x'), top: u.bbox.height / (2 * (window.devicePixelRatio || 1)) });
   }
+}
+
+/**
+ * A log scale's range padded by half a decade (or 6% of its span) each side: its extreme decades' labels
+ * sit inside the plot instead of on its edges, where the lowest one ran into the
+ * generation axis' labels.
+ */
+function paddedLogRange(u, min, max) {
+  if (!(min > 0) || !(max > 0)) return [1e-12, 1];
+  // From the decades about the data, so that the extreme ticks (decades) are `pad` inside.
+  const lo = Math.floor(Math.log10(min));
+  const hi = Math.ceil(Math.log10(max));
+  const pad = Math.max(0.5, 0.06 * (hi - lo));
+  return [10 ** (lo - pad), 10 ** (hi + pad)];
+}
+
+/**
+ * Decade ticks inside [min, max] only (every other one, or fewer, over a wide range):
+ * uPlot's own log splits put a tick at every digit, a comb on a gap axis spanning 20
+ * decades, and a decade outside the scale was drawn below the plot.
+ */
+function decades(u, axisIdx, min, max) {
+  if (!(min > 0) || !(max > 0)) return [];
+  const lo = Math.ceil(Math.log10(min) - 1e-9);
+  const hi = Math.floor(Math.log10(max) + 1e-9);
+  const step = Math.max(1, Math.ceil((hi - lo) / 8));
+  const out = [];
+  for (let e = lo; e <= hi; e += step) out.push(10 ** e);
+  return out;
 }
 
 export { fmtNorm };

@@ -25,3 +25,12 @@ export function fmtGap(v) {
 export function fmtInt(v) {
   return typeof v === 'number' && Number.isFinite(v) ? Math.round(v).toLocaleString('en-US') : '—';
 }
+
+/** An axis tick: short (100k, 2.5M) so that neighbouring labels do not run together. */
+export function fmtAxis(v) {
+  if (typeof v !== 'number' || !Number.isFinite(v)) return '';
+  const a = Math.abs(v);
+  if (a >= 1e6) return `${Number((v / 1e6).toPrecision(3))}M`;
+  if (a >= 1e4) return `${Number((v / 1e3).toPrecision(3))}k`;
+  return fmtShort(v, 4);
+}

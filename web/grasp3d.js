@@ -6,6 +6,8 @@
 // A cone whose force leaves it, or a finger whose joint torque passes its limit, is
 // drawn in vermillion, thicker, and labelled, so a violation is not shown by colour
 // alone. No WebGL: headless browsers without a GPU draw it too.
+// The camera frames everything drawn (cones, arrows, labels) in a sphere about the
+// grasp's centre, so a load arrow longer than the grasp stays on the canvas.
 
 const COLOURS = {
   background: '#ffffff',
@@ -144,11 +146,16 @@ export class GraspView {
     this.request();
   }
 
-  /** The grasp to draw (a problem JSON), its load, and the contact forces (or null). */
-  set(problem, forces, load) {
+  /**
+   * The grasp to draw (a problem JSON), the contact forces (or null), its load, and
+   * the forces' evidence (`{feasible, residuals, infeasibleLoad}`, or null), which the
+   * description reports: a cone check alone does not make forces a grasp.
+   */
+  set(problem, forces, load, evidence) {
     this.problem = problem;
     this.forces = forces || null;
     this.load = load || (problem ? problem.load : null);
+    this.evidence = evidence || null;
     this.request();
   }
 
@@ -209,22 +216,6 @@ export class GraspView {
     const viol = forces ? violations(problem, forces) : null;
     const tol = 1e-7 * (Math.max(loadMagnitude, largest) || 1);
 
-    // The camera orbits the centre.
-    const dist = (2.5 * spread) / this.zoom;
-    const eye = add(centre, mul([Math.cos(this.pitch) * Math.cos(this.yaw), Math.cos(this.pitch) * Math.sin(this.yaw), Math.sin(this.pitch)], dist));
-    const fwd = unit(sub(centre, eye));
-    let right = cross(fwd, [0, 0, 1]);
-    if (norm(right) < 1e-9) right = [1, 0, 0];
-    right = unit(right);
-    const up = cross(right, fwd);
-    const focal = (0.5 * Math.min(w, h)) / Math.tan((40 * Math.PI) / 360);
-    const near = 0.02 * spread;
-    const project = (p) => {
-      const v = sub(p, eye);
-      const z = dot(v, fwd);
-      return [w / 2 + (focal * dot(v, right)) / z, h / 2 - (focal * dot(v, up)) / z, z];
-    };
-
     const prims = [];
     const line = (pts, style) => prims.push({ kind: 'line', pts, ...style });
     const arrow = (from, to, style) => prims.push({ kind: 'arrow', pts: [from, to], ...style });
@@ -268,8 +259,10 @@ export class GraspView {
       }
     });
 
+    let loadTip = null;
     if (arrowScale > 0 && norm(loadForce) > 0) {
-      arrow(loadPoint, add(loadPoint, mul(loadForce, arrowScale)), { colour: COLOURS.load, width: 3, dash: [8, 4], head: 12 });
+      loadTip = add(loadPoint, mul(loadForce, arrowScale));
+      arrow(loadPoint, loadTip, { colour: COLOURS.load, width: 3, dash: [8, 4], head: 12 });
       label(add(loadPoint, mul(loadForce, arrowScale * 1.08)), 'load', { colour: COLOURS.load, bold: true });
     }
     if (norm(loadTorque) > 0) {
@@ -278,6 +271,45 @@ export class GraspView {
       label(t, 'torque', { colour: COLOURS.load });
     }
     dotAt(loadPoint, { colour: COLOURS.load, radius: 4 });
+
+    // The camera orbits the centre, far enough for a sphere about it holding every
+    // point drawn to fit the view's shorter side (with a margin for the labels).
+    // The sphere is centred on the box of those points, not on the contacts' mean: a
+    // long load arrow on one side would otherwise leave the other half of the view empty.
+    const lo = [Infinity, Infinity, Infinity];
+    const hi = [-Infinity, -Infinity, -Infinity];
+    for (const prim of prims) {
+      for (const p of prim.pts) {
+        for (let a = 0; a < 3; a++) {
+          lo[a] = Math.min(lo[a], p[a]);
+          hi[a] = Math.max(hi[a], p[a]);
+        }
+      }
+    }
+    const focus = mul(add(lo, hi), 0.5);
+    let reach = 0.5 * spread;
+    for (const prim of prims) for (const p of prim.pts) reach = Math.max(reach, norm(sub(p, focus)));
+    const halfFov = (40 * Math.PI) / 360;
+    const dist = (1.1 * reach) / Math.sin(halfFov) / this.zoom;
+    const eye = add(focus, mul([Math.cos(this.pitch) * Math.cos(this.yaw), Math.cos(this.pitch) * Math.sin(this.yaw), Math.sin(this.pitch)], dist));
+    const fwd = unit(sub(focus, eye));
+    let right = cross(fwd, [0, 0, 1]);
+    if (norm(right) < 1e-9) right = [1, 0, 0];
+    right = unit(right);
+    const up = cross(right, fwd);
+    const focal = (0.5 * Math.min(w, h)) / Math.tan(halfFov);
+    const near = 0.02 * spread;
+    const project = (p) => {
+      const v = sub(p, eye);
+      const z = dot(v, fwd);
+      return [w / 2 + (focal * dot(v, right)) / z, h / 2 - (focal * dot(v, up)) / z, z];
+    };
+
+    // For tests: where the load arrow runs on the canvas, in CSS pixels.
+    if (loadTip) {
+      const [a, b] = [project(loadPoint), project(loadTip)];
+      this.canvas.dataset.loadArrow = JSON.stringify([a[0] / dpr, a[1] / dpr, b[0] / dpr, b[1] / dpr]);
+    } else delete this.canvas.dataset.loadArrow;
 
     // Project, sort far to near, draw.
     const drawn = [];
@@ -321,11 +353,24 @@ export class GraspView {
     ctx.setLineDash([]);
     this.canvas.dataset.drawn = String(drawn.length);
     const n = problem.contacts.length;
-    this.describe(
-      `${n} contact${n === 1 ? '' : 's'}` +
-        (forces ? `, forces shown${worst ? `; ${worst} contact${worst === 1 ? '' : 's'} violating a cone or torque limit` : ', all inside their cones and torque limits'}` : ', no forces yet') +
-        '. Drag or use the arrow keys to orbit, the wheel or +/- to zoom, Home to reset.',
-    );
+    this.describe(`${n} contact${n === 1 ? '' : 's'}${this.forcesText(forces, worst)}. Drag or use the arrow keys to orbit, the wheel or +/- to zoom, Home to reset.`);
+  }
+
+  /** What the description says of the forces: only what their evidence supports. */
+  forcesText(forces, worst) {
+    const e = this.evidence;
+    if (e && e.infeasibleLoad) {
+      return forces ? ', the closest forces shown: no grasp inside the cones and torque limits balances this load' : ', no forces: no grasp inside the cones and torque limits balances this load';
+    }
+    if (!forces) return ', no forces yet';
+    const cones = worst ? `; ${worst} contact${worst === 1 ? '' : 's'} violating a cone or torque limit` : '';
+    if (e && e.feasible === true) return `, forces shown${cones || ': a valid grasp, balancing the load inside every cone and torque limit'}`;
+    if (e && e.feasible === false) {
+      const r = e.residuals || {};
+      const fmt = (v) => (typeof v === 'number' ? Number(v.toPrecision(2)).toString() : '—');
+      return `, forces shown: not a valid grasp (residuals: equilibrium ${fmt(r.equilibrium)}, friction ${fmt(r.friction)}, torque ${fmt(r.torque)})${cones}`;
+    }
+    return `, forces shown${cones || ', inside their cones and torque limits'}`;
   }
 
   head(ctx, from, to, size) {

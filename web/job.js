@@ -10,7 +10,7 @@
 
 import { api, ApiError, authHeaders, errorFrom } from './api.js';
 import { readEventStream } from './sse.js';
-import { Series, optimumFromAnswer } from './series.js';
+import { Series, feasibleViolation, optimumFromAnswer } from './series.js';
 
 const EVENTS_PER_SECOND = 250;
 const POLL_MS = 700;
@@ -158,6 +158,7 @@ export class JobWatcher {
       case 'load': {
         const d = JSON.parse(e.data);
         this.series.setLoad(d.load_version, d.generation, d.load);
+        if (d.optimum) this.series.setOptimum(d.load_version, optimumFromAnswer(d.optimum, this.series.objective));
         if (this.view) {
           this.view.load = d.load;
           this.view.load_version = Math.max(this.view.load_version || 0, d.load_version);
@@ -423,16 +424,40 @@ export class JobWatcher {
     let bestNorm = best ? best.norm : null;
     let bestObjective = best ? { norm: best.norm, normal: best.normal_norm } : null;
     let bestVersion = best ? best.load_version : null;
+    let bestFeasible = best ? best.feasible : null;
     if (p && this.state === 'running' && (!best || p.generation > best.generation)) {
       bestNorm = p.best_norm;
       bestObjective = { norm: p.best_norm, normal: p.best_normal_norm };
       bestVersion = p.load_version || 0;
+      bestFeasible = feasibleViolation(p.violation);
     }
     const optimum = this.series.optimum(lv);
     let gap = null;
     const y = this.objectiveValue(bestObjective);
-    if (optimum && optimum.value && typeof y === 'number' && bestVersion === lv) gap = (y - optimum.value) / optimum.value;
-    return { state: this.state, generation, bestNorm, optimum, gap, loadVersion: this.view || p ? lv : null };
+    // A gap only for feasible forces: an infeasible string's norm may lie below the optimum.
+    if (optimum && optimum.value && typeof y === 'number' && bestVersion === lv && bestFeasible !== false) gap = (y - optimum.value) / optimum.value;
+    return {
+      state: this.state,
+      generation,
+      bestNorm,
+      bestFeasible: bestVersion === lv ? bestFeasible : null,
+      bestViolation: p && p.generation >= (best ? best.generation : 0) ? p.violation : null,
+      optimum,
+      gap,
+      infeasibleLoad: this.infeasibleLoad(lv),
+      loadVersion: this.view || p ? lv : null,
+    };
+  }
+
+  /**
+   * Whether load `lv` is certified infeasible: its exact answer (a PUT's, the history's,
+   * a load event's) or the answer the job converged or ended with says so.
+   */
+  infeasibleLoad(lv) {
+    const optimum = this.series.optimum(lv);
+    if (optimum && optimum.status === 'infeasible') return true;
+    const sol = this.final || this.solutions.get(lv);
+    return !!(sol && sol.status === 'infeasible');
   }
 
   answer() {
@@ -450,6 +475,8 @@ export class JobWatcher {
         normalNorm: sol.normal_norm,
         residuals: sol.residuals,
         feasible: sol.feasible,
+        closest: sol.closest || null,
+        detail: sol.detail || null,
         gap: sol.optimum ? sol.optimum.gap : null,
         generation: sol.generations,
         loadVersion: this.final ? v.load_version : lv,
@@ -466,6 +493,8 @@ export class JobWatcher {
       normalNorm: v.best.normal_norm,
       residuals: v.best.residuals,
       feasible: v.best.feasible,
+      closest: null,
+      detail: null,
       gap: v.best.load_version === lv ? d.gap : null,
       generation: v.best.generation,
       loadVersion: v.best.load_version,

@@ -11,6 +11,53 @@ export const FIELDS = ['gen', 'norm', 'normal', 'pop', 'viol', 'evals', 'elapsed
 const num = (v) => (typeof v === 'number' && Number.isFinite(v) ? v : null);
 
 /**
+ * The server's `check::FEASIBILITY_TOLERANCE`: a record's `violation` (the best string's
+ * worst residual relative to the load's force scale) at most this means its forces
+ * count as feasible.
+ */
+export const FEASIBILITY_TOLERANCE = 1e-9;
+
+/** Whether a record's violation says its best string is feasible (null: unknown, not feasible). */
+export const feasibleViolation = (v) => typeof v === 'number' && v <= FEASIBILITY_TOLERANCE;
+
+/**
+ * What the chart draws of one job's best norm, split by feasibility, per point:
+ * `feasible` is the best norm so far among the feasible points of the same load version
+ * (null before the first): it never rises within a load. `infeasible` is the norm of an
+ * infeasible best string, shown only until the load's first feasible point: such a norm
+ * is not an answer (the forces do not balance the load, or leave a cone or a torque
+ * limit) and may lie below the certified optimum, so the chart marks it apart instead of
+ * joining it to the line. `y`, `viol` and `lv` are aligned columns (nulls allowed).
+ */
+export function bestSoFar(y, viol, lv) {
+  const n = y.length;
+  const feasible = new Array(n).fill(null);
+  const infeasible = new Array(n).fill(null);
+  let version = null;
+  let best = null;
+  for (let i = 0; i < n; i++) {
+    if (lv[i] !== version) {
+      version = lv[i];
+      best = null;
+    }
+    const v = y[i];
+    if (typeof v !== 'number' || !Number.isFinite(v)) {
+      feasible[i] = best;
+      continue;
+    }
+    if (feasibleViolation(viol[i])) {
+      if (best == null || v < best) best = v;
+      feasible[i] = best;
+    } else if (best == null) {
+      infeasible[i] = v;
+    } else {
+      feasible[i] = best;
+    }
+  }
+  return { feasible, infeasible };
+}
+
+/**
  * A load's certified optimum as the chart uses it, `{value, status}`, from an exact
  * Solution or a history Answer (`{status, norm, normal_norm}`): the value of the job's
  * objective norm (`objective` is an Optimum's `of`: `norm` or `normal_norm`), null when

@@ -3,7 +3,8 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { SseParser } from '../../web/sse.js';
-import { Series, alignGenerations, optimumFromAnswer } from '../../web/series.js';
+import { Series, alignGenerations, bestSoFar, feasibleViolation, optimumFromAnswer, FEASIBILITY_TOLERANCE } from '../../web/series.js';
+import { fmtAxis } from '../../web/format.js';
 
 function parseAll(chunks) {
   const events = [];
@@ -100,4 +101,36 @@ test('alignGenerations: the union of the generations, and where each series has 
   const { x, index } = alignGenerations([[1, 3, 5], [2, 3, 6], []]);
   assert.deepEqual(x, [1, 2, 3, 5, 6]);
   assert.deepEqual(index, [[0, -1, 1, 2, -1], [-1, 0, 1, -1, 2], [-1, -1, -1, -1, -1]]);
+});
+
+test('bestSoFar: the line never rises within a load, infeasible norms are kept apart, a new load starts afresh', () => {
+  // Load v0: three infeasible bests (the first two below the feasible optimum, as the
+  // paper's encoding draws them), then feasible ones that wobble; load v1 the same again.
+  const y = [2.5, 2.4, 3, 80000, 60, 75, 5, 5.5, 1, 9, 7, 8];
+  const viol = [0.3, 0.2, 0.1, 0, 1e-12, 0, FEASIBILITY_TOLERANCE, 0, 0.5, 0, 0, 2e-9];
+  const lv = [0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1];
+  const { feasible, infeasible } = bestSoFar(y, viol, lv);
+  assert.deepEqual(infeasible, [2.5, 2.4, 3, null, null, null, null, null, 1, null, null, null]);
+  assert.deepEqual(feasible, [null, null, null, 80000, 60, 60, 5, 5, null, 9, 7, 7]);
+  // Never rising within a load, and never one of the infeasible norms.
+  for (let i = 1; i < y.length; i++) {
+    if (lv[i] === lv[i - 1] && feasible[i] != null && feasible[i - 1] != null) assert.ok(feasible[i] <= feasible[i - 1], `rose at ${i}`);
+  }
+  // An infeasible best after the first feasible one is not drawn at all (the answer as it stands is the feasible one).
+  assert.equal(infeasible[11], null);
+  assert.equal(feasible[11], 7);
+});
+
+test('bestSoFar: gaps (null norms) carry the best so far; unknown violation counts as infeasible', () => {
+  const { feasible, infeasible } = bestSoFar([null, 4, null, 3], [null, 0, 0, null], [0, 0, 0, 0]);
+  assert.deepEqual(feasible, [null, 4, 4, 4]);
+  assert.deepEqual(infeasible, [null, null, null, null]);
+  assert.equal(feasibleViolation(null), false);
+  assert.equal(feasibleViolation(FEASIBILITY_TOLERANCE), true);
+  assert.equal(feasibleViolation(FEASIBILITY_TOLERANCE * 1.01), false);
+});
+
+test('fmtAxis: tick labels stay short', () => {
+  assert.deepEqual([1, 250, 9999, 10000, 100000, 250000, 1e6, 2.5e6].map(fmtAxis), ['1', '250', '9999', '10k', '100k', '250k', '1M', '2.5M']);
+  for (const v of [123456, 9876543, 100000000]) assert.ok(fmtAxis(v).length <= 5, `${v} -> ${fmtAxis(v)}`);
 });

@@ -48,8 +48,8 @@ after(async () => {
   if (browser) await browser.close();
 });
 
-async function newPage() {
-  const context = await browser.newContext({ viewport: { width: 1400, height: 1000 } });
+async function newPage(width = 1400, height = 1000) {
+  const context = await browser.newContext({ viewport: { width, height } });
   const page = await context.newPage();
   page.on('pageerror', (e) => pageErrors.push(e.message));
   page.on('console', (m) => {
@@ -312,6 +312,266 @@ test('the exact method answers with the certified optimum', async () => {
   assert.equal(sig7(await text(page, 'optimum-norm')), sig7(exact.norm));
   assert.equal(await page.getByTestId('answer-table').locator('tbody tr').count(), problem.contacts.length);
   await page.context().close();
+});
+
+/** A number as the page's short format shows it with `digits` significant digits (fmtShort). */
+const short = (v, digits) => Number(Number(v).toPrecision(digits));
+const fmtInt = (v) => Math.round(v).toLocaleString('en-US');
+
+test("an exact solve's Answer: its norms, feasibility and residuals, not dashes", async () => {
+  const page = await newPage();
+  await page.goto(`${BASE}/`);
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="grasp-16"]').count()) === 1, { timeout: 30_000 });
+  await page.getByTestId('example-select').selectOption('grasp-16');
+  // The stable hook: data-testid method-select, with the option values ep and exact.
+  const values = await page.getByTestId('method-select').locator('option').evaluateAll((os) => os.map((o) => o.value));
+  assert.deepEqual(values.sort(), ['ep', 'exact']);
+  await page.getByTestId('method-select').selectOption('exact');
+  await page.getByTestId('start-job').click();
+  const problem = JSON.parse(await page.getByTestId('problem-editor').inputValue());
+  const exact = (await apiCall(BASE, 'POST', '/v1/solve', { problem, solver: { method: 'exact' } })).body;
+  assert.equal(exact.status, 'optimal');
+  assert.equal(exact.feasible, true);
+  await waitFor(async () => (await text(page, 'answer-norm')) !== '—', { timeout: 30_000, describe: async () => await text(page, 'answer-summary') });
+  assert.equal(sig7(await text(page, 'answer-norm')), sig7(exact.norm));
+  assert.equal(sig7(await text(page, 'answer-normal-norm')), sig7(exact.normal_norm));
+  assert.equal(await text(page, 'answer-feasible'), 'yes');
+  for (const r of ['equilibrium', 'friction', 'torque']) {
+    const shown = await text(page, `answer-${r}`);
+    assert.notEqual(shown, '—', `${r} residual shown`);
+    assert.equal(Number(shown), short(exact.residuals[r], 3), `${r} residual ${shown} vs ${exact.residuals[r]}`);
+  }
+  assert.equal(sig7(await text(page, 'answer-lower-bound')), sig7(exact.lower_bound));
+  assert.equal(sig7(await text(page, 'best-norm')), sig7(exact.norm));
+  assert.match(await page.locator('#grasp-description').textContent(), /a valid grasp/);
+  // A load far larger than the forces: its arrow stays on the canvas.
+  await arrowInside(page);
+  await page.screenshot({ path: join(shots, 'exact.png'), fullPage: true });
+  await page.context().close();
+});
+
+/** The 3D view's load arrow (both ends) lies within the canvas. */
+async function arrowInside(page) {
+  const canvas = page.getByTestId('grasp-view');
+  const arrow = JSON.parse(await waitFor(() => canvas.getAttribute('data-load-arrow'), { timeout: 10_000, describe: () => 'no load arrow drawn' }));
+  const size = await canvas.evaluate((c) => [c.clientWidth, c.clientHeight]);
+  const [x0, y0, x1, y1] = arrow;
+  for (const [x, y] of [[x0, y0], [x1, y1]]) {
+    assert.ok(x >= 0 && x <= size[0] && y >= 0 && y <= size[1], `load arrow ${JSON.stringify(arrow)} leaves the ${size.join('x')} canvas`);
+  }
+}
+
+test('an infeasible load: shown infeasible, with what the certificate means; never a green converged', async () => {
+  const page = await newPage(1366, 900);
+  await page.goto(`${BASE}/`);
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="paper-ex1-iso"]').count()) === 1, { timeout: 30_000 });
+  await page.getByTestId('example-select').selectOption('paper-ex1-iso');
+  await page.getByLabel(/^Online/).check();
+  await page.getByTestId('start-job').click();
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
+  const id = page.url().split('/').pop();
+  await waitConverged(page, BASE, id, 0);
+
+  // Pulling the object up, away from the fingers, is infeasible (the API says so).
+  const force = [0, 0, 10];
+  const problem = JSON.parse(await page.getByTestId('problem-editor').inputValue());
+  const direct = (await apiCall(BASE, 'POST', '/v1/solve', { problem: { ...problem, load: { ...problem.load, force } }, solver: { method: 'exact' } })).body;
+  assert.equal(direct.status, 'infeasible', 'the chosen load is infeasible');
+  for (const [axis, v] of ['x', 'y', 'z'].map((a, i) => [a, force[i]])) await page.getByTestId(`load-force-${axis}`).fill(String(v));
+  const put = page.waitForResponse((r) => r.request().method() === 'PUT' && r.url().endsWith(`/v1/jobs/${id}/load`));
+  await page.getByTestId('apply-load').click();
+  const accepted = await (await put).json();
+  assert.equal(accepted.optimum.status, 'infeasible');
+
+  // The job parks (the server calls it converged); the page says infeasible.
+  let api;
+  await waitFor(
+    async () => {
+      api = (await apiCall(BASE, 'GET', `/v1/jobs/${id}`)).body;
+      return api.state === 'converged' && api.load_version === 1 && (await text(page, 'job-state')) === 'infeasible';
+    },
+    { timeout: 60_000, describe: async () => `API ${api && api.state} v${api && api.load_version}, page ${JSON.stringify(await figures(page))}` },
+  );
+  const shown = await figures(page);
+  assert.equal(shown['best-norm'], 'infeasible', "the closest grasp's norm is not shown as the best");
+  assert.notEqual(shown['job-state'], 'converged');
+  assert.equal(shown['gap'], '—');
+  const colour = await page.getByTestId('job-state').evaluate((n) => getComputedStyle(n).color);
+  assert.notEqual(colour, 'rgb(0, 110, 79)', 'not green');
+  const detail = await text(page, 'state-detail');
+  assert.match(detail, /no grasp inside the friction cones and torque limits balances load v1/);
+  assert.match(detail, /Farkas certificate/);
+  await waitFor(async () => (await text(page, 'answer-feasible')) === 'no', { timeout: 30_000, describe: async () => await text(page, 'answer-summary') });
+  assert.match(await text(page, 'answer-summary'), /infeasible/);
+  assert.match(await page.locator('#grasp-description').textContent(), /no grasp inside the cones and torque limits balances this load/);
+  await arrowInside(page);
+  // The load mark's label sits inside the plot, though the change came at its right end.
+  const chart = page.getByTestId('convergence-chart');
+  const marks = await waitFor(async () => {
+    const m = JSON.parse((await chart.getAttribute('data-marks')) || 'null');
+    return m && m.labels.some((l) => l.version === 1) ? m : null;
+  }, { timeout: 30_000, describe: async () => await chart.getAttribute('data-marks') });
+  for (const l of marks.labels) assert.ok(l.left >= marks.plot.left - 0.5 && l.right <= marks.plot.right + 0.5, `label ${JSON.stringify(l)} outside the plot ${JSON.stringify(marks.plot)}`);
+  await page.screenshot({ path: join(shots, 'infeasible-load.png'), fullPage: true });
+
+  // A page opened on the job later learns it from the job's history alone.
+  const second = await newPage(1366, 900);
+  await second.goto(`${BASE}/jobs/${id}`);
+  await waitFor(async () => (await text(second, 'job-state')) === 'infeasible' && (await text(second, 'best-norm')) === 'infeasible', {
+    timeout: 30_000,
+    describe: async () => JSON.stringify(await figures(second)),
+  });
+  await second.context().close();
+  await apiCall(BASE, 'DELETE', `/v1/jobs/${id}`);
+  await page.context().close();
+});
+
+test('compare the encodings: three bounded jobs in their own panel, the open job untouched, a truthful caption, right states', async () => {
+  const page = await newPage(1366, 900);
+  await page.goto(`${BASE}/`);
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="paper-ex2-iso"]').count()) === 1, { timeout: 30_000 });
+  // The open job, which the comparison must leave alone.
+  await page.getByTestId('example-select').selectOption('paper-ex2-iso');
+  await page.getByLabel(/^Online/).check();
+  await page.getByTestId('start-job').click();
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
+  const mainUrl = page.url();
+  const mainId = mainUrl.split('/').pop();
+  await waitConverged(page, BASE, mainId, 0);
+  const mainFigures = await figures(page);
+
+  // The big grasp, on which the paper's encoding may run to its limit.
+  await page.getByTestId('example-select').selectOption('grasp-16');
+  const before = new Set((await apiCall(BASE, 'GET', '/v1/jobs')).body.jobs.map((j) => j.id));
+  await page.getByTestId('compare-encodings').click();
+  const panel = page.getByTestId('compare-panel');
+  await panel.waitFor({ state: 'visible', timeout: 30_000 });
+  const rows = page.getByTestId('compare-table').locator('tbody tr');
+  await waitFor(async () => (await rows.count()) === 3 && (await rows.evaluateAll((trs) => trs.every((tr) => ['done', 'cancelled', 'failed'].includes(tr.dataset.state)))), {
+    timeout: 180_000,
+    describe: async () => JSON.stringify(await rows.evaluateAll((trs) => trs.map((tr) => [tr.dataset.encoding, tr.dataset.state, tr.textContent]))),
+  });
+
+  // Three new jobs, bounded and not online, one per encoding.
+  const started = (await apiCall(BASE, 'GET', '/v1/jobs')).body.jobs.filter((j) => !before.has(j.id));
+  assert.equal(started.length, 3, 'three jobs started');
+  const views = {};
+  for (const j of started) {
+    const v = (await apiCall(BASE, 'GET', `/v1/jobs/${j.id}`)).body;
+    views[v.solver.encoding] = v;
+    assert.equal(v.online, false, `${v.solver.encoding} is not online`);
+    assert.ok(v.solver.max_generations <= 20000, `${v.solver.encoding} bounded: max_generations ${v.solver.max_generations}`);
+    assert.ok(v.generation <= v.solver.max_generations);
+    assert.equal(v.state, 'done', `${v.solver.encoding} ended by itself`);
+  }
+  assert.deepEqual(Object.keys(views).sort(), ['dual', 'normal', 'null_space']);
+
+  // The open job is untouched: same address, same job, same figures, not cancelled.
+  assert.equal(page.url(), mainUrl);
+  assert.equal((await page.locator('#job-id').textContent()).trim(), mainId);
+  assert.deepEqual(await figures(page), mainFigures);
+  assert.equal((await apiCall(BASE, 'GET', `/v1/jobs/${mainId}`)).body.state, 'converged');
+
+  // Each row and the caption say what the API says.
+  const caption = await text(page, 'compare-caption');
+  for (const [encoding, v] of Object.entries(views)) {
+    const row = rows.and(page.locator(`[data-encoding="${encoding}"]`));
+    assert.equal(await row.getAttribute('data-feasible'), String(v.solution.feasible), `${encoding} feasible`);
+    assert.equal((await row.locator('.feasible').textContent()).trim(), v.solution.feasible ? 'yes' : 'no');
+    assert.equal((await row.locator('.generation').textContent()).trim(), fmtInt(v.solution.generations));
+    if (v.solution.feasible) assert.match(caption, new RegExp(`Ended feasible[^.]*: [^.]*\\b${encoding}\\b`), caption);
+    else assert.match(caption, new RegExp(`Ended not feasible: ${encoding} `), caption);
+  }
+  assert.doesNotMatch(caption, /all inside/);
+
+  // The lines are best-so-far (never rising), and never below the certified optimum.
+  const lines = await page.evaluate(() => {
+    const c = window.graspForce.compareChart;
+    const data = c.plot.data;
+    return c.roles.map((role, i) => ({ ...role, values: data[i + 1].filter((v) => v != null) }));
+  });
+  const exact = (await apiCall(BASE, 'POST', '/v1/solve', { problem: views.dual.problem, solver: { method: 'exact' } })).body;
+  for (const line of lines.filter((l) => l.kind === 'norm')) {
+    for (let i = 1; i < line.values.length; i++) assert.ok(line.values[i] <= line.values[i - 1], `job ${line.job}'s line rises at ${i}`);
+    for (const v of line.values) assert.ok(v >= exact.norm * (1 - 1e-7), `job ${line.job}'s line at ${v}, below the optimum ${exact.norm}`);
+  }
+
+  // The jobs list shows each compared job's state and generation as the API does.
+  for (const v of Object.values(views)) {
+    const meta = page.getByTestId('jobs-list').locator(`li[data-id="${v.id}"] .meta`);
+    await waitFor(async () => ((await meta.textContent()) || '').startsWith(`${v.state} · generation ${fmtInt(v.generation)} `), {
+      timeout: 30_000,
+      describe: async () => `${await meta.textContent()} vs ${v.state} ${v.generation}`,
+    });
+  }
+  await panel.screenshot({ path: join(shots, 'compare.png') });
+  await page.screenshot({ path: join(shots, 'compare-page.png'), fullPage: true });
+  for (const v of Object.values(views)) await apiCall(BASE, 'DELETE', `/v1/jobs/${v.id}`);
+  await apiCall(BASE, 'DELETE', `/v1/jobs/${mainId}`);
+  await page.context().close();
+});
+
+test('layout at 1366 px and at 420 px: checkboxes by their labels, axes apart, the load arrow on the canvas', async () => {
+  for (const width of [1366, 420]) {
+    const page = await newPage(width, 900);
+    await page.goto(`${BASE}/`);
+    await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="grasp-16"]').count()) === 1, { timeout: 30_000 });
+    await page.getByTestId('example-select').selectOption('grasp-16');
+    await page.getByLabel('Encoding').selectOption('null_space');
+    await page.getByLabel(/^Online/).check();
+    await page.getByTestId('start-job').click();
+    await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
+    const id = page.url().split('/').pop();
+    await waitConverged(page, BASE, id, 0);
+    for (const toggle of ['log-generations', 'show-violation', 'show-population']) await page.locator(`#${toggle}`).check();
+
+    // Every chart toggle's checkbox sits on its label's line, just left of it.
+    for (const toggle of ['log-norm', 'log-generations', 'show-gap', 'show-population', 'show-violation']) {
+      const box = await page.locator(`#${toggle}`).boundingBox();
+      const label = await page.locator(`label[for="${toggle}"]`).boundingBox();
+      const mid = (b) => b.y + b.height / 2;
+      assert.ok(Math.abs(mid(box) - mid(label)) < 4, `${width}px: ${toggle}'s checkbox (${JSON.stringify(box)}) is not on its label's line (${JSON.stringify(label)})`);
+      assert.ok(label.x >= box.x + box.width - 1 && label.x - (box.x + box.width) < 12, `${width}px: ${toggle}'s label is not next to its checkbox`);
+    }
+
+    // The log axes' ticks lie inside their scales, the lowest above the plot's bottom;
+    // the generation labels are short.
+    // The plot keeps most of the chart's width, however many axes are asked for.
+    const widths = await page.evaluate(() => {
+      const u = window.graspForce.chart.plot;
+      return { plot: u.bbox.width / (window.devicePixelRatio || 1), chart: window.graspForce.chart.container.clientWidth };
+    });
+    assert.ok(widths.plot >= 0.45 * widths.chart, `${width}px: the plot is ${widths.plot} px of the chart's ${widths.chart}`);
+    const axes = await waitFor(async () => page.evaluate(() => {
+      const u = window.graspForce.chart.plot;
+      if (!u || !u.axes.some((a) => a.scale === 'viol')) return null;
+      const h = u.bbox.height / (window.devicePixelRatio || 1);
+      return u.axes.map((a) => ({
+        scale: a.scale,
+        min: u.scales[a.scale].min,
+        max: u.scales[a.scale].max,
+        splits: (a._splits || []).filter((v) => v != null),
+        positions: (a._splits || []).filter((v) => v != null).map((v) => u.valToPos(v, a.scale)),
+        values: (a._values || []).filter((v) => v != null && v !== ''),
+        shown: a.show !== false,
+        height: h,
+      }));
+    }), { timeout: 30_000 });
+    for (const a of axes.filter((x) => (x.scale === 'gap' || x.scale === 'viol') && x.shown)) {
+      assert.ok(a.splits.length > 0, `${width}px: ${a.scale} has ticks`);
+      for (const [k, v] of a.splits.entries()) {
+        assert.ok(v >= a.min * (1 - 1e-9) && v <= a.max * (1 + 1e-9), `${width}px: ${a.scale} tick ${v} outside [${a.min}, ${a.max}]`);
+        assert.ok(a.positions[k] <= a.height - 6 && a.positions[k] >= 0, `${width}px: ${a.scale} tick ${v} at ${a.positions[k]} of ${a.height}`);
+      }
+    }
+    for (const v of axes.find((x) => x.scale === 'x').values) assert.ok(String(v).length <= 5, `${width}px: generation label ${v}`);
+    await arrowInside(page);
+    await page.getByTestId('convergence-chart').locator('xpath=ancestor::section[1]').screenshot({ path: join(shots, `chart-${width}.png`) });
+    await page.getByTestId('grasp-view').locator('xpath=ancestor::section[1]').screenshot({ path: join(shots, `grasp-${width}.png`) });
+    await page.screenshot({ path: join(shots, `layout-${width}.png`), fullPage: true });
+    await apiCall(BASE, 'DELETE', `/v1/jobs/${id}`);
+    await page.context().close();
+  }
 });
 
 test('with --token: refused without it, works once it is entered', async () => {
