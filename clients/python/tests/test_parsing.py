@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import json
-from typing import Iterable, List
+import re
+from pathlib import Path
+from typing import Dict, Iterable, List, Tuple
 
 import httpx
+import numpy as np
 import pytest
 
 from grasp_force_client import (
     Client,
     GraspForceError,
+    ReplicaUnavailable,
     ServerError,
     TransportError,
     Unavailable,
@@ -145,3 +149,104 @@ def test_the_token_is_sent_and_never_shown() -> None:
     assert seen["authorization"] == "Bearer s3cret"
     assert "s3cret" not in repr(gf)
     gf.close()
+
+
+# The proxy's own answers, as deploy/nginx/grasp-force.conf writes them (read from it, so
+# that the client and the proxy cannot drift apart).
+NGINX_CONF = Path(__file__).resolve().parents[3] / "deploy" / "nginx" / "grasp-force.conf"
+
+
+def proxy_answer(location: str) -> Tuple[int, Dict[str, object], Dict[str, str]]:
+    """The status, problem body and headers the proxy's named location answers with."""
+    text = NGINX_CONF.read_text()
+    block = re.search(r"location " + re.escape(location) + r" \{(.*?)\n    \}", text, re.S)
+    assert block, location
+    returned = re.search(r"return (\d{3}) '(.*)';", block.group(1))
+    assert returned, block.group(1)
+    body = returned.group(2).replace("\\'", "'").replace("$grasp_node", "grasp-force-1")
+    headers = {"content-type": "application/problem+json"}
+    for name, value in re.findall(r"add_header (\S+) (\S+) always;", block.group(1)):
+        headers[name.lower()] = value
+    return int(returned.group(1)), json.loads(body), headers
+
+
+def test_the_proxys_replica_unavailable_is_a_typed_error_with_its_retry_after() -> None:
+    answers = {
+        "/v1/jobs/grasp-force-1.0123456789abcdef": proxy_answer("@job_replica_unavailable"),
+        "/v1/solve": proxy_answer("@unavailable"),
+        "/v1/jobs": proxy_answer("@unavailable"),
+    }
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        status, body, headers = answers[request.url.path]
+        return httpx.Response(status, json=body, headers=headers)
+
+    with mock(handler) as gf:
+        # A job whose replica is gone: 502, the job lost, no Retry-After.
+        with pytest.raises(ReplicaUnavailable) as lost:
+            gf.job("grasp-force-1.0123456789abcdef")
+        assert lost.value.status == 502 and lost.value.job_lost
+        assert lost.value.slug == "replica-unavailable"
+        assert "grasp-force-1" in lost.value.detail
+        assert lost.value.retry_after is None
+        # No replica takes the work: 503 with the proxy's Retry-After (1 s), caught as
+        # any 503 is (`Unavailable`), and as a server error.
+        for call in (lambda: gf.solve({}), lambda: list(gf.jobs())):
+            with pytest.raises(ReplicaUnavailable) as busy:
+                call()
+            assert busy.value.status == 503 and not busy.value.job_lost
+            assert busy.value.retry_after == 1.0
+            assert isinstance(busy.value, Unavailable) and isinstance(busy.value, ServerError)
+
+
+def test_a_replicas_own_503_stays_a_plain_unavailable() -> None:
+    def handler(request: httpx.Request) -> httpx.Response:
+        return httpx.Response(
+            503,
+            json={"type": "urn:grasp-force:problem:shutting-down", "title": "Shutting down",
+                  "status": 503, "detail": "the server is shutting down"},
+            headers={"retry-after": "5"},
+        )
+
+    with mock(handler) as gf:
+        with pytest.raises(Unavailable) as caught:
+            gf.solve({})
+        assert not isinstance(caught.value, ReplicaUnavailable)
+        assert caught.value.retry_after == 5.0
+
+
+def test_vectors_go_out_as_json_lists_from_any_sequence_or_numpy_array() -> None:
+    seen: List[Dict[str, object]] = []
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        seen.append(json.loads(request.content))
+        if request.url.path.endswith("/load"):
+            return httpx.Response(200, json={"load_version": 1, "optimum": {}, "links": {}})
+        return httpx.Response(200, json={"status": "optimal"})
+
+    problem = {
+        "contacts": [
+            {"position": np.array([0.0, 0.75, 0.75]), "normal": (1, 0, 0),
+             "friction": np.float64(0.6)},
+            {"position": range(3), "normal": (x for x in [0.0, 1.0, 0.0]),
+             "friction": np.array([0.6, 0.5]),
+             "joints": {"jacobian": np.eye(3)[:, :2], "torque_min": np.full(2, -10.0),
+                        "torque_max": [np.int64(10), np.float32(10.0)]}},
+        ],
+        "load": {"force": np.array([0.0, 0.0, -5.0]), "point": np.zeros(3)},
+    }
+    with mock(handler) as gf:
+        gf.solve(problem, method="exact", seed=np.int64(3))
+        gf.set_load("a.0123456789abcdef", np.array([0.0, 2.0, -12.0]), torque=(0, 0, 0))
+    sent = seen[0]["problem"]
+    assert sent == {
+        "contacts": [
+            {"position": [0.0, 0.75, 0.75], "normal": [1, 0, 0], "friction": 0.6},
+            {"position": [0, 1, 2], "normal": [0.0, 1.0, 0.0], "friction": [0.6, 0.5],
+             "joints": {"jacobian": [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]],
+                        "torque_min": [-10.0, -10.0], "torque_max": [10, 10.0]}},
+        ],
+        "load": {"force": [0.0, 0.0, -5.0], "point": [0.0, 0.0, 0.0]},
+    }
+    assert seen[0]["solver"] == {"method": "exact", "seed": 3}
+    assert seen[1] == {"force": [0.0, 2.0, -12.0], "torque": [0, 0, 0]}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import httpx
+import numpy as np
 import pytest
 
 from grasp_force_client import (
@@ -127,3 +128,31 @@ def test_examples_are_the_shipped_problems(gf: Client) -> None:
         assert item.problem == example(name)
         assert item.contacts == len(item.problem["contacts"])
         assert item.title
+
+
+def test_a_problem_of_numpy_arrays_gets_the_answer_of_its_lists(gf: Client) -> None:
+    problem = example("paper-ex2-ortho")
+    as_arrays = {
+        "contacts": [
+            {key: np.asarray(value) if isinstance(value, list) else value
+             for key, value in contact.items()}
+            for contact in problem["contacts"]
+        ],
+        "load": {key: np.asarray(value) for key, value in problem["load"].items()},
+    }
+    assert isinstance(as_arrays["load"]["force"], np.ndarray)
+    by_lists = gf.solve(problem, method="ep", encoding="dual", seed=5, max_generations=50)
+    by_arrays = gf.solve(as_arrays, method="ep", encoding="dual", seed=np.int64(5),
+                         max_generations=np.int64(50))
+    # The same request on the wire: the seeded run bit for bit.
+    for key in ("status", "norm", "generations", "evaluations", "contacts"):
+        assert by_arrays[key] == by_lists[key], key
+    # A batch of such candidates, and the load of a job, as arrays too.
+    scores = gf.score_all([as_arrays, problem], solver={"method": "exact"})
+    assert [r.norm for r in scores.results][0] == scores.results[1].norm
+    job = gf.create_job(as_arrays, online=True, seed=1)
+    try:
+        accepted = gf.set_load(job, np.array([0.0, 0.0, -7.0]))
+        assert accepted.load_version == 1
+    finally:
+        gf.cancel(job)

@@ -7,6 +7,7 @@ from urllib.parse import quote
 
 import httpx
 
+from ._json import plain
 from ._streams import EventStream, ScoreStream
 from .errors import error_from_response, transport_error
 from .types import (
@@ -121,7 +122,9 @@ class Client:
         if timeout is not None:
             extra["timeout"] = timeout
         try:
-            response = self._http.request(method, path, json=json, params=params, **extra)
+            response = self._http.request(
+                method, path, json=plain(json), params=params, **extra
+            )
         except httpx.TransportError as exc:
             raise transport_error(exc, f"{method} {path} got no answer") from exc
         if response.status_code >= 400:
@@ -138,7 +141,9 @@ class Client:
         headers: Optional[Mapping[str, str]] = None,
     ) -> httpx.Response:
         """An open response (the caller closes it), or the error its status says."""
-        request = self._http.build_request(method, path, json=json, params=params, headers=headers)
+        request = self._http.build_request(
+            method, path, json=plain(json), params=params, headers=headers
+        )
         try:
             response = self._http.send(request, stream=True)
         except httpx.TransportError as exc:
@@ -161,7 +166,8 @@ class Client:
         """`POST /v1/solve`: one problem's Solution.
 
         Solver settings come as keywords (`method="ep", encoding="dual", seed=1`) or as a
-        `solver` mapping; a keyword set to `None` is left out.
+        `solver` mapping; a keyword set to `None` is left out. Vectors and matrices may
+        be numpy arrays or any other sequences (sent as JSON lists).
         """
         body: Dict[str, Any] = {"problem": problem}
         block = _solver_block(solver, fields)
@@ -305,11 +311,11 @@ class Client:
         point: Optional[Vector3] = None,
     ) -> LoadAccepted:
         """`PUT /v1/jobs/{id}/load`: a new load; answers its version and exact optimum."""
-        body: Dict[str, Any] = {"force": list(force)}
+        body: Dict[str, Any] = {"force": force}
         if torque is not None:
-            body["torque"] = list(torque)
+            body["torque"] = torque
         if point is not None:
-            body["point"] = list(point)
+            body["point"] = point
         response = self._request("PUT", f"/v1/jobs/{_job_id(job)}/load", json=body)
         return LoadAccepted.from_json(response.json())
 

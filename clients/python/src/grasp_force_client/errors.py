@@ -8,8 +8,9 @@ with `retry_after` (seconds, from the `Retry-After` header of a 503) when given.
 Subclasses let a caller catch one kind: `ClientError` (4xx) with `Unauthorized` (401),
 `NotFound` (404), `Conflict` (409) and `InvalidRequest` (400, 413, 415, 422);
 `ServerError` (5xx) with `Unavailable` (503: overloaded, too many streams, shutting
-down); `TransportError` when no answer came (connection refused, a timeout, a stream
-cut before its end), `status` then being `None`.
+down) and its subclass `ReplicaUnavailable` (the proxy of deploy/nginx: a replica that
+does not answer, 502, 503 or 504); `TransportError` when no answer came (connection
+refused, a timeout, a stream cut before its end), `status` then being `None`.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from typing import Any, Dict, Mapping, Optional, Type
 import httpx
 
 PROBLEM_PREFIX = "urn:grasp-force:problem:"
+#: The proxy's problem type for a replica that does not answer (deploy/nginx).
+REPLICA_UNAVAILABLE = PROBLEM_PREFIX + "replica-unavailable"
 
 
 class GraspForceError(Exception):
@@ -95,6 +98,24 @@ class Unavailable(ServerError):
     """
 
 
+class ReplicaUnavailable(Unavailable):
+    """The proxy in front of several replicas (deploy/nginx) found none to answer: its
+    `replica-unavailable` problem.
+
+    - 502: the replica a job id names does not answer. The job is gone with it
+      (`job_lost`); submit it again and another replica takes it.
+    - 503: no replica could take stateless work (a solve, a batch, a new job), or the
+      replica a list names (`GET /v1/jobs?node=`) does not answer; `retry_after` (1 s
+      from the shipped proxy) says when to try again.
+    - 504: a replica did not answer in time.
+    """
+
+    @property
+    def job_lost(self) -> bool:
+        """Whether the job this request named is gone (its replica does not answer)."""
+        return self.status == 502
+
+
 class TransportError(GraspForceError):
     """No (complete) answer: the connection failed, timed out, or a stream was cut."""
 
@@ -133,6 +154,8 @@ def error_from_response(response: httpx.Response) -> GraspForceError:
             problem = body
     except ValueError:
         pass
+    if problem.get("type") == REPLICA_UNAVAILABLE and status >= 500:
+        cls = ReplicaUnavailable
     detail = problem.get("detail")
     if not isinstance(detail, str):
         text = response.text.strip()

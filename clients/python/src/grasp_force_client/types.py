@@ -10,9 +10,19 @@ field the server adds later is never lost.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Mapping, Optional, Sequence, TypedDict, Union
+from typing import Any, Dict, List, Mapping, Optional, Protocol, Sequence, TypedDict, Union
 
-Vector3 = Sequence[float]
+
+class SupportsToList(Protocol):
+    """An array that converts itself to lists (a numpy array, without importing numpy)."""
+
+    def tolist(self) -> Any: ...
+
+
+#: A 3-vector: a list, a tuple, a numpy array, any sequence of numbers.
+Vector3 = Union[Sequence[float], SupportsToList]
+#: A matrix (a Jacobian's rows): nested sequences or a 2-d numpy array.
+Matrix = Union[Sequence[Sequence[float]], SupportsToList]
 
 #: What the client accepts where the API takes a problem: a `Problem` or any mapping
 #: holding one (the server validates it and names the offending field).
@@ -26,16 +36,16 @@ class Load(TypedDict, total=False):
 
 
 class Joints(TypedDict):
-    jacobian: List[List[float]]
-    torque_min: List[float]
-    torque_max: List[float]
+    jacobian: Matrix
+    torque_min: Union[Sequence[float], SupportsToList]
+    torque_max: Union[Sequence[float], SupportsToList]
 
 
 class Contact(TypedDict, total=False):
     position: Vector3
     normal: Vector3
     tangent: Optional[Vector3]
-    friction: Union[float, Sequence[float]]
+    friction: Union[float, Sequence[float], SupportsToList]
     joints: Optional[Joints]
 
 
