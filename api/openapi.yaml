@@ -111,8 +111,9 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/BatchAnswer' }
             application/x-ndjson:
-              description: One `BatchResult` a line as each finishes, then one `BatchClosing` line.
-              schema: { type: string }
+              schema:
+                description: One `BatchResult` a line as each finishes, then one `BatchClosing` line.
+                type: string
         '400': { $ref: '#/components/responses/BadRequest' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -390,9 +391,12 @@ paths:
           description: The contract.
           content:
             application/yaml:
-              # The schema describes the YAML document, as a YAML reader gives it.
+              # The schema describes the YAML document as a YAML reader gives it (a
+              # mapping with these keys), without a `type`: a client generator that
+              # reads YAML as text (openapi-python-client, configured by
+              # scripts/openapi-client-config.yaml) then hands the text over as it came.
               schema:
-                type: object
+                description: The OpenAPI document, as YAML.
                 required: [openapi, info, paths, components]
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
@@ -1192,75 +1196,131 @@ components:
           description: Whether each result carries its contact forces (default false).
           type: boolean
     BatchResult:
-      description: One candidate's result, either its answer or its error.
+      description: One candidate's result, either its answer (`BatchScored`) or its error (`BatchError`).
       oneOf:
-        - type: object
-          required: [index, status, norm, normal_norm, feasible, residuals]
-          properties:
-            index: { type: integer, minimum: 0 }
-            status: { $ref: '#/components/schemas/Status' }
-            norm: { type: number, minimum: 0 }
-            normal_norm: { type: number, minimum: 0 }
-            feasible: { type: boolean }
-            residuals: { $ref: '#/components/schemas/Residuals' }
-            contacts:
-              type: array
-              items: { $ref: '#/components/schemas/ContactForce' }
-            measures:
-              description: The measures asked for, each with its evidence (docs/quality.md gives every field).
-              type: object
-              properties:
-                force_closure:
-                  type: object
-                  required: [holds, failed, wrenches]
-                  properties:
-                    holds: { type: [boolean, 'null'] }
-                    failed: { type: array }
-                    worst_norm: { type: number }
-                    wrenches: { type: array }
-                load_margin:
-                  type: object
-                  required: [status, value, lower, upper, solves]
-                  properties:
-                    status: { type: string, enum: [bounded, unbounded, none, inaccurate] }
-                    value: { type: [number, 'null'] }
-                    lower: { type: [number, 'null'] }
-                    upper: { type: [number, 'null'] }
-                    solves: { type: integer, minimum: 0 }
-                friction_margin:
-                  type: object
-                  required: [status, value, lower, upper, tolerance, solves]
-                  properties:
-                    status: { type: string, enum: [found, frictionless, none, beyond, inaccurate] }
-                    value: { type: [number, 'null'] }
-                    lower: { type: [number, 'null'] }
-                    upper: { type: [number, 'null'] }
-                    tolerance: { type: number }
-                    solves: { type: integer, minimum: 0 }
-                worst_case:
-                  type: object
-                  required: [status, load, norms]
-                  properties:
-                    status: { $ref: '#/components/schemas/Status' }
-                    load: { type: integer, minimum: 0 }
-                    norm: { type: number }
-                    lower_bound: { type: number }
-                    norms: { type: array, items: { type: [number, 'null'] } }
-            detail: { type: string }
-        - type: object
-          required: [index, error]
-          properties:
-            index: { type: integer, minimum: 0 }
-            error:
-              description: 'Why the candidate was not scored, as problem details: `invalid-request` (status 422) naming the field by its path in the batch, `stopped` (503: the batch stopped before it), or `internal` (500).'
-              type: object
-              required: [type, title, status, detail]
-              properties:
-                type: { type: string }
-                title: { type: string }
-                status: { type: integer }
-                detail: { type: string }
-                field: { type: string }
+        - { $ref: '#/components/schemas/BatchScored' }
+        - { $ref: '#/components/schemas/BatchError' }
+    BatchScored:
+      description: A solved candidate, its answer's status and evidence (a Solution without the solver's bookkeeping), the forces when asked for.
+      type: object
+      required: [index, status, norm, normal_norm, feasible, residuals]
+      properties:
+        index: { type: integer, minimum: 0 }
+        status: { $ref: '#/components/schemas/Status' }
+        norm: { type: number, minimum: 0 }
+        normal_norm: { type: number, minimum: 0 }
+        feasible: { type: boolean }
+        residuals: { $ref: '#/components/schemas/Residuals' }
+        contacts:
+          type: array
+          items: { $ref: '#/components/schemas/ContactForce' }
+        measures: { $ref: '#/components/schemas/CandidateMeasures' }
+        detail: { type: string }
+    BatchError:
+      description: A candidate that was not scored, and why.
+      type: object
+      required: [index, error]
+      properties:
+        index: { type: integer, minimum: 0 }
+        error: { $ref: '#/components/schemas/CandidateError' }
+    CandidateError:
+      description: 'Why the candidate was not scored, as problem details: `invalid-request` (status 422) naming the field by its path in the batch, `stopped` (503: the batch stopped before it), or `internal` (500).'
+      type: object
+      required: [type, title, status, detail]
+      properties:
+        type: { type: string }
+        title: { type: string }
+        status: { type: integer }
+        detail: { type: string }
+        field: { type: string }
+    CandidateMeasures:
+      description: The measures asked for, each with its evidence (docs/quality.md gives every field).
+      type: object
+      properties:
+        force_closure: { $ref: '#/components/schemas/ForceClosure' }
+        load_margin: { $ref: '#/components/schemas/LoadMargin' }
+        friction_margin: { $ref: '#/components/schemas/FrictionMargin' }
+        worst_case: { $ref: '#/components/schemas/WorstCase' }
+    UnitWrenchDirection:
+      description: One of the 12 unit wrenches, a force along or a torque about an axis of the grasp's frame.
+      type: string
+      enum: ['+fx', '-fx', '+fy', '-fy', '+fz', '-fz', '+mx', '-mx', '+my', '-my', '+mz', '-mz']
+    UnitWrench:
+      description: How one unit wrench fared.
+      type: object
+      required: [direction, status]
+      properties:
+        direction: { $ref: '#/components/schemas/UnitWrenchDirection' }
+        status: { $ref: '#/components/schemas/Status' }
+        norm:
+          description: When balanced, the least `||r||` that balances it, in force units.
+          type: number
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
+    ForceClosure:
+      description: Whether every wrench can be balanced inside the friction cones (torque limits ignored), from the 12 unit wrenches.
+      type: object
+      required: [holds, failed, wrenches]
+      properties:
+        holds: { type: [boolean, 'null'] }
+        failed:
+          description: The unit wrenches certified not balanced.
+          type: array
+          items: { $ref: '#/components/schemas/UnitWrenchDirection' }
+        worst_norm: { type: number }
+        wrenches:
+          description: Each unit wrench, in the order of `UnitWrenchDirection`.
+          type: array
+          items: { $ref: '#/components/schemas/UnitWrench' }
+        about:
+          type: array
+          items: { type: number }
+          minItems: 3
+          maxItems: 3
+        length: { type: number }
+        force_unit: { type: number }
+    LoadMargin:
+      description: The largest multiple of the load held within the cones and torque limits.
+      type: object
+      required: [status, value, lower, upper, solves]
+      properties:
+        status: { type: string, enum: [bounded, unbounded, none, inaccurate] }
+        value: { type: [number, 'null'] }
+        lower: { type: [number, 'null'] }
+        upper: { type: [number, 'null'] }
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
+        least: { $ref: '#/components/schemas/LeastMultiple' }
+        solves: { type: integer, minimum: 0 }
+    LeastMultiple:
+      description: The least multiple of the load held, when torque limits exclude zero forces.
+      type: object
+      properties:
+        value: { type: number }
+        lower: { type: number }
+        upper: { type: number }
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
+    FrictionMargin:
+      description: The least factor on every friction coefficient with which the load is held.
+      type: object
+      required: [status, value, lower, upper, tolerance, solves]
+      properties:
+        status: { type: string, enum: [found, frictionless, none, beyond, inaccurate] }
+        value: { type: [number, 'null'] }
+        lower: { type: [number, 'null'] }
+        upper: { type: [number, 'null'] }
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
+        tolerance: { type: number }
+        solves: { type: integer, minimum: 0 }
+    WorstCase:
+      description: The largest optimal norm over the batch's `loads`, and which load has it.
+      type: object
+      required: [status, load, norms]
+      properties:
+        status: { $ref: '#/components/schemas/Status' }
+        load: { type: integer, minimum: 0 }
+        norm: { type: number }
+        lower_bound: { type: number }
+        norms: { type: array, items: { type: [number, 'null'] } }
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
     BatchSummary:
       type: object
       required: [candidates, scored, feasible, errors]
