@@ -1,6 +1,7 @@
 # The proxy: nginx as a Deployment of its own (stateless: any proxy pod routes any
 # request), with deploy/nginx/grasp-force.conf and fleet.conf (this directory) in a
-# ConfigMap that deploy/kustomization.yaml makes from those files.
+# ConfigMap that deploy/kustomization.yaml makes from those files, and the address it
+# listens on (grasp-force-listen.conf.template) in another, of templates.
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -23,6 +24,15 @@ spec:
           image: nginx:1.27
           ports:
             - { name: http, containerPort: 8080 }
+          # Listen on the pod's address only (deploy/kubernetes/grasp-force-listen.conf.template):
+          # the image's entrypoint substitutes POD_IP, and nothing else (nginx's own
+          # $variables stay), into /etc/nginx/grasp-force-listen.conf.
+          env:
+            - name: POD_IP
+              valueFrom:
+                fieldRef: { fieldPath: status.podIP }
+            - { name: NGINX_ENVSUBST_FILTER, value: ^POD_IP$ }
+            - { name: NGINX_ENVSUBST_OUTPUT_DIR, value: /etc/nginx }
           readinessProbe:
             tcpSocket: { port: http }
             periodSeconds: 5
@@ -37,9 +47,12 @@ spec:
             limits: { cpu: "1", memory: 256Mi }
           volumeMounts:
             - { name: config, mountPath: /etc/nginx/conf.d }
+            - { name: templates, mountPath: /etc/nginx/templates }
       volumes:
         - name: config
           configMap: { name: grasp-force-proxy }
+        - name: templates
+          configMap: { name: grasp-force-proxy-templates }
 ---
 apiVersion: v1
 kind: Service

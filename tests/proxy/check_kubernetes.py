@@ -38,15 +38,18 @@ def main(deploy: Path) -> None:
         for resource in yaml.safe_load_all((deploy / name).read_text()):
             validate(resource, name)
             resources[(resource["kind"], resource["metadata"]["name"])] = resource
-    # The ConfigMap kustomize makes: each file under its base name.
-    [generator] = kustomization["configMapGenerator"]
-    files = {Path(f).name: (deploy / f).read_text() for f in generator["files"]}
-    config_map = {
-        "apiVersion": "v1", "kind": "ConfigMap",
-        "metadata": {"name": generator["name"], "namespace": generator["namespace"]},
-        "data": files,
-    }
-    validate(config_map, "configMapGenerator")
+    # The ConfigMaps kustomize makes: each file under its base name.
+    config_maps = {}
+    for generator in kustomization["configMapGenerator"]:
+        config_map = {
+            "apiVersion": "v1", "kind": "ConfigMap",
+            "metadata": {"name": generator["name"], "namespace": generator["namespace"]},
+            "data": {Path(f).name: (deploy / f).read_text() for f in generator["files"]},
+        }
+        validate(config_map, "configMapGenerator")
+        config_maps[generator["name"]] = config_map
+    config_map = config_maps["grasp-force-proxy"]
+    templates = config_maps["grasp-force-proxy-templates"]
 
     # The validator is strict: a misspelt field fails.
     broken = copy.deepcopy(resources[("StatefulSet", "grasp-force")])
@@ -58,9 +61,13 @@ def main(deploy: Path) -> None:
     else:
         sys.exit("the validator took a misspelt field")
 
-    facts(resources, config_map)
-    nginx_accepts(files)
-    print(f"deploy/kubernetes: {len(resources) + 1} resources valid against Kubernetes {VERSION}; "
+    facts(resources, config_map, templates)
+    # The files nginx reads in the pod: the ConfigMap's, and the template as the image's
+    # entrypoint fills it in (a loopback address standing in for the pod's).
+    filled = {name.removesuffix(".template"): text.replace("${POD_IP}", "127.0.0.1")
+              for name, text in templates["data"].items()}
+    nginx_accepts(config_map["data"], filled)
+    print(f"deploy/kubernetes: {len(resources) + len(config_maps)} resources valid against Kubernetes {VERSION}; "
           "the README's facts hold; nginx -t accepts the proxy's ConfigMap")
 
 
@@ -69,7 +76,7 @@ def check(condition: bool, fact: str) -> None:
         sys.exit(f"deploy/kubernetes: not so: {fact}")
 
 
-def facts(resources: dict, config_map: dict) -> None:
+def facts(resources: dict, config_map: dict, templates: dict) -> None:
     namespace = "grasp-force"
     replicas = resources[("StatefulSet", "grasp-force")]
     pod = replicas["spec"]["template"]
@@ -121,30 +128,54 @@ def facts(resources: dict, config_map: dict) -> None:
     pattern = re.search(r'"~\^(grasp-force)-\[0-9\]', fleet)
     check(pattern is not None and pattern.group(1) == replicas["metadata"]["name"],
           "only the StatefulSet's pod names are routed")
-    check(config_map["data"]["grasp-force.conf"].count("listen 8080;") == 1
-          and any(p["containerPort"] == 8080 for c in proxy["containers"] for p in c["ports"]),
-          "the proxy listens on its container port")
+    # The proxy listens on its pod's address and container port, not every interface:
+    # the routing includes the listen file the image's entrypoint makes from the template.
+    routes = config_map["data"]["grasp-force.conf"]
+    check(not re.search(r"^\s*listen\b", routes, re.M)
+          and routes.count("include grasp-force-listen.conf;") == 1,
+          "the routing takes its listen address from grasp-force-listen.conf")
+    listen = [line.strip() for line in templates["data"]["grasp-force-listen.conf.template"].splitlines()
+              if line.strip() and not line.lstrip().startswith("#")]
+    check(listen == ["listen ${POD_IP}:8080;"], "the proxy listens on ${POD_IP}:8080 only")
+    [nginx] = proxy["containers"]
+    check(any(p["containerPort"] == 8080 for p in nginx["ports"]), "8080 is the proxy's container port")
+    proxy_env = {var["name"]: var for var in nginx["env"]}
+    check(proxy_env["POD_IP"]["valueFrom"]["fieldRef"]["fieldPath"] == "status.podIP",
+          "POD_IP is the pod's address (downward API)")
+    check(proxy_env["NGINX_ENVSUBST_FILTER"]["value"] == "^POD_IP$",
+          "the entrypoint substitutes POD_IP alone (nginx's $variables stay)")
+    # nginx resolves a relative include against its main file's directory, /etc/nginx.
+    check(proxy_env["NGINX_ENVSUBST_OUTPUT_DIR"]["value"] == "/etc/nginx",
+          "the filled-in listen file lands where the routing includes it from")
+    check(any(v.get("configMap", {}).get("name") == templates["metadata"]["name"]
+              for v in proxy["volumes"])
+          and any(m["mountPath"] == "/etc/nginx/templates" for m in nginx["volumeMounts"]),
+          "the template is mounted where the image's entrypoint reads templates")
 
 
-def nginx_accepts(files: dict[str, str]) -> None:
+def nginx_accepts(conf_d: dict[str, str], beside: dict[str, str]) -> None:
+    """nginx -t on the pod's layout: the ConfigMap's files in conf.d/, included at the
+    http level as the image's main file includes them (conf.d/*.conf), and the filled-in
+    templates beside the main file, where relative includes are resolved."""
     nginx = os.environ.get("NGINX_BIN") or shutil.which("nginx")
     if not nginx:
         sys.exit("no nginx to check the proxy's configuration with")
     with tempfile.TemporaryDirectory() as prefix:
         root = Path(prefix)
-        for sub in ("conf", "logs", "temp"):
-            (root / sub).mkdir()
-        for name, text in files.items():
+        for sub in ("conf/conf.d", "logs", "temp"):
+            (root / sub).mkdir(parents=True)
+        for name, text in beside.items():
+            (root / "conf" / name).write_text(text)
+        for name, text in conf_d.items():
             # Cluster names do not resolve here: loopback stands in for them.
             # (A name after a variable, resolved per request, stays a name.)
             text = re.sub(r"(?<=\$grasp_node)\.[a-z0-9.-]+\.svc\.cluster\.local", ".localhost", text)
             text = re.sub(r"(?<![a-z0-9_.-])[a-z0-9.-]+\.svc\.cluster\.local", "127.0.0.1", text)
-            text = text.replace("listen 8080;", "listen 127.0.0.1:8080;")
-            (root / "conf" / name).write_text(text)
+            (root / "conf" / "conf.d" / name).write_text(text)
         (root / "conf" / "nginx.conf").write_text(
             "pid nginx.pid; error_log logs/error.log;\nevents {}\n"
             "http { client_body_temp_path temp/body; proxy_temp_path temp/proxy;\n"
-            + "".join(f"include {name};\n" for name in sorted(files)) + "}\n")
+            "include conf.d/*.conf;\n}\n")
         subprocess.run([nginx, "-t", "-q", "-p", prefix, "-c", str(root / "conf" / "nginx.conf")],
                        check=True)
 

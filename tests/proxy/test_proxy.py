@@ -36,6 +36,8 @@ ID = re.compile(r"^([a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?)\.[0-9a-f]{16}$")
 PROBLEM = json.loads((ROOT / "examples" / "paper-ex1-iso.json").read_text())
 SOLVE = {"problem": PROBLEM, "solver": {"method": "exact"}}
 JOB = {"problem": PROBLEM, "online": True}
+# The one listen directive of deploy/nginx/grasp-force-listen.conf: loopback, port 8080.
+LOOPBACK_LISTEN = re.compile(r"^listen 127\.0\.0\.1:8080;$", re.M)
 
 
 def free_port() -> int:
@@ -102,10 +104,12 @@ class Fleet:
         for sub in ("conf", "logs", "temp"):
             (prefix / sub).mkdir(parents=True)
         shutil.copy(DEPLOY / "nginx.conf", prefix / "conf")
-        routes = (DEPLOY / "grasp-force.conf").read_text()
-        assert routes.count("listen 8080;") == 1
-        (prefix / "conf" / "grasp-force.conf").write_text(
-            routes.replace("listen 8080;", f"listen 127.0.0.1:{self.proxy_port};"))
+        shutil.copy(DEPLOY / "grasp-force.conf", prefix / "conf")
+        # The shipped listen address with the test's port: the same host, loopback.
+        listen = (DEPLOY / "grasp-force-listen.conf").read_text()
+        assert LOOPBACK_LISTEN.search(listen), listen
+        (prefix / "conf" / "grasp-force-listen.conf").write_text(
+            LOOPBACK_LISTEN.sub(f"listen 127.0.0.1:{self.proxy_port};", listen))
         fleet = subprocess.run(
             [str(DEPLOY / "fleet-conf.sh"),
              *(f"{r.node}=127.0.0.1:{r.port}" for r in self.replicas.values())],
@@ -320,6 +324,19 @@ def test_a_job_streams_takes_a_load_and_is_cancelled_through_the_proxy(
                                headers={"content-type": "application/json"}), 413, "payload-too-large")
 
 
+def test_the_loopback_setup_listens_on_127_0_0_1_only(fleet: Fleet) -> None:
+    # The shipped file has exactly one listen directive, and it is the loopback one.
+    listens = [line for line in (DEPLOY / "grasp-force-listen.conf").read_text().splitlines()
+               if line.strip().startswith("listen")]
+    assert listens == ["listen 127.0.0.1:8080;"], listens
+    assert not re.search(r"^\s*listen\b", (DEPLOY / "grasp-force.conf").read_text(), re.M)
+    # Bound to 127.0.0.1, not to every interface: another loopback address of this host
+    # (Linux routes all of 127/8 to lo) is refused, which `listen 8080;` would accept.
+    assert httpx.get(f"{fleet.url}/healthz", timeout=5).status_code == 200
+    with pytest.raises(httpx.ConnectError):
+        httpx.get(f"http://127.0.0.2:{fleet.proxy_port}/healthz", timeout=5)
+
+
 def test_a_replica_killed_mid_run_loses_its_jobs_only(fleet: Fleet, client: httpx.Client) -> None:
     victim, *others = fleet.replicas.values()
     jobs = {}
@@ -356,6 +373,14 @@ def test_a_replica_killed_mid_run_loses_its_jobs_only(fleet: Fleet, client: http
     ):
         body = assert_problem(response, 502, "replica-unavailable")
         assert victim.node in body["detail"]
+    # Its list (`?node=` names the replica): 503 with Retry-After, as stateless work no
+    # replica takes; the replica may come back under its name (a StatefulSet pod does),
+    # with none of its old jobs.
+    listed = client.get("/v1/jobs", params={"node": victim.node})
+    assert_problem(listed, 503, "replica-unavailable")
+    assert listed.headers["retry-after"] == "1"
+    # A node no replica of the fleet is named: 404, as for its jobs.
+    assert_problem(client.get("/v1/jobs", params={"node": "grasp-force-9"}), 404, "job-not-found")
     # The other replicas' jobs lost nothing: their streams went on through the kill and
     # they still take loads.
     for replica in others:
