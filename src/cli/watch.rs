@@ -25,7 +25,8 @@ use super::{stdout, summary};
 
 /// The exit code of a job that finished `cancelled` or `failed`.
 const EXIT_JOB_NOT_DONE: u8 = 1;
-/// The exit code of a bad URL (as of every other bad argument).
+/// The exit code of a bad URL (as of every other bad argument), and of a URL that names
+/// no job on its server (404): either way the argument, not the server, is at fault.
 const EXIT_BAD_ARGUMENT: u8 = 2;
 /// The exit code of a watch that could not follow the job to its end.
 const EXIT_LOST: u8 = 3;
@@ -53,9 +54,10 @@ fn refresh_period(style: Style) -> Duration {
 #[derive(Args)]
 #[command(
     after_help = "Exit codes: 0 when the job finished `done`; 1 when it finished \
-                  `cancelled` or `failed`; 2 for a bad URL; 3 when the watch could not \
-                  follow it to its end (the server unreachable, an error answer such as \
-                  401 or 404, the server shutting down, the stream cut); 130 on Ctrl-C. \
+                  `cancelled` or `failed`; 2 for a bad URL or one that names no job (the \
+                  server answers 404); 3 when the watch could not follow it to its end \
+                  (the server unreachable, another error answer such as 401 or 503, the \
+                  server shutting down, the stream cut); 130 on Ctrl-C. \
                   The live line and the notes go to stderr (plain lines, one a second, \
                   when it is not a terminal); the final Solution JSON to stdout."
 )]
@@ -77,6 +79,8 @@ pub struct WatchArgs {
 enum End {
     /// The job finished: its `done` event.
     Finished(wire::Done),
+    /// The server knows no job at the URL (404), for this reason.
+    NoSuchJob(String),
     /// The watch could not follow the job to its end, for this reason.
     Lost(String),
     Interrupted,
@@ -117,6 +121,14 @@ pub fn watch(args: WatchArgs) -> ExitCode {
     watcher.end(end)
 }
 
+/// Why a GET got no answer to go on with.
+enum Refusal {
+    /// 404: the server knows no such job (or, behind the proxy, no such replica).
+    NoSuchJob(String),
+    /// Anything else: the server unreachable, or another error answer.
+    Failed(String),
+}
+
 fn lost(message: &str) -> ExitCode {
     eprintln!("{message}");
     ExitCode::from(EXIT_LOST)
@@ -151,7 +163,8 @@ impl Watcher {
     async fn follow(&mut self, every: u64) -> End {
         let response = match self.get(self.url.events(every), None).await {
             Ok(response) => response,
-            Err(message) => return End::Lost(message),
+            Err(Refusal::NoSuchJob(message)) => return End::NoSuchJob(message),
+            Err(Refusal::Failed(message)) => return End::Lost(message),
         };
         let content_type = response
             .headers()
@@ -206,7 +219,7 @@ impl Watcher {
 
     /// A GET with the token; an error answer becomes its problem's `detail`, in words
     /// that say what to do about it.
-    async fn get(&self, url: Url, timeout: Option<Duration>) -> Result<reqwest::Response, String> {
+    async fn get(&self, url: Url, timeout: Option<Duration>) -> Result<reqwest::Response, Refusal> {
         let mut request = self.client.get(url.clone());
         if let Some(token) = &self.token {
             request = request.bearer_auth(token);
@@ -217,7 +230,9 @@ impl Watcher {
         let response = request
             .send()
             .await
-            .map_err(|error| format!("cannot reach {url}: {}", with_causes(&error)))?;
+            .map_err(|error| {
+                Refusal::Failed(format!("cannot reach {url}: {}", with_causes(&error)))
+            })?;
         let status = response.status();
         if status.is_success() {
             return Ok(response);
@@ -229,14 +244,17 @@ impl Watcher {
             .and_then(|body| serde_json::from_slice::<wire::ProblemDetails>(&body).ok())
             .map_or_else(String::new, |problem| format!(": {}", problem.detail));
         Err(match (status, &self.token) {
-            (StatusCode::UNAUTHORIZED, None) => format!(
+            (StatusCode::NOT_FOUND, _) => Refusal::NoSuchJob(format!(
+                "GET {url} answered {status}{detail}: the URL names no job on this server"
+            )),
+            (StatusCode::UNAUTHORIZED, None) => Refusal::Failed(format!(
                 "{status}: the server needs a token; pass --token or set GRASP_FORCE_TOKEN{detail}"
-            ),
-            (StatusCode::UNAUTHORIZED, Some(_)) => format!(
+            )),
+            (StatusCode::UNAUTHORIZED, Some(_)) => Refusal::Failed(format!(
                 "{status}: the server needs a token, and refused the one given \
                  (--token or GRASP_FORCE_TOKEN){detail}"
-            ),
-            _ => format!("GET {url} answered {status}{detail}"),
+            )),
+            _ => Refusal::Failed(format!("GET {url} answered {status}{detail}")),
         })
     }
 
@@ -389,6 +407,10 @@ impl Watcher {
                 } else {
                     printed
                 }
+            }
+            End::NoSuchJob(message) => {
+                eprintln!("{message}");
+                ExitCode::from(EXIT_BAD_ARGUMENT)
             }
             End::Lost(message) => lost(&message),
             End::Interrupted => ExitCode::from(EXIT_INTERRUPTED),
