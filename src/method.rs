@@ -13,7 +13,9 @@ use serde::{Deserialize, Serialize};
 )]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// The certified second-order cone solve (Clarabel).
+    /// The certified second-order cone solve: Newton steps on the dual (objective
+    /// `total`, friction cones), else the structured interior-point solver, with
+    /// Clarabel as the fallback where our checks do not certify its answer.
     #[default]
     Exact,
     /// The paper's Evolutionary Programming solver.
