@@ -1179,7 +1179,7 @@ components:
             description: A `Problem` (see that schema), validated on its own.
         solver: { $ref: '#/components/schemas/Solver' }
         measures:
-          description: 'Grasp-quality measures computed for each candidate with the exact solver (README and docs/quality.md define them): `force_closure`, `load_margin`, `friction_margin`, `worst_case` (over `loads`). Each comes with its evidence (certified brackets, Farkas certificates).'
+          description: 'Grasp-quality measures computed for each candidate with the exact solver (docs/quality.md defines them): `force_closure`, `load_margin`, `friction_margin`, `worst_case` (over `loads`). Each comes with its evidence (certified brackets, Farkas certificates).'
           type: array
           items: { type: string, enum: [force_closure, load_margin, friction_margin, worst_case] }
         loads:

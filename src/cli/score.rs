@@ -39,7 +39,7 @@ pub struct ScoreArgs {
     #[command(flatten)]
     method: MethodFlags,
     /// Grasp-quality measures to compute, comma-separated: force_closure, load_margin,
-    /// friction_margin, worst_case (README, "Grasp-quality measures").
+    /// friction_margin, worst_case (docs/quality.md defines them).
     #[arg(long, value_delimiter = ',', value_parser = parse_measure)]
     measures: Vec<Measure>,
     /// The loads of `worst_case`: a file holding a JSON array of loads.

@@ -20,7 +20,7 @@ use super::stdout;
 #[derive(Args)]
 #[command(
     after_help = "FILE holds a problem, or a request {\"problem\": ..., \"solver\": ...} whose \
-                  solver block sets any field of the API's (README, \"Request JSON\"). The \
+                  solver block sets any field of the API's (docs/api.md, \"Request JSON\"). The \
                   Solution JSON goes to stdout; bad input is named by its field path on \
                   stderr, with exit code 2."
 )]

@@ -1,7 +1,7 @@
 //! The replica's node id: the first part of every job id it gives (`{node}.{16 hex}`),
 //! so that a proxy in front of several replicas routes a job's requests to the replica
 //! that runs it from the path alone, with no state shared between replicas
-//! (`deploy/`, README "Running several replicas").
+//! (`deploy/`, docs/operations.md "Several replicas").
 //!
 //! A node id is a DNS label (RFC 1123): 1 to 63 lowercase letters, digits and `-`,
 //! neither first nor last a `-`; a Kubernetes pod name of a StatefulSet is one. It holds
