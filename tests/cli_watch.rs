@@ -301,7 +301,10 @@ fn watch_refuses_a_url_that_names_no_job_and_reports_an_unreachable_server() {
 fn watch_exits_with_code_2_on_a_url_naming_a_job_the_server_does_not_know() {
     let server = Server::spawn(&ServerFlags::default());
     // A well-formed job URL, in both forms, on a live server that never made that job.
-    for path in ["/v1/jobs/nosuchnode.0123456789abcdef", "/jobs/0123456789abcdef"] {
+    for path in [
+        "/v1/jobs/nosuchnode.0123456789abcdef",
+        "/jobs/0123456789abcdef",
+    ] {
         let (exit, stderr, stdout) = Watch::start(&server.url(path), None).finish();
         assert_eq!(exit.code(), Some(2), "{path}: {stderr}");
         assert!(stderr.contains("404"), "{path}: {stderr}");

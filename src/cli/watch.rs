@@ -227,12 +227,9 @@ impl Watcher {
         if let Some(timeout) = timeout {
             request = request.timeout(timeout);
         }
-        let response = request
-            .send()
-            .await
-            .map_err(|error| {
-                Refusal::Failed(format!("cannot reach {url}: {}", with_causes(&error)))
-            })?;
+        let response = request.send().await.map_err(|error| {
+            Refusal::Failed(format!("cannot reach {url}: {}", with_causes(&error)))
+        })?;
         let status = response.status();
         if status.is_success() {
             return Ok(response);
