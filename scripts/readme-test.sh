@@ -5,7 +5,7 @@
 #
 #   scripts/readme-test.sh [BINARY]        # default ./target/release/grasp-force
 #
-# Needs curl and jq (the walkthrough's tools). A venv of its own, .venv-readme (the
+# Needs curl and jq (the walkthrough's tools; jq is installed with apt when missing). A venv of its own, .venv-readme (the
 # Python client's pinned requirements, scripts/python-client-requirements.txt, and this
 # checkout's client, for the planner's Python block).
 set -euo pipefail
@@ -13,6 +13,11 @@ cd "$(dirname "$0")/.."
 
 binary=$(realpath -m "${1:-./target/release/grasp-force}")
 [ -x "$binary" ] || { echo "no grasp-force binary at $binary" >&2; exit 1; }
+if ! command -v jq >/dev/null; then
+  # Debian's jq, as scripts/proxy.sh installs nginx.
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq jq >/dev/null
+fi
 for tool in curl jq; do
   command -v "$tool" >/dev/null || { echo "the README's walkthrough needs $tool" >&2; exit 1; }
 done
