@@ -29,6 +29,7 @@ use std::time::{Duration, Instant};
 
 use grasp_force::batch::{self, BatchSettings};
 use grasp_force::budget::Budget;
+use grasp_force::intake::SolverIntake;
 use grasp_force::quality::Family;
 use grasp_force::request::{SolverConfig, SolverInput};
 use grasp_force::scenario::{self, ScenarioOptions};
@@ -85,8 +86,14 @@ fn in_process(candidates: &[Value]) -> f64 {
         "solver",
     )
     .expect("a solver");
-    let settings =
-        BatchSettings::new(solver, Vec::new(), None, None, false, 256).expect("settings");
+    let settings = BatchSettings::new(
+        SolverIntake::unlimited(solver),
+        Vec::new(),
+        None,
+        None,
+        false,
+    )
+    .expect("settings");
     let texts: Vec<Vec<u8>> = candidates
         .iter()
         .map(|candidate| serde_json::to_vec(candidate).expect("a candidate's text"))

@@ -2,21 +2,25 @@
 //! samples contact sets for an object and keeps the best. Each candidate is parsed,
 //! validated and solved on its own, so one bad candidate fails alone (its result is an
 //! error naming the field by path, `candidates[3].contacts[1].normal`); the results are
-//! ranked at the end. The service's `POST /v1/batch` and the CLI's `score` are thin
-//! layers over this module: they decide where candidates run, it decides what a
-//! candidate's result is.
+//! ranked at the end. Each candidate comes in by the door a single solve does
+//! ([`crate::intake`]): the batch's `solver` block is taken in once, and each candidate
+//! admitted as `POST /v1/solve` admits its problem, so it obeys the same limits, names the
+//! same field when over one, carries the same `limits_applied`, and gets the same answer.
+//! The service's `POST /v1/batch` and the CLI's `score` are thin layers over this module:
+//! they decide where candidates run, it decides what a candidate's result is.
 
 use std::cmp::Ordering;
 
 use serde::{Deserialize, Serialize};
 
-use crate::budget::Budget;
+use crate::budget::{Budget, Interrupted};
 use crate::check::Residuals;
 use crate::error::{InputError, SolveError};
 use crate::exact;
-use crate::model::{Load, LoadInput, Problem, ProblemInput};
+use crate::intake::{Admitted, SolverIntake, at_time_limit};
+use crate::model::{Load, LoadInput, ProblemInput};
 use crate::quality::{self, Family, FrictionStatus, MarginStatus, Measure, Scores};
-use crate::request::{MethodConfig, Request, SolverConfig};
+use crate::request::{LimitApplied, MethodConfig, Request};
 use crate::solution::{ContactForce, Solution, Status};
 
 /// The most candidates one batch may hold by default (`--max-batch` on the service).
@@ -64,7 +68,8 @@ impl RankBy {
 /// What every candidate of one batch is solved with.
 #[derive(Debug, Clone)]
 pub struct BatchSettings {
-    pub solver: SolverConfig,
+    /// The batch's `solver` block, taken in once; each candidate is admitted by it.
+    pub solver: SolverIntake,
     /// The grasp-quality measures computed for each candidate ([`crate::quality`]), in
     /// the order asked, each once; the measure `rank_by` needs is among them.
     pub measures: Vec<Measure>,
@@ -73,8 +78,6 @@ pub struct BatchSettings {
     pub rank_by: RankBy,
     /// Whether each result carries its contact forces (they are most of its size).
     pub forces: bool,
-    /// The most contacts a candidate may have.
-    pub max_contacts: usize,
 }
 
 /// The most loads a `worst_case` list may hold: each is a solve per candidate.
@@ -85,12 +88,11 @@ impl BatchSettings {
     /// at `loads[i]`, required exactly when `worst_case` is measured; the measure
     /// `rank_by` needs added when it was not asked for.
     pub fn new(
-        solver: SolverConfig,
+        solver: SolverIntake,
         mut measures: Vec<Measure>,
         loads: Option<&[serde_json::Value]>,
         rank_by: Option<RankBy>,
         forces: bool,
-        max_contacts: usize,
     ) -> Result<BatchSettings, InputError> {
         let rank_by = rank_by.unwrap_or_default();
         if let Some(needed) = rank_by.measure()
@@ -142,7 +144,6 @@ impl BatchSettings {
             loads,
             rank_by,
             forces,
-            max_contacts,
         })
     }
 }
@@ -179,9 +180,14 @@ pub struct Scored {
     /// The measures asked for, each with its evidence.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub measures: Option<Scores>,
-    /// Why the answer is not optimal, when the solver said.
+    /// Why the answer is not optimal, when the solver said; which measures the time
+    /// limit left out (status `time_limit`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detail: Option<String>,
+    /// The request's fields the server lowered to its limits, as a single solve's
+    /// answer says them (absent when none was).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub limits_applied: Vec<LimitApplied>,
 }
 
 /// A candidate that could not be scored, as a problem+json object (RFC 9457) of its own:
@@ -276,27 +282,28 @@ pub fn candidate_path(index: usize) -> String {
     format!("candidates[{index}]")
 }
 
-/// Parses and validates candidate `index` (a problem, as `POST /v1/solve` takes it).
-pub fn parse_candidate(
+/// Admits candidate `index` (a problem, as `POST /v1/solve` takes it) by the batch's
+/// `solver` block: parsed, validated and admitted at `candidates[index]`.
+pub fn admit_candidate(
     value: &serde_json::Value,
     index: usize,
-    max_contacts: usize,
-) -> Result<Problem, InputError> {
+    solver: &SolverIntake,
+) -> Result<Admitted, InputError> {
     let path = candidate_path(index);
     let input: ProblemInput = crate::parse::from_value(value, &path)?;
-    Problem::from_input_at(&input, max_contacts, &path)
+    solver.admit(&input, &path)
 }
 
-/// Parses and validates candidate `index` from its JSON text (one element of a batch's
-/// `candidates`, as the body has it), in the words of [`parse_candidate`].
-pub fn parse_candidate_text(
+/// [`admit_candidate`] from the candidate's JSON text (one element of a batch's
+/// `candidates`, as the body has it), in the same words.
+pub fn admit_candidate_text(
     text: &[u8],
     index: usize,
-    max_contacts: usize,
-) -> Result<Problem, InputError> {
+    solver: &SolverIntake,
+) -> Result<Admitted, InputError> {
     let path = candidate_path(index);
     let input: ProblemInput = crate::parse::from_json_at(text, &path)?;
-    Problem::from_input_at(&input, max_contacts, &path)
+    solver.admit(&input, &path)
 }
 
 /// Scores candidate `index` within `budget`: parse, validate, solve, measure. `family`
@@ -310,7 +317,7 @@ pub fn score(
     budget: &Budget,
 ) -> CandidateResult {
     scored(
-        parse_candidate(value, index, settings.max_contacts),
+        admit_candidate(value, index, &settings.solver),
         index,
         settings,
         family,
@@ -328,7 +335,7 @@ pub fn score_text(
     budget: &Budget,
 ) -> CandidateResult {
     scored(
-        parse_candidate_text(text, index, settings.max_contacts),
+        admit_candidate_text(text, index, &settings.solver),
         index,
         settings,
         family,
@@ -337,42 +344,39 @@ pub fn score_text(
 }
 
 fn scored(
-    parsed: Result<Problem, InputError>,
+    admitted: Result<Admitted, InputError>,
     index: usize,
     settings: &BatchSettings,
     family: &mut Family,
     budget: &Budget,
 ) -> CandidateResult {
-    let outcome = match parsed {
+    let outcome = match admitted {
         Err(error) => Outcome::Failed {
             error: CandidateError::invalid(error),
         },
-        Ok(problem) => score_problem(problem, settings, family, budget),
+        Ok(admitted) => score_admitted(admitted.request, settings, family, budget),
     };
     CandidateResult { index, outcome }
 }
 
-/// Scores one validated candidate: its solve, then its measures (also for a grasp that
+/// Scores one admitted candidate: its solve, then its measures (also for a grasp that
 /// does not hold the load: how much more friction it needs is what a planner asks).
-pub fn score_problem(
-    problem: Problem,
+/// The candidate's time limit (`solver.time_limit_ms`, counted from here) bounds both,
+/// as it bounds a single solve: a solve it stops is the error that names the field; once
+/// the solve is done, measures it stops are left out and the answer, with what was
+/// verified, says `time_limit`.
+pub fn score_admitted(
+    request: Request,
     settings: &BatchSettings,
     family: &mut Family,
     budget: &Budget,
 ) -> Outcome {
-    let request = Request::new(problem, settings.solver.clone());
-    let scored = solve_within(&request, budget).and_then(|solution| {
+    let budget = candidate_budget(&request, budget);
+    let scored = solve_within(&request, &budget).and_then(|solution| {
         let mut scored = Scored::of(solution, settings.forces);
+        scored.limits_applied = request.solver.limits_applied.clone();
         if !settings.measures.is_empty() {
-            scored.measures = Some(quality::score(
-                family,
-                &request.problem,
-                &settings.measures,
-                &settings.loads,
-                request.solver.objective,
-                request.solver.friction_model,
-                budget,
-            )?);
+            measure_within(&mut scored, &request, settings, family, &budget)?;
         }
         Ok(scored)
     });
@@ -390,17 +394,112 @@ pub fn score_problem(
     }
 }
 
+/// The budget of one candidate: the batch's (its cancel), with the deadline of the
+/// candidate's own time limit from now, the earlier if the batch has one too.
+fn candidate_budget(request: &Request, batch: &Budget) -> Budget {
+    let time_limit = match &request.solver.method {
+        MethodConfig::Exact(settings) => settings.time_limit,
+        MethodConfig::Ep(settings) => settings.time_limit,
+    };
+    let own = time_limit.and_then(|limit| std::time::Instant::now().checked_add(limit));
+    let deadline = match (own, batch.deadline) {
+        (Some(own), Some(batch)) => Some(own.min(batch)),
+        (own, batch) => own.or(batch),
+    };
+    Budget::new(deadline, batch.cancel.clone())
+}
+
+/// Computes the measures asked for into `scored`, in their order, within `budget`. The
+/// time limit passing stops them: those done are kept, the rest left out, and the
+/// answer says so (`time_limit`, and which in `detail`); a cancel or a failure is the
+/// candidate's error, as before.
+fn measure_within(
+    scored: &mut Scored,
+    request: &Request,
+    settings: &BatchSettings,
+    family: &mut Family,
+    budget: &Budget,
+) -> Result<(), SolveError> {
+    let mut scores = Scores::default();
+    for (done, measure) in settings.measures.iter().enumerate() {
+        let one = quality::score(
+            family,
+            &request.problem,
+            std::slice::from_ref(measure),
+            &settings.loads,
+            request.solver.objective,
+            request.solver.friction_model,
+            budget,
+        );
+        match one {
+            Ok(one) => add_scores(&mut scores, one),
+            Err(SolveError::Stopped(Interrupted::Deadline)) => {
+                say_time_limit(scored, request, &settings.measures[done..]);
+                break;
+            }
+            Err(error) => return Err(error),
+        }
+    }
+    scored.measures = Some(scores);
+    Ok(())
+}
+
+/// Adds the measures of `one` to `scores` (each measure is computed once).
+fn add_scores(scores: &mut Scores, one: Scores) {
+    let Scores {
+        force_closure,
+        load_margin,
+        friction_margin,
+        worst_case,
+    } = one;
+    scores.force_closure = scores.force_closure.take().or(force_closure);
+    scores.load_margin = scores.load_margin.take().or(load_margin);
+    scores.friction_margin = scores.friction_margin.take().or(friction_margin);
+    scores.worst_case = scores.worst_case.take().or(worst_case);
+}
+
+/// Marks `scored` as stopped by its time limit before the measures `left_out`.
+fn say_time_limit(scored: &mut Scored, request: &Request, left_out: &[Measure]) {
+    let names: Vec<String> = left_out.iter().map(wire_name).collect();
+    let limit_ms = match &request.solver.method {
+        MethodConfig::Exact(settings) => settings.time_limit,
+        MethodConfig::Ep(settings) => settings.time_limit,
+    }
+    .map_or(0, |limit| limit.as_millis());
+    let said = format!(
+        "solver.time_limit_ms ({limit_ms} ms) passed before the measures {} were computed; \
+         the solve itself answered {}",
+        names.join(", "),
+        wire_name(&scored.status)
+    );
+    scored.detail = Some(match scored.detail.take() {
+        Some(detail) => format!("{detail}; {said}"),
+        None => said,
+    });
+    scored.status = Status::TimeLimit;
+}
+
+/// A name as the wire spells it (a measure's, a status's).
+fn wire_name(value: &impl Serialize) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(name)) => name,
+        _ => String::new(),
+    }
+}
+
 /// Solves a request within `budget`: the exact solver polls it every iteration, the EP
-/// between evaluations (and its own time limit as always).
+/// between evaluations (and its own time limit as always). An exact solve the time
+/// limit stopped is the error that names `solver.time_limit_ms`, as on `/v1/solve`.
 fn solve_within(request: &Request, budget: &Budget) -> Result<Solution, SolveError> {
     let config = &request.solver;
     match &config.method {
-        MethodConfig::Exact => exact::solve_within(
+        MethodConfig::Exact(_) => exact::solve_within(
             &request.problem,
             config.objective,
             config.friction_model,
             budget,
-        ),
+        )
+        .map_err(|error| at_time_limit(error, config)),
         MethodConfig::Ep(_) => {
             let mut observer = BudgetObserver(budget);
             let solution = crate::solve_observed(request, &mut observer)?;
@@ -441,6 +540,7 @@ impl Scored {
             contacts: forces.then_some(solution.contacts),
             measures: None,
             detail: solution.detail,
+            limits_applied: Vec::new(),
         }
     }
 }
@@ -488,5 +588,102 @@ impl Summary {
             }
             Outcome::Failed { .. } => self.errors += 1,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::{Duration, Instant};
+
+    use super::*;
+    use crate::intake::{Door, Limits};
+    use crate::request::SolverInput;
+
+    /// A batch of exact candidates asking for `time_limit_ms`, under default limits, with
+    /// `measures`.
+    fn settings(time_limit_ms: u64, measures: Vec<Measure>) -> BatchSettings {
+        let asked = SolverInput {
+            time_limit_ms: Some(time_limit_ms),
+            ..SolverInput::default()
+        };
+        let solver = SolverIntake::take(&Limits::default(), Door::Solve, &asked).expect("valid");
+        BatchSettings::new(solver, measures, None, None, false).expect("valid")
+    }
+
+    fn candidate() -> Request {
+        let problem = crate::scenario::feasible(5, 4, crate::scenario::ScenarioOptions::default());
+        let value = serde_json::to_value(problem).expect("a problem is JSON");
+        admit_candidate(&value, 0, &settings(1, Vec::new()).solver)
+            .expect("admitted")
+            .request
+    }
+
+    /// A deadline already passed, so that the outcome does not hang on timing.
+    fn passed() -> Budget {
+        Budget::new(Some(Instant::now() - Duration::from_millis(1)), None)
+    }
+
+    #[test]
+    fn an_exact_solve_its_time_limit_stops_is_the_error_naming_the_field() {
+        let settings = settings(1, Vec::new());
+        let outcome = score_admitted(candidate(), &settings, &mut Family::default(), &passed());
+        let Outcome::Failed { error } = outcome else {
+            panic!("a solve stopped at once cannot answer: {outcome:?}");
+        };
+        assert_eq!(
+            error.field.as_deref(),
+            Some("solver.time_limit_ms"),
+            "{error:?}"
+        );
+        assert_eq!(error.status, 422);
+        assert!(error.detail.contains("within 1 ms"), "{error:?}");
+    }
+
+    #[test]
+    fn measures_the_time_limit_stops_are_left_out_and_the_answer_says_time_limit() {
+        let measures = vec![Measure::LoadMargin, Measure::ForceClosure];
+        let settings = settings(1, measures);
+        let request = candidate();
+        let solution = solve_within(&request, &Budget::UNLIMITED).expect("solved");
+        let mut scored = Scored::of(solution, false);
+        assert_eq!(scored.status, Status::Optimal);
+        let (norm, residuals) = (scored.norm, scored.residuals);
+        measure_within(
+            &mut scored,
+            &request,
+            &settings,
+            &mut Family::default(),
+            &passed(),
+        )
+        .expect("a time limit is no error");
+        assert_eq!(scored.status, Status::TimeLimit);
+        assert_eq!(scored.measures, Some(Scores::default()), "none was done");
+        let detail = scored.detail.as_deref().expect("a detail");
+        assert!(
+            detail.contains("load_margin, force_closure")
+                && detail.contains("answered optimal")
+                && detail.contains("solver.time_limit_ms (1 ms)"),
+            "{detail}"
+        );
+        // The solve's evidence stands.
+        assert_eq!((scored.norm, scored.residuals), (norm, residuals));
+        assert!(scored.feasible);
+    }
+
+    #[test]
+    fn within_its_time_limit_a_candidate_is_scored_in_full() {
+        let settings = settings(60_000, vec![Measure::LoadMargin]);
+        let outcome = score_admitted(
+            candidate(),
+            &settings,
+            &mut Family::default(),
+            &Budget::UNLIMITED,
+        );
+        let Outcome::Scored(scored) = outcome else {
+            panic!("{outcome:?}");
+        };
+        assert_eq!(scored.status, Status::Optimal);
+        assert!(scored.measures.as_ref().unwrap().load_margin.is_some());
+        assert!(scored.detail.is_none(), "{:?}", scored.detail);
     }
 }

@@ -7,7 +7,8 @@
 //! matrix, [`check`] computes the residuals every answer carries, [`exact`] certifies the
 //! optimum with a second-order cone solve, and [`ep`] is the paper's Evolutionary
 //! Programming solver. [`request`] holds a request's validated
-//! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it asks
+//! settings once, [`intake`] admits a request under a server's limits (the one door of
+//! a solve, a job and each batch candidate), [`solution`] the answer, and [`solve`] runs whichever [`method`] it asks
 //! for; [`batch`] scores many candidate grasps with one set of settings and ranks them;
 //! [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
 //! seeded random grasps for tests and benchmarks. [`quality`] computes grasp-quality
@@ -28,6 +29,7 @@ pub mod exact;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod grasp;
+pub mod intake;
 pub mod method;
 pub mod model;
 pub mod parse;

@@ -170,20 +170,45 @@ impl LimitApplied {
 }
 
 /// The method a request asks for, with its own validated settings.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum MethodConfig {
-    #[default]
-    Exact,
+    Exact(ExactSettings),
     Ep(EpSettings),
+}
+
+impl Default for MethodConfig {
+    fn default() -> MethodConfig {
+        MethodConfig::Exact(ExactSettings::default())
+    }
 }
 
 impl MethodConfig {
     /// The method's name, as the wire and the metrics spell it.
     pub fn kind(&self) -> Method {
         match self {
-            MethodConfig::Exact => Method::Exact,
+            MethodConfig::Exact(_) => Method::Exact,
             MethodConfig::Ep(_) => Method::Ep,
         }
+    }
+}
+
+/// The exact solver's settings: the wall time it may take.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ExactSettings {
+    /// `solver.time_limit_ms`: the solve (and, in a batch, its measures) stops when it
+    /// passes; none outside a server unless asked for. The exact solver polls it before
+    /// each Newton step and once per interior-point iteration, as it polls a cancel.
+    pub time_limit: Option<Duration>,
+}
+
+impl ExactSettings {
+    /// The budget of a solve that starts now: this time limit's deadline (none when it
+    /// is beyond what a clock can hold) and `cancel`.
+    pub fn budget(&self, cancel: Option<crate::budget::CancelSignal>) -> crate::budget::Budget {
+        let deadline = self
+            .time_limit
+            .and_then(|limit| std::time::Instant::now().checked_add(limit));
+        crate::budget::Budget::new(deadline, cancel)
     }
 }
 
@@ -210,7 +235,10 @@ impl SolverConfig {
             objective: input.objective.unwrap_or_default(),
             friction_model,
             method: match input.method.unwrap_or_default() {
-                Method::Exact => MethodConfig::Exact,
+                // The wall time is validated with the EP's fields, and shared by both.
+                Method::Exact => MethodConfig::Exact(ExactSettings {
+                    time_limit: ep.time_limit,
+                }),
                 Method::Ep => MethodConfig::Ep(ep),
             },
             limits_applied: Vec::new(),
@@ -218,19 +246,22 @@ impl SolverConfig {
     }
 
     /// Records the fields a server's caps lowered: `capped` is the `solver` block at
-    /// `path` after them, `asked` as sent. Only an EP run has generations and a wall
-    /// time to lower.
+    /// `path` after them, `asked` as sent. An EP run has generations, evaluations and a
+    /// wall time to lower; an exact solve only its wall time.
     pub fn note_limits(&mut self, asked: &SolverInput, capped: &SolverInput, path: &str) {
-        if self.ep().is_some() {
-            self.limits_applied = LimitApplied::between(asked, capped, path);
+        let mut lowered = LimitApplied::between(asked, capped, path);
+        if let MethodConfig::Exact(_) = self.method {
+            let wall_time = join_path(path, "time_limit_ms");
+            lowered.retain(|limit| limit.field == wall_time);
         }
+        self.limits_applied = lowered;
     }
 
     /// The EP settings, when the method is the EP.
     pub fn ep(&self) -> Option<&EpSettings> {
         match &self.method {
             MethodConfig::Ep(settings) => Some(settings),
-            MethodConfig::Exact => None,
+            MethodConfig::Exact(_) => None,
         }
     }
 }

@@ -27,7 +27,8 @@ pub enum Status {
     GenerationLimit,
     /// EP: stopped at the evaluation limit.
     EvaluationLimit,
-    /// EP: stopped at the wall-time limit.
+    /// EP: stopped at the wall-time limit. A batch candidate: its measures were stopped
+    /// by it, after its solve (the evidence is the solve's; `detail` says which are out).
     TimeLimit,
     /// EP: stopped by its observer (a cancellation).
     Cancelled,

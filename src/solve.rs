@@ -16,16 +16,20 @@ pub fn solve(request: &Request) -> Result<Solution, SolveError> {
 
 /// Solves a validated request with its method; an EP run shows every generation to
 /// `observer`, which may stop it (the answer is then `cancelled`). The exact solver
-/// has no generations: it ignores the observer.
+/// has no generations: it obeys the request's time limit and the observer's cancel
+/// signal, and a solve they stop is [`SolveError::Stopped`] (nothing was certified).
 pub fn solve_observed(
     request: &Request,
     observer: &mut dyn Observer,
 ) -> Result<Solution, SolveError> {
     let config = &request.solver;
     match &config.method {
-        MethodConfig::Exact => {
-            exact::solve(&request.problem, config.objective, config.friction_model)
-        }
+        MethodConfig::Exact(settings) => exact::solve_within(
+            &request.problem,
+            config.objective,
+            config.friction_model,
+            &settings.budget(observer.cancel_signal()),
+        ),
         MethodConfig::Ep(settings) => {
             Run::start(&request.problem, config.objective, settings, &*observer).solve(observer)
         }

@@ -17,6 +17,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use grasp_force::InputError;
+use grasp_force::intake::{Door, intake};
 use grasp_force::model::{MAX_CONTACTS, Problem};
 use grasp_force::request::{Request, RequestInput, SolverConfig};
 use grasp_force::scenario::{self, ScenarioOptions};
@@ -125,14 +126,10 @@ fn expected(bytes: &[u8]) -> Result<Request, (u16, Option<String>)> {
     }
     let refused = |error: InputError| (422, Some(error.path));
     let input: RequestInput = parse::from_json(bytes).map_err(refused)?;
-    let limits = limits();
-    let solver = limits
-        .cap_solver(&input.solver, limits.solve_time_limit)
-        .map_err(refused)?;
-    let problem =
-        Problem::from_input_at(&input.problem, limits.max_contacts, "problem").map_err(refused)?;
-    let solver = SolverConfig::from_input(&solver, "solver").map_err(refused)?;
-    Ok(Request::new(problem, solver))
+    // The server's one door (`grasp_force::intake`), as its handler calls it.
+    let admitted =
+        intake(&limits(), Door::Solve, &input.solver, &input.problem).map_err(refused)?;
+    Ok(admitted.request)
 }
 
 /// Sends `bytes` to `/v1/solve` and checks the answer against the library's.

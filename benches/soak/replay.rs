@@ -5,6 +5,7 @@
 use std::collections::{BTreeMap, HashMap};
 
 use grasp_force::ep::Run;
+use grasp_force::intake::{Door, intake};
 use grasp_force::model::{Load, LoadInput, Problem, ProblemInput};
 use grasp_force::request::{Method, Request, RequestInput, SolverConfig, SolverInput};
 use grasp_force::solution::Status;
@@ -137,13 +138,10 @@ fn replay_solve(request: &RequestInput, body: &str) -> Verdict {
     if status == "time_limit" {
         return Verdict::Skipped("sync EP solve stopped by the wall clock");
     }
-    let solver = limits
-        .cap_solver(&request.solver, limits.solve_time_limit)
+    // The server's one door, as its handler calls it.
+    let admitted = intake(&limits, Door::Solve, &request.solver, &request.problem)
         .expect("the server accepted it");
-    let problem = Problem::from_input_at(&request.problem, limits.max_contacts, "problem")
-        .expect("the server accepted it");
-    let config = SolverConfig::from_input(&solver, "solver").expect("the server accepted it");
-    let library = grasp_force::solve(&Request::new(problem, config)).expect("a library solve");
+    let library = grasp_force::solve(&admitted.request).expect("a library solve");
     same(comparable(server), comparable(reparsed(&library)))
 }
 
@@ -174,13 +172,16 @@ fn replay_job(job: &JobRecord) -> Verdict {
         return Verdict::Skipped("online job whose load events were not all seen");
     }
     let limits = limits();
-    let mut solver = limits
-        .cap_solver(&job.solver, limits.job_time_limit)
-        .expect("the server accepted it");
-    solver.method = Some(Method::Ep);
-    let problem = Problem::from_input_at(&job.problem, limits.max_contacts, "problem")
-        .expect("the server accepted it");
-    let config = SolverConfig::from_input(&solver, "solver").expect("the server accepted it");
+    let solver = SolverInput {
+        method: Some(Method::Ep),
+        ..job.solver.clone()
+    };
+    let Request {
+        problem,
+        solver: config,
+    } = intake(&limits, Door::Job, &solver, &job.problem)
+        .expect("the server accepted it")
+        .request;
     let library = if job.applied.is_empty() {
         grasp_force::solve(&Request::new(problem, config)).expect("a library solve")
     } else {

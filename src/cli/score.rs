@@ -13,6 +13,7 @@ use std::sync::mpsc;
 use clap::Args;
 use grasp_force::batch::{self, BatchSettings, CandidateResult, RankBy, Summary};
 use grasp_force::budget::Budget;
+use grasp_force::intake::SolverIntake;
 use grasp_force::quality::{Family, Measure};
 use grasp_force::request::{SolverConfig, SolverInput};
 use serde::Deserialize;
@@ -145,7 +146,10 @@ fn run(args: ScoreArgs) -> Result<ExitCode, String> {
     }
     let mut solver = std::mem::take(&mut envelope.solver);
     args.method.apply(&mut solver);
-    let solver = SolverConfig::from_input(&solver, "solver").map_err(|error| error.to_string())?;
+    // No server's limits here: the caller's own machine.
+    let solver = SolverIntake::unlimited(
+        SolverConfig::from_input(&solver, "solver").map_err(|error| error.to_string())?,
+    );
     let loads = match &args.loads {
         Some(file) => {
             let bytes = read_input(file).map_err(|error| format!("cannot read {file}: {error}"))?;
@@ -167,7 +171,6 @@ fn run(args: ScoreArgs) -> Result<ExitCode, String> {
         loads.as_deref(),
         args.rank_by.or(envelope.rank_by),
         args.forces || envelope.forces,
-        grasp_force::model::MAX_CONTACTS,
     )
     .map_err(|error| error.to_string())?;
     let threads = args

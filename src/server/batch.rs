@@ -30,8 +30,9 @@ use tokio_util::sync::{CancellationToken, DropGuard};
 use crate::batch::{self, BatchSettings, CandidateResult, RankBy, Summary};
 use crate::budget::{Budget, CancelSignal};
 use crate::error::InputError;
+use crate::intake::{Door, SolverIntake};
 use crate::quality::{Family, Measure};
-use crate::request::{SolverConfig, SolverInput};
+use crate::request::SolverInput;
 
 use super::App;
 use super::body::BatchBody;
@@ -210,7 +211,6 @@ pub async fn score(
     app.refuse_if_draining()?;
     let started = Instant::now();
     let (input, candidates) = Candidates::of(body, &app.body_buffers)?;
-    let limits = app.config.limits;
     let count = candidates.len();
     if count == 0 {
         return Err(InputError::new("candidates", "must hold at least one candidate").into());
@@ -218,15 +218,16 @@ pub async fn score(
     if count > app.config.max_batch {
         return Err(super::body::too_many_candidates(count, &app).into());
     }
-    let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
-    let solver: SolverConfig = SolverConfig::from_input(&solver, "solver")?;
+    // The envelope's `solver` block, taken in once by the door of `/v1/solve` (a bad
+    // one fails the batch); each candidate is then admitted by it as a single solve's
+    // problem is (`batch::admit_candidate_text`).
+    let solver = SolverIntake::take(&app.config.limits, Door::Solve, &input.solver)?;
     let settings = BatchSettings::new(
         solver,
         input.measures,
         input.loads.as_deref(),
         input.rank_by,
         input.forces,
-        limits.max_contacts,
     )?;
     let held = app.batches.try_hold(count).ok_or(ApiError::Overloaded(
         "the batches in flight hold the server's batch capacity",

@@ -1,16 +1,12 @@
-//! The service's configuration: every limit and knob, with its default, and how a
-//! request's EP settings are capped by them.
+//! The service's configuration: every limit and knob, with its default. What one
+//! request may ask ([`Limits`]) is applied by the core library's intake
+//! ([`crate::intake`]), the one door of every request.
 //!
 //! [`Config`] is what the server runs with; `grasp-force serve` builds it from flags and
 //! `GRASP_FORCE_*` environment variables ([`super::ServeArgs`]), tests build it directly.
 
 use std::net::SocketAddr;
 use std::time::Duration;
-
-use crate::ep::Cost;
-use crate::error::InputError;
-use crate::model::Problem;
-use crate::request::{MethodConfig, SolverConfig, SolverInput};
 
 /// How log lines are written.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -103,45 +99,24 @@ pub struct Config {
     pub web_dir: Option<std::path::PathBuf>,
 }
 
-/// What one request may ask of the server.
-#[derive(Debug, Clone, Copy)]
-pub struct Limits {
-    /// Largest request body accepted (413 beyond).
-    pub max_body_bytes: usize,
-    pub max_contacts: usize,
-    /// Largest EP `population` and `max_population` accepted.
-    pub max_population: usize,
-    /// EP generations: a request's `max_generations` is capped to this.
-    pub max_generations: u64,
-    /// Wall time of one EP solve on `/v1/solve`: its `time_limit_ms` is capped to this.
-    pub solve_time_limit: Duration,
-    /// Bytes one EP run may hold (`ep::Cost`); a request estimated above it is refused,
-    /// 422 at the field that drives its size.
-    pub max_run_bytes: u64,
-    /// Wall time of a job's EP run: its `time_limit_ms` is capped to this. The EP counts
-    /// its limits from the start and again from each new load, so an online job's life is
-    /// bounded by its idle timeout, not by this.
-    pub job_time_limit: Duration,
-}
+/// What one request may ask of the server: plain data, in the core library, where the
+/// one intake of every request applies it ([`crate::intake`]).
+pub use crate::intake::Limits;
+pub use crate::intake::{
+    DEFAULT_JOB_TIME_LIMIT_MS, DEFAULT_MAX_BODY_BYTES, DEFAULT_MAX_GENERATIONS,
+    DEFAULT_MAX_POPULATION, DEFAULT_MAX_RUN_BYTES, DEFAULT_SOLVE_TIME_LIMIT_MS,
+};
 
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 pub const DEFAULT_QUEUE: usize = 64;
-pub const DEFAULT_MAX_BODY_BYTES: usize = 1 << 20;
 /// 10,000 four-contact candidates are about 6 MB of JSON; parsed, a batch holds about
 /// ten times its body while it runs.
 pub const DEFAULT_MAX_BATCH_BYTES: usize = 32 << 20;
 /// Two full batches in flight at once.
 pub const DEFAULT_BATCH_CAPACITY: usize = 2 * crate::batch::DEFAULT_MAX_CANDIDATES;
-pub const DEFAULT_MAX_POPULATION: usize = 4096;
-pub const DEFAULT_MAX_GENERATIONS: u64 = 100_000;
-pub const DEFAULT_SOLVE_TIME_LIMIT_MS: u64 = 10_000;
-pub const DEFAULT_JOB_TIME_LIMIT_MS: u64 = 600_000;
 pub const DEFAULT_RETENTION_SECS: u64 = 600;
 pub const DEFAULT_JOBS_RETAINED: usize = 1000;
 pub const DEFAULT_MAX_LIVE_JOBS: usize = 256;
-/// 1 GiB: the 256 x 32 dual run is estimated at about 175 MB (BENCHMARKS.md, "Long
-/// strings"), so one such run fits, and a population of thousands on it does not.
-pub const DEFAULT_MAX_RUN_BYTES: u64 = 1 << 30;
 /// 4 GiB for all jobs, live and retained: a few of the largest runs at once, or
 /// hundreds of small ones (a 256-contact null-space run is about 12 MB).
 pub const DEFAULT_JOB_MEMORY_BYTES: u64 = 4 << 30;
@@ -197,96 +172,5 @@ impl Default for Config {
             debug_stall: Duration::ZERO,
             web_dir: None,
         }
-    }
-}
-
-impl Default for Limits {
-    fn default() -> Limits {
-        Limits {
-            max_body_bytes: DEFAULT_MAX_BODY_BYTES,
-            max_contacts: crate::model::MAX_CONTACTS,
-            max_population: DEFAULT_MAX_POPULATION,
-            max_generations: DEFAULT_MAX_GENERATIONS,
-            max_run_bytes: DEFAULT_MAX_RUN_BYTES,
-            solve_time_limit: Duration::from_millis(DEFAULT_SOLVE_TIME_LIMIT_MS),
-            job_time_limit: Duration::from_millis(DEFAULT_JOB_TIME_LIMIT_MS),
-        }
-    }
-}
-
-impl Limits {
-    /// Applies the limits that need the parsed problem to a validated EP request: its
-    /// defaults sized within `max_population` ([`crate::ep::EpSettings::population_limit`]), and its
-    /// estimated bytes ([`Cost`]) within `max_run_bytes`, refused otherwise at the field
-    /// that drives them. Returns the estimate (`None` for the exact solver).
-    pub fn admit(
-        &self,
-        problem: &Problem,
-        config: &mut SolverConfig,
-    ) -> Result<Option<Cost>, InputError> {
-        let MethodConfig::Ep(settings) = &mut config.method else {
-            return Ok(None);
-        };
-        settings.population_limit = self.max_population;
-        let cost = Cost::of(problem, settings);
-        if cost.bytes > self.max_run_bytes {
-            return Err(InputError::new(
-                cost.driver(self.max_run_bytes),
-                format!(
-                    "this EP run would hold about {} MiB (population {}, max_population {}, \
-                     {} contacts, {} joints); this server allows at most {} MiB per run: \
-                     ask for a smaller population or max_population, or a smaller problem",
-                    cost.bytes >> 20,
-                    cost.population,
-                    cost.max_population,
-                    problem.contacts().len(),
-                    problem.joint_count(),
-                    self.max_run_bytes >> 20
-                ),
-            ));
-        }
-        Ok(Some(cost))
-    }
-
-    /// Applies the server's limits to a request's `solver` block before it is validated:
-    /// a population above the limit is refused (silently shrinking it would change the
-    /// algorithm), while generations and wall time are capped, and take the cap when
-    /// unset so no run is unbounded.
-    pub fn cap_solver(
-        &self,
-        solver: &SolverInput,
-        wall_time: Duration,
-    ) -> Result<SolverInput, InputError> {
-        for (field, value) in [
-            ("population", solver.population),
-            ("max_population", solver.max_population),
-        ] {
-            if let Some(value) = value
-                && value > self.max_population
-            {
-                return Err(InputError::new(
-                    format!("solver.{field}"),
-                    format!(
-                        "is {value}; this server allows at most {}",
-                        self.max_population
-                    ),
-                ));
-            }
-        }
-        let wall_ms = u64::try_from(wall_time.as_millis()).unwrap_or(u64::MAX);
-        let mut capped = solver.clone();
-        capped.max_generations = Some(
-            solver
-                .max_generations
-                .map_or(self.max_generations, |asked| {
-                    asked.min(self.max_generations)
-                }),
-        );
-        capped.time_limit_ms = Some(
-            solver
-                .time_limit_ms
-                .map_or(wall_ms, |asked| asked.min(wall_ms)),
-        );
-        Ok(capped)
     }
 }

@@ -14,8 +14,9 @@ use tokio_util::sync::CancellationToken;
 
 use crate::error::{InputError, SolveError};
 use crate::exact;
-use crate::model::{Load, LoadInput, Problem, ProblemInput};
-use crate::request::{Method, Request, RequestInput, SolverConfig, SolverInput};
+use crate::intake::{Admitted, Door, at_time_limit, intake};
+use crate::model::{Load, LoadInput, ProblemInput};
+use crate::request::{Method, Request, RequestInput, SolverInput};
 use crate::solution::Solution;
 
 use super::App;
@@ -29,7 +30,7 @@ use super::metrics::{self, Gauges};
 use super::node::NodeId;
 use super::runner::{self, panic_message};
 use super::slices;
-use super::workers::{Lane, Ticket, lane_of_ep};
+use super::workers::{Lane, Ticket};
 
 /// The contract, served as written.
 pub const OPENAPI_YAML: &str = include_str!("../../api/openapi.yaml");
@@ -146,28 +147,34 @@ pub async fn solve(
 ) -> Result<Json<Solution>, ApiError> {
     app.refuse_if_draining()?;
     let input: RequestInput = parse_json(&body)?;
-    let limits = app.config.limits;
-    let solver = limits.cap_solver(&input.solver, limits.solve_time_limit)?;
-    let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
-    let mut config = SolverConfig::from_input(&solver, "solver")?;
-    config.note_limits(&input.solver, &solver, "solver");
-    let cost = limits.admit(&problem, &mut config)?;
-    let limits_applied = config.limits_applied.clone();
-    let request = Request::new(problem, config);
+    let admitted = intake(
+        &app.config.limits,
+        Door::Solve,
+        &input.solver,
+        &input.problem,
+    )?;
+    let lane = admitted.lane();
+    let Admitted { request, cost } = admitted;
+    let limits_applied = request.solver.limits_applied.clone();
     let method = request.solver.method.kind();
     let started = Instant::now();
     let mut solution = match cost {
-        // An EP solve: short or long by its estimated generation cost.
-        Some(cost) => app.ep_on_workers(lane_of_ep(&cost), request).await?,
+        Some(_) => app.ep_on_workers(lane, request).await?,
         None if request.problem.contacts().len() <= INLINE_MAX_CONTACTS => {
-            app.inline_on_worker(move || crate::solve(&request)).await?
+            app.inline_on_worker(move || solve_exact(&request)).await?
         }
-        None => app.on_worker(move || crate::solve(&request)).await?,
+        None => app.on_worker(move || solve_exact(&request)).await?,
     };
     solution.limits_applied = limits_applied;
     app.metrics
         .solve(method_label(method), "solve", started.elapsed());
     Ok(Json(solution))
+}
+
+/// An exact solve within its time limit; one the limit stopped is the 422 that names
+/// `solver.time_limit_ms`, as a batch candidate's error does.
+fn solve_exact(request: &Request) -> Result<Solution, SolveError> {
+    crate::solve(request).map_err(|error| at_time_limit(error, &request.solver))
 }
 
 /// The `method` label of the solve metrics.
@@ -205,15 +212,20 @@ pub async fn create_job(
         )
         .into());
     }
-    let limits = app.config.limits;
-    let mut solver = limits.cap_solver(&input.solver, limits.job_time_limit)?;
-    solver.method = Some(Method::Ep);
-    let problem = Problem::from_input_at(&input.problem, limits.max_contacts, "problem")?;
-    let mut config = SolverConfig::from_input(&solver, "solver")?;
-    config.note_limits(&input.solver, &solver, "solver");
-    let bytes = limits
-        .admit(&problem, &mut config)?
-        .map_or(0, |cost| cost.bytes);
+    // A job runs the EP whatever the block leaves unset.
+    let solver = SolverInput {
+        method: Some(Method::Ep),
+        ..input.solver.clone()
+    };
+    let admitted = intake(&app.config.limits, Door::Job, &solver, &input.problem)?;
+    let bytes = admitted.run_bytes();
+    let Admitted {
+        request: Request {
+            problem,
+            solver: config,
+        },
+        ..
+    } = admitted;
     let ticket = app.workers.try_admit().ok_or(ApiError::Overloaded(
         "every worker is busy and the queue is full",
     ))?;

@@ -119,7 +119,7 @@ impl JobSolver {
                 max_generations: settings.max_generations,
                 population: settings.population,
             }),
-            crate::request::MethodConfig::Exact => None,
+            crate::request::MethodConfig::Exact(_) => None,
         }
     }
 }

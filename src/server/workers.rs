@@ -11,7 +11,7 @@
 //!
 //! Work comes in two [`Lane`]s. *Short* work is an exact solve (on `/v1/solve`, and the
 //! optimum of a load update) or an EP solve on `/v1/solve` whose generations the cost
-//! model ([`crate::ep::Cost`]) estimates cheap ([`lane_of_ep`]); *long* work is a job's
+//! model ([`crate::ep::Cost`]) estimates cheap ([`crate::intake::lane_of_ep`]); *long* work is a job's
 //! evolution, or an EP solve with expensive generations. Under the default policy,
 //! [`Fairness::Reserve`], `workers` slots take any work and `workers` more are kept for
 //! short work: short work never waits for long work, only (rarely) for other short
@@ -45,34 +45,13 @@ use prometheus_client::metrics::counter::Counter;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, oneshot};
 
 use super::config::Fairness;
-use crate::ep::Cost;
-
-/// Which kind of work a piece of solver work is, for the scheduler.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Lane {
-    /// Milliseconds at most: served first.
-    Short,
-    /// Seconds or minutes: gives its worker back between generations to short work.
-    Long,
-}
-
-/// An EP generation estimated below this many flops (a few tens of microseconds) makes
-/// an EP solve short work: the paper's examples are a few thousand flops a generation,
-/// the 48-contact null-space run a couple of million.
-pub const SHORT_GENERATION_FLOPS: f64 = 1e5;
+/// Which kind of work a piece of solver work is, for the scheduler: decided by the
+/// intake of the request ([`crate::intake::Admitted::lane`]).
+pub use crate::intake::Lane;
 
 /// A short EP solve that has held its worker this long (its stop criterion not met yet)
 /// gives it to waiting short work between generations, and queues again behind it.
 pub const SHORT_WORK_BUDGET: Duration = Duration::from_millis(5);
-
-/// The lane of an EP solve on `/v1/solve` of this estimated cost.
-pub fn lane_of_ep(cost: &Cost) -> Lane {
-    if cost.flops_per_generation <= SHORT_GENERATION_FLOPS {
-        Lane::Short
-    } else {
-        Lane::Long
-    }
-}
 
 /// How many nice levels the solver threads run above the process's own (a lower
 /// priority: Linux weighs 5 levels at about a third of the CPU share).
