@@ -54,9 +54,11 @@ paths:
       operationId: solve
       summary: Solve a request and answer with its Solution.
       description: |
-        Any method. An EP solve is bounded by `solver.time_limit_ms`, capped by the
+        Any method. A solve is bounded by `solver.time_limit_ms`, capped by the
         server's configured maximum (and set to it when absent); `max_generations` is
-        capped the same way. An infeasible problem is not an error: it answers 200 with
+        capped the same way. An EP the limit stops answers `time_limit` with its best; an
+        exact solve it stops has certified nothing and is a 422 naming
+        `solver.time_limit_ms`. An infeasible problem is not an error: it answers 200 with
         `status: infeasible` and `closest`.
       requestBody:
         required: true
@@ -92,8 +94,15 @@ paths:
         (`--batch-capacity` candidates in flight; 503 with Retry-After when it does not
         fit) and at most `--max-batch` candidates (422 beyond); its body may be up to
         `--max-batch-bytes`. A client that closes the connection stops the batch: no
-        candidate is started after it has gone. Each EP candidate is bounded as an EP
-        solve on `/v1/solve` is.
+        candidate is started after it has gone. Each candidate is admitted as the same
+        request on `/v1/solve` is (the same limits, `limits_applied` and answer; one over a
+        limit is an error result naming the field the 422 of `/v1/solve` names) and bounded
+        as that solve is: `solver.time_limit_ms` (capped as on `/v1/solve`) applies per
+        candidate, counted from when a worker takes it, to its solve and its measures. An
+        exact solve it stops is an error result naming `solver.time_limit_ms`; measures it
+        stops after the solve are left out, and the result has status `time_limit`, the
+        solve's evidence, and a `detail` naming the measures left out and the solve's own
+        status.
 
         With `Accept: application/x-ndjson` the results stream as they finish, one JSON
         object a line (`BatchResult`, in any order, each with its `index`), and a last
@@ -1247,12 +1256,16 @@ components:
                     lower_bound: { type: number }
                     norms: { type: array, items: { type: [number, 'null'] } }
             detail: { type: string }
+            limits_applied:
+              description: The request's fields the server lowered to its limits, as on `/v1/solve` (absent when none was).
+              type: array
+              items: { $ref: '#/components/schemas/LimitApplied' }
         - type: object
           required: [index, error]
           properties:
             index: { type: integer, minimum: 0 }
             error:
-              description: 'Why the candidate was not scored, as problem details: `invalid-request` (status 422) naming the field by its path in the batch, `stopped` (503: the batch stopped before it), or `internal` (500).'
+              description: 'Why the candidate was not scored, as problem details: `invalid-request` (status 422) naming the field by its path in the batch (`solver.time_limit_ms` for an exact solve its time limit stopped), `stopped` (503: the batch stopped before it), or `internal` (500).'
               type: object
               required: [type, title, status, detail]
               properties:

@@ -18,8 +18,8 @@ use std::time::Duration;
 
 use grasp_force::InputError;
 use grasp_force::intake::{Door, intake};
-use grasp_force::model::{MAX_CONTACTS, Problem};
-use grasp_force::request::{Request, RequestInput, SolverConfig};
+use grasp_force::model::MAX_CONTACTS;
+use grasp_force::request::{Request, RequestInput};
 use grasp_force::scenario::{self, ScenarioOptions};
 use grasp_force::server::{Config, Limits};
 use grasp_force::{Status, parse};
