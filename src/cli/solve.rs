@@ -41,8 +41,8 @@ pub struct SolveArgs {
     /// service's default is its --max-generations, 100000].
     #[arg(long, value_name = "N")]
     max_generations: Option<u64>,
-    /// EP: stop after this many milliseconds of wall time (status `time_limit`)
-    /// [default: no limit].
+    /// Stop after this many milliseconds of wall time: the EP answers `time_limit`, an
+    /// exact solve it stops has certified nothing and fails [default: no limit].
     #[arg(long, value_name = "MS")]
     time_limit_ms: Option<u64>,
     /// EP: report progress on stderr. `line`: one status line rewritten in place

@@ -159,6 +159,7 @@ pub async fn solve(
     let method = request.solver.method.kind();
     let started = Instant::now();
     let mut solution = match cost {
+        // An EP solve: short or long by its estimated generation cost.
         Some(_) => app.ep_on_workers(lane, request).await?,
         None if request.problem.contacts().len() <= INLINE_MAX_CONTACTS => {
             app.inline_on_worker(move || solve_exact(&request)).await?
