@@ -227,6 +227,94 @@ pub fn lower_bound(
     }
 }
 
+/// What `feasible` lets a grasp's residuals be, in the client's units: the unbalanced
+/// wrench's norm (`wrench`), each contact's friction excess (`force`), and each unit
+/// torque row's excess (`torque_rows`, in `grasp::unit_torque_rows` order: the
+/// tolerance on `J^T f` over the row's length).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tolerance {
+    pub wrench: f64,
+    pub force: f64,
+    pub torque_rows: Vec<f64>,
+}
+
+impl Tolerance {
+    /// [`crate::check::FEASIBILITY_TOLERANCE`] of `problem`'s scales.
+    pub fn of(problem: &Problem) -> Tolerance {
+        let scales = crate::check::Scales::of(problem);
+        let tolerance = crate::check::FEASIBILITY_TOLERANCE;
+        let mut torque_rows = Vec::new();
+        for contact in problem.contacts() {
+            if let Some(joints) = contact.joints() {
+                for column in joints.jacobian().column_iter() {
+                    // As `unit_torque_rows` scales them: a zero column's row stays as it is.
+                    let length = stable_norm(column.iter().take(3).copied());
+                    let length = if length > 0.0 { length } else { 1.0 };
+                    torque_rows.push(tolerance * scales.torque / length);
+                }
+            }
+        }
+        Tolerance {
+            wrench: tolerance * scales.wrench,
+            force: tolerance * scales.force,
+            torque_rows,
+        }
+    }
+}
+
+/// The norm bound of [`lower_bound`] (`exact`, from the same `multipliers`) loosened so
+/// that it holds for every grasp within `tolerance` of the constraints, not only for
+/// those exactly on them: every answer called `feasible` is such a grasp, so its norm is
+/// never below this bound, and the certified intervals `[lower_bound, norm]` of any two
+/// answers to one problem overlap (a cold solve and a family's warm one, say). The
+/// exact bound alone can sit above such an answer's norm (1.4e-10 relative, measured:
+/// forces a residual of 1e-10 off the equilibrium are cheaper by that much).
+///
+/// For `r` with `G r = w + e`, `|e| <= eps_w`, each `r_i + eps_f n_i` inside its cone
+/// (a friction excess of at most `eps_f`) and each torque row within `eps_k` of its
+/// limits, weak duality loses at most `eps_w |y| + sum_k eps_k |nu_k| + eps_f (sum_i
+/// |v_i,n| + sqrt(m) N) + m eps_f^2 / 2`, where `N = sqrt(2 d)` bounds `|r|` (or `|r_n|`)
+/// of any such `r` the bound `d` does not already exceed. The cone model only: a
+/// pyramid's bound is over the pyramid, which the checks do not judge, and is returned
+/// as it is.
+pub fn tolerant_lower_bound(
+    scaled: &Scaled,
+    friction_model: FrictionModel,
+    multipliers: &Multipliers,
+    exact: LowerBound,
+    tolerance: &Tolerance,
+) -> f64 {
+    if friction_model != FrictionModel::Cone || exact.value <= 0.0 {
+        return exact.norm;
+    }
+    let unit = scaled.frame.force;
+    let value = exact.value / (unit * unit);
+    let reach = (2.0 * value).sqrt();
+    let (eps_w, eps_f) = (tolerance.wrench / unit, tolerance.force / unit);
+    let contacts = scaled.contacts.len() as f64;
+    let normal_pull: f64 = scaled
+        .contact_multipliers(multipliers)
+        .iter()
+        .map(|v| v[0].abs())
+        .sum();
+    let torque: f64 = multipliers
+        .torque
+        .iter()
+        .zip(&tolerance.torque_rows)
+        .map(|(nu, eps)| nu.abs() * eps / unit)
+        .sum();
+    let slack = eps_w * stable_norm(multipliers.wrench)
+        + torque
+        + eps_f * (normal_pull + contacts.sqrt() * reach)
+        + 0.5 * contacts * eps_f * eps_f;
+    // 1% more for the round-off of the slack itself and of the tolerances' lengths.
+    let value = value - 1.01 * slack;
+    if !value.is_finite() || value <= 0.0 {
+        return 0.0;
+    }
+    (2.0 * value).sqrt() * unit
+}
+
 /// A checked proof that no grasp holds the load, in the client's units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Infeasibility {

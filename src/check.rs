@@ -104,12 +104,121 @@ impl Residuals {
             && self.torque <= FEASIBILITY_TOLERANCE * scales.torque
     }
 
+    /// Upper bounds on the exact residuals of `forces` (the check's own round-off
+    /// accounted for, as the comment above [`COMPONENT_ROUND_OFF_ULPS`] says): the
+    /// equilibrium residual plus the bound on its round-off, and for friction and the
+    /// torque limits the worst *signed* excess (negative inside a cone or a limit) plus
+    /// the bound on its round-off, at least 0. Within tolerance (the `feasible` of every
+    /// answer), they prove the exact residuals are too.
+    pub fn exact_upper_bounds(problem: &Problem, forces: &[Vector3<f64>]) -> Residuals {
+        let computed = Residuals::of(problem, forces);
+        if !all_finite(forces) {
+            return computed;
+        }
+        let mut friction: f64 = 0.0;
+        let mut torque: f64 = 0.0;
+        for (contact, force) in problem.contacts().iter().zip(forces) {
+            let excess = signed_cone_excess(contact, force) + cone_excess_round_off(contact, force);
+            // (A NaN excess, from an overflow, is no force within its cone.)
+            friction = friction.max(if excess.is_nan() { f64::MAX } else { excess });
+            if let Some(joints) = contact.joints() {
+                let torques = joints.torques(force);
+                for joint in 0..torques.len() {
+                    let over = torques[joint] - joints.torque_max()[joint];
+                    let under = joints.torque_min()[joint] - torques[joint];
+                    let excess = over.max(under) + torque_round_off(joints, joint, force);
+                    torque = torque.max(if excess.is_nan() { f64::MAX } else { excess });
+                }
+            }
+        }
+        Residuals {
+            equilibrium: saturated(computed.equilibrium + equilibrium_round_off(problem, forces)),
+            friction: saturated(friction.max(computed.friction)),
+            torque: saturated(torque.max(computed.torque)),
+        }
+    }
+
     /// The largest residual relative to its scale.
     pub fn worst_relative(&self, scales: Scales) -> f64 {
         (self.equilibrium / scales.wrench)
             .max(self.friction / scales.force)
             .max(self.torque / scales.torque)
     }
+}
+
+// The check's own round-off, bounded so that an answer called `feasible` is within
+// tolerance exactly (in real arithmetic, on the contact frames the input defines), not
+// only as evaluated (`Residuals::exact_upper_bounds`).
+//
+// The round-off that matters is the friction excess of a small friction coefficient:
+// each local component of a force carries an error of a few ulps of `|f|` (the dot
+// products, and the stored frame's own rounding of the normalised normal and tangent),
+// and the excess divides the tangential ones by `mu`, so it is off by about
+// `|f| eps / mu`: 1e-6 of the force scale at `mu` 1e-8 with forces 100 times the load,
+// where the tolerance is 1e-9. A force passes then only if its computed excess is that
+// far below zero: strictly inside its cone.
+
+/// Ulps of `|f|` a local force component computed from a world force may be off by,
+/// against the exact frame of the input: 3 for the dot product, about 5 for the stored
+/// normal (scaled, normalised), about 10 for the stored tangent (made orthogonal to the
+/// stored normal, normalised) and about 15 for the bitangent (their cross product); the
+/// bound doubles their sum to stay a bound whatever the order of the roundings.
+const COMPONENT_ROUND_OFF_ULPS: f64 = 64.0;
+
+/// Ulps per term of a sum of `m` products (the unbalanced wrench, a joint's torque):
+/// `m + 2` roundings at most per term; the bound takes 4 per term and 8 more.
+const SUM_ROUND_OFF_ULPS: f64 = 4.0;
+
+/// The bound on the round-off of the unbalanced wrench of `forces` (see
+/// [`Residuals::exact_upper_bounds`]): [`SUM_ROUND_OFF_ULPS`] per term of the sum of
+/// the magnitudes of its terms in force units (each force, and its moment about the
+/// centre over the length, and the load's), infinite where that is not a number.
+fn equilibrium_round_off(problem: &Problem, forces: &[Vector3<f64>]) -> f64 {
+    let unit = f64::EPSILON / 2.0;
+    let frame = Frame::of(problem);
+    let terms = (problem.contacts().len() + 2) as f64;
+    let (load_force, load_moment) = frame.moment_over_length(problem.load());
+    let mut magnitudes =
+        stable_norm(load_force.iter().copied()) + stable_norm(load_moment.iter().copied());
+    for (contact, force) in problem.contacts().iter().zip(forces) {
+        let size = stable_norm(force.iter().copied());
+        let arm = stable_norm(frame.arm(&contact.position()).iter().copied());
+        magnitudes += size * (1.0 + arm);
+    }
+    let bound = SUM_ROUND_OFF_ULPS * (terms + 8.0) * unit * magnitudes;
+    if bound.is_nan() { f64::INFINITY } else { bound }
+}
+
+/// A bound on the round-off of [`signed_cone_excess`] of `force` at `contact` (see
+/// [`Residuals::exact_upper_bounds`]): [`COMPONENT_ROUND_OFF_ULPS`] of `|f|` on each component, divided by
+/// the smaller friction coefficient on the tangential ones.
+pub fn cone_excess_round_off(contact: &crate::model::Contact, force: &Vector3<f64>) -> f64 {
+    let size = stable_norm(force.iter().copied());
+    if size == 0.0 {
+        return 0.0;
+    }
+    let [mu_1, mu_2] = contact.friction().mu();
+    let bound = COMPONENT_ROUND_OFF_ULPS * (f64::EPSILON / 2.0) * size * (1.0 + 1.0 / mu_1.min(mu_2));
+    if bound.is_nan() { f64::INFINITY } else { bound }
+}
+
+/// A bound on the round-off of joint `joint`'s torque excess `J^T f - tau_max` (or
+/// `tau_min - J^T f`): [`SUM_ROUND_OFF_ULPS`] per term of `sum_k |J_kj f_k|` and of the
+/// limit.
+fn torque_round_off(joints: &crate::model::Joints, joint: usize, force: &Vector3<f64>) -> f64 {
+    let unit = f64::EPSILON / 2.0;
+    let terms: f64 = joints
+        .jacobian()
+        .column(joint)
+        .iter()
+        .zip(force.iter())
+        .map(|(entry, component)| (entry * component).abs())
+        .sum();
+    let limit = joints.torque_max()[joint]
+        .abs()
+        .max(joints.torque_min()[joint].abs());
+    let bound = SUM_ROUND_OFF_ULPS * 6.0 * unit * (terms + limit);
+    if bound.is_nan() { f64::INFINITY } else { bound }
 }
 
 /// The unbalanced wrench `G r - w` of world forces in the grasp's frame, in force units:
@@ -178,10 +287,16 @@ pub fn all_finite(forces: &[Vector3<f64>]) -> bool {
 
 /// How far a world force lies outside its contact's friction cone (eq. 4); 0 inside.
 pub fn cone_excess(contact: &crate::model::Contact, force: &Vector3<f64>) -> f64 {
+    signed_cone_excess(contact, force).max(0.0)
+}
+
+/// [`cone_excess`] without the floor at 0: `||(r_t1/mu_1, r_t2/mu_2)|| - r_n`, negative
+/// inside the cone (how far inside, in normal-force units).
+pub fn signed_cone_excess(contact: &crate::model::Contact, force: &Vector3<f64>) -> f64 {
     let [normal, tangent, bitangent] = contact.local_force(force);
     let [mu_1, mu_2] = contact.friction().mu();
     let tangential = (tangent / mu_1).hypot(bitangent / mu_2);
-    (tangential - normal).max(0.0)
+    tangential - normal
 }
 
 #[cfg(test)]

@@ -39,7 +39,8 @@ pub fn exercise(bytes: &[u8]) {
         assert!(solution.feasible, "optimal but infeasible: {solution:?}");
     }
     if solution.status == Status::Infeasible {
-        assert!(!solution.feasible);
+        // `feasible` only when the closest grasp's residuals are within tolerance.
+        assert!(!solution.feasible || solution.closest.is_some());
     }
     if request.solver.method.kind() == Method::Exact {
         assert!(matches!(
@@ -96,7 +97,7 @@ pub fn exercise(bytes: &[u8]) {
                 );
             }
             if answer.status == Status::Infeasible {
-                assert!(!answer.feasible);
+                assert!(!answer.feasible || answer.closest.is_some());
             }
         }
     }

@@ -260,7 +260,12 @@ impl Evidence {
             return None;
         }
         let residuals = Residuals::of(problem, forces);
-        let feasible = residuals.within_tolerance(Scales::of(problem));
+        // Judged with the check's own round-off accounted for, so that `feasible` holds
+        // of the forces exactly (`Residuals::exact_upper_bounds`): with a tiny friction coefficient and
+        // large forces the computed excess can be 1e3 times the tolerance below the
+        // exact one.
+        let feasible = Residuals::exact_upper_bounds(problem, forces)
+            .within_tolerance(Scales::of(problem));
         Some(Evidence {
             contacts,
             norm,

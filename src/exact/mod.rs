@@ -705,7 +705,7 @@ fn solution_of(objective: Objective, attempt: Attempt) -> (Solution, Answer) {
     let Attempt {
         answer,
         evidence,
-        lower_bound,
+        tolerant_bound,
         ..
     } = attempt;
     let mut solution = Solution {
@@ -724,7 +724,9 @@ fn solution_of(objective: Objective, attempt: Attempt) -> (Solution, Answer) {
         elapsed_us: 0,
         closest: None,
         optimum: None,
-        lower_bound: lower_bound.map(|bound| bound.norm),
+        // The bound that holds for every grasp within tolerance, as the answer's own
+        // forces are (`Attempt::tolerant_bound`).
+        lower_bound: tolerant_bound,
         detail: None,
         limits_applied: Vec::new(),
     };
@@ -873,11 +875,41 @@ pub(crate) fn project_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> 
         .collect()
 }
 
+/// A third way into the cones, for the check's own round-off (`check::Residuals::exact_upper_bounds`): each
+/// force whose excess, raised by the bound on its round-off, is above zero gets its
+/// tangential part shrunk until the computed excess is twice that bound below zero, so
+/// that the force is inside its cone in exact arithmetic. Where a friction coefficient
+/// is tiny the bound is `|f| eps / mu`, many times the tolerance, while the tangential
+/// change it takes is only a few ulps of `|f|`: the equilibrium hardly moves.
+pub(crate) fn pull_inside_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    problem
+        .contacts()
+        .iter()
+        .zip(forces)
+        .map(|(contact, force)| {
+            let round_off = crate::check::cone_excess_round_off(contact, force);
+            if crate::check::signed_cone_excess(contact, force) + round_off <= 0.0 {
+                return *force;
+            }
+            let [normal, tangent, bitangent] = contact.local_force(force);
+            let [mu_1, mu_2] = contact.friction().mu();
+            let reach = (tangent / mu_1).hypot(bitangent / mu_2);
+            let allowed = (normal - 2.0 * round_off).max(0.0);
+            if !(reach > allowed) || !reach.is_finite() {
+                return *force;
+            }
+            let shrink = allowed / reach;
+            contact.world_force([normal, tangent * shrink, bitangent * shrink])
+        })
+        .collect()
+}
+
 /// World forces with their evidence.
 pub(crate) type Checked = (Vec<Vector3<f64>>, Evidence);
 
-/// `forces` if they pass every residual check of `problem`, else the first of their two
-/// polished versions that does ([`push_into_cones`], [`project_into_cones`]); the
+/// `forces` if they pass every residual check of `problem`, else the first of their
+/// polished versions that does ([`push_into_cones`], [`pull_inside_cones`] of them and
+/// of their projection, [`project_into_cones`]); the
 /// unpolished forces and their evidence when none does.
 pub(crate) fn checked_forces(
     problem: &Problem,
@@ -887,9 +919,12 @@ pub(crate) fn checked_forces(
     if evidence.feasible {
         return Ok((forces, evidence));
     }
+    let projected = project_into_cones(problem, &forces);
     for polished in [
         push_into_cones(problem, &forces),
-        project_into_cones(problem, &forces),
+        pull_inside_cones(problem, &forces),
+        pull_inside_cones(problem, &projected),
+        projected,
     ] {
         let polished_evidence = Evidence::of(problem, &polished);
         if polished_evidence.feasible {
@@ -914,6 +949,12 @@ struct Attempt {
     lower_bound: Option<crate::certify::LowerBound>,
     /// The objective's norm of the forces, set with the bound.
     objective_norm: f64,
+    /// What `feasible` allows the problem's residuals (for [`Attempt::tolerant_bound`]).
+    tolerance: crate::certify::Tolerance,
+    /// The bound loosened to hold for every grasp within that tolerance
+    /// (`certify::tolerant_lower_bound`), set with the bound: the one reported, so that
+    /// any two answers' certified intervals overlap. (The verdicts use `lower_bound`.)
+    tolerant_bound: Option<f64>,
 }
 
 impl Attempt {
@@ -939,6 +980,8 @@ impl Attempt {
             evidence,
             lower_bound: None,
             objective_norm: 0.0,
+            tolerance: crate::certify::Tolerance::of(problem),
+            tolerant_bound: None,
         }
     }
 
@@ -962,11 +1005,14 @@ impl Attempt {
         if self.accepted() {
             let multipliers =
                 multipliers_of(&self.answer.z, scaled.torque_row_count(), force_ratio);
-            self.lower_bound = Some(crate::certify::lower_bound(
+            let bound = crate::certify::lower_bound(scaled, objective, friction_model, &multipliers);
+            self.lower_bound = Some(bound);
+            self.tolerant_bound = Some(crate::certify::tolerant_lower_bound(
                 scaled,
-                objective,
                 friction_model,
                 &multipliers,
+                bound,
+                &self.tolerance,
             ));
         }
     }
@@ -1058,13 +1104,13 @@ fn classify_unsolved(
             solution.norm = evidence.norm;
             solution.normal_norm = evidence.normal_norm;
             solution.residuals = evidence.residuals;
+            // `feasible` keeps its definition (every residual within tolerance) whatever
+            // the status: a load within tolerance of one the grasp holds is `feasible`
+            // beside the proof that the grasp does not hold it exactly.
+            solution.feasible = evidence.feasible;
             closest.certificate = Some(proof.into());
             solution.closest = Some(closest);
-            solution.detail = Some(format!(
-                "no grasp inside the friction cones and torque limits balances the load \
-                 (a Farkas certificate, checked: {bound}); norms and residuals describe \
-                 the closest grasp"
-            ));
+            solution.detail = Some(infeasible_detail(&bound, evidence.feasible));
         }
         None => {
             solution.detail = Some(format!(
@@ -1073,6 +1119,23 @@ fn classify_unsolved(
             ));
         }
     }
+}
+
+/// The `detail` of an `infeasible` answer with a closest grasp, `bound` what its checked
+/// Farkas certificate rules out; `within_tolerance` when the closest grasp's residuals
+/// are within the tolerance that defines `feasible` (then the answer is `feasible`).
+fn infeasible_detail(bound: &str, within_tolerance: bool) -> String {
+    let mut detail = format!(
+        "no grasp inside the friction cones and torque limits balances the load (a Farkas \
+         certificate, checked: {bound}); norms and residuals describe the closest grasp"
+    );
+    if within_tolerance {
+        detail.push_str(
+            "; its residuals are within the feasibility tolerance: the load is within \
+             tolerance of one the grasp holds",
+        );
+    }
+    detail
 }
 
 /// Clarabel's certificate of a main program it found primal infeasible (`A^T z = 0`,
