@@ -654,7 +654,11 @@ components:
             - { type: 'null' }
           description: >-
             The first principal friction axis, not parallel to the normal; required when
-            friction is orthotropic (two different coefficients).
+            friction is orthotropic (two different coefficients). Without one, the
+            tangent is the world axis least aligned with the normal, made orthogonal to
+            it: under the pyramid friction model the pyramid is laid out from it, so a
+            rotated problem gets the same answer under the pyramid only when every
+            tangent is given (and rotated with it); under the cone, tangents or not.
         friction:
           description: mu, or [mu_1, mu_2] along the two principal axes.
           oneOf:
@@ -890,7 +894,14 @@ components:
         norm: { type: number }
         normal_norm: { type: number }
         residuals: { $ref: '#/components/schemas/Residuals' }
-        feasible: { type: boolean }
+        feasible:
+          description: >-
+            Every residual within 1e-9 of the problem's scales, in exact arithmetic (the
+            check's own round-off accounted for). The same definition whatever the
+            status: an `infeasible` answer is `feasible` when its closest grasp is within
+            that tolerance (the load is within tolerance of one the grasp holds; `detail`
+            says so).
+          type: boolean
         iterations:
           description: >-
             Exact answers: the interior-point iterations of the program answered, or the
@@ -907,7 +918,9 @@ components:
           description: >-
             Exact answers: a certified lower bound on the objective's norm (`norm` for objective
             `total`, `normal_norm` for `normal`) over every valid grasp, from a dual point the
-            library checked; the optimum lies between it and this answer's norm. Never above
+            library checked; the optimum lies between it and this answer's norm. Under the cone
+            model it holds for every grasp within the feasibility tolerance (as `feasible`
+            answers are), so the intervals of two answers to one problem overlap. Never above
             that norm (where the forces, which pass the residual checks a hair outside the
             constraints, have a norm a hair below the dual's bound, the norm is given: itself a
             valid bound). `optimal` only when the two are within 1e-7 of the larger of the norm

@@ -198,7 +198,8 @@ pub fn cone_excess_round_off(contact: &crate::model::Contact, force: &Vector3<f6
         return 0.0;
     }
     let [mu_1, mu_2] = contact.friction().mu();
-    let bound = COMPONENT_ROUND_OFF_ULPS * (f64::EPSILON / 2.0) * size * (1.0 + 1.0 / mu_1.min(mu_2));
+    let bound =
+        COMPONENT_ROUND_OFF_ULPS * (f64::EPSILON / 2.0) * size * (1.0 + 1.0 / mu_1.min(mu_2));
     if bound.is_nan() { f64::INFINITY } else { bound }
 }
 
@@ -350,6 +351,38 @@ mod tests {
         assert!(stable_norm([1.0, f64::NAN, 2.0]).is_nan());
         assert_eq!(stable_norm([3.0, -4.0]), 5.0);
         assert_eq!(stable_norm([1e300, 1e300]), 1e300 * 2f64.sqrt());
+    }
+
+    #[test]
+    fn a_force_on_a_tiny_friction_cone_is_feasible_only_strictly_inside_it() {
+        // mu 1e-8 and a force of 1e3 on the cone's boundary: the computed excess is
+        // round-off (about |f| eps / mu = 1e-5), the tolerance 1e-9; the bound says so.
+        let json = serde_json::json!({
+            "contacts": [{"position": [0.0, 0.0, 0.0], "normal": [0.3, -0.4, 0.9],
+                          "friction": 1e-8}],
+            "load": {"force": [0.0, 0.0, -1.0]}
+        });
+        let problem =
+            crate::parse::problem(&serde_json::to_vec(&json).unwrap()).expect("a valid problem");
+        let contact = &problem.contacts()[0];
+        let on_cone = contact.world_force([1e3, 1e3 * 1e-8, 0.0]);
+        let computed = Residuals::of(&problem, &[on_cone]);
+        let bounds = Residuals::exact_upper_bounds(&problem, &[on_cone]);
+        assert!(bounds.friction > 1e-6, "{bounds:?}");
+        assert!(
+            bounds.friction > computed.friction,
+            "{computed:?} {bounds:?}"
+        );
+        // Half-way inside, it is inside whatever the round-off.
+        let inside = contact.world_force([1e3, 0.5e3 * 1e-8, 0.0]);
+        assert_eq!(
+            Residuals::exact_upper_bounds(&problem, &[inside]).friction,
+            0.0
+        );
+        // Zero forces are judged exactly: only the load's own terms carry round-off.
+        let zero = Residuals::exact_upper_bounds(&problem, &[Vector3::zeros()]);
+        assert_eq!(zero.friction, 0.0);
+        assert!(zero.equilibrium >= 1.0 && zero.equilibrium <= 1.0 + 1e-13);
     }
 
     #[test]

@@ -264,8 +264,8 @@ impl Evidence {
         // of the forces exactly (`Residuals::exact_upper_bounds`): with a tiny friction coefficient and
         // large forces the computed excess can be 1e3 times the tolerance below the
         // exact one.
-        let feasible = Residuals::exact_upper_bounds(problem, forces)
-            .within_tolerance(Scales::of(problem));
+        let feasible =
+            Residuals::exact_upper_bounds(problem, forces).within_tolerance(Scales::of(problem));
         Some(Evidence {
             contacts,
             norm,

@@ -35,18 +35,14 @@ use rand_chacha::ChaCha8Rng;
 type Q = BigRational;
 
 fn repro(name: &str) -> Vec<u8> {
-    let path = format!(
-        "{}/tests/repros/round3/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let path = format!("{}/tests/repros/round3/{name}", env!("CARGO_MANIFEST_DIR"));
     std::fs::read(path).expect("the repro bodies ship with the tests")
 }
 
 fn request_input(name: &str) -> (ProblemInput, grasp_force::Request) {
     let bytes = repro(name);
     let value: serde_json::Value = serde_json::from_slice(&bytes).expect("JSON");
-    let input: ProblemInput =
-        serde_json::from_value(value["problem"].clone()).expect("a problem");
+    let input: ProblemInput = serde_json::from_value(value["problem"].clone()).expect("a problem");
     let request = parse::request_or_problem(&bytes, MAX_CONTACTS).expect("a valid body");
     (input, request)
 }
@@ -119,10 +115,7 @@ fn exact_residuals(input: &ProblemInput, forces: &[Vector3<f64>]) -> Result<(), 
     let scales = Scales::of(&problem);
     let length = Frame::of(&problem).length;
     let tolerance = q(FEASIBILITY_TOLERANCE);
-    let forces: Vec<[Q; 3]> = forces
-        .iter()
-        .map(|f| [q(f.x), q(f.y), q(f.z)])
-        .collect();
+    let forces: Vec<[Q; 3]> = forces.iter().map(|f| [q(f.x), q(f.y), q(f.z)]).collect();
     // Friction: sqrt(Q) - f.n/|n| <= tol, with Q the tangential components over mu,
     // squared (rational: the tangent made orthogonal to n has a rational direction).
     let friction_tolerance = &tolerance * q(scales.force);
@@ -179,19 +172,21 @@ fn exact_residuals(input: &ProblemInput, forces: &[Vector3<f64>]) -> Result<(), 
         .as_deref()
         .map_or([Q::zero(), Q::zero(), Q::zero()], q3);
     let mut force = load_force.clone();
-    let mut moment = add(&load_torque, &cross(&sub(&load_point, &centre), &load_force));
+    let mut moment = add(
+        &load_torque,
+        &cross(&sub(&load_point, &centre), &load_force),
+    );
     for (contact, f) in input.contacts.iter().zip(&forces) {
         force = add(&force, f);
-        moment = add(
-            &moment,
-            &cross(&sub(&q3(&contact.position), &centre), f),
-        );
+        moment = add(&moment, &cross(&sub(&q3(&contact.position), &centre), f));
     }
     let squared = dot(&force, &force) + dot(&moment, &moment) / (q(length) * q(length));
     let allowed = &tolerance * q(scales.wrench);
     if squared > &allowed * &allowed {
         return Err(Exceeded::Equilibrium {
-            squared_over: (squared / (&allowed * &allowed)).to_f64().unwrap_or(f64::MAX),
+            squared_over: (squared / (&allowed * &allowed))
+                .to_f64()
+                .unwrap_or(f64::MAX),
         });
     }
     // Torque limits: J^T f within [tau_min, tau_max] to the tolerance.
@@ -247,7 +242,12 @@ fn the_tiny_friction_repros_are_feasible_in_exact_arithmetic() {
         let (input, request) = request_input(name);
         let solution = grasp_force::solve(&request).expect("solves");
         // Still a certified optimum, with forces that hold exactly.
-        assert_eq!(solution.status, Status::Optimal, "{name}: {:?}", solution.detail);
+        assert_eq!(
+            solution.status,
+            Status::Optimal,
+            "{name}: {:?}",
+            solution.detail
+        );
         assert!(assert_feasible_holds(&input, &solution, name), "{name}");
         // And the family path (a prepared grasp's warm solve) holds exactly too.
         let problem = &request.problem;
@@ -304,7 +304,8 @@ fn squeezed_grasp(rng: &mut ChaCha8Rng, mu: f64) -> ProblemInput {
             let normal_force = squeeze * rng.random_range(1.0..1.0 + 1e-3);
             let tangent = (unit(rng) - normal * normal.dot(&unit(rng))).normalize();
             let tangent = (tangent - normal * normal.dot(&tangent)).normalize();
-            let force = normal * normal_force + tangent * (rng.random_range(0.0..0.9) * mu * normal_force);
+            let force =
+                normal * normal_force + tangent * (rng.random_range(0.0..0.9) * mu * normal_force);
             wrench_force += force;
             wrench_moment += (position - centre).cross(&force);
             contacts.push(grasp_force::model::ContactInput {
@@ -355,7 +356,10 @@ fn every_feasible_answer_on_tiny_friction_holds_in_exact_arithmetic() {
     assert!(largest > 1e2, "squeeze at most {largest:.1e}");
     // And the exact solver still certifies (nearly) all of it, feasible.
     assert!(optimal >= total * 9 / 10, "{optimal} of {total} optimal");
-    assert!(feasible >= optimal, "{feasible} feasible, {optimal} optimal");
+    assert!(
+        feasible >= optimal,
+        "{feasible} feasible, {optimal} optimal"
+    );
 }
 
 #[test]
@@ -367,7 +371,10 @@ fn feasible_keeps_its_definition_in_the_band() {
         let (input, request) = request_input(name);
         let solution = grasp_force::solve(&request).expect("solves");
         let scales = Scales::of(&request.problem);
-        eprintln!("{name}: {:?} feasible {} residuals {:?} detail {:?}", solution.status, solution.feasible, solution.residuals, solution.detail);
+        eprintln!(
+            "{name}: {:?} feasible {} residuals {:?} detail {:?}",
+            solution.status, solution.feasible, solution.residuals, solution.detail
+        );
         // Its own residuals are within the tolerance that defines `feasible`...
         assert!(solution.residuals.within_tolerance(scales), "{name}");
         assert!(solution.residuals.equilibrium <= 2.0 * torque, "{name}");
@@ -379,7 +386,10 @@ fn feasible_keeps_its_definition_in_the_band() {
                 let closest = solution.closest.as_ref().expect("a closest grasp");
                 assert!(closest.certificate.is_some(), "{name}: a checked proof");
                 let detail = solution.detail.as_deref().unwrap_or("");
-                assert!(detail.contains("within tolerance of one the grasp holds"), "{detail}");
+                assert!(
+                    detail.contains("within tolerance of one the grasp holds"),
+                    "{detail}"
+                );
             }
             Status::Optimal => {}
             other => panic!("{name}: {other:?}"),
@@ -401,7 +411,10 @@ fn assert_overlap(a: (f64, f64), b: (f64, f64), what: &str) {
 
 fn interval(solution: &Solution) -> (f64, f64) {
     let norm = solution.objective_norm();
-    (solution.lower_bound.expect("an optimum carries its bound"), norm)
+    (
+        solution.lower_bound.expect("an optimum carries its bound"),
+        norm,
+    )
 }
 
 /// The worst case over `loads` on a family, and each load's cold solve: every cold
@@ -442,7 +455,11 @@ fn assert_worst_case_overlaps_cold(
         if cold.status != Status::Optimal || warm.status != Status::Optimal {
             continue;
         }
-        assert_overlap(interval(&cold), interval(&warm), &format!("{what}, load {index}"));
+        assert_overlap(
+            interval(&cold),
+            interval(&warm),
+            &format!("{what}, load {index}"),
+        );
         // The worst optimum is at least this load's.
         assert!(
             interval(&cold).0 <= worst_interval.1,
@@ -522,4 +539,88 @@ fn the_certified_intervals_of_the_family_and_the_cold_solve_overlap() {
         }
     }
     assert!(checked >= 16, "only {checked} of 24 worst cases optimal");
+}
+
+/// Every vector of a problem turned by `rotation`, tangents included where given.
+fn rotated(input: &ProblemInput, rotation: &nalgebra::Rotation3<f64>) -> ProblemInput {
+    let turn = |values: &mut Vec<f64>| {
+        let turned = rotation * Vector3::new(values[0], values[1], values[2]);
+        *values = turned.as_slice().to_vec();
+    };
+    let mut turned = input.clone();
+    for contact in &mut turned.contacts {
+        turn(&mut contact.position);
+        turn(&mut contact.normal);
+        if let Some(tangent) = &mut contact.tangent {
+            turn(tangent);
+        }
+    }
+    turn(&mut turned.load.force);
+    if let Some(torque) = &mut turned.load.torque {
+        turn(torque);
+    }
+    if let Some(point) = &mut turned.load.point {
+        turn(point);
+    }
+    turned
+}
+
+fn norm_of(input: &ProblemInput, friction_model: FrictionModel) -> f64 {
+    let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
+    let solution = exact::solve(&problem, Objective::Total, friction_model).expect("solves");
+    assert_eq!(solution.status, Status::Optimal, "{:?}", solution.detail);
+    solution.norm
+}
+
+/// What the docs state (README, api/openapi.yaml): a problem and its rotation get the
+/// same answer under the cone, and under a pyramid when every tangent is given; a
+/// default tangent is the one `model::default_tangent` derives from the normal and the
+/// world axes, so a pyramid of default tangents does not turn with the problem
+/// (the repro: 0.43345 against 0.42229).
+#[test]
+fn rotation_invariance_holds_as_the_docs_state_it() {
+    let bytes = repro("pyramid-rotation.json");
+    let value: serde_json::Value = serde_json::from_slice(&bytes).expect("JSON");
+    let original: ProblemInput =
+        serde_json::from_value(value["original"]["problem"].clone()).expect("a problem");
+    let turned_body: ProblemInput =
+        serde_json::from_value(value["rotated"]["problem"].clone()).expect("a problem");
+    let pyramid = FrictionModel::Pyramid(6);
+    // The cone: the repro's two bodies agree.
+    let (a, b) = (
+        norm_of(&original, FrictionModel::Cone),
+        norm_of(&turned_body, FrictionModel::Cone),
+    );
+    assert!((a - b).abs() <= 1e-9 * a, "cone: {a} vs {b}");
+    // A default tangent is `default_tangent` of the normal: giving it changes nothing.
+    let problem = Problem::from_input(&original, MAX_CONTACTS).expect("valid");
+    let mut given = original.clone();
+    for (contact, parsed) in given.contacts.iter_mut().zip(problem.contacts()) {
+        assert_eq!(
+            parsed.tangent(),
+            grasp_force::model::default_tangent(&parsed.normal())
+        );
+        contact.tangent = Some(parsed.tangent().as_slice().to_vec());
+    }
+    let (defaulted, explicit) = (norm_of(&original, pyramid), norm_of(&given, pyramid));
+    assert!(
+        (defaulted - explicit).abs() <= 1e-12 * defaulted,
+        "{defaulted} vs {explicit}"
+    );
+    // With the tangents given, rotations keep the pyramid's answer.
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for _ in 0..8 {
+        let rotation = nalgebra::Rotation3::from_euler_angles(
+            rng.random_range(-3.0..3.0),
+            rng.random_range(-1.5..1.5),
+            rng.random_range(-3.0..3.0),
+        );
+        for friction_model in [pyramid, FrictionModel::Pyramid(4), FrictionModel::Cone] {
+            let (a, b) = (
+                norm_of(&given, friction_model),
+                norm_of(&rotated(&given, &rotation), friction_model),
+            );
+            assert!((a - b).abs() <= 1e-9 * a, "{friction_model:?}: {a} vs {b}");
+        }
+    }
 }

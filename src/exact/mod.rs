@@ -1005,7 +1005,8 @@ impl Attempt {
         if self.accepted() {
             let multipliers =
                 multipliers_of(&self.answer.z, scaled.torque_row_count(), force_ratio);
-            let bound = crate::certify::lower_bound(scaled, objective, friction_model, &multipliers);
+            let bound =
+                crate::certify::lower_bound(scaled, objective, friction_model, &multipliers);
             self.lower_bound = Some(bound);
             self.tolerant_bound = Some(crate::certify::tolerant_lower_bound(
                 scaled,
