@@ -895,7 +895,7 @@ pub(crate) fn pull_inside_cones(problem: &Problem, forces: &[Vector3<f64>]) -> V
             let [mu_1, mu_2] = contact.friction().mu();
             let reach = (tangent / mu_1).hypot(bitangent / mu_2);
             let allowed = (normal - 2.0 * round_off).max(0.0);
-            if !(reach > allowed) || !reach.is_finite() {
+            if !reach.is_finite() || reach <= allowed {
                 return *force;
             }
             let shrink = allowed / reach;
