@@ -5,6 +5,7 @@
 
 mod batch_body;
 mod fields;
+mod json_text;
 mod wording;
 
 use std::fmt;

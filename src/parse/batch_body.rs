@@ -17,9 +17,16 @@
 //! `{"key": value, ..., "candidates": [element, ...], ...}` and says [`Scan::Unusual`]
 //! for anything else (a syntax error, a key it cannot read, nesting beyond serde's
 //! limit), after which the caller parses the whole body the ordinary way, with its
-//! error messages.
+//! error messages. What lies between the values is held to JSON's grammar exactly
+//! (its whitespace is space, tab, line feed and carriage return; a form feed, a
+//! vertical tab or a byte-order mark there makes the body not JSON, for the ordinary
+//! parse to say so), and so is where each value ends: a string, a bracketed value or a
+//! scalar's token, then only whitespace before the next separator. A candidate's own
+//! text, inside those bounds, is its worker's to parse.
 
 use std::ops::Range;
+
+use super::json_text::is_json_whitespace;
 
 /// Deeper nesting than serde_json's recursion limit is left to it to refuse.
 const MAX_DEPTH: usize = 128;
@@ -82,6 +89,9 @@ pub struct BatchScanner {
     in_string: bool,
     /// Just after a backslash in a string (of a key or a value).
     escaped: bool,
+    /// The value in progress is a string or a bracketed value, closed: only
+    /// whitespace or a separator may follow it.
+    closed: bool,
     /// Where the 64-byte blocks may take over again from the byte loop, after a block
     /// with a backslash.
     bytewise_until: usize,
@@ -104,6 +114,7 @@ impl Default for BatchScanner {
             nesting: Nesting::default(),
             in_string: false,
             escaped: false,
+            closed: false,
             bytewise_until: 0,
             value: None,
             key: 0..0,
@@ -244,9 +255,15 @@ enum Step {
     Unusual,
 }
 
-/// The bytes that matter inside a value outside its strings: quotes, brackets, and the
-/// separators that end a value at its own level.
-const STRUCTURAL: [bool; 256] = byte_table(b"\"[]{}, \t\n\r");
+/// The bytes of a scalar's token (a number, `true`, `false`, `null`, or a misspelling
+/// of one, which its parse refuses): any other byte at a value's own level opens a
+/// string or brackets, or ends the value.
+const SCALAR: [bool; 256] =
+    byte_table(b"0123456789+-.abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ");
+
+/// What may end a value at its own level: JSON's whitespace, or the separator or
+/// bracket of its container.
+const VALUE_END: [bool; 256] = byte_table(b",]} \t\n\r");
 
 /// Inside brackets only quotes and brackets matter.
 const NESTED_STRUCTURAL: [bool; 256] = byte_table(b"\"[]{}");
@@ -326,7 +343,7 @@ impl BatchScanner {
         if self.expect == Expect::Key {
             return self.in_key(body, byte);
         }
-        if byte.is_ascii_whitespace() {
+        if is_json_whitespace(byte) {
             return Step::Taken;
         }
         match (self.expect, byte) {
@@ -377,7 +394,7 @@ impl BatchScanner {
     fn in_key(&mut self, body: &[u8], byte: u8) -> Step {
         if self.key.start == usize::MAX {
             // After a comma: whitespace, then the key's quote.
-            if byte.is_ascii_whitespace() {
+            if is_json_whitespace(byte) {
                 return Step::Taken;
             }
             if byte != b'"' {
@@ -408,9 +425,15 @@ impl BatchScanner {
 
     /// A value in progress, from `position` to where it ends at its own level (left at
     /// that byte, which is its container's) or to the end of what came so far. Only
-    /// its strings and brackets are followed: its own syntax is checked by whoever
-    /// parses it (a candidate's worker, the envelope's parse).
+    /// its strings and brackets are followed, and at its own level where it ends: its
+    /// own syntax is checked by whoever parses it (a candidate's worker, the envelope's
+    /// parse). False when it cannot be a JSON value's text whatever its syntax inside
+    /// (a byte no value starts with, something but whitespace or a separator after it,
+    /// mismatched or too deep brackets).
     fn skip_value(&mut self, body: &[u8]) -> bool {
+        let Some((_, start)) = self.value else {
+            return false;
+        };
         let mut at = self.position;
         while at < body.len() {
             if self.in_string {
@@ -427,15 +450,50 @@ impl BatchScanner {
                             self.escaped = true;
                         } else {
                             self.in_string = false;
+                            self.closed = self.nesting.is_empty();
                         }
                         at += 1;
                     }
                 }
                 continue;
             }
+            if self.nesting.is_empty() {
+                // The value's own level: a scalar's token runs to the first byte not of
+                // one; a string or brackets, once closed, end where they close.
+                if !self.closed {
+                    match body[at..]
+                        .iter()
+                        .position(|&byte| !SCALAR[usize::from(byte)])
+                    {
+                        None => {
+                            at = body.len();
+                            continue;
+                        }
+                        Some(offset) => at += offset,
+                    }
+                }
+                let byte = body[at];
+                if VALUE_END[usize::from(byte)] {
+                    self.position = at;
+                    return self.end_value();
+                }
+                if at != start {
+                    // `{}x`, `"a"\u{c}`, `1"b"`: no JSON value's text.
+                    return false;
+                }
+                match byte {
+                    b'"' => self.in_string = true,
+                    b'[' | b'{' => {
+                        self.nesting.push(byte == b'{');
+                    }
+                    // A form feed, a vertical tab, a byte-order mark, `:`...
+                    _ => return false,
+                }
+                at += 1;
+                continue;
+            }
             // Inside brackets, 64 bytes at a time while they hold no backslash.
-            if !self.nesting.is_empty()
-                && at >= self.bytewise_until
+            if at >= self.bytewise_until
                 && let Some(block) = body
                     .get(at..at + BLOCK)
                     .and_then(|block| block.try_into().ok())
@@ -456,13 +514,11 @@ impl BatchScanner {
                 }
             }
             // Most of a candidate is numbers and separators: skip to the next byte
-            // that matters in one tight loop (inside brackets, separators do not).
-            let table = if self.nesting.is_empty() {
-                &STRUCTURAL
-            } else {
-                &NESTED_STRUCTURAL
-            };
-            match body[at..].iter().position(|&byte| table[usize::from(byte)]) {
+            // that matters in one tight loop.
+            match body[at..]
+                .iter()
+                .position(|&byte| NESTED_STRUCTURAL[usize::from(byte)])
+            {
                 None => {
                     at = body.len();
                     continue;
@@ -476,13 +532,11 @@ impl BatchScanner {
                     true
                 }
                 b'[' | b'{' => self.nesting.push(byte == b'{'),
-                b']' | b'}' if !self.nesting.is_empty() => self.nesting.pop(byte == b'}'),
-                // A separator (or its container's bracket) at the value's own level.
-                _ if self.nesting.is_empty() => {
-                    self.position = at;
-                    return self.end_value();
+                _ => {
+                    let popped = self.nesting.pop(byte == b'}');
+                    self.closed = self.nesting.is_empty();
+                    popped
                 }
-                _ => true,
             };
             // Past the deepest nesting allowed, or closing another kind of bracket.
             if !taken {
@@ -523,6 +577,7 @@ impl BatchScanner {
                     // Its last bracket: what follows is the byte loop's (a separator
                     // ends the value there).
                     self.in_string = false;
+                    self.closed = true;
                     return Block::Closed(at as usize + 1);
                 }
             }
@@ -537,6 +592,7 @@ impl BatchScanner {
             return false;
         };
         let range = start..self.position;
+        self.closed = false;
         // `[1,]`: a separator where a value should be.
         if range.is_empty() {
             return false;
@@ -733,6 +789,252 @@ mod tests {
                 Ok(())
             })
             .expect("every body scans as serde parses it");
+    }
+
+    /// A JSON-like text to scan: values whose strings hold raw fragments (escapes
+    /// among them, paired or lone surrogates), with a gap between every two tokens
+    /// that may be JSON's whitespace or not (a form feed, a vertical tab, a byte-order
+    /// mark).
+    #[derive(Debug, Clone)]
+    enum Tree {
+        Number(i64),
+        Text(Vec<&'static str>),
+        Null,
+        Array(Vec<Tree>),
+        Object(Vec<(Vec<&'static str>, Tree)>),
+    }
+
+    /// A string's fragments: plain text, brackets and quotes, escapes, and the strings
+    /// serde_json reads differently from its grammar check (lone surrogates) or not at
+    /// all (a raw form feed), with raw bytes JSON allows in a string (a byte-order mark,
+    /// a vertical tab is not: a control character).
+    fn fragment() -> impl proptest::strategy::Strategy<Value = &'static str> {
+        use proptest::prelude::*;
+        prop_oneof![
+            12 => prop::sample::select(vec!["a", "zz", " ", "]", "[", "{", "}", ",", ":"]),
+            6 => prop::sample::select(vec![r#"\""#, r"\\", r"\n", r"\/", r"\u0041", r"\u00e9"]),
+            3 => prop::sample::select(vec![r"\ud83d\ude00", r"\uDBFF\uDFFF", "\u{feff}"]),
+            1 => prop::sample::select(vec![
+                r"\ud800",
+                r"\udc00",
+                r"\ud800\u0041",
+                r"\ud800\n",
+                "\u{c}",
+                "\u{b}",
+            ]),
+        ]
+    }
+
+    fn tree() -> impl proptest::strategy::Strategy<Value = Tree> {
+        use proptest::prelude::*;
+        let leaf = prop_oneof![
+            (-8000i64..8000).prop_map(Tree::Number),
+            prop::collection::vec(fragment(), 0..6).prop_map(Tree::Text),
+            Just(Tree::Null),
+        ];
+        leaf.prop_recursive(4, 48, 6, |inner| {
+            prop_oneof![
+                prop::collection::vec(inner.clone(), 0..6).prop_map(Tree::Array),
+                prop::collection::vec((prop::collection::vec(fragment(), 1..4), inner), 0..4)
+                    .prop_map(Tree::Object),
+            ]
+        })
+    }
+
+    /// Writes the gaps between tokens from `gaps` in turn: mostly nothing or JSON's
+    /// whitespace, rarely a byte JSON does not take there.
+    struct Writer<'a> {
+        text: Vec<u8>,
+        gaps: &'a [u8],
+        next: usize,
+    }
+
+    impl Writer<'_> {
+        fn gap(&mut self) {
+            let choice = self.gaps.get(self.next).copied().unwrap_or(0);
+            self.next += 1;
+            let gap: &[u8] = match choice {
+                0..=159 => b"",
+                160..=199 => b" ",
+                200..=219 => b"\n\t",
+                220..=239 => b"\r\n  ",
+                240..=245 => b"\x0c",
+                246..=250 => b"\x0b",
+                _ => "\u{feff}".as_bytes(),
+            };
+            self.text.extend_from_slice(gap);
+        }
+
+        fn token(&mut self, token: &[u8]) {
+            self.text.extend_from_slice(token);
+            self.gap();
+        }
+
+        fn string(&mut self, fragments: &[&str]) {
+            self.text.push(b'"');
+            for fragment in fragments {
+                self.text.extend_from_slice(fragment.as_bytes());
+            }
+            self.token(b"\"");
+        }
+
+        fn value(&mut self, tree: &Tree) {
+            match tree {
+                Tree::Number(eighths) => {
+                    self.token(format!("{}", *eighths as f64 / 8.0).as_bytes())
+                }
+                Tree::Text(fragments) => self.string(fragments),
+                Tree::Null => self.token(b"null"),
+                Tree::Array(elements) => {
+                    self.token(b"[");
+                    for (index, element) in elements.iter().enumerate() {
+                        if index > 0 {
+                            self.token(b",");
+                        }
+                        self.value(element);
+                    }
+                    self.token(b"]");
+                }
+                Tree::Object(members) => {
+                    self.token(b"{");
+                    for (index, (key, value)) in members.iter().enumerate() {
+                        if index > 0 {
+                            self.token(b",");
+                        }
+                        self.string(key);
+                        self.token(b":");
+                        self.value(value);
+                    }
+                    self.token(b"}");
+                }
+            }
+        }
+    }
+
+    /// The scanner against serde_json on bodies with form feeds, vertical tabs and
+    /// byte-order marks between tokens, and surrogate escapes (paired, lone high, lone
+    /// low) and raw control characters in keys and values, fed whole or in pieces.
+    /// Whatever it takes as the plain shape is JSON as serde_json reads it into values,
+    /// with the same candidates and members, but for a candidate's or a member's own
+    /// text: then that element fails its own parse, or the envelope the server's check
+    /// of it (and the server parses the whole body the ordinary way). Every body that
+    /// is JSON of the plain shape it takes.
+    #[test]
+    fn it_takes_what_serde_reads_as_json_and_nothing_else() {
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, TestRunner};
+        let body = (
+            tree(),
+            prop::collection::vec(tree(), 0..6),
+            prop::collection::vec(fragment(), 1..3),
+            prop::collection::vec(any::<u8>(), 0..400),
+            any::<bool>(),
+            1usize..64,
+        );
+        let mut runner = TestRunner::new(Config::with_cases(2048));
+        // Bodies taken as the plain shape and not, counted (the runner's closure is `Fn`).
+        let plain = [std::cell::Cell::new(0usize), std::cell::Cell::new(0usize)];
+        runner
+            .run(&body, |(solver, elements, key, gaps, clean, piece)| {
+                // Half the bodies keep every gap JSON's whitespace.
+                let gaps: Vec<u8> = if clean {
+                    gaps.iter().map(|gap| gap % 240).collect()
+                } else {
+                    gaps
+                };
+                let mut writer = Writer {
+                    text: Vec::new(),
+                    gaps: &gaps,
+                    next: 0,
+                };
+                writer.gap();
+                writer.token(b"{");
+                writer.string(&["solver"]);
+                writer.token(b":");
+                writer.value(&solver);
+                writer.token(b",");
+                writer.string(&["candidates"]);
+                writer.token(b":");
+                writer.value(&Tree::Array(elements));
+                writer.token(b",");
+                // Another member, its key of any fragments ("x" first: no duplicate).
+                let key: Vec<&str> = std::iter::once("x").chain(key).collect();
+                writer.string(&key);
+                writer.token(b":");
+                writer.token(b"1");
+                writer.token(b"}");
+                let text = writer.text;
+
+                let scanned = scan_in_pieces(&text, text.len());
+                prop_assert_eq!(&scan_in_pieces(&text, piece), &scanned);
+                let whole = serde_json::from_slice::<serde_json::Value>(&text);
+                let kind = &plain[usize::from(scanned.is_some())];
+                kind.set(kind.get() + 1);
+                let Some(scanned) = scanned else {
+                    prop_assert!(
+                        whole.is_err(),
+                        "JSON not taken: {}",
+                        String::from_utf8_lossy(&text)
+                    );
+                    return Ok(());
+                };
+                let found: Vec<_> = scanned
+                    .candidates
+                    .iter()
+                    .map(|range| serde_json::from_slice::<serde_json::Value>(&text[range.clone()]))
+                    .collect();
+                let envelope_is_json = crate::parse::not_json(&scanned.envelope).is_none();
+                match whole {
+                    Ok(mut whole) => {
+                        prop_assert!(envelope_is_json);
+                        let found: Vec<serde_json::Value> = found
+                            .into_iter()
+                            .map(|element| element.expect("an element of JSON"))
+                            .collect();
+                        prop_assert_eq!(&whole["candidates"], &serde_json::Value::Array(found));
+                        whole["candidates"] = serde_json::json!([]);
+                        let envelope: serde_json::Value =
+                            serde_json::from_slice(&scanned.envelope).expect("JSON");
+                        prop_assert_eq!(envelope, whole);
+                    }
+                    Err(_) => prop_assert!(
+                        !envelope_is_json || found.iter().any(Result::is_err),
+                        "not JSON, taken whole: {}",
+                        String::from_utf8_lossy(&text)
+                    ),
+                }
+                Ok(())
+            })
+            .expect("the scanner takes what serde_json reads, and only that");
+        // Both kinds were tried often.
+        assert!(plain.iter().all(|count| count.get() > 200), "{plain:?}");
+    }
+
+    /// The repro bodies of round 3: a form feed before the object; a lone surrogate
+    /// escape as a key. Neither is the plain shape.
+    #[test]
+    fn a_form_feed_and_a_lone_surrogate_key_are_not_the_plain_shape() {
+        let candidate = r#"{"contacts": [], "load": {"force": [0, 0, -1]}}"#;
+        for body in [
+            format!("\u{c}{{\"candidates\": [{candidate}]}}"),
+            format!("{{\u{c}\"candidates\": [{candidate}]}}"),
+            format!("{{\"candidates\"\u{c}: [{candidate}]}}"),
+            format!("{{\"candidates\": [\u{c}{candidate}]}}"),
+            format!("{{\"candidates\": [{candidate}\u{c}]}}"),
+            format!("{{\"candidates\": [{candidate}, 1\u{c}]}}"),
+            format!("{{\"candidates\": [{candidate}]}}\u{c}"),
+            format!("{{\"candidates\": [{candidate}]\u{b}}}"),
+            format!("\u{feff}{{\"candidates\": [{candidate}]}}"),
+            format!("{{\"candidates\": [\"a\"\u{feff}]}}"),
+            format!("{{\"\\ud800\": 1, \"candidates\": [{candidate}]}}"),
+            format!("{{\"\\udc00\": 1, \"candidates\": [{candidate}]}}"),
+        ] {
+            assert_eq!(scan(&body), None, "{body:?}");
+            assert!(serde_json::from_str::<serde_json::Value>(&body).is_err());
+        }
+        // Inside a string, a byte-order mark is a character, and paired escapes one.
+        let body = format!("{{\"\\ud83d\\ude00\u{feff}\": 1, \"candidates\": [{candidate}]}}");
+        assert_eq!(scan(&body).expect("plain").candidates.len(), 1);
     }
 
     /// A mismatched or too deep bracket inside a long element is refused in the blocks

@@ -8,8 +8,10 @@
 //! line and column only for bodies that are not JSON at all (where no field path
 //! exists). The forms are serde's `de::Error` defaults and serde_json's syntax codes;
 //! a message of another form (the parsers' own, in `super::fields`) is already in the
-//! API's words and passes through. `tests/validation.rs` sends a corpus of malformed
+//! API's words and passes through. `tests/core/validation.rs` sends a corpus of malformed
 //! bodies and fails on any Rust or serde wording that gets through.
+
+use super::json_text::{is_json_whitespace, line_and_column, lone_surrogate};
 
 /// The longest string a message repeats back; longer ones are described, not echoed.
 const MAX_ECHOED: usize = 40;
@@ -40,12 +42,24 @@ pub(super) fn data_error(path: &str, error: &serde_json::Error) -> (String, Stri
 /// What is wrong with `bytes` if they are not JSON at all (with where they stop being
 /// JSON), or `None`.
 pub fn not_json(bytes: &[u8]) -> Option<String> {
-    if bytes.iter().all(u8::is_ascii_whitespace) {
+    if bytes.iter().copied().all(is_json_whitespace) {
         return Some("the body is empty: expected a JSON object".to_owned());
     }
-    let error = serde_json::from_slice::<serde::de::IgnoredAny>(bytes).err()?;
-    Some(syntax_detail(&error))
+    if let Err(error) = serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+        return Some(syntax_detail(&error));
+    }
+    // JSON by its grammar, but a string no field could read (`IgnoredAny` does not pair
+    // surrogate escapes): not JSON either, said where.
+    let at = lone_surrogate(bytes)?;
+    let (line, column) = line_and_column(bytes, at);
+    Some(format!(
+        "the body is not valid JSON: {LONE_SURROGATE} (at line {line}, column {column})"
+    ))
 }
+
+/// A string's `\u` escape of half a UTF-16 surrogate pair, without the other half.
+const LONE_SURROGATE: &str = "a \\u escape of half a UTF-16 surrogate pair without the \
+                              other half (\\ud800 to \\udbff, then \\udc00 to \\udfff)";
 
 /// What is wrong with a body that is not JSON, with where it goes wrong (line and
 /// column, from 1).
@@ -130,6 +144,10 @@ fn syntax_words(message: &str) -> String {
             "must be a finite number (at most about 1.8e308 in magnitude)".to_owned()
         }
         "invalid number" => "invalid number".to_owned(),
+        // serde_json's words for a lone low surrogate too.
+        "lone leading surrogate in hex escape" | "unexpected end of hex escape" => {
+            LONE_SURROGATE.to_owned()
+        }
         other => other.to_owned(),
     }
 }
