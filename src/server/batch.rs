@@ -337,6 +337,7 @@ fn score_until_yield(
     family: &mut Family,
     sender: &mpsc::Sender<Vec<CandidateResult>>,
 ) -> Option<Running> {
+    #[cfg(feature = "test-hooks")]
     running.debug_stall();
     let stop = work.stop.clone();
     let budget = Budget::new(None, Some(CancelSignal::new(move || stop.is_cancelled())));

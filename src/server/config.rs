@@ -23,7 +23,9 @@ pub enum LogFormat {
 }
 
 /// How the workers share out between short work and long work (see
-/// `server::workers`, "Fairness").
+/// `server::workers`, "Fairness"). The service runs [`Fairness::Reserve`]; the others
+/// exist for the benchmarks that compare them (`benches/fairness.rs`) and the tests, in
+/// builds with the `test-hooks` feature only.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Fairness {
     /// `workers` more slots are kept for short work alone, so it never waits for long
@@ -32,10 +34,42 @@ pub enum Fairness {
     Reserve,
     /// No reserved slots: short work is served first, and long work gives its worker
     /// back between generations while short work waits.
+    #[cfg(feature = "test-hooks")]
     Yield,
     /// First come, first served; long work keeps its worker to the end (the behaviour
     /// before fair workers, kept for benchmarks).
+    #[cfg(feature = "test-hooks")]
     Off,
+}
+
+impl Fairness {
+    /// Whether `workers` more slots are kept for short work alone.
+    pub(super) fn reserves_slots(self) -> bool {
+        self == Fairness::Reserve
+    }
+
+    /// Whether a freed worker goes to waiting short work before long work.
+    pub(super) fn serves_short_first(self) -> bool {
+        match self {
+            Fairness::Reserve => true,
+            #[cfg(feature = "test-hooks")]
+            Fairness::Yield => true,
+            #[cfg(feature = "test-hooks")]
+            Fairness::Off => false,
+        }
+    }
+
+    /// Whether long work gives its worker back between generations while short work
+    /// waits.
+    pub(super) fn long_work_yields(self) -> bool {
+        match self {
+            Fairness::Reserve => false,
+            #[cfg(feature = "test-hooks")]
+            Fairness::Yield => true,
+            #[cfg(feature = "test-hooks")]
+            Fairness::Off => false,
+        }
+    }
 }
 
 /// Everything the server runs with.
@@ -48,7 +82,8 @@ pub struct Config {
     pub workers: usize,
     /// Work admitted beyond `workers`, waiting for one; past it the server answers 503.
     pub queue: usize,
-    /// How short work gets ahead of long jobs (`--fairness`, hidden: for benchmarks).
+    /// How short work gets ahead of long jobs (`--fairness` with the `test-hooks`
+    /// feature, for benchmarks; [`Fairness::Reserve`] otherwise).
     pub fairness: Fairness,
     pub limits: Limits,
     /// Candidates in one batch, at most.
@@ -93,8 +128,10 @@ pub struct Config {
     /// Time a write to a client may make no progress (it stopped reading) before the
     /// connection is cut.
     pub write_timeout: Duration,
-    /// Test hook (`--debug-stall-ms`, hidden): solver work first sleeps this long on its
-    /// worker thread, ignoring cancellation. Zero (off) but in shutdown tests.
+    /// Test hook (`--debug-stall-ms`, with the `test-hooks` feature only): solver work
+    /// first sleeps this long on its worker thread, ignoring cancellation. Zero (off)
+    /// but in shutdown and cancel tests.
+    #[cfg(feature = "test-hooks")]
     #[doc(hidden)]
     pub debug_stall: Duration,
     /// Development hook (`--web-dir`, hidden): the viewer's files are read from this
@@ -194,6 +231,7 @@ impl Default for Config {
             header_read_timeout: Duration::from_millis(DEFAULT_HEADER_READ_TIMEOUT_MS),
             body_read_timeout: Duration::from_millis(DEFAULT_BODY_READ_TIMEOUT_MS),
             write_timeout: Duration::from_millis(DEFAULT_WRITE_TIMEOUT_MS),
+            #[cfg(feature = "test-hooks")]
             debug_stall: Duration::ZERO,
             web_dir: None,
         }

@@ -61,6 +61,7 @@ impl App {
             super::workers::spawn_solver(move || {
                 // The worker is held until the solver code really stops, even if the
                 // client has gone and this request's future was dropped.
+                #[cfg(feature = "test-hooks")]
                 running.debug_stall();
                 let _running = running;
                 work()
@@ -74,8 +75,8 @@ impl App {
     /// ([`INLINE_MAX_CONTACTS`]): admitted and holding a worker slot like
     /// [`App::on_worker`], but without the hop to the blocking pool and back, which
     /// costs more than such a solve (about half of a small solve's request time; issue
-    /// 13). The test hook that stalls solver work turns this off, since a stall here
-    /// would stall the runtime.
+    /// 13). The test hook that stalls solver work does not reach it: tests that need
+    /// stuck work send larger grasps, which go to the blocking pool.
     async fn inline_on_worker<T>(
         &self,
         work: impl FnOnce() -> Result<T, SolveError> + Send + 'static,
@@ -83,9 +84,6 @@ impl App {
     where
         T: Send + 'static,
     {
-        if !self.config.debug_stall.is_zero() {
-            return self.on_worker(work).await;
-        }
         let ticket = self.admit_in(Lane::Short)?;
         let running = tokio::select! {
             running = ticket.start() => running,

@@ -84,8 +84,9 @@ pub struct ServeArgs {
     /// Work that may wait for a worker; beyond it requests get 503 at once.
     #[arg(long, env = "GRASP_FORCE_QUEUE", default_value_t = config::DEFAULT_QUEUE)]
     pub queue: usize,
-    /// Benchmark hook, not for production: how short work gets ahead of long jobs
-    /// (`reserve`, the default; `yield`; `off`, first come first served).
+    /// Benchmark hook (`test-hooks` builds only): how short work gets ahead of long
+    /// jobs (`reserve`, the default; `yield`; `off`, first come first served).
+    #[cfg(feature = "test-hooks")]
     #[arg(long, env = "GRASP_FORCE_FAIRNESS", value_enum, default_value_t = Fairness::Reserve, hide = true)]
     pub fairness: Fairness,
     /// Largest request body, in bytes (413 beyond); a batch has its own limit.
@@ -182,8 +183,10 @@ pub struct ServeArgs {
     /// the main address (point the orchestrator's probes here). Off when unset.
     #[arg(long, env = "GRASP_FORCE_PROBE_ADDR")]
     pub probe_addr: Option<SocketAddr>,
-    /// Test hook, not for production: every piece of solver work first sleeps this long
-    /// on its worker thread, ignoring cancellation and limits (work that is stuck).
+    /// Test hook (`test-hooks` builds only): every piece of solver work first sleeps
+    /// this long on its worker thread, ignoring cancellation and limits (work that is
+    /// stuck).
+    #[cfg(feature = "test-hooks")]
     #[arg(
         long,
         env = "GRASP_FORCE_DEBUG_STALL_MS",
@@ -226,7 +229,10 @@ impl ServeArgs {
                 .unwrap_or_else(node::NodeId::from_this_host),
             workers: self.workers.unwrap_or_else(config::default_workers).max(1),
             queue: self.queue,
+            #[cfg(feature = "test-hooks")]
             fairness: self.fairness,
+            #[cfg(not(feature = "test-hooks"))]
+            fairness: Fairness::Reserve,
             max_batch: self.max_batch.max(1),
             max_batch_bytes: self.max_batch_bytes,
             batch_capacity: self.batch_capacity.max(self.max_batch.max(1)),
@@ -255,6 +261,7 @@ impl ServeArgs {
             header_read_timeout: Duration::from_millis(self.header_read_timeout_ms.max(1)),
             body_read_timeout: Duration::from_millis(self.body_read_timeout_ms.max(1)),
             write_timeout: Duration::from_millis(self.write_timeout_ms.max(1)),
+            #[cfg(feature = "test-hooks")]
             debug_stall: Duration::from_millis(self.debug_stall_ms),
             web_dir: self.web_dir.clone(),
         }
@@ -287,10 +294,12 @@ impl std::ops::Deref for App {
 impl App {
     fn new(config: Config) -> App {
         let metrics = Arc::new(Metrics::new());
+        let workers = Workers::with_fairness(config.workers, config.queue, config.fairness)
+            .counting_yields(metrics.worker_yields());
+        #[cfg(feature = "test-hooks")]
+        let workers = workers.with_stall(config.debug_stall);
         App(Arc::new(Shared {
-            workers: Workers::with_fairness(config.workers, config.queue, config.fairness)
-                .with_stall(config.debug_stall)
-                .counting_yields(metrics.worker_yields()),
+            workers,
             jobs: Arc::new(Jobs::new(&config)),
             streams: Streams::new(config.max_streams),
             batches: batch::BatchCapacity::new(config.batch_capacity),

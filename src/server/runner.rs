@@ -97,12 +97,10 @@ async fn lifecycle(job: &Arc<Job>, workers: &Workers, ticket: Ticket, idle: Dura
         job.set_running();
         let segment_job = job.clone();
         let span = Span::current();
-        let resuming = yielded;
         let segment = super::workers::spawn_solver(move || {
             let _entered = span.enter();
-            if !resuming {
-                running.debug_stall();
-            }
+            #[cfg(feature = "test-hooks")]
+            running.debug_stall();
             // The worker is held until the solver code really stops, and given back
             // here when short work wants it.
             let segment = evolve(engine, &segment_job, &running);

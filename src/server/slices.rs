@@ -116,9 +116,8 @@ pub async fn solve_ep(
         let (request, stop) = (request.clone(), stop.clone());
         let resumed = run.take();
         let slice = super::workers::spawn_solver(move || {
-            if resumed.is_none() {
-                running.debug_stall();
-            }
+            #[cfg(feature = "test-hooks")]
+            running.debug_stall();
             let mut observer = Yielding::new(UntilCancelled(&stop), &running);
             let driven = (|| {
                 let mut run = match resumed {

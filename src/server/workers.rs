@@ -144,7 +144,8 @@ struct Pool {
     reserved: usize,
     queue: usize,
     fairness: Fairness,
-    /// The `--debug-stall-ms` test hook; zero in production.
+    /// The `--debug-stall-ms` test hook.
+    #[cfg(feature = "test-hooks")]
     stall: Duration,
 }
 
@@ -201,13 +202,16 @@ pub struct Running {
     lane: Lane,
     /// When this slice got its worker.
     started: Instant,
+    /// A slice after the first (the work gave its worker back and has it again).
+    #[cfg(feature = "test-hooks")]
+    resumed: bool,
 }
 
 impl Workers {
     /// A pool of `workers` (at least one) and `queue` waiting places under `fairness`.
     pub fn with_fairness(workers: usize, queue: usize, fairness: Fairness) -> Workers {
         let workers = workers.max(1);
-        let reserved = if fairness == Fairness::Reserve {
+        let reserved = if fairness.reserves_slots() {
             workers
         } else {
             0
@@ -228,12 +232,14 @@ impl Workers {
                 reserved,
                 queue,
                 fairness,
+                #[cfg(feature = "test-hooks")]
                 stall: Duration::ZERO,
             }),
         }
     }
 
     /// With the `--debug-stall-ms` test hook: see [`Running::debug_stall`].
+    #[cfg(feature = "test-hooks")]
     pub fn with_stall(self, stall: Duration) -> Workers {
         self.set_up(|pool| Pool { stall, ..pool })
     }
@@ -351,7 +357,7 @@ impl Pool {
     }
 
     fn prioritises_short(&self) -> bool {
-        self.fairness != Fairness::Off
+        self.fairness.serves_short_first()
     }
 
     /// A slot back from work that stopped: to the next waiter allowed on it, or free.
@@ -498,16 +504,21 @@ impl Ticket {
             pool: self.pool,
             lane: self.lane,
             started: Instant::now(),
+            #[cfg(feature = "test-hooks")]
+            resumed: self.resuming,
         }
     }
 }
 
 impl Running {
-    /// The test hook: on the blocking thread, before the solver starts, sleep for the
-    /// configured stall (nothing when it is zero), ignoring every cancellation, as solver
-    /// code stuck in a long step would.
+    /// The test hook: on the blocking thread, before the solver starts its first
+    /// slice, sleep for the configured stall (nothing when it is zero), ignoring every
+    /// cancellation, as solver code stuck in a long step would. Work on the blocking
+    /// pool only: an exact solve small enough to run on its runtime thread is never
+    /// stalled (a stall there would stall the runtime).
+    #[cfg(feature = "test-hooks")]
     pub fn debug_stall(&self) {
-        if !self.pool.stall.is_zero() {
+        if !self.resumed && !self.pool.stall.is_zero() {
             std::thread::sleep(self.pool.stall);
         }
     }
@@ -517,11 +528,11 @@ impl Running {
     /// work past its [`SHORT_WORK_BUDGET`]. One atomic load while nobody waits.
     pub fn should_yield(&self) -> bool {
         let fairness = self.pool.fairness;
-        if fairness == Fairness::Off || self.pool.short_waiting.load(Ordering::Relaxed) == 0 {
+        if !fairness.serves_short_first() || self.pool.short_waiting.load(Ordering::Relaxed) == 0 {
             return false;
         }
         match self.lane {
-            Lane::Long => fairness == Fairness::Yield,
+            Lane::Long => fairness.long_work_yields(),
             Lane::Short => self.started.elapsed() >= SHORT_WORK_BUDGET,
         }
     }
