@@ -5,7 +5,7 @@
 // The binary is built with the `server` feature only, and so are these tests.
 #![cfg(all(feature = "server", unix))]
 
-mod server_support;
+use crate::server_support;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitStatus, Stdio};

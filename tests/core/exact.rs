@@ -3,7 +3,7 @@
 //! tests/kkt_support from the solver's duals, independently of the solver), and
 //! infeasible grasps are reported so.
 
-mod kkt_support;
+use crate::kkt_support;
 
 use grasp_force::exact;
 use grasp_force::model::{MAX_CONTACTS, Problem, ProblemInput};

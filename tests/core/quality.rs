@@ -3,7 +3,7 @@
 //! loads the measures name, on generated grasps (feasible, infeasible, torque-limited,
 //! orthotropic) and on small grasps whose answer follows from their geometry.
 
-mod kkt_support;
+use crate::kkt_support;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

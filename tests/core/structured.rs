@@ -12,7 +12,7 @@
 //! The full run (thousands of grasps) takes about a minute in release; in a debug
 //! build (CI's `cargo test --all-targets`) the case count is cut tenfold.
 
-mod kkt_support;
+use crate::kkt_support;
 
 use std::collections::BTreeMap;
 

@@ -1,7 +1,7 @@
 //! Every kind of bad input is refused at the edge with an error naming the field by its
 //! JSON path; nothing panics.
 
-mod wording_support;
+use crate::wording_support;
 
 use grasp_force::InputError;
 use grasp_force::model::MAX_CONTACTS;

@@ -3,7 +3,7 @@
 //! settings validation. Reference optima come from the exact solver (`exact::solve`),
 //! whose values for the paper examples are pinned in the exact solver's own tests.
 
-mod ep_support;
+use crate::ep_support;
 
 use ep_support::{MIXED, PAPER_EXAMPLES, paper_example, random_feasible_grasp};
 use grasp_force::check::{FEASIBILITY_TOLERANCE, Scales};

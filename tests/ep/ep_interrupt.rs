@@ -2,7 +2,7 @@
 //! `cancelled` and the time limit between evaluations, an interrupted generation is
 //! abandoned and the run still answers, and a run that is not interrupted is unchanged
 //! (its records equal those of a run with an observer that never cancels). No timing
-//! bounds here: the release-binary test (`tests/release_limits.rs`) measures them.
+//! bounds here: the release-binary test (`tests/serial/release_limits.rs`) measures them.
 
 use std::cell::Cell;
 

@@ -5,7 +5,7 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 
@@ -44,6 +44,7 @@ fn fresh_client() -> reqwest::Client {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn connections_past_the_limit_wait_until_one_closes() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         max_connections: 2,
         ..test_config()
@@ -94,6 +95,7 @@ async fn connections_past_the_limit_wait_until_one_closes() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_slow_to_send_its_headers_is_cut_off() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         header_read_timeout: Duration::from_millis(300),
         ..test_config()
@@ -130,6 +132,7 @@ async fn a_client_slow_to_send_its_headers_is_cut_off() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_idle_keep_alive_connection_closes_after_the_header_timeout() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         header_read_timeout: Duration::from_millis(300),
         ..test_config()
@@ -152,6 +155,7 @@ async fn an_idle_keep_alive_connection_closes_after_the_header_timeout() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_body_that_does_not_arrive_in_time_gets_408() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         body_read_timeout: Duration::from_millis(300),
         ..test_config()
@@ -189,6 +193,7 @@ async fn a_body_that_does_not_arrive_in_time_gets_408() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn responses_longer_than_the_header_timeout_are_not_cut() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         header_read_timeout: Duration::from_millis(200),
         ..test_config()
@@ -236,6 +241,7 @@ async fn responses_longer_than_the_header_timeout_are_not_cut() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn streams_past_the_server_wide_limit_get_503() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         max_streams: 2,
         streams_per_job: 10,
@@ -275,6 +281,7 @@ async fn streams_past_the_server_wide_limit_get_503() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn oversized_heads_are_refused_before_any_handler() {
+    let _alone = crate::alone().await;
     let server = TestServer::start().await;
     // hyper bounds the head it buffers (about 400 KB, 100 headers) and the URI; it
     // answers these itself, with an empty body, and closes the connection.
@@ -311,6 +318,7 @@ async fn oversized_heads_are_refused_before_any_handler() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_watcher_that_stops_reading_is_cut_off_and_gives_its_place_back() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         write_timeout: Duration::from_millis(300),
         ..test_config()
@@ -376,6 +384,7 @@ async fn first_answer(stream: &mut TcpStream, head: &[u8]) -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn expect_continue_with_a_length_over_the_limit_gets_413_at_once() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         limits: grasp_force::server::Limits {
             max_body_bytes: 1000,
@@ -417,6 +426,7 @@ async fn expect_continue_with_a_length_over_the_limit_gets_413_at_once() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn health_checks_answer_on_the_probe_listener_while_clients_hold_every_connection() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_probes(grasp_force::server::Config {
         max_connections: 2,
         ..test_config()

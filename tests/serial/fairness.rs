@@ -10,7 +10,7 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 
@@ -55,11 +55,13 @@ async fn until_running(server: &TestServer, id: &str) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn short_work_is_served_while_long_jobs_hold_every_worker() {
+    let _alone = crate::alone().await;
     short_work_beside_jobs(Fairness::Reserve).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn under_yield_jobs_give_their_workers_to_short_work() {
+    let _alone = crate::alone().await;
     short_work_beside_jobs(Fairness::Yield).await;
 }
 
@@ -135,11 +137,13 @@ async fn short_work_beside_jobs(fairness: Fairness) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_exact_solve_is_served_beside_a_large_ep_solve_that_still_answers() {
+    let _alone = crate::alone().await;
     exact_beside_a_large_ep_solve(Fairness::Reserve).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn under_yield_a_large_ep_solve_gives_its_worker_and_resumes() {
+    let _alone = crate::alone().await;
     exact_beside_a_large_ep_solve(Fairness::Yield).await;
 }
 
@@ -185,6 +189,7 @@ async fn exact_beside_a_large_ep_solve(fairness: Fairness) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn without_fairness_short_work_waits_for_a_job_to_end() {
+    let _alone = crate::alone().await;
     let server = TestServer::with_config(config(1, Fairness::Off)).await;
     let id = server.create_job(&endless_ep(5, 40)).await;
     until_running(&server, &id).await;

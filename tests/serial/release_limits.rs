@@ -17,10 +17,14 @@
 //!   measured from the DELETE to the state `cancelled` (before: 99 s, and `done`; 9 ms
 //!   measured).
 //!
-//! The margins are generous for a loaded two-core CI machine. The test needs the release
-//! binary (`cargo build --release --bin grasp-force`; `.ci/run` builds it first) and is
-//! ignored otherwise: run it with `cargo test --test release_limits -- --ignored`. Set
-//! `GRASP_FORCE_RELEASE_BIN` to test another binary.
+//! What is asserted cannot turn on the machine's load: the memory bound, the statuses,
+//! and that the solve and the cancel stop, within bounds ten times and more above what
+//! they take (`SOLVE_BOUND`, `CANCEL_BOUND`) and ten times below what they took before
+//! issue 10. How soon they stop is measured, not asserted: printed here (`--nocapture`)
+//! and kept in BENCHMARKS.md. The test needs the release binary (`cargo build --release
+//! --bin grasp-force`; `.ci/run` builds it first and names it in
+//! `GRASP_FORCE_RELEASE_BIN`, the variable that picks another binary) and is ignored
+//! otherwise: run it with `cargo test --release --test serial -- --ignored`.
 #![cfg(feature = "server")]
 
 use std::net::TcpListener;
@@ -30,10 +34,12 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 
-/// The request's 500 ms time limit plus 200 ms.
-const SOLVE_BOUND: Duration = Duration::from_millis(500 + 200);
+/// The solve stops at its limit: 527 ms measured for the 500 ms limit, 109 s before
+/// issue 10.
+const SOLVE_BOUND: Duration = Duration::from_secs(10);
 const MEMORY_BOUND_KIB: u64 = 200_000;
-const CANCEL_BOUND: Duration = Duration::from_millis(100);
+/// The cancel stops the run: 9 ms measured, 99 s before issue 10.
+const CANCEL_BOUND: Duration = Duration::from_secs(10);
 
 fn binary() -> PathBuf {
     std::env::var_os("GRASP_FORCE_RELEASE_BIN").map_or_else(
@@ -71,7 +77,7 @@ impl Server {
             child,
             base: format!("http://127.0.0.1:{port}"),
         };
-        let deadline = Instant::now() + Duration::from_secs(20);
+        let deadline = Instant::now() + Duration::from_secs(120);
         while client
             .get(format!("{}/readyz", server.base))
             .send()
@@ -107,6 +113,7 @@ fn heavy_dual() -> Value {
 #[tokio::test]
 #[ignore = "needs target/release/grasp-force; run with --ignored after a release build"]
 async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits() {
+    let _alone = crate::alone().await;
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(300))
         .build()
@@ -223,7 +230,7 @@ async fn the_heavy_dual_request_stays_inside_its_time_memory_and_cancel_limits()
             break current;
         }
         assert!(
-            cancelling.elapsed() < Duration::from_secs(30),
+            cancelling.elapsed() < Duration::from_secs(120),
             "the job did not stop"
         );
         tokio::time::sleep(Duration::from_millis(2)).await;

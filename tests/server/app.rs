@@ -1,7 +1,7 @@
 //! The service's request/response behaviour in-process, without a socket: each request
 //! goes through `server::app`'s router with `tower::ServiceExt::oneshot`, as axum's
 //! testing example does. Streams, connections and limits keep their real-TCP tests
-//! (tests/server.rs, tests/server_connections.rs).
+//! (tests/server/service.rs, tests/serial/connections.rs).
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 

@@ -6,38 +6,13 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 
 use grasp_force::scenario::{self, ScenarioOptions};
 use serde_json::{Value, json};
-use server_support::{TestServer, example, test_config};
-
-fn random_candidates(count: usize, contacts: usize, seed: u64) -> Vec<Value> {
-    (0..count)
-        .map(|index| {
-            serde_json::to_value(scenario::feasible(
-                seed + index as u64,
-                contacts,
-                ScenarioOptions::default(),
-            ))
-            .expect("a problem is JSON")
-        })
-        .collect()
-}
-
-async fn batch(server: &TestServer, body: &Value, accept: &str) -> reqwest::Response {
-    server
-        .client
-        .post(server.url("/v1/batch"))
-        .header("content-type", "application/json")
-        .header("accept", accept)
-        .body(body.to_string())
-        .send()
-        .await
-        .expect("the server answers")
-}
+use server_support::{TestServer, batch, example, random_candidates, test_config};
 
 /// The NDJSON answer's lines, as JSON.
 async fn ndjson(response: reqwest::Response) -> Vec<Value> {
@@ -313,190 +288,6 @@ async fn a_body_in_small_chunks_gives_the_answer_sent_whole() {
     server.stop().await;
 }
 
-/// A batch takes places in the batch capacity by its size: one larger than what is
-/// left is refused with 503 and Retry-After, at once.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_batch_beyond_the_capacity_left_is_refused_with_retry_after() {
-    let server = TestServer::with_config(grasp_force::server::Config {
-        workers: 1,
-        max_batch: 400,
-        batch_capacity: 500,
-        ..test_config()
-    })
-    .await;
-    // Slow candidates, streamed, read slowly: the first batch holds 400 places. (Force
-    // closure makes them slow: a plain exact solve of 24 contacts takes some 45 us since
-    // the Newton steps on the dual came first, and 400 would be done in 20 ms.)
-    let slow = random_candidates(400, 24, 1);
-    let first = batch(
-        &server,
-        &json!({"candidates": slow, "measures": ["force_closure"]}),
-        "application/x-ndjson",
-    )
-    .await;
-    assert_eq!(first.status(), 200);
-    server
-        .wait_for_metric(
-            "grasp_force_batch_candidates_in_flight",
-            |held| held == 400.0,
-            "the first batch holds its places",
-        )
-        .await;
-    let second = batch(
-        &server,
-        &json!({"candidates": random_candidates(200, 4, 9)}),
-        "application/json",
-    )
-    .await;
-    assert_eq!(second.status(), 503);
-    assert!(second.headers().contains_key("retry-after"));
-    let problem: Value = second.json().await.expect("JSON");
-    assert_eq!(problem["type"], "urn:grasp-force:problem:overloaded");
-    // A smaller one fits beside it.
-    let small = batch(
-        &server,
-        &json!({"candidates": random_candidates(50, 4, 9)}),
-        "application/json",
-    )
-    .await;
-    assert_eq!(small.status(), 200);
-    // Its answer came after its workers were done: its places are back already (the
-    // first batch may have finished by now too, into the socket's buffers).
-    let held = server
-        .metric("grasp_force_batch_candidates_in_flight")
-        .await;
-    assert!(
-        held <= 400.0,
-        "a finished batch gives its places back before it answers: {held} held"
-    );
-    drop(first);
-    server
-        .wait_for_metric(
-            "grasp_force_batch_candidates_in_flight",
-            |held| held == 0.0,
-            "a batch whose client left gives its places back",
-        )
-        .await;
-    server.stop().await;
-}
-
-/// A client that disconnects mid-batch stops the work: the workers go idle long before
-/// the batch could have finished, and most candidates are never solved.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_client_that_leaves_stops_the_batch() {
-    let server = TestServer::with_config(grasp_force::server::Config {
-        workers: 2,
-        ..test_config()
-    })
-    .await;
-    let count = 2000;
-    let candidates = random_candidates(count, 32, 3);
-    // With force closure each (a dozen solves): a plain exact solve of 32 contacts takes
-    // some 60 us since the Newton steps on the dual came first, so the whole batch would
-    // end in about 60 ms, close to the time the client takes to see its workers busy.
-    let mut response = batch(
-        &server,
-        &json!({"candidates": candidates, "measures": ["force_closure"]}),
-        "application/x-ndjson",
-    )
-    .await;
-    assert_eq!(response.status(), 200);
-    // The first result arrives, then the client goes.
-    let first = response
-        .chunk()
-        .await
-        .expect("a chunk")
-        .expect("not the end");
-    let line: Value =
-        serde_json::from_slice(first.split(|&b| b == b'\n').next().unwrap()).expect("a JSON line");
-    assert!(line["index"].is_u64(), "{line}");
-    server
-        .wait_for_metric(
-            "grasp_force_workers_busy",
-            |busy| busy == 2.0,
-            "both workers",
-        )
-        .await;
-    drop(response);
-    server
-        .wait_for_metric(
-            "grasp_force_workers_busy",
-            |busy| busy == 0.0,
-            "the workers stop when the client leaves",
-        )
-        .await;
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    let scored = server
-        .metric("grasp_force_batch_candidates_scored_total")
-        .await;
-    let solves = server.metric("grasp_force_batch_candidates_total").await;
-    assert!(
-        solves <= count as f64,
-        "{solves} candidates counted for one batch of {count}"
-    );
-    assert!(
-        scored < count as f64 / 2.0,
-        "{scored} of {count} candidates were scored for a client that left"
-    );
-    server.stop().await;
-}
-
-/// Results sent in groups still arrive while a slow candidate scored after them is
-/// solving: no result waits for the next candidate to finish (the batch's flusher sends
-/// what is pending every few milliseconds).
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn results_do_not_wait_for_a_slow_candidate_after_them() {
-    let server = TestServer::with_config(grasp_force::server::Config {
-        workers: 1,
-        ..test_config()
-    })
-    .await;
-    // Three small grasps, then one of 256 contacts: with force closure (a dozen conic
-    // programs each) it takes tens of times longer than the three together.
-    let mut candidates = random_candidates(3, 4, 11);
-    candidates.extend(random_candidates(1, 256, 12));
-    let mut response = batch(
-        &server,
-        &json!({"candidates": candidates, "measures": ["force_closure"]}),
-        "application/x-ndjson",
-    )
-    .await;
-    assert_eq!(response.status(), 200);
-    let started = std::time::Instant::now();
-    let mut arrived = [None; 4];
-    let mut text = Vec::new();
-    while let Some(chunk) = response.chunk().await.expect("a chunk") {
-        let now = started.elapsed();
-        text.extend_from_slice(&chunk);
-        while let Some(end) = text.iter().position(|&byte| byte == b'\n') {
-            let line: Value = serde_json::from_slice(&text[..end]).expect("a JSON line");
-            text.drain(..=end);
-            if let Some(index) = line["index"].as_u64() {
-                assert!(line.get("error").is_none(), "{line}");
-                arrived[index as usize] = Some(now);
-            }
-        }
-    }
-    let arrived = arrived.map(|at| at.expect("every result"));
-    let last_small = arrived[..3].iter().max().expect("three");
-    // Held back in a group, the small ones would arrive with the large one.
-    assert!(
-        *last_small <= arrived[3] / 2,
-        "the small candidates' results came at {:?}, the large one's at {:?}",
-        &arrived[..3],
-        arrived[3]
-    );
-    // The batch over, its body's buffer is kept for the next one, and shown.
-    server
-        .wait_for_metric(
-            "grasp_force_batch_buffers_bytes",
-            |bytes| bytes > 0.0,
-            "the body buffer kept",
-        )
-        .await;
-    server.stop().await;
-}
-
 /// A batch is not held to the single-request body limit: it has its own.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_batch_has_its_own_body_limit() {
@@ -540,7 +331,7 @@ async fn a_batch_has_its_own_body_limit() {
 
 /// The measures a batch asks for are the library's measures of each candidate
 /// (`grasp_force::quality`, cross-checked against independent computations in
-/// tests/quality.rs), and ranking by one orders the candidates by it.
+/// tests/core/quality.rs), and ranking by one orders the candidates by it.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_batch_measures_each_candidate_as_the_library_does_and_ranks_by_a_measure() {
     use grasp_force::budget::Budget;

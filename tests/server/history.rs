@@ -1,7 +1,7 @@
 //! Over real HTTP: a job's history (in the snapshot and at `GET .../history`), resuming
 //! a stream with `Last-Event-ID`, the job list, and DELETE's answer.
 
-mod server_support;
+use crate::server_support;
 
 use std::collections::BTreeSet;
 use std::time::Duration;
@@ -371,10 +371,12 @@ async fn delete_answers_what_happened_and_the_next_get_agrees() {
     assert_eq!(view["solution"], answer["solution"]);
     server.stop().await;
 
-    // A solver stuck for a second: DELETE answers `cancelling`, GET says so until it
-    // has stopped, then `cancelled`.
+    // A solver stuck for a while: DELETE answers `cancelling`, GET says so until it
+    // has stopped, then `cancelled`. Stuck for 8 s, far longer than the DELETE takes
+    // to follow the job's start however busy the machine (the other tests of this
+    // binary run beside it).
     let server = TestServer::with_config(grasp_force::server::Config {
-        debug_stall: Duration::from_millis(1500),
+        debug_stall: Duration::from_secs(8),
         ..test_config()
     })
     .await;

@@ -6,7 +6,7 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod server_support;
+use crate::server_support;
 
 use axum::Router;
 use axum::body::Body;

@@ -5,7 +5,7 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod server_support;
+use crate::server_support;
 
 use std::time::Duration;
 
@@ -1055,12 +1055,13 @@ async fn a_long_unknown_job_id_is_not_echoed_back() {
 
 /// A job whose solver work is stuck (the `--debug-stall-ms` hook: its blocking thread
 /// sleeps through the cancel) does not publish `done` before the streams close, so its
-/// watcher's stream ends with `shutdown`, whose id follows the last one sent.
+/// watcher's stream ends with `shutdown`, whose id follows the last one sent. Stuck for
+/// 10 s, well past the 1 s grace however late the shutdown follows the job's start.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_event_id_increases_through_the_shutdown_event() {
     let mut server = TestServer::with_config(grasp_force::server::Config {
         shutdown_grace: Duration::from_secs(1),
-        debug_stall: Duration::from_secs(3),
+        debug_stall: Duration::from_secs(10),
         ..test_config()
     })
     .await;

@@ -4,7 +4,7 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod server_support;
+use crate::server_support;
 
 use std::collections::BTreeSet;
 

@@ -5,7 +5,7 @@
 // These tests need the service, built with the `server` feature only.
 #![cfg(feature = "server")]
 
-mod wording_support;
+use crate::wording_support;
 
 use axum::Router;
 use axum::body::Body;

@@ -347,3 +347,31 @@ pub fn large_problem(n: usize) -> Value {
         .collect();
     json!({"contacts": contacts, "load": {"force": [0.0, 0.0, -10.0]}})
 }
+
+/// `count` feasible random grasps of `contacts` contacts (`scenario::feasible`, seeds
+/// from `seed`), as batch candidates.
+pub fn random_candidates(count: usize, contacts: usize, seed: u64) -> Vec<Value> {
+    (0..count)
+        .map(|index| {
+            serde_json::to_value(grasp_force::scenario::feasible(
+                seed + index as u64,
+                contacts,
+                grasp_force::scenario::ScenarioOptions::default(),
+            ))
+            .expect("a problem is JSON")
+        })
+        .collect()
+}
+
+/// `body` sent to `POST /v1/batch`, asking for `accept`.
+pub async fn batch(server: &TestServer, body: &Value, accept: &str) -> reqwest::Response {
+    server
+        .client
+        .post(server.url("/v1/batch"))
+        .header("content-type", "application/json")
+        .header("accept", accept)
+        .body(body.to_string())
+        .send()
+        .await
+        .expect("the server answers")
+}

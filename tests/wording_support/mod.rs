@@ -2,8 +2,8 @@
 //! message is in the API's words (no serde or Rust wording), and its field path names a
 //! field of the body sent (or, for a missing field, its parent exists and the message
 //! says it is required; the empty path is the body itself). Shared by the library's
-//! parser tests (tests/validation.rs, which covers the CLI's request files) and the
-//! HTTP ones (tests/server_wording.rs).
+//! parser tests (tests/core/validation.rs, which covers the CLI's request files) and the
+//! HTTP ones (tests/server/wording.rs).
 #![allow(dead_code)]
 
 use serde_json::{Value, json};

@@ -1,6 +1,6 @@
 //! The KKT check of an exact answer's certificate, written out on dense matrices from
-//! the solver's duals, independently of every solver: tests/exact.rs and
-//! tests/structured.rs judge answers by it.
+//! the solver's duals, independently of every solver: tests/core/exact.rs and
+//! tests/core/structured.rs judge answers by it.
 
 use grasp_force::exact::{Certificate, Cone};
 use nalgebra::{DMatrix, DVector};
