@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The viewer page's real-browser test: Debian's chromium, driven by playwright-core
 # (pinned in tests/browser/package-lock.json), against a live binary. Two servers: one
-# open, one with --token on PORT+1. Screenshots go to target/browser/.
+# open, one with --token on PORT+1 (each on a free port when PORT is not given).
+# Screenshots go to target/browser/.
 #
-#   scripts/browser.sh [BINARY [PORT]]      # default ./target/release/grasp-force, 18091
+#   scripts/browser.sh [BINARY [PORT]]      # default ./target/release/grasp-force
 #   UPDATE_SCREENSHOT=1 scripts/browser.sh  # also refreshes docs/viewer.png
 #   WEB_DIR=web scripts/browser.sh BINARY   # serves the page from web/ on disk (--web-dir)
 #
@@ -11,10 +12,10 @@
 # tests/browser; playwright's own browser download is never used.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/server-lib.sh
 
 binary=${1:-./target/release/grasp-force}
-port=${2:-18091}
-token_port=$((port + 1))
+port=${2:-}
 
 if [ ! -x /usr/bin/chromium ]; then
   apt-get update
@@ -40,22 +41,28 @@ stop_servers() {
 }
 trap stop_servers EXIT
 
-RUST_LOG=${RUST_LOG:-warn} "$binary" serve --addr "127.0.0.1:$port" ${WEB_DIR:+--web-dir "$WEB_DIR"} >"$logs/open.log" 2>&1 &
-servers+=($!)
-RUST_LOG=${RUST_LOG:-warn} GRASP_FORCE_TOKEN="$token" "$binary" serve --addr "127.0.0.1:$token_port" ${WEB_DIR:+--web-dir "$WEB_DIR"} >"$logs/token.log" 2>&1 &
-servers+=($!)
-
-for p in "$port" "$token_port"; do
-  for _ in $(seq 100); do
-    # A server that could not bind has exited: do not test whatever holds the port.
-    for pid in "${servers[@]}"; do
-      kill -0 "$pid" 2>/dev/null || { echo "a server exited:" >&2; cat "$logs"/*.log >&2; exit 1; }
-    done
-    curl -fsS "http://127.0.0.1:$p/readyz" >/dev/null 2>&1 && break
-    sleep 0.2
-  done
-  curl -fsS "http://127.0.0.1:$p/readyz" >/dev/null
-done
+export RUST_LOG=${RUST_LOG:-warn}
+web_dir=(${WEB_DIR:+--web-dir "$WEB_DIR"})
+if [ -n "$port" ]; then
+  token_port=$((port + 1))
+  start_server_on "$port" "$logs/open.log" "$binary" "${web_dir[@]}" \
+    || { echo "the open server exited:" >&2; cat "$logs/open.log" >&2; exit 1; }
+  servers+=("$SERVER_PID")
+  export GRASP_FORCE_TOKEN="$token"
+  start_server_on "$token_port" "$logs/token.log" "$binary" "${web_dir[@]}" \
+    || { echo "the token server exited:" >&2; cat "$logs/token.log" >&2; exit 1; }
+  servers+=("$SERVER_PID")
+  unset GRASP_FORCE_TOKEN
+else
+  start_server "$logs/open.log" "$binary" "${web_dir[@]}"
+  servers+=("$SERVER_PID")
+  port=$SERVER_PORT
+  export GRASP_FORCE_TOKEN="$token"
+  start_server "$logs/token.log" "$binary" "${web_dir[@]}"
+  servers+=("$SERVER_PID")
+  token_port=$SERVER_PORT
+  unset GRASP_FORCE_TOKEN
+fi
 
 cd tests/browser
 GF_URL="http://127.0.0.1:$port" GF_TOKEN_URL="http://127.0.0.1:$token_port" GF_TOKEN="$token" \

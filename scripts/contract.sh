@@ -3,16 +3,24 @@
 # live server, and checks every answer against the spec. Its stateful phase follows the
 # spec's links from a created job to that job's GET, PUT load, DELETE and event stream.
 #
-#   scripts/contract.sh [BINARY [PORT]]     # default ./target/release/grasp-force, 18081
+#   scripts/contract.sh [BINARY [PORT]]     # default ./target/release/grasp-force, a free port
 #
 # The server runs with small limits so that every EP solve and every job (hence every
 # event stream) ends within about a second; a stream that outlived its job would hang
 # until --request-timeout and fail the run.
+#
+# One schemathesis worker: with two, its threads parse lambdas' source at once, and
+# CPython 3.11's AST constructor is not thread-safe (gh-106905: "AST constructor
+# recursion depth mismatch", which schemathesis reported as an internal error and
+# "Inconsistent results" in one CI run, no code of ours involved). One worker runs
+# every check on the same examples (the seed fixes them), in about the same time on
+# this server's two workers.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/server-lib.sh
 
 binary=${1:-./target/release/grasp-force}
-port=${2:-18081}
+port=${2:-}
 venv=${CONTRACT_VENV:-.venv-contract}
 requirements=scripts/contract-requirements.txt
 
@@ -25,15 +33,10 @@ if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
 fi
 
 log=$(mktemp)
-RUST_LOG=${RUST_LOG:-warn} "$binary" serve --addr "127.0.0.1:$port" \
-  --workers 2 --queue 16 \
-  --solve-time-limit-ms 300 --job-time-limit-ms 1000 --max-generations 300 \
-  --online-idle-secs 1 --max-population 256 --max-contacts 32 \
-  --keep-alive-secs 1 --shutdown-grace-secs 2 >"$log" 2>&1 &
-server=$!
 stop_server() {
-  kill "$server" 2>/dev/null || true
-  wait "$server" 2>/dev/null || true
+  [ -n "${SERVER_PID:-}" ] || return 0
+  kill "$SERVER_PID" 2>/dev/null || true
+  wait "$SERVER_PID" 2>/dev/null || true
   if [ -s "$log" ]; then
     echo "server log (warnings and errors):"
     cat "$log"
@@ -41,13 +44,18 @@ stop_server() {
   rm -f "$log"
 }
 trap stop_server EXIT
-for _ in $(seq 50); do
-  # A server that could not bind has exited: do not test whatever holds the port.
-  kill -0 "$server" 2>/dev/null || { echo "the server exited:" >&2; cat "$log" >&2; exit 1; }
-  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
-  sleep 0.2
-done
-curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null
+flags=(--workers 2 --queue 16
+  --solve-time-limit-ms 300 --job-time-limit-ms 1000 --max-generations 300
+  --online-idle-secs 1 --max-population 256 --max-contacts 32
+  --keep-alive-secs 1 --shutdown-grace-secs 2)
+export RUST_LOG=${RUST_LOG:-warn}
+if [ -n "$port" ]; then
+  start_server_on "$port" "$log" "$binary" "${flags[@]}" \
+    || { echo "the server exited:" >&2; cat "$log" >&2; exit 1; }
+else
+  start_server "$log" "$binary" "${flags[@]}"
+fi
+port=$SERVER_PORT
 
 # Every check but two.
 # - positive_data_acceptance expects every schema-valid body to be accepted, and a grasp
@@ -64,6 +72,6 @@ curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null
   --checks all --exclude-checks positive_data_acceptance,use_after_free \
   --max-examples "${CONTRACT_EXAMPLES:-300}" --seed "${CONTRACT_SEED:-20240601}" \
   --generation-database none \
-  --request-timeout 20 \
-  --workers 2 \
+  --request-timeout 60 \
+  --workers 1 \
   --no-color

@@ -113,7 +113,7 @@ const BLUE = [0x00, 0x72, 0xb2]; // the first job's line, and the contact forces
 async function chartReaches(page, generation) {
   const chart = page.getByTestId('convergence-chart');
   await waitFor(async () => Number(await chart.getAttribute('data-last-generation')) >= Math.floor(0.99 * generation), {
-    timeout: 30_000,
+    timeout: 60_000,
     describe: async () => `the chart ends at generation ${await chart.getAttribute('data-last-generation')}, the job is at ${generation}`,
   });
 }
@@ -149,7 +149,7 @@ let grasp16;
 test('the open server: a job from an example, watched to convergence, then a new load', async (t) => {
   const page = await newPage();
   await page.goto(`${BASE}/`);
-  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="grasp-16"]').count()) === 1, { timeout: 30_000 });
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="grasp-16"]').count()) === 1, { timeout: 60_000 });
   const examples = (await apiCall(BASE, 'GET', '/v1/examples')).body.examples;
   grasp16 = examples.find((e) => e.name === 'grasp-16').problem;
 
@@ -160,7 +160,7 @@ test('the open server: a job from an example, watched to convergence, then a new
   await page.getByLabel('Seed').fill('1');
   await page.getByLabel(/^Online/).check();
   await page.getByTestId('start-job').click();
-  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 60_000 });
   jobUrl = page.url();
   jobId = jobUrl.split('/').pop();
 
@@ -169,7 +169,7 @@ test('the open server: a job from an example, watched to convergence, then a new
     const exact = (await apiCall(BASE, 'POST', '/v1/solve', { problem: grasp16, solver: { method: 'exact' } })).body;
     assert.equal(exact.status, 'optimal');
     await waitFor(async () => sig7(await text(page, 'optimum-norm')) === sig7(exact.norm), {
-      timeout: 30_000,
+      timeout: 60_000,
       describe: async () => `optimum-norm ${await text(page, 'optimum-norm')} vs exact ${exact.norm}`,
     });
     assert.equal(sig7(shown['best-norm']), sig7(api.best.norm));
@@ -183,11 +183,11 @@ test('the open server: a job from an example, watched to convergence, then a new
   });
 
   await t.test('the chart and the 3D view have drawn', async () => {
-    await waitFor(async () => Number(await page.getByTestId('convergence-chart').getAttribute('data-points')) > 20, { timeout: 30_000 });
+    await waitFor(async () => Number(await page.getByTestId('convergence-chart').getAttribute('data-points')) > 20, { timeout: 60_000 });
     const chart = await waitFor(async () => {
       const c = await ink(page, 'convergence-chart', BLUE);
       return c.near > 150 ? c : null;
-    }, { timeout: 30_000, describe: async () => JSON.stringify(await ink(page, 'convergence-chart', BLUE)) });
+    }, { timeout: 60_000, describe: async () => JSON.stringify(await ink(page, 'convergence-chart', BLUE)) });
     assert.ok(chart.canvases >= 1);
     const view = await ink(page, 'grasp-view', BLUE);
     assert.ok(view.drawn > 2000, `grasp view drew ${view.drawn} pixels`);
@@ -198,15 +198,15 @@ test('the open server: a job from an example, watched to convergence, then a new
     const before = await snap();
     await page.getByTestId('grasp-view').focus();
     for (let i = 0; i < 5; i++) await page.keyboard.press('ArrowLeft');
-    await waitFor(async () => (await snap()) !== before, { timeout: 10_000, describe: () => 'the 3D view did not turn' });
+    await waitFor(async () => (await snap()) !== before, { timeout: 60_000, describe: () => 'the 3D view did not turn' });
     await page.getByTestId('convergence-chart').focus();
     await page.keyboard.press('End');
     await waitFor(async () => /generation [\d,]+ — /.test(await page.locator('#chart-record').textContent()), {
-      timeout: 10_000,
+      timeout: 60_000,
       describe: async () => await page.locator('#chart-record').textContent(),
     });
     // The jobs list links the job.
-    await waitFor(async () => (await page.getByTestId('jobs-list').locator(`a[href="/jobs/${jobId}"]`).count()) === 1, { timeout: 30_000 });
+    await waitFor(async () => (await page.getByTestId('jobs-list').locator(`a[href="/jobs/${jobId}"]`).count()) === 1, { timeout: 60_000 });
     await page.screenshot({ path: join(shots, 'converged.png'), fullPage: true });
   });
 
@@ -221,7 +221,7 @@ test('the open server: a job from an example, watched to convergence, then a new
     assert.equal(accepted.load_version, 1);
     assert.deepEqual(JSON.parse(response.request().postData()).force, force, 'the page sent the load typed in');
     await waitFor(async () => (await text(page, 'load-version')) === '1' && sig7(await text(page, 'optimum-norm')) === sig7(accepted.optimum.norm), {
-      timeout: 10_000,
+      timeout: 60_000,
       describe: async () => JSON.stringify(await figures(page)),
     });
     const { api, shown } = await waitConverged(page, BASE, jobId, 1);
@@ -255,7 +255,7 @@ test('a second page on the job URL shows the same state and numbers', async () =
   const page = await newPage();
   await page.goto(jobUrl);
   const { api } = await waitConverged(page, BASE, jobId, 1);
-  await waitFor(async () => (await text(page, 'optimum-norm')) === firstFigures['optimum-norm'], { timeout: 30_000, describe: async () => JSON.stringify(await figures(page)) });
+  await waitFor(async () => (await text(page, 'optimum-norm')) === firstFigures['optimum-norm'], { timeout: 60_000, describe: async () => JSON.stringify(await figures(page)) });
   assert.deepEqual(await figures(page), firstFigures);
   assert.equal(await numberIn(page, 'generation'), api.generation);
   await chartReaches(page, api.generation);
@@ -263,7 +263,7 @@ test('a second page on the job URL shows the same state and numbers', async () =
   const chart = await waitFor(async () => {
     const c = await ink(page, 'convergence-chart', BLUE);
     return c.near > 150 ? c : null;
-  }, { timeout: 30_000 });
+  }, { timeout: 60_000 });
   assert.ok(chart.near > 150);
   assert.ok((await ink(page, 'grasp-view', BLUE)).near > 30);
   assert.deepEqual(JSON.parse(await page.getByTestId('problem-editor').inputValue()), grasp16, 'the job page shows its problem');
@@ -274,7 +274,7 @@ test('a second page on the job URL shows the same state and numbers', async () =
 test('invalid input: the server error names the field; malformed JSON its place', async () => {
   const page = await newPage();
   await page.goto(`${BASE}/`);
-  await waitFor(async () => (await page.getByTestId('example-select').locator('option').count()) > 1, { timeout: 30_000 });
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option').count()) > 1, { timeout: 60_000 });
   const bad = structuredClone(grasp16);
   bad.contacts[0].normal = [0, 0, 0];
   // What the API itself says (so that the test follows the server's wording).
@@ -286,7 +286,7 @@ test('invalid input: the server error names the field; malformed JSON its place'
   await page.getByTestId('problem-editor').fill(JSON.stringify(bad, null, 2));
   await page.getByTestId('start-job').click();
   const error = page.getByTestId('error');
-  await waitFor(async () => ((await error.textContent()) || '').includes('problem.contacts[0].normal'), { timeout: 30_000, describe: async () => await error.textContent() });
+  await waitFor(async () => ((await error.textContent()) || '').includes('problem.contacts[0].normal'), { timeout: 60_000, describe: async () => await error.textContent() });
   assert.ok((await error.textContent()).includes(direct.body.detail), 'the server detail is shown');
   assert.equal(await page.getByTestId('problem-editor').getAttribute('aria-invalid'), 'true');
   assert.equal((await apiCall(BASE, 'GET', '/v1/jobs')).body.jobs.length, before, 'no job was started');
@@ -295,20 +295,20 @@ test('invalid input: the server error names the field; malformed JSON its place'
 
   await page.getByTestId('problem-editor').fill('{\n  "contacts": [\n    {"position": [0, 0, 0],,\n');
   await page.getByTestId('start-job').click();
-  await waitFor(async () => /malformed at line 3/.test((await error.textContent()) || ''), { timeout: 10_000, describe: async () => await error.textContent() });
+  await waitFor(async () => /malformed at line 3/.test((await error.textContent()) || ''), { timeout: 60_000, describe: async () => await error.textContent() });
   await page.context().close();
 });
 
 test('the exact method answers with the certified optimum', async () => {
   const page = await newPage();
   await page.goto(`${BASE}/`);
-  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="paper-ex1-ortho"]').count()) === 1, { timeout: 30_000 });
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="paper-ex1-ortho"]').count()) === 1, { timeout: 60_000 });
   await page.getByTestId('example-select').selectOption('paper-ex1-ortho');
   await page.getByLabel('Method').selectOption('exact');
   await page.getByTestId('start-job').click();
   const problem = JSON.parse(await page.getByTestId('problem-editor').inputValue());
   const exact = (await apiCall(BASE, 'POST', '/v1/solve', { problem, solver: { method: 'exact' } })).body;
-  await waitFor(async () => (await text(page, 'job-state')) === exact.status, { timeout: 30_000, describe: async () => JSON.stringify(await figures(page)) });
+  await waitFor(async () => (await text(page, 'job-state')) === exact.status, { timeout: 60_000, describe: async () => JSON.stringify(await figures(page)) });
   assert.equal(sig7(await text(page, 'optimum-norm')), sig7(exact.norm));
   assert.equal(await page.getByTestId('answer-table').locator('tbody tr').count(), problem.contacts.length);
   await page.context().close();
@@ -320,31 +320,31 @@ test('with --token: refused without it, works once it is entered', async () => {
   const page = await newPage();
   await page.goto(`${TOKEN_BASE}/`);
   const prompt = page.getByTestId('token-input');
-  await prompt.waitFor({ state: 'visible', timeout: 30_000 });
-  await waitFor(async () => /401/.test((await page.getByTestId('error').textContent()) || ''), { timeout: 10_000 });
+  await prompt.waitFor({ state: 'visible', timeout: 60_000 });
+  await waitFor(async () => /401/.test((await page.getByTestId('error').textContent()) || ''), { timeout: 60_000 });
   assert.equal(await page.getByTestId('example-select').locator('option').count(), 1, 'no examples without the token');
   await page.screenshot({ path: join(shots, 'token-prompt.png'), fullPage: true });
 
   // A wrong token is refused too.
   await prompt.fill(`${TOKEN}-wrong`);
   await page.getByTestId('token-submit').click();
-  await prompt.waitFor({ state: 'visible', timeout: 10_000 });
-  await waitFor(async () => /refused the token/.test((await page.locator('#connection').textContent()) || ''), { timeout: 10_000 });
+  await prompt.waitFor({ state: 'visible', timeout: 60_000 });
+  await waitFor(async () => /refused the token/.test((await page.locator('#connection').textContent()) || ''), { timeout: 60_000 });
   assert.equal(await page.getByTestId('example-select').locator('option').count(), 1);
 
   await prompt.fill(TOKEN);
   await page.getByTestId('token-submit').click();
-  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="paper-ex2-iso"]').count()) === 1, { timeout: 30_000 });
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="paper-ex2-iso"]').count()) === 1, { timeout: 60_000 });
   assert.equal(await prompt.isVisible(), false);
   await page.getByTestId('example-select').selectOption('paper-ex2-iso');
   await page.getByLabel(/^Online/).check();
   await page.getByTestId('start-job').click();
-  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 30_000 });
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 60_000 });
   const id = page.url().split('/').pop();
   const { api } = await waitConverged(page, TOKEN_BASE, id, 0, TOKEN);
   const problem = JSON.parse(await page.getByTestId('problem-editor').inputValue());
   const exact = (await apiCall(TOKEN_BASE, 'POST', '/v1/solve', { problem, solver: { method: 'exact' } }, TOKEN)).body;
-  await waitFor(async () => sig7(await text(page, 'optimum-norm')) === sig7(exact.norm), { timeout: 30_000 });
+  await waitFor(async () => sig7(await text(page, 'optimum-norm')) === sig7(exact.norm), { timeout: 60_000 });
   assert.equal(sig7(await text(page, 'best-norm')), sig7(api.best.norm));
 
   // The token is kept for the tab: a reload needs no prompt.

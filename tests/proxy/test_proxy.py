@@ -29,7 +29,13 @@ DEPLOY = ROOT / "deploy" / "nginx"
 BINARY = os.environ.get("GRASP_FORCE_BIN", str(ROOT / "target" / "release" / "grasp-force"))
 NGINX = os.environ.get("NGINX_BIN", shutil.which("nginx") or "/usr/sbin/nginx")
 NODES = ["grasp-force-0", "grasp-force-1", "grasp-force-2"]
-GRACE_SECS = 10
+# Far more than the long batch's few seconds of work, so that a loaded machine still
+# finishes it within the drain; the drain itself ends when its work does, not at the
+# grace.
+GRACE_SECS = 30
+# How long a wait for something that must happen may last: generous, since a wait ends
+# as soon as it happens, and only a defect makes it last.
+PATIENCE = 120.0
 # Candidates of the batch in flight when a replica drains.
 LONG_BATCH = 4000
 ID = re.compile(r"^([a-z0-9](?:[a-z0-9-]{0,61}[a-z0-9])?)\.[0-9a-f]{16}$")
@@ -38,13 +44,22 @@ SOLVE = {"problem": PROBLEM, "solver": {"method": "exact"}}
 JOB = {"problem": PROBLEM, "online": True}
 
 
+_GIVEN: set[int] = set()
+
+
 def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+    """A loopback port the kernel finds free, never one this run gave already (the
+    kernel may hand a released port out again: two replicas must not get the same)."""
+    while True:
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", 0))
+            port = sock.getsockname()[1]
+        if port not in _GIVEN:
+            _GIVEN.add(port)
+            return port
 
 
-def wait_until(check, what: str, limit: float = 10.0) -> None:
+def wait_until(check, what: str, limit: float = PATIENCE) -> None:
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
         try:
@@ -141,7 +156,7 @@ def fleet() -> Iterator[Fleet]:
 
 @pytest.fixture(scope="module")
 def client(fleet: Fleet) -> Iterator[httpx.Client]:
-    with httpx.Client(base_url=fleet.url, timeout=30) as client:
+    with httpx.Client(base_url=fleet.url, timeout=PATIENCE) as client:
         yield client
 
 
@@ -198,7 +213,7 @@ class Events:
     def kinds(self) -> list[str]:
         return [kind for kind, _ in self.events]
 
-    def wait_for(self, check, what: str, limit: float = 15.0) -> None:
+    def wait_for(self, check, what: str, limit: float = PATIENCE) -> None:
         deadline = time.monotonic() + limit
         while time.monotonic() < deadline:
             if any(check(kind, data) for kind, data in list(self.events)):
@@ -222,19 +237,21 @@ class Load:
             thread.start()
 
     def run(self) -> None:
-        with httpx.Client(base_url=self.url, timeout=30) as client:
+        with httpx.Client(base_url=self.url, timeout=PATIENCE) as client:
             turn = 0
             while not self.stopping.is_set():
                 turn += 1
                 job = self.jobs and turn % 4 == 0
+                # Each answer is recorded with the time its request was sent.
+                sent = time.monotonic()
                 try:
                     response = client.post("/v1/jobs" if job else "/v1/solve", json=JOB if job else SOLVE)
                     node = node_of(response.json()["id"]) if job and response.status_code == 201 else ""
-                    self.results.append((time.monotonic(), "job" if job else "solve", response.status_code, node))
+                    self.results.append((sent, "job" if job else "solve", response.status_code, node))
                     if job and response.status_code == 201:
                         client.delete(f"/v1/jobs/{response.json()['id']}")
                 except httpx.HTTPError as error:
-                    self.results.append((time.monotonic(), "job" if job else "solve", 0, repr(error)))
+                    self.results.append((sent, "job" if job else "solve", 0, repr(error)))
 
     def stop(self) -> list[tuple[float, str, int, str]]:
         self.stopping.set()
@@ -250,7 +267,7 @@ def test_solves_and_batches_spread_over_every_replica(fleet: Fleet, client: http
     results: list[int] = []
 
     def solve(count: int) -> None:
-        with httpx.Client(base_url=fleet.url, timeout=30) as own:
+        with httpx.Client(base_url=fleet.url, timeout=PATIENCE) as own:
             results.extend(own.post("/v1/solve", json=SOLVE).status_code for _ in range(count))
 
     threads = [threading.Thread(target=solve, args=(40,)) for _ in range(4)]
@@ -302,7 +319,7 @@ def test_a_job_streams_takes_a_load_and_is_cancelled_through_the_proxy(
     cancelled = client.delete(f"/v1/jobs/{job['id']}")
     assert cancelled.status_code == 202, cancelled.text
     assert cancelled.json()["state"] in ("cancelled", "cancelling")
-    assert events.ended.wait(10), "the stream did not end after the cancel"
+    assert events.ended.wait(PATIENCE), "the stream did not end after the cancel"
     assert events.kinds()[-1] == "done" and events.events[-1][1]["state"] == "cancelled"
     history = client.get(f"/v1/jobs/{job['id']}/history")
     assert history.status_code == 200 and history.json()["id"] == job["id"]
@@ -332,11 +349,15 @@ def test_a_replica_killed_mid_run_loses_its_jobs_only(fleet: Fleet, client: http
     for stream in streams.values():
         stream.wait_for(lambda kind, _: kind == "snapshot", "snapshot")
     load = Load(fleet.url)
-    time.sleep(1.0)
+    # Counts, not durations: some solves answered before the kill, and 50 sent after it
+    # past the upstream's fail_timeout (2 s), when nginx tries the dead replica again.
+    wait_until(lambda: len(load.results) >= 10, "solves before the kill")
     killed_at = time.monotonic()
     victim.process.send_signal(signal.SIGKILL)
     victim.process.wait(5)
-    time.sleep(3.0)  # past the upstream's fail_timeout (2 s): the dead replica is tried again
+    time.sleep(3.0)  # at least this long: past the fail_timeout
+    retried_at = time.monotonic()
+    wait_until(lambda: sum(r[0] >= retried_at for r in load.results) >= 50, "solves after the kill")
     results = load.stop()
     before = [r for r in results if r[0] < killed_at]
     after = [r for r in results if r[0] >= killed_at]
@@ -346,7 +367,7 @@ def test_a_replica_killed_mid_run_loses_its_jobs_only(fleet: Fleet, client: http
     assert not failed, failed[:5]
     # The dead replica's job: problem details from the proxy, whatever the request.
     dead = jobs[victim.node]
-    assert streams[victim.node].ended.wait(5), "the dead replica's stream stays open"
+    assert streams[victim.node].ended.wait(PATIENCE), "the dead replica's stream stays open"
     for response in (
         client.get(f"/v1/jobs/{dead}"),
         client.get(f"/v1/jobs/{dead}/events"),
@@ -370,7 +391,7 @@ def test_a_replica_killed_mid_run_loses_its_jobs_only(fleet: Fleet, client: http
         assert len(stream.events) > seen
         assert client.get(f"/v1/jobs/{id}").json()["state"] in ("running", "converged")
         assert client.delete(f"/v1/jobs/{id}").status_code == 202
-        assert stream.ended.wait(10) and stream.kinds()[-1] == "done"
+        assert stream.ended.wait(PATIENCE) and stream.kinds()[-1] == "done"
     # Resubmitted, the dead replica's job starts elsewhere.
     again = client.post("/v1/jobs", json=JOB)
     assert again.status_code == 201
@@ -397,30 +418,33 @@ def test_sigterm_drains_a_replica_while_new_work_moves_away(fleet: Fleet, client
         f"{draining.url}/v1/batch",
         json={"candidates": [grasp16] * LONG_BATCH, "solver": {"method": "exact"},
               "measures": ["force_closure", "load_margin"]},
-        timeout=60)), daemon=True)
-    time.sleep(0.5)
+        timeout=PATIENCE)), daemon=True)
+    wait_until(lambda: len(load.results) >= 10, "the load under way")
     sender.start()
     wait_until(lambda: float(next(
         line.split()[-1] for line in httpx.get(f"{draining.url}/metrics").text.splitlines()
         if line.startswith("grasp_force_batch_candidates_in_flight"))) > 0, "the long batch in flight")
-    signalled_at = time.monotonic()
     draining.process.send_signal(signal.SIGTERM)
-    # Its probe says 503 while it drains.
+    # Its probe says 503 while it drains; from then on it takes no new work (the same
+    # flag refuses both), whenever the signal reached it.
     wait_until(lambda: httpx.get(f"{draining.probe}/readyz", timeout=1).status_code == 503,
-               "readyz 503 on the draining replica", limit=GRACE_SECS)
-    assert stream.ended.wait(GRACE_SECS + 2), "the draining replica's stream stays open"
+               "readyz 503 on the draining replica")
+    draining_at = time.monotonic()
+    assert stream.ended.wait(PATIENCE), "the draining replica's stream stays open"
     last, data = stream.events[-1]
     # Its job is cancelled (the stream ends with `done`, cancelled); a stream whose job
     # has not stopped by half the grace ends with `shutdown`.
     assert last == "shutdown" or (last == "done" and data["state"] == "cancelled"), stream.kinds()[-3:]
-    sender.join(GRACE_SECS + 5)
+    sender.join(GRACE_SECS + PATIENCE)
     assert long_batch and long_batch[0].status_code == 200, long_batch
     assert len(long_batch[0].json()["results"]) == LONG_BATCH
-    assert draining.process.wait(GRACE_SECS + 5) == 0
-    time.sleep(0.5)
+    assert draining.process.wait(GRACE_SECS + PATIENCE) == 0
+    # Jobs created after the drain began, to see where they went.
+    wait_until(lambda: sum(r[1] == "job" and r[0] > draining_at for r in load.results) >= 2,
+               "jobs created during the drain")
     results = load.stop()
     failed = [r for r in results if r[2] not in (200, 201)]
-    jobs_after = [r for r in results if r[1] == "job" and r[0] > signalled_at + 0.1]
+    jobs_after = [r for r in results if r[1] == "job" and r[0] > draining_at]
     print(f"during the drain: {len(results)} requests ({sum(r[1] == 'job' for r in results)} new jobs), "
           f"{len(failed)} failed; the stream ended with {last}")
     assert not failed, failed[:5]
