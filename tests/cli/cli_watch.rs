@@ -131,8 +131,13 @@ impl Http {
                 .enable_all()
                 .build()
                 .expect("a runtime"),
+            // Between two of the test's requests the watcher may take longer than the
+            // server keeps an idle connection (its header read timeout, 10 s): a pooled
+            // connection idle for more than 2 s is not reused, so no request goes out on
+            // one the server is closing (IncompleteMessage, seen on a loaded machine).
             client: reqwest::Client::builder()
                 .timeout(PATIENCE)
+                .pool_idle_timeout(Duration::from_secs(2))
                 .build()
                 .expect("a client"),
             token: token.map(str::to_owned),

@@ -75,6 +75,10 @@ impl TestServer {
         let probe_addr = probes
             .as_ref()
             .map(|probes| probes.local_addr().expect("a local address"));
+        // A pooled connection is reused only while the server surely keeps it open: it
+        // closes one idle for its header read timeout, and a request sent on it just
+        // then fails (IncompleteMessage) however correct the server.
+        let reuse_within = config.header_read_timeout / 2;
         let (stop, stopped) = oneshot::channel::<()>();
         let task = tokio::spawn(serve_with_probes(listener, probes, config, async move {
             let _ = stopped.await;
@@ -84,6 +88,7 @@ impl TestServer {
             probe_addr,
             client: reqwest::Client::builder()
                 .timeout(PATIENCE)
+                .pool_idle_timeout(reuse_within)
                 .build()
                 .expect("a client"),
             stop: Some(stop),
