@@ -1025,7 +1025,7 @@ mod tests {
             format!("{{\"candidates\": [{candidate}]}}\u{c}"),
             format!("{{\"candidates\": [{candidate}]\u{b}}}"),
             format!("\u{feff}{{\"candidates\": [{candidate}]}}"),
-            format!("{{\"candidates\": [\"a\"\u{feff}]}}"),
+            "{\"candidates\": [\"a\"\u{feff}]}".to_owned(),
             format!("{{\"\\ud800\": 1, \"candidates\": [{candidate}]}}"),
             format!("{{\"\\udc00\": 1, \"candidates\": [{candidate}]}}"),
         ] {
