@@ -75,6 +75,10 @@ impl TestServer {
         let probe_addr = probes
             .as_ref()
             .map(|probes| probes.local_addr().expect("a local address"));
+        // A pooled connection is reused only while the server surely keeps it open: it
+        // closes one idle for its header read timeout, and a request sent on it just
+        // then fails (IncompleteMessage) however correct the server.
+        let reuse_within = config.header_read_timeout / 2;
         let (stop, stopped) = oneshot::channel::<()>();
         let task = tokio::spawn(serve_with_probes(listener, probes, config, async move {
             let _ = stopped.await;
@@ -84,6 +88,7 @@ impl TestServer {
             probe_addr,
             client: reqwest::Client::builder()
                 .timeout(PATIENCE)
+                .pool_idle_timeout(reuse_within)
                 .build()
                 .expect("a client"),
             stop: Some(stop),
@@ -346,4 +351,32 @@ pub fn large_problem(n: usize) -> Value {
         })
         .collect();
     json!({"contacts": contacts, "load": {"force": [0.0, 0.0, -10.0]}})
+}
+
+/// `count` feasible random grasps of `contacts` contacts (`scenario::feasible`, seeds
+/// from `seed`), as batch candidates.
+pub fn random_candidates(count: usize, contacts: usize, seed: u64) -> Vec<Value> {
+    (0..count)
+        .map(|index| {
+            serde_json::to_value(grasp_force::scenario::feasible(
+                seed + index as u64,
+                contacts,
+                grasp_force::scenario::ScenarioOptions::default(),
+            ))
+            .expect("a problem is JSON")
+        })
+        .collect()
+}
+
+/// `body` sent to `POST /v1/batch`, asking for `accept`.
+pub async fn batch(server: &TestServer, body: &Value, accept: &str) -> reqwest::Response {
+    server
+        .client
+        .post(server.url("/v1/batch"))
+        .header("content-type", "application/json")
+        .header("accept", accept)
+        .body(body.to_string())
+        .send()
+        .await
+        .expect("the server answers")
 }
