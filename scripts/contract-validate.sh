@@ -8,7 +8,7 @@
 #    the client's solve, batch, job and contract calls parse the real answers of a
 #    release binary (compared field by field with the raw JSON).
 #
-#   scripts/contract-validate.sh [BINARY [PORT]]   # default ./target/release/grasp-force, 18085
+#   scripts/contract-validate.sh [BINARY [PORT]]   # default ./target/release/grasp-force, a free port
 #
 # A venv of its own, .venv-contract-validate (rebuilt when the pinned requirements change).
 set -euo pipefail
@@ -16,7 +16,7 @@ cd "$(dirname "$0")/.."
 
 binary=$(realpath -m "${1:-./target/release/grasp-force}")
 [ -x "$binary" ] || { echo "no grasp-force binary at $binary" >&2; exit 1; }
-port=${2:-18085}
+port=${2:-}
 venv=$(realpath -m "${CONTRACT_VALIDATE_VENV:-.venv-contract-validate}")
 requirements=scripts/contract-validate-requirements.txt
 export PIP_DISABLE_PIP_VERSION_CHECK=1 PYTHONDONTWRITEBYTECODE=1
@@ -50,11 +50,14 @@ if [ "$status" -ne 0 ] || grep -qi 'warning' "$work/generate.log"; then
   exit 1
 fi
 
-RUST_LOG=${RUST_LOG:-warn} "$binary" serve --addr "127.0.0.1:$port" --workers 2 >"$log" 2>&1 &
-server=$!
-for _ in $(seq 50); do
-  kill -0 "$server" 2>/dev/null || { echo "the server exited:" >&2; cat "$log" >&2; exit 1; }
-  curl -fsS "http://127.0.0.1:$port/readyz" >/dev/null 2>&1 && break
-  sleep 0.2
-done
+source scripts/server-lib.sh
+export RUST_LOG=${RUST_LOG:-warn}
+if [ -n "$port" ]; then
+  start_server_on "$port" "$log" "$binary" --workers 2 \
+    || { echo "the server exited:" >&2; cat "$log" >&2; exit 1; }
+else
+  start_server "$log" "$binary" --workers 2
+fi
+server=$SERVER_PID
+port=$SERVER_PORT
 "$venv/bin/python" scripts/contract_client.py "$work" "http://127.0.0.1:$port"

@@ -282,15 +282,19 @@ def flags_documented(binary: Path) -> None:
 
 
 def wait_ready(port: int, server: subprocess.Popen) -> None:
-    for _ in range(100):
+    # A deadline, not a count of tries: a loaded machine starts a process slowly.
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
         if server.poll() is not None:
             sys.exit("the server exited")
         try:
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/readyz", timeout=1):
-                return
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/readyz", timeout=5) as answer:
+                if b'"ready"' in answer.read():
+                    return
         except OSError:
-            time.sleep(0.1)
-    sys.exit("the server did not become ready")
+            pass
+        time.sleep(0.1)
+    sys.exit("the server did not become ready within 120 s")
 
 
 if __name__ == "__main__":

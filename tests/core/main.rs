@@ -14,6 +14,7 @@ mod certificates;
 mod exact;
 mod fuzz_corpus;
 mod invariance;
+mod numerics;
 mod quality;
 mod robustness;
 mod structured;

@@ -20,6 +20,7 @@ mod app;
 mod batch;
 mod cost;
 mod history;
+mod intake;
 mod http_props;
 mod json_text;
 mod page;

@@ -216,6 +216,22 @@ async fn an_exact_candidate_stops_at_its_time_limit_and_says_so() {
     let (status, answer) = post(&router, "/v1/batch", &body).await;
     assert_eq!(status, StatusCode::OK, "{answer}");
     for result in answer["results"].as_array().expect("results") {
+        // A machine fast enough to finish a candidate within its 50 ms may: then it is
+        // whole (every measure, no `time_limit`). Either way the result tells the truth.
+        let whole = result.get("error").is_none()
+            && result["status"] != "time_limit"
+            && result["measures"].as_object().map_or(0, serde_json::Map::len) == asked;
+        if !whole {
+            assert_stopped_by_time_limit(result, asked);
+        }
+    }
+    // The same batch at 1 ms, a hundredth of what a candidate takes on any machine we
+    // know (the solve and its measures are dozens of programs): every candidate stops.
+    let mut body = body;
+    body["solver"]["time_limit_ms"] = json!(1);
+    let (status, answer) = post(&router, "/v1/batch", &body).await;
+    assert_eq!(status, StatusCode::OK, "{answer}");
+    for result in answer["results"].as_array().expect("results") {
         assert_stopped_by_time_limit(result, asked);
     }
 }
