@@ -610,10 +610,12 @@ mod tests {
         BatchSettings::new(solver, measures, None, None, false).expect("valid")
     }
 
-    fn candidate() -> Request {
+    /// A feasible candidate admitted under `time_limit_ms`, as a batch admits it (the
+    /// limit travels in its request).
+    fn candidate_within(time_limit_ms: u64) -> Request {
         let problem = crate::scenario::feasible(5, 4, crate::scenario::ScenarioOptions::default());
         let value = serde_json::to_value(problem).expect("a problem is JSON");
-        admit_candidate(&value, 0, &settings(1, Vec::new()).solver)
+        admit_candidate(&value, 0, &settings(time_limit_ms, Vec::new()).solver)
             .expect("admitted")
             .request
     }
@@ -626,7 +628,7 @@ mod tests {
     #[test]
     fn an_exact_solve_its_time_limit_stops_is_the_error_naming_the_field() {
         let settings = settings(1, Vec::new());
-        let outcome = score_admitted(candidate(), &settings, &mut Family::default(), &passed());
+        let outcome = score_admitted(candidate_within(1), &settings, &mut Family::default(), &passed());
         let Outcome::Failed { error } = outcome else {
             panic!("a solve stopped at once cannot answer: {outcome:?}");
         };
@@ -643,7 +645,7 @@ mod tests {
     fn measures_the_time_limit_stops_are_left_out_and_the_answer_says_time_limit() {
         let measures = vec![Measure::LoadMargin, Measure::ForceClosure];
         let settings = settings(1, measures);
-        let request = candidate();
+        let request = candidate_within(1);
         let solution = solve_within(&request, &Budget::UNLIMITED).expect("solved");
         let mut scored = Scored::of(solution, false);
         assert_eq!(scored.status, Status::Optimal);
@@ -673,8 +675,9 @@ mod tests {
     #[test]
     fn within_its_time_limit_a_candidate_is_scored_in_full() {
         let settings = settings(60_000, vec![Measure::LoadMargin]);
+        // Admitted under the same 60 s: no machine is that slow, so nothing stops it.
         let outcome = score_admitted(
-            candidate(),
+            candidate_within(60_000),
             &settings,
             &mut Family::default(),
             &Budget::UNLIMITED,
