@@ -7,7 +7,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use grasp_force::ep::{self, affine::Evaluator, dual::DualEvaluator, settings::DEFAULT_WEIGHTS};
+use grasp_force::dual::DualEvaluator;
+use grasp_force::ep::{self, affine::Evaluator, settings::DEFAULT_WEIGHTS};
 use grasp_force::request::{Encoding, Method, Objective, SolverConfig, SolverInput};
 use grasp_force::scenario::{self, ScenarioOptions};
 use rand::{RngExt, SeedableRng};
@@ -54,8 +55,8 @@ fn evaluations(c: &mut Criterion) {
             })
         });
         // The dual encoding: 6 + K multipliers, forces by cone projection.
-        let mut dual = DualEvaluator::new(
-            &evaluator,
+        let mut dual = DualEvaluator::from_parts(
+            evaluator.dual_parts(),
             evaluator.scaled_wrench(problem.load()),
             Objective::Total,
         );

@@ -14,7 +14,11 @@ use grasp_force::scenario::{self, ScenarioOptions};
 use serde_json::{Value, json};
 
 fn main() {
-    let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "pin-inputs".into()));
+    let dir = PathBuf::from(
+        std::env::args()
+            .nth(1)
+            .unwrap_or_else(|| "pin-inputs".into()),
+    );
     std::fs::create_dir_all(&dir).expect("create the output directory");
     let generated = write_generated(&dir);
     let validation = write_validation(&dir);
@@ -33,9 +37,27 @@ fn write(dir: &Path, name: &str, value: &Value) {
 /// infeasible ones.
 fn write_generated(dir: &Path) -> usize {
     let mixes = [
-        ("iso", ScenarioOptions { orthotropic: 0.0, torque_limited: 0.0 }),
-        ("ortho", ScenarioOptions { orthotropic: 1.0, torque_limited: 0.0 }),
-        ("torque", ScenarioOptions { orthotropic: 0.0, torque_limited: 1.0 }),
+        (
+            "iso",
+            ScenarioOptions {
+                orthotropic: 0.0,
+                torque_limited: 0.0,
+            },
+        ),
+        (
+            "ortho",
+            ScenarioOptions {
+                orthotropic: 1.0,
+                torque_limited: 0.0,
+            },
+        ),
+        (
+            "torque",
+            ScenarioOptions {
+                orthotropic: 0.0,
+                torque_limited: 1.0,
+            },
+        ),
         ("mixed", ScenarioOptions::MIXED),
     ];
     let mut count = 0;
@@ -43,13 +65,21 @@ fn write_generated(dir: &Path) -> usize {
         for contacts in [2, 3, 4, 6] {
             for seed in [1, 7] {
                 let input = scenario::feasible(seed, contacts, options);
-                write(dir, &format!("gen-feasible-{mix}-{contacts}-{seed}"), &json!(input));
+                write(
+                    dir,
+                    &format!("gen-feasible-{mix}-{contacts}-{seed}"),
+                    &json!(input),
+                );
                 count += 1;
             }
         }
         for contacts in [2, 4] {
             let input = scenario::infeasible(3, contacts, options);
-            write(dir, &format!("gen-infeasible-{mix}-{contacts}"), &json!(input));
+            write(
+                dir,
+                &format!("gen-infeasible-{mix}-{contacts}"),
+                &json!(input),
+            );
             count += 1;
         }
     }
@@ -111,23 +141,71 @@ fn problem_breaks() -> Vec<(&'static str, Vec<&'static str>, Option<Value>)> {
         ("contacts-empty", vec!["contacts"], Some(json!([]))),
         ("contacts-missing", vec!["contacts"], None),
         ("contacts-not-array", vec!["contacts"], Some(json!({}))),
-        ("contacts-too-many", vec!["contacts"], Some(json!(vec![base_problem()["contacts"][1].clone(); 65]))),
+        (
+            "contacts-too-many",
+            vec!["contacts"],
+            Some(json!(vec![base_problem()["contacts"][1].clone(); 65])),
+        ),
         ("contact-not-object", vec!["contacts", "1"], Some(json!(3))),
         ("load-missing", vec!["load"], None),
         ("load-not-object", vec!["load"], Some(json!([1, 2, 3]))),
         ("load-force-missing", vec!["load", "force"], None),
-        ("load-force-short", vec!["load", "force"], Some(json!([1.0, 2.0]))),
-        ("load-force-long", vec!["load", "force"], Some(json!([1.0, 2.0, 3.0, 4.0]))),
-        ("load-force-string", vec!["load", "force", "1"], Some(json!("x"))),
-        ("load-force-null", vec!["load", "force", "2"], Some(Value::Null)),
-        ("load-force-huge", vec!["load", "force", "0"], Some(json!(1e308))),
-        ("load-torque-short", vec!["load", "torque"], Some(json!([0.0]))),
-        ("load-torque-string", vec!["load", "torque", "0"], Some(json!(true))),
-        ("load-point-short", vec!["load", "point"], Some(json!([0.0, 0.0]))),
-        ("load-point-far", vec!["load", "point"], Some(json!([1e300, 1e300, 0.0]))),
-        ("load-unknown-field", vec!["load", "moment"], Some(json!([0.0, 0.0, 0.0]))),
+        (
+            "load-force-short",
+            vec!["load", "force"],
+            Some(json!([1.0, 2.0])),
+        ),
+        (
+            "load-force-long",
+            vec!["load", "force"],
+            Some(json!([1.0, 2.0, 3.0, 4.0])),
+        ),
+        (
+            "load-force-string",
+            vec!["load", "force", "1"],
+            Some(json!("x")),
+        ),
+        (
+            "load-force-null",
+            vec!["load", "force", "2"],
+            Some(Value::Null),
+        ),
+        (
+            "load-force-huge",
+            vec!["load", "force", "0"],
+            Some(json!(1e308)),
+        ),
+        (
+            "load-torque-short",
+            vec!["load", "torque"],
+            Some(json!([0.0])),
+        ),
+        (
+            "load-torque-string",
+            vec!["load", "torque", "0"],
+            Some(json!(true)),
+        ),
+        (
+            "load-point-short",
+            vec!["load", "point"],
+            Some(json!([0.0, 0.0])),
+        ),
+        (
+            "load-point-far",
+            vec!["load", "point"],
+            Some(json!([1e300, 1e300, 0.0])),
+        ),
+        (
+            "load-unknown-field",
+            vec!["load", "moment"],
+            Some(json!([0.0, 0.0, 0.0])),
+        ),
         ("unknown-top-field", vec!["extra"], Some(json!(1))),
-        ("contact-unknown-field", vec!["contacts", "1", "colour"], Some(json!("red"))),
+        (
+            "contact-unknown-field",
+            vec!["contacts", "1", "colour"],
+            Some(json!("red")),
+        ),
     ];
     // The same breaks on either contact's own fields.
     for contact in ["0", "1"] {
@@ -190,18 +268,94 @@ fn valid_variants() -> Vec<(&'static str, Value)> {
         ("base", base.clone()),
         ("no-torque", edit(base.clone(), &["load", "torque"], None)),
         ("no-point", edit(base.clone(), &["load", "point"], None)),
-        ("no-joints", edit(base.clone(), &["contacts", "0", "joints"], None)),
-        ("iso-with-tangent", edit(base.clone(), &["contacts", "1", "tangent"], Some(json!([0.0, 0.3, 1.0])))),
-        ("tangent-oblique", edit(base.clone(), &["contacts", "0", "tangent"], Some(json!([0.2, 1.0, 0.0])))),
-        ("normal-unnormalised", edit(base.clone(), &["contacts", "1", "normal"], Some(json!([3.0, 0.0, 0.0])))),
-        ("normal-tiny", edit(base.clone(), &["contacts", "1", "normal"], Some(json!([1e-200, 0.0, 0.0])))),
-        ("jacobian-6-rows", edit(base.clone(), &["contacts", "0", "joints", "jacobian"], Some(json!([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [9.0, 9.0], [9.0, 9.0], [9.0, 9.0]])))),
-        ("torque-min-equals-max", edit(base.clone(), &["contacts", "0", "joints", "torque_min"], Some(json!([10.0, 10.0])))),
+        (
+            "no-joints",
+            edit(base.clone(), &["contacts", "0", "joints"], None),
+        ),
+        (
+            "iso-with-tangent",
+            edit(
+                base.clone(),
+                &["contacts", "1", "tangent"],
+                Some(json!([0.0, 0.3, 1.0])),
+            ),
+        ),
+        (
+            "tangent-oblique",
+            edit(
+                base.clone(),
+                &["contacts", "0", "tangent"],
+                Some(json!([0.2, 1.0, 0.0])),
+            ),
+        ),
+        (
+            "normal-unnormalised",
+            edit(
+                base.clone(),
+                &["contacts", "1", "normal"],
+                Some(json!([3.0, 0.0, 0.0])),
+            ),
+        ),
+        (
+            "normal-tiny",
+            edit(
+                base.clone(),
+                &["contacts", "1", "normal"],
+                Some(json!([1e-200, 0.0, 0.0])),
+            ),
+        ),
+        (
+            "jacobian-6-rows",
+            edit(
+                base.clone(),
+                &["contacts", "0", "joints", "jacobian"],
+                Some(json!([
+                    [1.0, 0.0],
+                    [0.0, 1.0],
+                    [0.5, 0.5],
+                    [9.0, 9.0],
+                    [9.0, 9.0],
+                    [9.0, 9.0]
+                ])),
+            ),
+        ),
+        (
+            "torque-min-equals-max",
+            edit(
+                base.clone(),
+                &["contacts", "0", "joints", "torque_min"],
+                Some(json!([10.0, 10.0])),
+            ),
+        ),
         ("one-contact", edit(base.clone(), &["contacts", "1"], None)),
-        ("load-zero", edit(base.clone(), &["load", "force"], Some(json!([0.0, 0.0, 0.0])))),
-        ("load-up", edit(base.clone(), &["load", "force"], Some(json!([0.0, 0.0, 5.0])))),
-        ("friction-large", edit(base.clone(), &["contacts", "1", "friction"], Some(json!(1e6)))),
-        ("friction-small", edit(base, &["contacts", "1", "friction"], Some(json!(1e-6)))),
+        (
+            "load-zero",
+            edit(
+                base.clone(),
+                &["load", "force"],
+                Some(json!([0.0, 0.0, 0.0])),
+            ),
+        ),
+        (
+            "load-up",
+            edit(
+                base.clone(),
+                &["load", "force"],
+                Some(json!([0.0, 0.0, 5.0])),
+            ),
+        ),
+        (
+            "friction-large",
+            edit(
+                base.clone(),
+                &["contacts", "1", "friction"],
+                Some(json!(1e6)),
+            ),
+        ),
+        (
+            "friction-small",
+            edit(base, &["contacts", "1", "friction"], Some(json!(1e-6))),
+        ),
     ]
 }
 
@@ -209,16 +363,34 @@ fn valid_variants() -> Vec<(&'static str, Value)> {
 fn solver_blocks() -> Vec<(&'static str, Value)> {
     vec![
         ("exact", json!({"method": "exact"})),
-        ("exact-normal", json!({"method": "exact", "objective": "normal"})),
-        ("exact-pyramid", json!({"method": "exact", "friction_model": "pyramid:6"})),
-        ("ep-dual", json!({"method": "ep", "seed": 5, "max_generations": 60})),
-        ("ep-null-space", json!({"method": "ep", "encoding": "null_space", "seed": 5, "max_generations": 60})),
+        (
+            "exact-normal",
+            json!({"method": "exact", "objective": "normal"}),
+        ),
+        (
+            "exact-pyramid",
+            json!({"method": "exact", "friction_model": "pyramid:6"}),
+        ),
+        (
+            "ep-dual",
+            json!({"method": "ep", "seed": 5, "max_generations": 60}),
+        ),
+        (
+            "ep-null-space",
+            json!({"method": "ep", "encoding": "null_space", "seed": 5, "max_generations": 60}),
+        ),
         ("bad-method", json!({"method": "simplex"})),
         ("bad-objective", json!({"objective": "max"})),
-        ("bad-encoding", json!({"method": "ep", "encoding": "binary"})),
+        (
+            "bad-encoding",
+            json!({"method": "ep", "encoding": "binary"}),
+        ),
         ("bad-friction-model", json!({"friction_model": "pyramid:2"})),
         ("bad-seed", json!({"method": "ep", "seed": -1})),
-        ("bad-generations", json!({"method": "ep", "max_generations": 0})),
+        (
+            "bad-generations",
+            json!({"method": "ep", "max_generations": 0}),
+        ),
         ("bad-population", json!({"method": "ep", "population": 0})),
         ("unknown-solver-field", json!({"speed": 11})),
         ("solver-not-object", json!([1])),
@@ -238,7 +410,10 @@ fn write_validation(dir: &Path) -> usize {
             _ => String::new(),
         };
         // Bare, and nested under `problem` (the request's paths gain the prefix).
-        emit(format!("invalid-{index:03}-bare-{contact}{name}"), broken.clone());
+        emit(
+            format!("invalid-{index:03}-bare-{contact}{name}"),
+            broken.clone(),
+        );
         emit(
             format!("invalid-{index:03}-nested-{contact}{name}"),
             json!({"problem": broken, "solver": {"method": "exact"}}),
@@ -249,7 +424,10 @@ fn write_validation(dir: &Path) -> usize {
         emit(format!("valid-nested-{name}"), json!({"problem": problem}));
     }
     for (name, solver) in solver_blocks() {
-        let prefix = if name.starts_with("bad") || name.starts_with("unknown") || name.starts_with("solver-") {
+        let prefix = if name.starts_with("bad")
+            || name.starts_with("unknown")
+            || name.starts_with("solver-")
+        {
             "invalid"
         } else {
             "valid"
@@ -259,9 +437,18 @@ fn write_validation(dir: &Path) -> usize {
             json!({"problem": base_problem(), "solver": solver}),
         );
     }
-    emit("invalid-request-unknown-field".into(), json!({"problem": base_problem(), "options": {}}));
-    emit("invalid-request-problem-missing".into(), json!({"solver": {"method": "exact"}}));
-    emit("invalid-request-problem-not-object".into(), json!({"problem": 3}));
+    emit(
+        "invalid-request-unknown-field".into(),
+        json!({"problem": base_problem(), "options": {}}),
+    );
+    emit(
+        "invalid-request-problem-missing".into(),
+        json!({"solver": {"method": "exact"}}),
+    );
+    emit(
+        "invalid-request-problem-not-object".into(),
+        json!({"problem": 3}),
+    );
     emit("invalid-not-object".into(), json!([base_problem()]));
     count
 }

@@ -64,7 +64,7 @@ if os.path.isdir(repros):
             put("round3-" + name, body)
 PY
 
-mask() { sed -E 's/"elapsed_(us|ms)": ?[0-9]+/"elapsed_\1": 0/g'; }
+mask() { sed -E 's/"elapsed_(us|ms)": ?[0-9.eE+-]+/"elapsed_\1": 0/g'; }
 
 # run NAME ARGS...: one CLI run, its stdout, stderr and exit code in $out/NAME.
 run() {
@@ -72,7 +72,11 @@ run() {
     shift
     local code=0
     "$bin" "$@" >"$out/$name.stdout" 2>"$out/$name.stderr" || code=$?
-    mask <"$out/$name.stdout" >"$out/$name.stdout.m" && mv "$out/$name.stdout.m" "$out/$name.stdout"
+    # (An error names its input file: the directory is written as INPUTS.)
+    for stream in stdout stderr; do
+        mask <"$out/$name.$stream" | sed "s#$inputs/#INPUTS/#g" >"$out/$name.$stream.m"
+        mv "$out/$name.$stream.m" "$out/$name.$stream"
+    done
     echo "$code" >"$out/$name.code"
 }
 
@@ -115,7 +119,9 @@ sorted_run score-generated score "$inputs/score-generated.candidates" --jobs 1 \
     --measures "$measures" --loads "$inputs/score-loads.loads" --forces
 sorted_run score-generated-pyramid score "$inputs/score-generated.candidates" --jobs 1 \
     --measures "$measures" --loads "$inputs/score-loads.loads" --friction-model pyramid:5
-sorted_run score-generated-normal score "$inputs/score-generated.candidates" --jobs 2 \
+# (One job: with two, which candidates share a worker's family of warm solvers depends
+# on timing, and a warm start moves a search's figures within its tolerance.)
+sorted_run score-generated-normal score "$inputs/score-generated.candidates" --jobs 1 \
     --measures "$measures" --loads "$inputs/score-loads.loads" --objective normal
 for file in "$inputs"/batch-*.json; do
     [ -e "$file" ] || continue

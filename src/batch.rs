@@ -168,9 +168,9 @@ pub enum Outcome {
 #[derive(Debug, Clone, Serialize)]
 pub struct Scored {
     pub status: Status,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub norm: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub normal_norm: f64,
     pub feasible: bool,
     pub residuals: Residuals,

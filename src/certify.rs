@@ -24,10 +24,11 @@
 
 use nalgebra::{DMatrix, Vector3};
 
-use crate::check::stable_norm;
+use crate::cone::{ContactCone, FrictionSet};
 use crate::grasp::{TorqueRow, contact_frame, unit_torque_rows};
 use crate::method::{ContactLaw, FrictionModel, Objective};
 use crate::model::Problem;
+use crate::numeric::stable_norm;
 use crate::scale::Frame;
 
 /// Proposed multipliers, in a [`Frame`]'s units: `wrench` for the six equilibrium rows
@@ -340,13 +341,7 @@ pub fn friction_reach(
         .iter()
         .zip(scaled.contact_multipliers(multipliers))
         .map(|(contact, v)| {
-            let mu = contact.mu;
-            let support = match friction_model {
-                FrictionModel::Cone => (mu[0] * v[1]).hypot(mu[1] * v[2]),
-                FrictionModel::Pyramid(sides) => pyramid_edges(mu, sides)
-                    .map(|edge| edge[1] * v[1] + edge[2] * v[2])
-                    .fold(f64::NEG_INFINITY, f64::max),
-            };
+            let support = FrictionSet::of(contact.mu, friction_model).support(&v[1..]);
             if v[0] > 0.0 || v[0].is_nan() || support.is_nan() {
                 0.0
             } else if support <= 0.0 {
@@ -365,208 +360,23 @@ pub fn friction_reach(
 ///   reaches `r_n h(v_t)` with `h` the support function of the cross-section (the
 ///   ellipse: `|(mu_1 v_1, mu_2 v_2)|`; the polygon: its best vertex), so the minimum is
 ///   `-1/2 max(0, v_n + h(v_t))^2` in closed form.
-/// - `total` objective on the cone: `-1/2 |Pi_K(v)|^2` needs the projection, which for an
-///   elliptic cone is iterative; instead `z = Pi(v) - v` is pushed into the dual cone
-///   `K*` and `-1/2 |v + z|^2` is used, a bound for every `z in K*` (`z . r >= 0` on
-///   `K`), equal to the minimum when the projection is exact.
-/// - `total` on the pyramid: the projection lies inside, on a face, on an edge or at the
-///   apex; every candidate of each kind is tried and the least value taken, so the true
-///   projection is among them.
+/// - `total` objective (`phi = 1/2 |r|^2`): the set's least energy
+///   ([`ContactCone::least_energy`]: on the cone through its projection pushed into the
+///   dual cone, on the pyramid every candidate kind tried).
 pub fn inner_minimum(
     v: [f64; 3],
     mu: [f64; 2],
     objective: Objective,
     friction_model: FrictionModel,
 ) -> f64 {
-    match (objective, friction_model) {
-        (Objective::Normal, FrictionModel::Cone) => {
-            let reach = v[0] + (mu[0] * v[1]).hypot(mu[1] * v[2]);
+    let set = FrictionSet::of(mu, friction_model);
+    match objective {
+        Objective::Normal => {
+            let reach = v[0] + set.support(&v[1..]);
             -0.5 * reach.max(0.0).powi(2)
         }
-        (Objective::Normal, FrictionModel::Pyramid(sides)) => {
-            let reach = v[0]
-                + pyramid_edges(mu, sides)
-                    .map(|edge| edge[1] * v[1] + edge[2] * v[2])
-                    .fold(f64::NEG_INFINITY, f64::max);
-            -0.5 * reach.max(0.0).powi(2)
-        }
-        (Objective::Total, FrictionModel::Cone) => {
-            let projected = project_onto_cone(v, mu);
-            let mut z = [0.0; 3];
-            for k in 0..3 {
-                z[k] = projected[k] - v[k];
-            }
-            // Into K*: |(mu_1 z_1, mu_2 z_2)| <= z_n, raised a hair past the rounding of
-            // the test itself.
-            let needed = (mu[0] * z[1]).hypot(mu[1] * z[2]) * (1.0 + 4.0 * f64::EPSILON);
-            z[0] = z[0].max(needed);
-            -0.5 * (0..3).map(|k| (v[k] + z[k]).powi(2)).sum::<f64>()
-        }
-        (Objective::Total, FrictionModel::Pyramid(sides)) => pyramid_total_minimum(v, mu, sides),
+        Objective::Total => set.least_energy(&v),
     }
-}
-
-/// The pyramid's edges `(1, mu_1 cos(phi_k), mu_2 sin(phi_k))`, `phi_k = 2 pi k / sides`:
-/// its vertices lie on the cone (see `exact::pyramid_rows`, whose faces they bound).
-/// The Euclidean projection of `p = (p_n, p_1, p_2)` onto the cone
-/// `|(r_1/mu_1, r_2/mu_2)| <= r_n`, to full precision whatever the anisotropy.
-///
-/// On the boundary the KKT conditions give `r_j = p_j mu_j^2 / (mu_j^2 + s)` and
-/// `r_n = p_n / (1 - s)` for the multiplier `s > 0`, the root of the strictly decreasing
-/// `psi(s) = (1 - s) T(s) - p_n`, `T(s) = |(p_j mu_j / (mu_j^2 + s))_j|`. The root is
-/// bracketed and the bracket halved (or a Newton step taken inside it) until it cannot
-/// shrink any more: no tolerance on `psi`, whose scale varies by many orders of magnitude
-/// over the bracket when the two coefficients do.
-pub fn project_onto_cone(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
-    let [normal, first, second] = p;
-    if norm2(first / mu[0], second / mu[1]) <= normal {
-        return p;
-    }
-    let c = [first * mu[0], second * mu[1]];
-    if norm2(c[0], c[1]) <= -normal {
-        return [0.0; 3];
-    }
-    if mu[0] == mu[1] {
-        // The circular cone in closed form: `r_n = (p_n + mu |p_t|) / (1 + mu^2)`,
-        // `r_t = mu r_n p_t / |p_t|` (|p_t| > 0 here: `p` is outside the cone and not in
-        // its polar cone).
-        let mu = mu[0];
-        let tangential = norm2(first, second);
-        let projected_normal = (normal + mu * tangential) / (1.0 + mu * mu);
-        let scale = mu * projected_normal / tangential;
-        return [projected_normal, first * scale, second * scale];
-    }
-    let squares = [mu[0] * mu[0], mu[1] * mu[1]];
-    let psi = |s: f64| -> (f64, f64) {
-        let inverse = [1.0 / (squares[0] + s), 1.0 / (squares[1] + s)];
-        let a = c[0] * inverse[0];
-        let b = c[1] * inverse[1];
-        let t = norm2(a, b);
-        let dt = if t > 0.0 {
-            -(a * a * inverse[0] + b * b * inverse[1]) / t
-        } else {
-            0.0
-        };
-        ((1.0 - s) * t - normal, -t + (1.0 - s) * dt)
-    };
-    let (mut low, mut high) = (0.0_f64, 1.0_f64);
-    while psi(high).0 > 0.0 && high < 1e300 {
-        low = high;
-        high *= 2.0;
-    }
-    // From the root of the circular cone of the mean coefficient when it lies in the
-    // bracket (Newton's method then needs a few steps fewer than from its middle).
-    let mean = 0.5 * (mu[0] + mu[1]);
-    let tangential = norm2(first, second);
-    let guess = (mean * tangential - normal * mean * mean) / (mean * tangential + normal);
-    let mut s = if guess > low && guess < high {
-        guess
-    } else {
-        0.5 * (low + high)
-    };
-    for _ in 0..400 {
-        let (value, slope) = psi(s);
-        if value == 0.0 {
-            break;
-        }
-        if value > 0.0 {
-            low = s;
-        } else {
-            high = s;
-        }
-        let newton = s - value / slope;
-        let next = if slope < 0.0 && newton > low && newton < high {
-            newton
-        } else {
-            0.5 * (low + high)
-        };
-        if next <= low || next >= high || next == s {
-            break;
-        }
-        s = next;
-    }
-    let a = first * squares[0] / (squares[0] + s);
-    let b = second * squares[1] / (squares[1] + s);
-    [norm2(a / mu[0], b / mu[1]), a, b]
-}
-
-/// `|(a, b)|`: `sqrt(a^2 + b^2)` where its squares neither overflow nor underflow (a
-/// few ulps, against `hypot`'s one, at a fraction of its cost), `hypot` elsewhere.
-#[inline]
-fn norm2(a: f64, b: f64) -> f64 {
-    let squared = a * a + b * b;
-    if squared.is_normal() && squared < 1e300 {
-        squared.sqrt()
-    } else {
-        a.hypot(b)
-    }
-}
-
-fn pyramid_edges(mu: [f64; 2], sides: u32) -> impl Iterator<Item = [f64; 3]> {
-    let step = std::f64::consts::TAU / f64::from(sides);
-    (0..sides).map(move |k| {
-        let angle = step * f64::from(k);
-        [1.0, mu[0] * angle.cos(), mu[1] * angle.sin()]
-    })
-}
-
-fn pyramid_total_minimum(v: [f64; 3], mu: [f64; 2], sides: u32) -> f64 {
-    let value = |r: [f64; 3]| -> f64 { (0..3).map(|k| 0.5 * r[k] * r[k] - v[k] * r[k]).sum() };
-    let dot = |a: [f64; 3], b: [f64; 3]| -> f64 { (0..3).map(|k| a[k] * b[k]).sum() };
-    let edges: Vec<[f64; 3]> = pyramid_edges(mu, sides).collect();
-    let size = dot(v, v).sqrt();
-    // A candidate a rounding error outside the pyramid only lowers the minimum (safe for
-    // a lower bound); any slack beyond rounding would inflate the leak of a Farkas
-    // certificate (`infeasibility`), so only a few ulps are allowed. A projection a hair
-    // inside a face whose coefficients round negative is covered by the edge candidate,
-    // to round-off.
-    let slack = 4.0 * f64::EPSILON * size;
-    // The apex.
-    let mut best = 0.0_f64;
-    // Inside: v itself, if no face excludes it. Face k is spanned by edges k and k + 1;
-    // its outward normal is (e_k x e_{k+1}) oriented away from the axis.
-    let mut inside = true;
-    for k in 0..edges.len() {
-        let (a, b) = (edges[k], edges[(k + 1) % edges.len()]);
-        let normal = cross(a, b);
-        let outward = if dot(normal, [1.0, 0.0, 0.0]) > 0.0 {
-            normal.map(|x| -x)
-        } else {
-            normal
-        };
-        let length = dot(outward, outward).sqrt();
-        if dot(outward, v) > slack * length {
-            inside = false;
-        }
-        // The face: v projected onto span{a, b}, kept when both coefficients are
-        // (nearly) non-negative.
-        let (aa, ab, bb) = (dot(a, a), dot(a, b), dot(b, b));
-        let (va, vb) = (dot(v, a), dot(v, b));
-        let determinant = aa * bb - ab * ab;
-        if determinant > 0.0 {
-            let alpha = (va * bb - vb * ab) / determinant;
-            let beta = (vb * aa - va * ab) / determinant;
-            if alpha >= -4.0 * f64::EPSILON && beta >= -4.0 * f64::EPSILON {
-                let r = [0, 1, 2].map(|k| alpha * a[k] + beta * b[k]);
-                best = best.min(value(r));
-            }
-        }
-        // The edge ray.
-        let t = (va / aa).max(0.0);
-        best = best.min(value(a.map(|x| t * x)));
-    }
-    if inside {
-        best = best.min(value(v));
-    }
-    best
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 #[cfg(test)]

@@ -4,7 +4,9 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::cone::Coulomb;
 use crate::model::Problem;
+use crate::numeric::{saturated, stable_norm};
 use crate::scale::Frame;
 /// The scales residuals are judged against live with the grasp's other measures.
 pub use crate::scale::Scales;
@@ -14,29 +16,6 @@ pub use crate::scale::Scales;
 /// friction) or torque scale (for joint limits). See [`Residuals::within_tolerance`].
 pub const FEASIBILITY_TOLERANCE: f64 = 1e-9;
 
-/// The Euclidean norm of `values`, computed without overflow or underflow for entries
-/// anywhere in f64's range (scaled by the largest magnitude first). NaN if any entry is
-/// NaN: a max() would skip it and call the rest the norm.
-pub fn stable_norm(values: impl IntoIterator<Item = f64> + Clone) -> f64 {
-    // Unlike f64::max, this fold keeps a NaN once it has seen one.
-    let largest = values.clone().into_iter().fold(0.0, |m: f64, v| {
-        if m.is_nan() || v.is_nan() {
-            f64::NAN
-        } else {
-            m.max(v.abs())
-        }
-    });
-    if largest == 0.0 || !largest.is_finite() {
-        return largest;
-    }
-    largest
-        * values
-            .into_iter()
-            .map(|v| (v / largest).powi(2))
-            .sum::<f64>()
-            .sqrt()
-}
-
 /// How far a set of contact forces is from a valid grasp.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Residuals {
@@ -44,13 +23,13 @@ pub struct Residuals {
     /// its moment about the grasp's centre (the mean contact position) divided by the
     /// grasp's spread about it (`scale::Frame`), so that it means the same wherever the
     /// object frame's origin is and whatever the units.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub equilibrium: f64,
     /// The worst `max(0, ||(r_t1/mu_1, r_t2/mu_2)|| - r_n)` over the contacts.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub friction: f64,
     /// The worst excess of a joint torque over its limit, `max(0, J^T f - tau_max, tau_min - J^T f)`.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub torque: f64,
 }
 
@@ -127,48 +106,6 @@ pub fn unbalanced_wrench(problem: &Problem, forces: &[Vector3<f64>]) -> [f64; 6]
     [force.x, force.y, force.z, moment.x, moment.y, moment.z]
 }
 
-/// `value` as a JSON number can carry it: an overflow (infinite) or an undefined
-/// result (NaN, from inf - inf, as in a moment of forces at extreme lengths) is reported
-/// as the largest f64 of its sign (NaN as +f64::MAX), which fails every tolerance,
-/// rather than written as `null`.
-pub fn saturated(value: f64) -> f64 {
-    if value.is_nan() {
-        f64::MAX
-    } else {
-        value.clamp(-f64::MAX, f64::MAX)
-    }
-}
-
-/// Serializes an f64 through [`saturated`]: the wire contract says "number", and JSON
-/// writes a NaN or an infinity as `null`. Upstream the evidence already refuses what it
-/// cannot compute (zero forces stand in, residuals saturate); this is the last guard,
-/// on every number an answer or a progress record carries.
-pub fn serialize_saturated<S: serde::Serializer>(
-    value: &f64,
-    serializer: S,
-) -> Result<S::Ok, S::Error> {
-    serializer.serialize_f64(saturated(*value))
-}
-
-/// [`serialize_saturated`] for an optional number (skipped when `None` by the field).
-pub fn serialize_saturated_option<S: serde::Serializer>(
-    value: &Option<f64>,
-    serializer: S,
-) -> Result<S::Ok, S::Error> {
-    match value {
-        Some(value) => serializer.serialize_some(&saturated(*value)),
-        None => serializer.serialize_none(),
-    }
-}
-
-/// [`serialize_saturated`] for each entry of an array.
-pub fn serialize_saturated_all<S: serde::Serializer, const N: usize>(
-    values: &[f64; N],
-    serializer: S,
-) -> Result<S::Ok, S::Error> {
-    serializer.collect_seq(values.iter().map(|value| saturated(*value)))
-}
-
 /// Whether every entry of every force is a finite number.
 pub fn all_finite(forces: &[Vector3<f64>]) -> bool {
     forces
@@ -178,10 +115,7 @@ pub fn all_finite(forces: &[Vector3<f64>]) -> bool {
 
 /// How far a world force lies outside its contact's friction cone (eq. 4); 0 inside.
 pub fn cone_excess(contact: &crate::model::Contact, force: &Vector3<f64>) -> f64 {
-    let [normal, tangent, bitangent] = contact.local_force(force);
-    let [mu_1, mu_2] = contact.friction().mu();
-    let tangential = (tangent / mu_1).hypot(bitangent / mu_2);
-    (tangential - normal).max(0.0)
+    Coulomb::new(contact.friction().mu()).excess_of(contact.local_force(force))
 }
 
 #[cfg(test)]
@@ -228,13 +162,6 @@ mod tests {
             serde_json::json!({"normal_force": -f64::MAX, "tangential": [f64::MAX, 0.0],
                                "force": [1.0, f64::MAX, -2.0]})
         );
-    }
-
-    #[test]
-    fn a_norm_with_a_nan_is_nan() {
-        assert!(stable_norm([1.0, f64::NAN, 2.0]).is_nan());
-        assert_eq!(stable_norm([3.0, -4.0]), 5.0);
-        assert_eq!(stable_norm([1e300, 1e300]), 1e300 * 2f64.sqrt());
     }
 
     #[test]

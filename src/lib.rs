@@ -6,10 +6,18 @@
 //! [`scale`] holds every measure of a grasp and its load, [`grasp`] builds the grasp
 //! matrix, [`check`] computes the residuals every answer carries, [`exact`] certifies the
 //! optimum with a second-order cone solve, and [`ep`] is the paper's Evolutionary
-//! Programming solver. [`request`] holds a request's validated
-//! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it asks
-//! for; [`batch`] scores many candidate grasps with one set of settings and ranks them;
-//! [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
+//! Programming solver. Beneath them, shared by all: [`cone`] is the law of a contact (the
+//! friction cone and the inscribed pyramid, one file a shape behind one trait: excess,
+//! projections, the projection's Jacobian, edges and faces, the support function);
+//! [`dual`] is the dual function of the grasp problem and its Newton steps, which the
+//! EP's `dual` encoding evolves and the exact solver answers or polishes with;
+//! [`certify`] turns multipliers into lower bounds and Farkas proofs; [`linalg`] is the
+//! small dense Cholesky both Newton systems use; [`numeric`] the stable norm and the
+//! saturated numbers JSON can carry; [`method`] the plain choices (method, objective,
+//! friction model, encoding) every room names. [`request`] holds a request's validated
+//! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it
+//! asks for; [`batch`] scores many candidate grasps with one set of settings and ranks
+//! them; [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
 //! seeded random grasps for tests and benchmarks. [`quality`] computes grasp-quality
 //! measures (force closure, load and friction margins, the worst case over a list of
 //! loads) with the exact solver, on an [`exact::Family`] of persistent solvers.
@@ -22,14 +30,18 @@ pub mod batch;
 pub mod budget;
 pub mod certify;
 pub mod check;
+pub mod cone;
+pub mod dual;
 pub mod ep;
 pub mod error;
 pub mod exact;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod grasp;
+pub mod linalg;
 pub mod method;
 pub mod model;
+pub mod numeric;
 pub mod parse;
 pub mod quality;
 pub mod request;

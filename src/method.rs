@@ -1,5 +1,5 @@
-//! What a request asks of a solver: the method, the objective it minimises and the
-//! exact solver's friction model. Plain enums that every solver module and the answer
+//! What a request asks of a solver: the method, the objective it minimises, the exact
+//! solver's friction model and the EP's encoding. Plain enums that every solver module and the answer
 //! share, so that none of them depends on the request module for them.
 
 use serde::{Deserialize, Serialize};
@@ -61,4 +61,26 @@ pub enum ContactLaw {
     Friction(FrictionModel),
     Frictionless,
     Unlimited,
+}
+
+/// How an EP string encodes a grasp.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(
+    feature = "server",
+    derive(clap::ValueEnum),
+    value(rename_all = "snake_case")
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoding {
+    /// The paper's encoding: one real number per normal force (sec. 3).
+    Normal,
+    /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
+    NullSpace,
+    /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
+    /// whatever the number of contacts); forces are the cone projections they induce,
+    /// corrected onto equilibrium and repaired into the cones. The default for the
+    /// objective `total` (`null_space` is for `normal`): measured faster to the optimum
+    /// than `null_space` from 6 contacts up (BENCHMARKS.md).
+    #[default]
+    Dual,
 }

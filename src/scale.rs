@@ -13,8 +13,8 @@
 
 use nalgebra::Vector3;
 
-use crate::check::stable_norm;
 use crate::model::{Contact, Load, Problem};
+use crate::numeric::stable_norm;
 
 /// The frame a grasp is judged in: moments about `centre` (the mean contact position),
 /// lengths in units of `length` (the farthest contact from the centre), forces in units

@@ -3,10 +3,10 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::check::{Residuals, Scales, stable_norm};
-use crate::ep::Encoding;
-use crate::method::{Method, Objective};
+use crate::check::{Residuals, Scales};
+use crate::method::{Encoding, Method, Objective};
 use crate::model::Problem;
+use crate::numeric::stable_norm;
 use crate::request::LimitApplied;
 
 /// How a solve ended.
@@ -37,13 +37,13 @@ pub enum Status {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactForce {
     /// `r_n`: the component along the inward normal.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub normal_force: f64,
     /// `(r_t1, r_t2)`: the components along the principal friction axes.
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub tangential: [f64; 2],
     /// The same force in world coordinates.
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub force: [f64; 3],
 }
 
@@ -75,14 +75,14 @@ impl ContactForce {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Closest {
     /// Norm of the unbalanced wrench `G r - w`.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub residual: f64,
     /// The unbalanced wrench `G r - w`: force, then moment about `about`.
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub wrench: [f64; 6],
     /// The point the moment is taken about: the grasp's centre (the mean contact
     /// position), as for the residuals.
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub about: [f64; 3],
     pub contacts: Vec<ContactForce>,
     /// The checked proof that no grasp balances the load.
@@ -96,14 +96,14 @@ pub struct Closest {
 /// most `force_bound` produces less than the load needs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FarkasCertificate {
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub direction: [f64; 6],
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub about: [f64; 3],
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub length: f64,
     /// Infinite (written as the largest f64) when the certificate is exact.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub force_bound: f64,
 }
 
@@ -146,14 +146,14 @@ pub struct Optimum {
     pub of: NormName,
     /// The certified least value of the objective's norm: the exact solver's verified
     /// feasible forces, within `exact::OPTIMALITY_GAP` of `lower_bound`.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub norm: f64,
     /// The exact solver's certified lower bound on the objective's norm (see
     /// `Solution::lower_bound`): no valid grasp does better.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub lower_bound: f64,
     /// `(norm - optimum) / optimum`, the answer's relative excess over the optimum.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub gap: f64,
 }
 
@@ -168,10 +168,10 @@ pub struct Solution {
     /// The forces; empty when infeasible (see `closest`).
     pub contacts: Vec<ContactForce>,
     /// `||r||` over all components.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub norm: f64,
     /// `||r_n||` over the normal components.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub normal_norm: f64,
     /// Computed from `contacts` by the library's own checks.
     pub residuals: Residuals,
@@ -202,7 +202,7 @@ pub struct Solution {
     #[serde(
         default,
         skip_serializing_if = "Option::is_none",
-        serialize_with = "crate::check::serialize_saturated_option"
+        serialize_with = "crate::numeric::Saturated::serialize"
     )]
     pub lower_bound: Option<f64>,
     /// A sentence on anything unusual (why no closest grasp exists, a solver's complaint).

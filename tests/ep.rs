@@ -494,8 +494,8 @@ fn the_ep_can_move_to_a_blocking_thread() {
 /// exact solver's, certified by its KKT check.
 #[test]
 fn newton_steps_alone_reach_the_certified_optimum_of_the_dual() {
+    use grasp_force::dual::DualEvaluator;
     use grasp_force::ep::affine::Evaluator;
-    use grasp_force::ep::dual::DualEvaluator;
     use grasp_force::ep::settings::DEFAULT_WEIGHTS;
     let mut reached = 0;
     let mut cases = 0;
@@ -513,8 +513,8 @@ fn newton_steps_alone_reach_the_certified_optimum_of_the_dual() {
                 DEFAULT_WEIGHTS,
             );
             let scale = evaluator.frame.force;
-            let mut dual = DualEvaluator::new(
-                &evaluator,
+            let mut dual = DualEvaluator::from_parts(
+                evaluator.dual_parts(),
                 evaluator.scaled_wrench(problem.load()),
                 Objective::Total,
             );

@@ -12,12 +12,13 @@ mod map;
 
 use nalgebra::{DMatrix, DVector};
 
-pub(crate) use self::encoding::torques_of;
 use self::encoding::{
     normal_encoding, null_space_encoding, scaled_grasp_matrix, scaled_torque_rows,
 };
 pub use self::map::AffineMap;
 use super::settings::{Encoding, PenaltyWeights};
+use crate::dual::DualParts;
+pub(crate) use crate::dual::torques_of;
 use crate::grasp::TorqueRow;
 use crate::method::Objective;
 use crate::model::{Load, Problem};
@@ -349,14 +350,4 @@ impl Evaluator {
                 && unbalanced <= EQUILIBRIUM_SLACK,
         }
     }
-}
-
-/// The scaled grasp matrix `G` (6 x 3n), the torque rows (sparse, unit rows), their
-/// scaled bounds `(lower, upper)` under the evaluator's force unit, and
-/// `(1/mu_1, 1/mu_2)` per contact.
-pub struct DualParts<'a> {
-    pub grasp: &'a DMatrix<f64>,
-    pub torque_rows: &'a [TorqueRow],
-    pub torque_bounds: Vec<(f64, f64)>,
-    pub inverse_mu: &'a [[f64; 2]],
 }

@@ -40,7 +40,7 @@ pub mod answer;
 pub mod cma;
 pub mod convergence;
 pub mod cost;
-pub mod dual;
+
 pub mod interrupt;
 pub mod mutation;
 pub mod observer;

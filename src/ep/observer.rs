@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Run;
+use super::run::Run;
 use crate::budget::CancelSignal;
 use crate::error::SolveError;
 use crate::model::Load;
@@ -19,24 +19,24 @@ pub struct GenerationRecord {
     /// `E` of eq. 9 of the best string (load-scaled units, a pure number); for the dual
     /// encoding, minus the dual function of the best string (negative near the optimum,
     /// and minus half the squared optimal norm, scaled, at it).
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_energy: f64,
     /// `||r||` of the answer as it stands, in the client's force units: the best
     /// feasible string seen under the current load (so its objective norm never rises),
     /// or, before any is feasible, the best string's.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_norm: f64,
     /// `||r_n||` of the same string, in the client's force units.
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_normal_norm: f64,
     /// The worst residual of the same string (unbalanced wrench, cone excess, torque
     /// excess) relative to the load's force scale, comparable with
     /// `check::FEASIBILITY_TOLERANCE`: zero to round-off once a feasible string exists.
     /// Before that, for the dual encoding, of the best string's own forces (in the cones
     /// by construction; their unbalanced wrench is the dual's gradient).
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub violation: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub elapsed_ms: f64,
 }
 

@@ -1,4 +1,5 @@
-//! The EP's settings: its enums (encoding, step size, penalty weights), every default,
+//! The EP's settings: its enums (step size, penalty weights; the encoding is
+//! [`crate::method`]'s, since the answer names it too), every default,
 //! and [`EpSettings`], the validated EP fields of a request (validated once, with the rest
 //! of the `solver` block, by `request::SolverConfig::from_input`).
 
@@ -6,27 +7,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-/// How an EP string encodes a grasp.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(
-    feature = "server",
-    derive(clap::ValueEnum),
-    value(rename_all = "snake_case")
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Encoding {
-    /// The paper's encoding: one real number per normal force (sec. 3).
-    Normal,
-    /// Coordinates in the null space of the grasp matrix: equilibrium holds exactly.
-    NullSpace,
-    /// The Lagrange multipliers of equilibrium and the torque limits (6 + K numbers,
-    /// whatever the number of contacts); forces are the cone projections they induce,
-    /// corrected onto equilibrium and repaired into the cones. The default for the
-    /// objective `total` (`null_space` is for `normal`): measured faster to the optimum
-    /// than `null_space` from 6 contacts up (BENCHMARKS.md).
-    #[default]
-    Dual,
-}
+pub use crate::method::Encoding;
 
 /// How the EP sets the deviation of its Gaussian mutation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -7,10 +7,10 @@ use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::GenerationRecord;
 use super::affine::{Anchor, Evaluator, Score};
 use super::convergence::History;
 use super::interrupt::{Interrupt, Interrupted};
+use super::observer::GenerationRecord;
 use super::population::Population;
 use super::settings::EpSettings;
 use super::strategy::Strategy;

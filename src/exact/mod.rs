@@ -51,10 +51,11 @@ pub(crate) use self::program::{Extreme, margin_program, world_forces};
 use self::program::{closest_program, main_program};
 pub use self::structured::{ProgramAnswer, StructuredCounts, StructuredSolver};
 use crate::budget::Budget;
-use crate::check::{saturated, stable_norm};
+use crate::cone::Coulomb;
 use crate::error::SolveError;
 use crate::method::{ContactLaw, FrictionModel, Method, Objective};
 use crate::model::Problem;
+use crate::numeric::{saturated, stable_norm};
 use crate::scale::Frame;
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
 
@@ -850,7 +851,7 @@ pub(crate) fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec
 }
 
 /// The other way back into the cones: each force outside its cone replaced by its
-/// Euclidean projection onto it ([`crate::certify::project_onto_cone`]), the least
+/// Euclidean projection onto it ([`Coulomb::precise_projection`]), the least
 /// change of force. Where a friction coefficient is small the excess is a tangential
 /// error divided by it, many times the force error that caused it, and raising the
 /// normal force by it costs the equilibrium that much; the projection moves the force
@@ -865,10 +866,7 @@ pub(crate) fn project_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> 
                 return *force;
             }
             let local = contact.local_force(force);
-            contact.world_force(crate::certify::project_onto_cone(
-                local,
-                contact.friction().mu(),
-            ))
+            contact.world_force(Coulomb::new(contact.friction().mu()).precise_projection(local))
         })
         .collect()
 }

@@ -5,7 +5,7 @@
 //! but the forces only to about `sqrt(g)`: measured before this step, the certified
 //! forces of 41 of 900 random grasps differed from Clarabel's by more than 1e-6 relative
 //! (up to 2e-5) while their norms agreed to 1e-8. The problem's dual function
-//! ([`crate::ep::dual::DualEvaluator`], the one the EP's `dual` encoding evolves) is
+//! ([`crate::dual::DualEvaluator`], the one the EP's `dual` encoding evolves) is
 //! maximised by the multipliers `y = (lambda, nu)` of the equilibrium and torque rows,
 //! and at its maximum the forces `r(y)`, each contact's projection onto its cone, are the
 //! optimal forces exactly. Started from the interior-point answer's own multipliers,
@@ -42,8 +42,7 @@ use super::multipliers_of;
 use super::program::{Cone, ConicProgram};
 use crate::budget::{Budget, Interrupted};
 use crate::certify::{Multipliers, Scaled};
-use crate::ep::affine::DualParts;
-use crate::ep::dual::DualEvaluator;
+use crate::dual::{DualEvaluator, DualParts};
 use crate::method::Objective;
 
 /// Cold solves (no warm start) the Newton steps answered, and those they left to the

@@ -23,7 +23,7 @@ use std::sync::Arc;
 
 use super::program::ConicProgram;
 use crate::certify::Scaled;
-use crate::ep::dual::DualEvaluator;
+use crate::dual::DualEvaluator;
 use crate::model::Problem;
 use crate::scale::Frame;
 

@@ -5,6 +5,7 @@
 
 use nalgebra::{DMatrix, Vector3};
 
+use crate::cone::Pyramid;
 use crate::grasp::{contact_frame, unit_torque_rows};
 use crate::method::{ContactLaw, FrictionModel, Objective};
 use crate::model::Problem;
@@ -378,19 +379,17 @@ fn no_slip_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
     2 * problem.contacts().len()
 }
 
-/// The faces of the pyramid inscribed in each (scaled) cone: its `sides` vertices lie on
-/// the cone, so every face `cos(theta) u + sin(theta) v <= cos(pi/sides) r_n`, with
-/// `(u, v) = (r_t1/mu_1, r_t2/mu_2)` and `theta` the face's mid-angle, cuts inside it.
+/// The faces of the pyramid inscribed in each (scaled) cone ([`Pyramid::faces`]), in the
+/// scaled variables of the cone rows (`friction_coefficients`).
 fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usize {
-    let half_angle = std::f64::consts::PI / f64::from(sides);
     for (index, contact) in problem.contacts().iter().enumerate() {
-        let [c, c_1, c_2] = friction_coefficients(contact.friction().mu());
-        for face in 0..sides {
-            let theta = half_angle * (2.0 * f64::from(face) + 1.0);
+        let mu = contact.friction().mu();
+        let [c, c_1, c_2] = friction_coefficients(mu);
+        for [cos_half, cos, sin] in Pyramid::new(mu, sides).faces() {
             let entries = [
-                (3 * index, -half_angle.cos() * c),
-                (3 * index + 1, theta.cos() * c_1),
-                (3 * index + 2, theta.sin() * c_2),
+                (3 * index, -cos_half * c),
+                (3 * index + 1, cos * c_1),
+                (3 * index + 2, sin * c_2),
             ];
             builder.push(entries, 0.0);
         }

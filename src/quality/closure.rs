@@ -125,11 +125,11 @@ pub struct ForceClosure {
     pub wrenches: Vec<UnitWrench>,
     /// The frame the unit wrenches are in: forces of `force_unit` through `about`,
     /// torques of `force_unit * length`.
-    #[serde(serialize_with = "crate::check::serialize_saturated_all")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub about: [f64; 3],
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub length: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub force_unit: f64,
 }
 

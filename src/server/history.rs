@@ -29,15 +29,15 @@ pub const LOADS_KEPT: usize = 64;
 pub struct Point {
     pub generation: u64,
     pub evaluations: u64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_energy: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_norm: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_normal_norm: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub violation: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub elapsed_ms: f64,
     /// The answer as it stands improved at this generation (else a trace point).
     pub improved: bool,
@@ -74,9 +74,9 @@ impl Point {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Answer {
     pub status: Status,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub norm: f64,
-    #[serde(serialize_with = "crate::check::serialize_saturated")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub normal_norm: f64,
     pub feasible: bool,
 }

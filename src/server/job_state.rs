@@ -178,7 +178,7 @@ pub struct JobSummary {
     pub load_version: u64,
     /// The best answer's norm so far (its objective's, as `best.norm`), or the last
     /// generation's before the first refresh; none before the first generation.
-    #[serde(serialize_with = "crate::check::serialize_saturated_option")]
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub best_norm: Option<f64>,
     pub links: Links,
 }

@@ -137,15 +137,6 @@ pub(super) fn scaled_torque_rows(problem: &Problem) -> Vec<TorqueRow> {
     unit_torque_rows(problem)
 }
 
-/// The torques `a_k . r_{i(k)}` of the 3n local `forces`, written into `out` (K).
-#[inline]
-pub(crate) fn torques_of(rows: &[TorqueRow], forces: &[f64], out: &mut [f64]) {
-    for (value, row) in out.iter_mut().zip(rows) {
-        let force = &forces[3 * row.contact..3 * row.contact + 3];
-        *value = row.row[0] * force[0] + row.row[1] * force[1] + row.row[2] * force[2];
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,6 +1,6 @@
 //! The dual strategy (`"encoding": "dual"`, the default for the objective `total`): a
 //! string is the 6 + K Lagrange multipliers of equilibrium and the torque limits (see
-//! [`crate::ep::dual`]); each offspring is drawn from a (mu/mu_w, lambda)-CMA-ES and joins
+//! [`crate::dual`]); each offspring is drawn from a (mu/mu_w, lambda)-CMA-ES and joins
 //! the expanding population, which is kept as the paper's archive (grown every generation,
 //! halved at its ceiling). Every generation a Newton iterate of its own takes damped
 //! Newton steps on the multipliers (`Dual::newton`, the Lamarckian step), and the forces
@@ -8,9 +8,9 @@
 //! equilibrium and repaired into the cones (`Dual::check`): that is where its feasible
 //! answers come from.
 
+use crate::dual::DualEvaluator;
 use crate::ep::affine::{Evaluator, Score};
 use crate::ep::cma::Cma;
-use crate::ep::dual::DualEvaluator;
 use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::settings::EpSettings;
 use crate::ep::solver::Core;
@@ -82,8 +82,8 @@ impl Dual {
         settings: &EpSettings,
         evaluator: &Evaluator,
     ) -> Dual {
-        let mut dual = DualEvaluator::new(
-            evaluator,
+        let mut dual = DualEvaluator::from_parts(
+            evaluator.dual_parts(),
             evaluator.scaled_wrench(problem.load()),
             objective,
         );

@@ -22,6 +22,7 @@
 
 use super::cones::{Eigen, Scaling, apply};
 use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, block_of, dot3};
+use crate::linalg::{Reciprocal, cholesky, cholesky_substitute};
 
 /// Clarabel's defaults: static regularisation `1e-8 + eps^2 * max |diag K|`, and
 /// refinement to `1e-12 + 1e-13 * |rhs|` in at most 10 steps, stopping when a step
@@ -174,7 +175,7 @@ impl Kkt {
                     }
                 }
             }
-            if !cholesky(&mut m, 3, 3) {
+            if !cholesky::<Reciprocal>(&mut m, 3, 3) {
                 return false;
             }
             self.m_factor[b] = m;
@@ -200,7 +201,7 @@ impl Kkt {
         for i in 0..nc {
             s[nc * i + i] += eps;
         }
-        cholesky(&mut s[..nc * nc], nc, nc)
+        cholesky::<Reciprocal>(&mut s[..nc * nc], nc, nc)
     }
 
     /// Solves the regularised system for `(x, z)`, block by block: each block's rows
@@ -248,7 +249,7 @@ impl Kkt {
             }
             x[3 * b..3 * b + 3].copy_from_slice(&y);
         }
-        cholesky_solve(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
+        cholesky_substitute::<Reciprocal>(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
         for k in 0..nc {
             z[layout.coupling[k]] = zc[k];
         }
@@ -368,31 +369,6 @@ impl Kkt {
     }
 }
 
-/// In-place Cholesky `A = L L^T` of the leading `size x size` of a row-major matrix of
-/// row stride `stride`; false unless every pivot is positive and finite.
-fn cholesky(a: &mut [f64], stride: usize, size: usize) -> bool {
-    for j in 0..size {
-        let mut pivot = a[stride * j + j];
-        for k in 0..j {
-            pivot -= a[stride * j + k] * a[stride * j + k];
-        }
-        if !(pivot > 0.0 && pivot.is_finite()) {
-            return false;
-        }
-        // The diagonal keeps the pivot's reciprocal: the solves multiply by it.
-        let reciprocal = 1.0 / pivot.sqrt();
-        a[stride * j + j] = reciprocal;
-        for i in j + 1..size {
-            let mut value = a[stride * i + j];
-            for k in 0..j {
-                value -= a[stride * i + k] * a[stride * j + k];
-            }
-            a[stride * i + j] = value * reciprocal;
-        }
-    }
-    true
-}
-
 /// `b = L^-1 b` for a block's factor (reciprocal diagonal).
 #[inline]
 fn forward(l: &[f64; 9], b: &mut [f64]) {
@@ -407,22 +383,4 @@ fn backward(l: &[f64; 9], b: &mut [f64]) {
     b[2] *= l[8];
     b[1] = (b[1] - l[7] * b[2]) * l[4];
     b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
-}
-
-/// Solves `L L^T x = b` in place (`L` with its diagonal's reciprocals).
-fn cholesky_solve(l: &[f64], stride: usize, size: usize, b: &mut [f64]) {
-    for i in 0..size {
-        let mut value = b[i];
-        for k in 0..i {
-            value -= l[stride * i + k] * b[k];
-        }
-        b[i] = value * l[stride * i + i];
-    }
-    for i in (0..size).rev() {
-        let mut value = b[i];
-        for k in i + 1..size {
-            value -= l[stride * k + i] * b[k];
-        }
-        b[i] = value * l[stride * i + i];
-    }
 }

@@ -1,0 +1,508 @@
+//! The dual encoding (`"encoding": "dual"`): a string is the Lagrange multipliers
+//! `y = (lambda, nu)` of the 6 equilibrium rows and the K joint-torque rows, whatever the
+//! number of contacts. The problem is convex, so its dual function
+//!
+//! `d(y) = lambda . w - sum_k sigma_k(nu_k) + sum_i min_{r_i in K_i} (1/2 |r_i|^2 - p_i . r_i)`,
+//! with `p = G^T lambda - A^T nu` and `sigma_k(nu) = nu u_k if nu > 0 else nu l_k` (the
+//! support function of the torque box `[l_k, u_k]`),
+//!
+//! is concave, and its maximum equals the primal minimum of `1/2 |r|^2` (strong duality:
+//! the cones and the box are closed convex sets, and a feasible grasp is assumed). The
+//! inner minimum is the Euclidean projection `r_i = Pi_K(p_i)` with value
+//! `-1/2 |Pi_K(p_i)|^2`: closed form for isotropic cones, a safeguarded 1-D Newton
+//! iteration on the KKT multiplier for orthotropic ones (see [`project`]). The energy of a
+//! string is `-d(y)`: smooth (C^1 with Lipschitz gradient) in only 6 + K numbers, which an
+//! ES with a learned covariance minimises much faster than the 3n - 6 null-space
+//! coordinates whose energy has kinks along every active cone.
+//!
+//! The forces `r(y)` lie in the cones by construction but balance the load only at the
+//! dual optimum (`G r(y) - w` is minus the gradient of `d` in `lambda`). The EP (see
+//! `strategy::dual`) moves them onto the balanced set by the null-space correction
+//! `r - G^+ (G r - w)` and pulls the result inside along a ray from a strictly feasible
+//! anchor, which it finds first by shrinking every cone and torque box by a margin
+//! ([`DualEvaluator::set_margin`]): `min over r in K + eps e_n` shifts the projection, and
+//! the solution of the shrunk problem, once corrected, is strictly inside the true one.
+
+mod newton;
+
+use std::sync::{Arc, OnceLock};
+
+use nalgebra::{DMatrix, SymmetricEigen};
+
+use self::newton::NewtonWork;
+use crate::cone::{Coulomb, Projected};
+use crate::grasp::TorqueRow;
+use crate::linalg::{Divided, cholesky_solve};
+use crate::method::Objective;
+
+/// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
+const RANK_TOLERANCE: f64 = 1e-10;
+/// The least squared Cholesky pivot of `G G^T`, relative to its largest diagonal entry,
+/// for which `least_norm_start` solves by Cholesky rather than the pseudo-inverse.
+const CHOLESKY_PIVOT: f64 = 1e-6;
+/// Evaluates dual strings; allocates nothing per evaluation. Its matrices are shared
+/// between clones (they never change).
+#[derive(Debug, Clone)]
+pub struct DualEvaluator {
+    contacts: usize,
+    /// `G^T`, 3n x 6, row-major: `p = G^T lambda - A^T nu`, the torque part sparse.
+    grasp_transpose: Arc<[f64]>,
+    columns: usize,
+    /// Scaled `G`, 6 x 3n row-major, for the unbalanced wrench.
+    grasp: Arc<[f64]>,
+    /// The torque rows (sparse, unit rows over their contact's forces), their scaled
+    /// bounds, and scratch for their torques.
+    torque_rows: Arc<[TorqueRow]>,
+    /// The torque rows' indices contact by contact: contact `c`'s are
+    /// `rows_by_contact[contact_rows[c]..contact_rows[c + 1]]`.
+    rows_by_contact: Arc<[usize]>,
+    contact_rows: Arc<[usize]>,
+    bounds: Vec<(f64, f64)>,
+    scratch_torques: Vec<f64>,
+    wrench: [f64; 6],
+    mu: Vec<[f64; 2]>,
+    objective: Objective,
+    /// Every cone is shifted up by this much along its axis and every torque box shrunk
+    /// by it (scaled units): strictly feasible answers for the anchor search.
+    margin: f64,
+    /// The load's force scale in these units: 1 when they are the load's own frame's,
+    /// another when a load is written into a grasp kept in another load's frame
+    /// (`exact::prepared`). The Newton steps judge their gradient against it.
+    force_scale: f64,
+    /// `(G G^T)^+`, 6 x 6, for the least-norm multipliers of a load (computed on first
+    /// use: the exact solver's polish starts from multipliers of its own).
+    gram_inverse: OnceLock<DMatrix<f64>>,
+    /// Scratch: the multipliers of a string, the induced `p`, and the forces of the last
+    /// string evaluated.
+    scratch_y: Vec<f64>,
+    scratch_p: Vec<f64>,
+    forces: Vec<f64>,
+    /// Per contact, the last projection (objective `total`) and where it lies; the last
+    /// string evaluated and its energy (empty after the margin changed or the wrench was
+    /// set, kept with its energy moved when the wrench was moved: `move_wrench`).
+    boundary: Vec<([f64; 3], Projected)>,
+    last_string: Vec<f64>,
+    last_energy: f64,
+    /// Scratch of the Newton step.
+    newton: Option<Box<NewtonWork>>,
+}
+
+impl DualEvaluator {
+    /// The dual of the grasp whose scaled `G` (6 x 3n, local force components), unit
+    /// torque rows with their scaled bounds, and inverse friction coefficients are
+    /// `parts`, under the balancing wrench `wrench` in the same units.
+    pub fn from_parts(
+        parts: DualParts<'_>,
+        wrench: [f64; 6],
+        objective: Objective,
+    ) -> DualEvaluator {
+        let (grasp, torque_rows, bounds, inverse_mu) = (
+            parts.grasp,
+            parts.torque_rows,
+            parts.torque_bounds,
+            parts.inverse_mu,
+        );
+        let contacts = inverse_mu.len();
+        let torques = torque_rows.len();
+        let columns = 6 + torques;
+        let mut grasp_transpose = vec![0.0; 3 * contacts * 6];
+        for force in 0..3 * contacts {
+            for row in 0..6 {
+                grasp_transpose[force * 6 + row] = grasp[(row, force)];
+            }
+        }
+        let mut rows_by_contact: Vec<usize> = (0..torques).collect();
+        rows_by_contact.sort_by_key(|&k| torque_rows[k].contact);
+        let mut contact_rows = vec![0; contacts + 1];
+        for row in torque_rows {
+            contact_rows[row.contact + 1] += 1;
+        }
+        for contact in 0..contacts {
+            contact_rows[contact + 1] += contact_rows[contact];
+        }
+        let row_major = |matrix: &DMatrix<f64>| -> Vec<f64> {
+            let mut entries = Vec::with_capacity(matrix.len());
+            for row in 0..matrix.nrows() {
+                entries.extend(matrix.row(row).iter());
+            }
+            entries
+        };
+        DualEvaluator {
+            contacts,
+            grasp_transpose: grasp_transpose.into(),
+            columns,
+            grasp: row_major(grasp).into(),
+            torque_rows: torque_rows.into(),
+            rows_by_contact: rows_by_contact.into(),
+            contact_rows: contact_rows.into(),
+            bounds,
+            scratch_torques: vec![0.0; torques],
+            wrench,
+            mu: inverse_mu
+                .iter()
+                .map(|inverse| [1.0 / inverse[0], 1.0 / inverse[1]])
+                .collect(),
+            objective,
+            margin: 0.0,
+            force_scale: 1.0,
+            gram_inverse: OnceLock::new(),
+            scratch_y: vec![0.0; columns],
+            scratch_p: vec![0.0; 3 * contacts],
+            forces: vec![0.0; 3 * contacts],
+            boundary: vec![([0.0; 3], Projected::Apex); contacts],
+            last_string: Vec::new(),
+            last_energy: f64::NAN,
+            newton: None,
+        }
+    }
+
+    /// The contacts whose forces the multipliers induce.
+    pub fn contacts(&self) -> usize {
+        self.contacts
+    }
+
+    /// The string length `6 + K`.
+    pub fn dimension(&self) -> usize {
+        self.columns
+    }
+
+    pub fn set_wrench(&mut self, wrench: [f64; 6]) {
+        self.wrench = wrench;
+        self.reset_damping();
+        self.last_string.clear();
+    }
+
+    /// [`DualEvaluator::set_wrench`], keeping the last evaluation: its forces do not
+    /// depend on the wrench, and its energy moves by `-lambda . (w' - w)` (the next
+    /// Newton step from that string need not evaluate it again). `force_scale` is the
+    /// new load's force scale in the evaluator's units.
+    pub fn move_wrench(&mut self, wrench: [f64; 6], force_scale: f64) {
+        self.force_scale = force_scale;
+        let kept = self.last_energy.is_finite()
+            && self.last_energy < f64::MAX
+            && self.last_string.len() == self.columns;
+        if kept {
+            let shift: f64 = self.last_string[..6]
+                .iter()
+                .zip(wrench.iter().zip(&self.wrench))
+                .map(|(lambda, (new, old))| lambda * (new - old))
+                .sum();
+            self.last_energy -= shift;
+        }
+        if !(kept && self.last_energy.is_finite() && self.last_energy < f64::MAX) {
+            self.last_string.clear();
+        }
+        self.wrench = wrench;
+        self.reset_damping();
+    }
+
+    /// The next Newton step derives its damping afresh.
+    fn reset_damping(&mut self) {
+        if let Some(work) = self.newton.as_mut() {
+            work.damping = 0.0;
+        }
+    }
+
+    pub fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// Shrinks every cone and torque box by `margin` (scaled; zero: the true problem).
+    pub fn set_margin(&mut self, margin: f64) {
+        self.margin = margin;
+        self.reset_damping();
+        self.last_string.clear();
+    }
+
+    /// The multipliers whose forces `G^T lambda` are the least-norm balancing forces
+    /// `G^+ w` (torque multipliers zero): the dual counterpart of the null-space
+    /// encoding's first string, and the optimum when no cone or limit is active.
+    pub fn least_norm_multipliers(&self) -> Vec<f64> {
+        let inverse = self.gram_inverse.get_or_init(|| self.gram_pseudo_inverse());
+        let mut string = vec![0.0; self.columns];
+        for row in 0..6 {
+            string[row] = (0..6)
+                .map(|column| inverse[(row, column)] * self.wrench[column])
+                .sum();
+        }
+        string
+    }
+
+    /// [`DualEvaluator::least_norm_multipliers`] by a Cholesky factorisation of `G G^T`
+    /// where it has full rank (a 6 x 6 solve, a tenth of the eigendecomposition's cost),
+    /// by the pseudo-inverse otherwise: the cold start of the exact solver's Newton
+    /// steps, where any start is as valid (the steps' end is what is checked) and only the
+    /// cost counts. Not the EP's first string, whose bits its pinned runs fix.
+    pub fn least_norm_start(&self) -> Vec<f64> {
+        let mut gram = self.gram();
+        let largest = (0..6).map(|i| gram[7 * i]).fold(0.0_f64, f64::max);
+        let mut string = vec![0.0; self.columns];
+        string[..6].copy_from_slice(&self.wrench);
+        // Every squared pivot is at least the smallest eigenvalue, so a pivot well above
+        // round-off does not prove G far from losing rank: only a well-conditioned Gram
+        // matrix (each squared pivot above CHOLESKY_PIVOT of the largest diagonal entry)
+        // is solved so; the rest by the pseudo-inverse, whose eigenvalue cut-off decides
+        // which directions count, as for the EP.
+        let factored = cholesky_solve::<Divided>(&mut gram, 6, &mut string[..6])
+            && (0..6).all(|i| gram[7 * i] * gram[7 * i] > CHOLESKY_PIVOT * largest);
+        if factored {
+            string
+        } else {
+            self.least_norm_multipliers()
+        }
+    }
+
+    /// `G G^T` (scaled), row-major.
+    fn gram(&self) -> [f64; 36] {
+        let columns = 3 * self.contacts;
+        let row = |index: usize| &self.grasp[index * columns..(index + 1) * columns];
+        let mut gram = [0.0; 36];
+        for i in 0..6 {
+            for j in 0..=i {
+                let value = row(i).iter().zip(row(j)).map(|(a, b)| a * b).sum::<f64>();
+                gram[6 * i + j] = value;
+                gram[6 * j + i] = value;
+            }
+        }
+        gram
+    }
+
+    /// `(G G^T)^+`, its eigenvalues below `RANK_TOLERANCE` of the largest counted zero.
+    fn gram_pseudo_inverse(&self) -> DMatrix<f64> {
+        let gram = DMatrix::from_row_slice(6, 6, &self.gram());
+        let eigen = SymmetricEigen::new(gram);
+        let largest = eigen.eigenvalues.amax();
+        let mut inverse = DMatrix::zeros(6, 6);
+        for index in 0..6 {
+            let value = eigen.eigenvalues[index];
+            if value > RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE) {
+                let vector = eigen.eigenvectors.column(index);
+                inverse += vector * vector.transpose() / value;
+            }
+        }
+        inverse
+    }
+
+    /// The forces (3n, scaled) of the last string evaluated.
+    pub fn forces(&self) -> &[f64] {
+        &self.forces
+    }
+
+    /// The energy `-d(y)` of `string`, its forces left in [`DualEvaluator::forces`].
+    ///
+    /// A torque row's string entry `z` means the multiplier `nu = z |z|`. The box's support
+    /// function has a kink at `nu = 0`, exactly where the multiplier of every inactive
+    /// limit sits at the optimum: the energy there grows like `slack |nu|` while it grows
+    /// quadratically in every other direction, a mix of scales that changes with the
+    /// distance to the optimum and that the learned covariance must keep chasing
+    /// (measured: 3-10 times more generations on torque-limited grasps). In `z` the kink
+    /// becomes `slack z^2`; `z |z|` is a monotone bijection, so the minimisers are the same.
+    pub fn evaluate(&mut self, string: &[f64]) -> f64 {
+        self.scratch_y[..6].copy_from_slice(&string[..6]);
+        for (nu, z) in self.scratch_y[6..].iter_mut().zip(&string[6..]) {
+            *nu = z * z.abs();
+        }
+        let multipliers = &self.scratch_y;
+        for (value, row) in self
+            .scratch_p
+            .iter_mut()
+            .zip(self.grasp_transpose.chunks_exact(6))
+        {
+            *value = row.iter().zip(&multipliers[..6]).map(|(a, b)| a * b).sum();
+        }
+        for (row, nu) in self.torque_rows.iter().zip(&multipliers[6..]) {
+            let p = &mut self.scratch_p[3 * row.contact..3 * row.contact + 3];
+            for (value, entry) in p.iter_mut().zip(&row.row) {
+                *value -= entry * nu;
+            }
+        }
+        let margin = self.margin;
+        let mut dual: f64 = string[..6]
+            .iter()
+            .zip(&self.wrench)
+            .map(|(lambda, w)| lambda * w)
+            .sum();
+        for (nu, &(lower, upper)) in self.scratch_y[6..].iter().zip(&self.bounds) {
+            let (lower, upper) = shrunk(lower, upper, margin);
+            dual -= if *nu > 0.0 { nu * upper } else { nu * lower };
+        }
+        for (((p, force), mu), boundary) in self
+            .scratch_p
+            .chunks_exact(3)
+            .zip(self.forces.chunks_exact_mut(3))
+            .zip(&self.mu)
+            .zip(self.boundary.iter_mut())
+        {
+            // r = eps e_n + r' with r' in the cone: the inner minimum of
+            // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
+            match self.objective {
+                Objective::Total => {
+                    *boundary =
+                        Coulomb::new(*mu).projection_near([p[0] - margin, p[1], p[2]], boundary.1);
+                    let projected = boundary.0;
+                    let squared = projected.iter().map(|x| x * x).sum::<f64>();
+                    dual += 0.5 * margin * margin - margin * p[0] - 0.5 * squared;
+                    force[0] = projected[0] + margin;
+                    force[1] = projected[1];
+                    force[2] = projected[2];
+                }
+                Objective::Normal => {
+                    // Only 1/2 r_n^2 is minimised; the tangential forces can take the
+                    // whole cone's worth of p_t: max over the ellipse of p_t . t is
+                    // r_n |(mu_1 p_1, mu_2 p_2)|.
+                    let scaled = [mu[0] * p[1], mu[1] * p[2]];
+                    let reach = (scaled[0] * scaled[0] + scaled[1] * scaled[1]).sqrt();
+                    let push = p[0] + reach;
+                    let normal = (push - margin).max(0.0);
+                    dual +=
+                        0.5 * (margin + normal) * (margin + normal) - margin * p[0] - normal * push;
+                    force[0] = margin + normal;
+                    if reach > 0.0 {
+                        force[1] = normal * mu[0] * scaled[0] / reach;
+                        force[2] = normal * mu[1] * scaled[1] / reach;
+                    } else {
+                        force[1] = 0.0;
+                        force[2] = 0.0;
+                    }
+                }
+            }
+        }
+        let energy = -dual;
+        let energy = if energy.is_finite() { energy } else { f64::MAX };
+        self.last_string.clear();
+        self.last_string.extend_from_slice(string);
+        self.last_energy = energy;
+        energy
+    }
+
+    /// [`DualEvaluator::evaluate`], unless `string` is the last string evaluated (its
+    /// forces are then in place already).
+    pub fn evaluate_unless_last(&mut self, string: &[f64]) {
+        if self.last_string != string {
+            self.evaluate(string);
+        }
+    }
+
+    /// The unbalanced wrench `|G r - w|` and the worst torque-limit excess of the last
+    /// forces evaluated (scaled): how far `r(y)` is from feasible.
+    pub fn residual(&mut self) -> f64 {
+        let mut unbalanced = [0.0; 6];
+        self.unbalanced_wrench(&mut unbalanced);
+        torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
+        self.residual_of(&unbalanced)
+    }
+
+    /// `G r - w` for the last forces evaluated (scaled): the energy's gradient in
+    /// `lambda`.
+    fn unbalanced_wrench(&self, out: &mut [f64]) {
+        let columns = 3 * self.contacts;
+        for (row, (value, w)) in out.iter_mut().zip(&self.wrench).enumerate() {
+            *value = self.grasp[row * columns..(row + 1) * columns]
+                .iter()
+                .zip(&self.forces)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                - w;
+        }
+    }
+
+    /// [`DualEvaluator::residual`] from the unbalanced wrench and the torques already in
+    /// `scratch_torques`.
+    fn residual_of(&self, unbalanced: &[f64]) -> f64 {
+        let mut worst: f64 = unbalanced
+            .iter()
+            .fold(0.0, |sum, value| sum + value * value)
+            .sqrt();
+        for (torque, &(lower, upper)) in self.scratch_torques.iter().zip(&self.bounds) {
+            worst = worst.max(torque - upper).max(lower - torque);
+        }
+        worst
+    }
+}
+
+/// A torque box `[lower, upper]` shrunk by `margin` on each side (to its middle when
+/// it is thinner than that).
+pub(crate) fn shrunk(lower: f64, upper: f64, margin: f64) -> (f64, f64) {
+    let (lower, upper) = (lower + margin, upper - margin);
+    if lower > upper {
+        let middle = 0.5 * (lower + upper);
+        (middle, middle)
+    } else {
+        (lower, upper)
+    }
+}
+
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The data a dual is built from, in the units of whoever built it.
+/// scaled bounds `(lower, upper)` under the evaluator's force unit, and
+/// `(1/mu_1, 1/mu_2)` per contact.
+pub struct DualParts<'a> {
+    pub grasp: &'a DMatrix<f64>,
+    pub torque_rows: &'a [TorqueRow],
+    pub torque_bounds: Vec<(f64, f64)>,
+    pub inverse_mu: &'a [[f64; 2]],
+}
+
+/// The torques `a_k . r_{i(k)}` of the 3n local `forces`, written into `out` (K).
+#[inline]
+pub(crate) fn torques_of(rows: &[TorqueRow], forces: &[f64], out: &mut [f64]) {
+    for (value, row) in out.iter_mut().zip(rows) {
+        let force = &forces[3 * row.contact..3 * row.contact + 3];
+        *value = row.row[0] * force[0] + row.row[1] * force[1] + row.row[2] * force[2];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+
+    /// A moved wrench keeps the last evaluation: its forces are the same and its energy is
+    /// the one a fresh evaluation under the new wrench finds, to round-off.
+    #[test]
+    fn a_moved_wrench_keeps_the_last_evaluation() {
+        use super::DualParts;
+        use crate::certify::Scaled;
+        use crate::method::Objective;
+        for seed in 0..20 {
+            let input =
+                crate::scenario::feasible(seed, 3 + (seed % 5) as usize, Default::default());
+            let problem = crate::Problem::from_input(&input, 64).expect("valid");
+            let scaled = Scaled::of(&problem);
+            let grasp = scaled.grasp_matrix();
+            let inverse_mu = scaled.inverse_mu();
+            let parts = || DualParts {
+                grasp: &grasp,
+                torque_rows: scaled.torque_rows(),
+                torque_bounds: scaled
+                    .torque_rows()
+                    .iter()
+                    .map(|row| (row.lower, row.upper))
+                    .collect(),
+                inverse_mu: &inverse_mu,
+            };
+            let wrench = scaled.wrench();
+            let moved: [f64; 6] = std::array::from_fn(|k| 1.3 * wrench[k] + 0.01 * k as f64);
+            let mut kept = super::DualEvaluator::from_parts(parts(), wrench, Objective::Total);
+            let string: Vec<f64> = (0..kept.dimension())
+                .map(|k| 0.1 * (k as f64 + 1.0) * if k % 2 == 0 { 1.0 } else { -1.0 })
+                .collect();
+            kept.evaluate(&string);
+            let forces = kept.forces().to_vec();
+            kept.move_wrench(moved, 1.0);
+            assert_eq!(
+                kept.last_string, string,
+                "seed {seed}: the evaluation is kept"
+            );
+            let mut fresh = super::DualEvaluator::from_parts(parts(), moved, Objective::Total);
+            let energy = fresh.evaluate(&string);
+            assert_eq!(fresh.forces(), forces.as_slice(), "seed {seed}");
+            assert!(
+                (kept.last_energy - energy).abs() <= 1e-13 * energy.abs().max(1.0),
+                "seed {seed}: {} against {energy}",
+                kept.last_energy
+            );
+        }
+    }
+}
