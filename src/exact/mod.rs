@@ -76,8 +76,13 @@ pub struct Certificate {
     /// The conic solver's own time, in seconds (for measuring our overhead around it): the
     /// interior-point run's, or the Newton steps' when they answered.
     pub solver_seconds: f64,
+    /// The stage of the solve that answered: the Newton steps on the dual (cold, warm, or
+    /// on a prepared grasp), an interior-point run (tight, standard, in the refined
+    /// frame), an interior-point optimum polished by Newton steps, or the closest grasp
+    /// when no optimum was accepted.
+    pub stage: Stage,
     /// Which path's answer this is: [`ConicSolver::Structured`] also for an answer of the
-    /// Newton steps on the dual (its note says so).
+    /// Newton steps on the dual ([`Certificate::stage`] says which stage).
     pub solver: ConicSolver,
     /// What departed from the interior-point path: an answer of the Newton steps from the
     /// least-norm multipliers ([`NEWTON_NOTE`]) or from a warm start ([`WARM_NOTE`], with
@@ -85,6 +90,45 @@ pub struct Certificate {
     /// each program the structured solver handed to Clarabel (outside its class, or not
     /// solved), and a whole solve it did not certify.
     pub notes: Vec<String>,
+}
+
+/// The stages of the exact solve (`certified_from`), in the order they run; each names
+/// the answers it gives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Newton steps on the dual from the least-norm multipliers (objective `total`,
+    /// cones; the structured path's first try): no interior-point run.
+    Newton,
+    /// Newton steps on the dual from another load's optimal multipliers (a
+    /// [`Family`]'s warm start).
+    WarmNewton,
+    /// The warm Newton steps on the grasp a [`Family`] kept prepared for another load:
+    /// no program built.
+    PreparedGrasp,
+    /// An interior-point run at the tight tolerances.
+    InteriorPoint,
+    /// An interior-point run at the standard tolerances, when the tight one's answer was
+    /// not certified.
+    StandardTolerances,
+    /// An interior-point run on the program written in units of its optimum, when the
+    /// optimum is far below the load's scale.
+    RefinedFrame,
+    /// An interior-point optimum taken to round-off by Newton steps on the dual.
+    Polished,
+    /// No optimum was accepted: the closest grasp's program (and the Farkas
+    /// certificates) answered.
+    ClosestGrasp,
+}
+
+impl Stage {
+    /// Whether the answer is a point of the Newton steps on the dual alone (kept only
+    /// through the same KKT gate as the interior-point answers: not checked again).
+    pub fn is_newton(self) -> bool {
+        matches!(
+            self,
+            Stage::Newton | Stage::WarmNewton | Stage::PreparedGrasp
+        )
+    }
 }
 
 /// The conic solver behind an exact answer.
@@ -231,7 +275,7 @@ pub(crate) fn not_certified_as_clarabel(
 ) -> Option<String> {
     // A certificate `certified_from` names the structured solver's came from Newton
     // steps on the dual, kept only through the same KKT gate: not computed again.
-    let checked = certificate.solver == ConicSolver::Structured;
+    let checked = certificate.stage.is_newton();
     let violation = (solution.status == Status::Optimal && !checked)
         .then(|| kkt_violation(certificate))
         .filter(|violation| violation.is_nan() || *violation > MAX_KKT_VIOLATION);
@@ -519,6 +563,12 @@ pub(crate) fn certified_from(
     // Kept for the family's next load on this grasp (from the second load on: a batch's
     // candidates, each a grasp of its own, keep nothing), once the certificate is made.
     let prepare = newton_answered && warm_start;
+    // The stage whose point `chosen` is, kept beside it (`Certificate::stage`).
+    let mut stage = match (newton_answered, warm_start) {
+        (true, true) => Stage::WarmNewton,
+        (true, false) => Stage::Newton,
+        (false, _) => Stage::InteriorPoint,
+    };
     let mut chosen = match newton_attempt {
         Some(attempt) => attempt,
         None => {
@@ -544,6 +594,7 @@ pub(crate) fn certified_from(
         retry.bound(&scaled, objective, friction_model, 1.0);
         if retry.better_than(&chosen) {
             chosen = retry;
+            stage = Stage::StandardTolerances;
         }
     }
     if !newton_answered && chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
@@ -564,6 +615,7 @@ pub(crate) fn certified_from(
         );
         if retry.better_than(&chosen) {
             chosen = retry;
+            stage = Stage::RefinedFrame;
             chosen_program = program;
             chosen_units = refined;
         }
@@ -598,6 +650,7 @@ pub(crate) fn certified_from(
                 && kkt(&polished.answer) <= kkt(&chosen.answer)
             {
                 chosen = polished;
+                stage = Stage::Polished;
             }
         }
     }
@@ -644,6 +697,7 @@ pub(crate) fn certified_from(
         solver_seconds: answer.solver_seconds,
         // The Newton steps' answer is the structured path's; an interior-point answer's
         // solver is the runner's to say (`structured_then_clarabel`, `Family`).
+        stage: if accepted { stage } else { Stage::ClosestGrasp },
         solver: if newton_answered {
             ConicSolver::Structured
         } else {
@@ -786,6 +840,7 @@ fn on_prepared(
         z: answer.z,
         force_unit: grasp.frame.force,
         solver_seconds: answer.solver_seconds,
+        stage: Stage::PreparedGrasp,
         solver: ConicSolver::Structured,
         notes: vec![WARM_NOTE.to_owned(), PREPARED_NOTE.to_owned()],
     };
