@@ -32,10 +32,23 @@ impl Coulomb {
     /// How far `r` lies outside the cone: `max(0, |(r_t1/mu_1, r_t2/mu_2)| - r_n)`.
     #[inline]
     pub fn excess_of(&self, r: [f64; 3]) -> f64 {
+        self.signed_excess_of(r).max(0.0)
+    }
+
+    /// [`Coulomb::excess_of`] without the floor at 0: `|(r_t1/mu_1, r_t2/mu_2)| - r_n`,
+    /// negative inside the cone (how far inside, in normal-force units).
+    #[inline]
+    pub fn signed_excess_of(&self, r: [f64; 3]) -> f64 {
         let [normal, tangent, bitangent] = r;
+        self.reach_of([tangent, bitangent]) - normal
+    }
+
+    /// The normal force the tangential part `r_t` needs to lie in the cone:
+    /// `|(r_t1/mu_1, r_t2/mu_2)|`.
+    #[inline]
+    pub fn reach_of(&self, tangential: [f64; 2]) -> f64 {
         let [mu_1, mu_2] = self.mu;
-        let tangential = (tangent / mu_1).hypot(bitangent / mu_2);
-        (tangential - normal).max(0.0)
+        (tangential[0] / mu_1).hypot(tangential[1] / mu_2)
     }
 
     /// The support function of the cross-section, the ellipse of semi-axes `mu`:
