@@ -93,6 +93,11 @@ for file in "${solvable[@]}"; do
     run "$name.exact" solve "$file" --method exact
     run "$name.exact-pyramid4" solve "$file" --method exact --friction-model pyramid:4
     run "$name.exact-normal" solve "$file" --method exact --objective normal
+    # PIN_QUICK=1 leaves out the EP on the heavy-dual repro (32-joint fingers: five of
+    # the harness's eleven minutes on two cores), for a quick comparison.
+    if [ -n "${PIN_QUICK:-}" ] && [ "$name" = repro-heavy-dual ]; then
+        continue
+    fi
     for encoding in dual null_space normal; do
         run "$name.ep-$encoding" solve "$file" --method ep --encoding "$encoding" \
             --seed 11 --max-generations 150

@@ -15,9 +15,11 @@
 //! small dense Cholesky both Newton systems use; [`numeric`] the stable norm and the
 //! saturated numbers JSON can carry; [`method`] the plain choices (method, objective,
 //! friction model, encoding) every room names. [`request`] holds a request's validated
-//! settings once, [`solution`] the answer, and [`solve`] runs whichever [`method`] it
-//! asks for; [`batch`] scores many candidate grasps with one set of settings and ranks
-//! them; [`budget`] is the deadline and cancellation both solvers obey; [`scenario`] draws
+//! settings once, [`intake`] admits a request under a server's limits (the one door of
+//! a solve, a job and each batch candidate), [`solution`] the answer, and [`solve`] runs
+//! whichever [`method`] it asks for; [`batch`] scores many candidate grasps with one set
+//! of settings and ranks them; [`budget`] is the deadline and cancellation both solvers
+//! obey; [`scenario`] draws
 //! seeded random grasps for tests and benchmarks. [`quality`] computes grasp-quality
 //! measures (force closure, load and friction margins, the worst case over a list of
 //! loads) with the exact solver, on an [`exact::Family`] of persistent solvers.
@@ -38,6 +40,7 @@ pub mod exact;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod grasp;
+pub mod intake;
 pub mod linalg;
 pub mod method;
 pub mod model;

@@ -947,8 +947,7 @@ pub(crate) fn pull_inside_cones(problem: &Problem, forces: &[Vector3<f64>]) -> V
             let [normal, tangent, bitangent] = contact.local_force(force);
             let reach = Coulomb::new(contact.friction().mu()).reach_of([tangent, bitangent]);
             let allowed = (normal - 2.0 * round_off).max(0.0);
-            // (`allowed` is a number: a NaN reach is caught as not finite.)
-            if reach <= allowed || !reach.is_finite() {
+            if !reach.is_finite() || reach <= allowed {
                 return *force;
             }
             let shrink = allowed / reach;
