@@ -24,7 +24,9 @@ target=${CARGO_TARGET_DIR:-$repo/target}
 
 cd "$repo"
 nice -n 5 cargo build --release --locked --bin grasp-force --example pin_inputs >&2
-bin=$target/release/grasp-force
+# GRASP_FORCE_BIN runs another build's binary on this tree's inputs (another checkout's
+# target/release/grasp-force: its "before" without building it here).
+bin=${GRASP_FORCE_BIN:-$target/release/grasp-force}
 
 rm -rf "$out_root"
 inputs=$out_root/inputs
