@@ -17,5 +17,6 @@ mod invariance;
 mod numerics;
 mod quality;
 mod robustness;
+mod stages;
 mod structured;
 mod validation;
