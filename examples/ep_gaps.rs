@@ -1,5 +1,5 @@
 //! The default EP's gaps to the certified optimum over random certified grasps: the
-//! evidence behind a change that moves the EP's bits (tests/ep_pinned.rs), run before
+//! evidence behind a change that moves the EP's bits (tests/ep/ep_pinned.rs), run before
 //! and after it side by side (BENCHMARKS.md). Each line: objective, sizes, how many
 //! runs, how many ended feasible, the worst, 90th percentile and median gap, the mean
 //! generations and the total time.

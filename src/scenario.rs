@@ -42,7 +42,7 @@ pub fn paper_example(name: &str) -> Option<Problem> {
         "paper-ex2-ortho" => include_str!("../examples/paper-ex2-ortho.json"),
         _ => return None,
     };
-    // The shipped examples are valid (tests/exact.rs solves every one).
+    // The shipped examples are valid (tests/core/exact.rs solves every one).
     crate::parse::problem(json.as_bytes()).ok()
 }
 

@@ -10,7 +10,7 @@
 //! with 32 joints each (6 + 8192 numbers) costs megabytes and milliseconds instead of
 //! 1.6 GB and a minute per generation (BENCHMARKS.md, "Long strings").
 //!
-//! Why 256: every pinned run (3-8 contacts, `tests/ep_pinned.rs`) has strings of at most
+//! Why 256: every pinned run (3-8 contacts, `tests/ep/ep_pinned.rs`) has strings of at most
 //! a few dozen numbers, so none changes; at 256 the dense shape still costs at most a few
 //! milliseconds per generation (a 256 x 256 Cholesky is 2.8 Mflop, and the update is
 //! polled row by row for interrupts), while its learned correlations are what makes the

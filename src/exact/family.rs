@@ -455,7 +455,7 @@ impl Runner for Family {
     ) -> Result<Answer, SolveError> {
         // Every program but the margin program (a load's largest or least multiple),
         // which stays Clarabel's: on the structured solver its brackets stayed wide and
-        // a least multiple went unfound (tests/quality.rs).
+        // a least multiple went unfound (tests/core/quality.rs).
         let structured = !matches!(kind, ProgramKind::Margin);
         if structured && let Some(solver) = self.structured.as_deref_mut() {
             match try_program(solver, kind, program, precision, budget)? {
