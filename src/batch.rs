@@ -628,7 +628,12 @@ mod tests {
     #[test]
     fn an_exact_solve_its_time_limit_stops_is_the_error_naming_the_field() {
         let settings = settings(1, Vec::new());
-        let outcome = score_admitted(candidate_within(1), &settings, &mut Family::default(), &passed());
+        let outcome = score_admitted(
+            candidate_within(1),
+            &settings,
+            &mut Family::default(),
+            &passed(),
+        );
         let Outcome::Failed { error } = outcome else {
             panic!("a solve stopped at once cannot answer: {outcome:?}");
         };

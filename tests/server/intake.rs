@@ -220,7 +220,10 @@ async fn an_exact_candidate_stops_at_its_time_limit_and_says_so() {
         // whole (every measure, no `time_limit`). Either way the result tells the truth.
         let whole = result.get("error").is_none()
             && result["status"] != "time_limit"
-            && result["measures"].as_object().map_or(0, serde_json::Map::len) == asked;
+            && result["measures"]
+                .as_object()
+                .map_or(0, serde_json::Map::len)
+                == asked;
         if !whole {
             assert_stopped_by_time_limit(result, asked);
         }
