@@ -1,6 +1,8 @@
 //! Stopping a run inside a generation. [`super::Run`] owns the clock and the limits; it
 //! hands the [`super::Solver`] an [`Interrupt`]: the current segment's deadline and the
-//! observer's cheap cancellation check ([`super::Observer::cancelled`]). The solver polls
+//! observer's cheap cancellation check ([`super::Observer::cancelled`], seen here only as
+//! a [`Cancellation`], so that this file, which the solver and its strategies use, knows
+//! nothing of the observer or of the run it watches). The solver polls
 //! it before every offspring (or re-)evaluation and between the rows of any long
 //! per-generation linear algebra (the CMA-ES covariance update), so a run stops within one
 //! evaluation of its deadline or of a cancel, however long its generation is.
@@ -14,16 +16,20 @@
 
 use std::time::Instant;
 
-use super::observer::Observer;
-
 /// Why a generation stopped early (the time limit, or the observer).
 pub use crate::budget::Interrupted;
+
+/// A cheap check that the work should stop (an atomic load). Every [`super::Observer`]
+/// is one, through its [`super::Observer::cancelled`].
+pub trait Cancellation {
+    fn stop_requested(&self) -> bool;
+}
 
 /// What a solver polls inside a generation: a deadline and a cancellation check.
 #[derive(Clone, Copy)]
 pub struct Interrupt<'a> {
     deadline: Option<Instant>,
-    observer: Option<&'a dyn Observer>,
+    observer: Option<&'a dyn Cancellation>,
 }
 
 impl std::fmt::Debug for Interrupt<'_> {
@@ -43,14 +49,14 @@ impl<'a> Interrupt<'a> {
         observer: None,
     };
 
-    pub fn new(deadline: Option<Instant>, observer: Option<&'a dyn Observer>) -> Interrupt<'a> {
+    pub fn new(deadline: Option<Instant>, observer: Option<&'a dyn Cancellation>) -> Interrupt<'a> {
         Interrupt { deadline, observer }
     }
 
     /// Whether to stop now, and why. Cheap: a clock read and the observer's check.
     pub fn poll(&self) -> Result<(), Interrupted> {
         if let Some(observer) = self.observer
-            && observer.cancelled()
+            && observer.stop_requested()
         {
             return Err(Interrupted::Cancelled);
         }

@@ -7,9 +7,9 @@
 //!   [`Strategy`] ([`strategy`]: `Paper`, `NullSpace`, `Dual`, one file each) breeds
 //!   and scores the strings;
 //! - [`Run`] ([`run`]): the executor: limits, clock, the per-load segment, and the one
-//!   loop [`Run::drive`], steered by an [`Observer`] ([`observer`]) that before each
-//!   generation says go on, take a new load, or stop, and after it sees its
-//!   [`GenerationRecord`];
+//!   loop [`Run::drive`], steered by an [`Observer`] (in the same file: the trait names
+//!   the run it watches) that before each generation says go on, take a new load, or
+//!   stop, and after it sees its [`GenerationRecord`] ([`record`]);
 //! - [`answer`]: a run turned into a `Solution` ([`Run::answer`]): the final repair, the
 //!   gap to the certified optimum, the detail texts;
 //! - [`settings`]: the EP's enums, defaults and validated settings;
@@ -43,18 +43,19 @@ pub mod cost;
 
 pub mod interrupt;
 pub mod mutation;
-pub mod observer;
 pub mod population;
+pub mod record;
 pub mod repair;
 pub mod run;
 pub mod settings;
 pub mod solver;
+pub mod state;
 pub mod strategy;
 
 pub use self::cost::Cost;
 pub use self::interrupt::{Interrupt, Interrupted};
-pub use self::observer::{GenerationRecord, Next, Observer};
-pub use self::run::Run;
+pub use self::record::GenerationRecord;
+pub use self::run::{Next, Observer, Run};
 pub use self::settings::{Encoding, EpSettings, PenaltyWeights, StepSize};
 pub use self::solver::Solver;
 pub use self::strategy::Strategy;

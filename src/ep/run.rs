@@ -6,11 +6,13 @@
 use std::cell::{Ref, RefCell};
 use std::time::Instant;
 
+use super::interrupt::Cancellation;
 use super::interrupt::{Interrupt, Interrupted};
-use super::observer::{GenerationRecord, Next, Observer};
+use super::record::GenerationRecord;
 use super::settings::EpSettings;
 use super::solver::Solver;
 use crate::budget::Budget;
+use crate::budget::CancelSignal;
 use crate::error::{InputError, SolveError};
 use crate::exact;
 use crate::method::{FrictionModel, Objective};
@@ -293,5 +295,70 @@ impl Run {
     /// See [`Solver::best_feasible_norm`].
     pub fn best_feasible_norm(&self) -> Option<f64> {
         self.solver.best_feasible_norm()
+    }
+}
+
+// How a caller steers a run (argmin's `Observer`). It stands beside the run because each
+// names the other: the observer is handed the run it watches, and the run's loop asks
+// its observer; apart, the two files would import each other.
+
+/// What an observer tells the run before a generation.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Next {
+    /// Run the generation.
+    Continue,
+    /// Take this load first ([`Run::set_load`]), then run the generation.
+    Load(Load),
+    /// Take this load with its exact answer already solved ([`Run::set_load_solved`]).
+    LoadSolved(Load, Box<Solution>),
+    /// Stop now: the run ends `cancelled`.
+    Stop,
+}
+
+/// Watches a run and steers it between generations. Both methods have defaults, so an
+/// observer implements only what it needs; `()` watches nothing, and a closure
+/// `FnMut(&GenerationRecord)` sees every record.
+pub trait Observer: Cancellation {
+    /// Before each generation (also the first, and the first after a resumed
+    /// [`Run::drive`]).
+    fn before_step(&mut self, _run: &Run) -> Next {
+        Next::Continue
+    }
+
+    /// Polled inside a generation, between evaluations (see [`crate::ep::interrupt`]):
+    /// `true` stops the run within one evaluation, `cancelled`. Must be cheap (an
+    /// atomic load); before-step's [`Next::Stop`] remains the way to stop between
+    /// generations.
+    fn cancelled(&self) -> bool {
+        false
+    }
+
+    /// The same check as [`Observer::cancelled`], owned and shareable, for work that
+    /// cannot borrow the observer (the exact reference solve: Clarabel polls it once per
+    /// iteration). `None`: that work is not cancellable.
+    fn cancel_signal(&self) -> Option<CancelSignal> {
+        None
+    }
+
+    /// After each generation, with its record; an error ends the run with it.
+    fn after_step(&mut self, _run: &Run, _record: &GenerationRecord) -> Result<(), SolveError> {
+        Ok(())
+    }
+}
+
+/// The observer's check, as the [`Interrupt`](super::Interrupt) inside a generation
+/// polls it.
+impl<O: Observer + ?Sized> Cancellation for O {
+    fn stop_requested(&self) -> bool {
+        self.cancelled()
+    }
+}
+
+impl Observer for () {}
+
+impl<F: FnMut(&GenerationRecord)> Observer for F {
+    fn after_step(&mut self, _run: &Run, record: &GenerationRecord) -> Result<(), SolveError> {
+        self(record);
+        Ok(())
     }
 }

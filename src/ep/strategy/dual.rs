@@ -13,7 +13,7 @@ use crate::ep::affine::{Evaluator, Score};
 use crate::ep::cma::Cma;
 use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::settings::EpSettings;
-use crate::ep::solver::Core;
+use crate::ep::state::Core;
 use crate::method::Objective;
 use crate::model::{Load, Problem};
 

@@ -17,7 +17,7 @@ use super::cma::Cma;
 use super::interrupt::{Interrupt, Interrupted};
 use super::mutation::Mutation;
 use super::settings::{EpSettings, StepSize};
-use super::solver::Core;
+use super::state::Core;
 use crate::method::Objective;
 use crate::model::{Load, Problem};
 
@@ -67,13 +67,13 @@ impl Strategy {
             }
         };
         match settings.encoding {
-            super::Encoding::Normal => Strategy::Paper(Paper {
+            super::settings::Encoding::Normal => Strategy::Paper(Paper {
                 breeding: breeding(),
             }),
-            super::Encoding::NullSpace => Strategy::NullSpace(NullSpace {
+            super::settings::Encoding::NullSpace => Strategy::NullSpace(NullSpace {
                 breeding: breeding(),
             }),
-            super::Encoding::Dual => {
+            super::settings::Encoding::Dual => {
                 Strategy::Dual(Box::new(Dual::new(problem, objective, settings, evaluator)))
             }
         }

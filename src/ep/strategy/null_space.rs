@@ -15,7 +15,7 @@
 
 use super::{Breeding, evaluate_feasible_encoding};
 use crate::ep::interrupt::{Interrupt, Interrupted};
-use crate::ep::solver::Core;
+use crate::ep::state::Core;
 
 /// The anchor is taken as soon as a string is this far inside every cone and torque
 /// limit (relative to the load's force scale)...

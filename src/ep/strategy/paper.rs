@@ -4,7 +4,7 @@
 
 use super::{Breeding, evaluate_feasible_encoding};
 use crate::ep::interrupt::{Interrupt, Interrupted};
-use crate::ep::solver::Core;
+use crate::ep::state::Core;
 
 /// The paper's strategy and its breeding.
 #[derive(Debug, Clone)]
