@@ -522,6 +522,9 @@ pub(crate) fn certified_from(
         && friction_model == FrictionModel::Cone
         && !zero_force_is_optimal(problem);
     let mut prepared = prepared;
+    // The stages in order, each a checkpoint: the prepared grasp answers or hands on
+    // nothing; each later stage answers (the Newton steps, whose point no later stage
+    // replaces) or hands on the attempt chosen so far (`Chosen`) for the next to improve.
     if polishable
         && let Some(warm) = &warm
         && let Some(Some(grasp)) = prepared.as_deref_mut()
@@ -529,135 +532,306 @@ pub(crate) fn certified_from(
     {
         return Ok(done);
     }
-    let units = Frame::of(problem);
-    let scaled = crate::certify::Scaled::in_frame(problem, units);
-    let law = ContactLaw::Friction(friction_model);
-    let program = main_program(problem, objective, law, units);
-    let start = warm.and_then(|warm| warm.multipliers(scaled.torque_row_count(), units.force));
-    let warm_start = start.is_some();
-    // Newton steps on the dual first: from a warm start's multipliers, or, on the
-    // structured path, from the least-norm ones. An interior-point run only when the
-    // point they reach is not certified as an interior-point answer would be.
-    let newton_first = polishable && (warm_start || runner.newton_first());
-    // The steps poll the budget before each step: a stop ends the solve (nothing was
-    // certified), counted as neither answered nor declined.
+    let pass = Pass::new(problem, objective, friction_model, budget, polishable, warm);
+    let program = main_program(problem, objective, pass.law, pass.units);
+    let (newton, dual) = newton_stage(runner, &pass, &program)?;
+    let newton_answered = newton.is_some();
+    let mut chosen = match newton {
+        Some(attempt) => Chosen {
+            attempt,
+            stage: if pass.warm_start() {
+                Stage::WarmNewton
+            } else {
+                Stage::Newton
+            },
+            program,
+            units: pass.units,
+        },
+        None => interior_point_stage(runner, &pass, program)?,
+    };
+    standard_tolerances_stage(runner, &pass, &mut chosen)?;
+    if !newton_answered {
+        // An answer of the Newton steps is already at the optimum: kept as it is (the
+        // refinement and the polish run only on an interior-point answer).
+        refined_frame_stage(runner, &pass, &mut chosen)?;
+        polish_stage(&pass, &mut chosen);
+    }
+    let (solution, certificate) = verdict_stage(runner, &pass, chosen, newton_answered, started)?;
+    // Kept for the family's next load on this grasp (from the second load on: a batch's
+    // candidates, each a grasp of its own, keep nothing), once the certificate is made.
+    if newton_answered
+        && pass.warm_start()
+        && let Some(slot) = prepared
+        && let Some(dual) = dual
+    {
+        *slot = Some(PreparedGrasp::new(
+            problem,
+            pass.units,
+            Arc::clone(&certificate.program),
+            pass.scaled,
+            dual,
+        ));
+    }
+    Ok((solution, certificate))
+}
+
+/// What every stage of one certified solve reads: the problem and its options, its own
+/// frame and scaled data, and the warm start's multipliers in that frame.
+struct Pass<'p> {
+    problem: &'p Problem,
+    objective: Objective,
+    friction_model: FrictionModel,
+    budget: &'p Budget,
+    /// Whether the Newton steps on the dual apply (objective `total`, cones, and a load
+    /// that the zero forces do not already hold).
+    polishable: bool,
+    law: ContactLaw,
+    units: Frame,
+    scaled: crate::certify::Scaled,
+    start: Option<crate::certify::Multipliers>,
+}
+
+impl<'p> Pass<'p> {
+    fn new(
+        problem: &'p Problem,
+        objective: Objective,
+        friction_model: FrictionModel,
+        budget: &'p Budget,
+        polishable: bool,
+        warm: Option<WarmStart<'_>>,
+    ) -> Self {
+        let units = Frame::of(problem);
+        let scaled = crate::certify::Scaled::in_frame(problem, units);
+        let start = warm.and_then(|warm| warm.multipliers(scaled.torque_row_count(), units.force));
+        Pass {
+            problem,
+            objective,
+            friction_model,
+            budget,
+            polishable,
+            law: ContactLaw::Friction(friction_model),
+            units,
+            scaled,
+            start,
+        }
+    }
+
+    /// Whether the solve starts from another load's multipliers.
+    fn warm_start(&self) -> bool {
+        self.start.is_some()
+    }
+}
+
+/// The attempt a stage hands on: its point, the stage that gave it, and the program it
+/// answers with that program's frame (the refined frame's, when that answer was kept).
+struct Chosen {
+    attempt: Attempt,
+    stage: Stage,
+    program: ConicProgram,
+    units: Frame,
+}
+
+/// Stage [`Stage::Newton`] / [`Stage::WarmNewton`]: Newton steps on the dual first,
+/// from a warm start's multipliers, or, on the structured path, from the least-norm
+/// ones; their point answers when it is certified as an interior-point answer would be.
+/// Also the dual they ran on (a family keeps it). The steps
+/// poll the budget before each step: a stop ends the solve (nothing was certified),
+/// counted as neither answered nor declined.
+fn newton_stage(
+    runner: &mut dyn Runner,
+    pass: &Pass<'_>,
+    program: &ConicProgram,
+) -> Result<(Option<Attempt>, Option<crate::dual::DualEvaluator>), SolveError> {
+    let warm_start = pass.warm_start();
+    let newton_first = pass.polishable && (warm_start || runner.newton_first());
     let newton_started = Instant::now();
     let mut dual = if newton_first {
-        polish::dual_of(&program, &scaled)
+        polish::dual_of(program, &pass.scaled)
     } else {
         None
     };
     let polished = match dual.as_mut() {
-        Some(dual) => polish::polish_on(dual, &program, start.as_ref(), budget)
+        Some(dual) => polish::polish_on(dual, program, pass.start.as_ref(), pass.budget)
             .map_err(SolveError::Stopped)?,
         None => None,
     };
+    let units = pass.units;
     let newton_attempt = polished.and_then(|polished| {
         let answer = polished.into_answer(newton_started.elapsed().as_secs_f64());
-        certified_newton(problem, answer, &program, units, &scaled, units.force)
+        certified_newton(
+            pass.problem,
+            answer,
+            program,
+            units,
+            &pass.scaled,
+            units.force,
+        )
     });
     if newton_first && !warm_start {
         polish::count_cold(newton_attempt.is_some());
     }
-    let newton_answered = newton_attempt.is_some();
-    // Kept for the family's next load on this grasp (from the second load on: a batch's
-    // candidates, each a grasp of its own, keep nothing), once the certificate is made.
-    let prepare = newton_answered && warm_start;
-    // The stage whose point `chosen` is, kept beside it (`Certificate::stage`).
-    let mut stage = match (newton_answered, warm_start) {
-        (true, true) => Stage::WarmNewton,
-        (true, false) => Stage::Newton,
-        (false, _) => Stage::InteriorPoint,
+    Ok((newton_attempt, dual))
+}
+
+/// Stage [`Stage::InteriorPoint`]: the runner's interior-point run at the tight
+/// tolerances, with the bound its dual proves.
+fn interior_point_stage(
+    runner: &mut dyn Runner,
+    pass: &Pass<'_>,
+    program: ConicProgram,
+) -> Result<Chosen, SolveError> {
+    let mut attempt = attempt(
+        runner,
+        pass.problem,
+        &program,
+        pass.units,
+        Precision::Tight,
+        pass.budget,
+    )?;
+    attempt.bound(&pass.scaled, pass.objective, pass.friction_model, 1.0);
+    Ok(Chosen {
+        attempt,
+        stage: Stage::InteriorPoint,
+        program,
+        units: pass.units,
+    })
+}
+
+/// Stage [`Stage::StandardTolerances`], when the chosen answer is not certified:
+/// Clarabel sometimes stalls short of the tight tolerances and hands back a
+/// reduced-accuracy iterate; a second solve at its standard tolerances then usually
+/// lands on an answer that passes our checks, kept when better.
+fn standard_tolerances_stage(
+    runner: &mut dyn Runner,
+    pass: &Pass<'_>,
+    chosen: &mut Chosen,
+) -> Result<(), SolveError> {
+    if chosen.attempt.certified(pass.units.force) {
+        return Ok(());
+    }
+    let mut retry = attempt(
+        runner,
+        pass.problem,
+        &chosen.program,
+        pass.units,
+        Precision::Standard,
+        pass.budget,
+    )?;
+    retry.bound(&pass.scaled, pass.objective, pass.friction_model, 1.0);
+    if retry.better_than(&chosen.attempt) {
+        chosen.attempt = retry;
+        chosen.stage = Stage::StandardTolerances;
+    }
+    Ok(())
+}
+
+/// Stage [`Stage::RefinedFrame`], on an interior-point optimum far below the load's
+/// scale: such an optimum is pinned down by the interior-point tolerances only in units
+/// of the load; written in units of the optimum itself, the same program is solved to
+/// the same tolerances relative to it, kept when better.
+fn refined_frame_stage(
+    runner: &mut dyn Runner,
+    pass: &Pass<'_>,
+    chosen: &mut Chosen,
+) -> Result<(), SolveError> {
+    let units = pass.units;
+    if !(chosen.attempt.accepted() && chosen.attempt.objective_norm < REFINE_BELOW * units.force) {
+        return Ok(());
+    }
+    let refined = Frame {
+        force: chosen.attempt.objective_norm.max(f64::MIN_POSITIVE),
+        ..units
     };
-    let mut chosen = match newton_attempt {
-        Some(attempt) => attempt,
-        None => {
-            let mut chosen = attempt(runner, problem, &program, units, Precision::Tight, budget)?;
-            chosen.bound(&scaled, objective, friction_model, 1.0);
-            chosen
-        }
+    let program = main_program(pass.problem, pass.objective, pass.law, refined);
+    let mut retry = attempt(
+        runner,
+        pass.problem,
+        &program,
+        refined,
+        Precision::Tight,
+        pass.budget,
+    )?;
+    retry.bound(
+        &pass.scaled,
+        pass.objective,
+        pass.friction_model,
+        refined.force / units.force,
+    );
+    if retry.better_than(&chosen.attempt) {
+        chosen.attempt = retry;
+        chosen.stage = Stage::RefinedFrame;
+        chosen.program = program;
+        chosen.units = refined;
+    }
+    Ok(())
+}
+
+/// Stage [`Stage::Polished`], on an accepted interior-point optimum under `total` with
+/// cones: its forces to round-off, not to the square root of the gap (`polish`), in the
+/// kept program's own units; kept only if certified as tightly (to round-off of its own
+/// norm) and a KKT point at least as good (on a degenerate grasp the cone rows'
+/// multipliers can come out ill-conditioned).
+fn polish_stage(pass: &Pass<'_>, chosen: &mut Chosen) {
+    if !(pass.polishable && chosen.attempt.accepted()) {
+        return;
+    }
+    let units = pass.units;
+    let force_ratio = chosen.units.force / units.force;
+    let refined_scaled;
+    let program_scaled = if chosen.units.force == units.force {
+        &pass.scaled
+    } else {
+        refined_scaled = crate::certify::Scaled::in_frame(pass.problem, chosen.units);
+        &refined_scaled
     };
-    let mut chosen_program = program;
-    let mut chosen_units = units;
-    if !chosen.certified(units.force) {
-        // Clarabel sometimes stalls short of the tight tolerances and hands back a
-        // reduced-accuracy iterate; a second solve at its standard tolerances then
-        // usually lands on an answer that passes our checks.
-        let mut retry = attempt(
-            runner,
-            problem,
-            &chosen_program,
-            units,
-            Precision::Standard,
-            budget,
-        )?;
-        retry.bound(&scaled, objective, friction_model, 1.0);
-        if retry.better_than(&chosen) {
-            chosen = retry;
-            stage = Stage::StandardTolerances;
-        }
+    let Some(answer) = polish::polish(
+        &chosen.program,
+        &chosen.attempt.answer,
+        program_scaled,
+        pass.budget,
+    ) else {
+        return;
+    };
+    let mut polished = Attempt::of(pass.problem, answer, chosen.units);
+    polished.bound(
+        &pass.scaled,
+        pass.objective,
+        pass.friction_model,
+        force_ratio,
+    );
+    let kkt = |answer: &Answer| kkt_violation_of(&chosen.program, &answer.x, &answer.s, &answer.z);
+    if polished.accepted()
+        && polished.certified(units.force)
+        && polished.width()
+            <= chosen.attempt.width() + POLISH_GAP_SLACK * chosen.attempt.objective_norm
+        && kkt(&polished.answer) <= kkt(&chosen.attempt.answer)
+    {
+        chosen.attempt = polished;
+        chosen.stage = Stage::Polished;
     }
-    if !newton_answered && chosen.accepted() && chosen.objective_norm < REFINE_BELOW * units.force {
-        // An optimum far below the load's scale is pinned down by the interior-point
-        // tolerances only in units of the load: written in units of the optimum itself,
-        // the same program is solved to the same tolerances relative to it.
-        let refined = Frame {
-            force: chosen.objective_norm.max(f64::MIN_POSITIVE),
-            ..units
-        };
-        let program = main_program(problem, objective, law, refined);
-        let mut retry = attempt(runner, problem, &program, refined, Precision::Tight, budget)?;
-        retry.bound(
-            &scaled,
-            objective,
-            friction_model,
-            refined.force / units.force,
-        );
-        if retry.better_than(&chosen) {
-            chosen = retry;
-            stage = Stage::RefinedFrame;
-            chosen_program = program;
-            chosen_units = refined;
-        }
-    }
-    // An answer of the Newton steps is already at the optimum: kept as it is (the
-    // retries and the refinement above run only on an interior-point answer).
-    if polishable && chosen.accepted() && !newton_answered {
-        // The forces to round-off, not to the square root of the gap (`polish`), in the
-        // kept program's own units.
-        let force_ratio = chosen_units.force / units.force;
-        let refined_scaled;
-        let program_scaled = if chosen_units.force == units.force {
-            &scaled
-        } else {
-            refined_scaled = crate::certify::Scaled::in_frame(problem, chosen_units);
-            &refined_scaled
-        };
-        if let Some(answer) =
-            polish::polish(&chosen_program, &chosen.answer, program_scaled, budget)
-        {
-            let mut polished = Attempt::of(problem, answer, chosen_units);
-            polished.bound(&scaled, objective, friction_model, force_ratio);
-            // Kept only if certified as tightly (to round-off of its own norm) and a
-            // KKT point at least as good (on a degenerate grasp the cone rows'
-            // multipliers can come out ill-conditioned).
-            let kkt = |answer: &Answer| {
-                kkt_violation_of(&chosen_program, &answer.x, &answer.s, &answer.z)
-            };
-            if polished.accepted()
-                && polished.certified(units.force)
-                && polished.width() <= chosen.width() + POLISH_GAP_SLACK * chosen.objective_norm
-                && kkt(&polished.answer) <= kkt(&chosen.answer)
-            {
-                chosen = polished;
-                stage = Stage::Polished;
-            }
-        }
-    }
-    let program = chosen_program;
+}
+
+/// The last stage: the chosen attempt's verdict and certificate. An accepted optimum
+/// that is not certified is `inaccurate`; no accepted optimum, and stage
+/// [`Stage::ClosestGrasp`] answers (the closest grasp's program and the Farkas
+/// certificates, `classify_unsolved`).
+fn verdict_stage(
+    runner: &mut dyn Runner,
+    pass: &Pass<'_>,
+    chosen: Chosen,
+    newton_answered: bool,
+    started: Instant,
+) -> Result<(Solution, Certificate), SolveError> {
+    let Chosen {
+        attempt: chosen,
+        stage,
+        program,
+        units: chosen_units,
+    } = chosen;
+    let (problem, units) = (pass.problem, pass.units);
     let accepted = chosen.accepted();
     let certified = chosen.certified(units.force);
-    let (mut solution, answer) = solution_of(objective, chosen);
+    let (mut solution, answer) = solution_of(pass.objective, chosen);
     let solver_status = format!("{:?}", answer.status);
     if accepted && !certified {
         solution.status = Status::Inaccurate;
@@ -669,13 +843,20 @@ pub(crate) fn certified_from(
         ));
     } else if !accepted {
         solution.lower_bound = None;
-        let mut outcome = closest_grasp(runner, problem, friction_model, units, &scaled, budget)?;
+        let mut outcome = closest_grasp(
+            runner,
+            problem,
+            pass.friction_model,
+            units,
+            &pass.scaled,
+            pass.budget,
+        )?;
         if outcome.proved(units.force).is_none() && outcome.closest.is_some() {
             // The closest grasp's dual leaks in proportion to its forces (its
             // regularisation), which grow without bound when the least residual is
             // approached only at infinity; Clarabel's own certificate of the main program
             // then often proves what it cannot.
-            let main = main_program_certificate(&answer, &scaled, friction_model);
+            let main = main_program_certificate(&answer, &pass.scaled, pass.friction_model);
             let bound = |proof: &Option<crate::certify::Infeasibility>| {
                 proof.map_or(0.0, |proof| proof.force_bound)
             };
@@ -686,6 +867,7 @@ pub(crate) fn certified_from(
         classify_unsolved(&mut solution, problem, &solver_status, outcome, units.force);
     }
     solution.elapsed_us = elapsed_us(started);
+    let warm_start = pass.warm_start();
     let certificate = Certificate {
         program: Arc::new(program),
         status: solver_status,
@@ -709,18 +891,6 @@ pub(crate) fn certified_from(
             (false, _) => Vec::new(),
         },
     };
-    if prepare
-        && let Some(slot) = prepared
-        && let Some(dual) = dual
-    {
-        *slot = Some(PreparedGrasp::new(
-            problem,
-            units,
-            Arc::clone(&certificate.program),
-            scaled,
-            dual,
-        ));
-    }
     Ok((solution, certificate))
 }
 
