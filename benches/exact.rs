@@ -52,7 +52,13 @@ fn exact_solve(criterion: &mut Criterion) {
             BenchmarkId::from_parameter(&name),
             &problem,
             |b, problem| {
-                b.iter(|| exact::solve(black_box(problem), Objective::Total, FrictionModel::Cone))
+                b.iter(|| {
+                    exact::solve(
+                        black_box(problem),
+                        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+                    )
+                    .map(|(solution, _)| solution)
+                })
             },
         );
     }
@@ -72,9 +78,11 @@ fn print_overhead() {
         let mut iterations = 0;
         for _ in 0..51 {
             let started = Instant::now();
-            let (solution, certificate) =
-                exact::solve_certified(&problem, Objective::Total, FrictionModel::Cone)
-                    .expect("solves");
+            let (solution, certificate) = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+            )
+            .expect("solves");
             ours.push(started.elapsed().as_secs_f64() * 1e6);
             theirs.push(certificate.solver_seconds * 1e6);
             iterations = solution.iterations.unwrap_or(0);

@@ -74,12 +74,11 @@ fn certified(criterion: &mut Criterion) {
         ] {
             group.bench_with_input(BenchmarkId::new(label, &name), &problem, |b, problem| {
                 b.iter(|| {
-                    exact::solve_certified_using(
-                        solver,
+                    exact::solve(
                         black_box(problem),
-                        Objective::Total,
-                        FrictionModel::Cone,
-                        &Budget::UNLIMITED,
+                        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone)
+                            .within(&Budget::UNLIMITED)
+                            .using(solver),
                     )
                     .expect("solves")
                 })
@@ -198,9 +197,9 @@ fn warm(criterion: &mut Criterion) {
         b.iter(|| {
             let solution = exact::solve(
                 black_box(&problems[next]),
-                Objective::Total,
-                FrictionModel::Cone,
+                &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
             )
+            .map(|(solution, _)| solution)
             .expect("solves");
             next = 1 - next;
             solution

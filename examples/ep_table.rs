@@ -246,8 +246,12 @@ fn main() {
         let optima: Vec<f64> = problems
             .iter()
             .map(|problem| {
-                let solution =
-                    exact::solve(problem, Objective::Total, FrictionModel::Cone).unwrap();
+                let solution = exact::solve(
+                    problem,
+                    &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+                )
+                .map(|(solution, _)| solution)
+                .unwrap();
                 assert_eq!(solution.status, Status::Optimal);
                 solution.norm
             })

@@ -31,12 +31,11 @@ fn main() {
                 .enumerate()
             {
                 let started = std::time::Instant::now();
-                let (solution, _) = exact::solve_certified_using(
-                    solver,
+                let (solution, _) = exact::solve(
                     &problem,
-                    Objective::Total,
-                    FrictionModel::Cone,
-                    &Budget::UNLIMITED,
+                    &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone)
+                        .within(&Budget::UNLIMITED)
+                        .using(solver),
                 )
                 .expect("the exact solve runs");
                 seconds[index] += started.elapsed().as_secs_f64();

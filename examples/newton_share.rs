@@ -43,9 +43,11 @@ fn main() {
             let mut times = Vec::new();
             for problem in &problems {
                 let started = Instant::now();
-                let (solution, certificate) =
-                    exact::solve_certified(problem, Objective::Total, FrictionModel::Cone)
-                        .expect("solves");
+                let (solution, certificate) = exact::solve(
+                    problem,
+                    &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+                )
+                .expect("solves");
                 times.push(started.elapsed().as_secs_f64() * 1e6);
                 match solution.status {
                     Status::Optimal => optimal += 1,

@@ -178,8 +178,12 @@ fn main() {
             last_example = table.example;
             println!("| **{}** | | | | | | |", table.example);
             for objective in [Objective::Total, Objective::Normal] {
-                let solution =
-                    exact::solve(&problem, objective, Default::default()).expect("solves");
+                let solution = exact::solve(
+                    &problem,
+                    &exact::ExactOptions::new(objective, Default::default()),
+                )
+                .map(|(solution, _)| solution)
+                .expect("solves");
                 let label = format!("certified optimum, objective `{objective:?}`").to_lowercase();
                 row(&label, &problem, &solution.world_forces(), None);
             }

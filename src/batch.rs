@@ -493,12 +493,11 @@ fn wire_name(value: &impl Serialize) -> String {
 fn solve_within(request: &Request, budget: &Budget) -> Result<Solution, SolveError> {
     let config = &request.solver;
     match &config.method {
-        MethodConfig::Exact(_) => exact::solve_within(
+        MethodConfig::Exact(_) => exact::solve(
             &request.problem,
-            config.objective,
-            config.friction_model,
-            budget,
+            &exact::ExactOptions::new(config.objective, config.friction_model).within(budget),
         )
+        .map(|(solution, _)| solution)
         .map_err(|error| at_time_limit(error, config)),
         MethodConfig::Ep(_) => {
             let mut observer = BudgetObserver(budget);

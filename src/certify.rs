@@ -589,7 +589,12 @@ mod tests {
             ));
             let scaled = Scaled::of(&problem);
             for objective in [Objective::Total, Objective::Normal] {
-                let exact = crate::exact::solve(&problem, objective, FrictionModel::Cone).unwrap();
+                let exact = crate::exact::solve(
+                    &problem,
+                    &crate::exact::ExactOptions::new(objective, FrictionModel::Cone),
+                )
+                .map(|(solution, _)| solution)
+                .unwrap();
                 assert_eq!(exact.status, crate::Status::Optimal);
                 let optimum = exact.objective_norm();
                 for _ in 0..50 {

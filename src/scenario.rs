@@ -158,9 +158,11 @@ pub fn certified(
         let Ok(free_problem) = Problem::from_input(&without_joints(&input), MAX_CONTACTS) else {
             continue;
         };
-        let Ok(free_solution) =
-            crate::exact::solve(&free_problem, Objective::Total, FrictionModel::Cone)
-        else {
+        let Ok(free_solution) = crate::exact::solve(
+            &free_problem,
+            &crate::exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution) else {
             continue;
         };
         if free_solution.status != Status::Optimal {
@@ -170,7 +172,11 @@ pub fn certified(
         let Ok(problem) = Problem::from_input(&limited, MAX_CONTACTS) else {
             continue;
         };
-        let solution = crate::exact::solve(&problem, Objective::Total, FrictionModel::Cone)?;
+        let solution = crate::exact::solve(
+            &problem,
+            &crate::exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution)?;
         if solution.status == Status::Optimal {
             return Ok(problem);
         }

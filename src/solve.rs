@@ -24,12 +24,12 @@ pub fn solve_observed(
 ) -> Result<Solution, SolveError> {
     let config = &request.solver;
     match &config.method {
-        MethodConfig::Exact(settings) => exact::solve_within(
+        MethodConfig::Exact(settings) => exact::solve(
             &request.problem,
-            config.objective,
-            config.friction_model,
-            &settings.budget(observer.cancel_signal()),
-        ),
+            &exact::ExactOptions::new(config.objective, config.friction_model)
+                .within(&settings.budget(observer.cancel_signal())),
+        )
+        .map(|(solution, _)| solution),
         MethodConfig::Ep(settings) => {
             Run::start(&request.problem, config.objective, settings, &*observer).solve(observer)
         }

@@ -154,11 +154,13 @@ impl Run {
         let mut reference = self.reference.borrow_mut();
         let solver = &self.solver;
         let reference = reference.get_or_insert_with(|| {
-            Reference::of(exact::solve(
-                solver.problem(),
-                solver.objective(),
-                FrictionModel::Cone,
-            ))
+            Reference::of(
+                exact::solve(
+                    solver.problem(),
+                    &exact::ExactOptions::new(solver.objective(), FrictionModel::Cone),
+                )
+                .map(|(solution, _)| solution),
+            )
         });
         match reference {
             Reference::Solved(solution) => Ok(Ok((**solution).clone())),

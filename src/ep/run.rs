@@ -175,12 +175,14 @@ impl Run {
         let solver = &self.solver;
         let reference = self.reference.get_mut().get_or_insert_with(|| {
             let budget = Budget::new(deadline, observer.cancel_signal());
-            Reference::of(exact::solve_within(
-                solver.problem(),
-                solver.objective(),
-                FrictionModel::Cone,
-                &budget,
-            ))
+            Reference::of(
+                exact::solve(
+                    solver.problem(),
+                    &exact::ExactOptions::new(solver.objective(), FrictionModel::Cone)
+                        .within(&budget),
+                )
+                .map(|(solution, _)| solution),
+            )
         });
         match reference {
             Reference::Solved(solution) if solution.status == Status::Infeasible => {

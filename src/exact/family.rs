@@ -33,7 +33,7 @@
 //! next load's six equilibrium rows and wrench are written), so that from the third load
 //! on a grasp no program is built at all ([`FamilyCounts::prepared`]).
 //!
-//! The certification is the cold solve's, line for line ([`super::solve_certified`]):
+//! The certification is the cold solve's, line for line ([`super::solve`]):
 //! a family answer claims nothing its checks did not verify. Clarabel applies the first
 //! program's equilibration to every later one, which suits programs of one grasp well
 //! and others less: a kept solver whose data have drifted far from it is built again,
@@ -260,7 +260,7 @@ impl Family {
         self.counts
     }
 
-    /// As [`super::solve_within`], on the family's solvers.
+    /// As [`super::solve`] within a budget (the solution alone), on the family's solvers.
     pub fn solve_within(
         &mut self,
         problem: &Problem,
@@ -272,7 +272,7 @@ impl Family {
             .map(|(solution, _)| solution)
     }
 
-    /// As [`super::solve_certified_within`], on the family's solvers; an `inaccurate`
+    /// As [`super::solve`] within a budget, on the family's solvers; an `inaccurate`
     /// answer is solved again cold (see the module).
     pub fn solve_certified_within(
         &mut self,
@@ -394,12 +394,11 @@ impl Family {
         // A kept Clarabel solver left it `inaccurate`: a new one, as a one-off solve on
         // Clarabel (the structured solver has had its turn).
         self.counts.cold_retries += 1;
-        let mut cold = super::solve_certified_using(
-            super::ConicSolver::Clarabel,
+        let mut cold = super::solve(
             problem,
-            objective,
-            friction_model,
-            budget,
+            &super::ExactOptions::new(objective, friction_model)
+                .within(budget)
+                .using(super::ConicSolver::Clarabel),
         )?;
         if let Some(reason) = not_certified {
             super::say_solved_by_clarabel(&mut cold.0, &reason);

@@ -4,7 +4,7 @@
 //! `r_n >= 0`). Held is shown by forces the library's residual checks pass; not held by
 //! a Farkas certificate [`crate::certify::infeasibility_under`] accepts, to the exact
 //! solver's standard ([`super::INFEASIBILITY_FORCE_BOUND`]). Cheaper than
-//! [`super::solve_certified`]: no lower bound on the optimum, and no second solve in units
+//! [`super::solve`]: no lower bound on the optimum, and no second solve in units
 //! of a small optimum.
 
 use clarabel::solver::SolverStatus;

@@ -208,25 +208,6 @@ pub fn newton_program(
     })
 }
 
-/// [`solve_certified_within`] with the conic solver chosen: [`ConicSolver::Structured`]
-/// (the default) or Clarabel alone.
-pub fn solve_certified_using(
-    solver: ConicSolver,
-    problem: &Problem,
-    objective: Objective,
-    friction_model: FrictionModel,
-    budget: &Budget,
-) -> Result<(Solution, Certificate), SolveError> {
-    match solver {
-        ConicSolver::Clarabel => {
-            certified_with(&mut Cold, problem, objective, friction_model, budget)
-        }
-        ConicSolver::Structured => {
-            structured_then_clarabel(problem, objective, friction_model, budget)
-        }
-    }
-}
-
 /// The structured solver's certified solve; when our checks do not certify it (the
 /// answer would be `inaccurate`), Clarabel's, with the reason in `detail` and the
 /// certificate's notes.
@@ -308,29 +289,59 @@ pub(crate) fn say_solved_by_clarabel(solution: &mut Solution, reason: &str) {
     });
 }
 
-/// Solves `problem` exactly for `objective` under `friction_model`.
-pub fn solve(
-    problem: &Problem,
-    objective: Objective,
-    friction_model: FrictionModel,
-) -> Result<Solution, SolveError> {
-    solve_certified(problem, objective, friction_model).map(|(solution, _)| solution)
+/// What an exact solve is asked: the objective, the friction model, the budget it runs
+/// within and the conic solver behind it. `ExactOptions::default()` is the objective
+/// `total` with friction cones, no budget, on the structured path.
+#[derive(Debug, Clone, Copy)]
+pub struct ExactOptions<'a> {
+    pub objective: Objective,
+    pub friction_model: FrictionModel,
+    /// `None`: unlimited. The Newton steps poll it before each step and the
+    /// interior-point solvers once per iteration; a solve it stops is
+    /// [`SolveError::Stopped`] (nothing was certified; the setup of one program is not
+    /// interruptible).
+    pub budget: Option<&'a Budget>,
+    pub conic_solver: ConicSolver,
 }
 
-/// As [`solve`], within `budget`: the Newton steps poll it before each step and the
-/// interior-point solvers once per iteration, and a solve it stops is
-/// [`SolveError::Stopped`] (nothing was certified; the setup of one program is not
-/// interruptible).
-pub fn solve_within(
-    problem: &Problem,
-    objective: Objective,
-    friction_model: FrictionModel,
-    budget: &Budget,
-) -> Result<Solution, SolveError> {
-    solve_certified_within(problem, objective, friction_model, budget).map(|(solution, _)| solution)
+impl Default for ExactOptions<'_> {
+    fn default() -> Self {
+        ExactOptions::new(Objective::default(), FrictionModel::default())
+    }
 }
 
-/// As [`solve`], also returning the primal-dual certificate of the main program.
+impl<'a> ExactOptions<'a> {
+    /// `objective` under `friction_model`, unlimited, on the structured path.
+    pub fn new(objective: Objective, friction_model: FrictionModel) -> Self {
+        ExactOptions {
+            objective,
+            friction_model,
+            budget: None,
+            conic_solver: ConicSolver::Structured,
+        }
+    }
+
+    /// The same, within `budget`.
+    pub fn within<'b>(self, budget: &'b Budget) -> ExactOptions<'b> {
+        ExactOptions {
+            objective: self.objective,
+            friction_model: self.friction_model,
+            budget: Some(budget),
+            conic_solver: self.conic_solver,
+        }
+    }
+
+    /// The same, on `conic_solver` ([`ConicSolver::Clarabel`]: the reference alone).
+    pub fn using(self, conic_solver: ConicSolver) -> Self {
+        ExactOptions {
+            conic_solver,
+            ..self
+        }
+    }
+}
+
+/// The one entry point of the exact solver: solves `problem` as `options` ask, and
+/// returns the answer with the primal-dual certificate of its main program.
 ///
 /// No claim is made that [`crate::certify`] did not check: `optimal` needs forces that
 /// pass the residual checks and a lower bound from the dual within [`OPTIMALITY_GAP`] of
@@ -338,28 +349,21 @@ pub fn solve_within(
 /// forces up to [`INFEASIBILITY_FORCE_BOUND`] times the force scale. A claim that does
 /// not verify at Clarabel's tight tolerances is tried again at its standard ones, and
 /// otherwise the answer is `inaccurate`, with what was verified.
-pub fn solve_certified(
+pub fn solve(
     problem: &Problem,
-    objective: Objective,
-    friction_model: FrictionModel,
+    options: &ExactOptions<'_>,
 ) -> Result<(Solution, Certificate), SolveError> {
-    solve_certified_within(problem, objective, friction_model, &Budget::UNLIMITED)
-}
-
-/// [`solve_certified`] within `budget` (see [`solve_within`]).
-pub fn solve_certified_within(
-    problem: &Problem,
-    objective: Objective,
-    friction_model: FrictionModel,
-    budget: &Budget,
-) -> Result<(Solution, Certificate), SolveError> {
-    solve_certified_using(
-        ConicSolver::Structured,
-        problem,
-        objective,
-        friction_model,
-        budget,
-    )
+    let unlimited = Budget::UNLIMITED;
+    let budget = options.budget.unwrap_or(&unlimited);
+    let (objective, friction_model) = (options.objective, options.friction_model);
+    match options.conic_solver {
+        ConicSolver::Clarabel => {
+            certified_with(&mut Cold, problem, objective, friction_model, budget)
+        }
+        ConicSolver::Structured => {
+            structured_then_clarabel(problem, objective, friction_model, budget)
+        }
+    }
 }
 
 /// The largest relative KKT residual the structured solver's optimum may have: a tenth

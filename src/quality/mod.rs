@@ -18,7 +18,7 @@
 //! programs on a [`Family`]: the structured solver's workspace first, then
 //! persistent Clarabel solvers that are updated rather than rebuilt between programs
 //! of one shape (the loads of a list, the steps of a search, the candidates of a
-//! batch); it obeys a [`Budget`] as [`crate::exact::solve_within`]
+//! batch); it obeys a [`Budget`] as [`crate::exact::solve`] within a budget
 //! does, and fails only as a solve does ([`SolveError`]).
 
 mod closure;

@@ -479,7 +479,13 @@ pub async fn put_load(
     let (objective, friction_model) = (job.config.objective, job.config.friction_model);
     let started = Instant::now();
     let optimum = app
-        .on_worker(move || exact::solve(&problem, objective, friction_model))
+        .on_worker(move || {
+            exact::solve(
+                &problem,
+                &exact::ExactOptions::new(objective, friction_model),
+            )
+            .map(|(solution, _)| solution)
+        })
         .await?;
     app.metrics.solve("exact", "load", started.elapsed());
     // The EP works with the cone: under it, this answer is the EP's reference too, and

@@ -36,8 +36,12 @@ fn parse_and_solve(value: &Value) -> Result<Solution, grasp_force::InputError> {
     let bytes = serde_json::to_vec(value).expect("serialisable");
     match parse::problem(&bytes) {
         Ok(problem) => {
-            let solution = exact::solve(&problem, Objective::Total, FrictionModel::Cone)
-                .expect("the conic program is well formed");
+            let solution = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+            )
+            .map(|(solution, _)| solution)
+            .expect("the conic program is well formed");
             assert_honest(&solution);
             Ok(solution)
         }
@@ -167,7 +171,12 @@ fn a_zero_jacobian_column_with_limits_excluding_zero_is_infeasible() {
         torque_max: vec![2.0],
     });
     let problem = Problem::from_input(&input, MAX_CONTACTS).unwrap();
-    let solution = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
+    let solution = exact::solve(
+        &problem,
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     assert_eq!(solution.status, Status::Infeasible);
     assert!(solution.closest.is_none());
 }

@@ -172,7 +172,12 @@ fn every_infeasible_answer_carries_a_certificate_an_independent_check_accepts() 
         }
         let problem = Problem::from_input(&input, MAX_CONTACTS).unwrap();
         for objective in [Objective::Total, Objective::Normal] {
-            let solution = exact::solve(&problem, objective, FrictionModel::Cone).unwrap();
+            let solution = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(objective, FrictionModel::Cone),
+            )
+            .map(|(solution, _)| solution)
+            .unwrap();
             assert_eq!(solution.status, Status::Infeasible, "seed {seed}");
             if let Err(why) = certificate_holds(&problem, &solution) {
                 panic!("seed {seed} {objective:?}: {why}");
@@ -189,7 +194,12 @@ fn every_optimal_answer_carries_its_bound_and_no_ep_answer_beats_it() {
         let problem = scenario::certified(seed, 3 + (seed as usize % 6), ScenarioOptions::MIXED)
             .expect("a certified grasp");
         for objective in [Objective::Total, Objective::Normal] {
-            let exact = exact::solve(&problem, objective, FrictionModel::Cone).unwrap();
+            let exact = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(objective, FrictionModel::Cone),
+            )
+            .map(|(solution, _)| solution)
+            .unwrap();
             assert_eq!(exact.status, Status::Optimal, "seed {seed}");
             let bound = exact.lower_bound.expect("an optimum carries its bound");
             let norm = exact.objective_norm();
@@ -246,7 +256,9 @@ fn torque_limited_grasps_are_certified_optimal_or_infeasible() {
         let problem = Problem::from_input(&input, MAX_CONTACTS).unwrap();
         for objective in [Objective::Total, Objective::Normal] {
             for model in [FrictionModel::Cone, FrictionModel::Pyramid(8)] {
-                let solution = exact::solve(&problem, objective, model).unwrap();
+                let solution = exact::solve(&problem, &exact::ExactOptions::new(objective, model))
+                    .map(|(solution, _)| solution)
+                    .unwrap();
                 *statuses
                     .entry(format!("{:?}", solution.status))
                     .or_insert(0) += 1;

@@ -26,8 +26,11 @@ fn problem(input: &ProblemInput) -> Problem {
 }
 
 fn assert_certified_optimum(problem: &Problem, objective: Objective) -> Solution {
-    let (solution, certificate) =
-        exact::solve_certified(problem, objective, FrictionModel::Cone).expect("solves");
+    let (solution, certificate) = exact::solve(
+        problem,
+        &exact::ExactOptions::new(objective, FrictionModel::Cone),
+    )
+    .expect("solves");
     assert_eq!(solution.status, Status::Optimal, "{solution:?}");
     assert!(solution.feasible, "residuals {:?}", solution.residuals);
     let violation = kkt_violation(&certificate);
@@ -75,8 +78,18 @@ fn paper_examples_reach_the_certified_optima() {
 fn the_normal_objective_never_needs_more_normal_force_than_the_total_one() {
     for (name, ..) in CERTIFIED {
         let problem = example(name);
-        let total = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
-        let normal = exact::solve(&problem, Objective::Normal, FrictionModel::Cone).unwrap();
+        let total = exact::solve(
+            &problem,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution)
+        .unwrap();
+        let normal = exact::solve(
+            &problem,
+            &exact::ExactOptions::new(Objective::Normal, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution)
+        .unwrap();
         assert!(normal.normal_norm <= total.normal_norm + 1e-9, "{name}");
         assert!(normal.norm >= total.norm - 1e-9, "{name}");
     }
@@ -86,11 +99,20 @@ fn the_normal_objective_never_needs_more_normal_force_than_the_total_one() {
 fn an_inscribed_pyramid_is_feasible_for_the_cone_and_costs_more() {
     for (name, ..) in CERTIFIED {
         let problem = example(name);
-        let cone = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
+        let cone = exact::solve(
+            &problem,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution)
+        .unwrap();
         let mut previous = f64::INFINITY;
         for sides in [4, 8, 32] {
-            let pyramid =
-                exact::solve(&problem, Objective::Total, FrictionModel::Pyramid(sides)).unwrap();
+            let pyramid = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(Objective::Total, FrictionModel::Pyramid(sides)),
+            )
+            .map(|(solution, _)| solution)
+            .unwrap();
             if pyramid.status == Status::Infeasible {
                 // A coarse pyramid can lose every grasp the cone allows; then it must
                 // say how close it gets, and a finer one must still be tried.
@@ -121,7 +143,12 @@ fn a_zero_load_needs_no_force() {
     for contact in &mut input.contacts {
         contact.joints = None;
     }
-    let solution = exact::solve(&problem(&input), Objective::Total, FrictionModel::Cone).unwrap();
+    let solution = exact::solve(
+        &problem(&input),
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     assert_eq!(solution.status, Status::Optimal);
     assert!(solution.norm < 1e-9, "norm {}", solution.norm);
 }
@@ -143,7 +170,12 @@ fn torque_limits_that_exclude_zero_force_with_an_opposed_load_are_infeasible_wit
         torque_min: vec![1.0],
         torque_max: vec![2.0],
     });
-    let solution = exact::solve(&problem(&input), Objective::Total, FrictionModel::Cone).unwrap();
+    let solution = exact::solve(
+        &problem(&input),
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     assert_eq!(solution.status, Status::Infeasible);
     assert!(solution.closest.is_none());
     assert!(!solution.feasible);
@@ -164,7 +196,7 @@ proptest! {
     fn feasible_grasps_solve_to_a_kkt_certified_optimum(seed in any::<u64>(), contacts in 3usize..=16) {
         let problem = problem(&scenario::feasible(seed, contacts, options()));
         let (solution, certificate) =
-            exact::solve_certified(&problem, Objective::Total, FrictionModel::Cone).unwrap();
+            exact::solve(&problem, &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone)).unwrap();
         prop_assert_eq!(solution.status, Status::Optimal);
         prop_assert!(solution.feasible, "{:?}", solution.residuals);
         let violation = kkt_violation(&certificate);
@@ -176,7 +208,7 @@ proptest! {
     #[test]
     fn infeasible_grasps_are_reported_with_a_positive_closest_residual(seed in any::<u64>(), contacts in 3usize..=16) {
         let problem = problem(&scenario::infeasible(seed, contacts, options()));
-        let solution = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
+        let solution = exact::solve(&problem, &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone)).map(|(solution, _)| solution).unwrap();
         prop_assert_eq!(solution.status, Status::Infeasible);
         prop_assert!(!solution.feasible);
         prop_assert!(solution.contacts.is_empty());

@@ -28,7 +28,12 @@ use rand_chacha::ChaCha8Rng;
 
 fn solve(input: &ProblemInput, objective: Objective) -> Solution {
     let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
-    exact::solve(&problem, objective, FrictionModel::Cone).expect("solves")
+    exact::solve(
+        &problem,
+        &exact::ExactOptions::new(objective, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .expect("solves")
 }
 
 fn map_points(values: &mut [f64], f: impl Fn(Vector3<f64>) -> Vector3<f64>) {

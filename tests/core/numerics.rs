@@ -336,8 +336,12 @@ fn every_feasible_answer_on_tiny_friction_holds_in_exact_arithmetic() {
         let mu = 10f64.powf(rng.random_range(-9.0..-5.0));
         let input = squeezed_grasp(&mut rng, mu);
         let problem = Problem::from_input(&input, MAX_CONTACTS).expect("valid");
-        let solution =
-            exact::solve(&problem, Objective::Total, FrictionModel::Cone).expect("solves");
+        let solution = exact::solve(
+            &problem,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution)
+        .expect("solves");
         if assert_feasible_holds(&input, &solution, &format!("draw {draw}, mu {mu:.1e}")) {
             feasible += 1;
         }
@@ -448,7 +452,12 @@ fn assert_worst_case_overlaps_cold(
     let mut family = exact::Family::new();
     for (index, load) in loads.iter().enumerate() {
         let loaded = problem.with_load(*load);
-        let cold = exact::solve(&loaded, objective, FrictionModel::Cone).expect("solves");
+        let cold = exact::solve(
+            &loaded,
+            &exact::ExactOptions::new(objective, FrictionModel::Cone),
+        )
+        .map(|(solution, _)| solution)
+        .expect("solves");
         let warm = family
             .solve_within(&loaded, objective, FrictionModel::Cone, &budget)
             .expect("solves");
@@ -567,7 +576,12 @@ fn rotated(input: &ProblemInput, rotation: &nalgebra::Rotation3<f64>) -> Problem
 
 fn norm_of(input: &ProblemInput, friction_model: FrictionModel) -> f64 {
     let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
-    let solution = exact::solve(&problem, Objective::Total, friction_model).expect("solves");
+    let solution = exact::solve(
+        &problem,
+        &exact::ExactOptions::new(Objective::Total, friction_model),
+    )
+    .map(|(solution, _)| solution)
+    .expect("solves");
     assert_eq!(solution.status, Status::Optimal, "{:?}", solution.detail);
     solution.norm
 }

@@ -45,7 +45,8 @@ fn forces_apart(a: &grasp_force::Solution, b: &grasp_force::Solution) -> f64 {
 
 /// The plain exact solve (cold) of `problem`: the independent computation.
 fn status(problem: &Problem) -> Status {
-    exact::solve(problem, Objective::Total, CONE)
+    exact::solve(problem, &exact::ExactOptions::new(Objective::Total, CONE))
+        .map(|(solution, _)| solution)
         .expect("the conic solver accepts the program")
         .status
 }
@@ -57,7 +58,11 @@ fn status(problem: &Problem) -> Status {
 fn assert_held_near(problems: &[Problem], what: &str) {
     let solutions: Vec<_> = problems
         .iter()
-        .map(|problem| exact::solve(problem, Objective::Total, CONE).unwrap())
+        .map(|problem| {
+            exact::solve(problem, &exact::ExactOptions::new(Objective::Total, CONE))
+                .map(|(solution, _)| solution)
+                .unwrap()
+        })
         .collect();
     assert!(
         solutions.iter().all(|s| s.status != Status::Infeasible),
@@ -78,7 +83,11 @@ fn assert_held_near(problems: &[Problem], what: &str) {
 fn assert_not_held_near(problems: &[Problem], what: &str) {
     let solutions: Vec<_> = problems
         .iter()
-        .map(|problem| exact::solve(problem, Objective::Total, CONE).unwrap())
+        .map(|problem| {
+            exact::solve(problem, &exact::ExactOptions::new(Objective::Total, CONE))
+                .map(|(solution, _)| solution)
+                .unwrap()
+        })
         .collect();
     assert!(
         solutions
@@ -373,7 +382,12 @@ fn a_load_along_opposing_normals_needs_no_friction() {
     assert_eq!(margin.value, Some(0.0));
     // A cold solve with a thousandth of the friction holds it with (almost) no
     // tangential force.
-    let solution = exact::solve(&at_friction(&problem, 1e-3), Objective::Total, CONE).unwrap();
+    let solution = exact::solve(
+        &at_friction(&problem, 1e-3),
+        &exact::ExactOptions::new(Objective::Total, CONE),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     assert_eq!(solution.status, Status::Optimal);
     for contact in &solution.contacts {
         assert!(
@@ -628,9 +642,9 @@ fn force_closure_agrees_with_random_wrenches_and_cold_solves() {
                 for &direction in &closure.failed {
                     let solution = exact::solve(
                         &free.with_load(direction.load(&frame).unwrap()),
-                        Objective::Total,
-                        CONE,
+                        &exact::ExactOptions::new(Objective::Total, CONE),
                     )
+                    .map(|(solution, _)| solution)
                     .unwrap();
                     assert_eq!(solution.status, Status::Infeasible, "{name} {direction:?}");
                     assert!(solution.closest.unwrap().certificate.is_some());
@@ -723,12 +737,11 @@ fn a_familys_warm_start_reaches_the_cold_optimum() {
                 .solve_certified_within(&problem, Objective::Total, CONE, &Budget::UNLIMITED)
                 .unwrap();
             let solve = |solver| {
-                exact::solve_certified_using(
-                    solver,
+                exact::solve(
                     &problem,
-                    Objective::Total,
-                    CONE,
-                    &Budget::UNLIMITED,
+                    &exact::ExactOptions::new(Objective::Total, CONE)
+                        .within(&Budget::UNLIMITED)
+                        .using(solver),
                 )
                 .unwrap()
                 .0
@@ -822,9 +835,11 @@ fn a_prepared_grasp_answers_as_the_cold_solve() {
             let (ours, certificate) = family
                 .solve_certified_within(&problem, Objective::Total, CONE, &Budget::UNLIMITED)
                 .unwrap();
-            let (cold, _) =
-                exact::solve_certified_within(&problem, Objective::Total, CONE, &Budget::UNLIMITED)
-                    .unwrap();
+            let (cold, _) = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(Objective::Total, CONE).within(&Budget::UNLIMITED),
+            )
+            .unwrap();
             assert_eq!(ours.status, cold.status, "seed {seed}: {:?}", ours.detail);
             if ours.status != Status::Optimal {
                 continue;
@@ -881,7 +896,14 @@ fn the_worst_case_is_the_largest_cold_optimum() {
             .unwrap();
             let cold: Vec<grasp_force::Solution> = loads
                 .iter()
-                .map(|load| exact::solve(&problem.with_load(*load), objective, CONE).unwrap())
+                .map(|load| {
+                    exact::solve(
+                        &problem.with_load(*load),
+                        &exact::ExactOptions::new(objective, CONE),
+                    )
+                    .map(|(solution, _)| solution)
+                    .unwrap()
+                })
                 .collect();
             match cold.iter().position(|s| s.status == Status::Infeasible) {
                 Some(first) => {
@@ -984,7 +1006,9 @@ fn answers_as_cold_solves_do(family: &mut Family, clarabel_alone: bool) {
                 let kept = family
                     .solve_within(&scaled, objective, CONE, &Budget::UNLIMITED)
                     .unwrap();
-                let cold = exact::solve(&scaled, objective, CONE).unwrap();
+                let cold = exact::solve(&scaled, &exact::ExactOptions::new(objective, CONE))
+                    .map(|(solution, _)| solution)
+                    .unwrap();
                 assert_eq!(kept.status, cold.status, "{name} x{factor} {objective:?}");
                 if cold.status == Status::Optimal {
                     let (a, b) = (kept.objective_norm(), cold.objective_norm());

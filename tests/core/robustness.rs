@@ -15,7 +15,12 @@ use proptest::test_runner::RngSeed;
 
 fn solve(input: &ProblemInput) -> Solution {
     let problem = Problem::from_input(input, MAX_CONTACTS).expect("valid");
-    exact::solve(&problem, Objective::Total, FrictionModel::Cone).expect("solves")
+    exact::solve(
+        &problem,
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .expect("solves")
 }
 
 /// A seeded EP run held to a generation limit, so that it is deterministic.

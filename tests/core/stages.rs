@@ -24,8 +24,11 @@ fn each_answer_names_its_stage() {
             3 + (seed % 4) as usize,
             ScenarioOptions::MIXED,
         ));
-        let (solution, certificate) =
-            exact::solve_certified(&grasp, Objective::Total, FrictionModel::Cone).expect("solves");
+        let (solution, certificate) = exact::solve(
+            &grasp,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .expect("solves");
         assert_eq!(solution.status, Status::Optimal, "seed {seed}");
         let noted = certificate.notes.iter().any(|note| note == NEWTON_NOTE);
         assert_eq!(
@@ -37,8 +40,11 @@ fn each_answer_names_its_stage() {
         if !noted {
             assert!(!certificate.stage.is_newton(), "seed {seed}");
         }
-        let (_, normal) =
-            exact::solve_certified(&grasp, Objective::Normal, FrictionModel::Cone).expect("solves");
+        let (_, normal) = exact::solve(
+            &grasp,
+            &exact::ExactOptions::new(Objective::Normal, FrictionModel::Cone),
+        )
+        .expect("solves");
         assert!(
             matches!(
                 normal.stage,
@@ -47,9 +53,11 @@ fn each_answer_names_its_stage() {
             "seed {seed}: {:?}",
             normal.stage
         );
-        let (_, pyramid) =
-            exact::solve_certified(&grasp, Objective::Total, FrictionModel::Pyramid(6))
-                .expect("solves");
+        let (_, pyramid) = exact::solve(
+            &grasp,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Pyramid(6)),
+        )
+        .expect("solves");
         assert!(
             !pyramid.stage.is_newton(),
             "seed {seed}: {:?}",
@@ -59,8 +67,11 @@ fn each_answer_names_its_stage() {
     assert!(newton >= 6, "the Newton steps answered only {newton} of 12");
     for seed in 0..4 {
         let grasp = problem(&scenario::infeasible(seed, 3, ScenarioOptions::MIXED));
-        let (solution, certificate) =
-            exact::solve_certified(&grasp, Objective::Total, FrictionModel::Cone).expect("solves");
+        let (solution, certificate) = exact::solve(
+            &grasp,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+        )
+        .expect("solves");
         assert_eq!(solution.status, Status::Infeasible, "seed {seed}");
         assert_eq!(certificate.stage, Stage::ClosestGrasp, "seed {seed}");
     }

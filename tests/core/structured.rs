@@ -183,22 +183,20 @@ const FORCES_APART: f64 = 1e-8;
 fn check(case: &Case, tally: &mut Tally) -> Result<(), String> {
     let budget = grasp_force::budget::Budget::UNLIMITED;
     let started = std::time::Instant::now();
-    let (ours, certificate) = exact::solve_certified_using(
-        ConicSolver::Structured,
+    let (ours, certificate) = exact::solve(
         &case.problem,
-        case.objective,
-        case.friction_model,
-        &budget,
+        &exact::ExactOptions::new(case.objective, case.friction_model)
+            .within(&budget)
+            .using(ConicSolver::Structured),
     )
     .map_err(|error| format!("structured: {error}"))?;
     tally.structured_us += started.elapsed().as_secs_f64() * 1e6;
     let started = std::time::Instant::now();
-    let (reference, _) = exact::solve_certified_using(
-        ConicSolver::Clarabel,
+    let (reference, _) = exact::solve(
         &case.problem,
-        case.objective,
-        case.friction_model,
-        &budget,
+        &exact::ExactOptions::new(case.objective, case.friction_model)
+            .within(&budget)
+            .using(ConicSolver::Clarabel),
     )
     .map_err(|error| format!("clarabel: {error}"))?;
     tally.clarabel_us += started.elapsed().as_secs_f64() * 1e6;

@@ -39,7 +39,12 @@ fn assert_feasible_answer(problem: &Problem, solution: &Solution, label: &str) {
     let optimum = solution
         .optimum
         .expect("a feasible problem has a certified optimum");
-    let exact = exact::solve(problem, Objective::Total, FrictionModel::Cone).unwrap();
+    let exact = exact::solve(
+        problem,
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     assert!(
         (optimum.norm - exact.norm).abs() <= 1e-12 * exact.norm,
         "{label}"
@@ -147,9 +152,13 @@ fn assert_warm_start_beats_cold_start(problem: &Problem, config: &SolverConfig) 
     )
     .unwrap();
     let moved_problem = problem.with_load(new_load);
-    let optimum = exact::solve(&moved_problem, Objective::Total, FrictionModel::Cone)
-        .unwrap()
-        .norm;
+    let optimum = exact::solve(
+        &moved_problem,
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap()
+    .norm;
     let generations_to_optimum = |ep: &mut Run| {
         let start = ep.generation();
         while ep.generation() - start < 3000 {
@@ -302,7 +311,12 @@ fn an_infeasible_grasp_is_reported_infeasible_with_the_exact_closest_grasp() {
           "load": {"force": [0, 0, 0], "torque": [1, 0, 0]}}"#,
     )
     .unwrap();
-    let exact = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
+    let exact = exact::solve(
+        &problem,
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     assert_eq!(exact.status, Status::Infeasible);
     // The exact reference is solved before the first generation: a proof of
     // infeasibility ends the run there, whatever its generation budget.
@@ -354,7 +368,12 @@ fn a_zero_load_is_held_by_no_force() {
     assert!(best.feasible);
     // The final answer follows the exact referee, whatever it says about a zero load.
     let solution = ep.answer(Status::GenerationLimit).unwrap();
-    let reference = exact::solve(&problem, Objective::Total, FrictionModel::Cone).unwrap();
+    let reference = exact::solve(
+        &problem,
+        &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+    )
+    .map(|(solution, _)| solution)
+    .unwrap();
     if reference.status == Status::Infeasible {
         assert_eq!(solution.status, Status::Infeasible);
     } else {
@@ -503,9 +522,13 @@ fn newton_steps_alone_reach_the_certified_optimum_of_the_dual() {
         for seed in 0..12 {
             let problem =
                 random_feasible_grasp(7_000 + 100 * contacts as u64 + seed, contacts, MIXED);
-            let optimum = exact::solve(&problem, Objective::Total, FrictionModel::Cone)
-                .unwrap()
-                .norm;
+            let optimum = exact::solve(
+                &problem,
+                &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone),
+            )
+            .map(|(solution, _)| solution)
+            .unwrap()
+            .norm;
             let evaluator = Evaluator::new(
                 &problem,
                 Encoding::NullSpace,

@@ -11,7 +11,7 @@
 //! cannot take ([`shape`]: programs outside the block structure) or does not solve
 //! (any status other than solved or infeasible) it hands to Clarabel, counted and
 //! explained ([`Structured::notes`]); a whole solve whose answer our checks do not
-//! certify is solved again by Clarabel (`exact::solve_certified_using`).
+//! certify is solved again by Clarabel (`exact::solve` with `ConicSolver::Clarabel` in its `ExactOptions`).
 
 mod cones;
 mod ipm;
