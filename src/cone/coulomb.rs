@@ -282,17 +282,7 @@ fn orthotropic_boundary(p: [f64; 3], mu: [f64; 2], hint: f64) -> ([f64; 3], f64)
         if high - low <= 1e-15 * high {
             break;
         }
-        if value > 0.0 {
-            low = s;
-        } else {
-            high = s;
-        }
-        let newton = s - value / slope;
-        let next = if slope < 0.0 && newton > low && newton < high {
-            newton
-        } else {
-            0.5 * (low + high)
-        };
+        let next = bracketed_newton(s, value, slope, &mut low, &mut high);
         s = next;
     }
     let a = first * squares[0] / (squares[0] + s);
@@ -451,17 +441,7 @@ fn precise_projection(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
         if value == 0.0 {
             break;
         }
-        if value > 0.0 {
-            low = s;
-        } else {
-            high = s;
-        }
-        let newton = s - value / slope;
-        let next = if slope < 0.0 && newton > low && newton < high {
-            newton
-        } else {
-            0.5 * (low + high)
-        };
+        let next = bracketed_newton(s, value, slope, &mut low, &mut high);
         if next <= low || next >= high || next == s {
             break;
         }
@@ -475,6 +455,24 @@ fn precise_projection(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
 /// `|(a, b)|`: `sqrt(a^2 + b^2)` where its squares neither overflow nor underflow (a
 /// few ulps, against `hypot`'s one, at a fraction of its cost), `hypot` elsewhere.
 #[inline]
+/// One step of the root search both boundary projections make on the decreasing
+/// psi(s): the bracket [low, high] narrowed by the sign of psi(s) = `value`, then
+/// Newton's step from s where it falls inside the bracket (psi decreasing there), else
+/// the bracket's midpoint.
+fn bracketed_newton(s: f64, value: f64, slope: f64, low: &mut f64, high: &mut f64) -> f64 {
+    if value > 0.0 {
+        *low = s;
+    } else {
+        *high = s;
+    }
+    let newton = s - value / slope;
+    if slope < 0.0 && newton > *low && newton < *high {
+        newton
+    } else {
+        0.5 * (*low + *high)
+    }
+}
+
 fn norm2(a: f64, b: f64) -> f64 {
     let squared = a * a + b * b;
     if squared.is_normal() && squared < 1e300 {
