@@ -257,7 +257,8 @@ pub async fn score(
     for ticket in tickets {
         tokio::spawn(run_worker(work.clone(), ticket, sender.clone()));
     }
-    tokio::spawn(flush_every_interval(work.clone(), sender));
+    let flushed = work.clone();
+    tokio::spawn(async move { flush_every_interval(&flushed.outbox, &flushed.stop, sender).await });
     // The grace of a shutdown over: the batch stops (its remaining candidates unsolved).
     let expired = app.shutdown.expired().clone();
     let stop_at_expiry = stop.clone();
@@ -404,6 +405,13 @@ impl Outbox {
         })
     }
 
+    /// One worker has ended: after the last, the flusher flushes once more and ends.
+    fn worker_ended(&self) {
+        if self.workers.fetch_sub(1, Ordering::AcqRel) == 1 {
+            self.all_done.cancel();
+        }
+    }
+
     /// What is pending, taken.
     fn take(&self) -> Vec<CandidateResult> {
         std::mem::take(&mut *self.pending())
@@ -422,27 +430,28 @@ struct WorkerDone(Arc<Work>);
 
 impl Drop for WorkerDone {
     fn drop(&mut self) {
-        let outbox = &self.0.outbox;
-        if outbox.workers.fetch_sub(1, Ordering::AcqRel) == 1 {
-            outbox.all_done.cancel();
-        }
+        self.0.outbox.worker_ended();
     }
 }
 
 /// The batch's flusher: sends what is pending every [`GROUP_INTERVAL`], and once more
 /// after the last worker has ended; its sender is the last, so the answer ends after
 /// that flush. A response that is gone stops the batch.
-async fn flush_every_interval(work: Arc<Work>, sender: mpsc::Sender<Vec<CandidateResult>>) {
+async fn flush_every_interval(
+    outbox: &Outbox,
+    stop: &CancellationToken,
+    sender: mpsc::Sender<Vec<CandidateResult>>,
+) {
     let mut ticks = tokio::time::interval(GROUP_INTERVAL);
     ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         let last = tokio::select! {
             _ = ticks.tick() => false,
-            () = work.outbox.all_done.cancelled() => true,
+            () = outbox.all_done.cancelled() => true,
         };
-        let group = work.outbox.take();
+        let group = outbox.take();
         if !group.is_empty() && sender.send(group).await.is_err() {
-            work.stop.cancel();
+            stop.cancel();
             return;
         }
         if last {
@@ -651,5 +660,73 @@ fn unsolved(index: usize) -> CandidateResult {
                  down, or a worker failed)",
             ),
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(index: usize) -> CandidateResult {
+        CandidateResult {
+            index,
+            outcome: crate::batch::Outcome::Failed {
+                error: crate::batch::CandidateError::stopped("a test result"),
+            },
+        }
+    }
+
+    /// Results posted while their worker is still busy (a slow candidate after them)
+    /// reach the response through the flusher, without waiting for that worker: the
+    /// worker here posts three and then holds on until they have arrived, so were they
+    /// held back for its next post or its end, the test would wait for ever (and fail
+    /// at the deadline). No timing is assumed but the deadline's generous bound.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn results_do_not_wait_for_a_busy_worker() {
+        let outbox = Arc::new(Outbox::default());
+        outbox.workers.store(1, Ordering::Relaxed);
+        let stop = CancellationToken::new();
+        let (sender, mut results) = mpsc::channel(RESULTS_BUFFERED);
+        let (go_on, wait_until_read) = std::sync::mpsc::channel::<()>();
+        let worker = {
+            let outbox = outbox.clone();
+            let sender = sender.clone();
+            std::thread::spawn(move || {
+                for index in 0..3 {
+                    assert!(outbox.post(result(index), &sender), "the response is there");
+                }
+                // The slow candidate: busy until the three results have been read.
+                wait_until_read.recv().expect("the test goes on");
+                assert!(outbox.post(result(3), &sender), "the response is there");
+                outbox.worker_ended();
+            })
+        };
+        let flusher = {
+            let outbox = outbox.clone();
+            let stop = stop.clone();
+            tokio::spawn(async move { flush_every_interval(&outbox, &stop, sender).await })
+        };
+        let mut seen = Vec::new();
+        let deadline = std::time::Duration::from_secs(60);
+        while seen.len() < 3 {
+            let group = tokio::time::timeout(deadline, results.recv())
+                .await
+                .expect("the first results arrive while their worker is busy")
+                .expect("the flusher is running");
+            seen.extend(group.into_iter().map(|result| result.index));
+        }
+        assert_eq!(
+            seen,
+            [0, 1, 2],
+            "the three results, in order, and not the fourth"
+        );
+        go_on.send(()).expect("the worker waits");
+        while let Some(group) = results.recv().await {
+            seen.extend(group.into_iter().map(|result| result.index));
+        }
+        assert_eq!(seen, [0, 1, 2, 3], "every result, once");
+        worker.join().expect("the worker");
+        flusher.await.expect("the flusher");
+        assert!(!stop.is_cancelled(), "the response stayed");
     }
 }

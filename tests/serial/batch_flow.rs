@@ -142,19 +142,20 @@ async fn a_client_that_leaves_stops_the_batch() {
     server.stop().await;
 }
 
-/// Results sent in groups still arrive while a slow candidate scored after them is
-/// solving: no result waits for the next candidate to finish (the batch's flusher sends
-/// what is pending every few milliseconds).
+/// A batch with a slow candidate after quick ones: every result arrives, once, and the
+/// body's buffer is kept for the next batch. (That the quick ones' results do not wait
+/// for the slow one is the flusher's unit test, `server::batch`'s
+/// `results_do_not_wait_for_a_busy_worker`: deterministic, where arrival times measured
+/// here compared two durations of a loaded machine and once failed under load.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn results_do_not_wait_for_a_slow_candidate_after_them() {
+async fn a_batch_with_a_slow_candidate_answers_every_result() {
     let _alone = crate::alone().await;
     let server = TestServer::with_config(grasp_force::server::Config {
         workers: 1,
         ..test_config()
     })
     .await;
-    // Three small grasps, then one of 256 contacts: with force closure (a dozen conic
-    // programs each) it takes tens of times longer than the three together.
+    // Three small grasps, then one of 256 contacts, far slower with force closure.
     let mut candidates = random_candidates(3, 4, 11);
     candidates.extend(random_candidates(1, 256, 12));
     let mut response = batch(
@@ -164,30 +165,20 @@ async fn results_do_not_wait_for_a_slow_candidate_after_them() {
     )
     .await;
     assert_eq!(response.status(), 200);
-    let started = std::time::Instant::now();
-    let mut arrived = [None; 4];
+    let mut arrived = [0usize; 4];
     let mut text = Vec::new();
     while let Some(chunk) = response.chunk().await.expect("a chunk") {
-        let now = started.elapsed();
         text.extend_from_slice(&chunk);
         while let Some(end) = text.iter().position(|&byte| byte == b'\n') {
             let line: Value = serde_json::from_slice(&text[..end]).expect("a JSON line");
             text.drain(..=end);
             if let Some(index) = line["index"].as_u64() {
                 assert!(line.get("error").is_none(), "{line}");
-                arrived[index as usize] = Some(now);
+                arrived[index as usize] += 1;
             }
         }
     }
-    let arrived = arrived.map(|at| at.expect("every result"));
-    let last_small = arrived[..3].iter().max().expect("three");
-    // Held back in a group, the small ones would arrive with the large one.
-    assert!(
-        *last_small <= arrived[3] / 2,
-        "the small candidates' results came at {:?}, the large one's at {:?}",
-        &arrived[..3],
-        arrived[3]
-    );
+    assert_eq!(arrived, [1; 4], "each candidate's result, once");
     // The batch over, its body's buffer is kept for the next one, and shown.
     server
         .wait_for_metric(
