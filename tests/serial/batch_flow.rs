@@ -7,7 +7,6 @@
 
 use crate::server_support;
 
-use std::time::Duration;
 
 use serde_json::{Value, json};
 use server_support::{TestServer, batch, random_candidates, test_config};
@@ -92,6 +91,7 @@ async fn a_client_that_leaves_stops_the_batch() {
     .await;
     let count = 2000;
     let candidates = random_candidates(count, 32, 3);
+    let work_before = solver_work();
     // With force closure each (a dozen solves): a plain exact solve of 32 contacts takes
     // some 60 us since the Newton steps on the dual came first, so the whole batch would
     // end in about 60 ms, close to the time the client takes to see its workers busy.
@@ -126,18 +126,20 @@ async fn a_client_that_leaves_stops_the_batch() {
             "the workers stop when the client leaves",
         )
         .await;
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    let scored = server
-        .metric("grasp_force_batch_candidates_scored_total")
-        .await;
-    let solves = server.metric("grasp_force_batch_candidates_total").await;
+    // Counts, not durations: every candidate's solve adds to the exact solver's
+    // process-wide counts (a Newton solve answered or declined, or a program), read or
+    // not, so the whole batch would add at least `count`. (The batch's own
+    // `candidates_scored` is recorded by its closing line, which a batch left early
+    // never writes.) Serial tests run alone: nothing else in this process solves.
+    let work = solver_work() - work_before;
     assert!(
-        solves <= count as f64,
-        "{solves} candidates counted for one batch of {count}"
+        work < count as u64 / 2,
+        "{work} solver counts for a batch of {count} candidates whose client left"
     );
-    assert!(
-        scored < count as f64 / 2.0,
-        "{scored} of {count} candidates were scored for a client that left"
+    let candidates_counted = server.metric("grasp_force_batch_candidates_total").await;
+    assert_eq!(
+        candidates_counted, 0.0,
+        "a batch left early is not counted as answered"
     );
     server.stop().await;
 }
@@ -188,4 +190,14 @@ async fn a_batch_with_a_slow_candidate_answers_every_result() {
         )
         .await;
     server.stop().await;
+}
+
+/// The exact solver's work in this process so far: its Newton solves (answered or
+/// declined) and its programs (run or handed on).
+fn solver_work() -> u64 {
+    let (counts, _) = grasp_force::exact::structured_counts();
+    counts.newton_answered
+        + counts.newton_declined
+        + counts.programs_run
+        + counts.programs_delegated
 }

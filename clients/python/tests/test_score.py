@@ -6,12 +6,16 @@ import math
 import random
 import time
 
+import httpx
 import pytest
 
 from grasp_force_client import Client, InvalidRequest, Result, ScoreStream
 from support import mixed_candidates, opposite_faces_grasp, unbalanced_wrench
 
 IN_FLIGHT = "grasp_force_batch_candidates_in_flight"
+# The exact solver's process-wide counts (labelled series): every candidate's solve adds
+# to them, whether its result is read or not.
+SOLVER_WORK = ("grasp_force_newton_solves_total{", "grasp_force_structured_programs_total{")
 
 
 def candidates_with_bad_ones(seed: int, count: int):
@@ -159,6 +163,13 @@ def big_batch():
 BIG_MEASURES = ["force_closure"]
 
 
+def solver_work(server) -> float:
+    """The exact solver's work so far: its Newton solves and programs, every outcome."""
+    headers = {"authorization": f"Bearer {server.token}"} if server.token else {}
+    text = httpx.get(f"{server.url}/metrics", headers=headers, timeout=30).text
+    return sum(float(line.split()[-1]) for line in text.splitlines() if line.startswith(SOLVER_WORK))
+
+
 def wait_for_zero(server, metric: str, timeout: float) -> float:
     """Seconds until the server's gauge `metric` reads 0."""
     started = time.monotonic()
@@ -169,9 +180,11 @@ def wait_for_zero(server, metric: str, timeout: float) -> float:
 
 
 @pytest.fixture(scope="module")
-def full_batch_seconds(server) -> float:
-    """How long the big batch runs on, after its first result, when read to its end."""
+def full_batch(server) -> tuple[float, float]:
+    """How long the big batch runs on after its first result when read to its end, and
+    the solver work (`solver_work`) it does."""
     candidates = big_batch()
+    work_before = solver_work(server)
     with server.client() as gf:
         stream = gf.score(candidates, measures=BIG_MEASURES)
         first = next(stream)
@@ -182,12 +195,16 @@ def full_batch_seconds(server) -> float:
         assert stream.summary is not None and stream.summary.scored == 2000
         assert isinstance(first, Result)
     assert server.metric(IN_FLIGHT) == 0
-    return seconds
+    work = solver_work(server) - work_before
+    assert work >= 2000, work
+    return seconds, work
 
 
 @pytest.mark.parametrize("leave", ["close", "with", "break"])
-def test_leaving_a_stream_early_stops_the_batch(server, full_batch_seconds, leave) -> None:
+def test_leaving_a_stream_early_stops_the_batch(server, full_batch, leave) -> None:
+    full_seconds, full_work = full_batch
     candidates = big_batch()
+    work_before = solver_work(server)
     with server.client() as gf:
         if leave == "break":
             # No name holds the stream: leaving the loop drops it, which closes it.
@@ -208,11 +225,16 @@ def test_leaving_a_stream_early_stops_the_batch(server, full_batch_seconds, leav
             assert stream.closed
             # A closed stream yields nothing more.
             assert list(stream) == []
-        dropped = wait_for_zero(server, IN_FLIGHT, timeout=max(30.0, 2 * full_batch_seconds))
-    # Stopped, not finished: the candidates let go far sooner than the rest would take.
-    print(f"let go after {dropped:.3f} s; the rest of the batch takes {full_batch_seconds:.3f} s")
-    assert dropped < full_batch_seconds / 3, (dropped, full_batch_seconds)
-    assert wait_for_zero(server, "grasp_force_workers_busy", timeout=5.0) < 5.0
+        dropped = wait_for_zero(server, IN_FLIGHT, timeout=max(30.0, 2 * full_seconds))
+    wait_for_zero(server, "grasp_force_workers_busy", timeout=max(30.0, 2 * full_seconds))
+    # Stopped, not finished: counts, not durations (two durations of a loaded machine
+    # compared can fail by luck). Read to its end, the batch's solves did `full_work` of
+    # the solver's counted work; left after its first result, the server stops it within
+    # a few of its 2 ms flushes, a small share of that.
+    work = solver_work(server) - work_before
+    print(f"let go after {dropped:.3f} s, {work:.0f} of the whole batch's {full_work:.0f} "
+          f"solver counts done (the whole batch takes {full_seconds:.3f} s)")
+    assert work < full_work / 2, (work, full_work)
 
 
 def test_a_stream_is_a_score_stream(gf: Client) -> None:
