@@ -130,6 +130,9 @@ pub struct Config {
     #[cfg(feature = "test-hooks")]
     #[doc(hidden)]
     pub debug_stall: Duration,
+    /// Where the job store lives (`--data-dir`): jobs outlive the process, replayed on
+    /// the next start. None: jobs live in memory only, as before.
+    pub data_dir: Option<std::path::PathBuf>,
     /// Development hook (`--web-dir`, hidden): the viewer's files are read from this
     /// directory at each request instead of the copy embedded in the binary.
     #[doc(hidden)]
@@ -208,6 +211,7 @@ impl Default for Config {
             write_timeout: Duration::from_millis(DEFAULT_WRITE_TIMEOUT_MS),
             #[cfg(feature = "test-hooks")]
             debug_stall: Duration::ZERO,
+            data_dir: None,
             web_dir: None,
         }
     }

@@ -52,6 +52,12 @@ pub enum ApiError {
     Overloaded(&'static str),
     TooManyStreams(&'static str),
     ShuttingDown,
+    /// Not ready for work yet (`/readyz` during a start that restores jobs).
+    NotReady(&'static str),
+    /// The job is being restored from the store after a restart.
+    Restoring(String),
+    /// The job store could not write what the request needs acknowledged.
+    Storage(super::store::StoreError),
     /// A token is configured and the request did not present it.
     Unauthorized,
     /// The solver failed: a bug, never the client's fault.
@@ -73,9 +79,12 @@ impl ApiError {
             }
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::JobFinished { .. } => StatusCode::CONFLICT,
-            ApiError::Overloaded(_) | ApiError::TooManyStreams(_) | ApiError::ShuttingDown => {
-                StatusCode::SERVICE_UNAVAILABLE
-            }
+            ApiError::Overloaded(_)
+            | ApiError::TooManyStreams(_)
+            | ApiError::ShuttingDown
+            | ApiError::NotReady(_)
+            | ApiError::Restoring(_)
+            | ApiError::Storage(_) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -99,6 +108,10 @@ impl ApiError {
             ApiError::Overloaded(_) => "overloaded",
             ApiError::TooManyStreams(_) => "too-many-streams",
             ApiError::ShuttingDown => "shutting-down",
+            ApiError::NotReady(_) => "not-ready",
+            ApiError::Restoring(_) => "job-restoring",
+            ApiError::Storage(super::store::StoreError::Full) => "storage-full",
+            ApiError::Storage(_) => "storage-failed",
             ApiError::Unauthorized => "unauthorized",
             ApiError::Internal(_) => "internal",
         }
@@ -121,6 +134,10 @@ impl ApiError {
             ApiError::Overloaded(_) => "The server is at capacity",
             ApiError::TooManyStreams(_) => "Too many event streams",
             ApiError::ShuttingDown => "The server is shutting down",
+            ApiError::NotReady(_) => "The server is not ready yet",
+            ApiError::Restoring(_) => "The job is being restored after a restart",
+            ApiError::Storage(super::store::StoreError::Full) => "The server's disk is full",
+            ApiError::Storage(_) => "The server could not store the change",
             ApiError::Unauthorized => "Authentication required",
             ApiError::Internal(_) => "Internal error",
         }
@@ -155,9 +172,20 @@ impl ApiError {
                 None => "no such job: it never existed or its retention has passed".to_owned(),
             },
             ApiError::JobFinished { id, state } => format!("job `{id}` is {state}"),
-            ApiError::Overloaded(what) | ApiError::TooManyStreams(what) => {
+            ApiError::Overloaded(what)
+            | ApiError::TooManyStreams(what)
+            | ApiError::NotReady(what) => {
                 format!("{what}; retry later")
             }
+            ApiError::Restoring(id) => match echoable(id) {
+                Some(id) => format!(
+                    "job `{id}` is being replayed to where it stood before the server restarted; retry shortly"
+                ),
+                None => "the jobs are being replayed to where they stood before the server restarted; retry shortly".to_owned(),
+            },
+            ApiError::Storage(error) => format!(
+                "{error}: nothing was changed (the change is acknowledged only once it is stored); retry later"
+            ),
             ApiError::ShuttingDown => {
                 "the server is shutting down: it takes no new work, and work still running \
                  when its grace period ends is abandoned; retry (on another instance)"
@@ -172,7 +200,12 @@ impl ApiError {
     fn retry_after(&self) -> Option<Duration> {
         matches!(
             self,
-            ApiError::Overloaded(_) | ApiError::TooManyStreams(_) | ApiError::ShuttingDown
+            ApiError::Overloaded(_)
+                | ApiError::TooManyStreams(_)
+                | ApiError::ShuttingDown
+                | ApiError::NotReady(_)
+                | ApiError::Restoring(_)
+                | ApiError::Storage(_)
         )
         .then_some(RETRY_AFTER)
     }
@@ -189,6 +222,12 @@ fn echoable(id: &str) -> Option<&str> {
             .bytes()
             .all(|byte| byte.is_ascii_alphanumeric() || byte == b'-' || byte == b'.'))
     .then_some(id)
+}
+
+impl From<super::store::StoreError> for ApiError {
+    fn from(error: super::store::StoreError) -> ApiError {
+        ApiError::Storage(error)
+    }
 }
 
 impl From<InputError> for ApiError {

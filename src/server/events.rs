@@ -249,6 +249,29 @@ struct SnapshotData<'a> {
     history: &'a History,
 }
 
+/// Waits, at most `limit`, until a job restored from the store has published the event
+/// `seen` again (a watcher resuming after a restart may have seen events of the run
+/// beyond what the store kept: the replayed run publishes them again, under the same
+/// ids), or has finished. At once for any other job.
+pub async fn caught_up(job: &Job, seen: u64, limit: std::time::Duration) {
+    if !job.from_store {
+        return;
+    }
+    let feed = job.feed();
+    let wait = async {
+        loop {
+            let bell = feed.bell();
+            tokio::pin!(bell);
+            bell.as_mut().enable();
+            if feed.head() >= seen || job.state().is_finished() {
+                return;
+            }
+            bell.await;
+        }
+    };
+    let _ = tokio::time::timeout(limit, wait).await;
+}
+
 /// Opens a watcher of `job`: a fresh one gets the `snapshot` (with the history) first,
 /// then the events after it; one resuming after an event still in the feed gets the
 /// events after that one, without a gap; one resuming after an event the feed no longer

@@ -135,6 +135,17 @@ impl<E: Clone> Feed<E> {
         id
     }
 
+    /// Continues the ids of a feed that had published `head` events (a job restored
+    /// as finished: its `done` keeps its id). Before any publication only.
+    pub fn resume_after(&self, head: u64) {
+        let mut written = self
+            .written
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        *written = head;
+        self.head.store(head, Ordering::SeqCst);
+    }
+
     /// The id of the last event published (0 before the first).
     pub fn head(&self) -> u64 {
         self.head.load(Ordering::SeqCst)

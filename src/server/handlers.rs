@@ -13,10 +13,8 @@ use serde::{Deserialize, Serialize};
 use tokio_util::sync::CancellationToken;
 
 use crate::error::{InputError, SolveError};
-use crate::exact;
 use crate::intake::{Admitted, Door, at_time_limit, intake};
-use crate::model::{Load, LoadInput, ProblemInput};
-use crate::request::{Method, Request, RequestInput, SolverInput};
+use crate::request::{Method, Request, RequestInput};
 use crate::solution::Solution;
 
 use super::App;
@@ -25,10 +23,13 @@ use super::error::ApiError;
 use super::events;
 use super::history::{Answer, History};
 use super::job::Job;
+use super::job_intake::{AdmittedJob, admit_job, load_optimum, parse_load};
+use super::jobs::Durable;
+use super::store::AdmittedLimits;
 use super::job_state::{JobState, JobSummary, JobView, Links};
 use super::metrics::{self, Gauges};
 use super::node::NodeId;
-use super::runner::{self, panic_message};
+use super::runner::{self, Admission, panic_message};
 use super::slices;
 use super::workers::{Lane, Ticket};
 
@@ -129,12 +130,18 @@ impl App {
         }
     }
 
+    /// The job at `id`; 503 with Retry-After while it is still being restored after a
+    /// restart (its state is not yet the one its clients saw).
     fn job(
         &self,
         id: Result<Path<String>, PathRejection>,
     ) -> Result<std::sync::Arc<Job>, ApiError> {
         let Path(id) = id.map_err(|_| ApiError::RouteNotFound)?;
-        self.jobs.get(&id).ok_or(ApiError::JobNotFound(id))
+        let job = self.jobs.get(&id).ok_or(ApiError::JobNotFound(id.clone()))?;
+        if !job.is_restored() {
+            return Err(ApiError::Restoring(id));
+        }
+        Ok(job)
     }
 }
 
@@ -184,59 +191,38 @@ fn method_label(method: Method) -> &'static str {
     }
 }
 
-/// The body of `POST /v1/jobs`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct JobInput {
-    #[serde(deserialize_with = "crate::parse::object")]
-    problem: ProblemInput,
-    #[serde(default, deserialize_with = "crate::parse::object")]
-    solver: SolverInput,
-    /// Keep the job alive after convergence, parked, for new loads.
-    #[serde(default)]
-    online: bool,
-}
-
-/// `POST /v1/jobs`: starts an EP job.
+/// `POST /v1/jobs`: starts an EP job. With a store, the request is written and
+/// synced before the 201 (503 with Retry-After when it cannot be).
 pub async fn create_job(
     State(app): State<App>,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
     app.refuse_if_draining()?;
-    let input: JobInput = parse_json(&body)?;
-    if input.solver.method == Some(Method::Exact) {
-        return Err(InputError::new(
-            "solver.method",
-            "a job runs the EP; send exact solves to /v1/solve",
-        )
-        .into());
-    }
-    // A job runs the EP whatever the block leaves unset.
-    let solver = SolverInput {
-        method: Some(Method::Ep),
-        ..input.solver.clone()
-    };
-    let admitted = intake(&app.config.limits, Door::Job, &solver, &input.problem)?;
-    let bytes = admitted.run_bytes();
-    let Admitted {
-        request: Request {
-            problem,
-            solver: config,
-        },
-        ..
-    } = admitted;
+    let admitted = admit_job(&app.config.limits, &body, None)?;
     let ticket = app.workers.try_admit().ok_or(ApiError::Overloaded(
         "every worker is busy and the queue is full",
     ))?;
+    let durable = app.jobs.store().map(|_| Durable {
+        body: body.to_vec(),
+        limits: AdmittedLimits::of(&app.config.limits),
+        seed: admitted.seed(),
+    });
+    let AdmittedJob {
+        problem,
+        input,
+        config,
+        online,
+        run_bytes,
+    } = admitted;
     let job = app
         .jobs
-        .create(problem, input.problem, config, input.online, bytes)?;
+        .create(problem, input, config, (online, run_bytes), durable)?;
     app.metrics.job_created();
     runner::spawn(
         &app.jobs,
         job.clone(),
         app.workers.clone(),
-        ticket,
+        Admission::Admitted(ticket),
         app.config.online_idle_timeout,
     );
     let view = job.view();
@@ -471,29 +457,24 @@ pub async fn put_load(
 ) -> Result<Json<LoadAccepted>, ApiError> {
     app.refuse_if_draining()?;
     let job = app.job(id)?;
-    let input: LoadInput = parse_json(&body)?;
-    let load = Load::from_input(&input, "")?;
+    let load = parse_load(&body)?;
     // One admission, before the work: a parked job's place to run again.
     let reservation = job.reserve_load(&app.workers)?;
-    let problem = job.problem.with_load(load);
-    let (objective, friction_model) = (job.config.objective, job.config.friction_model);
+    let (problem, config) = (job.problem.clone(), job.config.clone());
     let started = Instant::now();
-    let optimum = app
-        .on_worker(move || {
-            exact::solve(
-                &problem,
-                &exact::ExactOptions::new(objective, friction_model),
-            )
-            .map(|(solution, _)| solution)
-        })
+    let (optimum, reference) = app
+        .on_worker(move || load_optimum(&problem, &config, load))
         .await?;
     app.metrics.solve("exact", "load", started.elapsed());
-    // The EP works with the cone: under it, this answer is the EP's reference too, and
-    // is not solved again (an infeasible one parks the job at once).
-    let reference = (friction_model == crate::method::FrictionModel::Cone).then(|| optimum.clone());
+    let optimum_json = if job.is_durable() {
+        serde_json::to_string(&optimum).map_err(|error| ApiError::Internal(error.to_string()))?
+    } else {
+        String::new()
+    };
     let load_version = job.submit_load(
-        load,
+        (load, &body),
         Some(Answer::of(&optimum)),
+        optimum_json,
         reference,
         reservation,
         &app.workers,
@@ -548,6 +529,12 @@ pub async fn job_events(
         }
     };
     app.refuse_if_draining()?;
+    if let events::Start::After(seen) = start {
+        // After a restart, a watcher may have seen events of the run beyond what the
+        // store kept (generations run after its last load): the replayed run publishes
+        // them again, with the same ids; wait for it to get there.
+        events::caught_up(&job, seen, RESUME_WAIT).await;
+    }
     let place = app
         .streams
         .open(&job, &app.metrics)
@@ -578,11 +565,21 @@ pub async fn healthz() -> Json<Health> {
     Json(Health { status: "ok" })
 }
 
-/// `GET /readyz`: ready for work, or 503 while draining.
+/// `GET /readyz`: ready for work, or 503 while draining, and after a start with a
+/// store until every job kept in it is restored (replayed to where it stood).
 pub async fn readyz(State(app): State<App>) -> Result<Json<Health>, ApiError> {
     app.refuse_if_draining()?;
+    if !app.jobs.all_restored() {
+        return Err(ApiError::NotReady(
+            "the jobs kept in the data directory are still being restored",
+        ));
+    }
     Ok(Json(Health { status: "ready" }))
 }
+
+/// How long a watcher resuming after an event the restored run has not yet published
+/// waits for it, before it gets a fresh snapshot instead.
+const RESUME_WAIT: Duration = Duration::from_secs(30);
 
 /// `GET /metrics`: Prometheus text exposition.
 pub async fn metrics(State(app): State<App>) -> Response {

@@ -10,7 +10,7 @@
 
 use std::collections::VecDeque;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::check::FEASIBILITY_TOLERANCE;
 use crate::ep::GenerationRecord;
@@ -25,7 +25,7 @@ pub const LOADS_WITH_POINTS: usize = 8;
 pub const LOADS_KEPT: usize = 64;
 
 /// One generation in the history: its record (without the population size).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Point {
     pub generation: u64,
     pub evaluations: u64,
@@ -71,7 +71,7 @@ impl Point {
 }
 
 /// An answer in brief: enough to tell how a load version (or the job) ended.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Answer {
     pub status: Status,
     #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
@@ -93,7 +93,7 @@ impl Answer {
 }
 
 /// How a load version ended: the generation and the answer there.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Ending {
     pub generation: u64,
     #[serde(flatten)]
@@ -101,7 +101,7 @@ pub struct Ending {
 }
 
 /// The history of one load version.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LoadHistory {
     pub load_version: u64,
     /// The last generation run under the previous load (0 for the job's first load).
@@ -211,7 +211,7 @@ impl LoadHistory {
 }
 
 /// A job's history: its load versions, oldest first.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct History {
     /// Load versions dropped from the front (beyond [`LOADS_KEPT`]).
     pub dropped_loads: u64,
@@ -250,6 +250,13 @@ impl History {
 
     pub fn latest(&self) -> Option<GenerationRecord> {
         self.latest
+    }
+
+    /// This history with its latest record (which its JSON leaves out), as kept in the
+    /// store with it.
+    pub fn with_latest(mut self, latest: Option<GenerationRecord>) -> History {
+        self.latest = latest;
+        self
     }
 
     /// The load version the EP runs under.

@@ -19,8 +19,9 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore};
 use tokio_util::sync::CancellationToken;
+use tracing::warn;
 
-use crate::ep::GenerationRecord;
+use crate::ep::{GenerationRecord, Next};
 use crate::model::{Load, LoadInput, Problem, ProblemInput};
 use crate::request::SolverConfig;
 use crate::solution::Solution;
@@ -29,7 +30,32 @@ use super::error::ApiError;
 use super::feed::Feed;
 use super::history::{Answer, History};
 use super::job_state::{Best, JobSolver, JobState, JobView, Links, Outcome};
+use super::replay::{Cue, Script, ScriptedLoad};
+use super::store::{FinalRecord, LoadRecord, Store};
 use super::workers::{Ticket, Workers};
+
+/// The milliseconds since the Unix epoch, now.
+pub fn unix_ms_now() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |since| {
+            u64::try_from(since.as_millis()).unwrap_or(u64::MAX)
+        })
+}
+
+/// What a job is made of, whether created by a request or restored from the store.
+pub struct JobSpec {
+    pub id: String,
+    pub serial: u64,
+    pub problem: Problem,
+    pub input: Arc<ProblemInput>,
+    pub input_bytes: u64,
+    pub config: SolverConfig,
+    pub online: bool,
+    pub created_unix_ms: u64,
+    /// Read back from the store at start (not created by a request of this process).
+    pub from_store: bool,
+}
 
 /// What a job announces, as plain data, cheap to copy: a generation's record inline,
 /// the rarer events behind an `Arc` shared by every watcher.
@@ -135,6 +161,9 @@ pub struct Job {
     pub input_bytes: u64,
     pub config: SolverConfig,
     created_unix_ms: u64,
+    /// Read back from the store at start: its run's events before the restart are
+    /// published again, under the same ids.
+    pub from_store: bool,
     cancel: CancellationToken,
     /// Cancelled once the job has finished (its `done` is published).
     finished: CancellationToken,
@@ -148,6 +177,18 @@ pub struct Job {
     /// One permit per watcher the job may have at once.
     watchers: Arc<Semaphore>,
     inner: Mutex<Inner>,
+    /// The job store, when the server keeps one (`--data-dir`): what changes the run is
+    /// written there before it is acknowledged.
+    journal: Option<Arc<Store>>,
+    /// What a restored job must redo before it is live again (empty for a new job).
+    /// Taken before `inner` when both are.
+    script: Mutex<Script>,
+    /// The script is not yet played through: the EP looks at it before each
+    /// generation (without its lock otherwise).
+    replaying: AtomicBool,
+    /// Cancelled once the job stands where it stood before the restart (at once for
+    /// a job created here).
+    restored: CancellationToken,
 }
 
 struct Inner {
@@ -171,22 +212,30 @@ fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
 
 impl Job {
     /// A queued job; its feed keeps the last `buffer` events, `max_watchers` watch at
-    /// once.
+    /// once; `journal` is the store it writes to, `script` what it must replay first.
     pub(super) fn new(
-        id: String,
-        serial: u64,
-        (problem, input, input_bytes): (Problem, Arc<ProblemInput>, u64),
-        config: SolverConfig,
-        online: bool,
-        buffer: usize,
-        max_watchers: usize,
+        spec: JobSpec,
+        (buffer, max_watchers): (usize, usize),
+        journal: Option<Arc<Store>>,
+        script: Script,
     ) -> Job {
-        let created_unix_ms = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |since| {
-                u64::try_from(since.as_millis()).unwrap_or(u64::MAX)
-            });
+        let JobSpec {
+            id,
+            serial,
+            problem,
+            input,
+            input_bytes,
+            config,
+            online,
+            created_unix_ms,
+            from_store,
+        } = spec;
         let load = problem.load().to_input();
+        let restored = CancellationToken::new();
+        let replaying = !(script.is_spent() && script.target() == 0);
+        if !replaying {
+            restored.cancel();
+        }
         Job {
             id,
             serial,
@@ -196,6 +245,11 @@ impl Job {
             input_bytes,
             config,
             created_unix_ms,
+            from_store,
+            journal,
+            script: Mutex::new(script),
+            replaying: AtomicBool::new(replaying),
+            restored,
             cancel: CancellationToken::new(),
             finished: CancellationToken::new(),
             wake: Notify::new(),
@@ -215,8 +269,107 @@ impl Job {
         }
     }
 
+    /// A job that had finished before the restart, as it ended: its answer, history and
+    /// `done` event (under the id it had) from the store.
+    pub(super) fn finished_from(
+        spec: JobSpec,
+        bounds: (usize, usize),
+        state: JobState,
+        record: FinalRecord,
+    ) -> Job {
+        let job = Job::new(spec, bounds, None, Script::default());
+        let mut inner = job.lock();
+        let mut history = lock(&job.history);
+        *history = record.history.with_latest(record.latest);
+        if let Some(load) = history.loads.back() {
+            inner.load = load.load.clone();
+        }
+        inner.state = state;
+        inner.solution = record.solution.clone();
+        inner.error = record.error.clone();
+        inner.best = record.best;
+        job.feed.resume_after(record.done_id.saturating_sub(1));
+        job.announce(Notable::Done {
+            state,
+            solution: record.solution,
+            error: record.error,
+        });
+        drop(history);
+        drop(inner);
+        job.finished.cancel();
+        job
+    }
+
     fn lock(&self) -> MutexGuard<'_, Inner> {
         lock(&self.inner)
+    }
+
+    /// A restored job's load versions go on from `next_version`; `pending`, a load
+    /// accepted before the restart and not yet taken, waits for the EP again.
+    pub(super) fn resume_loads(
+        &self,
+        next_version: u64,
+        pending: Option<(u64, Load, Answer, Option<Solution>)>,
+    ) {
+        let mut inner = self.lock();
+        inner.next_load_version = next_version;
+        if let Some((version, load, optimum, reference)) = pending {
+            inner.pending = Some(PendingLoad {
+                load,
+                version,
+                optimum: Some(optimum),
+                reference,
+                ticket: None,
+            });
+            self.load_waiting.store(true, Ordering::Release);
+        }
+    }
+
+    pub fn is_restored(&self) -> bool {
+        self.restored.is_cancelled()
+    }
+
+    /// Whether the job writes to a store.
+    pub fn is_durable(&self) -> bool {
+        self.journal.is_some()
+    }
+
+    /// Why the replay of a restored job failed, if it did.
+    pub fn replay_failure(&self) -> Option<String> {
+        let script = lock(&self.script);
+        if let Some(reason) = &script.diverged {
+            return Some(reason.clone());
+        }
+        if let Some(next) = script.loads.front() {
+            return Some(format!(
+                "the replay ended before generation {}, where load version {} took effect: \
+                 this server's solver does not reproduce the stored run",
+                next.generation, next.version
+            ));
+        }
+        let at = lock(&self.history)
+            .latest()
+            .map_or(0, |record| record.generation);
+        (at < script.target()).then(|| {
+            format!(
+                "the replay ended at generation {at}, before generation {} where the job \
+                 stood: this server's solver does not reproduce the stored run",
+                script.target()
+            )
+        })
+    }
+
+    /// Marks the job restored once its script is spent and its run has reached the
+    /// generation it stood at.
+    fn note_position(&self, script: &Script, generation: u64) {
+        if script.is_spent() && generation >= script.target() {
+            self.mark_restored();
+        }
+    }
+
+    fn mark_restored(&self) {
+        self.replaying.store(false, Ordering::Release);
+        self.restored.cancel();
     }
 
     /// The task that wakes this job's watchers; it returns once the job has finished.
@@ -394,28 +547,89 @@ impl Job {
             },
             false,
         );
+        drop(history);
+        if self.replaying.load(Ordering::Acquire) {
+            let script = lock(&self.script);
+            self.note_position(&script, record.generation);
+        }
     }
 
-    /// Takes a load accepted since the last generation, announcing it. Called before
-    /// every generation: one atomic load unless a load waits.
-    pub fn take_pending_load(&self) -> Option<(Load, Option<Solution>)> {
+    /// What the EP does before the generation after `generation`: stop when cancelled,
+    /// take a restored job's next load when its generation has come (or stop when the
+    /// replay has diverged), else take a load accepted since the last generation.
+    pub fn next_step(&self, generation: u64) -> Next {
+        if self.is_cancelled() {
+            return Next::Stop;
+        }
+        if self.replaying.load(Ordering::Acquire) {
+            let mut script = lock(&self.script);
+            match script.cue(generation) {
+                Cue::Continue => return Next::Continue,
+                Cue::Load(load) => {
+                    let next = self.take_scripted(load);
+                    self.note_position(&script, generation);
+                    return next;
+                }
+                Cue::Cancel | Cue::Diverged => {
+                    self.cancel.cancel();
+                    return Next::Stop;
+                }
+                Cue::Live => self.note_position(&script, generation),
+            }
+        }
+        match self.take_pending_load(generation) {
+            Some((load, Some(reference))) => Next::LoadSolved(load, Box::new(reference)),
+            Some((load, None)) => Next::Load(load),
+            None => Next::Continue,
+        }
+    }
+
+    /// Takes a restored job's load again, announcing it as it was announced.
+    fn take_scripted(&self, scripted: ScriptedLoad) -> Next {
+        let mut inner = self.lock();
+        self.start_load(&mut inner, scripted.version, &scripted.load, scripted.optimum);
+        match scripted.reference {
+            Some(reference) => Next::LoadSolved(scripted.load, Box::new(reference)),
+            None => Next::Load(scripted.load),
+        }
+    }
+
+    /// The EP takes `load`: the view, the history and the watchers learn it.
+    fn start_load(&self, inner: &mut Inner, version: u64, load: &Load, optimum: Option<Answer>) {
+        inner.load = load.to_input();
+        let load = inner.load.clone();
+        let mut history = lock(&self.history);
+        let generation = history.latest().map_or(0, |record| record.generation);
+        history.start_load(version, generation, load.clone(), optimum);
+        self.announce(Notable::Load {
+            load_version: version,
+            generation,
+            load,
+            optimum,
+        });
+    }
+
+    /// Takes a load accepted since the last generation (the run is at `generation`),
+    /// announcing it. Called before every generation: one atomic load unless a load
+    /// waits. With a store, the generation is written first: a load whose generation
+    /// cannot be written (a full disk) waits for the next generation, so that a replay
+    /// takes it exactly where this run did.
+    fn take_pending_load(&self, generation: u64) -> Option<(Load, Option<Solution>)> {
         if !self.load_waiting.load(Ordering::Acquire) {
             return None;
         }
         let mut inner = self.lock();
         self.load_waiting.store(false, Ordering::Release);
         let pending = inner.pending.take()?;
-        inner.load = pending.load.to_input();
-        let load = inner.load.clone();
-        let mut history = lock(&self.history);
-        let generation = history.latest().map_or(0, |record| record.generation);
-        history.start_load(pending.version, generation, load.clone(), pending.optimum);
-        self.announce(Notable::Load {
-            load_version: pending.version,
-            generation,
-            load,
-            optimum: pending.optimum,
-        });
+        if let Some(store) = &self.journal
+            && let Err(error) = store.load_taken(&self.id, pending.version, generation)
+        {
+            warn!(job = %self.id, %error, "a new load waits: its generation could not be stored");
+            inner.pending = Some(pending);
+            self.load_waiting.store(true, Ordering::Release);
+            return None;
+        }
+        self.start_load(&mut inner, pending.version, &pending.load, pending.optimum);
         Some((pending.load, pending.reference))
     }
 
@@ -437,14 +651,41 @@ impl Job {
             solution: solution.clone(),
         });
     }
-    /// Parks an online job after convergence, unless a load arrived meanwhile (then the
-    /// EP must evolve on and this returns false).
-    pub fn park(&self) -> bool {
+    /// Parks an online job after convergence at `generation`, unless a load arrived
+    /// meanwhile or a restored job's next load is due here (then the EP must evolve on
+    /// and this returns false). With a store, where it parked is written (where a
+    /// restore of it stops replaying).
+    pub fn park(&self, generation: u64) -> bool {
+        let was_replaying = self.replaying.load(Ordering::Acquire);
+        if was_replaying {
+            let mut script = lock(&self.script);
+            if script.load_due_at_convergence(generation) {
+                return false;
+            }
+            if script.diverged.is_some() {
+                // The next generation's check stops the run; the runner fails the job.
+                self.cancel.cancel();
+                return false;
+            }
+            if script.loads.is_empty() && script.cancel_at.take().is_some() {
+                // Cancelled while parked here: the parked runner sees it at once.
+                self.cancel.cancel();
+            }
+            self.note_position(&script, generation);
+        }
         let mut inner = self.lock();
         if inner.pending.is_some() {
             return false;
         }
         inner.state = JobState::Converged;
+        drop(inner);
+        if !was_replaying
+            && let Some(store) = &self.journal
+            && let Err(error) = store.parked(&self.id, generation)
+        {
+            // Not acknowledged to anyone: a restore replays on to convergence anyway.
+            warn!(job = %self.id, %error, "where the job parked could not be stored");
+        }
         true
     }
 
@@ -476,16 +717,29 @@ impl Job {
     /// certified optimum, when the caller solved it: the history marks the load change
     /// with it; `reference`, the same answer as the EP's reference, spares the EP the
     /// solve.
+    /// With a store, the load as sent (`body`) and its answer (`optimum_json`) are
+    /// written first: refused (503) when they cannot be, nothing changed.
+    #[allow(clippy::too_many_arguments)]
     pub fn submit_load(
         &self,
-        load: Load,
+        (load, body): (Load, &[u8]),
         optimum: Option<Answer>,
+        optimum_json: String,
         reference: Option<Solution>,
         reservation: LoadReservation,
         workers: &Workers,
     ) -> Result<u64, ApiError> {
         let mut inner = self.lock();
         self.refuse_if_finished(&inner)?;
+        if let Some(store) = &self.journal {
+            let record = LoadRecord {
+                version: inner.next_load_version,
+                body: body.to_vec(),
+                optimum: optimum_json,
+                generation: None,
+            };
+            store.accept_load(&self.id, &record)?;
+        }
         let ticket = if inner.state == JobState::Converged {
             // Parked since the reservation was taken (rare): admit now.
             let ticket = match reservation.ticket {
@@ -516,9 +770,19 @@ impl Job {
     }
 
     /// Asks the job to stop; the solver stops within one generation.
+    /// With a store, the cancel and the generation it found the job at are written
+    /// first: refused (503) when they cannot be.
     pub fn request_cancel(&self) -> Result<(), ApiError> {
         let inner = self.lock();
         self.refuse_if_finished(&inner)?;
+        if let Some(store) = &self.journal
+            && !self.cancel.is_cancelled()
+        {
+            let generation = lock(&self.history)
+                .latest()
+                .map_or(0, |record| record.generation);
+            store.cancel(&self.id, generation)?;
+        }
         self.cancel.cancel();
         Ok(())
     }
@@ -553,6 +817,20 @@ impl Job {
         inner.solution = solution;
         inner.error = error;
         let (solution, error) = (inner.solution.clone(), inner.error.clone());
+        if let Some(store) = &self.journal {
+            let record = FinalRecord {
+                solution: solution.clone(),
+                error: error.clone(),
+                best: inner.best.clone(),
+                history: history.clone(),
+                latest: history.latest(),
+                done_id: self.feed.head() + 1,
+            };
+            if let Err(error) = store.finish(&self.id, state.name(), unix_ms_now(), &record) {
+                // Nobody was promised it: a restart replays the job to its end again.
+                warn!(job = %self.id, %error, "the job's end could not be stored");
+            }
+        }
         self.announce(Notable::Done {
             state,
             solution,
@@ -560,6 +838,7 @@ impl Job {
         });
         drop(history);
         drop(inner);
+        self.mark_restored();
         self.finished.cancel();
     }
 }

@@ -1,7 +1,7 @@
 //! What a job is and shows: its state, how it ended, and the view that
 //! `GET /v1/jobs/{id}` returns and the `snapshot` event carries.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::check::Residuals;
 use crate::ep::GenerationRecord;
@@ -72,7 +72,7 @@ pub enum Outcome {
 }
 
 /// The best forces found so far, with their evidence.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Best {
     pub load_version: u64,
     pub generation: u64,

@@ -18,13 +18,25 @@ use tokio_util::task::TaskTracker;
 use crate::model::{Problem, ProblemInput};
 use crate::request::SolverConfig;
 
+use tracing::warn;
+
 use super::config::Config;
 use super::error::ApiError;
 use super::feed::Feed;
 use super::history::History;
-use super::job::{Job, JobEvent};
+use super::job::{Job, JobEvent, JobSpec, unix_ms_now};
 use super::job_state::JobState;
 use super::node::{NodeId, job_id};
+use super::replay::Script;
+use super::store::{AdmittedLimits, JobRecord, Store};
+
+/// What the store keeps of a new job's request: the body as sent, the limits it was
+/// admitted under and the seed it runs with.
+pub struct Durable {
+    pub body: Vec<u8>,
+    pub limits: AdmittedLimits,
+    pub seed: u64,
+}
 
 /// All jobs the server knows.
 pub struct Jobs {
@@ -43,6 +55,8 @@ pub struct Jobs {
     /// Each job's event buffer and watcher bound.
     stream_buffer: usize,
     streams_per_job: usize,
+    /// The job store (`--data-dir`), when the server keeps one.
+    store: Option<Arc<Store>>,
 }
 
 #[derive(Default)]
@@ -77,8 +91,9 @@ pub struct Page {
 }
 
 impl Jobs {
-    pub fn new(config: &Config) -> Jobs {
+    pub fn new(config: &Config, store: Option<Arc<Store>>) -> Jobs {
         Jobs {
+            store,
             table: Mutex::default(),
             next: AtomicU64::new(1),
             hasher: RandomState::new(),
@@ -102,13 +117,16 @@ impl Jobs {
     /// Registers a new job whose run is estimated at `bytes`, unless too many are alive
     /// or the job memory budget cannot hold it (finished jobs are forgotten oldest first
     /// to make room before that).
+    ///
+    /// With a store, the request (`durable`) is written and synced before the job is
+    /// known: refused (503) when it cannot be, and nothing is left of it.
     pub fn create(
         &self,
         problem: Problem,
         input: ProblemInput,
         config: SolverConfig,
-        online: bool,
-        bytes: u64,
+        (online, bytes): (bool, u64),
+        durable: Option<Durable>,
     ) -> Result<Arc<Job>, ApiError> {
         let mut table = self.lock();
         if table.live >= self.max_live {
@@ -121,12 +139,16 @@ impl Jobs {
         let bytes = bytes.max(retained_bytes(problem.contacts().len()))
             + input_bytes
             + self.overhead_bytes();
+        let mut forgotten = Vec::new();
         while table.bytes.saturating_add(bytes) > self.memory_budget
             && let Some((id, _)) = table.finished.pop_front()
         {
             Self::forget(&mut table, &id);
+            forgotten.push(id);
         }
         if table.bytes.saturating_add(bytes) > self.memory_budget {
+            drop(table);
+            self.forget_stored(forgotten);
             return Err(ApiError::Overloaded(
                 "the live jobs hold the server's job memory budget",
             ));
@@ -136,21 +158,106 @@ impl Jobs {
         // replica behind a proxy.
         let serial = self.next.fetch_add(1, Ordering::Relaxed);
         let id = job_id(&self.node, self.hasher.hash_one(serial));
-        let job = Arc::new(Job::new(
-            id.clone(),
+        let spec = JobSpec {
+            id: id.clone(),
             serial,
-            (problem, Arc::new(input), input_bytes),
+            problem,
+            input: Arc::new(input),
+            input_bytes,
             config,
             online,
-            self.stream_buffer,
-            self.streams_per_job,
+            created_unix_ms: unix_ms_now(),
+            from_store: false,
+        };
+        if let (Some(store), Some(durable)) = (&self.store, durable) {
+            // Under the table's lock: a place counted is a place taken, and a write is
+            // milliseconds (one synced transaction).
+            store.create_job(&JobRecord {
+                id: id.clone(),
+                serial,
+                created_unix_ms: spec.created_unix_ms,
+                online,
+                body: durable.body,
+                limits: durable.limits,
+                seed: durable.seed,
+            })?;
+        }
+        let job = Arc::new(Job::new(
+            spec,
+            (self.stream_buffer, self.streams_per_job),
+            self.store.clone(),
+            Script::default(),
         ));
         table.jobs.insert(id.clone(), job.clone());
         table.held.insert(id, bytes);
         table.bytes += bytes;
         table.live += 1;
+        drop(table);
+        self.forget_stored(forgotten);
         tokio::spawn(job.relay());
         Ok(job)
+    }
+
+    /// A job read back from the store, under its id: live (its runner is the caller's
+    /// to start) or finished at `finished_unix_ms` (kept until its retention ends, or
+    /// forgotten at once when it has).
+    pub fn restore(&self, job: Arc<Job>, bytes: u64, finished_unix_ms: Option<u64>) {
+        self.next.fetch_max(job.serial + 1, Ordering::Relaxed);
+        let mut table = self.lock();
+        let id = job.id.clone();
+        let finished_at = finished_unix_ms.map(|finished| {
+            let ago = Duration::from_millis(unix_ms_now().saturating_sub(finished));
+            Instant::now().checked_sub(ago).unwrap_or_else(Instant::now)
+        });
+        let relay = job.relay();
+        table.jobs.insert(id.clone(), job);
+        table.held.insert(id.clone(), bytes);
+        table.bytes += bytes;
+        match finished_at {
+            Some(at) => {
+                let place = table.finished.partition_point(|(_, other)| *other <= at);
+                table.finished.insert(place, (id, at));
+                let forgotten = self.prune_locked(&mut table, Instant::now());
+                drop(table);
+                self.forget_stored(forgotten);
+            }
+            None => {
+                table.live += 1;
+                drop(table);
+            }
+        }
+        tokio::spawn(relay);
+    }
+
+    /// The store, when the server keeps one.
+    pub fn store(&self) -> Option<&Arc<Store>> {
+        self.store.as_ref()
+    }
+
+    /// Stream bounds of each job: its event buffer and its watchers.
+    pub fn stream_bounds(&self) -> (usize, usize) {
+        (self.stream_buffer, self.streams_per_job)
+    }
+
+    /// What a job is counted for in the memory budget (see [`Jobs::create`]).
+    pub fn bytes_of(&self, run_bytes: u64, contacts: usize, input_bytes: u64) -> u64 {
+        run_bytes.max(retained_bytes(contacts)) + input_bytes + self.overhead_bytes()
+    }
+
+    /// Whether every job restored from the store stands where it stood.
+    pub fn all_restored(&self) -> bool {
+        self.lock().jobs.values().all(|job| job.is_restored())
+    }
+
+    /// Deletes from the store the jobs forgotten here.
+    fn forget_stored(&self, ids: Vec<String>) {
+        let Some(store) = &self.store else { return };
+        for id in ids {
+            if let Err(error) = store.forget(&id) {
+                // Read back at the next start and forgotten then, its retention passed.
+                warn!(job = %id, %error, "a forgotten job could not be deleted from the store");
+            }
+        }
     }
 
     fn feed_bytes(&self) -> u64 {
@@ -225,16 +332,22 @@ impl Jobs {
             }
         }
         table.finished.push_back((id.to_owned(), Instant::now()));
-        self.prune_locked(table, Instant::now());
+        let forgotten = self.prune_locked(table, Instant::now());
+        drop(guard);
+        self.forget_stored(forgotten);
     }
 
     /// Forgets finished jobs past the retention time or count.
     pub fn prune(&self) {
         let mut table = self.lock();
-        self.prune_locked(&mut table, Instant::now());
+        let forgotten = self.prune_locked(&mut table, Instant::now());
+        drop(table);
+        self.forget_stored(forgotten);
     }
 
-    fn prune_locked(&self, table: &mut Table, now: Instant) {
+    /// Forgets finished jobs past the retention time or count; returns their ids.
+    fn prune_locked(&self, table: &mut Table, now: Instant) -> Vec<String> {
+        let mut forgotten = Vec::new();
         while let Some((id, finished_at)) = table.finished.front() {
             let expired = now.duration_since(*finished_at) >= self.retention;
             if table.finished.len() <= self.retained && !expired {
@@ -243,7 +356,9 @@ impl Jobs {
             let id = id.clone();
             table.finished.pop_front();
             Self::forget(table, &id);
+            forgotten.push(id);
         }
+        forgotten
     }
 
     /// How many known jobs are in each state.
@@ -260,7 +375,7 @@ impl Jobs {
             .collect()
     }
 
-    /// Cancels every live job (shutdown).
+    /// Cancels every live job (shutdown without a store).
     pub fn cancel_all(&self) {
         let jobs: Vec<Arc<Job>> = self.lock().jobs.values().cloned().collect();
         for job in jobs {

@@ -33,15 +33,19 @@ mod feed;
 mod handlers;
 mod history;
 mod job;
+mod job_intake;
 mod job_state;
 mod jobs;
 mod metrics;
 pub mod node;
 mod page;
+mod replay;
+mod restore;
 pub mod routes;
 mod runner;
 mod shutdown;
 mod slices;
+pub mod store;
 mod workers;
 mod write_timeout;
 
@@ -194,6 +198,13 @@ pub struct ServeArgs {
         hide = true
     )]
     pub debug_stall_ms: u64,
+    /// Keep jobs in this directory (created if missing), so that they outlive the
+    /// process: each job's request, loads, cancel and end are written and synced
+    /// before they are acknowledged, and on start every unfinished job is replayed to
+    /// where it stood and goes on under its id (/readyz says 200 once all are). One
+    /// directory per replica. Unset: jobs live in memory only.
+    #[arg(long, env = "GRASP_FORCE_DATA_DIR")]
+    pub data_dir: Option<std::path::PathBuf>,
     /// Development hook: serve the viewer page's files from this directory (`web/` of a
     /// checkout) at each request, instead of the copy built into the binary.
     #[arg(long, env = "GRASP_FORCE_WEB_DIR", hide = true)]
@@ -263,6 +274,7 @@ impl ServeArgs {
             write_timeout: Duration::from_millis(self.write_timeout_ms.max(1)),
             #[cfg(feature = "test-hooks")]
             debug_stall: Duration::from_millis(self.debug_stall_ms),
+            data_dir: self.data_dir.clone(),
             web_dir: self.web_dir.clone(),
         }
     }
@@ -292,22 +304,28 @@ impl std::ops::Deref for App {
 }
 
 impl App {
-    fn new(config: Config) -> App {
+    /// The shared state, with the job store of `config.data_dir` opened (refused when
+    /// it is not usable: see [`store::OpenError`]).
+    fn new(config: Config) -> Result<App, store::OpenError> {
+        let store = match &config.data_dir {
+            Some(dir) => Some(Arc::new(store::Store::open(dir, config.node_id.as_str())?)),
+            None => None,
+        };
         let metrics = Arc::new(Metrics::new());
         let workers = Workers::with_fairness(config.workers, config.queue, config.fairness)
             .counting_yields(metrics.worker_yields());
         #[cfg(feature = "test-hooks")]
         let workers = workers.with_stall(config.debug_stall);
-        App(Arc::new(Shared {
+        Ok(App(Arc::new(Shared {
             workers,
-            jobs: Arc::new(Jobs::new(&config)),
+            jobs: Arc::new(Jobs::new(&config, store)),
             streams: Streams::new(config.max_streams),
             batches: batch::BatchCapacity::new(config.batch_capacity),
             body_buffers: Arc::new(buffers::BodyBuffers::new(config.max_batch_bytes)),
             metrics,
             shutdown: Shutdown::default(),
             config,
-        }))
+        })))
     }
 }
 
@@ -315,8 +333,12 @@ impl App {
 /// registry), without a socket: request/response tests drive it in-process with
 /// `tower::ServiceExt::oneshot`. Jobs it starts run on the caller's tokio runtime;
 /// [`serve`] adds the accept loop, the retention sweep and graceful shutdown.
+///
+/// # Panics
+/// When `config.data_dir` names a store that cannot be opened; [`serve`] answers that
+/// with an error instead.
 pub fn app(config: Config) -> axum::Router {
-    routes::router(App::new(config))
+    routes::router(App::new(config).expect("the data directory opens"))
 }
 
 /// After the grace period, how long answered connections get to write their last
@@ -356,7 +378,13 @@ pub async fn serve_with_probes(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> io::Result<()> {
     let grace = config.shutdown_grace;
-    let app = App::new(config);
+    let app = App::new(config).map_err(|error| io::Error::other(error.to_string()))?;
+    if let Some(store) = app.jobs.store().cloned() {
+        // Read back before the first request (short: parsing, and an exact solve a
+        // load); the replays run on the workers while the server answers, and
+        // /readyz says 503 until they stand where they stood.
+        restore::restore(&app, &store).map_err(io::Error::other)?;
+    }
     tokio::spawn(sweep_finished_jobs(app.clone()));
     tokio::spawn(drain_on(shutdown, app.clone()));
     let limits = connections::ConnectionLimits {
@@ -409,11 +437,17 @@ pub async fn serve_with_probes(
 async fn drain_on(signal: impl Future<Output = ()>, app: App) {
     signal.await;
     let deadline = tokio::time::Instant::now() + app.config.shutdown_grace;
-    info!("draining: no new work, cancelling jobs");
     app.shutdown.begin();
-    app.jobs.cancel_all();
-    // Cancelled jobs publish `done` to their watchers; then the other streams end.
-    app.jobs.wait_finished(app.config.shutdown_grace / 2).await;
+    if app.jobs.store().is_some() {
+        // The jobs are kept: they go on from the store at the next start, and their
+        // watchers get `shutdown` (and reconnect) rather than a `done`.
+        info!("draining: no new work; the jobs stay in the data directory");
+    } else {
+        info!("draining: no new work, cancelling jobs");
+        app.jobs.cancel_all();
+        // Cancelled jobs publish `done` to their watchers; then the other streams end.
+        app.jobs.wait_finished(app.config.shutdown_grace / 2).await;
+    }
     app.shutdown.close_streams();
     tokio::time::sleep_until(deadline).await;
     info!("grace period over: abandoning the solver work still running");

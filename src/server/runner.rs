@@ -51,15 +51,40 @@ enum Segment {
     Yielded(Box<Run>),
 }
 
+/// How a job gets its first worker: admitted already (a new job, refused 503 when
+/// the server is full), or waiting for one (a job restored at start, which must run).
+pub enum Admission {
+    Admitted(Ticket),
+    Wait,
+}
+
 /// Runs a job to its end in the background.
-pub fn spawn(jobs: &Arc<Jobs>, job: Arc<Job>, workers: Workers, ticket: Ticket, idle: Duration) {
+pub fn spawn(
+    jobs: &Arc<Jobs>,
+    job: Arc<Job>,
+    workers: Workers,
+    admission: Admission,
+    idle: Duration,
+) {
     // A root span: the job outlives the request that created it.
     let span = info_span!(parent: None, "job", id = %job.id, online = job.online);
     let registry = jobs.clone();
     jobs.spawn_runner(
         async move {
-            info!("job admitted");
-            let outcome = lifecycle(&job, &workers, ticket, idle).await;
+            let ticket = match admission {
+                Admission::Admitted(ticket) => {
+                    info!("job admitted");
+                    ticket
+                }
+                Admission::Wait => workers.admit().await,
+            };
+            let mut outcome = lifecycle(&job, &workers, ticket, idle).await;
+            if !job.is_restored()
+                && let Some(reason) = job.replay_failure()
+            {
+                // A replay that does not meet its log fails, saying why.
+                outcome = Outcome::Failed(reason);
+            }
             match &outcome {
                 Outcome::Finished(solution) => info!(status = ?solution.status, "job done"),
                 Outcome::Cancelled(_) => info!("job cancelled"),
@@ -198,7 +223,7 @@ fn evolve(engine: Engine, job: &Job, running: &Running) -> Result<Segment, Solve
         if !job.online {
             return Ok(Segment::Finished(solution));
         }
-        if job.park() {
+        if job.park(run.generation()) {
             return Ok(Segment::Parked(run, solution));
         }
         // A new load arrived while converging: evolve on under it (the observer takes
@@ -223,15 +248,8 @@ impl Observer for JobObserver<'_> {
         Some(self.job.cancel_signal())
     }
 
-    fn before_step(&mut self, _run: &Run) -> Next {
-        if self.job.is_cancelled() {
-            return Next::Stop;
-        }
-        match self.job.take_pending_load() {
-            Some((load, Some(reference))) => Next::LoadSolved(load, Box::new(reference)),
-            Some((load, None)) => Next::Load(load),
-            None => Next::Continue,
-        }
+    fn before_step(&mut self, run: &Run) -> Next {
+        self.job.next_step(run.generation())
     }
 
     fn after_step(&mut self, run: &Run, record: &GenerationRecord) -> Result<(), SolveError> {
