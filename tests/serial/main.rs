@@ -16,6 +16,7 @@ mod server_support;
 
 mod batch_flow;
 mod connections;
+mod durable;
 mod fairness;
 mod release_limits;
 mod shutdown;
