@@ -456,3 +456,132 @@ async fn retention_counts_across_a_restart_and_idle_time_starts_again_at_the_res
     assert_eq!(kept, 0, "deleted from the store too");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A small tmpfs of its own at `dir`, if this machine lets the test mount one (root,
+/// as CI runs); `None` otherwise.
+fn small_disk(dir: &Path, size: &str) -> Option<()> {
+    std::fs::create_dir_all(dir).ok()?;
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+        .arg(dir)
+        .status()
+        .ok()?
+        .success();
+    mounted.then_some(())
+}
+
+/// Unmounts the test's tmpfs when dropped, whatever the test's end.
+struct Unmount(PathBuf);
+
+impl Drop for Unmount {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Fills the disk of `dir` with a file until the kernel says ENOSPC.
+fn fill(dir: &Path) -> PathBuf {
+    use std::io::Write;
+    let path = dir.join("filler");
+    let mut file = std::fs::File::create(&path).expect("a filler file");
+    let chunk = vec![0u8; 4096];
+    loop {
+        match file.write_all(&chunk).and_then(|()| file.sync_all()) {
+            Ok(()) => {}
+            Err(error) if error.raw_os_error() == Some(libc::ENOSPC) => return path,
+            Err(error) => panic!("filling the disk: {error}"),
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_disk_answers_503_with_retry_after_and_loses_nothing_acknowledged() {
+    let _alone = crate::alone().await;
+    let dir = scratch("full");
+    if small_disk(&dir, "4m").is_none() {
+        eprintln!(
+            "SKIPPED a_full_disk_answers_503_with_retry_after_and_loses_nothing_acknowledged: \
+             this machine does not let the test mount a tmpfs (it needs root)"
+        );
+        return;
+    }
+    let _unmount = Unmount(dir.clone());
+    let store = dir.join("store");
+    let client = client();
+    let mut server = Server::spawn(&flags(&store).set("--max-live-jobs", 100_000));
+    let parked = create(&client, &server, &parked_body()).await;
+    wait_for(&client, &server, &parked, "parked", |view| {
+        view["state"] == "converged"
+    })
+    .await;
+    let filler = fill(&dir);
+
+    // Jobs are created while the store's pages hold them; then the disk refuses.
+    let mut acknowledged = vec![parked.clone()];
+    let refusal = loop {
+        let response = client
+            .post(server.url("/v1/jobs"))
+            .json(&parked_body())
+            .send()
+            .await
+            .expect("POST /v1/jobs");
+        match response.status().as_u16() {
+            201 => {
+                let view: Value = response.json().await.expect("a view");
+                acknowledged.push(view["id"].as_str().expect("an id").to_owned());
+                assert!(acknowledged.len() < 10_000, "the disk never filled");
+            }
+            503 => break response,
+            other => panic!("POST on a full disk: {other} {:?}", response.text().await),
+        }
+    };
+    assert!(
+        refusal.headers().contains_key("retry-after"),
+        "a full disk says when to retry"
+    );
+    let problem: Value = refusal.json().await.expect("problem+json");
+    assert_eq!(problem["type"], "urn:grasp-force:problem:storage-full", "{problem}");
+    // A load on the full disk: refused the same way, or stored (then acknowledged).
+    let response = client
+        .put(server.url(&format!("/v1/jobs/{parked}/load")))
+        .json(&json!({"force": [0.0, 0.0, -5.5], "point": [0.5, 0.5, 0.5]}))
+        .send()
+        .await
+        .expect("PUT load");
+    let load_acknowledged = match response.status().as_u16() {
+        200 => true,
+        503 => {
+            let problem: Value = response.json().await.expect("problem+json");
+            assert_eq!(problem["type"], "urn:grasp-force:problem:storage-full");
+            false
+        }
+        other => panic!("PUT on a full disk: {other}"),
+    };
+
+    // Space again: the next job is taken.
+    std::fs::remove_file(&filler).expect("free the disk");
+    acknowledged.push(create(&client, &server, &parked_body()).await);
+    server.child.kill().expect("SIGKILL");
+    server.child.wait().expect("reaped");
+
+    // Nothing acknowledged is lost.
+    let server = Server::spawn(&flags(&store).set("--max-live-jobs", 100_000));
+    wait_ready(&client, &server).await;
+    for id in &acknowledged {
+        let (status, view) = get(&client, &server, &format!("/v1/jobs/{id}")).await;
+        assert_eq!(status, 200, "job {id} was acknowledged: {view}");
+    }
+    let view = get(&client, &server, &format!("/v1/jobs/{parked}")).await.1;
+    let expected_version = u64::from(load_acknowledged);
+    let view = if load_acknowledged {
+        wait_for(&client, &server, &parked, "took its load", |view| {
+            view["load_version"] == 1 && view["state"] == "converged"
+        })
+        .await
+    } else {
+        view
+    };
+    assert_eq!(view["load_version"], expected_version, "{view}");
+    drop(server);
+}
