@@ -24,7 +24,8 @@ FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
     && apt-get install -y --no-install-recommends ca-certificates \
     && rm -rf /var/lib/apt/lists/* \
-    && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin grasp
+    && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin grasp \
+    && mkdir -p /var/lib/grasp-force && chown 10001:10001 /var/lib/grasp-force
 COPY --from=build /src/target/release/grasp-force /usr/local/bin/grasp-force
 COPY examples/*.json /usr/share/grasp-force/examples/
 USER 10001:10001
@@ -32,4 +33,9 @@ EXPOSE 8080
 # Inside the container the service must listen on every interface to be reachable
 # through `docker run -p`; outside it the default bind stays 127.0.0.1.
 ENV GRASP_FORCE_ADDR=0.0.0.0:8080
+# Jobs outlive the container (--data-dir): mount a volume here (`docker run -v
+# grasp-jobs:/var/lib/grasp-force`) so that a restarted container resumes them; without
+# one Docker makes an anonymous volume, kept until the container is removed.
+ENV GRASP_FORCE_DATA_DIR=/var/lib/grasp-force
+VOLUME /var/lib/grasp-force
 ENTRYPOINT ["grasp-force", "serve"]

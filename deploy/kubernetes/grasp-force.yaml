@@ -5,7 +5,10 @@
 # Service below: grasp-force-0.grasp-force-pods.grasp-force.svc.cluster.local. (A
 # Deployment's pods have random names and no DNS name of their own: its template cannot
 # set a hostname per pod.) podManagementPolicy Parallel starts and stops pods together:
-# they share no state, so the ordered start of a StatefulSet buys nothing.
+# they share no state, so the ordered start of a StatefulSet buys nothing. Each pod
+# keeps its jobs on a volume of its own (volumeClaimTemplates, --data-dir): a pod that
+# restarts, or is rescheduled, finds its claim again under its name, and with it its
+# jobs, which it replays before /readyz says 200.
 apiVersion: apps/v1
 kind: StatefulSet
 metadata:
@@ -40,6 +43,9 @@ spec:
             - name: GRASP_FORCE_NODE_ID
               valueFrom:
                 fieldRef: { fieldPath: metadata.name }
+            # The job store, on the pod's own volume (below).
+            - name: GRASP_FORCE_DATA_DIR
+              value: /var/lib/grasp-force
             # One worker per core the pod may use (the default counts the node's cores).
             - name: GRASP_FORCE_WORKERS
               valueFrom:
@@ -69,14 +75,28 @@ spec:
             # jobs hold; lower it with the limit (GRASP_FORCE_JOB_MEMORY_BYTES).
             requests: { cpu: "2", memory: 512Mi }
             limits: { cpu: "2", memory: 2Gi }
+          volumeMounts:
+            - { name: jobs, mountPath: /var/lib/grasp-force }
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
             capabilities: { drop: [ALL] }
+  # One volume per pod, kept across restarts and rescheduling (a StatefulSet keeps a
+  # pod's claim when the pod goes, and gives it back to the pod of the same name). A
+  # job takes a few kilobytes (BENCHMARKS.md, "Durable jobs"): 1 GiB holds far more
+  # than the live and retained jobs a replica keeps.
+  volumeClaimTemplates:
+    - metadata:
+        name: jobs
+      spec:
+        accessModes: [ReadWriteOnce]
+        resources:
+          requests: { storage: 1Gi }
 ---
 # Each pod by name, for the proxy's job routes. Only ready pods are published: a
-# draining or dead pod's name stops resolving, and the proxy answers its jobs 502
-# `replica-unavailable`.
+# draining, restarting or dead pod's name stops resolving, and the proxy answers its
+# jobs 503 `replica-unavailable` with Retry-After (a restarting pod has them again once
+# it is ready).
 apiVersion: v1
 kind: Service
 metadata:
@@ -101,7 +121,8 @@ spec:
     - { name: http, port: 8080, targetPort: http }
 ---
 # More replicas when the CPU is busy: solver work is CPU-bound. A scale-down removes
-# the highest ordinals, which drain (their jobs end, as on any SIGTERM).
+# the highest ordinals; their jobs stay on their volumes and come back if the replica
+# does (a scale-up to that ordinal again).
 apiVersion: autoscaling/v2
 kind: HorizontalPodAutoscaler
 metadata:

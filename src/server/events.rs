@@ -236,6 +236,9 @@ pub struct Watcher {
     /// sent, so a watcher that lags at every wake gets no more `lagged` than events.
     untold_skipped: u64,
     ended: bool,
+    /// The job is kept in a store and goes on after the server's restart: its
+    /// `shutdown` event carries no id (the next id is the job's next event's).
+    durable: bool,
     shutdown: CancellationToken,
     metrics: Arc<Metrics>,
     _place: StreamPlace,
@@ -334,6 +337,7 @@ pub fn open(
         last_window,
         untold_skipped: 0,
         ended: false,
+        durable: job.is_durable(),
         shutdown,
         metrics,
         _place: place,
@@ -373,10 +377,21 @@ impl Watcher {
                 biased;
                 () = self.shutdown.cancelled() => {
                     self.ended = true;
-                    let data = ShutdownData { detail: "the server is shutting down" };
-                    // An id of its own, after every event of the job sent or skipped: the
-                    // job publishes nothing more to this watcher.
-                    self.ready.push_back(sse(self.next, EventKind::Shutdown, &data));
+                    if self.durable {
+                        let data = ShutdownData {
+                            detail: "the server is restarting; the job goes on when it is back: reconnect with Last-Event-ID",
+                        };
+                        // No id: the job's next event takes the next one, after the restart.
+                        let data = serde_json::to_string(&data).unwrap_or_default();
+                        self.ready.push_back(
+                            Event::default().event(EventKind::Shutdown.name()).data(data),
+                        );
+                    } else {
+                        let data = ShutdownData { detail: "the server is shutting down" };
+                        // An id of its own, after every event of the job sent or skipped:
+                        // the job publishes nothing more to this watcher.
+                        self.ready.push_back(sse(self.next, EventKind::Shutdown, &data));
+                    }
                 }
                 () = bell => {}
             }

@@ -106,6 +106,12 @@ def facts(resources: dict, config_map: dict, templates: dict) -> None:
     check(pod["spec"]["terminationGracePeriodSeconds"] > pause + grace + 1,
           "terminationGracePeriodSeconds is above the preStop pause plus --shutdown-grace-secs")
     check({"requests", "limits"} <= set(container["resources"]), "resources set")
+    # Each pod's jobs on a volume of its own, where --data-dir points.
+    claims = {claim["metadata"]["name"] for claim in replicas["spec"].get("volumeClaimTemplates", [])}
+    mounts = {mount["name"]: mount["mountPath"] for mount in container.get("volumeMounts", [])}
+    data_dir = env.get("GRASP_FORCE_DATA_DIR", {}).get("value")
+    check(data_dir is not None and any(mounts.get(claim) == data_dir for claim in claims),
+          "GRASP_FORCE_DATA_DIR is on a volumeClaimTemplates volume")
     labels = pod["metadata"]["labels"]
     for kind, name in [("Service", "grasp-force"), ("Service", headless["metadata"]["name"])]:
         check(resources[(kind, name)]["spec"]["selector"].items() <= labels.items(),

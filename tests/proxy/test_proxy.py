@@ -392,7 +392,10 @@ def test_a_replica_killed_mid_run_loses_its_jobs_only(fleet: Fleet, client: http
         client.put(f"/v1/jobs/{dead}/load", json={"force": [0.0, 0.0, -6.0]}),
         client.delete(f"/v1/jobs/{dead}"),
     ):
-        body = assert_problem(response, 502, "replica-unavailable")
+        # 503 with Retry-After: the proxy cannot tell a dead replica from a restarting
+        # one (with --data-dir, its jobs come back with it).
+        body = assert_problem(response, 503, "replica-unavailable")
+        assert response.headers["retry-after"] == "1"
         assert victim.node in body["detail"]
     # Its list (`?node=` names the replica): 503 with Retry-After, as stateless work no
     # replica takes; the replica may come back under its name (a StatefulSet pod does),
@@ -477,7 +480,7 @@ def test_sigterm_drains_a_replica_while_new_work_moves_away(fleet: Fleet, client
     batch = client.post("/v1/batch", json={"candidates": [PROBLEM] * 5, "solver": {"method": "exact"}})
     assert batch.status_code == 200
     # The drained replica's job is gone with it.
-    assert_problem(client.get(f"/v1/jobs/{job.json()['id']}"), 502, "replica-unavailable")
+    assert_problem(client.get(f"/v1/jobs/{job.json()['id']}"), 503, "replica-unavailable")
 
 
 def test_with_no_replica_left_the_proxy_answers_problem_details(fleet: Fleet, client: httpx.Client) -> None:
