@@ -75,6 +75,40 @@ pub struct WatchArgs {
     every: Option<u64>,
 }
 
+/// How one connection to the job's stream ended.
+enum Attempt {
+    /// The watch is over.
+    End(End),
+    /// The connection ended before the job did (the server restarting, a proxy that
+    /// cannot reach it yet): worth another one, with `Last-Event-ID`, after `wait` at
+    /// least (the server's Retry-After).
+    Cut { reason: String, wait: Duration },
+}
+
+/// The waits between reconnections: doubling from a quarter second to 8 s, for about
+/// three minutes in all (a rolling restart of a replica takes seconds; a server that
+/// stays away that long is reported lost).
+struct Backoff {
+    attempt: u32,
+}
+
+const BACKOFF_FIRST: Duration = Duration::from_millis(250);
+const BACKOFF_MAX: Duration = Duration::from_secs(8);
+const BACKOFF_ATTEMPTS: u32 = 30;
+
+impl Backoff {
+    fn next(&mut self, at_least: Duration) -> Option<Duration> {
+        if self.attempt >= BACKOFF_ATTEMPTS {
+            return None;
+        }
+        let wait = BACKOFF_FIRST
+            .saturating_mul(1 << self.attempt.min(5))
+            .min(BACKOFF_MAX);
+        self.attempt += 1;
+        Some(wait.max(at_least))
+    }
+}
+
 /// How a watch ended.
 enum End {
     /// The job finished: its `done` event.
@@ -116,6 +150,7 @@ pub fn watch(args: WatchArgs) -> ExitCode {
         line: LiveLine::new(Style::of_stderr()),
         shown: None,
         job: None,
+        last_id: None,
     };
     let end = runtime.block_on(watcher.follow(args.every.unwrap_or(1)));
     watcher.end(end)
@@ -156,16 +191,123 @@ struct Watcher {
     shown: Option<String>,
     /// The job, once the stream's snapshot has come.
     job: Option<RemoteJob>,
+    /// The id of the last event read, to resume after.
+    last_id: Option<String>,
 }
 
 impl Watcher {
-    /// Reads the job's event stream until the job, the stream or the user ends it.
+    /// Follows the job until it, or the user, ends the watch: a stream cut once it has
+    /// opened (a server restarting with `--data-dir`, a proxy that answers 503 until it
+    /// is back) is opened again with `Last-Event-ID`, backing off, saying so.
     async fn follow(&mut self, every: u64) -> End {
-        let response = match self.get(self.url.events(every), None).await {
+        let interrupted = tokio::signal::ctrl_c();
+        tokio::pin!(interrupted);
+        let mut backoff = Backoff { attempt: 0 };
+        let mut reconnecting = false;
+        loop {
+            let attempt = tokio::select! {
+                attempt = self.stream_once(every, reconnecting) => attempt,
+                _ = &mut interrupted => return End::Interrupted,
+            };
+            let (reason, at_least) = match attempt {
+                Attempt::End(end) => return end,
+                // Before the stream ever opened: the URL or the server is at fault.
+                Attempt::Cut { reason, .. } if self.job.is_none() => return End::Lost(reason),
+                Attempt::Cut { reason, wait } => (reason, wait),
+            };
+            if !reconnecting {
+                backoff = Backoff { attempt: 0 };
+            }
+            let Some(wait) = backoff.next(at_least) else {
+                return End::Lost(format!(
+                    "{reason}; gave up after {BACKOFF_ATTEMPTS} reconnections"
+                ));
+            };
+            let after = self
+                .last_id
+                .as_deref()
+                .map_or_else(String::new, |id| format!(", to resume after event {id}"));
+            self.note(&format!(
+                "{reason}; reconnecting in {:.2} s{after}",
+                wait.as_secs_f64()
+            ));
+            tokio::select! {
+                () = tokio::time::sleep(wait) => {}
+                _ = &mut interrupted => return End::Interrupted,
+            }
+            reconnecting = true;
+        }
+    }
+
+    /// One connection to the job's event stream, read until it ends.
+    async fn stream_once(&mut self, every: u64, reconnecting: bool) -> Attempt {
+        let url = self.url.events(every);
+        let mut request = self.client.get(url.clone());
+        if let Some(token) = &self.token {
+            request = request.bearer_auth(token);
+        }
+        if let Some(id) = &self.last_id {
+            request = request.header("last-event-id", id);
+        }
+        let response = match request.send().await {
             Ok(response) => response,
-            Err(Refusal::NoSuchJob(message)) => return End::NoSuchJob(message),
-            Err(Refusal::Failed(message)) => return End::Lost(message),
+            Err(error) => {
+                return Attempt::Cut {
+                    reason: format!("cannot reach {url}: {}", with_causes(&error)),
+                    wait: Duration::ZERO,
+                };
+            }
         };
+        let status = response.status();
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            let wait = response
+                .headers()
+                .get(reqwest::header::RETRY_AFTER)
+                .and_then(|value| value.to_str().ok())
+                .and_then(|text| text.trim().parse::<u64>().ok())
+                .map_or(Duration::ZERO, Duration::from_secs);
+            let detail = response
+                .bytes()
+                .await
+                .ok()
+                .and_then(|body| serde_json::from_slice::<wire::ProblemDetails>(&body).ok())
+                .map_or_else(String::new, |problem| format!(": {}", problem.detail));
+            return Attempt::Cut {
+                reason: format!("GET {url} answered {status}{detail}"),
+                wait,
+            };
+        }
+        if status == StatusCode::NO_CONTENT && self.job.is_some() {
+            return Attempt::End(End::Lost(
+                "the job had ended while this watch was away (the server has nothing after \
+                 the last event seen)"
+                    .to_owned(),
+            ));
+        }
+        if status == StatusCode::NOT_FOUND && self.job.is_some() {
+            return Attempt::End(End::Lost(
+                "the server no longer knows the job: it restarted without its jobs (no \
+                 --data-dir), or the job's retention passed"
+                    .to_owned(),
+            ));
+        }
+        let response = match self.refused(response).await {
+            Ok(response) => response,
+            Err(Refusal::NoSuchJob(message)) => return Attempt::End(End::NoSuchJob(message)),
+            Err(Refusal::Failed(message)) => return Attempt::End(End::Lost(message)),
+        };
+        if reconnecting {
+            let resumed = self
+                .last_id
+                .as_deref()
+                .map_or_else(String::new, |id| format!(", resuming after event {id}"));
+            self.note(&format!("reconnected to {}{resumed}", self.url.job()));
+        }
+        self.read(response, every).await
+    }
+
+    /// Reads one open stream until the job or the stream ends.
+    async fn read(&mut self, response: reqwest::Response, every: u64) -> Attempt {
         let content_type = response
             .headers()
             .get(reqwest::header::CONTENT_TYPE)
@@ -173,35 +315,41 @@ impl Watcher {
             .unwrap_or("")
             .to_owned();
         if !content_type.starts_with("text/event-stream") {
-            return End::Lost(format!(
+            return Attempt::End(End::Lost(format!(
                 "{} answered `{content_type}`, not an event stream",
                 self.url.events(every)
-            ));
+            )));
         }
         let mut body = response.bytes_stream();
         let mut decoder = SseDecoder::default();
         let mut ticks = tokio::time::interval(refresh_period(self.line.style()));
         ticks.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        let interrupted = tokio::signal::ctrl_c();
-        tokio::pin!(interrupted);
         loop {
             tokio::select! {
                 chunk = body.next() => {
                     let chunk = match chunk {
                         Some(Ok(chunk)) => chunk,
                         Some(Err(error)) => {
-                            return End::Lost(format!(
-                                "lost the connection to the server: {}",
-                                with_causes(&error)
-                            ));
+                            return Attempt::Cut {
+                                reason: format!(
+                                    "lost the connection to the server: {}",
+                                    with_causes(&error)
+                                ),
+                                wait: Duration::ZERO,
+                            };
                         }
                         None => {
-                            return End::Lost(
-                                "the server ended the stream before the job ended".to_owned(),
-                            );
+                            return Attempt::Cut {
+                                reason: "the server ended the stream before the job ended"
+                                    .to_owned(),
+                                wait: Duration::ZERO,
+                            };
                         }
                     };
                     for event in decoder.push(&chunk) {
+                        if let Some(id) = decoder.last_id() {
+                            self.last_id = Some(id.to_owned());
+                        }
                         if let Some(end) = self.take(event).await {
                             return end;
                         }
@@ -209,10 +357,9 @@ impl Watcher {
                 }
                 _ = ticks.tick() => {
                     if let Err(message) = self.refresh().await {
-                        return End::Lost(message);
+                        return Attempt::End(End::Lost(message));
                     }
                 }
-                _ = &mut interrupted => return End::Interrupted,
             }
         }
     }
@@ -230,6 +377,13 @@ impl Watcher {
         let response = request.send().await.map_err(|error| {
             Refusal::Failed(format!("cannot reach {url}: {}", with_causes(&error)))
         })?;
+        self.refused(response).await
+    }
+
+    /// A response, or its error answer's problem `detail`, in words that say what to do
+    /// about it.
+    async fn refused(&self, response: reqwest::Response) -> Result<reqwest::Response, Refusal> {
+        let url = response.url().clone();
         let status = response.status();
         if status.is_success() {
             return Ok(response);
@@ -255,15 +409,15 @@ impl Watcher {
         })
     }
 
-    /// Takes one event: notes what deserves a line, and says when the watch is over.
-    async fn take(&mut self, event: SseEvent) -> Option<End> {
+    /// Takes one event: notes what deserves a line, and says when the stream is over.
+    async fn take(&mut self, event: SseEvent) -> Option<Attempt> {
         let Some(job) = &mut self.job else {
-            return self.open(event).err().map(End::Lost);
+            return self.open(event).err().map(|message| Attempt::End(End::Lost(message)));
         };
         let happening = match job.take(event) {
             Ok(Some(happening)) => happening,
             Ok(None) => return None,
-            Err(message) => return Some(End::Lost(message)),
+            Err(message) => return Some(Attempt::End(End::Lost(message))),
         };
         match happening {
             Happening::LoadChanged {
@@ -299,9 +453,14 @@ impl Watcher {
             Happening::Lagged { skipped } => self.note(&format!(
                 "skipped {skipped} events: this watcher fell behind the job (the latest follow)"
             )),
-            Happening::Finished(done) => return Some(End::Finished(done)),
+            Happening::Finished(done) => return Some(Attempt::End(End::Finished(done))),
             Happening::ShutDown { detail } => {
-                return Some(End::Lost(format!("the server is shutting down: {detail}")));
+                // A server with --data-dir comes back with the job; one without answers
+                // 404 when it does, which ends the watch.
+                return Some(Attempt::Cut {
+                    reason: format!("the server is shutting down: {detail}"),
+                    wait: Duration::ZERO,
+                });
             }
         }
         None

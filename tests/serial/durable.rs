@@ -585,3 +585,139 @@ async fn a_full_disk_answers_503_with_retry_after_and_loses_nothing_acknowledged
     assert_eq!(view["load_version"], expected_version, "{view}");
     drop(server);
 }
+
+/// `grasp-force watch` as a child, its stderr lines collected as they come.
+struct WatchChild {
+    child: std::process::Child,
+    lines: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl WatchChild {
+    fn start(url: &str) -> WatchChild {
+        use std::io::BufRead;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_grasp-force"))
+            .args(["watch", url])
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("start grasp-force watch");
+        let stderr = child.stderr.take().expect("a piped stderr");
+        let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let kept = lines.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+                kept.lock().unwrap().push(line);
+            }
+        });
+        WatchChild { child, lines }
+    }
+
+    async fn wait_for_line(&self, what: &str) -> String {
+        let deadline = Instant::now() + PATIENCE;
+        loop {
+            if let Some(line) = self.lines.lock().unwrap().iter().find(|l| l.contains(what)) {
+                return line.clone();
+            }
+            assert!(
+                Instant::now() < deadline,
+                "watch never said `{what}`: {:?}",
+                self.lines.lock().unwrap()
+            );
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+    }
+}
+
+impl Drop for WatchChild {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The binary serving on a given address (the one a watcher follows), until dropped.
+struct FixedServer(std::process::Child);
+
+impl FixedServer {
+    async fn start(addr: std::net::SocketAddr, dir: &Path) -> FixedServer {
+        let child = Command::new(env!("CARGO_BIN_EXE_grasp-force"))
+            .args(["serve", "--addr", &addr.to_string(), "--node-id", "replica-a"])
+            .args(["--workers", "2", "--log-format", "json"])
+            .arg("--data-dir")
+            .arg(dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("start grasp-force serve");
+        let server = FixedServer(child);
+        let client = client();
+        let deadline = Instant::now() + PATIENCE;
+        while client
+            .get(format!("http://{addr}/readyz"))
+            .send()
+            .await
+            .map_or(true, |response| response.status() != 200)
+        {
+            assert!(Instant::now() < deadline, "the restarted server never got ready");
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        server
+    }
+}
+
+impl Drop for FixedServer {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grasp_force_watch_reconnects_through_a_restart_and_says_so() {
+    let _alone = crate::alone().await;
+    let dir = scratch("watch");
+    let client = client();
+    let mut first = Server::spawn(&flags(&dir));
+    let addr = first.addr;
+    let id = create(&client, &first, &parked_body()).await;
+    wait_for(&client, &first, &id, "parked", |view| view["state"] == "converged").await;
+    let watch = WatchChild::start(&first.url(&format!("/v1/jobs/{id}")));
+    watch.wait_for_line("(online)").await;
+
+    // A graceful restart, as a rolling update does it: the watch is told, waits, and
+    // comes back after the last event it had.
+    first.terminate();
+    assert!(first.wait_exit(PATIENCE).is_some(), "the server stopped");
+    watch.wait_for_line("reconnecting in").await;
+    let second = FixedServer::start(addr, &dir).await;
+    let line = watch.wait_for_line("reconnected to").await;
+    assert!(line.contains("resuming after event"), "{line}");
+
+    let url = format!("http://{addr}/v1/jobs/{id}");
+    let put = client
+        .put(format!("{url}/load"))
+        .json(&json!({"force": [0.0, 0.0, -5.5], "point": [0.5, 0.5, 0.5]}))
+        .send()
+        .await
+        .expect("PUT load");
+    assert_eq!(put.status(), 200);
+    watch.wait_for_line("load 1 converged").await;
+    let cancel = client.delete(&url).send().await.expect("DELETE");
+    assert_eq!(cancel.status(), 202);
+    let mut watch = watch;
+    let deadline = Instant::now() + PATIENCE;
+    let status = loop {
+        if let Some(status) = watch.child.try_wait().expect("wait on watch") {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "watch did not end with its job");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    assert_eq!(status.code(), Some(1), "a cancelled job: {:?}", watch.lines);
+    let lines = watch.lines.lock().unwrap().clone();
+    let loads = lines.iter().filter(|line| line.contains("load 1 after generation")).count();
+    assert_eq!(loads, 1, "the load noted once: {lines:?}");
+    drop(second);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -18,6 +18,10 @@ pub struct SseDecoder {
     after_cr: bool,
     name: Option<String>,
     data: Option<String>,
+    /// The `id:` field last read (WHATWG's last event ID buffer: it stays until
+    /// another `id:` replaces it), and the id of the last event dispatched.
+    id_buffer: Option<String>,
+    last_id: Option<String>,
 }
 
 impl SseDecoder {
@@ -40,10 +44,18 @@ impl SseDecoder {
         events
     }
 
+    /// The id of the last event dispatched, for `Last-Event-ID` when reconnecting.
+    pub fn last_id(&self) -> Option<&str> {
+        self.last_id.as_deref()
+    }
+
     fn line(&mut self, line: &str) -> Option<SseEvent> {
         if line.is_empty() {
             let data = self.data.take();
             let name = self.name.take();
+            if data.is_some() {
+                self.last_id.clone_from(&self.id_buffer);
+            }
             return data.map(|data| SseEvent {
                 name: name.unwrap_or_else(|| "message".to_owned()),
                 data,
@@ -56,6 +68,8 @@ impl SseDecoder {
         let value = value.strip_prefix(' ').unwrap_or(value);
         match field {
             "event" => self.name = Some(value.to_owned()),
+            // An id with a NUL is ignored, as the WHATWG rules say.
+            "id" if !value.contains('\0') => self.id_buffer = Some(value.to_owned()),
             "data" => match &mut self.data {
                 Some(data) => {
                     data.push('\n');
@@ -98,5 +112,14 @@ mod tests {
                 "split at {split}"
             );
         }
+    }
+
+    #[test]
+    fn the_last_id_is_the_last_dispatched_events_and_an_event_without_one_keeps_it() {
+        let mut decoder = SseDecoder::default();
+        decoder.push(b"id: 7\nevent: progress\ndata: {}\n\nevent: shutdown\ndata: {}\n\n");
+        assert_eq!(decoder.last_id(), Some("7"));
+        decoder.push(b"id: 8\n");
+        assert_eq!(decoder.last_id(), Some("7"), "not dispatched yet");
     }
 }
