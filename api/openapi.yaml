@@ -29,7 +29,13 @@ info:
 
     Shutdown (SIGTERM or SIGINT): the server stops accepting, `/readyz` turns 503, new
     work gets 503 `shutting-down`, jobs are cancelled and event streams end (`done`, or
-    `shutdown`). When `--shutdown-grace-secs` has passed, every request still waiting for
+    `shutdown`); with `--data-dir` jobs are not cancelled: they are kept and go on at
+    the next start (streams end with `shutdown`, `resumes: true`).
+
+    Durable jobs (`--data-dir`): `POST /v1/jobs`, `PUT .../load` and `DELETE` are
+    answered only once what they change is written and synced; when it cannot be (a
+    full disk) they answer 503 `storage-full` (or `storage-failed`) with `Retry-After`,
+    and nothing was changed. When `--shutdown-grace-secs` has passed, every request still waiting for
     solver work (queued, or on a solver thread that has not returned) is answered 503
     `shutting-down` with `Retry-After`, and the process exits, without waiting for that
     thread, within the grace plus a fraction of a second.
@@ -241,6 +247,7 @@ paths:
             CancelJob: { $ref: '#/components/links/CancelJob' }
             GetJobHistory: { $ref: '#/components/links/GetJobHistory' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '503': { $ref: '#/components/responses/Unavailable' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
     delete:
@@ -263,6 +270,7 @@ paths:
             GetJob: { $ref: '#/components/links/GetJob' }
             WatchJob: { $ref: '#/components/links/WatchJob' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '503': { $ref: '#/components/responses/Unavailable' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
         '409': { $ref: '#/components/responses/Conflict' }
@@ -294,8 +302,12 @@ paths:
         client that has seen the `done` of a finished job gets 204 (which tells an
         `EventSource` to stop reconnecting).
 
-        `shutdown` ends a stream when the server stops; it has an id of its own, one
-        more than the last event's. Idle streams carry keep-alive comments. The `data`
+        `shutdown` ends a stream when the server stops; without `--data-dir` it has an id
+        of its own, one more than the last event's; with it (`resumes: true`) it has no
+        id, and the job's events go on after the restart: a client reconnecting with
+        `Last-Event-ID` continues without a gap or a duplicate (the server waits, up to
+        30 s, for a restored job's run to publish that id again). While a restored job
+        is being replayed, its endpoints answer 503 `job-restoring` with `Retry-After`. Idle streams carry keep-alive comments. The `data`
         of each event is JSON; `JobEvent` gives its schema for each event name.
       parameters:
         - name: Last-Event-ID
@@ -347,6 +359,7 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/JobHistory' }
         '404': { $ref: '#/components/responses/NotFound' }
+        '503': { $ref: '#/components/responses/Unavailable' }
         '401': { $ref: '#/components/responses/Unauthorized' }
         '405': { $ref: '#/components/responses/MethodNotAllowed' }
   /v1/jobs/{id}/load:
@@ -493,8 +506,11 @@ paths:
       tags: [operations]
       operationId: readyz
       security: []
-      summary: Readiness; 503 while draining for shutdown.
-      description: Also served on the probe listener (`--probe-addr`) when configured.
+      summary: Readiness; 503 while draining for shutdown, or while restoring jobs.
+      description: >-
+        Also served on the probe listener (`--probe-addr`) when configured. With
+        `--data-dir`, 503 `not-ready` after a start until every job kept in the data
+        directory is restored (replayed to where it stood); `/healthz` answers meanwhile.
       responses:
         '200':
           description: Ready for work.
@@ -624,7 +640,7 @@ components:
         application/problem+json:
           schema: { $ref: '#/components/schemas/ProblemDetails' }
     Unavailable:
-      description: 'Every worker is busy and the queue is full, or too many jobs are alive, or the jobs hold the server''s job memory budget (`--job-memory-bytes`; `overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`), or its shutdown grace period ended while this request waited for solver work (`shutting-down`: the work is abandoned). Retry after `Retry-After` seconds when given.'
+      description: 'Every worker is busy and the queue is full, or too many jobs are alive, or the jobs hold the server''s job memory budget (`--job-memory-bytes`; `overloaded`); too many event streams (`too-many-streams`); the server is draining (`shutting-down`), or its shutdown grace period ended while this request waited for solver work (`shutting-down`: the work is abandoned); with `--data-dir`: the job is still being restored after a restart (`job-restoring`), or the change could not be stored (`storage-full` on a full disk, `storage-failed`), nothing changed; behind the proxy, the job''s replica does not answer (`replica-unavailable`: restarting, draining or gone). Retry after `Retry-After` seconds when given.'
       headers:
         Retry-After:
           schema: { type: integer }
@@ -1462,10 +1478,12 @@ components:
               contentMediaType: application/json
               contentSchema: { $ref: '#/components/schemas/LaggedEvent' }
         - type: object
-          required: [event, id, data]
+          required: [event, data]
           properties:
             event: { const: shutdown }
-            id: { $ref: '#/components/schemas/EventId' }
+            id:
+              description: Absent when the job goes on after the restart (`resumes`).
+              allOf: [{ $ref: '#/components/schemas/EventId' }]
             data:
               type: string
               contentMediaType: application/json
@@ -1520,9 +1538,16 @@ components:
           description: Events this watcher skipped because it fell behind; the latest event follows.
     ShutdownEvent:
       type: object
-      required: [detail]
+      required: [detail, resumes]
       properties:
         detail: { type: string }
+        resumes:
+          type: boolean
+          description: >-
+            True when the server keeps its jobs (`--data-dir`): the job goes on after the
+            restart, and a client reconnecting with `Last-Event-ID` continues without a gap
+            (the event then has no id: the job's next event takes the next one). False: the
+            job ends with the server.
     Health:
       type: object
       required: [status]
@@ -1532,9 +1557,11 @@ components:
       type: object
       description: >-
         RFC 9457 problem details. The last two types come from the proxy of
-        deploy/nginx, never from a replica: `replica-unavailable` (502: the replica a job
-        id names does not answer, and the job is gone with it; 503 with `Retry-After`:
-        no replica could take stateless work; 504: a replica did not answer in time) and
+        deploy/nginx, never from a replica: `replica-unavailable` (503 with
+        `Retry-After`: the replica a job id names does not answer, restarting, draining
+        or gone, which the proxy cannot tell apart (a replica with `--data-dir` has the
+        job again once it is back; one that comes back without it answers 404), or no
+        replica could take stateless work; 504: a replica did not answer in time) and
         `malformed-request` (400: the proxy could not read the request).
       required: [type, title, status, detail]
       properties:
@@ -1556,6 +1583,10 @@ components:
             - urn:grasp-force:problem:overloaded
             - urn:grasp-force:problem:too-many-streams
             - urn:grasp-force:problem:shutting-down
+            - urn:grasp-force:problem:not-ready
+            - urn:grasp-force:problem:job-restoring
+            - urn:grasp-force:problem:storage-full
+            - urn:grasp-force:problem:storage-failed
             - urn:grasp-force:problem:unauthorized
             - urn:grasp-force:problem:internal
             - urn:grasp-force:problem:replica-unavailable

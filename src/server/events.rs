@@ -100,6 +100,9 @@ struct LaggedData {
 #[derive(Debug, Serialize)]
 struct ShutdownData {
     detail: &'static str,
+    /// The job goes on when the server is back (it keeps it in `--data-dir`): reconnect
+    /// with `Last-Event-ID`.
+    resumes: bool,
 }
 
 /// One SSE event with its JSON `data:` line.
@@ -380,6 +383,7 @@ impl Watcher {
                     if self.durable {
                         let data = ShutdownData {
                             detail: "the server is restarting; the job goes on when it is back: reconnect with Last-Event-ID",
+                            resumes: true,
                         };
                         // No id: the job's next event takes the next one, after the restart.
                         let data = serde_json::to_string(&data).unwrap_or_default();
@@ -387,7 +391,10 @@ impl Watcher {
                             Event::default().event(EventKind::Shutdown.name()).data(data),
                         );
                     } else {
-                        let data = ShutdownData { detail: "the server is shutting down" };
+                        let data = ShutdownData {
+                            detail: "the server is shutting down",
+                            resumes: false,
+                        };
                         // An id of its own, after every event of the job sent or skipped:
                         // the job publishes nothing more to this watcher.
                         self.ready.push_back(sse(self.next, EventKind::Shutdown, &data));

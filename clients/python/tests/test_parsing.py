@@ -19,6 +19,7 @@ from grasp_force_client import (
     TransportError,
     Unavailable,
 )
+from grasp_force_client import _streams
 from grasp_force_client._streams import parse_sse, split_lines
 
 
@@ -105,7 +106,7 @@ def test_a_cut_event_stream_raises() -> None:
                               headers={"content-type": "text/event-stream"})
 
     with mock(handler) as gf:
-        stream = gf.watch("abc", every=10, last_event_id="41")
+        stream = gf.watch("abc", every=10, last_event_id="41", reconnect=False)
         assert next(stream).id == "42"
         with pytest.raises(TransportError):
             next(stream)
@@ -182,13 +183,14 @@ def test_the_proxys_replica_unavailable_is_a_typed_error_with_its_retry_after() 
         return httpx.Response(status, json=body, headers=headers)
 
     with mock(handler) as gf:
-        # A job whose replica is gone: 502, the job lost, no Retry-After.
-        with pytest.raises(ReplicaUnavailable) as lost:
+        # A job whose replica does not answer: 503 with Retry-After, since the replica
+        # may be restarting with its jobs (--data-dir); not lost.
+        with pytest.raises(ReplicaUnavailable) as away:
             gf.job("grasp-force-1.0123456789abcdef")
-        assert lost.value.status == 502 and lost.value.job_lost
-        assert lost.value.slug == "replica-unavailable"
-        assert "grasp-force-1" in lost.value.detail
-        assert lost.value.retry_after is None
+        assert away.value.status == 503 and not away.value.job_lost
+        assert away.value.slug == "replica-unavailable"
+        assert "grasp-force-1" in away.value.detail
+        assert away.value.retry_after == 1.0
         # No replica takes the work: 503 with the proxy's Retry-After (1 s), caught as
         # any 503 is (`Unavailable`), and as a server error.
         for call in (lambda: gf.solve({}), lambda: list(gf.jobs())):
@@ -250,3 +252,36 @@ def test_vectors_go_out_as_json_lists_from_any_sequence_or_numpy_array() -> None
     }
     assert seen[0]["solver"] == {"method": "exact", "seed": 3}
     assert seen[1] == {"force": [0.0, 2.0, -12.0], "torque": [0, 0, 0]}
+
+
+def test_a_watch_reconnects_after_a_cut_with_the_last_id_and_backs_off_on_503(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    calls: list[str] = []
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        calls.append(request.headers.get("last-event-id", ""))
+        if len(calls) == 1:
+            # Cut after event 42, by a restart that says the job goes on.
+            return httpx.Response(
+                200, headers={"content-type": "text/event-stream"},
+                content=b"id: 42\nevent: progress\ndata: {}\n\n"
+                        b"event: shutdown\ndata: {\"detail\": \"restarting\", \"resumes\": true}\n\n")
+        if len(calls) == 2:
+            return httpx.Response(
+                503, headers={"retry-after": "1", "content-type": "application/problem+json"},
+                json={"type": "urn:grasp-force:problem:replica-unavailable", "title": "t",
+                      "status": 503, "detail": "replica restarting"})
+        return httpx.Response(200, headers={"content-type": "text/event-stream"},
+                              content=b"id: 43\nevent: done\ndata: {\"state\": \"done\"}\n\n")
+
+    told: list[str] = []
+    slept: list[float] = []
+    monkeypatch.setattr(_streams.time, "sleep", slept.append)  # a clock that does not wait
+    with mock(handler) as gf:
+        stream = gf.watch("abc", on_reconnect=told.append)
+        events = [(event.event, event.id) for event in stream]
+    assert events == [("progress", "42"), ("done", "43")]
+    assert calls == ["", "42", "42"], "each reconnection resumes after event 42"
+    assert sum(slept) >= 1.0, "the proxy's Retry-After is waited"
+    assert any("reconnecting in" in line for line in told) and told[-1].startswith("reconnected")

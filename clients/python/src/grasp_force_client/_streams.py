@@ -9,11 +9,13 @@ gone, and gives an event stream's place back.
 from __future__ import annotations
 
 import json
+import logging
+import time
 from typing import Any, Callable, Dict, Iterator, List, Optional
 
 import httpx
 
-from .errors import GraspForceError, TransportError, transport_error
+from .errors import GraspForceError, NotFound, TransportError, Unavailable, transport_error
 from .types import BatchSummary, Event, Result, Scores
 
 
@@ -271,6 +273,79 @@ def _read_events(response: httpx.Response, state: _EventState) -> Iterator[Event
         response.close()
 
 
+#: Where a watch that reconnects says so (and `on_reconnect`, when given).
+LOG = logging.getLogger("grasp_force_client")
+
+#: Waits between reconnections: doubling from a quarter second to 8 s, 30 tries (about
+#: three minutes): a replica's restart takes seconds.
+BACKOFF_FIRST = 0.25
+BACKOFF_MAX = 8.0
+BACKOFF_TRIES = 30
+
+
+def _reconnecting(
+    first: Optional[httpx.Response],
+    reopen: Callable[[Optional[str]], Optional[httpx.Response]],
+    state: _EventState,
+    on_reconnect: Optional[Callable[[str], None]],
+    sleep: Callable[[float], None],
+) -> Iterator[Event]:
+    """The events of `first`, and after a cut (a `shutdown` with `resumes`: a server with
+    --data-dir restarting; or a connection lost) those of `reopen(last_event_id)`, backing
+    off while the server or its proxy answers 503 or cannot be reached. A `shutdown` that
+    says `resumes: false` (a server without --data-dir: the job ends with it) ends the
+    stream as before."""
+    response = first
+    while True:
+        if response is None:
+            return
+        reason = None
+        try:
+            for event in _read_events(response, state):
+                if event.event == "shutdown" and isinstance(event.data, dict) \
+                        and event.data.get("resumes"):
+                    # A durable job's server restarting: it comes back with the job.
+                    reason = str(event.data.get("detail", "the server is restarting"))
+                    break
+                yield event
+            else:
+                return
+        except TransportError as exc:
+            reason = str(exc)
+        state.ended_by = None
+        tries = 0
+        while True:
+            wait = min(BACKOFF_FIRST * 2 ** min(tries, 5), BACKOFF_MAX)
+            tries += 1
+            message = f"{reason}; reconnecting in {wait:.2f} s"
+            if state.last_event_id is not None:
+                message += f", to resume after event {state.last_event_id}"
+            LOG.warning(message)
+            if on_reconnect is not None:
+                on_reconnect(message)
+            sleep(wait)
+            try:
+                response = reopen(state.last_event_id)
+                break
+            except NotFound:
+                # Back without the job: it restarted without its jobs.
+                raise
+            except Unavailable as exc:
+                reason = str(exc)
+                if exc.retry_after:
+                    sleep(max(0.0, exc.retry_after - wait))
+            except TransportError as exc:
+                reason = str(exc)
+            if tries >= BACKOFF_TRIES:
+                raise TransportError(
+                    f"{reason}; gave up after {BACKOFF_TRIES} reconnections", title="stream cut"
+                )
+        resumed = f"reconnected, resuming after event {state.last_event_id}"
+        LOG.warning(resumed)
+        if on_reconnect is not None:
+            on_reconnect(resumed)
+
+
 class EventStream(_Stream):
     """A job's events (`Client.watch`), ending after `done` or `shutdown`.
 
@@ -278,12 +353,31 @@ class EventStream(_Stream):
     last_event_id=...)` resumes after it while the server still holds the events. A
     stream the server cut before `done` or `shutdown` raises `TransportError`. Leaving
     it early closes the response, giving the stream's place on the server back.
+
+    Opened with `reopen` (`Client.watch(..., reconnect=True)`, the default), a stream cut
+    before the job ended (a server with --data-dir restarting says so with a `shutdown`
+    whose `resumes` is true; a lost connection; 503 from the proxy meanwhile) is opened again with
+    `Last-Event-ID`, backing off, the events going on without a gap or a duplicate; each
+    reconnection is logged (logger `grasp_force_client`) and told to `on_reconnect`.
     """
 
-    def __init__(self, response: Optional[httpx.Response]) -> None:
+    def __init__(
+        self,
+        response: Optional[httpx.Response],
+        reopen: Optional[Callable[[Optional[str]], Optional[httpx.Response]]] = None,
+        on_reconnect: Optional[Callable[[str], None]] = None,
+        sleep: Optional[Callable[[float], None]] = None,
+    ) -> None:
         super().__init__(response)
         self._state = _EventState()
-        self._iter = _read_events(response, self._state) if response is not None else iter(())
+        if reopen is not None:
+            # The clock is looked up at each wait (a test replaces `time.sleep`).
+            pause = sleep or (lambda seconds: time.sleep(seconds))
+            self._iter = _reconnecting(response, reopen, self._state, on_reconnect, pause)
+        else:
+            self._iter = (
+                _read_events(response, self._state) if response is not None else iter(())
+            )
 
     def __enter__(self) -> "EventStream":
         return self

@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Any, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Union
+from typing import (
+    Any,
+    Callable,
+    Dict,
+    Iterable,
+    Iterator,
+    List,
+    Mapping,
+    Optional,
+    Sequence,
+    Union,
+)
 from urllib.parse import quote
 
 import httpx
@@ -336,6 +347,8 @@ class Client:
         every: Optional[int] = None,
         *,
         last_event_id: Optional[str] = None,
+        reconnect: bool = True,
+        on_reconnect: Optional[Callable[[str], None]] = None,
     ) -> EventStream:
         """`GET /v1/jobs/{id}/events`: the job's events, ending after `done` or `shutdown`.
 
@@ -344,20 +357,33 @@ class Client:
         stream stays open until its next load), `lagged`, and `done`. With
         `last_event_id` the server resumes after that event while it holds it; after a
         finished job's `done` the stream is empty.
+
+        With `reconnect` (the default), a stream cut before the job ended is opened
+        again by itself with `Last-Event-ID`, backing off (a server with `--data-dir`
+        restarting, a rolling update behind the proxy, which answers 503
+        `replica-unavailable` meanwhile); each reconnection is logged (logger
+        `grasp_force_client`, WARNING) and passed to `on_reconnect` as a sentence. A server
+        back without the job raises `NotFound`.
         """
         params: Dict[str, Any] = {}
         if every is not None:
             params["every"] = every
-        headers = {"accept": "text/event-stream", "cache-control": "no-cache"}
-        if last_event_id is not None:
-            headers["last-event-id"] = str(last_event_id)
-        response = self._stream(
-            "GET", f"/v1/jobs/{_job_id(job)}/events", params=params, headers=headers
-        )
-        if response.status_code == 204:
-            response.close()
-            return EventStream(None)
-        return EventStream(response)
+        path = f"/v1/jobs/{_job_id(job)}/events"
+
+        def open_stream(after: Optional[str]) -> Optional[httpx.Response]:
+            headers = {"accept": "text/event-stream", "cache-control": "no-cache"}
+            if after is not None:
+                headers["last-event-id"] = str(after)
+            response = self._stream("GET", path, params=params, headers=headers)
+            if response.status_code == 204:
+                response.close()
+                return None
+            return response
+
+        response = open_stream(last_event_id)
+        if not reconnect:
+            return EventStream(response)
+        return EventStream(response, reopen=open_stream, on_reconnect=on_reconnect)
 
     # The rest.
 

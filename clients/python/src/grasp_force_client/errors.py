@@ -9,7 +9,8 @@ Subclasses let a caller catch one kind: `ClientError` (4xx) with `Unauthorized` 
 `NotFound` (404), `Conflict` (409) and `InvalidRequest` (400, 413, 415, 422);
 `ServerError` (5xx) with `Unavailable` (503: overloaded, too many streams, shutting
 down) and its subclass `ReplicaUnavailable` (the proxy of deploy/nginx: a replica that
-does not answer, 502, 503 or 504); `TransportError` when no answer came (connection
+does not answer, 503 with Retry-After for a job's replica restarting or gone, 502 from
+older proxies, 504); `TransportError` when no answer came (connection
 refused, a timeout, a stream cut before its end), `status` then being `None`.
 """
 
@@ -102,17 +103,21 @@ class ReplicaUnavailable(Unavailable):
     """The proxy in front of several replicas (deploy/nginx) found none to answer: its
     `replica-unavailable` problem.
 
-    - 502: the replica a job id names does not answer. The job is gone with it
-      (`job_lost`); submit it again and another replica takes it.
-    - 503: no replica could take stateless work (a solve, a batch, a new job), or the
-      replica a list names (`GET /v1/jobs?node=`) does not answer; `retry_after` (1 s
-      from the shipped proxy) says when to try again.
+    - 503: the replica a job id names does not answer: it is restarting, draining, or
+      gone (the proxy cannot tell). A replica with `--data-dir` has its jobs again once
+      it is back, so retry after `retry_after` (1 s from the shipped proxy); `watch`
+      does by itself. A replica back without the job answers 404 (`NotFound`).
+      Also: no replica could take stateless work (a solve, a batch, a new job), or the
+      replica a list names (`GET /v1/jobs?node=`) does not answer.
+    - 502: what proxies before issue 28 answered for a job whose replica did not
+      answer (`job_lost`).
     - 504: a replica did not answer in time.
     """
 
     @property
     def job_lost(self) -> bool:
-        """Whether the job this request named is gone (its replica does not answer)."""
+        """Whether an older proxy said the job is gone with its replica (502). The
+        shipped proxy answers 503 instead: the replica may be restarting with the job."""
         return self.status == 502
 
 
