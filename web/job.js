@@ -68,6 +68,9 @@ export class JobWatcher {
     this.events = 0;
     this.stopped = false;
     this.streamDone = false;
+    // The server said it is restarting (a `shutdown` that resumes): the next open
+    // stream clears the notice.
+    this.restarting = false;
     this.conn = null;
     this.rateWindow = { t: performance.now(), gen: -1 };
     this.lastRetune = 0;
@@ -112,6 +115,11 @@ export class JobWatcher {
           signal: this.conn.signal,
           onOpen: () => {
             backoff = 500;
+            if (this.restarting) {
+              // Back after the server's restart, resumed after the last event seen.
+              this.restarting = false;
+              if (this.main) this.onError(null);
+            }
           },
           onEvent: (e) => this.onEvent(e),
           onChunk: () => this.onChange({ series: true }),
@@ -193,7 +201,20 @@ export class JobWatcher {
       }
       case 'shutdown': {
         const d = JSON.parse(e.data);
-        if (this.main) this.onError(new ApiError({ status: 503, detail: `The server is shutting down: ${d.detail}` }));
+        if (d.resumes) {
+          // A server with --data-dir restarting: the job goes on when it is back, and
+          // the loop reconnects with Last-Event-ID (no gap, no duplicate).
+          this.restarting = true;
+          const after = this.lastId != null ? `, to resume after event ${this.lastId}` : '';
+          if (this.main) {
+            this.onError(new ApiError({
+              status: 503,
+              detail: `The server is restarting; this job goes on when it is back. Reconnecting by itself${after}.`,
+            }));
+          }
+        } else if (this.main) {
+          this.onError(new ApiError({ status: 503, detail: `The server is shutting down: ${d.detail}` }));
+        }
         break;
       }
       default:
