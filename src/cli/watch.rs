@@ -412,7 +412,10 @@ impl Watcher {
     /// Takes one event: notes what deserves a line, and says when the stream is over.
     async fn take(&mut self, event: SseEvent) -> Option<Attempt> {
         let Some(job) = &mut self.job else {
-            return self.open(event).err().map(|message| Attempt::End(End::Lost(message)));
+            return self
+                .open(event)
+                .err()
+                .map(|message| Attempt::End(End::Lost(message)));
         };
         let happening = match job.take(event) {
             Ok(Some(happening)) => happening,

@@ -24,13 +24,13 @@ use super::events;
 use super::history::{Answer, History};
 use super::job::Job;
 use super::job_intake::{AdmittedJob, admit_job, load_optimum, parse_load};
-use super::jobs::Durable;
-use super::store::AdmittedLimits;
 use super::job_state::{JobState, JobSummary, JobView, Links};
+use super::jobs::Durable;
 use super::metrics::{self, Gauges};
 use super::node::NodeId;
 use super::runner::{self, Admission, panic_message};
 use super::slices;
+use super::store::AdmittedLimits;
 use super::workers::{Lane, Ticket};
 
 /// The contract, served as written.
@@ -137,7 +137,10 @@ impl App {
         id: Result<Path<String>, PathRejection>,
     ) -> Result<std::sync::Arc<Job>, ApiError> {
         let Path(id) = id.map_err(|_| ApiError::RouteNotFound)?;
-        let job = self.jobs.get(&id).ok_or(ApiError::JobNotFound(id.clone()))?;
+        let job = self
+            .jobs
+            .get(&id)
+            .ok_or(ApiError::JobNotFound(id.clone()))?;
         if !job.is_restored() {
             return Err(ApiError::Restoring(id));
         }

@@ -566,7 +566,7 @@ impl Job {
             match script.cue(generation) {
                 Cue::Continue => return Next::Continue,
                 Cue::Load(load) => {
-                    let next = self.take_scripted(load);
+                    let next = self.take_scripted(*load);
                     self.note_position(&script, generation);
                     return next;
                 }
@@ -587,7 +587,12 @@ impl Job {
     /// Takes a restored job's load again, announcing it as it was announced.
     fn take_scripted(&self, scripted: ScriptedLoad) -> Next {
         let mut inner = self.lock();
-        self.start_load(&mut inner, scripted.version, &scripted.load, scripted.optimum);
+        self.start_load(
+            &mut inner,
+            scripted.version,
+            &scripted.load,
+            scripted.optimum,
+        );
         match scripted.reference {
             Some(reference) => Next::LoadSolved(scripted.load, Box::new(reference)),
             None => Next::Load(scripted.load),

@@ -48,11 +48,7 @@ impl AdmittedJob {
 
 /// Admits the body of `POST /v1/jobs` under `limits`; `seed` (a restored job's) stands
 /// for the one the request left unset.
-pub fn admit_job(
-    limits: &Limits,
-    body: &[u8],
-    seed: Option<u64>,
-) -> Result<AdmittedJob, ApiError> {
+pub fn admit_job(limits: &Limits, body: &[u8], seed: Option<u64>) -> Result<AdmittedJob, ApiError> {
     let input: JobInput = parse_json(body)?;
     if input.solver.method == Some(Method::Exact) {
         return Err(InputError::new(

@@ -47,7 +47,7 @@ pub enum Cue {
     Live,
     /// Not yet at the next scripted point: evolve on.
     Continue,
-    Load(ScriptedLoad),
+    Load(Box<ScriptedLoad>),
     Cancel,
     /// The run passed a scripted point without meeting it.
     Diverged,
@@ -74,7 +74,10 @@ impl Script {
         }
         match self.loads.front() {
             Some(next) if next.generation == generation => {
-                return self.loads.pop_front().map_or(Cue::Live, Cue::Load);
+                return self
+                    .loads
+                    .pop_front()
+                    .map_or(Cue::Live, |load| Cue::Load(Box::new(load)));
             }
             Some(next) if next.generation < generation => {
                 self.diverge(format!(
@@ -128,8 +131,8 @@ mod tests {
     use super::*;
 
     fn load(version: u64, generation: u64) -> ScriptedLoad {
-        let input = serde_json::from_value(serde_json::json!({"force": [0.0, 0.0, -1.0]}))
-            .expect("a load");
+        let input =
+            serde_json::from_value(serde_json::json!({"force": [0.0, 0.0, -1.0]})).expect("a load");
         ScriptedLoad {
             version,
             generation,
@@ -148,8 +151,14 @@ mod tests {
         };
         assert_eq!(script.target(), 12);
         assert!(matches!(script.cue(4), Cue::Continue));
-        assert!(matches!(script.cue(5), Cue::Load(ScriptedLoad { version: 1, .. })));
-        assert!(matches!(script.cue(9), Cue::Load(ScriptedLoad { version: 2, .. })));
+        assert!(matches!(
+            script.cue(5),
+            Cue::Load(load) if load.version == 1
+        ));
+        assert!(matches!(
+            script.cue(9),
+            Cue::Load(load) if load.version == 2
+        ));
         assert!(matches!(script.cue(11), Cue::Continue));
         assert!(matches!(script.cue(12), Cue::Cancel));
         assert!(script.is_spent());

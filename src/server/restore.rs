@@ -29,7 +29,9 @@ use super::store::{FinalRecord, Store, StoredJob};
 
 /// Why the jobs of a store cannot be restored.
 #[derive(Debug, thiserror::Error)]
-#[error("{file}: job `{id}` cannot be restored: {reason}; nothing was changed (run the server that wrote it, or move the data directory aside)")]
+#[error(
+    "{file}: job `{id}` cannot be restored: {reason}; nothing was changed (run the server that wrote it, or move the data directory aside)"
+)]
 pub struct RestoreError {
     file: String,
     id: String,
@@ -61,7 +63,9 @@ pub fn restore(app: &App, store: &Arc<Store>) -> Result<Restored, String> {
         if let Some((_, finished_unix_ms, _)) = &job.finished
             && now.saturating_sub(*finished_unix_ms) >= retention_ms
         {
-            store.forget(&job.job.id).map_err(|error| error.to_string())?;
+            store
+                .forget(&job.job.id)
+                .map_err(|error| error.to_string())?;
             restored.expired += 1;
             continue;
         }
@@ -121,7 +125,9 @@ fn restore_finished(app: &App, job: StoredJob, admitted: AdmittedJob) {
             let load = admitted.problem.load().to_input();
             let record = FinalRecord {
                 solution: None,
-                error: Some(format!("the stored end of this job cannot be read: {reason}")),
+                error: Some(format!(
+                    "the stored end of this job cannot be read: {reason}"
+                )),
                 best: None,
                 history: History::new(load),
                 latest: None,
@@ -130,11 +136,9 @@ fn restore_finished(app: &App, job: StoredJob, admitted: AdmittedJob) {
             (JobState::Failed, record)
         }
     };
-    let bytes = app.jobs.bytes_of(
-        0,
-        admitted.problem.contacts().len(),
-        spec.input_bytes,
-    );
+    let bytes = app
+        .jobs
+        .bytes_of(0, admitted.problem.contacts().len(), spec.input_bytes);
     let job = Job::finished_from(spec, app.jobs.stream_bounds(), state, record);
     app.jobs
         .restore(Arc::new(job), bytes, Some(finished_unix_ms));
@@ -155,7 +159,7 @@ fn restore_live(
         let parsed = parse_load(&load.body)
             .map_err(|error| format!("its load version {}: {error:?}", load.version))?;
         let solve = || {
-            load_optimum(&admitted.problem, &admitted.config, parsed.clone())
+            load_optimum(&admitted.problem, &admitted.config, parsed)
                 .map_err(|error| format!("its load version {}: {error}", load.version))
         };
         match load.generation {
@@ -178,7 +182,7 @@ fn restore_live(
     }
     let pending = match pending {
         Some((version, load)) => {
-            let (optimum, reference) = load_optimum(&admitted.problem, &admitted.config, load.clone())
+            let (optimum, reference) = load_optimum(&admitted.problem, &admitted.config, load)
                 .map_err(|error| format!("its load version {version}: {error}"))?;
             Some((version, load, Answer::of(&optimum), reference))
         }

@@ -157,8 +157,7 @@ impl AdmittedLimits {
             max_population: limits.max_population,
             max_generations: limits.max_generations,
             max_run_bytes: limits.max_run_bytes,
-            job_time_limit_ms: u64::try_from(limits.job_time_limit.as_millis())
-                .unwrap_or(u64::MAX),
+            job_time_limit_ms: u64::try_from(limits.job_time_limit.as_millis()).unwrap_or(u64::MAX),
         }
     }
 
@@ -567,7 +566,10 @@ mod tests {
         assert_eq!(jobs[0].parked_generation, Some(77));
         assert_eq!(jobs[0].cancel_generation, Some(80));
         assert!(
-            matches!(Store::open(&dir, "node-b"), Err(OpenError::OtherReplica { .. })),
+            matches!(
+                Store::open(&dir, "node-b"),
+                Err(OpenError::OtherReplica { .. })
+            ),
             "another replica's directory is refused"
         );
         let _ = std::fs::remove_dir_all(&dir);

@@ -184,7 +184,13 @@ async fn sigkill_and_restart_bring_every_job_back_on_the_same_trajectory() {
         view["state"] == "converged"
     })
     .await;
-    put_load(&client, &first, &parked, &json!({"force": [0.0, 0.0, -5.5], "point": [0.5, 0.5, 0.5]})).await;
+    put_load(
+        &client,
+        &first,
+        &parked,
+        &json!({"force": [0.0, 0.0, -5.5], "point": [0.5, 0.5, 0.5]}),
+    )
+    .await;
     wait_for(&client, &first, &parked, "parked again", |view| {
         view["state"] == "converged" && view["load_version"] == 1
     })
@@ -222,7 +228,9 @@ async fn sigkill_and_restart_bring_every_job_back_on_the_same_trajectory() {
             after.push((id, event.event.clone(), timeless(&event.data)));
         }
     }
-    let before_kill = get(&client, &first, &format!("/v1/jobs/{loaded}/history")).await.1;
+    let before_kill = get(&client, &first, &format!("/v1/jobs/{loaded}/history"))
+        .await
+        .1;
     let running_view = get(&client, &first, &format!("/v1/jobs/{running}")).await.1;
     assert_eq!(running_view["state"], "running", "mid-run at the kill");
     first.child.kill().expect("SIGKILL");
@@ -249,7 +257,11 @@ async fn sigkill_and_restart_bring_every_job_back_on_the_same_trajectory() {
         let event = resumed.next().await.expect("an event after the restart");
         assert_eq!(event.id, Some(*id), "no gap, no duplicate");
         assert_eq!(&event.event, name);
-        assert_eq!(&timeless(&event.data), data, "event {id} as the killed server sent it");
+        assert_eq!(
+            &timeless(&event.data),
+            data,
+            "event {id} as the killed server sent it"
+        );
     }
     drop(resumed);
 
@@ -262,7 +274,9 @@ async fn sigkill_and_restart_bring_every_job_back_on_the_same_trajectory() {
         })
         .await;
     }
-    let after_restart = get(&client, &second, &format!("/v1/jobs/{loaded}/history")).await.1;
+    let after_restart = get(&client, &second, &format!("/v1/jobs/{loaded}/history"))
+        .await
+        .1;
     assert_eq!(
         after_restart["loads"][1]["from_generation"],
         before_kill["loads"][1]["from_generation"]
@@ -324,7 +338,10 @@ fn refused_start(dir: &Path) -> String {
         .arg(dir)
         .output()
         .expect("run grasp-force serve");
-    assert!(!output.status.success(), "the server started on a bad store");
+    assert!(
+        !output.status.success(),
+        "the server started on a bad store"
+    );
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
 
@@ -340,7 +357,13 @@ async fn store_with_jobs(name: &str) -> PathBuf {
             view["state"] == "converged"
         })
         .await;
-        put_load(&client, &server, &id, &json!({"force": [0.0, 0.0, -6.0], "point": [0.5, 0.5, 0.5]})).await;
+        put_load(
+            &client,
+            &server,
+            &id,
+            &json!({"force": [0.0, 0.0, -6.0], "point": [0.5, 0.5, 0.5]}),
+        )
+        .await;
     }
     server.terminate();
     assert!(server.wait_exit(PATIENCE).is_some(), "stopped");
@@ -361,7 +384,10 @@ async fn a_truncated_corrupted_or_foreign_store_refuses_the_start_and_says_why()
     handle.set_len(length / 2).expect("truncate");
     drop(handle);
     let said = refused_start(&truncated);
-    assert!(said.contains("damaged") && said.contains("jobs.sqlite"), "{said}");
+    assert!(
+        said.contains("damaged") && said.contains("jobs.sqlite"),
+        "{said}"
+    );
     assert_eq!(
         std::fs::metadata(&file).expect("still there").len(),
         length / 2,
@@ -398,7 +424,10 @@ async fn a_truncated_corrupted_or_foreign_store_refuses_the_start_and_says_why()
         .expect("run");
     assert!(!output.status.success());
     let said = String::from_utf8_lossy(&output.stderr);
-    assert!(said.contains("replica-a") && said.contains("replica-b"), "{said}");
+    assert!(
+        said.contains("replica-a") && said.contains("replica-b"),
+        "{said}"
+    );
     for dir in [truncated, corrupted, foreign, other_replica] {
         let _ = std::fs::remove_dir_all(dir);
     }
@@ -416,7 +445,10 @@ async fn retention_counts_across_a_restart_and_idle_time_starts_again_at_the_res
         &json!({"problem": example("paper-ex1-iso")}),
     )
     .await;
-    wait_for(&client, &server, &finished, "done", |view| view["state"] == "done").await;
+    wait_for(&client, &server, &finished, "done", |view| {
+        view["state"] == "done"
+    })
+    .await;
     let parked = create(&client, &server, &parked_body()).await;
     wait_for(&client, &server, &parked, "parked", |view| {
         view["state"] == "converged"
@@ -430,7 +462,9 @@ async fn retention_counts_across_a_restart_and_idle_time_starts_again_at_the_res
     // flag (the time the server was down is not the client's idleness): it ends `done`
     // with the answer it parked with.
     let server = Server::spawn(&flags(&dir).set("--online-idle-secs", 1));
-    let view = get(&client, &server, &format!("/v1/jobs/{finished}")).await.1;
+    let view = get(&client, &server, &format!("/v1/jobs/{finished}"))
+        .await
+        .1;
     assert_eq!(view["state"], "done");
     assert!(view["solution"]["contacts"].is_array(), "{view}");
     let view = wait_for(&client, &server, &parked, "ended idle", |view| {
@@ -541,7 +575,10 @@ async fn a_full_disk_answers_503_with_retry_after_and_loses_nothing_acknowledged
         "a full disk says when to retry"
     );
     let problem: Value = refusal.json().await.expect("problem+json");
-    assert_eq!(problem["type"], "urn:grasp-force:problem:storage-full", "{problem}");
+    assert_eq!(
+        problem["type"], "urn:grasp-force:problem:storage-full",
+        "{problem}"
+    );
     // A load on the full disk: refused the same way, or stored (then acknowledged).
     let response = client
         .put(server.url(&format!("/v1/jobs/{parked}/load")))
@@ -606,7 +643,10 @@ impl WatchChild {
         let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let kept = lines.clone();
         std::thread::spawn(move || {
-            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            for line in std::io::BufReader::new(stderr)
+                .lines()
+                .map_while(Result::ok)
+            {
                 kept.lock().unwrap().push(line);
             }
         });
@@ -642,7 +682,13 @@ struct FixedServer(std::process::Child);
 impl FixedServer {
     async fn start(addr: std::net::SocketAddr, dir: &Path) -> FixedServer {
         let child = Command::new(env!("CARGO_BIN_EXE_grasp-force"))
-            .args(["serve", "--addr", &addr.to_string(), "--node-id", "replica-a"])
+            .args([
+                "serve",
+                "--addr",
+                &addr.to_string(),
+                "--node-id",
+                "replica-a",
+            ])
             .args(["--workers", "2", "--log-format", "json"])
             .arg("--data-dir")
             .arg(dir)
@@ -659,7 +705,10 @@ impl FixedServer {
             .await
             .map_or(true, |response| response.status() != 200)
         {
-            assert!(Instant::now() < deadline, "the restarted server never got ready");
+            assert!(
+                Instant::now() < deadline,
+                "the restarted server never got ready"
+            );
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
         server
@@ -681,7 +730,10 @@ async fn grasp_force_watch_reconnects_through_a_restart_and_says_so() {
     let mut first = Server::spawn(&flags(&dir));
     let addr = first.addr;
     let id = create(&client, &first, &parked_body()).await;
-    wait_for(&client, &first, &id, "parked", |view| view["state"] == "converged").await;
+    wait_for(&client, &first, &id, "parked", |view| {
+        view["state"] == "converged"
+    })
+    .await;
     let watch = WatchChild::start(&first.url(&format!("/v1/jobs/{id}")));
     watch.wait_for_line("(online)").await;
 
@@ -716,7 +768,10 @@ async fn grasp_force_watch_reconnects_through_a_restart_and_says_so() {
     };
     assert_eq!(status.code(), Some(1), "a cancelled job: {:?}", watch.lines);
     let lines = watch.lines.lock().unwrap().clone();
-    let loads = lines.iter().filter(|line| line.contains("load 1 after generation")).count();
+    let loads = lines
+        .iter()
+        .filter(|line| line.contains("load 1 after generation"))
+        .count();
     assert_eq!(loads, 1, "the load noted once: {lines:?}");
     drop(second);
     let _ = std::fs::remove_dir_all(&dir);
