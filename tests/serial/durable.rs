@@ -218,7 +218,10 @@ async fn sigkill_and_restart_bring_every_job_back_on_the_same_trajectory() {
     let mut resume_from = 0;
     while after.len() < 40 {
         let event = watcher.next().await.expect("an event before the kill");
-        if event.event == "load" {
+        // The load, as an event, or already taken when the stream opened.
+        if event.event == "load"
+            || (event.event == "snapshot" && event.data["load_version"].as_u64() >= Some(1))
+        {
             seen_load = true;
         }
         let Some(id) = event.id else { continue };
@@ -290,6 +293,16 @@ async fn sigkill_and_restart_bring_every_job_back_on_the_same_trajectory() {
         trajectory(&client, &second, &running).await,
     ];
     drop(second);
+    // Once more: the finished job now comes from its stored end (CBOR), the parked one
+    // from a second replay; both as they were.
+    let third = Server::spawn(&flags(&dir));
+    wait_ready(&client, &third).await;
+    let read_back = [
+        trajectory(&client, &third, &parked).await,
+        trajectory(&client, &third, &running).await,
+    ];
+    assert_eq!(read_back, restarted, "a finished job reads back to the bit");
+    drop(third);
 
     // The uninterrupted run of the same requests, fed at the same points.
     let fresh = scratch("kill-reference");
