@@ -278,8 +278,11 @@ async fn an_online_job_reconverges_on_a_new_load_for_every_watcher_and_cancels()
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_running_job_is_cancelled_within_a_generation() {
     let server = TestServer::start().await;
+    // The `normal` encoding runs for thousands of generations on this grasp (the dual
+    // one converges in about 12, and then a DELETE could come between its last
+    // generation and its end, which is `done`).
     let id = server
-        .create_job(&json!({"problem": large_problem(48)}))
+        .create_job(&json!({"problem": large_problem(48), "solver": {"encoding": "normal"}}))
         .await;
     let deadline = tokio::time::Instant::now() + PATIENCE;
     loop {
