@@ -100,6 +100,9 @@ struct LaggedData {
 #[derive(Debug, Serialize)]
 struct ShutdownData {
     detail: &'static str,
+    /// The job goes on when the server is back (it keeps it in `--data-dir`): reconnect
+    /// with `Last-Event-ID`.
+    resumes: bool,
 }
 
 /// One SSE event with its JSON `data:` line.
@@ -236,6 +239,9 @@ pub struct Watcher {
     /// sent, so a watcher that lags at every wake gets no more `lagged` than events.
     untold_skipped: u64,
     ended: bool,
+    /// The job is kept in a store and goes on after the server's restart: its
+    /// `shutdown` event carries no id (the next id is the job's next event's).
+    durable: bool,
     shutdown: CancellationToken,
     metrics: Arc<Metrics>,
     _place: StreamPlace,
@@ -247,6 +253,29 @@ struct SnapshotData<'a> {
     #[serde(flatten)]
     view: &'a JobView,
     history: &'a History,
+}
+
+/// Waits, at most `limit`, until a job restored from the store has published the event
+/// `seen` again (a watcher resuming after a restart may have seen events of the run
+/// beyond what the store kept: the replayed run publishes them again, under the same
+/// ids), or has finished. At once for any other job.
+pub async fn caught_up(job: &Job, seen: u64, limit: std::time::Duration) {
+    if !job.from_store {
+        return;
+    }
+    let feed = job.feed();
+    let wait = async {
+        loop {
+            let bell = feed.bell();
+            tokio::pin!(bell);
+            bell.as_mut().enable();
+            if feed.head() >= seen || job.state().is_finished() {
+                return;
+            }
+            bell.await;
+        }
+    };
+    let _ = tokio::time::timeout(limit, wait).await;
 }
 
 /// Opens a watcher of `job`: a fresh one gets the `snapshot` (with the history) first,
@@ -311,6 +340,7 @@ pub fn open(
         last_window,
         untold_skipped: 0,
         ended: false,
+        durable: job.is_durable(),
         shutdown,
         metrics,
         _place: place,
@@ -350,10 +380,25 @@ impl Watcher {
                 biased;
                 () = self.shutdown.cancelled() => {
                     self.ended = true;
-                    let data = ShutdownData { detail: "the server is shutting down" };
-                    // An id of its own, after every event of the job sent or skipped: the
-                    // job publishes nothing more to this watcher.
-                    self.ready.push_back(sse(self.next, EventKind::Shutdown, &data));
+                    if self.durable {
+                        let data = ShutdownData {
+                            detail: "the server is restarting; the job goes on when it is back: reconnect with Last-Event-ID",
+                            resumes: true,
+                        };
+                        // No id: the job's next event takes the next one, after the restart.
+                        let data = serde_json::to_string(&data).unwrap_or_default();
+                        self.ready.push_back(
+                            Event::default().event(EventKind::Shutdown.name()).data(data),
+                        );
+                    } else {
+                        let data = ShutdownData {
+                            detail: "the server is shutting down",
+                            resumes: false,
+                        };
+                        // An id of its own, after every event of the job sent or skipped:
+                        // the job publishes nothing more to this watcher.
+                        self.ready.push_back(sse(self.next, EventKind::Shutdown, &data));
+                    }
                 }
                 () = bell => {}
             }
