@@ -2,8 +2,9 @@
 //! to it from the JSON a client sends (the `*Input` types, in `model/input.rs`).
 //!
 //! Parsing and validation happen once, here, at the edge. A [`Problem`] cannot hold a
-//! NaN, an infinity, a zero normal, a tangent parallel to its normal, a non-positive
-//! friction coefficient, crossed torque limits or a Jacobian of the wrong shape: the
+//! NaN, an infinity, a zero normal, a tangent parallel to its normal, a negative
+//! friction coefficient (0 only as the frictionless number), torsional friction on a
+//! frictionless contact, a non-positive force limit, crossed torque limits or a Jacobian of the wrong shape: the
 //! fields are private and the only way in is [`Problem::from_input`]. Every error names
 //! the offending field by its JSON path (`contacts[2].normal`).
 
@@ -37,6 +38,12 @@ impl Friction {
 
     pub fn is_isotropic(&self) -> bool {
         self.mu[0] == self.mu[1]
+    }
+
+    /// Whether the contact is frictionless (`"friction": 0`): its tangential force is 0.
+    /// Validation admits 0 only for both coefficients at once, so one test suffices.
+    pub fn is_frictionless(&self) -> bool {
+        self.mu[0] == 0.0
     }
 }
 
@@ -85,6 +92,10 @@ pub struct Contact {
     tangent: Vector3<f64>,
     bitangent: Vector3<f64>,
     friction: Friction,
+    /// The soft finger's torsional friction `gamma` (a length; 0: a point contact).
+    torsional_friction: f64,
+    /// The bound `r_n <= F` on the normal force, if any.
+    max_normal_force: Option<f64>,
     joints: Option<Joints>,
 }
 
@@ -106,6 +117,20 @@ impl Contact {
     }
     pub fn friction(&self) -> Friction {
         self.friction
+    }
+    /// The torsional friction `gamma` of a soft finger, a length: the contact's moment
+    /// about its normal obeys `sqrt((r_t1/mu_1)^2 + (r_t2/mu_2)^2 + (tau_n/gamma)^2) <= r_n`.
+    /// 0 for a point contact (and always for a frictionless one).
+    pub fn torsional_friction(&self) -> f64 {
+        self.torsional_friction
+    }
+    /// Whether the contact is a soft finger: it also applies a torsion `tau_n`.
+    pub fn is_soft(&self) -> bool {
+        self.torsional_friction > 0.0
+    }
+    /// The bound `F` of `r_n <= F`, if the contact has one.
+    pub fn max_normal_force(&self) -> Option<f64> {
+        self.max_normal_force
     }
     pub fn joints(&self) -> Option<&Joints> {
         self.joints.as_ref()
@@ -322,12 +347,16 @@ impl Problem {
     }
 
     /// The same grasp with every friction coefficient times `factor`: `None` unless
-    /// every scaled coefficient is a finite number > 0, as validation demands.
+    /// every scaled coefficient is a finite number > 0, as validation demands. A
+    /// frictionless contact stays frictionless; torsional friction (a length) is kept.
     pub fn with_friction_scaled(&self, factor: f64) -> Option<Problem> {
         let contacts = self
             .contacts
             .iter()
             .map(|contact| {
+                if contact.friction.is_frictionless() {
+                    return Some(contact.clone());
+                }
                 let mu = contact.friction.mu.map(|mu| mu * factor);
                 mu.iter()
                     .all(|mu| mu.is_finite() && *mu > 0.0)
@@ -355,6 +384,16 @@ impl Problem {
             })
     }
 
+    /// Whether any contact is soft, frictionless or force-limited: a law beyond the
+    /// paper's point contact with friction.
+    pub fn has_extended_contacts(&self) -> bool {
+        self.contacts.iter().any(|contact| {
+            contact.is_soft()
+                || contact.friction.is_frictionless()
+                || contact.max_normal_force.is_some()
+        })
+    }
+
     /// Total number of joint-torque limit pairs over all fingers.
     pub fn joint_count(&self) -> usize {
         self.contacts
@@ -371,6 +410,33 @@ impl Contact {
         let position = vector3(&input.position, &at("position"))?;
         let normal = unit_vector(&input.normal, &at("normal"))?;
         let friction = friction(&input.friction, &at("friction"))?;
+        let torsional_friction = match input.torsional_friction {
+            None => 0.0,
+            Some(gamma) if !(gamma.is_finite() && gamma >= 0.0) => {
+                return Err(InputError::new(
+                    at("torsional_friction").render(),
+                    "must be a finite number >= 0 (a length; 0 is a point contact)",
+                ));
+            }
+            Some(gamma) if gamma > 0.0 && friction.is_frictionless() => {
+                return Err(InputError::new(
+                    at("torsional_friction").render(),
+                    "must be 0 on a frictionless contact (friction 0): a contact without \
+                     friction resists no twist either",
+                ));
+            }
+            Some(gamma) => gamma,
+        };
+        let max_normal_force = match input.max_normal_force {
+            None => None,
+            Some(limit) if limit.is_finite() && limit > 0.0 => Some(limit),
+            Some(_) => {
+                return Err(InputError::new(
+                    at("max_normal_force").render(),
+                    "must be a finite number > 0",
+                ));
+            }
+        };
         let tangent = match &input.tangent {
             Some(values) => {
                 let raw = unit_vector(values, &at("tangent"))?;
@@ -402,6 +468,8 @@ impl Contact {
             tangent,
             bitangent,
             friction,
+            torsional_friction,
+            max_normal_force,
             joints,
         })
     }
@@ -434,8 +502,18 @@ fn friction(input: &FrictionInput, path: &FieldPath<'_>) -> Result<Friction, Inp
         }
     };
     let mu = match input {
+        // The number 0 is a frictionless contact; a pair keeps both coefficients > 0
+        // (one frictionless axis is no contact law the API states).
+        FrictionInput::Isotropic(mu) if *mu == 0.0 => [0.0, 0.0],
         FrictionInput::Isotropic(mu) => {
-            let mu = coefficient(*mu, path)?;
+            let mu = if mu.is_finite() && *mu > 0.0 {
+                *mu
+            } else {
+                return Err(InputError::new(
+                    path.render(),
+                    "must be a finite number >= 0 (0 is a frictionless contact)",
+                ));
+            };
             [mu, mu]
         }
         FrictionInput::Orthotropic(values) => {

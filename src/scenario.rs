@@ -119,6 +119,8 @@ pub fn feasible(seed: u64, contacts: usize, options: ScenarioOptions) -> Problem
             normal,
             tangent: Some(tangent),
             friction,
+            torsional_friction: None,
+            max_normal_force: None,
             joints,
         });
     }
@@ -196,6 +198,8 @@ pub fn infeasible(seed: u64, contacts: usize, options: ScenarioOptions) -> Probl
                 normal,
                 tangent: Some(tangent),
                 friction,
+                torsional_friction: None,
+                max_normal_force: None,
                 joints: None,
             }
         })
@@ -244,6 +248,8 @@ fn free_draw(rng: &mut ChaCha8Rng, contacts: usize, options: ScenarioOptions) ->
                 normal,
                 tangent: Some(tangent),
                 friction,
+                torsional_friction: None,
+                max_normal_force: None,
                 joints,
             }
         })

@@ -26,6 +26,14 @@ pub struct ContactInput {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tangent: Option<Vec<f64>>,
     pub friction: FrictionInput,
+    /// The soft finger's torsional friction `gamma` (a length, >= 0): the contact also
+    /// applies a moment about its normal, `|tau_n| <= gamma r_n` in the elliptic
+    /// soft-finger cone. Absent (or 0): a point contact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torsional_friction: Option<f64>,
+    /// The most normal force the finger can apply (> 0): `r_n <= max_normal_force`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_normal_force: Option<f64>,
     #[serde(
         default,
         deserialize_with = "crate::parse::optional_object",
@@ -34,7 +42,8 @@ pub struct ContactInput {
     pub joints: Option<JointsInput>,
 }
 
-/// `mu`, or `[mu_1, mu_2]` along the two principal friction axes (eq. 4).
+/// `mu`, or `[mu_1, mu_2]` along the two principal friction axes (eq. 4); the number 0
+/// is a frictionless contact.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum FrictionInput {

@@ -11,6 +11,7 @@ mod wording_support;
 
 mod adversarial;
 mod certificates;
+mod contact_laws;
 mod exact;
 mod fuzz_corpus;
 mod invariance;

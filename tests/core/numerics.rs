@@ -313,6 +313,8 @@ fn squeezed_grasp(rng: &mut ChaCha8Rng, mu: f64) -> ProblemInput {
                 normal: normal.as_slice().to_vec(),
                 tangent: None,
                 friction: FrictionInput::Isotropic(mu),
+                torsional_friction: None,
+                max_normal_force: None,
                 joints: None,
             });
         }

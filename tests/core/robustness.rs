@@ -84,6 +84,8 @@ fn contact(position: [f64; 3], normal: [f64; 3], mu: f64) -> ContactInput {
         normal: normal.to_vec(),
         tangent: None,
         friction: FrictionInput::Isotropic(mu),
+        torsional_friction: None,
+        max_normal_force: None,
         joints: None,
     }
 }

@@ -124,9 +124,9 @@ fn orthotropic_friction_requires_a_tangent() {
 #[test]
 fn non_positive_friction_is_named() {
     expect_problem_error(
-        |p| p["contacts"][0]["friction"] = json!(0.0),
+        |p| p["contacts"][0]["friction"] = json!(-0.5),
         "contacts[0].friction",
-        "> 0",
+        ">= 0",
     );
     expect_problem_error(
         |p| p["contacts"][1]["friction"] = json!([0.6, -0.1]),
