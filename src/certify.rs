@@ -18,13 +18,22 @@
 //!
 //! is at most `phi(r)` for every feasible grasp `r` (`sigma_k` the support function of
 //! the torque interval, `phi` the objective `1/2 |r|^2` or `1/2 |r_n|^2`): a lower bound,
-//! whatever `y` and `nu` are. Each inner minimum is computed so that round-off can only
+//! whatever `y` and `nu` are.
+//!
+//! The contact laws beyond the point contact: a soft finger's local force has a fourth
+//! component, its torsion over the frame's length `t = tau_n / L` (so that `|r|^2` is
+//! the objective `total`'s `r_n^2 + |r_t|^2 + (tau_n/L)^2`), with `v_i`'s fourth
+//! component `n_i . y_M` and the cone's torsional coefficient `gamma / L`; a
+//! frictionless contact's set is the ray along its normal; a force limit `r_n <= F_i`
+//! enters the bound through its multiplier `lambda_i >= 0` as
+//! `- lambda_i F_i + min_{r in K_i} (phi(r) - (v_i - lambda_i e_n) . r)` (Lagrangian
+//! relaxation of the cap: a bound for every `lambda_i >= 0`). Each inner minimum is computed so that round-off can only
 //! lower it ([`inner_minimum`]), and the sum loses a round-off allowance, so the bound
 //! stays a bound in floating point too.
 
 use nalgebra::{DMatrix, Vector3};
 
-use crate::cone::{ContactCone, FrictionSet};
+use crate::cone::{ContactCone, FrictionSet, NormalLimit};
 use crate::grasp::{TorqueRow, contact_frame, unit_torque_rows};
 use crate::method::{ContactLaw, FrictionModel, Objective};
 use crate::model::Problem;
@@ -38,6 +47,10 @@ use crate::scale::Frame;
 pub struct Multipliers {
     pub wrench: [f64; 6],
     pub torque: Vec<f64>,
+    /// One per force-limited contact (in contact order), `lambda_i >= 0` of its cap
+    /// `r_n <= F_i` (negative ones count as 0; missing ones as 0). Empty for a grasp
+    /// without limits.
+    pub limit: Vec<f64>,
 }
 
 /// A problem's data in its frame's units, ready for evaluating dual points.
@@ -56,6 +69,17 @@ struct ScaledContact {
     axes: [Vector3<f64>; 3],
     arm: Vector3<f64>,
     mu: [f64; 2],
+    /// The torsional coefficient `gamma / L` of a soft finger in the frame's units; 0
+    /// for a point contact.
+    torsion: f64,
+    /// The cap `F_i` on the normal force over the force unit, if any.
+    limit: Option<f64>,
+}
+
+impl ScaledContact {
+    fn set(&self, friction_model: FrictionModel) -> FrictionSet {
+        FrictionSet::of_contact(self.mu, self.torsion, friction_model)
+    }
 }
 
 impl Scaled {
@@ -75,6 +99,8 @@ impl Scaled {
                     axes: [0, 1, 2].map(|column| rotation.column(column).into_owned()),
                     arm: frame.arm(&contact.position()),
                     mu: contact.friction().mu(),
+                    torsion: contact.torsional_friction() / frame.length,
+                    limit: contact.max_normal_force().map(|max| max / frame.force),
                 }
             })
             .collect();
@@ -101,6 +127,14 @@ impl Scaled {
 
     pub fn torque_row_count(&self) -> usize {
         self.torque_rows.len()
+    }
+
+    /// How many contacts have a force limit (one multiplier each).
+    pub fn limit_count(&self) -> usize {
+        self.contacts
+            .iter()
+            .filter(|contact| contact.limit.is_some())
+            .count()
     }
 
     /// The scaled grasp matrix `G` (6 x 3n, each contact's local components: normal,
@@ -137,18 +171,25 @@ impl Scaled {
             .collect()
     }
 
-    /// `v_i = G_i^T y - A_i^T nu` for every contact, in local components.
-    fn contact_multipliers(&self, multipliers: &Multipliers) -> Vec<[f64; 3]> {
+    /// `v_i = G_i^T y - A_i^T nu` for every contact, in local components; the fourth,
+    /// a soft finger's torsion's, `n_i . y_M` (0 for other contacts).
+    fn contact_multipliers(&self, multipliers: &Multipliers) -> Vec<[f64; 4]> {
         let y = &multipliers.wrench;
         let force = Vector3::new(y[0], y[1], y[2]);
         let moment = Vector3::new(y[3], y[4], y[5]);
-        let mut v: Vec<[f64; 3]> = self
+        let mut v: Vec<[f64; 4]> = self
             .contacts
             .iter()
             .map(|contact| {
                 // y_F . f + y_M . (a x f) = f . (y_F + y_M x a)
                 let pull = force + moment.cross(&contact.arm);
-                contact.axes.map(|axis| axis.dot(&pull))
+                let [n, t1, t2] = contact.axes.map(|axis| axis.dot(&pull));
+                let twist = if contact.torsion > 0.0 {
+                    contact.axes[0].dot(&moment)
+                } else {
+                    0.0
+                };
+                [n, t1, t2, twist]
             })
             .collect();
         for (row, &nu) in self.torque_rows.iter().zip(&multipliers.torque) {
@@ -202,12 +243,22 @@ pub fn lower_bound(
 ) -> LowerBound {
     let (linear, mut magnitude) = scaled.linear_part(multipliers);
     let mut value = linear;
-    for (contact, v) in scaled
+    let mut limits = multipliers.limit.iter();
+    for (contact, mut v) in scaled
         .contacts
         .iter()
         .zip(scaled.contact_multipliers(multipliers))
     {
-        let inner = inner_minimum(v, contact.mu, objective, friction_model);
+        if let Some(cap) = contact.limit {
+            let lambda = limits.next().copied().unwrap_or(0.0).max(0.0);
+            if lambda > 0.0 && lambda.is_finite() {
+                value -= lambda * cap;
+                magnitude += (lambda * cap).abs();
+                magnitude += lambda.abs();
+                v[0] -= lambda;
+            }
+        }
+        let inner = inner_minimum_of(&contact.set(friction_model), &v, objective);
         value += inner;
         magnitude += inner.abs();
     }
@@ -288,16 +339,32 @@ pub fn tolerant_lower_bound(
     if friction_model != FrictionModel::Cone || exact.value <= 0.0 {
         return exact.norm;
     }
+    let contact_multipliers = scaled.contact_multipliers(multipliers);
     let unit = scaled.frame.force;
     let value = exact.value / (unit * unit);
     let reach = (2.0 * value).sqrt();
     let (eps_w, eps_f) = (tolerance.wrench / unit, tolerance.force / unit);
     let contacts = scaled.contacts.len() as f64;
-    let normal_pull: f64 = scaled
-        .contact_multipliers(multipliers)
+    // A frictionless contact within tolerance holds a tangential force of up to eps_f,
+    // which `v_t` pulls on; a capped one a normal force eps_f over its cap, which its
+    // multiplier prices.
+    let normal_pull: f64 = contact_multipliers
         .iter()
-        .map(|v| v[0].abs())
-        .sum();
+        .zip(&scaled.contacts)
+        .map(|(v, contact)| {
+            let slip = if contact.mu[0] == 0.0 {
+                stable_norm([v[1], v[2]])
+            } else {
+                0.0
+            };
+            v[0].abs() + slip
+        })
+        .sum::<f64>()
+        + multipliers
+            .limit
+            .iter()
+            .map(|lambda| lambda.max(0.0))
+            .sum::<f64>();
     let torque: f64 = multipliers
         .torque
         .iter()
@@ -344,6 +411,19 @@ pub struct Infeasibility {
 /// >= m - B sum s_i` with `m = y . w - sum sigma_k(nu_k)`, positive for a proof: no such
 /// grasp balances the load while `B < m / sum s_i`. An exact certificate has every `v_i`
 /// in its polar cone (`s_i = 0`) and proves infeasibility for all forces.
+///
+/// Force limits bound the admissible set, and a certificate need not keep the capped
+/// contacts' `v_i` in their polar cones: a contact with `r_n <= F_i` supplies at most
+/// `sup { v_i . r : r in K_i, r_n <= F_i } = F_i max(0, v_n + h_i(v_t))` along `y`
+/// (`h_i` the support function of its cross-section at unit normal force: the ellipse's
+/// `|(mu_1 v_1, mu_2 v_2)|`, a soft finger's ellipsoid's `|(mu_1 v_1, mu_2 v_2, gamma/L
+/// v_tau)|`, 0 for a frictionless contact). So `y` proves infeasibility when
+///
+/// `y . w - sum_k sigma_k(nu_k) - sum_{i capped} F_i max(0, v_n + h_i(v_t)) > 0`
+///
+/// with the uncapped contacts' `v_i` in their polar cones (`v_n + h_i(v_t) <= 0`), and
+/// for forces up to `B = m / sum_{i uncapped} |Pi_K_i(v_i)|` otherwise, `m` that
+/// margin: the demand along `y` exceeds what every admissible grasp can supply.
 pub fn infeasibility(
     scaled: &Scaled,
     friction_model: FrictionModel,
@@ -362,24 +442,39 @@ pub fn infeasibility_under(
     law: ContactLaw,
     multipliers: &Multipliers,
 ) -> Option<Infeasibility> {
-    let (linear, magnitude) = scaled.linear_part(multipliers);
-    let terms = (6 + scaled.torque_rows.len()) as f64;
-    let margin = linear - (16.0 + terms) * f64::EPSILON * magnitude;
+    let (linear, mut magnitude) = scaled.linear_part(multipliers);
+    // (The capped contacts' supplies are terms of the margin too.)
+    let terms = (6 + scaled.torque_rows.len() + scaled.limit_count()) as f64;
+    let contact_multipliers = scaled.contact_multipliers(multipliers);
+    // A capped contact supplies at most `F_i max(0, v_n + h(v_t))` along `y` (its set
+    // is bounded): subtracted from the margin, it needs no polar condition. Under
+    // unlimited friction the capped set is unbounded tangentially, and the contact is
+    // judged as an uncapped one (a superset: what is proved for it holds).
+    let mut supplied = 0.0;
+    for (contact, v) in scaled.contacts.iter().zip(&contact_multipliers) {
+        if let (Some(max), Some(support)) = (contact.limit, capped_support(contact, v, law)) {
+            let most = NormalLimit { max }.support(v[0], support);
+            supplied += most;
+            magnitude += most;
+        }
+    }
+    let margin = linear - supplied - (16.0 + terms) * f64::EPSILON * magnitude;
     if !margin.is_finite() || margin <= 0.0 {
         return None;
     }
     let leak: f64 = scaled
         .contacts
         .iter()
-        .zip(scaled.contact_multipliers(multipliers))
+        .zip(&contact_multipliers)
+        .filter(|(contact, v)| contact.limit.is_none() || capped_support(contact, v, law).is_none())
         .map(|(contact, v)| {
             let reach = match law {
                 ContactLaw::Friction(friction_model) => {
-                    let inner = inner_minimum(v, contact.mu, Objective::Total, friction_model);
+                    let inner = inner_minimum_of(&contact.set(friction_model), v, Objective::Total);
                     // inner <= -1/2 |Pi(v)|^2, so this is at least |Pi(v)|.
                     (-2.0 * inner).max(0.0).sqrt()
                 }
-                ContactLaw::Unlimited => stable_norm([v[0].max(0.0), v[1], v[2]]),
+                ContactLaw::Unlimited => stable_norm([v[0].max(0.0), v[1], v[2], v[3]]),
                 ContactLaw::Frictionless => v[0].max(0.0),
             };
             // A little more for the rounding of the square root and the sum.
@@ -410,6 +505,19 @@ pub fn infeasibility_under(
     })
 }
 
+/// The support `h(v_t)` of a capped contact's cross-section at unit normal force under
+/// `law`, or `None` where the cross-section is unbounded (unlimited friction).
+fn capped_support(contact: &ScaledContact, v: &[f64; 4], law: ContactLaw) -> Option<f64> {
+    match law {
+        ContactLaw::Friction(friction_model) => {
+            let set = contact.set(friction_model);
+            Some(set.support(&v[1..set.dimension()]))
+        }
+        ContactLaw::Frictionless => Some(0.0),
+        ContactLaw::Unlimited => None,
+    }
+}
+
 /// The largest factor `t` such that, with every friction coefficient times `t`, each
 /// contact's `v_i = G_i^T y - A_i^T nu` still lies in the polar of its friction set
 /// (`v_n + t h(v_t) <= 0`, `h` the support function of the set's cross-section: the
@@ -429,7 +537,8 @@ pub fn friction_reach(
         .iter()
         .zip(scaled.contact_multipliers(multipliers))
         .map(|(contact, v)| {
-            let support = FrictionSet::of(contact.mu, friction_model).support(&v[1..]);
+            let set = contact.set(friction_model);
+            let support = set.support(&v[1..set.dimension()]);
             if v[0] > 0.0 || v[0].is_nan() || support.is_nan() {
                 0.0
             } else if support <= 0.0 {
@@ -457,13 +566,20 @@ pub fn inner_minimum(
     objective: Objective,
     friction_model: FrictionModel,
 ) -> f64 {
-    let set = FrictionSet::of(mu, friction_model);
+    inner_minimum_of(&FrictionSet::of(mu, friction_model), &v, objective)
+}
+
+/// [`inner_minimum`] over any contact's set (a soft finger's `v` has 4 components, the
+/// others use the first 3): under `normal` a soft finger's torsion costs nothing, so
+/// its reach is `v_n + h(v_t, v_tau)`, `h` the support of the ellipsoid.
+pub fn inner_minimum_of(set: &FrictionSet, v: &[f64], objective: Objective) -> f64 {
+    let v = &v[..set.dimension()];
     match objective {
         Objective::Normal => {
             let reach = v[0] + set.support(&v[1..]);
             -0.5 * reach.max(0.0).powi(2)
         }
-        Objective::Total => set.least_energy(&v),
+        Objective::Total => set.least_energy(v),
     }
 }
 
@@ -603,6 +719,7 @@ mod tests {
                         torque: (0..scaled.torque_row_count())
                             .map(|_| rng.random_range(-3.0..3.0))
                             .collect(),
+                        limit: Vec::new(),
                     };
                     let bound = lower_bound(&scaled, objective, FrictionModel::Cone, &multipliers);
                     assert!(
@@ -627,6 +744,7 @@ mod tests {
             let down = Multipliers {
                 wrench: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
                 torque: vec![0.0; scaled.torque_row_count()],
+                limit: Vec::new(),
             };
             let proof =
                 infeasibility(&scaled, FrictionModel::Cone, &down).expect("the certificate holds");

@@ -46,21 +46,44 @@ pub struct ContactForce {
     /// The same force in world coordinates.
     #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
     pub force: [f64; 3],
+    /// `tau_n`: a soft finger's moment about its normal (force times length; positive
+    /// turns the object counter-clockwise about the inward normal). Absent for a contact
+    /// that is not soft.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::numeric::Saturated::serialize"
+    )]
+    pub torsion: Option<f64>,
 }
 
 impl ContactForce {
     /// Builds the per-contact records of world forces.
     pub fn from_world(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<ContactForce> {
+        ContactForce::from_world_with_torsion(problem, forces, &[])
+    }
+
+    /// Builds the per-contact records of world forces and torsions (one per contact,
+    /// missing ones 0); each soft contact reports its torsion.
+    pub fn from_world_with_torsion(
+        problem: &Problem,
+        forces: &[Vector3<f64>],
+        torsions: &[f64],
+    ) -> Vec<ContactForce> {
         problem
             .contacts()
             .iter()
             .zip(forces)
-            .map(|(contact, force)| {
+            .enumerate()
+            .map(|(index, (contact, force))| {
                 let [normal_force, tangent, bitangent] = contact.local_force(force);
                 ContactForce {
                     normal_force,
                     tangential: [tangent, bitangent],
                     force: [force.x, force.y, force.z],
+                    torsion: contact
+                        .is_soft()
+                        .then(|| crate::check::torsion_at(torsions, index)),
                 }
             })
             .collect()
@@ -229,28 +252,45 @@ pub struct Evidence {
 
 impl Evidence {
     pub fn of(problem: &Problem, forces: &[Vector3<f64>]) -> Evidence {
+        Evidence::with_torsion(problem, forces, &[])
+    }
+
+    /// The evidence of world forces and torsions (one per contact, missing ones 0): the
+    /// norm `sqrt(sum_i |f_i|^2 + (tau_i / L)^2)`, `L` the grasp frame's length
+    /// (`scale::Frame`), so that it does not depend on the units or the origin.
+    pub fn with_torsion(problem: &Problem, forces: &[Vector3<f64>], torsions: &[f64]) -> Evidence {
         // On extreme input a solver's forces, or the numbers derived from them (a contact's
         // components, the norm), can overflow f64: the EP's dual encoding with loads near
         // 1e270, an exact answer of forces near f64::MAX. They are no answer, and JSON
         // would show them as nulls: zero forces stand in, so every number reported is
         // finite and the residuals and feasibility describe the forces reported.
-        if let Some(evidence) = Evidence::measured(problem, forces) {
+        if let Some(evidence) = Evidence::measured(problem, forces, torsions) {
             return evidence;
         }
         let zeros = vec![Vector3::zeros(); forces.len()];
         let mut evidence =
-            Evidence::measured(problem, &zeros).expect("zero forces have finite evidence");
+            Evidence::measured(problem, &zeros, &[]).expect("zero forces have finite evidence");
         evidence.substituted = true;
         evidence
     }
 
     /// The evidence of `forces`, or `None` when a number of it is not finite.
-    fn measured(problem: &Problem, forces: &[Vector3<f64>]) -> Option<Evidence> {
-        if !crate::check::all_finite(forces) {
+    fn measured(problem: &Problem, forces: &[Vector3<f64>], torsions: &[f64]) -> Option<Evidence> {
+        if !crate::check::all_finite(forces) || torsions.iter().any(|tau| !tau.is_finite()) {
             return None;
         }
-        let contacts = ContactForce::from_world(problem, forces);
-        let norm = stable_norm(forces.iter().flat_map(|f| f.iter().copied()));
+        let contacts = ContactForce::from_world_with_torsion(problem, forces, torsions);
+        let norm = if torsions.iter().all(|&tau| tau == 0.0) {
+            stable_norm(forces.iter().flat_map(|f| f.iter().copied()))
+        } else {
+            let length = crate::scale::Frame::of(problem).length;
+            stable_norm(
+                forces
+                    .iter()
+                    .flat_map(|f| f.iter().copied())
+                    .chain(torsions.iter().map(|tau| tau / length)),
+            )
+        };
         let normal_norm = stable_norm(contacts.iter().map(|c| c.normal_force));
         let finite = norm.is_finite()
             && normal_norm.is_finite()
@@ -260,13 +300,13 @@ impl Evidence {
         if !finite {
             return None;
         }
-        let residuals = Residuals::of(problem, forces);
+        let residuals = Residuals::with_torsion(problem, forces, torsions);
         // Judged with the check's own round-off accounted for, so that `feasible` holds
         // of the forces exactly (`Residuals::exact_upper_bounds`): with a tiny friction coefficient and
         // large forces the computed excess can be 1e3 times the tolerance below the
         // exact one.
-        let feasible =
-            Residuals::exact_upper_bounds(problem, forces).within_tolerance(Scales::of(problem));
+        let feasible = Residuals::exact_upper_bounds_with_torsion(problem, forces, torsions)
+            .within_tolerance(Scales::of(problem));
         Some(Evidence {
             contacts,
             norm,
@@ -290,5 +330,13 @@ impl Solution {
     /// The world forces of the answer.
     pub fn world_forces(&self) -> Vec<Vector3<f64>> {
         self.contacts.iter().map(ContactForce::world).collect()
+    }
+
+    /// Each contact's torsion `tau_n` (0 where it is not soft).
+    pub fn torsions(&self) -> Vec<f64> {
+        self.contacts
+            .iter()
+            .map(|contact| contact.torsion.unwrap_or(0.0))
+            .collect()
     }
 }

@@ -8,7 +8,7 @@
 //! point's multiplier; [`Coulomb::precise_projection`] (the certificates' lower bounds)
 //! halves its bracket until it cannot shrink, whatever the cost, to full precision.
 
-use super::{ContactCone, SmoothCone};
+use super::law::{ContactCone, SmoothCone};
 
 /// How close to 1 the orthotropic projection's multiplier may come before its Jacobian
 /// is taken by central differences (the closed form loses eps / |1 - s|).

@@ -3,7 +3,7 @@
 //! the true cone. Two descriptions of one set: its edges (the certificates' support
 //! function and least energy) and its faces (the programs' linear rows).
 
-use super::ContactCone;
+use super::law::ContactCone;
 
 /// The pyramid with `sides` edges inscribed in the cone of coefficients `mu`, its first
 /// edge along the first principal tangential axis.

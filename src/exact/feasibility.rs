@@ -11,8 +11,8 @@ use clarabel::solver::SolverStatus;
 use nalgebra::Vector3;
 
 use super::clarabel::{Precision, ProgramKind, Runner};
-use super::program::{closest_program, main_program, world_forces};
-use super::{INFEASIBILITY_FORCE_BOUND, checked_forces, multipliers_of};
+use super::program::{closest_program, main_program, torsions, world_forces};
+use super::{INFEASIBILITY_FORCE_BOUND, checked_loads, multipliers_of};
 use crate::budget::Budget;
 use crate::certify::{Infeasibility, Multipliers, Scaled, infeasibility_under};
 use crate::check::{FEASIBILITY_TOLERANCE, Residuals, Scales};
@@ -116,13 +116,17 @@ fn held(problem: &Problem, law: ContactLaw, x: &[f64], units: Frame) -> Option<V
         }
     }
     let forces = world_forces(problem, &local, units);
+    // A soft finger's torsion holds part of the load (none without friction: its rows
+    // keep it 0). `Held` reports the forces; the torsions are checked here.
+    let torsions = torsions(problem, &local, units);
     match law {
-        ContactLaw::Friction(_) => checked_forces(problem, forces)
-            .ok()
-            .map(|(forces, _)| forces),
+        ContactLaw::Friction(_) => {
+            let ((forces, _, _), passed) = checked_loads(problem, forces, torsions);
+            passed.then_some(forces)
+        }
         ContactLaw::Frictionless => Evidence::of(problem, &forces).feasible.then_some(forces),
         ContactLaw::Unlimited => {
-            let residuals = Residuals::of(problem, &forces);
+            let residuals = Residuals::with_torsion(problem, &forces, &torsions);
             let scales = Scales::of(problem);
             let verified = crate::check::all_finite(&forces)
                 && residuals.equilibrium <= FEASIBILITY_TOLERANCE * scales.wrench

@@ -51,7 +51,7 @@ pub(crate) use self::program::{Extreme, margin_program, world_forces};
 use self::program::{closest_program, main_program};
 pub use self::structured::{ProgramAnswer, StructuredCounts, StructuredSolver};
 use crate::budget::Budget;
-use crate::cone::Coulomb;
+use crate::cone::{Coulomb, SoftFinger};
 use crate::error::SolveError;
 use crate::method::{ContactLaw, FrictionModel, Method, Objective};
 use crate::model::Problem;
@@ -522,9 +522,12 @@ pub(crate) fn certified_from(
     prepared: Option<&mut Option<PreparedGrasp>>,
 ) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
+    // The dual's Newton steps are written for point contacts with friction: a grasp
+    // with soft fingers, frictionless contacts or force caps goes to the interior point.
     let polishable = objective == Objective::Total
         && friction_model == FrictionModel::Cone
-        && !zero_force_is_optimal(problem);
+        && !zero_force_is_optimal(problem)
+        && !problem.has_extended_contacts();
     let mut prepared = prepared;
     // The stages in order, each a checkpoint: the prepared grasp answers or hands on
     // nothing; each later stage answers (the Newton steps, whose point no later stage
@@ -1063,20 +1066,46 @@ pub(crate) fn multipliers_of(
             (upper - lower) * force_ratio
         })
         .collect();
-    crate::certify::Multipliers { wrench, torque }
+    crate::certify::Multipliers {
+        wrench,
+        torque,
+        limit: Vec::new(),
+    }
+}
+
+/// [`multipliers_of`] with the force limits' multipliers `lambda_i` too: the rows right
+/// after the torque rows' pairs (`program::law_and_torque_rows`), one per capped contact.
+pub(crate) fn multipliers_with_limits(
+    z: &[f64],
+    scaled: &crate::certify::Scaled,
+    force_ratio: f64,
+) -> crate::certify::Multipliers {
+    let torque_rows = scaled.torque_row_count();
+    let mut multipliers = multipliers_of(z, torque_rows, force_ratio);
+    let first = 6 + 2 * torque_rows;
+    multipliers.limit = (0..scaled.limit_count())
+        .map(|k| z.get(first + k).copied().unwrap_or(0.0).max(0.0) * force_ratio)
+        .collect();
+    multipliers
 }
 
 /// An interior-point answer can end a hair outside a cone (about 1e-10 of the force
 /// scale). Raising each such normal force by its cone excess puts it on the cone, at the
 /// price of an equilibrium error of the same hair; the caller keeps the result only if
 /// every residual is then within tolerance.
-pub(crate) fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+fn push_into_laws(
+    problem: &Problem,
+    forces: &[Vector3<f64>],
+    torsions: &[f64],
+) -> Vec<Vector3<f64>> {
     problem
         .contacts()
         .iter()
         .zip(forces)
-        .map(|(contact, force)| {
-            force + contact.normal() * crate::check::cone_excess(contact, force)
+        .enumerate()
+        .map(|(index, (contact, force))| {
+            let torsion = crate::check::torsion_at(torsions, index);
+            force + contact.normal() * crate::check::law_excess(contact, force, torsion)
         })
         .collect()
 }
@@ -1086,20 +1115,38 @@ pub(crate) fn push_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec
 /// change of force. Where a friction coefficient is small the excess is a tangential
 /// error divided by it, many times the force error that caused it, and raising the
 /// normal force by it costs the equilibrium that much; the projection moves the force
-/// by about the error itself, mostly tangentially.
-pub(crate) fn project_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-    problem
+/// by about the error itself, mostly tangentially. A soft finger's force and torsion are
+/// projected onto its cone together; a frictionless contact's force onto its normal ray.
+fn project_into_laws(
+    problem: &Problem,
+    forces: &[Vector3<f64>],
+    torsions: &[f64],
+) -> (Vec<Vector3<f64>>, Vec<f64>) {
+    let mut projected_torsions = torsions.to_vec();
+    let projected = problem
         .contacts()
         .iter()
         .zip(forces)
-        .map(|(contact, force)| {
-            if crate::check::cone_excess(contact, force) == 0.0 {
+        .enumerate()
+        .map(|(index, (contact, force))| {
+            let torsion = crate::check::torsion_at(torsions, index);
+            if crate::check::law_excess(contact, force, torsion) == 0.0 {
                 return *force;
             }
             let local = contact.local_force(force);
+            if contact.friction().is_frictionless() {
+                return contact.world_force([local[0].max(0.0), 0.0, 0.0]);
+            }
+            if contact.is_soft() {
+                let cone = SoftFinger::new(contact.friction().mu(), contact.torsional_friction());
+                let (r, _) = cone.projection_with([local[0], local[1], local[2], torsion]);
+                projected_torsions[index] = r[3];
+                return contact.world_force([r[0], r[1], r[2]]);
+            }
             contact.world_force(Coulomb::new(contact.friction().mu()).precise_projection(local))
         })
-        .collect()
+        .collect();
+    (projected, projected_torsions)
 }
 
 /// A third way into the cones, for the check's own round-off (`check::Residuals::exact_upper_bounds`): each
@@ -1107,25 +1154,68 @@ pub(crate) fn project_into_cones(problem: &Problem, forces: &[Vector3<f64>]) -> 
 /// tangential part shrunk until the computed excess is twice that bound below zero, so
 /// that the force is inside its cone in exact arithmetic. Where a friction coefficient
 /// is tiny the bound is `|f| eps / mu`, many times the tolerance, while the tangential
-/// change it takes is only a few ulps of `|f|`: the equilibrium hardly moves.
-pub(crate) fn pull_inside_cones(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-    problem
+/// change it takes is only a few ulps of `|f|`: the equilibrium hardly moves. A soft
+/// finger's torsion shrinks with its tangential force.
+fn pull_inside_laws(
+    problem: &Problem,
+    forces: &[Vector3<f64>],
+    torsions: &[f64],
+) -> (Vec<Vector3<f64>>, Vec<f64>) {
+    let mut pulled_torsions = torsions.to_vec();
+    let pulled = problem
         .contacts()
         .iter()
         .zip(forces)
-        .map(|(contact, force)| {
-            let round_off = crate::check::cone_excess_round_off(contact, force);
-            if crate::check::signed_cone_excess(contact, force) + round_off <= 0.0 {
+        .enumerate()
+        .map(|(index, (contact, force))| {
+            let torsion = crate::check::torsion_at(torsions, index);
+            let round_off = crate::check::law_excess_round_off(contact, force, torsion);
+            if crate::check::signed_law_excess(contact, force, torsion) + round_off <= 0.0 {
                 return *force;
             }
             let [normal, tangent, bitangent] = contact.local_force(force);
-            let reach = Coulomb::new(contact.friction().mu()).reach_of([tangent, bitangent]);
+            if contact.friction().is_frictionless() {
+                return contact.world_force([normal.max(0.0), 0.0, 0.0]);
+            }
+            let reach = if contact.is_soft() {
+                SoftFinger::new(contact.friction().mu(), contact.torsional_friction())
+                    .reach_of([tangent, bitangent, torsion])
+            } else {
+                Coulomb::new(contact.friction().mu()).reach_of([tangent, bitangent])
+            };
             let allowed = (normal - 2.0 * round_off).max(0.0);
             if !reach.is_finite() || reach <= allowed {
                 return *force;
             }
             let shrink = allowed / reach;
+            if contact.is_soft() {
+                pulled_torsions[index] = torsion * shrink;
+            }
             contact.world_force([normal, tangent * shrink, bitangent * shrink])
+        })
+        .collect();
+    (pulled, pulled_torsions)
+}
+
+/// Each capped normal force above its cap lowered to it (less the bound on its own
+/// round-off): an interior-point answer on a binding cap ends a hair above it.
+fn lower_to_caps(problem: &Problem, forces: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    problem
+        .contacts()
+        .iter()
+        .zip(forces)
+        .map(|(contact, force)| match contact.max_normal_force() {
+            Some(max) => {
+                let normal = contact.normal().dot(force);
+                let size = crate::numeric::stable_norm(force.iter().copied());
+                let allowed = max * (1.0 - 4.0 * f64::EPSILON) - 64.0 * f64::EPSILON * size;
+                if normal > allowed {
+                    force - contact.normal() * (normal - allowed)
+                } else {
+                    *force
+                }
+            }
+            None => *force,
         })
         .collect()
 }
@@ -1134,30 +1224,68 @@ pub(crate) fn pull_inside_cones(problem: &Problem, forces: &[Vector3<f64>]) -> V
 pub(crate) type Checked = (Vec<Vector3<f64>>, Evidence);
 
 /// `forces` if they pass every residual check of `problem`, else the first of their
-/// polished versions that does ([`push_into_cones`], [`pull_inside_cones`] of them and
-/// of their projection, [`project_into_cones`]); the
+/// polished versions that does (`push_into_laws`, `pull_inside_laws` of them and
+/// of their projection, `project_into_laws`); the
 /// unpolished forces and their evidence when none does.
 pub(crate) fn checked_forces(
     problem: &Problem,
     forces: Vec<Vector3<f64>>,
 ) -> Result<Checked, Checked> {
-    let evidence = Evidence::of(problem, &forces);
-    if evidence.feasible {
-        return Ok((forces, evidence));
+    let ((forces, _, evidence), passed) = checked_loads(problem, forces, Vec::new());
+    if passed {
+        Ok((forces, evidence))
+    } else {
+        Err((forces, evidence))
     }
-    let projected = project_into_cones(problem, &forces);
-    for polished in [
-        push_into_cones(problem, &forces),
-        pull_inside_cones(problem, &forces),
-        pull_inside_cones(problem, &projected),
-        projected,
-    ] {
-        let polished_evidence = Evidence::of(problem, &polished);
+}
+
+/// World forces and torsions with their evidence.
+pub(crate) type CheckedLoads = (Vec<Vector3<f64>>, Vec<f64>, Evidence);
+
+/// [`checked_forces`] of forces with torsions, and whether they (or the polished
+/// version returned) pass; with force caps, each polished version is tried lowered to
+/// the caps too ([`lower_to_caps`]).
+pub(crate) fn checked_loads(
+    problem: &Problem,
+    forces: Vec<Vector3<f64>>,
+    torsions: Vec<f64>,
+) -> (CheckedLoads, bool) {
+    let evidence = Evidence::with_torsion(problem, &forces, &torsions);
+    if evidence.feasible {
+        return ((forces, torsions, evidence), true);
+    }
+    let (projected, projected_torsions) = project_into_laws(problem, &forces, &torsions);
+    let (pulled, pulled_torsions) = pull_inside_laws(problem, &forces, &torsions);
+    let (pulled_projection, pulled_projection_torsions) =
+        pull_inside_laws(problem, &projected, &projected_torsions);
+    let mut candidates = vec![
+        (
+            push_into_laws(problem, &forces, &torsions),
+            torsions.clone(),
+        ),
+        (pulled, pulled_torsions),
+        (pulled_projection, pulled_projection_torsions),
+        (projected, projected_torsions),
+    ];
+    if problem
+        .contacts()
+        .iter()
+        .any(|contact| contact.max_normal_force().is_some())
+    {
+        let capped: Vec<_> = candidates
+            .iter()
+            .chain(std::iter::once(&(forces.clone(), torsions.clone())))
+            .map(|(forces, torsions)| (lower_to_caps(problem, forces), torsions.clone()))
+            .collect();
+        candidates.extend(capped);
+    }
+    for (polished, polished_torsions) in candidates {
+        let polished_evidence = Evidence::with_torsion(problem, &polished, &polished_torsions);
         if polished_evidence.feasible {
-            return Ok((polished, polished_evidence));
+            return ((polished, polished_torsions, polished_evidence), true);
         }
     }
-    Err((forces, evidence))
+    ((forces, torsions, evidence), false)
 }
 
 /// Whether all-zero forces are a valid grasp: a zero load, and joint limits that allow
@@ -1186,20 +1314,21 @@ struct Attempt {
 impl Attempt {
     /// `answer` judged: its forces (in `units`) and their residuals; no bound yet.
     fn of(problem: &Problem, answer: Answer, units: Frame) -> Attempt {
-        let forces = if zero_force_is_optimal(problem) {
+        let (forces, torsions) = if zero_force_is_optimal(problem) {
             // Nothing to balance and nothing forcing a finger to push: the objective is
             // non-negative and zero forces reach it, exactly. The interior-point answer
             // would be zero only to its tolerance, which no relative check can judge.
-            vec![Vector3::zeros(); problem.contacts().len()]
+            (vec![Vector3::zeros(); problem.contacts().len()], Vec::new())
         } else {
-            world_forces(problem, &answer.x, units)
+            (
+                world_forces(problem, &answer.x, units),
+                program::torsions(problem, &answer.x, units),
+            )
         };
         let evidence = if answer.is_solved() {
-            match checked_forces(problem, forces) {
-                Ok((_, evidence)) | Err((_, evidence)) => evidence,
-            }
+            checked_loads(problem, forces, torsions).0.2
         } else {
-            Evidence::of(problem, &forces)
+            Evidence::with_torsion(problem, &forces, &torsions)
         };
         Attempt {
             answer,
@@ -1229,8 +1358,7 @@ impl Attempt {
             Objective::Normal => self.evidence.normal_norm,
         };
         if self.accepted() {
-            let multipliers =
-                multipliers_of(&self.answer.z, scaled.torque_row_count(), force_ratio);
+            let multipliers = multipliers_with_limits(&self.answer.z, scaled, force_ratio);
             let bound =
                 crate::certify::lower_bound(scaled, objective, friction_model, &multipliers);
             self.lower_bound = Some(bound);
@@ -1327,7 +1455,12 @@ fn classify_unsolved(
         Some(mut closest) => {
             let forces: Vec<Vector3<f64>> =
                 closest.contacts.iter().map(ContactForce::world).collect();
-            let evidence = Evidence::of(problem, &forces);
+            let torsions: Vec<f64> = closest
+                .contacts
+                .iter()
+                .map(|contact| contact.torsion.unwrap_or(0.0))
+                .collect();
+            let evidence = Evidence::with_torsion(problem, &forces, &torsions);
             solution.norm = evidence.norm;
             solution.normal_norm = evidence.normal_norm;
             solution.residuals = evidence.residuals;
@@ -1381,7 +1514,7 @@ fn main_program_certificate(
     ) {
         return None;
     }
-    let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
+    let multipliers = multipliers_with_limits(&answer.z, scaled, 1.0);
     crate::certify::infeasibility(scaled, friction_model, &multipliers)
 }
 
@@ -1416,13 +1549,14 @@ fn closest_grasp(
     let mut best: Option<ClosestOutcome> = None;
     for precision in [Precision::Tight, Precision::Standard] {
         let answer = runner.run(ProgramKind::Closest, &program, precision, budget)?;
-        let multipliers = multipliers_of(&answer.z, scaled.torque_row_count(), 1.0);
+        let multipliers = multipliers_with_limits(&answer.z, scaled, 1.0);
         let proof = crate::certify::infeasibility(scaled, friction_model, &multipliers);
         let closest = answer.is_solved().then(|| {
             let forces = world_forces(problem, &answer.x, units);
+            let torsions = program::torsions(problem, &answer.x, units);
             // In the grasp's frame, as the residuals are: force, and moment about the
             // centre (over the length for the norm; in world units in `wrench`).
-            let unbalanced = crate::check::unbalanced_wrench(problem, &forces);
+            let unbalanced = crate::check::unbalanced_wrench_with(problem, &forces, &torsions);
             let mut wrench = [0.0; 6];
             for row in 0..6 {
                 let length = if row < 3 { 1.0 } else { units.length };
@@ -1432,7 +1566,7 @@ fn closest_grasp(
                 residual: saturated(stable_norm(unbalanced.iter().copied())),
                 wrench,
                 about: [units.centre.x, units.centre.y, units.centre.z],
-                contacts: ContactForce::from_world(problem, &forces),
+                contacts: ContactForce::from_world_with_torsion(problem, &forces, &torsions),
                 certificate: None,
             }
         });

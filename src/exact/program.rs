@@ -2,10 +2,18 @@
 //! form `min 1/2 x^T P x + q^T x  s.t.  A x + s = b, s in K`, row by row, in the units of
 //! the grasp's [`Frame`] (forces over its force unit, moments about its centre over force
 //! unit times its length).
+//!
+//! The variables are each contact's local force `(r_n, r_t1, r_t2)` (3 a contact), then
+//! the program's extra ones (the closest grasp's wrench error, the margin's multiple),
+//! then one torsion `t_i = tau_n / (force unit x length)` per soft finger, last, so that a
+//! grasp without soft fingers has exactly the program of before. In these units the
+//! torsion enters the moment rows as `n_i t_i`, the objective `total` as `t_i^2` (the
+//! `(tau_n / L)^2` of the objective), and the soft-finger cone with the coefficient
+//! `gamma / L`.
 
 use nalgebra::{DMatrix, Vector3};
 
-use crate::cone::Pyramid;
+use crate::cone::{Pyramid, SoftPyramid};
 use crate::grasp::{contact_frame, unit_torque_rows};
 use crate::method::{ContactLaw, FrictionModel, Objective};
 use crate::model::Problem;
@@ -94,14 +102,25 @@ enum Extra {
 struct Layout {
     contacts: usize,
     extra: Extra,
+    /// How many contacts are soft fingers (a torsion column each, after the rest).
+    soft: usize,
 }
 
 impl Layout {
+    fn of(problem: &Problem, extra: Extra) -> Layout {
+        Layout {
+            contacts: problem.contacts().len(),
+            extra,
+            soft: soft_count(problem),
+        }
+    }
+
     fn forces(&self) -> usize {
         3 * self.contacts
     }
 
-    fn columns(&self) -> usize {
+    /// The columns before the torsions.
+    fn translational(&self) -> usize {
         self.forces()
             + match self.extra {
                 Extra::None => 0,
@@ -109,6 +128,35 @@ impl Layout {
                 Extra::Multiple => 1,
             }
     }
+
+    fn columns(&self) -> usize {
+        self.translational() + self.soft
+    }
+}
+
+/// How many of `problem`'s contacts are soft fingers.
+fn soft_count(problem: &Problem) -> usize {
+    problem
+        .contacts()
+        .iter()
+        .filter(|contact| contact.is_soft())
+        .count()
+}
+
+/// Each contact's torsion column (`None` for a contact that is not soft), for a program
+/// of `columns` columns: the soft fingers' are the last ones, in contact order.
+fn torsion_columns(problem: &Problem, columns: usize) -> Vec<Option<usize>> {
+    let mut next = columns - soft_count(problem);
+    problem
+        .contacts()
+        .iter()
+        .map(|contact| {
+            contact.is_soft().then(|| {
+                next += 1;
+                next - 1
+            })
+        })
+        .collect()
 }
 
 pub(crate) fn main_program(
@@ -117,13 +165,11 @@ pub(crate) fn main_program(
     law: ContactLaw,
     units: Frame,
 ) -> ConicProgram {
-    let layout = Layout {
-        contacts: problem.contacts().len(),
-        extra: Extra::None,
-    };
+    let layout = Layout::of(problem, Extra::None);
     let columns = layout.columns();
+    let forces = layout.forces();
     let p = SparseMatrix::diagonal((0..columns).map(|column| {
-        if column % 3 == 0 || objective == Objective::Total {
+        if (column < forces && column % 3 == 0) || objective == Objective::Total {
             1.0
         } else {
             0.0
@@ -134,14 +180,11 @@ pub(crate) fn main_program(
 }
 
 pub(crate) fn closest_program(problem: &Problem, law: ContactLaw, units: Frame) -> ConicProgram {
-    let layout = Layout {
-        contacts: problem.contacts().len(),
-        extra: Extra::WrenchError,
-    };
+    let layout = Layout::of(problem, Extra::WrenchError);
     let columns = layout.columns();
     let forces = layout.forces();
     let p = SparseMatrix::diagonal((0..columns).map(|column| {
-        if column < forces {
+        if column < forces || column >= layout.translational() {
             CLOSEST_REGULARISATION
         } else {
             1.0
@@ -169,10 +212,7 @@ pub(crate) fn margin_program(
     units: Frame,
     extreme: Extreme,
 ) -> ConicProgram {
-    let layout = Layout {
-        contacts: problem.contacts().len(),
-        extra: Extra::Multiple,
-    };
+    let layout = Layout::of(problem, Extra::Multiple);
     let columns = layout.columns();
     let p = SparseMatrix {
         nrows: columns,
@@ -225,12 +265,16 @@ fn law_and_torque_rows(
     units: Frame,
     layout: &Layout,
 ) -> Vec<Cone> {
+    let torsion = torsion_columns(problem, layout.columns());
     let mut nonnegative = torque_limit_rows(builder, problem, units);
+    // The force limits next (their multipliers at fixed rows: `exact::multipliers_of`).
+    nonnegative += limit_rows(builder, problem, units);
     nonnegative += match law {
         ContactLaw::Friction(FrictionModel::Pyramid(sides)) => {
-            pyramid_rows(builder, problem, sides)
+            pyramid_rows(builder, problem, sides, units, &torsion)
+                + frictionless_pushing_rows(builder, problem)
         }
-        ContactLaw::Friction(FrictionModel::Cone) => 0,
+        ContactLaw::Friction(FrictionModel::Cone) => frictionless_pushing_rows(builder, problem),
         ContactLaw::Frictionless | ContactLaw::Unlimited => pushing_rows(builder, problem),
     };
     if layout.extra == Extra::Multiple {
@@ -243,13 +287,19 @@ fn law_and_torque_rows(
     }
     match law {
         ContactLaw::Friction(FrictionModel::Cone) => {
-            cone_rows(builder, problem);
-            cones.extend((0..problem.contacts().len()).map(|_| Cone::SecondOrder(3)));
+            cones.extend(cone_rows(builder, problem, units, &torsion));
         }
         ContactLaw::Frictionless => {
-            cones.push(Cone::Zero(no_slip_rows(builder, problem)));
+            cones.push(Cone::Zero(no_slip_rows(builder, problem, &torsion)));
         }
         ContactLaw::Friction(FrictionModel::Pyramid(_)) | ContactLaw::Unlimited => {}
+    }
+    // A frictionless contact holds no tangential force under any friction model.
+    if let ContactLaw::Friction(_) = law {
+        let rows = frictionless_no_slip_rows(builder, problem);
+        if rows > 0 {
+            cones.push(Cone::Zero(rows));
+        }
     }
     cones
 }
@@ -313,6 +363,16 @@ fn equilibrium_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame, l
             }
         }
     }
+    // A soft finger's torsion `t_i` turns the object about its normal: `n_i t_i` in the
+    // moment rows (both over force unit times length).
+    let torsion = torsion_columns(problem, layout.columns());
+    for (contact, column) in problem.contacts().iter().zip(&torsion) {
+        if let Some(column) = *column {
+            for row in 0..3 {
+                rows[row + 3].push((column, contact.normal()[row]));
+            }
+        }
+    }
     let forces = layout.forces();
     for (row, mut entries) in rows.into_iter().enumerate() {
         let rhs = match layout.extra {
@@ -351,14 +411,55 @@ fn friction_coefficients(mu: [f64; 2]) -> [f64; 3] {
     [c, c / mu[0], c / mu[1]]
 }
 
-/// `-(c r_n, c r_t1/mu_1, c r_t2/mu_2) + s = 0`, `s` in the Lorentz cone (eq. 4).
-fn cone_rows(builder: &mut RowBuilder, problem: &Problem) {
+/// `-(c r_n, c r_t1/mu_1, c r_t2/mu_2) + s = 0`, `s` in the Lorentz cone (eq. 4); for a
+/// soft finger `-(c r_n, c r_t1/mu_1, c r_t2/mu_2, c t/g) + s = 0` with `g = gamma / L`
+/// (the torsion's coefficient in the frame's units) and `c = min(1, mu_1, mu_2, g)`, a
+/// 4-dimensional Lorentz cone; none for a frictionless contact (its rows are linear).
+/// Returns the cones, in contact order.
+fn cone_rows(
+    builder: &mut RowBuilder,
+    problem: &Problem,
+    units: Frame,
+    torsion: &[Option<usize>],
+) -> Vec<Cone> {
+    let mut cones = Vec::with_capacity(problem.contacts().len());
     for (index, contact) in problem.contacts().iter().enumerate() {
-        let coefficients = friction_coefficients(contact.friction().mu());
-        for (component, coefficient) in coefficients.iter().enumerate() {
-            builder.push([(3 * index + component, -coefficient)], 0.0);
+        let mu = contact.friction().mu();
+        if contact.friction().is_frictionless() {
+            continue;
+        }
+        match torsion[index] {
+            None => {
+                let coefficients = friction_coefficients(mu);
+                for (component, coefficient) in coefficients.iter().enumerate() {
+                    builder.push([(3 * index + component, -coefficient)], 0.0);
+                }
+                cones.push(Cone::SecondOrder(3));
+            }
+            Some(column) => {
+                let g = contact.torsional_friction() / units.length;
+                let c = 1.0_f64.min(mu[0]).min(mu[1]).min(g);
+                for (component, coefficient) in [c, c / mu[0], c / mu[1]].iter().enumerate() {
+                    builder.push([(3 * index + component, -coefficient)], 0.0);
+                }
+                builder.push([(column, -c / g)], 0.0);
+                cones.push(Cone::SecondOrder(4));
+            }
         }
     }
+    cones
+}
+
+/// `r_n <= F / force unit` for every contact with a `max_normal_force`.
+fn limit_rows(builder: &mut RowBuilder, problem: &Problem, units: Frame) -> usize {
+    let mut count = 0;
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        if let Some(max) = contact.max_normal_force() {
+            builder.push([(3 * index, 1.0)], max / units.force);
+            count += 1;
+        }
+    }
+    count
 }
 
 /// `-r_n <= 0` for every contact: the fingers push, the limits' only friction-free row.
@@ -369,21 +470,82 @@ fn pushing_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
     problem.contacts().len()
 }
 
-/// `r_t1 = r_t2 = 0` for every contact (a zero cone): no friction at all.
-fn no_slip_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
+/// `-r_n <= 0` for every frictionless contact (under a friction model, which gives the
+/// others their cone or pyramid).
+fn frictionless_pushing_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
+    let mut count = 0;
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        if contact.friction().is_frictionless() {
+            builder.push([(3 * index, -1.0)], 0.0);
+            count += 1;
+        }
+    }
+    count
+}
+
+/// `r_t1 = r_t2 = 0` for every frictionless contact (under a friction model).
+fn frictionless_no_slip_rows(builder: &mut RowBuilder, problem: &Problem) -> usize {
+    let mut count = 0;
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        if contact.friction().is_frictionless() {
+            for component in 1..3 {
+                builder.push([(3 * index + component, 1.0)], 0.0);
+            }
+            count += 2;
+        }
+    }
+    count
+}
+
+/// `r_t1 = r_t2 = 0` for every contact, and `t = 0` for every soft finger (a zero cone):
+/// no friction at all.
+fn no_slip_rows(builder: &mut RowBuilder, problem: &Problem, torsion: &[Option<usize>]) -> usize {
     for index in 0..problem.contacts().len() {
         for component in 1..3 {
             builder.push([(3 * index + component, 1.0)], 0.0);
         }
     }
-    2 * problem.contacts().len()
+    let mut rows = 2 * problem.contacts().len();
+    for column in torsion.iter().flatten() {
+        builder.push([(*column, 1.0)], 0.0);
+        rows += 1;
+    }
+    rows
 }
 
 /// The faces of the pyramid inscribed in each (scaled) cone ([`Pyramid::faces`]), in the
 /// scaled variables of the cone rows (`friction_coefficients`).
-fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usize {
+/// A soft finger gets the faces of the bipyramid inscribed in its cone
+/// ([`SoftPyramid::faces`]); a frictionless contact none (its rows are the pushing and
+/// no-slip ones).
+fn pyramid_rows(
+    builder: &mut RowBuilder,
+    problem: &Problem,
+    sides: u32,
+    units: Frame,
+    torsion: &[Option<usize>],
+) -> usize {
+    let mut count = 0;
     for (index, contact) in problem.contacts().iter().enumerate() {
         let mu = contact.friction().mu();
+        if contact.friction().is_frictionless() {
+            continue;
+        }
+        if let Some(column) = torsion[index] {
+            let g = contact.torsional_friction() / units.length;
+            let c = 1.0_f64.min(mu[0]).min(mu[1]).min(g);
+            for [cos_half, cos, sin, sign] in SoftPyramid::new(mu, g, sides).faces() {
+                let entries = [
+                    (3 * index, -cos_half * c),
+                    (3 * index + 1, cos * c / mu[0]),
+                    (3 * index + 2, sin * c / mu[1]),
+                    (column, sign * cos_half * c / g),
+                ];
+                builder.push(entries, 0.0);
+                count += 1;
+            }
+            continue;
+        }
         let [c, c_1, c_2] = friction_coefficients(mu);
         for [cos_half, cos, sin] in Pyramid::new(mu, sides).faces() {
             let entries = [
@@ -392,9 +554,10 @@ fn pyramid_rows(builder: &mut RowBuilder, problem: &Problem, sides: u32) -> usiz
                 (3 * index + 2, sin * c_2),
             ];
             builder.push(entries, 0.0);
+            count += 1;
         }
     }
-    problem.contacts().len() * sides as usize
+    count
 }
 
 /// The world forces of the program's variables `x` (the first 3n: local forces, scaled).
@@ -407,5 +570,17 @@ pub(crate) fn world_forces(problem: &Problem, x: &[f64], units: Frame) -> Vec<Ve
             let local = [x[3 * index], x[3 * index + 1], x[3 * index + 2]];
             contact.world_force(local) * units.force
         })
+        .collect()
+}
+
+/// Each contact's torsion `tau_n` of the program's variables `x` (0 for a contact that
+/// is not soft): the last columns, over the frame's force unit times its length.
+pub(crate) fn torsions(problem: &Problem, x: &[f64], units: Frame) -> Vec<f64> {
+    if soft_count(problem) == 0 || x.len() < soft_count(problem) {
+        return Vec::new();
+    }
+    torsion_columns(problem, x.len())
+        .iter()
+        .map(|column| column.map_or(0.0, |column| x[column] * units.force * units.length))
         .collect()
 }

@@ -18,6 +18,7 @@ mod invariance;
 mod numerics;
 mod quality;
 mod robustness;
+mod soft;
 mod stages;
 mod structured;
 mod validation;
