@@ -1,7 +1,8 @@
 //! Exact solve time for random feasible grasps of 3 to 64 contacts and for the paper's
 //! examples. After criterion's timings it prints Clarabel's own reported solve time for
 //! the same problems, so that our overhead (building the program, checks) shows as a
-//! ratio. Run: `cargo bench --bench exact`.
+//! ratio. Run: `cargo bench --bench exact`. The `soft` group: the certified soft-finger
+//! solve beside the point-contact one and Clarabel's (`cargo bench --bench exact -- soft`).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -95,6 +96,74 @@ fn print_overhead() {
     }
 }
 
+/// The soft-finger grasp of the point-contact grasp `random_problem(contacts)`: the same
+/// contacts, each with torsional friction 0.05 (a twentieth of the box the generator
+/// draws contacts on).
+fn soft_problem(contacts: usize) -> Problem {
+    let mut input = scenario::feasible(SEED, contacts, ScenarioOptions::default());
+    for contact in &mut input.contacts {
+        contact.torsional_friction = Some(0.05);
+    }
+    Problem::from_input(&input, MAX_CONTACTS).expect("valid")
+}
+
+/// The certified soft-finger solve against the point-contact solve of the same contacts
+/// and against the soft solve on Clarabel alone (`ConicSolver::Clarabel`), at 4 and 64
+/// contacts. Run: `cargo bench --bench exact -- soft`.
+fn soft_fingers(criterion: &mut Criterion) {
+    let options = exact::ExactOptions::new(Objective::Total, FrictionModel::Cone);
+    let clarabel = options.using(exact::ConicSolver::Clarabel);
+    let mut group = criterion.benchmark_group("soft");
+    for contacts in [4, 64] {
+        let (point, soft) = (random_problem(contacts), soft_problem(contacts));
+        for (name, problem, options) in [
+            ("point", &point, &options),
+            ("soft", &soft, &options),
+            ("soft-clarabel", &soft, &clarabel),
+        ] {
+            group.bench_with_input(BenchmarkId::new(name, contacts), problem, |b, problem| {
+                b.iter(|| exact::solve(black_box(problem), options).map(|(s, _)| s))
+            });
+        }
+    }
+    group.finish();
+    if std::env::args().any(|arg| arg == "--bench") {
+        print_soft_table(&options, &clarabel);
+    }
+}
+
+/// Medians of the three solves, run in turn (point, soft, soft on Clarabel) 101 times so
+/// that the machine's drift falls on all alike, and their ratios.
+fn print_soft_table(options: &exact::ExactOptions<'_>, clarabel: &exact::ExactOptions<'_>) {
+    println!(
+        "\ncontacts | point (median us) | soft (median us) | soft on Clarabel (median us) | soft/point | soft/Clarabel | soft status"
+    );
+    for contacts in [4, 64] {
+        let (point, soft) = (random_problem(contacts), soft_problem(contacts));
+        let mut times = [Vec::new(), Vec::new(), Vec::new()];
+        let mut status = None;
+        for _ in 0..101 {
+            for (k, (problem, options)) in [(&point, options), (&soft, options), (&soft, clarabel)]
+                .into_iter()
+                .enumerate()
+            {
+                let started = Instant::now();
+                let (solution, _) = exact::solve(problem, options).expect("solves");
+                times[k].push(started.elapsed().as_secs_f64() * 1e6);
+                if k == 1 {
+                    status = Some(solution.status);
+                }
+            }
+        }
+        let [a, b, c] = times.map(|mut t| median(&mut t));
+        println!(
+            "{contacts} | {a:.0} | {b:.0} | {c:.0} | {:.2} | {:.2} | {status:?}",
+            b / a,
+            b / c
+        );
+    }
+}
+
 fn median(values: &mut [f64]) -> f64 {
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
@@ -103,6 +172,6 @@ fn median(values: &mut [f64]) -> f64 {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
-    targets = exact_solve
+    targets = exact_solve, soft_fingers
 }
 criterion_main!(benches);

@@ -706,3 +706,49 @@ fn soft_fingers_under_the_pyramid_model_stay_inside_the_cone() {
         "{statuses:?}"
     );
 }
+
+/// The family path (persistent solvers, warm starts across loads) answers soft, capped
+/// and frictionless grasps as cold solves do, on both of its solver kinds.
+#[test]
+fn a_family_answers_extended_contacts_as_cold_solves_do() {
+    use grasp_force::budget::Budget;
+    use grasp_force::exact::Family;
+    for mut family in [Family::new(), Family::clarabel()] {
+        for kind in [
+            Kind::AllSoft,
+            Kind::LimitedBinding,
+            Kind::Frictionless,
+            Kind::Mixed,
+        ] {
+            for seed in 0..3 {
+                let problem = problem_of(&generated(kind, seed));
+                for factor in [0.5, 1.0, 2.0] {
+                    let load = problem.load().scaled(factor).unwrap();
+                    let scaled = problem.with_load(load);
+                    for objective in [Objective::Total, Objective::Normal] {
+                        let kept = family
+                            .solve_within(
+                                &scaled,
+                                objective,
+                                FrictionModel::Cone,
+                                &Budget::UNLIMITED,
+                            )
+                            .unwrap();
+                        let cold = exact(&scaled, objective).0;
+                        let context = format!("{kind:?} seed {seed} x{factor} {objective:?}");
+                        assert_eq!(kept.status, cold.status, "{context}");
+                        if cold.status == Status::Optimal {
+                            let (a, b) = (kept.norm_of(objective), cold.norm_of(objective));
+                            assert!(
+                                (a - b).abs() <= 1e-6 * b.max(1e-12),
+                                "{context}: {a} vs {b}"
+                            );
+                            assert!(kept.feasible, "{context}");
+                            assert_eq!(kept.torsions().len(), cold.torsions().len());
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
