@@ -11,12 +11,14 @@ mod wording_support;
 
 mod adversarial;
 mod certificates;
+mod contact_laws;
 mod exact;
 mod fuzz_corpus;
 mod invariance;
 mod numerics;
 mod quality;
 mod robustness;
+mod soft;
 mod stages;
 mod structured;
 mod validation;
