@@ -504,6 +504,49 @@ async fn retention_counts_across_a_restart_and_idle_time_starts_again_at_the_res
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A job's time limit counts afresh from its restore, as the README and
+/// docs/operations.md say: a job killed mid-run and kept down for longer than its whole
+/// time limit comes back running (it is not ended at once by the time it was away), and
+/// then ends at its limit with `time_limit`. No duration is compared: the downtime is
+/// the condition under test, and "still running right after the restore" holds with the
+/// whole limit (2 s) as its margin; the server caps a job at 100,000 generations, some 4.7 s of this run on an idle machine, so the limit comes first.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_time_limit_counts_afresh_from_the_restore() {
+    let _alone = crate::alone().await;
+    let dir = scratch("time-limit");
+    let client = client();
+    let limit_ms = 2000;
+    let mut body = long_body(false);
+    body["solver"]["max_generations"] = json!(10_000_000);
+    body["solver"]["time_limit_ms"] = json!(limit_ms);
+    let mut server = Server::spawn(&flags(&dir));
+    let id = create(&client, &server, &body).await;
+    wait_for(&client, &server, &id, "running", |view| {
+        view["generation"].as_u64() >= Some(50)
+    })
+    .await;
+    server.child.kill().expect("SIGKILL");
+    server.child.wait().expect("reaped");
+    // Down for longer than the whole time limit.
+    std::thread::sleep(Duration::from_millis(limit_ms + 1000));
+
+    let server = Server::spawn(&flags(&dir));
+    wait_ready(&client, &server).await;
+    let (status, view) = get(&client, &server, &format!("/v1/jobs/{id}")).await;
+    assert_eq!(status, 200, "{view}");
+    assert_eq!(
+        view["state"], "running",
+        "the time the server was down is not counted: {view}"
+    );
+    let view = wait_for(&client, &server, &id, "ended at its limit", |view| {
+        view["state"] == "done"
+    })
+    .await;
+    assert_eq!(view["solution"]["status"], "time_limit", "{view}");
+    drop(server);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A small tmpfs of its own at `dir`, if this machine lets the test mount one (root,
 /// as CI runs); `None` otherwise.
 fn small_disk(dir: &Path, size: &str) -> Option<()> {
