@@ -822,12 +822,25 @@ function renderAnswer(a) {
   const excess = a.problem && contacts.length === (a.problem.contacts || []).length ? violations(a.problem, contacts) : [];
   contacts.forEach((c, i) => {
     const tr = document.createElement('tr');
-    const cells = [String(i), fmtShort(c.normal_force, 7), fmtShort(c.tangential[0], 7), fmtShort(c.tangential[1], 7), c.force.map((v) => fmtShort(v, 5)).join(', '), excess[i] ? fmtShort(excess[i].friction, 3) : '—'];
+    // Torsion only where the contact is soft (the answer reports it there alone).
+    const torsion = typeof c.torsion === 'number' ? fmtShort(c.torsion, 7) : '—';
+    const limited = a.problem && a.problem.contacts[i] && (a.problem.contacts[i].max_normal_force != null || a.problem.contacts[i].min_normal_force != null);
+    const cells = [
+      String(i),
+      fmtShort(c.normal_force, 7),
+      fmtShort(c.tangential[0], 7),
+      fmtShort(c.tangential[1], 7),
+      torsion,
+      c.force.map((v) => fmtShort(v, 5)).join(', '),
+      excess[i] ? fmtShort(excess[i].friction, 3) : '—',
+      excess[i] && limited ? fmtShort(excess[i].limit, 3) : '—',
+    ];
     cells.forEach((text, k) => {
       const td = document.createElement(k === 0 ? 'th' : 'td');
       if (k === 0) td.scope = 'row';
       td.textContent = text;
-      if (k === 5 && excess[i] && excess[i].friction > 1e-9) td.className = 'bad';
+      if (k === 6 && excess[i] && excess[i].friction > 1e-9) td.className = 'bad';
+      if (k === 7 && excess[i] && excess[i].limit > 1e-9) td.className = 'bad';
       tr.append(td);
     });
     el.answerBody.append(tr);

@@ -1,7 +1,13 @@
 // The grasp in 3D, drawn on a 2D canvas: contact points, inward normals (the cones'
 // axes), friction cones as wireframes (elliptic when orthotropic) with four
 // generators, the best contact forces as arrows scaled to the load, and the load as an
-// arrow at its point. Perspective projection, painter's order (far first). Drag to
+// arrow at its point. A soft finger (`torsional_friction` gamma > 0) has a dotted ring
+// about its normal, the size of its patch, and its torsion drawn on it as a curved
+// arrow (turning by the right hand about the normal, its sweep the share of the
+// torsion the cone allows at that normal force, |tau_n| / (gamma r_n)); a
+// `max_normal_force` caps its cone with a lid at the height of that force, to the
+// arrows' scale; a frictionless contact (`"friction": 0`) has no cone, only its normal
+// line. Perspective projection, painter's order (far first). Drag to
 // orbit, wheel to zoom; with focus, the arrow keys orbit, +/- zoom, Home resets.
 // A cone whose force leaves it, or a finger whose joint torque passes its limit, is
 // drawn in vermillion, thicker, and labelled, so a violation is not shown by colour
@@ -16,6 +22,7 @@ const COLOURS = {
   axis: '#8c8c8c',
   violated: '#D55E00',
   force: '#0072B2',
+  torsion: '#56B4E9',
   load: '#CC79A7',
   text: '#000000',
   x: '#D55E00',
@@ -55,17 +62,42 @@ export function contactFrame(contact) {
   const t2 = cross(n, t1);
   const f = contact.friction;
   const [mu1, mu2] = Array.isArray(f) ? [f[0], f[1]] : [f, f];
-  return { n, t1, t2, mu1, mu2 };
+  // `"friction": 0` (the number) is a frictionless contact; an orthotropic pair keeps
+  // both coefficients above 0.
+  const frictionless = f === 0;
+  const gamma = typeof contact.torsional_friction === 'number' && contact.torsional_friction > 0 ? contact.torsional_friction : 0;
+  const limit = (v) => (typeof v === 'number' && Number.isFinite(v) ? v : null);
+  return { n, t1, t2, mu1, mu2, frictionless, gamma, maxNormal: limit(contact.max_normal_force), minNormal: limit(contact.min_normal_force) };
 }
 
-/** Per contact: how far its force leaves its cone, and its joints' worst torque excess. */
+/**
+ * How far a contact's force leaves its friction law, in force units, as the library's
+ * check measures it: the soft-finger cone |(r_t1/mu_1, r_t2/mu_2, tau_n/gamma)| <= r_n
+ * (the point contact's cone when gamma is 0), and for a frictionless contact the size
+ * of its tangential force itself (and any negative normal force).
+ */
+export function frictionExcess(frame, f) {
+  const [t1, t2] = f.tangential || [0, 0];
+  if (frame.frictionless) return Math.max(Math.hypot(t1, t2), -f.normal_force, 0);
+  const tau = typeof f.torsion === 'number' ? f.torsion : 0;
+  const twist = frame.gamma > 0 ? tau / frame.gamma : tau === 0 ? 0 : Infinity;
+  return Math.max(0, Math.hypot(t1 / frame.mu1, t2 / frame.mu2, twist) - f.normal_force);
+}
+
+/**
+ * Per contact: how far its force leaves its friction law (cone), its normal force
+ * beyond its limits (`max_normal_force`, `min_normal_force`), and its joints' worst
+ * torque excess.
+ */
 export function violations(problem, forces) {
   return problem.contacts.map((c, i) => {
     const f = forces && forces[i];
-    if (!f) return { friction: 0, torque: 0 };
-    const { mu1, mu2 } = contactFrame(c);
-    const [t1, t2] = f.tangential || [0, 0];
-    const friction = Math.max(0, Math.hypot(t1 / mu1, t2 / mu2) - f.normal_force);
+    if (!f) return { friction: 0, limit: 0, torque: 0 };
+    const frame = contactFrame(c);
+    const friction = frictionExcess(frame, f);
+    let limit = 0;
+    if (frame.maxNormal != null) limit = Math.max(limit, f.normal_force - frame.maxNormal);
+    if (frame.minNormal != null) limit = Math.max(limit, frame.minNormal - f.normal_force);
     let torque = 0;
     const j = c.joints;
     if (j && Array.isArray(j.jacobian) && isVec(f.force)) {
@@ -76,7 +108,7 @@ export function violations(problem, forces) {
         torque = Math.max(torque, tau - j.torque_max[col], j.torque_min[col] - tau);
       }
     }
-    return { friction, torque: Math.max(0, torque) };
+    return { friction, limit, torque: Math.max(0, torque) };
   });
 }
 
@@ -230,34 +262,86 @@ export class GraspView {
     }
 
     let worst = 0;
+    const counts = { soft: 0, torsion: 0, capped: 0, frictionless: 0 };
     problem.contacts.forEach((k, i) => {
       if (!isVec(k.position) || !isVec(k.normal) || !(norm(k.normal) > 0)) return;
-      const { n, t1, t2, mu1, mu2 } = contactFrame(k);
+      const frame = contactFrame(k);
+      const { n, t1, t2, mu1, mu2 } = frame;
       const p = k.position;
-      const v = viol ? viol[i] : { friction: 0, torque: 0 };
+      const v = viol ? viol[i] : { friction: 0, limit: 0, torque: 0 };
       const coneBad = v.friction > tol;
+      const limitBad = v.limit > tol;
       const torqueBad = v.torque > tol;
-      if (coneBad || torqueBad) worst++;
+      if (coneBad || limitBad || torqueBad) worst++;
       const coneStyle = coneBad ? { colour: COLOURS.violated, width: 2.5 } : { colour: COLOURS.cone, width: 1 };
-      const base = add(p, mul(n, coneHeight));
-      const ring = [];
-      const segments = 32;
-      for (let s = 0; s <= segments; s++) {
-        const a = (2 * Math.PI * s) / segments;
-        ring.push(add(base, add(mul(t1, coneHeight * mu1 * Math.cos(a)), mul(t2, coneHeight * mu2 * Math.sin(a)))));
+      // A force limit caps the cone where the normal force reaches it, to the arrows'
+      // scale (kept between a tenth and 1.2 of the spread, so that it stays a cone).
+      let height = coneHeight;
+      const capped = frame.maxNormal != null && !frame.frictionless;
+      if (capped && arrowScale > 0) height = Math.min(1.2 * spread, Math.max(0.1 * spread, frame.maxNormal * arrowScale));
+      const base = add(p, mul(n, height));
+      if (frame.frictionless) {
+        // No cone: the force can only be along the normal, drawn as its line.
+        counts.frictionless++;
+        line([p, base], { ...coneStyle, width: coneBad ? 2.5 : 1.5 });
+      } else {
+        const ring = [];
+        const segments = 32;
+        for (let s = 0; s <= segments; s++) {
+          const a = (2 * Math.PI * s) / segments;
+          ring.push(add(base, add(mul(t1, height * mu1 * Math.cos(a)), mul(t2, height * mu2 * Math.sin(a)))));
+        }
+        // The ring in quarters, so that painter's order can put each behind or before the rest.
+        for (let q = 0; q < 4; q++) line(ring.slice(q * 8, q * 8 + 9), coneStyle);
+        for (let g = 0; g < 4; g++) line([p, ring[g * 8]], coneStyle);
+        if (capped) {
+          // The lid: the ring drawn heavy, and two diameters across it.
+          counts.capped++;
+          const lid = limitBad ? { colour: COLOURS.violated, width: 3 } : { colour: COLOURS.cone, width: 2 };
+          for (let q = 0; q < 4; q++) line(ring.slice(q * 8, q * 8 + 9), lid);
+          line([ring[0], ring[16]], { ...lid, width: 1 });
+          line([ring[8], ring[24]], { ...lid, width: 1 });
+        }
       }
-      // The ring in quarters, so that painter's order can put each behind or before the rest.
-      for (let q = 0; q < 4; q++) line(ring.slice(q * 8, q * 8 + 9), coneStyle);
-      for (let g = 0; g < 4; g++) line([p, ring[g * 8]], coneStyle);
-      arrow(p, base, { colour: COLOURS.axis, width: 1, dash: [4, 3], head: 6 });
+      if (frame.gamma > 0) {
+        // The soft finger's patch: a dotted ring about the normal near the contact, of
+        // radius gamma (a length), kept visible at any scale.
+        counts.soft++;
+        const radius = Math.min(0.25 * spread, Math.max(0.06 * spread, frame.gamma));
+        const centre = add(p, mul(n, 0.04 * spread));
+        const at = (a) => add(centre, add(mul(t1, radius * Math.cos(a)), mul(t2, radius * Math.sin(a))));
+        const patch = [];
+        for (let s = 0; s <= 24; s++) patch.push(at((2 * Math.PI * s) / 24));
+        line(patch, { colour: coneBad ? COLOURS.violated : COLOURS.cone, width: 1, dash: [1, 3] });
+        const f = forces && forces[i];
+        const tau = f && typeof f.torsion === 'number' ? f.torsion : 0;
+        if (f && tau !== 0 && Math.abs(tau) > 1e-9 * frame.gamma * (Math.abs(f.normal_force) || 1)) {
+          // The torsion: a curved arrow along the ring, turning by the right hand about
+          // the normal (counter-clockwise seen from its tip for tau_n > 0), its sweep the
+          // share of what the cone allows, |tau_n| / (gamma r_n), from 30 to 330 degrees.
+          counts.torsion++;
+          const share = f.normal_force > 0 ? Math.min(1, Math.abs(tau) / (frame.gamma * f.normal_force)) : 1;
+          const sweep = (Math.PI / 6 + (5 * Math.PI * share) / 3) * Math.sign(tau);
+          const steps = 24;
+          const arc = [];
+          for (let s = 0; s <= steps; s++) arc.push(at((sweep * s) / steps));
+          const style = { colour: coneBad ? COLOURS.violated : COLOURS.torsion, width: 2.5 };
+          line(arc.slice(0, steps), style);
+          arrow(arc[steps - 1], arc[steps], { ...style, head: 9 });
+        }
+      }
+      if (!frame.frictionless) arrow(p, base, { colour: COLOURS.axis, width: 1, dash: [4, 3], head: 6 });
       dotAt(p, { colour: torqueBad ? COLOURS.violated : COLOURS.point, radius: torqueBad ? 5 : 3.5, square: torqueBad });
-      const marks = `${i}${coneBad ? ' cone!' : ''}${torqueBad ? ' τ!' : ''}`;
-      label(sub(p, mul(n, 0.08 * spread)), marks, { colour: coneBad || torqueBad ? COLOURS.violated : COLOURS.text, bold: coneBad || torqueBad });
+      const bad = coneBad || limitBad || torqueBad;
+      const marks = `${i}${coneBad ? ' cone!' : ''}${limitBad ? ' limit!' : ''}${torqueBad ? ' τ!' : ''}`;
+      label(sub(p, mul(n, 0.08 * spread)), marks, { colour: bad ? COLOURS.violated : COLOURS.text, bold: bad });
       if (forces && arrowScale > 0 && isVec(forces[i].force)) {
         const f = forces[i].force;
         if (norm(f) * arrowScale > 1e-6 * spread) arrow(p, add(p, mul(f, arrowScale)), { colour: COLOURS.force, width: 2.5, head: 10 });
       }
     });
+    // For tests: how many contacts of each kind the picture shows.
+    for (const [key, value] of Object.entries(counts)) this.canvas.dataset[key] = String(value);
 
     let loadTip = null;
     if (arrowScale > 0 && norm(loadForce) > 0) {
@@ -363,7 +447,7 @@ export class GraspView {
       return forces ? ', the closest forces shown: no grasp inside the cones and torque limits balances this load' : ', no forces: no grasp inside the cones and torque limits balances this load';
     }
     if (!forces) return ', no forces yet';
-    const cones = worst ? `; ${worst} contact${worst === 1 ? '' : 's'} violating a cone or torque limit` : '';
+    const cones = worst ? `; ${worst} contact${worst === 1 ? '' : 's'} violating a cone, force or torque limit` : '';
     if (e && e.feasible === true) return `, forces shown${cones || ': a valid grasp, balancing the load inside every cone and torque limit'}`;
     if (e && e.feasible === false) {
       const r = e.residuals || {};
