@@ -8,6 +8,7 @@
 //! client uses.
 
 mod encoding;
+mod laws;
 mod map;
 
 use nalgebra::{DMatrix, DVector};
@@ -15,10 +16,11 @@ use nalgebra::{DMatrix, DVector};
 use self::encoding::{
     normal_encoding, null_space_encoding, scaled_grasp_matrix, scaled_torque_rows,
 };
+pub use self::laws::{Law, Laws, component_count};
 pub use self::map::AffineMap;
 use super::settings::{Encoding, PenaltyWeights};
 use crate::dual::DualParts;
-pub(crate) use crate::dual::torques_of;
+use crate::dual::torques_of;
 use crate::grasp::TorqueRow;
 use crate::method::Objective;
 use crate::model::{Load, Problem};
@@ -85,7 +87,8 @@ pub struct Evaluator {
     /// its spread, forces over the load's force scale (see [`Frame`]), so that a problem
     /// and its translation, rotation or change of units evolve alike.
     pub frame: Frame,
-    /// `r = b + D s`: the 3n scaled local forces.
+    /// `r = b + D s`: the scaled local forces, stacked contact by contact as `laws`
+    /// lays them out (3n for point contacts).
     pub forces: AffineMap,
     /// `G r - w` as a map of the string, scaled; `None` when it is zero for every string
     /// (up to round-off), as it is in the null-space encoding of a full-rank grasp.
@@ -93,8 +96,10 @@ pub struct Evaluator {
     /// The bounds of the joint-torque rows `a . r_i` (the rows in `basis`, each of unit
     /// length), in scaled units.
     torque_bounds: Vec<TorqueBounds>,
-    /// `(1/mu_1, 1/mu_2)` per contact.
+    /// `(1/mu_1, 1/mu_2)` per contact (zeros for a frictionless one).
     inverse_mu: Vec<[f64; 2]>,
+    /// Each contact's law and the layout of the stacked local forces.
+    pub laws: std::sync::Arc<Laws>,
     objective: Objective,
     weights: PenaltyWeights,
     cone_penalty: ConePenalty,
@@ -114,7 +119,8 @@ struct Basis {
     /// Maps the scaled balancing wrench `w` to the offset `b` of the force map.
     offset_of_wrench: DMatrix<f64>,
     /// The torque rows, sparse (each over its contact's 3 forces, of unit length), with
-    /// their bounds before division by the force unit: `(tau_min, tau_max) / |a|`.
+    /// their bounds before division by the force unit: `(tau_min, tau_max) / |a|`; then
+    /// the normal-force limits as rows `(1, 0, 0)` with bounds `[0, max_normal_force]`.
     torque_rows: Vec<TorqueRow>,
     /// `D` (3n x d).
     direction: DMatrix<f64>,
@@ -129,11 +135,12 @@ impl Evaluator {
         weights: PenaltyWeights,
     ) -> Evaluator {
         let frame = Frame::of(problem);
-        let grasp = scaled_grasp_matrix(problem, &frame);
+        let laws = Laws::of(problem, &frame);
+        let grasp = scaled_grasp_matrix(problem, &frame, &laws);
         let (direction, offset_of_wrench) = match encoding {
             // The dual encoding corrects and checks its forces in null-space coordinates.
             Encoding::NullSpace | Encoding::Dual => null_space_encoding(&grasp),
-            Encoding::Normal => normal_encoding(&grasp),
+            Encoding::Normal => normal_encoding(&grasp, &laws),
         };
         let torque_rows = scaled_torque_rows(problem);
         let cone_penalty = match encoding {
@@ -146,27 +153,21 @@ impl Evaluator {
             torque_rows,
             direction,
         };
-        let contacts = problem.contacts().len();
+        let components = laws.components();
         let basis_torques = basis.torque_rows.len();
         let mut evaluator = Evaluator {
             encoding,
             frame,
-            forces: AffineMap::from_parts(&DVector::zeros(3 * contacts), &basis.direction),
+            forces: AffineMap::from_parts(&DVector::zeros(components), &basis.direction),
             equilibrium: None,
             torque_bounds: Vec::new(),
-            inverse_mu: problem
-                .contacts()
-                .iter()
-                .map(|contact| {
-                    let [mu_1, mu_2] = contact.friction().mu();
-                    [1.0 / mu_1, 1.0 / mu_2]
-                })
-                .collect(),
+            inverse_mu: laws.laws.iter().map(Law::inverse_mu).collect(),
+            laws: std::sync::Arc::new(laws),
             objective,
             weights,
             cone_penalty,
             basis: std::sync::Arc::new(basis),
-            scratch_forces: vec![0.0; 3 * contacts],
+            scratch_forces: vec![0.0; components],
             scratch_equilibrium: vec![0.0; 6],
             scratch_torques: vec![0.0; basis_torques],
         };
@@ -181,6 +182,11 @@ impl Evaluator {
 
     pub fn contacts(&self) -> usize {
         self.inverse_mu.len()
+    }
+
+    /// The number of stacked scaled local components (3n for point contacts).
+    pub fn components(&self) -> usize {
+        self.forces.rows()
     }
 
     /// What the dual encoding is built from.
@@ -202,7 +208,7 @@ impl Evaluator {
         self.frame.scaled_wrench(load)
     }
 
-    /// The null-space string whose forces are closest to `forces` (3n, scaled):
+    /// The null-space string whose forces are closest to `forces` (stacked, scaled):
     /// `z = N^T (r - G^+ w)`, so that its forces are `r - G^+ (G r - w)`, the nearest
     /// balanced forces. Only for the null-space map (orthonormal `N`). Allocates nothing.
     pub fn null_coordinates(&self, forces: &[f64], out: &mut [f64]) {
@@ -257,7 +263,7 @@ impl Evaluator {
         shift
     }
 
-    /// The scaled local forces of `string`, written into `out` (3n).
+    /// The scaled local forces of `string`, written into `out` (stacked as `laws`).
     #[inline]
     pub fn forces_into(&self, string: &[f64], out: &mut [f64]) {
         self.forces.apply(string, out);
@@ -278,19 +284,22 @@ impl Evaluator {
         let mut cone_penalty = 0.0;
         let mut negative_normal = 0.0;
         let mut worst_excess: f64 = f64::NEG_INFINITY;
-        for (force, inverse_mu) in forces.chunks_exact(3).zip(&self.inverse_mu) {
+        for (law, force) in self.laws.split(forces) {
             let normal = force[0];
-            let u = force[1] * inverse_mu[0];
-            let v = force[2] * inverse_mu[1];
             normal_total += normal * normal;
-            total += normal * normal + force[1] * force[1] + force[2] * force[2];
-            let tangential = (u * u + v * v).sqrt();
-            let excess = tangential - normal;
+            total += match force {
+                [normal, t1, t2] => normal * normal + t1 * t1 + t2 * t2,
+                [normal, t1, t2, torsion] => {
+                    normal * normal + t1 * t1 + t2 * t2 + torsion * torsion
+                }
+                _ => normal * normal,
+            };
+            let (excess, quadratic) = law.excesses(force);
             worst_excess = worst_excess.max(excess);
             let slack = match self.cone_penalty {
                 ConePenalty::Excess => excess,
-                // Eq. 6: B(r_i) r_i.
-                ConePenalty::Quadratic => u * u + v * v - normal * normal,
+                // Eq. 6: B(r_i) r_i (with the torsion's term for a soft finger).
+                ConePenalty::Quadratic => quadratic,
             };
             if slack > 0.0 {
                 cone_penalty += slack * slack;
@@ -304,7 +313,7 @@ impl Evaluator {
         let mut worst_signed_torque: f64 = f64::NEG_INFINITY;
         if !self.torque_bounds.is_empty() {
             let mut torques = std::mem::take(&mut self.scratch_torques);
-            torques_of(&self.basis.torque_rows, forces, &mut torques);
+            torques_at(&self.basis.torque_rows, &self.laws, forces, &mut torques);
             for (torque, bounds) in torques.iter().zip(&self.torque_bounds) {
                 let excess = (torque - bounds.upper).max(bounds.lower - torque);
                 worst_signed_torque = worst_signed_torque.max(excess);
@@ -349,5 +358,23 @@ impl Evaluator {
                 && worst_torque <= BOUNDARY_SLACK
                 && unbalanced <= EQUILIBRIUM_SLACK,
         }
+    }
+}
+
+/// The torques `a_k . r_{i(k)}` of the stacked local `forces`, written into `out` (K):
+/// through [`torques_of`] in the layout of 3 per contact, else contact by contact (a
+/// frictionless contact's force is its normal component alone; a soft finger's torsion
+/// moves no joint: joint torques are `J^T f` of the translational force).
+#[inline]
+pub(crate) fn torques_at(rows: &[TorqueRow], laws: &Laws, forces: &[f64], out: &mut [f64]) {
+    if laws.all_point() {
+        return torques_of(rows, forces, out);
+    }
+    for (value, row) in out.iter_mut().zip(rows) {
+        let force = laws.of_contact(forces, row.contact);
+        *value = match force {
+            [normal] => row.row[0] * normal,
+            _ => row.row[0] * force[0] + row.row[1] * force[1] + row.row[2] * force[2],
+        };
     }
 }

@@ -65,7 +65,9 @@ impl Cost {
     pub fn of(problem: &Problem, settings: &EpSettings) -> Cost {
         let n = problem.contacts().len() as u64;
         let k = problem.joint_count() as u64;
-        let forces = 3 * n;
+        // The stacked local components: 3 per point contact, 4 per soft finger, 1 per
+        // frictionless contact.
+        let forces = super::affine::component_count(problem) as u64;
         let null = forces.saturating_sub(6);
         let sized = settings.sized_for(null as usize);
         let d = match settings.encoding {

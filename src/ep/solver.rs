@@ -81,6 +81,8 @@ impl Solver {
             .contacts()
             .iter()
             .flat_map(|contact| contact.friction().mu())
+            // A frictionless contact (mu 0) holds nothing by friction: it sets no range.
+            .filter(|mu| *mu > 0.0)
             .fold(1.0, f64::min);
         let range = 1.0 / smallest_mu;
         for index in 0..core.settings.population {

@@ -89,19 +89,39 @@ impl Core {
 
     /// World forces, in the client's units, of a feasible-encoding string.
     pub fn world_forces(&self, string: &[f64]) -> Vec<Vector3<f64>> {
-        let mut local = vec![0.0; 3 * self.evaluator.contacts()];
-        self.evaluator.forces_into(string, &mut local);
-        self.world_forces_of_local(&local)
+        self.world_forces_of_local(&self.local_forces(string))
     }
 
-    /// World forces, in the client's units, of 3n local forces (scaled).
+    /// The stacked scaled local forces of a feasible-encoding string.
+    pub fn local_forces(&self, string: &[f64]) -> Vec<f64> {
+        let mut local = vec![0.0; self.evaluator.components()];
+        self.evaluator.forces_into(string, &mut local);
+        local
+    }
+
+    /// World forces, in the client's units, of stacked local forces (scaled; 3n for
+    /// point contacts): a frictionless contact's is along its normal, a soft finger's
+    /// torsion is no force (see [`Core::torsions_of_local`]).
     pub fn world_forces_of_local(&self, local: &[f64]) -> Vec<Vector3<f64>> {
         let force = self.evaluator.frame.force;
+        let laws = &self.evaluator.laws;
+        if laws.all_point() {
+            return self
+                .problem
+                .contacts()
+                .iter()
+                .zip(local.chunks_exact(3))
+                .map(|(contact, r)| contact.world_force([r[0], r[1], r[2]]) * force)
+                .collect();
+        }
         self.problem
             .contacts()
             .iter()
-            .zip(local.chunks_exact(3))
-            .map(|(contact, r)| contact.world_force([r[0], r[1], r[2]]) * force)
+            .zip(laws.split(local))
+            .map(|(contact, (_, r))| match r {
+                [normal] => contact.world_force([*normal, 0.0, 0.0]) * force,
+                _ => contact.world_force([r[0], r[1], r[2]]) * force,
+            })
             .collect()
     }
 }

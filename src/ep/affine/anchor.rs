@@ -2,7 +2,7 @@
 //! pull of an infeasible string back inside along the ray from it (a child of `affine`,
 //! whose evaluator internals it reads).
 
-use super::{EQUILIBRIUM_SLACK, Evaluator, Score, torques_of};
+use super::{EQUILIBRIUM_SLACK, Evaluator, Score, torques_at};
 
 /// A strictly feasible string with its forces and torques, from which infeasible
 /// strings are pulled back inside (see [`Evaluator::pull_inside`]).
@@ -24,7 +24,7 @@ impl Evaluator {
         let mut forces = vec![0.0; self.forces.rows()];
         self.forces.apply(string, &mut forces);
         let mut torques = vec![0.0; self.basis.torque_rows.len()];
-        torques_of(&self.basis.torque_rows, &forces, &mut torques);
+        torques_at(&self.basis.torque_rows, &self.laws, &forces, &mut torques);
         Some(Anchor {
             string: string.to_vec(),
             forces,
@@ -43,18 +43,20 @@ impl Evaluator {
             return score;
         }
         let mut t: f64 = 1.0;
-        for ((from, to), inverse_mu) in anchor
-            .forces
-            .chunks_exact(3)
-            .zip(self.scratch_forces.chunks_exact(3))
-            .zip(&self.inverse_mu)
-        {
-            t = t.min(cone_crossing(from, to, inverse_mu));
+        for (index, law) in self.laws.laws.iter().enumerate() {
+            let from = self.laws.of_contact(&anchor.forces, index);
+            let to = self.laws.of_contact(&self.scratch_forces, index);
+            t = t.min(law.crossing(from, to));
         }
         if !self.torque_bounds.is_empty() {
             // The string's forces are in the scratch buffer since the evaluation above.
             let mut torques = std::mem::take(&mut self.scratch_torques);
-            torques_of(&self.basis.torque_rows, &self.scratch_forces, &mut torques);
+            torques_at(
+                &self.basis.torque_rows,
+                &self.laws,
+                &self.scratch_forces,
+                &mut torques,
+            );
             for ((from, to), bounds) in anchor.torques.iter().zip(&torques).zip(&self.torque_bounds)
             {
                 let step = to - from;
@@ -71,32 +73,5 @@ impl Evaluator {
             *value = origin + t * (*value - origin);
         }
         self.evaluate(string)
-    }
-}
-
-/// The first `t > 0` at which `from + t (to - from)` leaves the cone
-/// `||(u/mu_1, v/mu_2)|| <= n`, `from` strictly inside it; infinity if it never does.
-/// With `q(t) = A t^2 + 2 B t + C` the squared tangential minus squared normal (`C < 0`),
-/// the crossing is the smallest positive root, `-C / (B + sqrt(B^2 - A C))` in the form
-/// that does not cancel; no real root or `B + sqrt(..) <= 0` means no crossing (the ray
-/// stays in the cone's upper nappe, which it could only leave through the boundary).
-#[inline]
-fn cone_crossing(from: &[f64], to: &[f64], inverse_mu: &[f64; 2]) -> f64 {
-    let (n, u, v) = (from[0], from[1] * inverse_mu[0], from[2] * inverse_mu[1]);
-    let dn = to[0] - from[0];
-    let du = to[1] * inverse_mu[0] - u;
-    let dv = to[2] * inverse_mu[1] - v;
-    let a = du * du + dv * dv - dn * dn;
-    let b = u * du + v * dv - n * dn;
-    let c = u * u + v * v - n * n;
-    let discriminant = b * b - a * c;
-    if discriminant < 0.0 {
-        return f64::INFINITY;
-    }
-    let denominator = b + discriminant.sqrt();
-    if denominator > 0.0 {
-        -c / denominator
-    } else {
-        f64::INFINITY
     }
 }

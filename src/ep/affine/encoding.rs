@@ -12,7 +12,8 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use crate::grasp::{TorqueRow, framed_grasp_matrix, unit_torque_rows};
+use super::laws::{Law, Laws};
+use crate::grasp::{TorqueRow, contact_frame, framed_grasp_matrix, unit_torque_rows};
 use crate::model::Problem;
 use crate::scale::Frame;
 
@@ -21,8 +22,33 @@ use crate::scale::Frame;
 /// below 1e-5 of the largest is dropped, as before this module used `A A^T`.
 const RANK_TOLERANCE: f64 = 1e-10;
 
-pub(super) fn scaled_grasp_matrix(problem: &Problem, frame: &Frame) -> DMatrix<f64> {
-    framed_grasp_matrix(problem, frame)
+/// The 6 x m grasp matrix of the stacked scaled local forces in `frame`'s units: for
+/// point contacts the library's framed matrix itself; otherwise contact by contact, a
+/// point contact's three columns as there, a soft finger's torsion column `(0; n)` (the
+/// moment `tau_n n` over `F L` is `n s`) after them, and a frictionless contact's normal
+/// column alone.
+pub(super) fn scaled_grasp_matrix(problem: &Problem, frame: &Frame, laws: &Laws) -> DMatrix<f64> {
+    if laws.all_point() {
+        return framed_grasp_matrix(problem, frame);
+    }
+    let mut matrix = DMatrix::zeros(6, laws.components());
+    for ((contact, law), &at) in problem.contacts().iter().zip(&laws.laws).zip(&laws.offsets) {
+        let axes = contact_frame(contact);
+        let moment_arm = frame.arm(&contact.position()).cross_matrix() * axes;
+        let translational = law.dimension().min(3);
+        matrix
+            .view_mut((0, at), (3, translational))
+            .copy_from(&axes.columns(0, translational));
+        matrix
+            .view_mut((3, at), (3, translational))
+            .copy_from(&moment_arm.columns(0, translational));
+        if let Law::Soft { .. } = law {
+            matrix
+                .view_mut((3, at + 3), (3, 1))
+                .copy_from(&contact.normal());
+        }
+    }
+    matrix
 }
 
 /// The range of a 6-row matrix `A`: the `r` orthonormal directions `u_i` of its rows'
@@ -101,28 +127,36 @@ pub(super) fn null_space_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatri
 /// tangential forces follow from them; we take the least-norm tangential forces that
 /// balance the load for those normals, `t = G_t^+ (w - G_n r_n)`, which is affine in the
 /// string. Whatever `G_t` cannot balance is left to eq. 9's `k2` term.
+/// A soft finger's torsion counts with its tangential forces: both follow from the normal
+/// forces as the least-norm ones (under the Euclidean norm of the scaled components,
+/// which is the objective `total`'s); a frictionless contact has none.
 /// Returns `(D, map from w to b)`.
-pub(super) fn normal_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    let contacts = grasp.ncols() / 3;
-    let normal_columns = DMatrix::from_fn(6, contacts, |row, contact| grasp[(row, 3 * contact)]);
-    let tangential_columns = DMatrix::from_fn(6, 2 * contacts, |row, column| {
-        grasp[(row, 3 * (column / 2) + 1 + column % 2)]
+pub(super) fn normal_encoding(grasp: &DMatrix<f64>, laws: &Laws) -> (DMatrix<f64>, DMatrix<f64>) {
+    let contacts = laws.laws.len();
+    let components = laws.components();
+    // The stacked components other than the normal forces, in order.
+    let tangential: Vec<usize> = (0..contacts)
+        .flat_map(|contact| laws.offsets[contact] + 1..laws.offsets[contact + 1])
+        .collect();
+    let normal_columns = DMatrix::from_fn(6, contacts, |row, contact| {
+        grasp[(row, laws.offsets[contact])]
+    });
+    let tangential_columns = DMatrix::from_fn(6, tangential.len(), |row, column| {
+        grasp[(row, tangential[column])]
     });
     let tangential_inverse = Range::of(&tangential_columns).pseudo_inverse(&tangential_columns);
     let tangent_of_normals = -(&tangential_inverse * &normal_columns);
-    let mut direction = DMatrix::zeros(3 * contacts, contacts);
-    let mut offset_of_wrench = DMatrix::zeros(3 * contacts, 6);
+    let mut direction = DMatrix::zeros(components, contacts);
+    let mut offset_of_wrench = DMatrix::zeros(components, 6);
     for contact in 0..contacts {
-        direction[(3 * contact, contact)] = 1.0;
-        for axis in 0..2 {
-            for column in 0..contacts {
-                direction[(3 * contact + 1 + axis, column)] =
-                    tangent_of_normals[(2 * contact + axis, column)];
-            }
-            for row in 0..6 {
-                offset_of_wrench[(3 * contact + 1 + axis, row)] =
-                    tangential_inverse[(2 * contact + axis, row)];
-            }
+        direction[(laws.offsets[contact], contact)] = 1.0;
+    }
+    for (index, &component) in tangential.iter().enumerate() {
+        for column in 0..contacts {
+            direction[(component, column)] = tangent_of_normals[(index, column)];
+        }
+        for row in 0..6 {
+            offset_of_wrench[(component, row)] = tangential_inverse[(index, row)];
         }
     }
     (direction, offset_of_wrench)
@@ -133,8 +167,25 @@ pub(super) fn normal_encoding(grasp: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f6
 /// touches only its own contact's three forces, so a torque costs 3 flops to evaluate
 /// from the forces where a dense row over the string would cost the string's length
 /// (256 contacts of 32 joints: 8192 rows of 762).
+///
+/// After them, each `max_normal_force` as the row `(1, 0, 0)` with the bounds
+/// `[0, max_normal_force]` (the lower one repeats the cone's `r_n >= 0`): a bound on the
+/// normal force is a linear limit on the contact's force like a joint's, so every
+/// encoding (the penalties, the pull inside, the dual's support function of the box)
+/// handles it as one.
 pub(super) fn scaled_torque_rows(problem: &Problem) -> Vec<TorqueRow> {
-    unit_torque_rows(problem)
+    let mut rows = unit_torque_rows(problem);
+    for (index, contact) in problem.contacts().iter().enumerate() {
+        if let Some(limit) = contact.max_normal_force() {
+            rows.push(TorqueRow {
+                contact: index,
+                row: [1.0, 0.0, 0.0],
+                lower: 0.0,
+                upper: limit,
+            });
+        }
+    }
+    rows
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 //! answers come from.
 
 use crate::dual::DualEvaluator;
-use crate::ep::affine::{Evaluator, Score};
+use crate::ep::affine::{Evaluator, Laws, Score};
 use crate::ep::cma::Cma;
 use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::settings::EpSettings;
@@ -149,7 +149,7 @@ impl Dual {
     pub(crate) fn evaluate(&mut self, core: &mut Core, index: usize) {
         let (string, slot) = core.population.string_and_score_mut(index);
         let energy = self.evaluator.evaluate(string);
-        let (norm, normal_norm) = force_norms(self.evaluator.forces());
+        let (norm, normal_norm) = force_norms(&core.evaluator.laws, self.evaluator.forces());
         *slot = Score {
             energy,
             objective: match self.objective {
@@ -350,7 +350,8 @@ impl Dual {
             };
             self.evaluator.evaluate(string);
             if candidate == 0 {
-                let (norm, normal_norm) = force_norms(self.evaluator.forces());
+                let (norm, normal_norm) =
+                    force_norms(&core.evaluator.laws, self.evaluator.forces());
                 self.best_norm = norm;
                 self.best_normal_norm = normal_norm;
                 self.best_violation = self.evaluator.residual();
@@ -494,12 +495,20 @@ impl Dual {
     }
 }
 
-/// `||r||` and `||r_n||` of 3n local forces.
-fn force_norms(forces: &[f64]) -> (f64, f64) {
+/// `||r||` and `||r_n||` of stacked local forces (3n for point contacts; a soft
+/// finger's torsion component counts in `||r||`, as in the objective `total`).
+fn force_norms(laws: &Laws, forces: &[f64]) -> (f64, f64) {
     let (mut total, mut normal) = (0.0, 0.0);
-    for force in forces.chunks_exact(3) {
-        normal += force[0] * force[0];
-        total += force[0] * force[0] + force[1] * force[1] + force[2] * force[2];
+    if laws.all_point() {
+        for force in forces.chunks_exact(3) {
+            normal += force[0] * force[0];
+            total += force[0] * force[0] + force[1] * force[1] + force[2] * force[2];
+        }
+    } else {
+        for (_, force) in laws.split(forces) {
+            normal += force[0] * force[0];
+            total += force.iter().map(|value| value * value).sum::<f64>();
+        }
     }
     (total.sqrt(), normal.sqrt())
 }
