@@ -673,13 +673,32 @@ components:
             rotated problem gets the same answer under the pyramid only when every
             tangent is given (and rotated with it); under the cone, tangents or not.
         friction:
-          description: mu, or [mu_1, mu_2] along the two principal axes.
+          description: >-
+            mu, or [mu_1, mu_2] along the two principal axes. The number 0 is a
+            frictionless contact (a palm, a slippery surface): its tangential force is 0
+            and its normal force only pushes; an orthotropic pair keeps both coefficients
+            above 0.
           oneOf:
-            - { type: number, exclusiveMinimum: 0 }
+            - { type: number, minimum: 0 }
             - type: array
               items: { type: number, exclusiveMinimum: 0 }
               minItems: 2
               maxItems: 2
+        torsional_friction:
+          description: >-
+            gamma, a length (default 0: a point contact). Above 0 the contact is a soft
+            finger: it also applies a torsion tau_n about its normal, inside the elliptic
+            soft-finger cone sqrt((r_t1/mu_1)^2 + (r_t2/mu_2)^2 + (tau_n/gamma)^2) <= r_n
+            (the limit-surface ellipsoid approximation). Above 0 on a frictionless contact
+            (`friction` 0) it is refused (422 at this field).
+          type: [number, 'null']
+          minimum: 0
+        max_normal_force:
+          description: >-
+            The most normal force the finger can apply, r_n <= max_normal_force (> 0;
+            absent: unbounded). Its excess is a residual like the others.
+          type: [number, 'null']
+          exclusiveMinimum: 0
         joints:
           oneOf:
             - { $ref: '#/components/schemas/Joints' }
@@ -732,7 +751,16 @@ components:
       additionalProperties: false
       properties:
         method: { type: [string, 'null'], enum: [exact, ep, null], default: exact }
-        objective: { type: [string, 'null'], enum: [total, normal, null], default: total }
+        objective:
+          description: >-
+            `total` minimises sum_i (r_n^2 + r_t1^2 + r_t2^2 + (tau_n/L)^2), tau_n a soft
+            finger's torsion and L the grasp's length (the farthest contact's distance
+            from the mean contact position), so that the optimum does not change with a
+            translation, a rotation or the units; the answer's `norm` is its square root.
+            `normal` minimises sum_i r_n^2.
+          type: [string, 'null']
+          enum: [total, normal, null]
+          default: total
         friction_model:
           default: cone
           oneOf:
@@ -815,14 +843,35 @@ components:
           items: { type: number }
           minItems: 2
           maxItems: 2
+        torsion:
+          description: >-
+            A soft finger's (`torsional_friction` above 0) moment tau_n about its normal
+            (force times length, positive by the right hand about the normal); absent for
+            a point or frictionless contact. No part of `force`; joint torques stay J^T f
+            of the translational force.
+          type: number
         force: { $ref: '#/components/schemas/Vector3' }
     Residuals:
       type: object
       required: [equilibrium, friction, torque]
       properties:
         equilibrium: { type: number, minimum: 0 }
-        friction: { type: number, minimum: 0 }
+        friction:
+          description: >-
+            The worst max(0, |(r_t1/mu_1, r_t2/mu_2)| - r_n) over the contacts; for a soft
+            finger max(0, |(r_t1/mu_1, r_t2/mu_2, tau_n/gamma)| - r_n) (torsion included);
+            for a frictionless contact the size of its tangential force |(r_t1, r_t2)| (or
+            the pull -r_n, whichever is larger).
+          type: number
+          minimum: 0
         torque: { type: number, minimum: 0 }
+        force_limit:
+          description: >-
+            The worst excess of a normal force over its contact's `max_normal_force`,
+            max(0, r_n - max_normal_force), in force units, judged like `friction`;
+            present only when some contact has a limit.
+          type: number
+          minimum: 0
     Closest:
       description: >-
         For an infeasible problem: the least unbalanced wrench any grasp inside the cones and

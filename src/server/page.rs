@@ -138,7 +138,7 @@ struct Examples {
 }
 
 /// The problems of `examples/`, shipped in the binary: (name, title, JSON).
-const EXAMPLES: [(&str, &str, &str); 5] = [
+const EXAMPLES: [(&str, &str, &str); 6] = [
     (
         "paper-ex1-iso",
         "Paper example 1: three fingers, isotropic friction",
@@ -163,6 +163,11 @@ const EXAMPLES: [(&str, &str, &str); 5] = [
         "grasp-16",
         "Sixteen contacts (takes seconds to converge: good to watch)",
         include_str!("../../examples/grasp-16.json"),
+    ),
+    (
+        "soft-pinch",
+        "Soft pinch: two soft fingers hold a twist about their axis (point contacts cannot)",
+        include_str!("../../examples/soft-pinch.json"),
     ),
 ];
 

@@ -45,7 +45,13 @@ class Contact(TypedDict, total=False):
     position: Vector3
     normal: Vector3
     tangent: Optional[Vector3]
+    #: mu, or [mu_1, mu_2]; the number 0 is a frictionless contact.
     friction: Union[float, Sequence[float], SupportsToList]
+    #: gamma >= 0, a length: above 0 a soft finger, which also applies a torsion tau_n
+    #: about its normal, sqrt((r_t1/mu_1)^2 + (r_t2/mu_2)^2 + (tau_n/gamma)^2) <= r_n.
+    torsional_friction: Optional[float]
+    #: r_n <= max_normal_force (> 0); absent: unbounded.
+    max_normal_force: Optional[float]
     joints: Optional[Joints]
 
 
@@ -60,10 +66,16 @@ class Residuals(TypedDict):
     torque: float
 
 
-class ContactForce(TypedDict):
+class _ContactForceRequired(TypedDict):
     normal_force: float
     tangential: List[float]
     force: List[float]
+
+
+class ContactForce(_ContactForceRequired, total=False):
+    #: A soft finger's torsion tau_n about its normal (force times length); absent for
+    #: a point or frictionless contact.
+    torsion: float
 
 
 class Optimum(TypedDict):
