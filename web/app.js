@@ -66,6 +66,8 @@ const el = {
   answerEquilibrium: $('answer-equilibrium'),
   answerFriction: $('answer-friction'),
   answerTorque: $('answer-torque'),
+  answerForceLimit: $('answer-force-limit'),
+  answerForceLimitRow: $('answer-force-limit-row'),
   answerGap: $('answer-gap'),
   answerBoundRow: $('answer-bound-row'),
   answerLowerBound: $('answer-lower-bound'),
@@ -516,7 +518,8 @@ function compareCaption(rows) {
   if (feasible.length) parts.push(`Ended feasible (inside every cone and torque limit, balancing the load): ${feasible.join(', ')}.`);
   for (const r of notFeasible) {
     const res = r.residuals;
-    const why = res ? ` (residuals: equilibrium ${fmtShort(res.equilibrium, 2)}, friction ${fmtShort(res.friction, 2)}, torque ${fmtShort(res.torque, 2)})` : '';
+    const limit = res && typeof res.force_limit === 'number' ? `, force limit ${fmtShort(res.force_limit, 2)}` : '';
+    const why = res ? ` (residuals: equilibrium ${fmtShort(res.equilibrium, 2)}, friction ${fmtShort(res.friction, 2)}, torque ${fmtShort(res.torque, 2)}${limit})` : '';
     parts.push(`Ended not feasible: ${r.encoding} after ${fmtInt(r.generation)} generations, ${r.state === 'done' ? `status ${r.status}` : r.state}; its forces are no valid grasp${why}.`);
   }
   if (running.length) parts.push(`Still running: ${running.join(', ')}.`);
@@ -857,6 +860,9 @@ function renderAnswerFigures(a) {
   setText(el.answerEquilibrium, fmtShort(r && r.equilibrium, 3));
   setText(el.answerFriction, fmtShort(r && r.friction, 3));
   setText(el.answerTorque, fmtShort(r && r.torque, 3));
+  // Present only when some contact has a max_normal_force.
+  el.answerForceLimitRow.hidden = !(r && typeof r.force_limit === 'number');
+  setText(el.answerForceLimit, fmtShort(r && r.force_limit, 3));
   setText(el.answerGap, a && a.gap != null ? (a.gap === 0 && a.source === 'exact solve' ? '0 (exact)' : fmtGap(a.gap)) : '—');
   const s = a && a.solution;
   el.answerBoundRow.hidden = !(s && s.lower_bound != null);

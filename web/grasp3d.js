@@ -452,7 +452,8 @@ export class GraspView {
     if (e && e.feasible === false) {
       const r = e.residuals || {};
       const fmt = (v) => (typeof v === 'number' ? Number(v.toPrecision(2)).toString() : '—');
-      return `, forces shown: not a valid grasp (residuals: equilibrium ${fmt(r.equilibrium)}, friction ${fmt(r.friction)}, torque ${fmt(r.torque)})${cones}`;
+      const limit = typeof r.force_limit === 'number' ? `, force limit ${fmt(r.force_limit)}` : '';
+      return `, forces shown: not a valid grasp (residuals: equilibrium ${fmt(r.equilibrium)}, friction ${fmt(r.friction)}, torque ${fmt(r.torque)}${limit})${cones}`;
     }
     return `, forces shown${cones || ', inside their cones and torque limits'}`;
   }
