@@ -275,10 +275,10 @@ export class GraspView {
       if (coneBad || limitBad || torqueBad) worst++;
       const coneStyle = coneBad ? { colour: COLOURS.violated, width: 2.5 } : { colour: COLOURS.cone, width: 1 };
       // A force limit caps the cone where the normal force reaches it, to the arrows'
-      // scale (kept between a tenth and 1.2 of the spread, so that it stays a cone).
+      // scale (kept between 0.1 and 0.8 of the spread, so that it stays a cone in view).
       let height = coneHeight;
       const capped = frame.maxNormal != null && !frame.frictionless;
-      if (capped && arrowScale > 0) height = Math.min(1.2 * spread, Math.max(0.1 * spread, frame.maxNormal * arrowScale));
+      if (capped && arrowScale > 0) height = Math.min(0.8 * spread, Math.max(0.1 * spread, frame.maxNormal * arrowScale));
       const base = add(p, mul(n, height));
       if (frame.frictionless) {
         // No cone: the force can only be along the normal, drawn as its line.
