@@ -13,7 +13,7 @@ use crate::budget::Interrupted;
 use crate::error::SolveError;
 use crate::exact;
 use crate::method::{FrictionModel, Method};
-use crate::solution::{Evidence, Optimum, Solution, Status};
+use crate::solution::{Optimum, Solution, Status};
 
 /// A feasible answer this far (relatively) below the certified lower bound is reported
 /// as a bug: the residual tolerance lets forces a hair outside the feasible set pass,
@@ -59,7 +59,7 @@ impl Run {
                 ..proof.clone()
             });
         }
-        let evidence = Evidence::of(&core.problem, &core.world_forces(&string));
+        let evidence = core.evidence(&string);
         let mut solution = Solution {
             status,
             method: Method::Ep,

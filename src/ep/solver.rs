@@ -204,7 +204,7 @@ impl Solver {
         let core = &self.core;
         core.feasible
             .seen
-            .then(|| Evidence::of(&core.problem, &core.world_forces(&core.feasible.string)))
+            .then(|| core.evidence(&core.feasible.string))
     }
 
     /// The objective norm (in the client's force units) of the best feasible string

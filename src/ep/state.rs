@@ -14,6 +14,7 @@ use super::population::Population;
 use super::settings::EpSettings;
 use crate::method::Objective;
 use crate::model::Problem;
+use crate::solution::Evidence;
 
 /// The best feasible string seen under the current load.
 #[derive(Debug, Clone)]
@@ -87,9 +88,15 @@ impl Core {
         Ok(())
     }
 
-    /// World forces, in the client's units, of a feasible-encoding string.
-    pub fn world_forces(&self, string: &[f64]) -> Vec<Vector3<f64>> {
-        self.world_forces_of_local(&self.local_forces(string))
+    /// The evidence of a feasible-encoding string: its world forces and, on a grasp with
+    /// soft fingers, their torsions.
+    pub fn evidence(&self, string: &[f64]) -> Evidence {
+        let local = self.local_forces(string);
+        let forces = self.world_forces_of_local(&local);
+        if self.evaluator.laws.all_point() {
+            return Evidence::of(&self.problem, &forces);
+        }
+        Evidence::with_torsion(&self.problem, &forces, &self.torsions_of_local(&local))
     }
 
     /// The stacked scaled local forces of a feasible-encoding string.
@@ -121,6 +128,20 @@ impl Core {
             .map(|(contact, (_, r))| match r {
                 [normal] => contact.world_force([*normal, 0.0, 0.0]) * force,
                 _ => contact.world_force([r[0], r[1], r[2]]) * force,
+            })
+            .collect()
+    }
+
+    /// Each contact's torsion `tau_n` about its normal, in the client's units (force
+    /// times length), of stacked local forces: `s F L` for a soft finger, 0 otherwise.
+    pub fn torsions_of_local(&self, local: &[f64]) -> Vec<f64> {
+        let frame = &self.evaluator.frame;
+        self.evaluator
+            .laws
+            .split(local)
+            .map(|(_, r)| match r {
+                [_, _, _, torsion] => torsion * frame.force * frame.length,
+                _ => 0.0,
             })
             .collect()
     }

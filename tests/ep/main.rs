@@ -8,3 +8,4 @@ mod ep_support;
 mod ep;
 mod ep_interrupt;
 mod ep_pinned;
+mod ep_soft;

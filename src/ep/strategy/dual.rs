@@ -8,7 +8,7 @@
 //! equilibrium and repaired into the cones (`Dual::check`): that is where its feasible
 //! answers come from.
 
-use crate::dual::DualEvaluator;
+use super::dual_function::DualFunction;
 use crate::ep::affine::{Evaluator, Laws, Score};
 use crate::ep::cma::Cma;
 use crate::ep::interrupt::{Interrupt, Interrupted};
@@ -48,7 +48,7 @@ const NEWTON_SETTLED_GENERATIONS: u64 = 5;
 /// what the last generation's best string means in forces.
 #[derive(Debug, Clone)]
 pub struct Dual {
-    evaluator: DualEvaluator,
+    evaluator: DualFunction,
     objective: Objective,
     cma: Cma,
     /// The initial CMA step size, for restarts.
@@ -82,8 +82,8 @@ impl Dual {
         settings: &EpSettings,
         evaluator: &Evaluator,
     ) -> Dual {
-        let mut dual = DualEvaluator::from_parts(
-            evaluator.dual_parts(),
+        let mut dual = DualFunction::new(
+            evaluator,
             evaluator.scaled_wrench(problem.load()),
             objective,
         );
@@ -249,10 +249,14 @@ impl Dual {
     /// alone: it finds the side of the kinks (a cone's apex, a torque limit switching
     /// on) that Newton's local model does not see.
     fn newton(&mut self, core: &mut Core) {
-        if self.objective != Objective::Total {
-            // Under `normal` the dual is not smooth: no Newton step to take.
+        if self.objective != Objective::Total || !self.evaluator.has_newton() {
+            // Under `normal` the dual is not smooth: no Newton step to take; on soft
+            // fingers and frictionless contacts the CMA-ES moves the multipliers alone.
             return;
         }
+        let Some(newton) = self.evaluator.newton() else {
+            return;
+        };
         let best = core.population.score(0).energy;
         let mut string = std::mem::take(&mut self.newton_string);
         // The ES's best replaces the iterate only when better beyond round-off: at the
@@ -268,10 +272,7 @@ impl Dual {
         let mut energy = f64::INFINITY;
         let mut stopped = false;
         for _ in 0..NEWTON_STEPS {
-            match self
-                .evaluator
-                .newton_step(&mut string, energy, &mut core.evaluations)
-            {
+            match newton.newton_step(&mut string, energy, &mut core.evaluations) {
                 Some(lower) => energy = lower,
                 None => {
                     stopped = true;
@@ -284,13 +285,13 @@ impl Dual {
         // gradient below `NEWTON_SETTLED` (not merely no descent), and the forces balance
         // the load (a dual optimum's forces do, exactly).
         let at_optimum = stopped
-            && (self.evaluator.newton_at_optimum()
-                || self.evaluator.newton_stationarity() <= NEWTON_SETTLED);
+            && (newton.newton_at_optimum() || newton.newton_stationarity() <= NEWTON_SETTLED);
+        let at_round_off = newton.newton_at_optimum();
         let moved = energy < f64::INFINITY;
         // The evaluator holds the iterate's forces unless the last step's line search
         // failed (it then holds its last trial's); its energy is needed when no step
         // moved it.
-        if !moved || (stopped && !self.evaluator.newton_at_optimum()) {
+        if !moved || (stopped && !at_round_off) {
             let evaluated = self.evaluator.evaluate(&string);
             core.evaluations += 1;
             if !moved {
