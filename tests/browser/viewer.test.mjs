@@ -615,6 +615,76 @@ test('with --token: refused without it, works once it is entered', async () => {
   await page.context().close();
 });
 
+const SKY = [0x56, 0xb4, 0xe9]; // a soft finger's torsion arrow
+
+test('the soft pinch: torsion drawn and tabled as the API answers, its force caps, a frictionless palm as its normal line', async () => {
+  const page = await newPage(1366, 900);
+  await page.goto(`${BASE}/`);
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="soft-pinch"]').count()) === 1, { timeout: 60_000 });
+  const examples = (await apiCall(BASE, 'GET', '/v1/examples')).body.examples;
+  const pinch = examples.find((e) => e.name === 'soft-pinch').problem;
+  await page.getByTestId('example-select').selectOption('soft-pinch');
+  assert.deepEqual(JSON.parse(await page.getByTestId('problem-editor').inputValue()), pinch, 'the editor holds the example the API serves');
+
+  // The default EP, watched to convergence: its norm is the exact optimum's to 1e-6.
+  await page.getByLabel(/^Online/).check();
+  await page.getByTestId('start-job').click();
+  await page.waitForURL(/\/jobs\/[a-z0-9-]+\.[0-9a-f]{16}$/, { timeout: 60_000 });
+  const id = page.url().split('/').pop();
+  const { api } = await waitConverged(page, BASE, id, 0);
+  const exact = (await apiCall(BASE, 'POST', '/v1/solve', { problem: pinch, solver: { method: 'exact' } })).body;
+  assert.equal(exact.status, 'optimal');
+  assert.ok(Math.abs(api.best.norm - exact.norm) <= 1e-6 * exact.norm, `EP ${api.best.norm} vs exact ${exact.norm}`);
+  await apiCall(BASE, 'DELETE', `/v1/jobs/${id}`);
+
+  // Point contacts cannot hold it (the API proves it with a certificate).
+  const point = structuredClone(pinch);
+  for (const c of point.contacts) delete c.torsional_friction;
+  const refused = (await apiCall(BASE, 'POST', '/v1/solve', { problem: point, solver: { method: 'exact' } })).body;
+  assert.equal(refused.status, 'infeasible');
+  assert.ok(refused.closest && refused.closest.certificate, 'with its Farkas certificate');
+
+  // The exact answer, shown: a torsion per soft finger in the table, as the API gives it.
+  await page.goto(`${BASE}/`);
+  await waitFor(async () => (await page.getByTestId('example-select').locator('option[value="soft-pinch"]').count()) === 1, { timeout: 60_000 });
+  await page.getByTestId('example-select').selectOption('soft-pinch');
+  await page.getByTestId('method-select').selectOption('exact');
+  await page.getByTestId('start-job').click();
+  await waitFor(async () => (await text(page, 'answer-norm')) !== '—', { timeout: 30_000, describe: async () => await text(page, 'answer-summary') });
+  assert.equal(sig7(await text(page, 'answer-norm')), sig7(exact.norm));
+  const rows = page.getByTestId('answer-table').locator('tbody tr');
+  assert.equal(await rows.count(), 2);
+  for (let i = 0; i < 2; i++) {
+    const torsion = await rows.nth(i).locator('td').nth(3).textContent();
+    assert.equal(Number(torsion), short(exact.contacts[i].torsion, 7), `contact ${i} torsion ${torsion} vs ${exact.contacts[i].torsion}`);
+    assert.equal((await rows.nth(i).locator('td').nth(6).textContent()).trim(), short(0, 3).toString(), 'no limit excess');
+  }
+  assert.equal(typeof exact.residuals.force_limit, 'number', 'a limited grasp reports its force-limit residual');
+  assert.equal(Number(await text(page, 'answer-force-limit')), short(exact.residuals.force_limit, 3));
+  const view = page.getByTestId('grasp-view');
+  await waitFor(async () => (await view.getAttribute('data-torsion')) === '2', { timeout: 30_000, describe: async () => `torsion arrows ${await view.getAttribute('data-torsion')}` });
+  assert.equal(await view.getAttribute('data-soft'), '2');
+  assert.equal(await view.getAttribute('data-capped'), '2');
+  assert.equal(await view.getAttribute('data-frictionless'), '0');
+  const sky = await ink(page, 'grasp-view', SKY);
+  assert.ok(sky.near > 30, `no torsion arrows drawn (${sky.near} sky-blue pixels)`);
+  assert.match(await page.locator('#grasp-description').textContent(), /a valid grasp/);
+  await page.screenshot({ path: join(shots, 'soft-pinch.png'), fullPage: true });
+
+  // A frictionless palm under it: drawn as its normal line, no cone, no torsion.
+  const palm = structuredClone(pinch);
+  palm.contacts.push({ position: [0, 0, -0.02], normal: [0, 0, 1], friction: 0 });
+  await page.getByTestId('problem-editor').fill(JSON.stringify(palm, null, 2));
+  await page.getByTestId('start-job').click();
+  await waitFor(async () => (await page.getByTestId('answer-table').locator('tbody tr').count()) === 3 && (await view.getAttribute('data-frictionless')) === '1', {
+    timeout: 30_000,
+    describe: async () => `rows ${await page.getByTestId('answer-table').locator('tbody tr').count()}, frictionless ${await view.getAttribute('data-frictionless')}`,
+  });
+  assert.equal(await view.getAttribute('data-soft'), '2');
+  assert.equal((await page.getByTestId('answer-table').locator('tbody tr').nth(2).locator('td').nth(3).textContent()).trim(), '—', 'no torsion at the palm');
+  await page.context().close();
+});
+
 test('no script errors on any page', () => {
   if (jobId) apiCall(BASE, 'DELETE', `/v1/jobs/${jobId}`).catch(() => {});
   assert.deepEqual(pageErrors, []);
