@@ -66,6 +66,8 @@ const el = {
   answerEquilibrium: $('answer-equilibrium'),
   answerFriction: $('answer-friction'),
   answerTorque: $('answer-torque'),
+  answerForceLimit: $('answer-force-limit'),
+  answerForceLimitRow: $('answer-force-limit-row'),
   answerGap: $('answer-gap'),
   answerBoundRow: $('answer-bound-row'),
   answerLowerBound: $('answer-lower-bound'),
@@ -516,7 +518,8 @@ function compareCaption(rows) {
   if (feasible.length) parts.push(`Ended feasible (inside every cone and torque limit, balancing the load): ${feasible.join(', ')}.`);
   for (const r of notFeasible) {
     const res = r.residuals;
-    const why = res ? ` (residuals: equilibrium ${fmtShort(res.equilibrium, 2)}, friction ${fmtShort(res.friction, 2)}, torque ${fmtShort(res.torque, 2)})` : '';
+    const limit = res && typeof res.force_limit === 'number' ? `, force limit ${fmtShort(res.force_limit, 2)}` : '';
+    const why = res ? ` (residuals: equilibrium ${fmtShort(res.equilibrium, 2)}, friction ${fmtShort(res.friction, 2)}, torque ${fmtShort(res.torque, 2)}${limit})` : '';
     parts.push(`Ended not feasible: ${r.encoding} after ${fmtInt(r.generation)} generations, ${r.state === 'done' ? `status ${r.status}` : r.state}; its forces are no valid grasp${why}.`);
   }
   if (running.length) parts.push(`Still running: ${running.join(', ')}.`);
@@ -822,12 +825,25 @@ function renderAnswer(a) {
   const excess = a.problem && contacts.length === (a.problem.contacts || []).length ? violations(a.problem, contacts) : [];
   contacts.forEach((c, i) => {
     const tr = document.createElement('tr');
-    const cells = [String(i), fmtShort(c.normal_force, 7), fmtShort(c.tangential[0], 7), fmtShort(c.tangential[1], 7), c.force.map((v) => fmtShort(v, 5)).join(', '), excess[i] ? fmtShort(excess[i].friction, 3) : '—'];
+    // Torsion only where the contact is soft (the answer reports it there alone).
+    const torsion = typeof c.torsion === 'number' ? fmtShort(c.torsion, 7) : '—';
+    const limited = a.problem && a.problem.contacts[i] && (a.problem.contacts[i].max_normal_force != null || a.problem.contacts[i].min_normal_force != null);
+    const cells = [
+      String(i),
+      fmtShort(c.normal_force, 7),
+      fmtShort(c.tangential[0], 7),
+      fmtShort(c.tangential[1], 7),
+      torsion,
+      c.force.map((v) => fmtShort(v, 5)).join(', '),
+      excess[i] ? fmtShort(excess[i].friction, 3) : '—',
+      excess[i] && limited ? fmtShort(excess[i].limit, 3) : '—',
+    ];
     cells.forEach((text, k) => {
       const td = document.createElement(k === 0 ? 'th' : 'td');
       if (k === 0) td.scope = 'row';
       td.textContent = text;
-      if (k === 5 && excess[i] && excess[i].friction > 1e-9) td.className = 'bad';
+      if (k === 6 && excess[i] && excess[i].friction > 1e-9) td.className = 'bad';
+      if (k === 7 && excess[i] && excess[i].limit > 1e-9) td.className = 'bad';
       tr.append(td);
     });
     el.answerBody.append(tr);
@@ -844,6 +860,9 @@ function renderAnswerFigures(a) {
   setText(el.answerEquilibrium, fmtShort(r && r.equilibrium, 3));
   setText(el.answerFriction, fmtShort(r && r.friction, 3));
   setText(el.answerTorque, fmtShort(r && r.torque, 3));
+  // Present only when some contact has a max_normal_force.
+  el.answerForceLimitRow.hidden = !(r && typeof r.force_limit === 'number');
+  setText(el.answerForceLimit, fmtShort(r && r.force_limit, 3));
   setText(el.answerGap, a && a.gap != null ? (a.gap === 0 && a.source === 'exact solve' ? '0 (exact)' : fmtGap(a.gap)) : '—');
   const s = a && a.solution;
   el.answerBoundRow.hidden = !(s && s.lower_bound != null);

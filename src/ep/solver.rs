@@ -81,6 +81,8 @@ impl Solver {
             .contacts()
             .iter()
             .flat_map(|contact| contact.friction().mu())
+            // A frictionless contact (mu 0) holds nothing by friction: it sets no range.
+            .filter(|mu| *mu > 0.0)
             .fold(1.0, f64::min);
         let range = 1.0 / smallest_mu;
         for index in 0..core.settings.population {
@@ -202,7 +204,7 @@ impl Solver {
         let core = &self.core;
         core.feasible
             .seen
-            .then(|| Evidence::of(&core.problem, &core.world_forces(&core.feasible.string)))
+            .then(|| core.evidence(&core.feasible.string))
     }
 
     /// The objective norm (in the client's force units) of the best feasible string

@@ -8,8 +8,8 @@
 //! equilibrium and repaired into the cones (`Dual::check`): that is where its feasible
 //! answers come from.
 
-use crate::dual::DualEvaluator;
-use crate::ep::affine::{Evaluator, Score};
+use super::dual_function::DualFunction;
+use crate::ep::affine::{Evaluator, Laws, Score};
 use crate::ep::cma::Cma;
 use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::settings::EpSettings;
@@ -48,7 +48,7 @@ const NEWTON_SETTLED_GENERATIONS: u64 = 5;
 /// what the last generation's best string means in forces.
 #[derive(Debug, Clone)]
 pub struct Dual {
-    evaluator: DualEvaluator,
+    evaluator: DualFunction,
     objective: Objective,
     cma: Cma,
     /// The initial CMA step size, for restarts.
@@ -82,8 +82,8 @@ impl Dual {
         settings: &EpSettings,
         evaluator: &Evaluator,
     ) -> Dual {
-        let mut dual = DualEvaluator::from_parts(
-            evaluator.dual_parts(),
+        let mut dual = DualFunction::new(
+            evaluator,
             evaluator.scaled_wrench(problem.load()),
             objective,
         );
@@ -149,7 +149,7 @@ impl Dual {
     pub(crate) fn evaluate(&mut self, core: &mut Core, index: usize) {
         let (string, slot) = core.population.string_and_score_mut(index);
         let energy = self.evaluator.evaluate(string);
-        let (norm, normal_norm) = force_norms(self.evaluator.forces());
+        let (norm, normal_norm) = force_norms(&core.evaluator.laws, self.evaluator.forces());
         *slot = Score {
             energy,
             objective: match self.objective {
@@ -249,10 +249,14 @@ impl Dual {
     /// alone: it finds the side of the kinks (a cone's apex, a torque limit switching
     /// on) that Newton's local model does not see.
     fn newton(&mut self, core: &mut Core) {
-        if self.objective != Objective::Total {
-            // Under `normal` the dual is not smooth: no Newton step to take.
+        if self.objective != Objective::Total || !self.evaluator.has_newton() {
+            // Under `normal` the dual is not smooth: no Newton step to take; on soft
+            // fingers and frictionless contacts the CMA-ES moves the multipliers alone.
             return;
         }
+        let Some(newton) = self.evaluator.newton() else {
+            return;
+        };
         let best = core.population.score(0).energy;
         let mut string = std::mem::take(&mut self.newton_string);
         // The ES's best replaces the iterate only when better beyond round-off: at the
@@ -268,10 +272,7 @@ impl Dual {
         let mut energy = f64::INFINITY;
         let mut stopped = false;
         for _ in 0..NEWTON_STEPS {
-            match self
-                .evaluator
-                .newton_step(&mut string, energy, &mut core.evaluations)
-            {
+            match newton.newton_step(&mut string, energy, &mut core.evaluations) {
                 Some(lower) => energy = lower,
                 None => {
                     stopped = true;
@@ -284,13 +285,13 @@ impl Dual {
         // gradient below `NEWTON_SETTLED` (not merely no descent), and the forces balance
         // the load (a dual optimum's forces do, exactly).
         let at_optimum = stopped
-            && (self.evaluator.newton_at_optimum()
-                || self.evaluator.newton_stationarity() <= NEWTON_SETTLED);
+            && (newton.newton_at_optimum() || newton.newton_stationarity() <= NEWTON_SETTLED);
+        let at_round_off = newton.newton_at_optimum();
         let moved = energy < f64::INFINITY;
         // The evaluator holds the iterate's forces unless the last step's line search
         // failed (it then holds its last trial's); its energy is needed when no step
         // moved it.
-        if !moved || (stopped && !self.evaluator.newton_at_optimum()) {
+        if !moved || (stopped && !at_round_off) {
             let evaluated = self.evaluator.evaluate(&string);
             core.evaluations += 1;
             if !moved {
@@ -350,7 +351,8 @@ impl Dual {
             };
             self.evaluator.evaluate(string);
             if candidate == 0 {
-                let (norm, normal_norm) = force_norms(self.evaluator.forces());
+                let (norm, normal_norm) =
+                    force_norms(&core.evaluator.laws, self.evaluator.forces());
                 self.best_norm = norm;
                 self.best_normal_norm = normal_norm;
                 self.best_violation = self.evaluator.residual();
@@ -494,12 +496,20 @@ impl Dual {
     }
 }
 
-/// `||r||` and `||r_n||` of 3n local forces.
-fn force_norms(forces: &[f64]) -> (f64, f64) {
+/// `||r||` and `||r_n||` of stacked local forces (3n for point contacts; a soft
+/// finger's torsion component counts in `||r||`, as in the objective `total`).
+fn force_norms(laws: &Laws, forces: &[f64]) -> (f64, f64) {
     let (mut total, mut normal) = (0.0, 0.0);
-    for force in forces.chunks_exact(3) {
-        normal += force[0] * force[0];
-        total += force[0] * force[0] + force[1] * force[1] + force[2] * force[2];
+    if laws.all_point() {
+        for force in forces.chunks_exact(3) {
+            normal += force[0] * force[0];
+            total += force[0] * force[0] + force[1] * force[1] + force[2] * force[2];
+        }
+    } else {
+        for (_, force) in laws.split(forces) {
+            normal += force[0] * force[0];
+            total += force.iter().map(|value| value * value).sum::<f64>();
+        }
     }
     (total.sqrt(), normal.sqrt())
 }
