@@ -509,7 +509,7 @@ async fn retention_counts_across_a_restart_and_idle_time_starts_again_at_the_res
 /// time limit comes back running (it is not ended at once by the time it was away), and
 /// then ends at its limit with `time_limit`. No duration is compared: the downtime is
 /// the condition under test, and "still running right after the restore" holds with the
-/// whole limit (2 s) as its margin; the server caps a job at 100,000 generations, some 4.7 s of this run on an idle machine, so the limit comes first.
+/// whole limit (2 s) as its margin.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_time_limit_counts_afresh_from_the_restore() {
     let _alone = crate::alone().await;
@@ -517,9 +517,12 @@ async fn a_time_limit_counts_afresh_from_the_restore() {
     let client = client();
     let limit_ms = 2000;
     let mut body = long_body(false);
-    body["solver"]["max_generations"] = json!(10_000_000);
+    body["solver"]["max_generations"] = json!(1_000_000_000u64);
     body["solver"]["time_limit_ms"] = json!(limit_ms);
-    let mut server = Server::spawn(&flags(&dir));
+    // A generation cap no run reaches within the limit (100,000 generations of this
+    // run took about a second), so the limit is what ends it.
+    let unbounded = || flags(&dir).set("--max-generations", 1_000_000_000u64);
+    let mut server = Server::spawn(&unbounded());
     let id = create(&client, &server, &body).await;
     wait_for(&client, &server, &id, "running", |view| {
         view["generation"].as_u64() >= Some(50)
@@ -530,7 +533,7 @@ async fn a_time_limit_counts_afresh_from_the_restore() {
     // Down for longer than the whole time limit.
     std::thread::sleep(Duration::from_millis(limit_ms + 1000));
 
-    let server = Server::spawn(&flags(&dir));
+    let server = Server::spawn(&unbounded());
     wait_ready(&client, &server).await;
     let (status, view) = get(&client, &server, &format!("/v1/jobs/{id}")).await;
     assert_eq!(status, 200, "{view}");
