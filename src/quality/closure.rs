@@ -19,6 +19,7 @@ use crate::error::{InputError, SolveError};
 use crate::exact::Family;
 use crate::method::{FrictionModel, Objective};
 use crate::model::{Load, Problem};
+use crate::quality::reported::finite;
 use crate::scale::Frame;
 use crate::solution::{FarkasCertificate, Status};
 
@@ -162,7 +163,7 @@ pub fn force_closure(
             direction,
             status: solution.status,
             norm: (solution.status == Status::Optimal)
-                .then(|| super::finite(solution.norm / frame.force))
+                .then(|| finite(solution.norm / frame.force))
                 .flatten(),
             certificate: solution
                 .closest
@@ -193,7 +194,7 @@ pub fn force_closure(
                 .filter_map(|wrench| wrench.norm)
                 .fold(0.0, f64::max)
         })
-        .and_then(super::finite);
+        .and_then(finite);
     Ok(ForceClosure {
         holds,
         failed,

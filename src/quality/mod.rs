@@ -24,6 +24,7 @@
 mod closure;
 mod friction_margin;
 mod load_margin;
+mod reported;
 mod worst_case;
 
 use serde::{Deserialize, Serialize};
@@ -36,7 +37,7 @@ pub use self::friction_margin::{
 pub use self::load_margin::{LeastMultiple, LoadMargin, MarginStatus, load_margin};
 pub use self::worst_case::{WorstCase, worst_case};
 use crate::budget::Budget;
-use crate::error::{InputError, SolveError};
+use crate::error::SolveError;
 pub use crate::exact::Family;
 use crate::method::{FrictionModel, Objective};
 use crate::model::{Load, Problem};
@@ -116,14 +117,4 @@ pub fn score(
         }
     }
     Ok(scores)
-}
-
-/// A number JSON can carry: `None` for an infinity or NaN.
-fn finite(value: f64) -> Option<f64> {
-    value.is_finite().then_some(value)
-}
-
-/// The error of a measure that needs a list of loads and got none.
-fn no_loads() -> SolveError {
-    InputError::new("loads", "must hold at least one load").into()
 }

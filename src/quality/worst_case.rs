@@ -10,6 +10,7 @@ use crate::error::SolveError;
 use crate::exact::Family;
 use crate::method::{FrictionModel, Objective};
 use crate::model::{Load, Problem};
+use crate::quality::reported::{finite, no_loads};
 use crate::solution::{FarkasCertificate, Status};
 
 /// The worst case and its evidence.
@@ -48,7 +49,7 @@ pub fn worst_case(
     budget: &Budget,
 ) -> Result<WorstCase, SolveError> {
     if loads.is_empty() {
-        return Err(super::no_loads());
+        return Err(no_loads());
     }
     let mut norms = Vec::with_capacity(loads.len());
     let mut worst: Option<(usize, f64)> = None;
@@ -60,7 +61,7 @@ pub fn worst_case(
         match solution.status {
             Status::Optimal => {
                 let norm = solution.objective_norm();
-                norms.push(super::finite(norm));
+                norms.push(finite(norm));
                 if worst.is_none_or(|(_, largest)| norm > largest) {
                     worst = Some((index, norm));
                 }
@@ -91,8 +92,8 @@ pub fn worst_case(
         (None, Some((index, norm))) => WorstCase {
             status: Status::Optimal,
             load: index,
-            norm: super::finite(norm),
-            lower_bound: lower_bound.and_then(super::finite),
+            norm: finite(norm),
+            lower_bound: lower_bound.and_then(finite),
             norms,
             certificate: None,
         },
@@ -100,7 +101,7 @@ pub fn worst_case(
             status: Status::Inaccurate,
             load: first_inaccurate.unwrap_or(0),
             norm: None,
-            lower_bound: lower_bound.and_then(super::finite),
+            lower_bound: lower_bound.and_then(finite),
             norms,
             certificate: None,
         },
