@@ -19,7 +19,10 @@ use crate::error::{InputError, SolveError};
 use crate::exact;
 use crate::intake::{Admitted, SolverIntake, at_time_limit};
 use crate::model::{Load, LoadInput, ProblemInput};
-use crate::quality::{self, Family, FrictionStatus, MarginStatus, Measure, Scores};
+use crate::quality::{
+    self, EPSILON_TOLERANCE, EPSILON_TOLERANCE_MIN, Epsilon, EpsilonStatus, Family, FrictionStatus,
+    MarginStatus, Measure, ScoreSettings, Scores,
+};
 use crate::request::{LimitApplied, MethodConfig, Request};
 use crate::solution::{ContactForce, Solution, Status};
 
@@ -43,15 +46,25 @@ pub enum RankBy {
     FrictionMargin,
     /// The smallest worst-case norm over the `loads` first.
     WorstCase,
+    /// Force-closure grasps first, the smallest `worst_norm` (the effort of the weakest
+    /// unit wrench) first among them; then those certified not force closure.
+    ForceClosure,
+    /// The largest certified `epsilon_l1` (its `value`, the bracket's lower end) first.
+    EpsilonL1,
+    /// The largest certified `epsilon_linf` first.
+    EpsilonLinf,
 }
 
 impl RankBy {
-    pub const NAMES: [&'static str; 5] = [
+    pub const NAMES: [&'static str; 8] = [
         "norm",
         "normal_norm",
         "load_margin",
         "friction_margin",
         "worst_case",
+        "force_closure",
+        "epsilon_l1",
+        "epsilon_linf",
     ];
 
     /// The measure this ranking needs computed, if any.
@@ -61,6 +74,9 @@ impl RankBy {
             RankBy::LoadMargin => Some(Measure::LoadMargin),
             RankBy::FrictionMargin => Some(Measure::FrictionMargin),
             RankBy::WorstCase => Some(Measure::WorstCase),
+            RankBy::ForceClosure => Some(Measure::ForceClosure),
+            RankBy::EpsilonL1 => Some(Measure::EpsilonL1),
+            RankBy::EpsilonLinf => Some(Measure::EpsilonLinf),
         }
     }
 }
@@ -78,6 +94,9 @@ pub struct BatchSettings {
     pub rank_by: RankBy,
     /// Whether each result carries its contact forces (they are most of its size).
     pub forces: bool,
+    /// The relative width the epsilon measures' brackets are searched to
+    /// ([`EPSILON_TOLERANCE`] unless asked tighter).
+    pub epsilon_tolerance: f64,
 }
 
 /// The most loads a `worst_case` list may hold: each is a solve per candidate.
@@ -144,7 +163,31 @@ impl BatchSettings {
             loads,
             rank_by,
             forces,
+            epsilon_tolerance: EPSILON_TOLERANCE,
         })
+    }
+
+    /// The same settings with the epsilons' brackets searched to `tolerance` (the
+    /// request's `epsilon_tolerance`, named so in an error): a number from
+    /// [`EPSILON_TOLERANCE_MIN`] to [`EPSILON_TOLERANCE`]; `None` keeps the default.
+    pub fn with_epsilon_tolerance(
+        mut self,
+        tolerance: Option<f64>,
+    ) -> Result<BatchSettings, InputError> {
+        if let Some(tolerance) = tolerance {
+            if !(EPSILON_TOLERANCE_MIN..=EPSILON_TOLERANCE).contains(&tolerance) {
+                return Err(InputError::new(
+                    "epsilon_tolerance",
+                    format!(
+                        "must be a number from {EPSILON_TOLERANCE_MIN:e} to \
+                         {EPSILON_TOLERANCE:e}: the largest relative width \
+                         (upper - lower) / upper of an epsilon's bracket"
+                    ),
+                ));
+            }
+            self.epsilon_tolerance = tolerance;
+        }
+        Ok(self)
     }
 }
 
@@ -271,9 +314,31 @@ impl CandidateResult {
                         .then_some(worst.norm)
                         .flatten()
                 }
+                RankBy::ForceClosure => {
+                    let closure = scored.measures.as_ref()?.force_closure.as_ref()?;
+                    match closure.holds? {
+                        // A closure grasp without a finite worst norm follows those
+                        // with one, ahead of every grasp that is not closure.
+                        true => Some(closure.worst_norm.unwrap_or(f64::MAX)),
+                        false => Some(f64::INFINITY),
+                    }
+                }
+                RankBy::EpsilonL1 => epsilon_key(scored.measures.as_ref()?.epsilon_l1.as_ref()?),
+                RankBy::EpsilonLinf => {
+                    epsilon_key(scored.measures.as_ref()?.epsilon_linf.as_ref()?)
+                }
             },
             _ => None,
         }
+    }
+}
+
+/// An epsilon's ranking key: its certified value, larger first; an uncertified one is
+/// not ranked.
+fn epsilon_key(epsilon: &Epsilon) -> Option<f64> {
+    match epsilon.status {
+        EpsilonStatus::Bracketed | EpsilonStatus::NotClosure => Some(-epsilon.value),
+        EpsilonStatus::Inaccurate => None,
     }
 }
 
@@ -422,13 +487,16 @@ fn measure_within(
 ) -> Result<(), SolveError> {
     let mut scores = Scores::default();
     for (done, measure) in settings.measures.iter().enumerate() {
-        let one = quality::score(
+        let one = quality::score_with(
             family,
             &request.problem,
             std::slice::from_ref(measure),
-            &settings.loads,
-            request.solver.objective,
-            request.solver.friction_model,
+            &ScoreSettings {
+                loads: &settings.loads,
+                objective: request.solver.objective,
+                friction_model: request.solver.friction_model,
+                epsilon_tolerance: settings.epsilon_tolerance,
+            },
             budget,
         );
         match one {
@@ -451,11 +519,15 @@ fn add_scores(scores: &mut Scores, one: Scores) {
         load_margin,
         friction_margin,
         worst_case,
+        epsilon_l1,
+        epsilon_linf,
     } = one;
     scores.force_closure = scores.force_closure.take().or(force_closure);
     scores.load_margin = scores.load_margin.take().or(load_margin);
     scores.friction_margin = scores.friction_margin.take().or(friction_margin);
     scores.worst_case = scores.worst_case.take().or(worst_case);
+    scores.epsilon_l1 = scores.epsilon_l1.take().or(epsilon_l1);
+    scores.epsilon_linf = scores.epsilon_linf.take().or(epsilon_linf);
 }
 
 /// Marks `scored` as stopped by its time limit before the measures `left_out`.

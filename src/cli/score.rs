@@ -24,7 +24,7 @@ use super::solve::{MethodFlags, read_input};
 #[command(
     after_help = "FILE holds the candidates: a JSON array of problems, a batch request \
                   {\"candidates\": [...], \"solver\": ..., \"measures\": ..., \"loads\": ..., \
-                  \"rank_by\": ...} as POST /v1/batch takes it (flags override its fields), \
+                  \"rank_by\": ..., \"epsilon_tolerance\": ...} as POST /v1/batch takes it (flags override its fields), \
                   or NDJSON, one problem a line. One JSON result a line goes to stdout as \
                   each candidate finishes (`index` says which), then a line with the \
                   ranking and the summary. A bad candidate is a result with an `error` \
@@ -40,19 +40,25 @@ pub struct ScoreArgs {
     #[command(flatten)]
     method: MethodFlags,
     /// Grasp-quality measures to compute, comma-separated: force_closure, load_margin,
-    /// friction_margin, worst_case (docs/quality.md defines them).
+    /// friction_margin, worst_case, epsilon_l1, epsilon_linf (docs/quality.md defines
+    /// them).
     #[arg(long, value_delimiter = ',', value_parser = parse_measure)]
     measures: Vec<Measure>,
     /// The loads of `worst_case`: a file holding a JSON array of loads.
     #[arg(long, value_name = "FILE")]
     loads: Option<String>,
     /// What the ranking sorts by: norm, normal_norm, load_margin, friction_margin,
-    /// worst_case [default: norm, or the file's].
+    /// worst_case, force_closure, epsilon_l1, epsilon_linf [default: norm, or the
+    /// file's].
     #[arg(long, value_parser = parse_rank_by)]
     rank_by: Option<RankBy>,
     /// Each result carries its contact forces.
     #[arg(long)]
     forces: bool,
+    /// The largest relative width (upper - lower) / upper of the epsilon measures'
+    /// certified brackets, from 1e-6 to 1e-3 [default: 1e-3, or the file's].
+    #[arg(long, value_name = "WIDTH")]
+    epsilon_tolerance: Option<f64>,
 }
 
 fn parse_measure(text: &str) -> Result<Measure, String> {
@@ -80,6 +86,8 @@ struct Envelope {
     rank_by: Option<RankBy>,
     #[serde(default)]
     forces: bool,
+    #[serde(default)]
+    epsilon_tolerance: Option<f64>,
 }
 
 /// The candidates of `bytes`, in whichever of the three forms they come.
@@ -120,6 +128,7 @@ impl Envelope {
             loads: None,
             rank_by: None,
             forces: false,
+            epsilon_tolerance: None,
         }
     }
 }
@@ -172,6 +181,9 @@ fn run(args: ScoreArgs) -> Result<ExitCode, String> {
         args.rank_by.or(envelope.rank_by),
         args.forces || envelope.forces,
     )
+    .and_then(|settings| {
+        settings.with_epsilon_tolerance(args.epsilon_tolerance.or(envelope.epsilon_tolerance))
+    })
     .map_err(|error| error.to_string())?;
     let threads = args
         .jobs

@@ -11,6 +11,10 @@
 //!   `mu` times `s`; the two limits (no friction; the half-space `r_n >= 0`) solved
 //!   directly, then a bisection that each held step's forces shorten.
 //! - [`worst_case`]: the largest optimal norm over a list of loads, and which load.
+//! - [`epsilon`] (`epsilon_l1`, `epsilon_linf`): the Ferrari-Canny radius of the largest
+//!   ball about the origin in the grasp wrench space ([`wrench_space`]), on the true
+//!   cones, as a certified bracket: `upper` the closed-form support of a direction,
+//!   `lower` a ball proved inside an inner polytope ([`inner_hull`]).
 //!
 //! Every measure answers with its evidence: brackets whose held end is forces the
 //! library's residual checks passed and whose other end is a Farkas certificate
@@ -22,20 +26,27 @@
 //! does, and fails only as a solve does ([`SolveError`]).
 
 mod closure;
+pub mod epsilon;
 mod friction_margin;
+pub mod inner_hull;
 mod load_margin;
 mod reported;
 mod worst_case;
+pub mod wrench_space;
 
 use serde::{Deserialize, Serialize};
 
 pub use self::closure::{Direction, ForceClosure, UnitWrench, force_closure};
+pub use self::epsilon::{
+    EPSILON_TOLERANCE, EPSILON_TOLERANCE_MIN, Epsilon, EpsilonStatus, epsilon,
+};
 pub use self::friction_margin::{
     FRICTION_FACTOR_CAP, FRICTION_FACTOR_FLOOR, FRICTION_TOLERANCE, FrictionMargin, FrictionStatus,
     friction_margin,
 };
 pub use self::load_margin::{LeastMultiple, LoadMargin, MarginStatus, load_margin};
 pub use self::worst_case::{WorstCase, worst_case};
+pub use self::wrench_space::{ForceBound, WrenchSpace};
 use crate::budget::Budget;
 use crate::error::SolveError;
 pub use crate::exact::Family;
@@ -50,15 +61,19 @@ pub enum Measure {
     LoadMargin,
     FrictionMargin,
     WorstCase,
+    EpsilonL1,
+    EpsilonLinf,
 }
 
 impl Measure {
     /// Every measure's JSON name.
-    pub const NAMES: [&'static str; 4] = [
+    pub const NAMES: [&'static str; 6] = [
         "force_closure",
         "load_margin",
         "friction_margin",
         "worst_case",
+        "epsilon_l1",
+        "epsilon_linf",
     ];
 }
 
@@ -74,12 +89,32 @@ pub struct Scores {
     pub friction_margin: Option<FrictionMargin>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worst_case: Option<WorstCase>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon_l1: Option<Epsilon>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon_linf: Option<Epsilon>,
+}
+
+/// What the measures of one candidate are computed with, beside its grasp.
+#[derive(Debug, Clone, Copy)]
+pub struct ScoreSettings<'a> {
+    /// The loads of [`worst_case`] (an error names `loads` when it is asked for
+    /// without one).
+    pub loads: &'a [Load],
+    /// The norm `worst_case` ranks by.
+    pub objective: Objective,
+    /// The cones of every measure but the epsilons (which are on the true cones).
+    pub friction_model: FrictionModel,
+    /// The relative width the epsilons' brackets are searched to.
+    pub epsilon_tolerance: f64,
 }
 
 /// Computes the `measures` of one candidate on `family` (reused across them, and across
 /// candidates when the caller keeps it); `loads` is the list [`worst_case`] needs (an
 /// error names `loads` when it is asked for without one). `objective` is the norm
-/// `worst_case` ranks by, `friction_model` the cones every measure uses.
+/// `worst_case` ranks by, `friction_model` the cones every measure but the epsilons
+/// uses; the epsilons' brackets are searched to [`EPSILON_TOLERANCE`]
+/// ([`score_with`] sets it).
 pub fn score(
     family: &mut Family,
     problem: &Problem,
@@ -89,6 +124,29 @@ pub fn score(
     friction_model: FrictionModel,
     budget: &Budget,
 ) -> Result<Scores, SolveError> {
+    let settings = ScoreSettings {
+        loads,
+        objective,
+        friction_model,
+        epsilon_tolerance: EPSILON_TOLERANCE,
+    };
+    score_with(family, problem, measures, &settings, budget)
+}
+
+/// [`score`] with every setting in `settings`.
+pub fn score_with(
+    family: &mut Family,
+    problem: &Problem,
+    measures: &[Measure],
+    settings: &ScoreSettings,
+    budget: &Budget,
+) -> Result<Scores, SolveError> {
+    let ScoreSettings {
+        loads,
+        objective,
+        friction_model,
+        epsilon_tolerance,
+    } = *settings;
     let mut scores = Scores::default();
     for measure in measures {
         match measure {
@@ -110,6 +168,24 @@ pub fn score(
                     loads,
                     objective,
                     friction_model,
+                    budget,
+                )?);
+            }
+            Measure::EpsilonL1 if scores.epsilon_l1.is_none() => {
+                scores.epsilon_l1 = Some(epsilon(
+                    family,
+                    problem,
+                    ForceBound::Total,
+                    epsilon_tolerance,
+                    budget,
+                )?);
+            }
+            Measure::EpsilonLinf if scores.epsilon_linf.is_none() => {
+                scores.epsilon_linf = Some(epsilon(
+                    family,
+                    problem,
+                    ForceBound::EachContact,
+                    epsilon_tolerance,
                     budget,
                 )?);
             }

@@ -72,6 +72,9 @@ struct BatchInput {
     /// Whether each result carries its contact forces.
     #[serde(default)]
     forces: bool,
+    /// The epsilon measures' bracket width (relative), when tighter than the default.
+    #[serde(default)]
+    epsilon_tolerance: Option<f64>,
 }
 
 /// `loads` when sent: an array (not `null`).
@@ -228,7 +231,8 @@ pub async fn score(
         input.loads.as_deref(),
         input.rank_by,
         input.forces,
-    )?;
+    )?
+    .with_epsilon_tolerance(input.epsilon_tolerance)?;
     let held = app.batches.try_hold(count).ok_or(ApiError::Overloaded(
         "the batches in flight hold the server's batch capacity",
     ))?;

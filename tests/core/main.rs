@@ -11,6 +11,7 @@ mod wording_support;
 
 mod adversarial;
 mod certificates;
+mod epsilon;
 mod exact;
 mod fuzz_corpus;
 mod invariance;

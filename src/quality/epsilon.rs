@@ -1,0 +1,267 @@
+//! The Ferrari-Canny epsilon measures `epsilon_l1` and `epsilon_linf`: the radius of the
+//! largest ball about the origin inside the grasp wrench space
+//! ([`super::wrench_space`]), `epsilon = min_{|u| = 1} h(u)`, on the true cones,
+//! answered as a certified bracket.
+//!
+//! - `upper`: `h(direction)` for the unit `direction` found, from the closed form; any
+//!   unit direction's support bounds the least from above, and anyone can check it.
+//! - `lower`: the radius of a ball proved inside an inner polytope, the convex hull of
+//!   support points (each a wrench of the space), by [`InnerHull::certified_radius`].
+//!
+//! The two close in on each other as the expanding-polytope method of collision
+//! detection does: the polytope's facet nearest the origin has a normal `n`; `h(n)` can
+//! lower `upper`, and the support point at `n` (beyond that facet unless the facet is
+//! a face of the space) is added to the polytope, which pushes the nearest facet out.
+//! The search stops when `(upper - lower) / upper` is within the tolerance asked.
+//!
+//! A grasp that is not force closure has `epsilon = 0`: its space lies in a half-space
+//! through the origin, so no inner polytope surrounds the origin; then [`force_closure`]
+//! decides, and its certificate (a wrench direction every contact force works against)
+//! is the answer's evidence.
+
+use serde::{Deserialize, Serialize};
+
+use crate::budget::Budget;
+use crate::error::SolveError;
+use crate::exact::Family;
+use crate::method::FrictionModel;
+use crate::model::Problem;
+use crate::quality::closure::{ForceClosure, force_closure};
+use crate::quality::inner_hull::InnerHull;
+use crate::quality::wrench_space::{ForceBound, Wrench, WrenchSpace, unit};
+use crate::solution::FarkasCertificate;
+
+/// The relative width `(upper - lower) / upper` a bracket is searched to by default.
+pub const EPSILON_TOLERANCE: f64 = 1e-3;
+/// The tightest relative width a request may ask for.
+pub const EPSILON_TOLERANCE_MIN: f64 = 1e-6;
+/// The most support points an inner polytope may grow to: the search's cost bound
+/// (its facets grow with them; a bracket at the cap says how far it got).
+pub const EPSILON_MAX_POINTS: usize = 3_000;
+/// The search stops refining at this fraction of the tolerance asked, so that the
+/// certificate's round-off margins cannot push the width past it.
+const TARGET_SHARE: f64 = 0.5;
+
+/// What the bracket is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpsilonStatus {
+    /// `lower > 0` is certified, so the grasp is force closure; `width` says how tight.
+    Bracketed,
+    /// The grasp is not force closure (`force_closure` certifies it): `value` 0 exactly.
+    NotClosure,
+    /// Neither a ball nor a failure of force closure could be certified: `lower` 0,
+    /// `upper` what the search reached.
+    Inaccurate,
+}
+
+/// An epsilon measure and its evidence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Epsilon {
+    pub status: EpsilonStatus,
+    /// The radius certainly inside: `lower` (what a ranking uses).
+    pub value: f64,
+    /// A radius proved inside the wrench space (an inner polytope's certified ball).
+    pub lower: f64,
+    /// `h(direction)`: no larger ball fits.
+    pub upper: f64,
+    /// The unit wrench direction (force; moment about `about` over `length`) whose
+    /// support is `upper`.
+    pub direction: [f64; 6],
+    /// `(upper - lower) / upper` (0 when `upper` is 0).
+    pub width: f64,
+    /// The relative width the search aimed at.
+    pub tolerance: f64,
+    /// The frame of the wrenches: moments about `about` (the mean contact position)
+    /// over `length` (the farthest contact's distance from it).
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
+    pub about: [f64; 3],
+    #[serde(serialize_with = "crate::numeric::Saturated::serialize")]
+    pub length: f64,
+    /// The inner polytope's size: support points and facets.
+    pub points: usize,
+    pub facets: usize,
+    /// For `not_closure`: the checked Farkas certificate of the unit wrench that
+    /// force closure failed on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<FarkasCertificate>,
+}
+
+/// Which epsilon: the normal forces bounded each (`linf`) or in sum (`l1`).
+pub fn epsilon(
+    family: &mut Family,
+    problem: &Problem,
+    bound: ForceBound,
+    tolerance: f64,
+    budget: &Budget,
+) -> Result<Epsilon, SolveError> {
+    let gammas = torsional_frictions(problem);
+    let space = WrenchSpace::of(problem, bound, &gammas);
+    let tolerance = tolerance.clamp(EPSILON_TOLERANCE_MIN, EPSILON_TOLERANCE);
+    let search = bracket(&space, tolerance, budget)?;
+    let frame = space.frame;
+    let mut answer = Epsilon {
+        status: EpsilonStatus::Inaccurate,
+        value: 0.0,
+        lower: 0.0,
+        upper: search.upper,
+        direction: search.direction,
+        width: if search.upper > 0.0 { 1.0 } else { 0.0 },
+        tolerance,
+        about: [frame.centre.x, frame.centre.y, frame.centre.z],
+        length: frame.length,
+        points: search.points,
+        facets: search.facets,
+        certificate: None,
+    };
+    if let Some(lower) = search.lower.filter(|&lower| lower > 0.0) {
+        answer.status = EpsilonStatus::Bracketed;
+        answer.lower = lower.min(search.upper);
+        answer.value = answer.lower;
+        answer.width = (search.upper - answer.lower) / search.upper;
+        return Ok(answer);
+    }
+    // No ball was proved: force closure decides (on the true cones, as epsilon is).
+    let closure = force_closure(family, problem, FrictionModel::Cone, budget)?;
+    if closure.holds == Some(false) {
+        answer.status = EpsilonStatus::NotClosure;
+        if let Some(certificate) = first_certificate(&closure) {
+            // The certificate's direction `y` has every contact's wrenches working
+            // against it (`G_i^T y` in the polar cones): its support is 0 up to
+            // round-off, the least there is.
+            if let Some(direction) = unit(&certificate.direction) {
+                let support = space.support(&direction);
+                if support <= answer.upper {
+                    answer.direction = direction;
+                    answer.upper = support;
+                }
+            }
+            answer.certificate = Some(certificate);
+        }
+        answer.width = if answer.upper > 0.0 { 1.0 } else { 0.0 };
+    }
+    Ok(answer)
+}
+
+/// The torsional friction of each contact (0 for point contacts).
+fn torsional_frictions(problem: &Problem) -> Vec<f64> {
+    vec![0.0; problem.contacts().len()]
+}
+
+fn first_certificate(closure: &ForceClosure) -> Option<FarkasCertificate> {
+    closure
+        .wrenches
+        .iter()
+        .find_map(|wrench| wrench.certificate)
+}
+
+/// What the search reached.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Search {
+    /// The certified ball's radius, when the inner polytope's certificate held.
+    pub lower: Option<f64>,
+    pub upper: f64,
+    pub direction: Wrench,
+    pub points: usize,
+    pub facets: usize,
+}
+
+/// The bracket of `space`'s epsilon to `tolerance` (the search of the module docs),
+/// without deciding force closure: `lower` is `None` when no ball was certified.
+pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<Search, SolveError> {
+    let mut best = Best {
+        upper: f64::INFINITY,
+        direction: [0.0; 6],
+    };
+    let mut points = Vec::with_capacity(START_DIRECTIONS);
+    for direction in start_directions() {
+        let (value, point) = space.support_point(&direction);
+        best.offer(value, &direction);
+        points.push(point);
+    }
+    let Some(mut hull) = InnerHull::new(&points) else {
+        return Ok(best.without_ball(0, 0));
+    };
+    let target = TARGET_SHARE * tolerance;
+    let mut iterations = 0usize;
+    loop {
+        iterations += 1;
+        if iterations % 64 == 0 {
+            budget.poll().map_err(SolveError::Stopped)?;
+        }
+        let Some(closest) = hull.closest() else {
+            break;
+        };
+        let (value, point) = space.support_point(&closest.normal);
+        best.offer(value, &closest.normal);
+        if best.upper <= 0.0 {
+            // A direction with zero support: the space lies in a half-space through the
+            // origin, no ball fits.
+            break;
+        }
+        if closest.offset > 0.0 && best.upper - closest.offset <= target * best.upper {
+            break;
+        }
+        if hull.point_count() >= EPSILON_MAX_POINTS || !hull.insert(point) {
+            break;
+        }
+    }
+    let lower = hull.certified_radius();
+    Ok(Search {
+        lower: lower.map(|radius| radius.min(best.upper)),
+        upper: best.upper,
+        direction: best.direction,
+        points: hull.point_count(),
+        facets: hull.facet_count(),
+    })
+}
+
+struct Best {
+    upper: f64,
+    direction: Wrench,
+}
+
+impl Best {
+    /// Keeps `direction` (a unit vector) when its support is the least so far.
+    fn offer(&mut self, value: f64, direction: &Wrench) {
+        if value < self.upper {
+            self.upper = value;
+            self.direction = *direction;
+        }
+    }
+
+    fn without_ball(self, points: usize, facets: usize) -> Search {
+        Search {
+            lower: None,
+            upper: self.upper,
+            direction: self.direction,
+            points,
+            facets,
+        }
+    }
+}
+
+/// How many directions start the inner polytope: the 12 `+-e_k` and the 32 of
+/// `(+-1, ..., +-1) / sqrt(6)` with an even number of minus signs (a half-cube's
+/// vertices: 44 directions spread over the sphere, the same for every grasp).
+const START_DIRECTIONS: usize = 44;
+
+fn start_directions() -> impl Iterator<Item = Wrench> {
+    let axes = (0..12).map(|index| {
+        let mut direction = [0.0; 6];
+        direction[index / 2] = if index % 2 == 0 { 1.0 } else { -1.0 };
+        direction
+    });
+    let corners = (0u32..64)
+        .filter(|signs| signs.count_ones() % 2 == 0)
+        .map(|signs| {
+            std::array::from_fn(|k| {
+                if signs & (1 << k) == 0 {
+                    1.0 / 6f64.sqrt()
+                } else {
+                    -1.0 / 6f64.sqrt()
+                }
+            })
+        });
+    axes.chain(corners)
+}

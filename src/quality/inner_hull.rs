@@ -1,0 +1,452 @@
+//! An inner polytope of a convex set in R^6, grown point by point, and the certificate
+//! that a ball about the origin lies inside it.
+//!
+//! The polytope is the convex hull of points of the set (support points, so the hull
+//! lies inside it), kept as its boundary of 5-simplices (facets of 6 vertices) by the
+//! beneath-beyond method: a point beyond some facets replaces them by the cones from it
+//! over their horizon. Floating point can spoil a hull (a near-coplanar point seen from
+//! the wrong side), so the lower bound rests on nothing the construction claims; it is
+//! checked afresh ([`InnerHull::certified_radius`]):
+//!
+//! 1. the facets form a closed surface: each ridge (5 vertices) is shared by exactly two
+//!    facets, a mod-2 cycle in `R^6 \ {0}`;
+//! 2. it winds about the origin: a ray from the origin crosses it an odd number of times
+//!    (the parity is the same for every ray, by the cycle's homology, once one ray
+//!    meets no facet's boundary), so every ray from the origin meets some facet;
+//! 3. each facet lies at least `rho_f = min_k n_f . v_k / |n_f|` from the origin, for
+//!    the stored normal `n_f` whatever its round-off (the half-space
+//!    `n_f . x >= min_k n_f . v_k` holds the simplex).
+//!
+//! Every ray from the origin thus reaches, at a distance of at least `min_f rho_f`, a
+//! point of a facet: a convex combination of points of the convex set, inside it. With
+//! the origin in the set too, the segment between is inside, so the ball of radius
+//! `min_f rho_f` is.
+
+use std::collections::HashMap;
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::quality::wrench_space::{Wrench, dot};
+
+/// A hull's vertex indices, ascending.
+type Vertices = [u32; 6];
+/// A ridge: a facet's vertices but one, ascending.
+type Ridge = [u32; 5];
+
+#[derive(Debug, Clone)]
+struct Facet {
+    vertices: Vertices,
+    /// Outward unit normal (away from the hull's interior point).
+    normal: Wrench,
+    /// `normal . v` for the facet's vertices (their mean): the plane's signed distance
+    /// from the origin, positive when the origin is on the inner side.
+    offset: f64,
+    alive: bool,
+}
+
+/// The closest facet of a hull to the origin: its plane's distance (negative when the
+/// origin is beyond it) and unit normal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Closest {
+    pub offset: f64,
+    pub normal: Wrench,
+}
+
+/// The inner polytope.
+#[derive(Debug, Clone)]
+pub struct InnerHull {
+    points: Vec<Wrench>,
+    facets: Vec<Facet>,
+    alive: usize,
+    /// A point strictly inside (the first simplex's centroid): facets face away from it.
+    interior: Wrench,
+    /// The points' largest norm: the scale of every tolerance.
+    scale: f64,
+}
+
+impl InnerHull {
+    /// The hull of `points`, or `None` when they do not span R^6 (a flat set: no ball
+    /// fits in it).
+    pub fn new(points: &[Wrench]) -> Option<InnerHull> {
+        let scale = points
+            .iter()
+            .map(|point| dot(point, point).sqrt())
+            .fold(0.0, f64::max);
+        if !(scale.is_normal() && scale.is_finite()) {
+            return None;
+        }
+        let simplex = spanning_simplex(points, scale)?;
+        let mut interior = [0.0; 6];
+        for &index in &simplex {
+            for k in 0..6 {
+                interior[k] += points[index][k] / 7.0;
+            }
+        }
+        let mut hull = InnerHull {
+            points: simplex.iter().map(|&index| points[index]).collect(),
+            facets: Vec::new(),
+            alive: 0,
+            interior,
+            scale,
+        };
+        for left_out in 0..7u32 {
+            let mut vertices = [0u32; 6];
+            let mut next = 0;
+            for vertex in 0..7u32 {
+                if vertex != left_out {
+                    vertices[next] = vertex;
+                    next += 1;
+                }
+            }
+            let facet = hull.facet(vertices)?;
+            hull.facets.push(facet);
+            hull.alive += 1;
+        }
+        for (index, point) in points.iter().enumerate() {
+            if !simplex.contains(&index) {
+                hull.insert(*point);
+            }
+        }
+        Some(hull)
+    }
+
+    /// The number of facets.
+    pub fn facet_count(&self) -> usize {
+        self.alive
+    }
+
+    /// The number of points kept (vertices and points inserted inside).
+    pub fn point_count(&self) -> usize {
+        self.points.len()
+    }
+
+    /// The facet whose plane is nearest the origin (least offset).
+    pub fn closest(&self) -> Option<Closest> {
+        self.facets
+            .iter()
+            .filter(|facet| facet.alive)
+            .min_by(|a, b| a.offset.total_cmp(&b.offset))
+            .map(|facet| Closest {
+                offset: facet.offset,
+                normal: facet.normal,
+            })
+    }
+
+    /// Adds `point`: the facets it lies beyond are replaced by the cones from it over
+    /// their horizon. `false` (nothing changed) when it is beyond none, or when a new
+    /// facet would be degenerate.
+    pub fn insert(&mut self, point: Wrench) -> bool {
+        let tolerance = 1e-12 * self.scale;
+        let visible: Vec<usize> = self
+            .facets
+            .iter()
+            .enumerate()
+            .filter(|(_, facet)| {
+                facet.alive && dot(&facet.normal, &point) - facet.offset > tolerance
+            })
+            .map(|(index, _)| index)
+            .collect();
+        if visible.is_empty() {
+            return false;
+        }
+        let mut ridges: HashMap<Ridge, u32> = HashMap::with_capacity(6 * visible.len());
+        for &index in &visible {
+            for ridge in ridges_of(&self.facets[index].vertices) {
+                *ridges.entry(ridge).or_insert(0) += 1;
+            }
+        }
+        let new_index = u32::try_from(self.points.len()).unwrap_or(u32::MAX);
+        self.points.push(point);
+        let mut created = Vec::new();
+        for (ridge, count) in &ridges {
+            if *count != 1 {
+                continue;
+            }
+            let mut vertices = [0u32; 6];
+            vertices[..5].copy_from_slice(ridge);
+            vertices[5] = new_index;
+            match self.facet(vertices) {
+                Some(facet) => created.push(facet),
+                None => {
+                    self.points.pop();
+                    return false;
+                }
+            }
+        }
+        for &index in &visible {
+            self.facets[index].alive = false;
+        }
+        self.alive = self.alive + created.len() - visible.len();
+        self.facets.extend(created);
+        if self.facets.len() > 4 * self.alive + 64 {
+            self.facets.retain(|facet| facet.alive);
+        }
+        true
+    }
+
+    /// The facet on `vertices` facing away from the interior point, or `None` when they
+    /// do not span a hyperplane.
+    fn facet(&self, vertices: Vertices) -> Option<Facet> {
+        let base = self.points[vertices[0] as usize];
+        let mut rows = [[0.0; 6]; 5];
+        for (row, &vertex) in rows.iter_mut().zip(&vertices[1..]) {
+            let point = self.points[vertex as usize];
+            for k in 0..6 {
+                row[k] = point[k] - base[k];
+            }
+        }
+        let mut normal = null_vector(rows, self.scale)?;
+        let mut offset = vertices
+            .iter()
+            .map(|&vertex| dot(&normal, &self.points[vertex as usize]))
+            .sum::<f64>()
+            / 6.0;
+        if dot(&normal, &self.interior) > offset {
+            normal = normal.map(|value| -value);
+            offset = -offset;
+        }
+        Some(Facet {
+            vertices,
+            normal,
+            offset,
+            alive: true,
+        })
+    }
+
+    /// The radius of a ball about the origin proved inside the hull (module docs), or
+    /// `None` when the proof does not go through (the surface is not closed, does not
+    /// wind about the origin, or passes through it).
+    pub fn certified_radius(&self) -> Option<f64> {
+        let facets: Vec<&Facet> = self.facets.iter().filter(|facet| facet.alive).collect();
+        let mut ridges: HashMap<Ridge, u32> = HashMap::with_capacity(3 * facets.len());
+        for facet in &facets {
+            for ridge in ridges_of(&facet.vertices) {
+                *ridges.entry(ridge).or_insert(0) += 1;
+            }
+        }
+        if ridges.values().any(|&count| count != 2) {
+            return None;
+        }
+        let mut radius = f64::INFINITY;
+        for facet in &facets {
+            let length = dot(&facet.normal, &facet.normal).sqrt();
+            let nearest = facet
+                .vertices
+                .iter()
+                .map(|&vertex| dot(&facet.normal, &self.points[vertex as usize]))
+                .fold(f64::INFINITY, f64::min);
+            radius = radius.min(nearest / length);
+        }
+        if !(radius > 0.0) {
+            return None;
+        }
+        if !RAYS.iter().any(|ray| self.crossings(ray) == Some(true)) {
+            return None;
+        }
+        // Round-off in the dot products above: a relative hair.
+        Some(radius * (1.0 - 1e-12))
+    }
+
+    /// Whether the ray from the origin along `ray` crosses the surface an odd number of
+    /// times; `None` when it passes too near a facet's boundary to tell.
+    fn crossings(&self, ray: &Wrench) -> Option<bool> {
+        let mut odd = false;
+        for facet in self.facets.iter().filter(|facet| facet.alive) {
+            // Solve sum_k lambda_k v_k - t ray = 0, sum_k lambda_k = 1.
+            let mut matrix = SMatrix::<f64, 7, 7>::zeros();
+            for (column, &vertex) in facet.vertices.iter().enumerate() {
+                let point = self.points[vertex as usize];
+                for k in 0..6 {
+                    matrix[(k, column)] = point[k] / self.scale;
+                }
+                matrix[(6, column)] = 1.0;
+            }
+            for k in 0..6 {
+                matrix[(k, 6)] = -ray[k];
+            }
+            let mut rhs = SVector::<f64, 7>::zeros();
+            rhs[6] = 1.0;
+            // A singular system: the ray is parallel to the facet's plane, which lies
+            // away from the origin, so it does not meet it.
+            let Some(solution) = matrix.lu().solve(&rhs) else {
+                continue;
+            };
+            let near_edge = (0..6).any(|k| solution[k].abs() < 1e-9);
+            if near_edge || !solution.iter().all(|value| value.is_finite()) {
+                return None;
+            }
+            if (0..6).all(|k| solution[k] > 0.0) && solution[6] > 0.0 {
+                odd = !odd;
+            }
+        }
+        Some(odd)
+    }
+}
+
+/// Rays for the parity test, tried in turn until one passes clear of every facet's
+/// boundary: fixed and irregular, so that no grasp's symmetry lines up with them all.
+const RAYS: [Wrench; 4] = [
+    [0.4118, -0.3215, 0.5237, 0.2871, -0.4402, 0.4139],
+    [-0.2914, 0.5561, 0.1437, -0.4882, 0.3117, 0.4956],
+    [0.5329, 0.2213, -0.4476, 0.3658, 0.4871, -0.3092],
+    [-0.3862, -0.4725, -0.2931, 0.5144, -0.1768, 0.5033],
+];
+
+/// The 6 ridges of a facet, each ascending (the facet's vertices are).
+fn ridges_of(vertices: &Vertices) -> [Ridge; 6] {
+    std::array::from_fn(|left_out| {
+        let mut ridge = [0u32; 5];
+        let mut next = 0;
+        for (index, &vertex) in vertices.iter().enumerate() {
+            if index != left_out {
+                ridge[next] = vertex;
+                next += 1;
+            }
+        }
+        ridge
+    })
+}
+
+/// Seven of `points` spanning R^6 (greedily, each the farthest from the span of those
+/// before), or `None` when they do not span it.
+fn spanning_simplex(points: &[Wrench], scale: f64) -> Option<[usize; 7]> {
+    let mut chosen = [0usize; 7];
+    // The first: the farthest from the points' centroid.
+    let count = points.len() as f64;
+    let mut centroid = [0.0; 6];
+    for point in points {
+        for k in 0..6 {
+            centroid[k] += point[k] / count;
+        }
+    }
+    let distance = |point: &Wrench, basis: &[Wrench], origin: &Wrench| {
+        let mut residual = [0.0; 6];
+        for k in 0..6 {
+            residual[k] = point[k] - origin[k];
+        }
+        for direction in basis {
+            let along = dot(&residual, direction);
+            for k in 0..6 {
+                residual[k] -= along * direction[k];
+            }
+        }
+        dot(&residual, &residual).sqrt()
+    };
+    chosen[0] = farthest(points, |point| distance(point, &[], &centroid))?;
+    let origin = points[chosen[0]];
+    let mut basis: Vec<Wrench> = Vec::with_capacity(6);
+    for slot in 1..7 {
+        let index = farthest(points, |point| distance(point, &basis, &origin))?;
+        let mut residual = [0.0; 6];
+        for k in 0..6 {
+            residual[k] = points[index][k] - origin[k];
+        }
+        for direction in &basis {
+            let along = dot(&residual, direction);
+            for k in 0..6 {
+                residual[k] -= along * direction[k];
+            }
+        }
+        let length = dot(&residual, &residual).sqrt();
+        if !(length > 1e-9 * scale) {
+            return None;
+        }
+        basis.push(residual.map(|value| value / length));
+        chosen[slot] = index;
+    }
+    Some(chosen)
+}
+
+fn farthest(points: &[Wrench], distance: impl Fn(&Wrench) -> f64) -> Option<usize> {
+    points
+        .iter()
+        .map(&distance)
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(index, _)| index)
+}
+
+/// A unit vector orthogonal to the 5 rows (Gauss-Jordan elimination with full
+/// pivoting), or `None` when they are (nearly) dependent.
+fn null_vector(mut rows: [[f64; 6]; 5], scale: f64) -> Option<Wrench> {
+    let mut columns = [0usize, 1, 2, 3, 4, 5];
+    for pivot in 0..5 {
+        let mut best = (pivot, pivot, 0.0f64);
+        for (row, values) in rows.iter().enumerate().skip(pivot) {
+            for (column, value) in values.iter().enumerate().skip(pivot) {
+                if value.abs() > best.2 {
+                    best = (row, column, value.abs());
+                }
+            }
+        }
+        if !(best.2 > 1e-13 * scale) {
+            return None;
+        }
+        rows.swap(pivot, best.0);
+        if best.1 != pivot {
+            for row in rows.iter_mut() {
+                row.swap(pivot, best.1);
+            }
+            columns.swap(pivot, best.1);
+        }
+        let lead = rows[pivot][pivot];
+        for row in 0..5 {
+            if row != pivot {
+                let factor = rows[row][pivot] / lead;
+                if factor != 0.0 {
+                    for column in pivot..6 {
+                        rows[row][column] -= factor * rows[pivot][column];
+                    }
+                }
+            }
+        }
+    }
+    let mut permuted = [0.0; 6];
+    permuted[5] = 1.0;
+    for pivot in 0..5 {
+        permuted[pivot] = -rows[pivot][5] / rows[pivot][pivot];
+    }
+    let mut normal = [0.0; 6];
+    for (slot, &column) in columns.iter().enumerate() {
+        normal[column] = permuted[slot];
+    }
+    crate::quality::wrench_space::unit(&normal)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cross-polytope `conv(+-e_k)` has inradius `1 / sqrt(6)`.
+    #[test]
+    fn the_cross_polytope_has_its_inradius_certified() {
+        let mut points = Vec::new();
+        for k in 0..6 {
+            for sign in [1.0, -1.0] {
+                let mut point = [0.0; 6];
+                point[k] = sign;
+                points.push(point);
+            }
+        }
+        let hull = InnerHull::new(&points).expect("spans R^6");
+        assert_eq!(hull.facet_count(), 64);
+        let radius = hull.certified_radius().expect("certified");
+        assert!((radius - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{radius}");
+    }
+
+    /// A hull that does not contain the origin proves no ball.
+    #[test]
+    fn a_hull_beside_the_origin_certifies_nothing() {
+        let mut points = Vec::new();
+        for k in 0..6 {
+            for sign in [1.0, -1.0] {
+                let mut point = [0.0; 6];
+                point[k] = sign;
+                point[0] += 3.0;
+                points.push(point);
+            }
+        }
+        let hull = InnerHull::new(&points).expect("spans R^6");
+        assert_eq!(hull.certified_radius(), None);
+    }
+}
