@@ -143,9 +143,13 @@ pub fn epsilon(
     Ok(answer)
 }
 
-/// The torsional friction of each contact (0 for point contacts).
+/// The torsional friction `gamma` of each contact (0 for point contacts).
 fn torsional_frictions(problem: &Problem) -> Vec<f64> {
-    vec![0.0; problem.contacts().len()]
+    problem
+        .contacts()
+        .iter()
+        .map(|contact| contact.torsional_friction())
+        .collect()
 }
 
 fn first_certificate(closure: &ForceClosure) -> Option<FarkasCertificate> {
