@@ -1201,22 +1201,27 @@ components:
             description: A `Problem` (see that schema), validated on its own.
         solver: { $ref: '#/components/schemas/Solver' }
         measures:
-          description: 'Grasp-quality measures computed for each candidate with the exact solver (docs/quality.md defines them): `force_closure`, `load_margin`, `friction_margin`, `worst_case` (over `loads`). Each comes with its evidence (certified brackets, Farkas certificates).'
+          description: 'Grasp-quality measures computed for each candidate (docs/quality.md defines them): `force_closure`, `load_margin`, `friction_margin`, `worst_case` (over `loads`) with the exact solver, and the Ferrari-Canny epsilons `epsilon_l1`, `epsilon_linf` on the true cones. Each comes with its evidence (certified brackets, Farkas certificates).'
           type: array
-          items: { type: string, enum: [force_closure, load_margin, friction_margin, worst_case] }
+          items: { type: string, enum: [force_closure, load_margin, friction_margin, worst_case, epsilon_l1, epsilon_linf] }
         loads:
           description: The loads of `worst_case` (required by it, refused without it), at most 64 (422 beyond); each as a problem's `load`.
           type: array
           minItems: 1
           items: { $ref: '#/components/schemas/Load' }
         rank_by:
-          description: 'What the ranking sorts by (default `norm`, also when null): `norm` and `normal_norm` smallest first, `load_margin` largest first (unbounded first), `friction_margin` and `worst_case` smallest first; a ranking by a measure computes it. Only candidates whose grasp holds the load (and that have the measure) are ranked.'
+          description: 'What the ranking sorts by (default `norm`, also when null): `norm` and `normal_norm` smallest first, `load_margin` largest first (unbounded first), `friction_margin` and `worst_case` smallest first, `force_closure` the closure grasps first by their `worst_norm` smallest first (then those certified not closure), `epsilon_l1` and `epsilon_linf` by their certified `value` largest first; ties by index; a ranking by a measure computes it. Only candidates whose grasp holds the load (and that have the measure, decided: not `null` holds, not an `inaccurate` epsilon) are ranked.'
           anyOf:
-            - { type: string, enum: [norm, normal_norm, load_margin, friction_margin, worst_case] }
+            - { type: string, enum: [norm, normal_norm, load_margin, friction_margin, worst_case, force_closure, epsilon_l1, epsilon_linf] }
             - { type: 'null' }
         forces:
           description: Whether each result carries its contact forces (default false).
           type: boolean
+        epsilon_tolerance:
+          description: The largest relative width `(upper - lower) / upper` of the epsilon measures' certified brackets (default 1e-3); from 1e-6 to 1e-3 (422 naming `epsilon_tolerance` otherwise).
+          type: number
+          minimum: 0.000001
+          maximum: 0.001
     BatchResult:
       description: One candidate's result, either its answer (`BatchScored`) or its error (`BatchError`).
       oneOf:
@@ -1267,6 +1272,30 @@ components:
         load_margin: { $ref: '#/components/schemas/LoadMargin' }
         friction_margin: { $ref: '#/components/schemas/FrictionMargin' }
         worst_case: { $ref: '#/components/schemas/WorstCase' }
+        epsilon_l1: { $ref: '#/components/schemas/Epsilon' }
+        epsilon_linf: { $ref: '#/components/schemas/Epsilon' }
+    Epsilon:
+      description: 'The Ferrari-Canny epsilon (radius of the largest ball about the origin in the grasp wrench space, normal forces at most 1 each for `epsilon_linf`, in sum for `epsilon_l1`), as a certified bracket: `lower` proved (a ball inside an inner polytope), `upper` the closed-form support `h(direction)`; exactly 0 with force closure''s certificate when the grasp is not force closure.'
+      type: object
+      required: [status, value, lower, upper, direction, width, tolerance, about, length, points, facets]
+      properties:
+        status: { type: string, enum: [bracketed, not_closure, inaccurate] }
+        value: { type: number, minimum: 0, description: The radius certainly inside (`lower`). }
+        lower: { type: number, minimum: 0 }
+        upper: { type: number, minimum: 0 }
+        direction:
+          description: The unit wrench direction (force; moment about `about` over `length`) whose support is `upper`.
+          type: array
+          minItems: 6
+          maxItems: 6
+          items: { type: number }
+        width: { type: number, minimum: 0, description: '`(upper - lower) / upper` (0 when `upper` is 0).' }
+        tolerance: { type: number, description: The relative width the search aimed at. }
+        about: { type: array, minItems: 3, maxItems: 3, items: { type: number } }
+        length: { type: number }
+        points: { type: integer, minimum: 0, description: Support points of the inner polytope. }
+        facets: { type: integer, minimum: 0, description: Facets of the inner polytope. }
+        certificate: { $ref: '#/components/schemas/FarkasCertificate' }
     UnitWrenchDirection:
       description: One of the 12 unit wrenches, a force along or a torque about an axis of the grasp's frame.
       type: string

@@ -10,11 +10,16 @@
 //! prints a table of medians with the speed-ups over `clarabel` and the conic programs
 //! each measure solves (and how many of them went to Clarabel). Run:
 //! `cargo bench --bench quality`.
+//!
+//! `cargo bench --bench quality -- epsilon [FILE]` measures the epsilon measures
+//! instead (no criterion): their cost per candidate at 4, 8 and 16 contacts, and
+//! writes the candidates with their brackets to FILE (JSON) for the peer computation,
+//! `scripts/epsilon-peer.py`, to run on the same grasps.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group};
 use grasp_force::budget::Budget;
 use grasp_force::method::{FrictionModel, Objective};
 use grasp_force::model::{Load, LoadInput, MAX_CONTACTS, Problem};
@@ -282,5 +287,93 @@ fn print_table(candidates: &[Candidate]) {
     }
 }
 
+/// The epsilon measures' costs (module docs): per contact count, 16 grasps
+/// (`scenario::feasible`, seeds 2026.., 30 % orthotropic), each measure's median time
+/// per candidate over `ROUNDS` passes, its mean bracket width and inner polytope; the
+/// candidates and brackets to `peer_file`.
+fn epsilon_table(peer_file: Option<&str>) {
+    use grasp_force::quality::{EPSILON_TOLERANCE, ForceBound};
+    const ROUNDS: usize = 7;
+    let mut peer = Vec::new();
+    println!(
+        "contacts | measure | median per candidate | mean width | mean points | mean facets | bracketed"
+    );
+    for contacts in [4usize, 8, 16] {
+        let inputs: Vec<_> = (0..CANDIDATES as u64)
+            .map(|index| scenario::feasible(SEED + index, contacts, ScenarioOptions::MIXED))
+            .collect();
+        let problems: Vec<Problem> = inputs
+            .iter()
+            .map(|input| Problem::from_input(input, MAX_CONTACTS).expect("valid"))
+            .collect();
+        let mut answers = vec![Vec::new(); problems.len()];
+        for (name, bound) in [
+            ("epsilon_l1", ForceBound::Total),
+            ("epsilon_linf", ForceBound::EachContact),
+        ] {
+            let mut times = Vec::new();
+            let mut last = Vec::new();
+            for _ in 0..ROUNDS {
+                let started = Instant::now();
+                last = problems
+                    .iter()
+                    .map(|problem| {
+                        quality::epsilon(
+                            &mut Family::new(),
+                            black_box(problem),
+                            bound,
+                            EPSILON_TOLERANCE,
+                            &Budget::UNLIMITED,
+                        )
+                        .expect("answers")
+                    })
+                    .collect();
+                times.push(started.elapsed().as_secs_f64() * 1e6 / problems.len() as f64);
+            }
+            times.sort_by(f64::total_cmp);
+            let count = last.len() as f64;
+            let mean = |value: &dyn Fn(&quality::Epsilon) -> f64| {
+                last.iter().map(value).sum::<f64>() / count
+            };
+            println!(
+                "{contacts} | {name} | {:.0} us | {:.1e} | {:.0} | {:.0} | {}/{}",
+                times[ROUNDS / 2],
+                mean(&|answer| answer.width),
+                mean(&|answer| answer.points as f64),
+                mean(&|answer| answer.facets as f64),
+                last.iter()
+                    .filter(|answer| answer.status == quality::EpsilonStatus::Bracketed)
+                    .count(),
+                last.len()
+            );
+            for (kept, answer) in answers.iter_mut().zip(last) {
+                kept.push((name, answer));
+            }
+        }
+        for (input, brackets) in inputs.iter().zip(answers) {
+            let mut entry = serde_json::json!({"contacts": contacts, "problem": input});
+            for (name, answer) in brackets {
+                entry[name] = serde_json::json!({
+                    "status": answer.status, "lower": answer.lower, "upper": answer.upper
+                });
+            }
+            peer.push(entry);
+        }
+    }
+    if let Some(path) = peer_file {
+        std::fs::write(path, serde_json::to_vec(&peer).expect("JSON")).expect("written");
+        println!("candidates and brackets written to {path}");
+    }
+}
+
 criterion_group!(benches, quality_measures);
-criterion_main!(benches);
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(at) = args.iter().position(|arg| arg == "epsilon") {
+        epsilon_table(args.get(at + 1).map(String::as_str));
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

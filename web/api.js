@@ -100,6 +100,7 @@ export const api = {
   history: (id) => call('GET', `/v1/jobs/${encodeURIComponent(id)}/history`),
   startJob: (request) => call('POST', '/v1/jobs', request),
   solve: (request) => call('POST', '/v1/solve', request),
+  batch: (request) => call('POST', '/v1/batch', request),
   setLoad: (id, load) => call('PUT', `/v1/jobs/${encodeURIComponent(id)}/load`, load),
   cancel: (id) => call('DELETE', `/v1/jobs/${encodeURIComponent(id)}`),
   eventsUrl: (id, every) => `/v1/jobs/${encodeURIComponent(id)}/events${every > 1 ? `?every=${every}` : ''}`,

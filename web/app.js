@@ -71,6 +71,12 @@ const el = {
   answerLowerBound: $('answer-lower-bound'),
   answerDetailRow: $('answer-detail-row'),
   answerDetail: $('answer-detail'),
+  qualityCompute: $('quality-compute'),
+  qualityStatus: $('quality-status'),
+  qualityFigures: $('quality-figures'),
+  qualityClosure: $('quality-closure'),
+  qualityEpsilonL1: $('quality-epsilon-l1'),
+  qualityEpsilonLinf: $('quality-epsilon-linf'),
   download: $('download-solution'),
   comparePanel: $('compare-panel'),
   compareLimits: $('compare-limits'),
@@ -803,6 +809,7 @@ function renderAnswer(a) {
   state.download = a && a.solution ? a.solution : null;
   el.download.disabled = !state.download;
   renderAnswerFigures(a);
+  showQualityFor(a && a.problem ? a.problem : null);
   if (!a) {
     el.answerSummary.textContent = 'No answer yet.';
     return;
@@ -852,6 +859,62 @@ function renderAnswerFigures(a) {
   el.answerDetailRow.hidden = !detail;
   setText(el.answerDetail, detail);
 }
+
+// The quality of the current problem, on request: its force closure and certified
+// epsilons (docs/quality.md), from a one-candidate batch. Shown until the problem changes.
+let qualityProblem = null;
+let qualityKey = '';
+function showQualityFor(problem) {
+  const key = problem ? JSON.stringify(problem) : '';
+  el.qualityCompute.disabled = !problem;
+  if (key === qualityKey) return;
+  qualityKey = key;
+  qualityProblem = problem;
+  el.qualityFigures.hidden = true;
+  setText(el.qualityStatus, '');
+}
+
+/** An epsilon measure in words: its certified value and the bracket it comes from. */
+function epsilonText(epsilon) {
+  if (!epsilon) return '—';
+  if (epsilon.status === 'not_closure') return '0 (not force closure, certified)';
+  if (epsilon.status !== 'bracketed') return `not certified (upper ${fmtShort(epsilon.upper, 4)})`;
+  return `${fmtShort(epsilon.value, 5)} (in [${fmtShort(epsilon.lower, 6)}, ${fmtShort(epsilon.upper, 6)}], width ${fmtShort(epsilon.width, 2)})`;
+}
+
+function closureText(closure) {
+  if (!closure) return '—';
+  if (closure.holds === true) return `yes (weakest unit wrench needs ‖r‖ ${fmtShort(closure.worst_norm, 4)})`;
+  if (closure.holds === false) return `no: certified to fail ${closure.failed.join(', ')}`;
+  return 'undecided';
+}
+
+el.qualityCompute.addEventListener('click', async () => {
+  const problem = qualityProblem;
+  if (!problem) return;
+  const key = qualityKey;
+  el.qualityCompute.disabled = true;
+  setText(el.qualityStatus, 'Computing…');
+  try {
+    const answer = await api.batch({ candidates: [problem], measures: ['force_closure', 'epsilon_l1', 'epsilon_linf'] });
+    if (key !== qualityKey) return;
+    const result = answer.results[0] || {};
+    if (result.error) {
+      setText(el.qualityStatus, result.error.detail);
+      return;
+    }
+    const m = result.measures || {};
+    setText(el.qualityClosure, closureText(m.force_closure));
+    setText(el.qualityEpsilonL1, epsilonText(m.epsilon_l1));
+    setText(el.qualityEpsilonLinf, epsilonText(m.epsilon_linf));
+    el.qualityFigures.hidden = false;
+    setText(el.qualityStatus, '');
+  } catch (err) {
+    if (key === qualityKey) setText(el.qualityStatus, err instanceof ApiError ? err.message : String(err));
+  } finally {
+    el.qualityCompute.disabled = !qualityProblem;
+  }
+});
 
 el.download.addEventListener('click', () => {
   if (!state.download) return;

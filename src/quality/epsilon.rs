@@ -26,7 +26,7 @@ use crate::error::SolveError;
 use crate::exact::Family;
 use crate::method::FrictionModel;
 use crate::model::Problem;
-use crate::quality::closure::{ForceClosure, force_closure};
+use crate::quality::closure::force_closure;
 use crate::quality::inner_hull::InnerHull;
 use crate::quality::wrench_space::{ForceBound, Wrench, WrenchSpace, unit};
 use crate::solution::FarkasCertificate;
@@ -38,6 +38,9 @@ pub const EPSILON_TOLERANCE_MIN: f64 = 1e-6;
 /// The most support points an inner polytope may grow to: the search's cost bound
 /// (its facets grow with them; a bracket at the cap says how far it got).
 pub const EPSILON_MAX_POINTS: usize = 3_000;
+/// The most support a force-closure certificate's direction may have (round-off, in
+/// units of the unit normal force) for the certificate to stand for this space.
+const ZERO_SUPPORT: f64 = 1e-9;
 /// The search stops refining at this fraction of the tolerance asked, so that the
 /// certificate's round-off margins cannot push the width past it.
 const TARGET_SHARE: f64 = 0.5;
@@ -81,8 +84,10 @@ pub struct Epsilon {
     /// The inner polytope's size: support points and facets.
     pub points: usize,
     pub facets: usize,
-    /// For `not_closure`: the checked Farkas certificate of the unit wrench that
-    /// force closure failed on.
+    /// For `not_closure`: the checked Farkas certificate of a unit wrench force
+    /// closure failed on, whose direction is `direction` (absent when force closure's
+    /// certificates do not stand for this space, e.g. with torsion: then `direction`
+    /// itself, of support exactly 0, is the proof).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub certificate: Option<FarkasCertificate>,
 }
@@ -121,24 +126,35 @@ pub fn epsilon(
         answer.width = (search.upper - answer.lower) / search.upper;
         return Ok(answer);
     }
-    // No ball was proved: force closure decides (on the true cones, as epsilon is).
+    // No ball was proved: force closure decides (on the true cones, as epsilon is),
+    // and its certificate must hold for this space: its direction `y` has every
+    // contact's wrenches working against it (`G_i^T y` in the polar cones), so its
+    // support is 0 up to round-off. (A certificate that does not, e.g. from a solver
+    // that knows no torsion while the contacts have it, proves nothing here.)
     let closure = force_closure(family, problem, FrictionModel::Cone, budget)?;
-    if closure.holds == Some(false) {
-        answer.status = EpsilonStatus::NotClosure;
-        if let Some(certificate) = first_certificate(&closure) {
-            // The certificate's direction `y` has every contact's wrenches working
-            // against it (`G_i^T y` in the polar cones): its support is 0 up to
-            // round-off, the least there is.
-            if let Some(direction) = unit(&certificate.direction) {
+    let checked = (closure.holds == Some(false))
+        .then(|| {
+            closure.wrenches.iter().find_map(|wrench| {
+                let certificate = wrench.certificate?;
+                let direction = unit(&certificate.direction)?;
                 let support = space.support(&direction);
-                if support <= answer.upper {
-                    answer.direction = direction;
-                    answer.upper = support;
-                }
-            }
-            answer.certificate = Some(certificate);
-        }
-        answer.width = if answer.upper > 0.0 { 1.0 } else { 0.0 };
+                (support <= ZERO_SUPPORT).then_some((certificate, direction, support))
+            })
+        })
+        .flatten();
+    if let Some((certificate, direction, support)) = checked {
+        answer.status = EpsilonStatus::NotClosure;
+        answer.direction = direction;
+        answer.upper = support;
+        answer.width = if support > 0.0 { 1.0 } else { 0.0 };
+        answer.certificate = Some(certificate);
+    } else if search.upper == 0.0 {
+        // The search's own direction has support exactly 0 by the closed form: every
+        // contact's wrenches work against it, which proves by itself that the grasp is
+        // not force closure (force closure's solves may know less of the contacts: no
+        // torsion, say).
+        answer.status = EpsilonStatus::NotClosure;
+        answer.width = 0.0;
     }
     Ok(answer)
 }
@@ -150,13 +166,6 @@ fn torsional_frictions(problem: &Problem) -> Vec<f64> {
         .iter()
         .map(|contact| contact.torsional_friction())
         .collect()
-}
-
-fn first_certificate(closure: &ForceClosure) -> Option<FarkasCertificate> {
-    closure
-        .wrenches
-        .iter()
-        .find_map(|wrench| wrench.certificate)
 }
 
 /// What the search reached.
@@ -183,7 +192,18 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
         best.offer(value, &direction);
         points.push(point);
     }
-    let Some(mut hull) = InnerHull::new(&points) else {
+    // A space of few contacts can have the 12 support points in a flat: then the
+    // half-cube's 32 corners join them.
+    let mut hull = InnerHull::new(&points);
+    if hull.is_none() {
+        for direction in corner_directions() {
+            let (value, point) = space.support_point(&direction);
+            best.offer(value, &direction);
+            points.push(point);
+        }
+        hull = InnerHull::new(&points);
+    }
+    let Some(mut hull) = hull else {
         return Ok(best.without_ball(0, 0));
     };
     let target = TARGET_SHARE * tolerance;
@@ -245,27 +265,29 @@ impl Best {
     }
 }
 
-/// How many directions start the inner polytope: the 12 `+-e_k` and the 32 of
-/// `(+-1, ..., +-1) / sqrt(6)` with an even number of minus signs (a half-cube's
-/// vertices: 44 directions spread over the sphere, the same for every grasp).
-const START_DIRECTIONS: usize = 44;
+/// How many directions start the inner polytope: the 12 `+-e_k` (a cross-polytope of
+/// support points, 64 facets). More spread-out starts (the 32 half-cube corners were
+/// tried) cost more in facets than they save in refinements: the search adds points
+/// only where the space comes near the origin.
+const START_DIRECTIONS: usize = 12;
 
-fn start_directions() -> impl Iterator<Item = Wrench> {
-    let axes = (0..12).map(|index| {
-        let mut direction = [0.0; 6];
-        direction[index / 2] = if index % 2 == 0 { 1.0 } else { -1.0 };
-        direction
-    });
-    let corners = (0u32..64)
+/// The 32 directions `(+-1, ..., +-1) / sqrt(6)` with an even number of minus signs
+/// (a half-cube's vertices).
+fn corner_directions() -> impl Iterator<Item = Wrench> {
+    (0u32..64)
         .filter(|signs| signs.count_ones() % 2 == 0)
         .map(|signs| {
             std::array::from_fn(|k| {
-                if signs & (1 << k) == 0 {
-                    1.0 / 6f64.sqrt()
-                } else {
-                    -1.0 / 6f64.sqrt()
-                }
+                let sign = if signs & (1 << k) == 0 { 1.0 } else { -1.0 };
+                sign / 6f64.sqrt()
             })
-        });
-    axes.chain(corners)
+        })
+}
+
+fn start_directions() -> impl Iterator<Item = Wrench> {
+    (0..START_DIRECTIONS).map(|index| {
+        let mut direction = [0.0; 6];
+        direction[index / 2] = if index % 2 == 0 { 1.0 } else { -1.0 };
+        direction
+    })
 }

@@ -23,10 +23,43 @@
 //! `min_f rho_f` is.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use nalgebra::{SMatrix, SVector};
 
 use crate::quality::wrench_space::{Wrench, dot};
+
+/// A map keyed by ridges, hashed cheaply: the keys are small integers the hull made
+/// itself, nothing a client chooses, so a multiplicative hash suffices (SipHash's
+/// resistance to chosen keys buys nothing here and was most of an insertion's cost).
+type RidgeMap = HashMap<Ridge, u32, BuildHasherDefault<RidgeHasher>>;
+
+#[derive(Default)]
+struct RidgeHasher(u64);
+
+impl Hasher for RidgeHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &byte in bytes {
+            self.write_u64(u64::from(byte));
+        }
+    }
+
+    fn write_u32(&mut self, value: u32) {
+        self.write_u64(u64::from(value));
+    }
+
+    fn write_u64(&mut self, value: u64) {
+        self.0 = (self.0.rotate_left(5) ^ value).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn write_usize(&mut self, value: usize) {
+        self.write_u64(value as u64);
+    }
+}
 
 /// A hull's vertex indices, ascending.
 type Vertices = [u32; 6];
@@ -75,6 +108,20 @@ impl InnerHull {
         if !(scale.is_normal() && scale.is_finite()) {
             return None;
         }
+        // Pulled towards the points' centroid (in the set: a convex combination of its
+        // points), as [`InnerHull::pulled_in`] does.
+        let count = points.len() as f64;
+        let mut centroid = [0.0; 6];
+        for point in points {
+            for k in 0..6 {
+                centroid[k] += point[k] / count;
+            }
+        }
+        let points: Vec<Wrench> = points
+            .iter()
+            .map(|point| std::array::from_fn(|k| (1.0 - PULL) * point[k] + PULL * centroid[k]))
+            .collect();
+        let points = points.as_slice();
         let simplex = spanning_simplex(points, scale)?;
         let mut interior = [0.0; 6];
         for &index in &simplex {
@@ -104,7 +151,7 @@ impl InnerHull {
         }
         for (index, point) in points.iter().enumerate() {
             if !simplex.contains(&index) {
-                hull.insert(*point);
+                hull.insert_as_is(*point);
             }
         }
         Some(hull)
@@ -132,11 +179,36 @@ impl InnerHull {
             })
     }
 
-    /// Adds `point`: the facets it lies beyond are replaced by the cones from it over
-    /// their horizon. `false` (nothing changed) when it is beyond none, or when a new
-    /// facet would be degenerate.
+    /// A point of the set pulled a hair towards the hull's interior point, which lies in
+    /// the set too: still a point of the (convex) set, but off any low-dimensional
+    /// subspace its support points share (a contact's wrenches span 3 or 4 dimensions of
+    /// the 6, and the hull of the union of such sets would otherwise meet new points in
+    /// the planes of old ridges).
+    pub fn pulled_in(&self, point: &Wrench) -> Wrench {
+        std::array::from_fn(|k| (1.0 - PULL) * point[k] + PULL * self.interior[k])
+    }
+
+    /// Adds `point` ([`InnerHull::pulled_in`] first): the facets it lies beyond are
+    /// replaced by the cones from it over their horizon. `false` (nothing changed) when it
+    /// is beyond none, or when a new facet would be degenerate.
     pub fn insert(&mut self, point: Wrench) -> bool {
-        let tolerance = 1e-12 * self.scale;
+        let point = self.pulled_in(&point);
+        self.insert_as_is(point)
+    }
+
+    /// Adds `point` as it is, trying a few visibility tolerances (relative to the
+    /// points' scale) until the facets it sees form a region whose horizon closes up.
+    fn insert_as_is(&mut self, point: Wrench) -> bool {
+        VISIBILITY
+            .iter()
+            .any(|&tolerance| self.insert_seen_within(point, tolerance * self.scale))
+    }
+
+    /// One try of [`InnerHull::insert_as_is`]: the facets whose planes `point` lies more
+    /// than `tolerance` beyond are replaced, unless the new facets would leave the
+    /// surface open (a ridge through the new point not shared by exactly two of them:
+    /// round-off made the visible region other than a ball) or one would be degenerate.
+    fn insert_seen_within(&mut self, point: Wrench, tolerance: f64) -> bool {
         let visible: Vec<usize> = self
             .facets
             .iter()
@@ -149,7 +221,7 @@ impl InnerHull {
         if visible.is_empty() {
             return false;
         }
-        let mut ridges: HashMap<Ridge, u32> = HashMap::with_capacity(6 * visible.len());
+        let mut ridges = RidgeMap::with_capacity_and_hasher(6 * visible.len(), Default::default());
         for &index in &visible {
             for ridge in ridges_of(&self.facets[index].vertices) {
                 *ridges.entry(ridge).or_insert(0) += 1;
@@ -158,6 +230,7 @@ impl InnerHull {
         let new_index = u32::try_from(self.points.len()).unwrap_or(u32::MAX);
         self.points.push(point);
         let mut created = Vec::new();
+        let mut through_new = RidgeMap::default();
         for (ridge, count) in &ridges {
             if *count != 1 {
                 continue;
@@ -165,13 +238,20 @@ impl InnerHull {
             let mut vertices = [0u32; 6];
             vertices[..5].copy_from_slice(ridge);
             vertices[5] = new_index;
-            match self.facet(vertices) {
-                Some(facet) => created.push(facet),
-                None => {
-                    self.points.pop();
-                    return false;
+            let Some(facet) = self.facet(vertices) else {
+                self.points.pop();
+                return false;
+            };
+            for (left_out, ridge) in ridges_of(&vertices).into_iter().enumerate() {
+                if left_out != 5 {
+                    *through_new.entry(ridge).or_insert(0) += 1;
                 }
             }
+            created.push(facet);
+        }
+        if through_new.values().any(|&count| count != 2) {
+            self.points.pop();
+            return false;
         }
         for &index in &visible {
             self.facets[index].alive = false;
@@ -218,7 +298,7 @@ impl InnerHull {
     /// wind about the origin, or passes through it).
     pub fn certified_radius(&self) -> Option<f64> {
         let facets: Vec<&Facet> = self.facets.iter().filter(|facet| facet.alive).collect();
-        let mut ridges: HashMap<Ridge, u32> = HashMap::with_capacity(3 * facets.len());
+        let mut ridges = RidgeMap::with_capacity_and_hasher(3 * facets.len(), Default::default());
         for facet in &facets {
             for ridge in ridges_of(&facet.vertices) {
                 *ridges.entry(ridge).or_insert(0) += 1;
@@ -252,6 +332,35 @@ impl InnerHull {
     fn crossings(&self, ray: &Wrench) -> Option<bool> {
         let mut odd = false;
         for facet in self.facets.iter().filter(|facet| facet.alive) {
+            // A quick miss first: where the ray meets the facet's plane, if it does,
+            // farther from the vertices' centroid than every vertex is, is outside the
+            // simplex. (A near miss goes on to the exact test.)
+            let towards = dot(&facet.normal, ray);
+            if towards > 0.0 {
+                let hit = ray.map(|value| value * facet.offset / towards);
+                let mut centroid = [0.0; 6];
+                for &vertex in &facet.vertices {
+                    for k in 0..6 {
+                        centroid[k] += self.points[vertex as usize][k] / 6.0;
+                    }
+                }
+                let squared = |point: &Wrench| {
+                    (0..6)
+                        .map(|k| (point[k] - centroid[k]).powi(2))
+                        .sum::<f64>()
+                };
+                let reach = facet
+                    .vertices
+                    .iter()
+                    .map(|&vertex| squared(&self.points[vertex as usize]))
+                    .fold(0.0, f64::max);
+                if squared(&hit) > 1.01 * reach {
+                    continue;
+                }
+            } else if facet.offset > 0.0 {
+                // Parallel or away from a plane on the far side of the origin.
+                continue;
+            }
             // Solve sum_k lambda_k v_k - t ray = 0, sum_k lambda_k = 1.
             let mut matrix = SMatrix::<f64, 7, 7>::zeros();
             for (column, &vertex) in facet.vertices.iter().enumerate() {
@@ -282,6 +391,15 @@ impl InnerHull {
         Some(odd)
     }
 }
+
+/// How far a point is pulled towards the interior ([`InnerHull::pulled_in`]): a
+/// relative loss far below any bracket's width.
+const PULL: f64 = 1e-7;
+
+/// The visibility tolerances [`InnerHull::insert_as_is`] tries, relative to the
+/// points' scale: strict first, then a near-coplanar facet counted as seen, then as
+/// not seen.
+const VISIBILITY: [f64; 4] = [1e-12, -1e-12, 1e-9, 1e-7];
 
 /// Rays for the parity test, tried in turn until one passes clear of every facet's
 /// boundary: fixed and irregular, so that no grasp's symmetry lines up with them all.

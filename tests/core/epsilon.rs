@@ -29,6 +29,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
+fn unit(u: &[f64; 6]) -> Option<[f64; 6]> {
+    let length = u.iter().map(|v| v * v).sum::<f64>().sqrt();
+    (length > 0.0).then(|| u.map(|v| v / length))
+}
+
 const BOUNDS: [ForceBound; 2] = [ForceBound::Total, ForceBound::EachContact];
 
 fn problem(input: &grasp_force::model::ProblemInput) -> Problem {
@@ -39,10 +44,13 @@ fn parsed(json: serde_json::Value) -> Problem {
     grasp_force::parse::problem(&serde_json::to_vec(&json).unwrap()).expect("a valid problem")
 }
 
-/// The grasp's columns in its frame and each contact's `mu`: the independent data.
+/// The grasp's columns in its frame, each contact's `mu` and `gamma` and the frame's
+/// length: the independent data.
 struct Columns {
     g: DMatrix<f64>,
     mu: Vec<[f64; 2]>,
+    gamma: Vec<f64>,
+    length: f64,
 }
 
 impl Columns {
@@ -54,6 +62,12 @@ impl Columns {
                 .iter()
                 .map(|contact| contact.friction().mu())
                 .collect(),
+            gamma: problem
+                .contacts()
+                .iter()
+                .map(|contact| contact.torsional_friction())
+                .collect(),
+            length: Frame::of(problem).length,
         }
     }
 
@@ -61,8 +75,9 @@ impl Columns {
         std::array::from_fn(|k| self.g[(k, 3 * contact + axis)])
     }
 
-    /// The closed form: `h_i(u) = max(0, a_n + |(mu_1 a_t1, mu_2 a_t2)|)`,
-    /// summed (L-inf) or the largest (L1); `u` normalised first.
+    /// The closed form: `h_i(u) = max(0, a_n + |(mu_1 a_t1, mu_2 a_t2, gamma
+    /// a_tau)|)`, `a_tau = u_m . n / L` (the torsion's wrench `(0, n / L)`), summed
+    /// (L-inf) or the largest (L1); `u` normalised first.
     fn support(&self, u: &[f64; 6], bound: ForceBound) -> f64 {
         let length = u.iter().map(|v| v * v).sum::<f64>().sqrt();
         let per_contact = (0..self.mu.len()).map(|contact| {
@@ -72,8 +87,14 @@ impl Columns {
                     (0..6).map(|k| column[k] * u[k] / length).sum::<f64>()
                 })
                 .collect();
+            let normal = self.column(contact, 0);
+            let a_tau = (0..3).map(|k| normal[k] * u[k + 3]).sum::<f64>() / (length * self.length);
             let [mu_1, mu_2] = self.mu[contact];
-            (a[0] + (mu_1 * a[1]).hypot(mu_2 * a[2])).max(0.0)
+            let reach = ((mu_1 * a[1]).powi(2)
+                + (mu_2 * a[2]).powi(2)
+                + (self.gamma[contact] * a_tau).powi(2))
+            .sqrt();
+            (a[0] + reach).max(0.0)
         });
         match bound {
             ForceBound::EachContact => per_contact.sum(),
@@ -237,7 +258,23 @@ fn measure(problem: &Problem, bound: ForceBound, tolerance: f64) -> quality::Eps
     .expect("the measure answers")
 }
 
-/// Generated box grasps of 3-16 contacts, isotropic and orthotropic.
+/// `input` with soft fingers: contact `i` gets the torsional friction `gammas[i % len]`
+/// times the grasp's size (the box is 2 across).
+fn softened(input: &grasp_force::model::ProblemInput, gammas: &[f64]) -> Problem {
+    let mut value = serde_json::to_value(input).unwrap();
+    for (index, contact) in value["contacts"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        contact["torsional_friction"] = json!(gammas[index % gammas.len()]);
+    }
+    parsed(value)
+}
+
+/// Generated box grasps of 3-16 contacts, isotropic, orthotropic and soft (all soft, and
+/// soft mixed with point contacts).
 fn generated() -> Vec<(String, Problem)> {
     let isotropic = ScenarioOptions {
         orthotropic: 0.0,
@@ -255,8 +292,52 @@ fn generated() -> Vec<(String, Problem)> {
                 problem(&scenario::feasible(seed, contacts, options)),
             ));
         }
+        let input = scenario::feasible(seed + 100, contacts, ScenarioOptions::MIXED);
+        grasps.push((
+            format!("soft {contacts} contacts (seed {seed})"),
+            softened(&input, &[0.05, 0.2]),
+        ));
+        grasps.push((
+            format!("soft and point {contacts} contacts (seed {seed})"),
+            softened(&input, &[0.0, 0.1, 0.0]),
+        ));
     }
     grasps
+}
+
+/// Two soft fingers pinching: force closure thanks to their torsion (two point contacts
+/// are not, `off_force_closure_epsilon_is_exactly_zero`), with a bracket that grows with
+/// `gamma`.
+#[test]
+fn a_soft_pinch_is_force_closure_and_its_epsilon_grows_with_gamma() {
+    let pinch = |gamma: f64| {
+        parsed(json!({
+            "contacts": [
+                {"position": [0.05, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0], "friction": 0.8,
+                 "torsional_friction": gamma},
+                {"position": [-0.05, 0.0, 0.0], "normal": [1.0, 0.0, 0.0], "friction": 0.8,
+                 "torsional_friction": gamma}
+            ],
+            "load": {"force": [0.0, 0.0, -1.0]}
+        }))
+    };
+    for bound in BOUNDS {
+        let small = measure(&pinch(0.002), bound, EPSILON_TOLERANCE);
+        let large = measure(&pinch(0.01), bound, EPSILON_TOLERANCE);
+        for answer in [&small, &large] {
+            assert_eq!(
+                answer.status,
+                EpsilonStatus::Bracketed,
+                "{bound:?}: {answer:?}"
+            );
+            assert!(answer.width <= EPSILON_TOLERANCE);
+        }
+        assert!(large.lower > small.upper, "{bound:?}: {small:?} {large:?}");
+        let columns = Columns::of(&pinch(0.01));
+        let recomputed = columns.support(&large.direction, bound);
+        assert!((recomputed - large.upper).abs() <= 1e-12, "{bound:?}");
+        assert!(large.lower <= columns.multistart_minimum(bound, 5) * (1.0 + 1e-12));
+    }
 }
 
 /// Every certified bracket: `h(direction) = upper` by the closed form, `lower <= upper`
@@ -403,6 +484,11 @@ fn off_force_closure_epsilon_is_exactly_zero() {
             );
             assert_eq!((answer.value, answer.lower), (0.0, 0.0), "{name}");
             let certificate = answer.certificate.expect("force closure's certificate");
+            let along = unit(&certificate.direction).expect("a nonzero direction");
+            assert!(
+                (0..6).all(|k| (along[k] - answer.direction[k]).abs() < 1e-14),
+                "{name}: the certificate's direction is the answer's"
+            );
             assert!(
                 closure
                     .wrenches

@@ -110,6 +110,62 @@ def test_rank_by_normal_norm_and_forces(gf: Client) -> None:
             assert math.hypot(*wrench[3:]) <= 1e-7 * weight * 0.2
 
 
+def epsilon_support(candidate, direction, each_contact: bool) -> float:
+    """The closed form of docs/quality.md, computed here from the candidate alone:
+    h_i(u) = max(0, a_n + |(mu a_t1, mu a_t2)|), a = G_i^T u in the grasp's frame."""
+    contacts = candidate["contacts"]
+    count = len(contacts)
+    centre = [sum(c["position"][k] for c in contacts) / count for k in range(3)]
+    length = max(math.dist(c["position"], centre) for c in contacts)
+
+    def cross(a, b):
+        return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+    def unit(v):
+        size = math.hypot(*v)
+        return [x / size for x in v]
+
+    values = []
+    for contact in contacts:
+        normal = unit(contact["normal"])
+        # Isotropic friction: any tangent pair spans the same cone.
+        helper = [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0]
+        tangent = unit(cross(normal, helper))
+        bitangent = cross(normal, tangent)
+        arm = [(contact["position"][k] - centre[k]) / length for k in range(3)]
+        a = [
+            sum(axis[k] * direction[k] for k in range(3))
+            + sum(m * d for m, d in zip(cross(arm, axis), direction[3:]))
+            for axis in (normal, tangent, bitangent)
+        ]
+        mu = contact["friction"]
+        values.append(max(0.0, a[0] + mu * math.hypot(a[1], a[2])))
+    return sum(values) if each_contact else max(values)
+
+
+@pytest.mark.parametrize("measure", ["epsilon_l1", "epsilon_linf"])
+def test_rank_by_epsilon_largest_certified_first_with_checkable_brackets(
+    gf: Client, measure: str
+) -> None:
+    candidates = mixed_candidates(seed=16, count=24)
+    scores = gf.score_all(candidates, rank_by=measure, epsilon_tolerance=1e-4)
+    ranked = [r for r in scores.results if r.ok and r.feasible and measure in (r.measures or {})]
+    expected = sorted(ranked, key=lambda r: (-r.measures[measure]["value"], r.index))
+    assert scores.ranking == [r.index for r in expected]
+    for result in ranked:
+        epsilon = result.measures[measure]
+        assert epsilon["value"] == epsilon["lower"] <= epsilon["upper"]
+        if epsilon["status"] == "bracketed":
+            assert epsilon["width"] <= 1e-4
+            support = epsilon_support(
+                candidates[result.index], epsilon["direction"], measure == "epsilon_linf"
+            )
+            assert support == pytest.approx(epsilon["upper"], rel=1e-9, abs=1e-12)
+        else:
+            assert epsilon["status"] == "not_closure" and epsilon["value"] == 0.0
+            assert "certificate" in epsilon
+
+
 def test_collect_gives_input_order_like_score_all(gf: Client) -> None:
     candidates = mixed_candidates(seed=14, count=30)
     collected = gf.score(candidates, solver={"method": "exact", "objective": "normal"}).collect()
@@ -128,6 +184,7 @@ def test_collect_gives_input_order_like_score_all(gf: Client) -> None:
         ({"rank_by": "sideways"}, "rank_by"),
         ({"solver": {"method": "simplex"}}, "solver.method"),
         ({"solver": {"population": 1.5}}, "solver.population"),
+        ({"measures": ["epsilon_l1"], "epsilon_tolerance": 0.5}, "epsilon_tolerance"),
     ],
 )
 def test_a_bad_envelope_raises_with_its_field(gf: Client, body, field) -> None:
