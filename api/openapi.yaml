@@ -1289,7 +1289,7 @@ components:
           minItems: 6
           maxItems: 6
           items: { type: number }
-        width: { type: number, minimum: 0, description: '`(upper - lower) / upper` (0 when `upper` is 0).' }
+        width: { type: number, minimum: 0, description: '`(upper - lower) / upper` when `bracketed`; 0 for `not_closure` (the value is exact, `upper` its round-off).' }
         tolerance: { type: number, description: The relative width the search aimed at. }
         about: { type: array, minItems: 3, maxItems: 3, items: { type: number } }
         length: { type: number }

@@ -296,7 +296,7 @@ fn epsilon_table(peer_file: Option<&str>) {
     const ROUNDS: usize = 7;
     let mut peer = Vec::new();
     println!(
-        "contacts | measure | median per candidate | mean width | mean points | mean facets | bracketed"
+        "contacts | measure | per candidate (median of 7 passes) | mean width | mean points | mean facets | bracketed"
     );
     for contacts in [4usize, 8, 16] {
         let inputs: Vec<_> = (0..CANDIDATES as u64)

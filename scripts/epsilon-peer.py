@@ -11,7 +11,7 @@ Conventions as docs/quality.md has them: the wrench of a contact force f at p is
 from it; each pyramid edge at unit normal force. L1: the hull of the union of every
 contact's edge wrenches; L-inf: the hull of their Minkowski sum (each contact's
 {0} + edges), which has (edges + 1)^contacts points and is computed only where that is
-at most 100,000. Prints, per contact count, edges and norm: the time per candidate of
+at most 10,000. Prints, per contact count, edges and norm: the time per candidate of
 the hull (points built and hull, the median), and the pyramid epsilon's error against
 our bracket: (pyramid - lower) / lower, its mean and worst, and how often the pyramid's
 epsilon lies inside our bracket (it cannot lie above it: the pyramid is inside the cone).
@@ -28,7 +28,7 @@ import time
 import numpy as np
 from scipy.spatial import ConvexHull
 
-MAX_SUM_POINTS = 100_000
+MAX_SUM_POINTS = 10_000
 
 
 def frame(contacts):

@@ -41,6 +41,12 @@ pub const EPSILON_MAX_POINTS: usize = 3_000;
 /// The most support a force-closure certificate's direction may have (round-off, in
 /// units of the unit normal force) for the certificate to stand for this space.
 const ZERO_SUPPORT: f64 = 1e-9;
+/// How many points the search adds while the origin is still outside the polytope
+/// before it leaves the verdict to force closure (the 12 starting support points
+/// surround the origin of a force-closure grasp but for a few).
+const OUTSIDE_STEPS: usize = 64;
+/// How many times a search may build its polytope afresh after a refused insertion.
+const MAX_REBUILDS: usize = 3;
 /// The search stops refining at this fraction of the tolerance asked, so that the
 /// certificate's round-off margins cannot push the width past it.
 const TARGET_SHARE: f64 = 0.5;
@@ -71,7 +77,8 @@ pub struct Epsilon {
     /// The unit wrench direction (force; moment about `about` over `length`) whose
     /// support is `upper`.
     pub direction: [f64; 6],
-    /// `(upper - lower) / upper` (0 when `upper` is 0).
+    /// `(upper - lower) / upper` when bracketed; 0 for `not_closure` (the value is exact,
+    /// `upper` its round-off) and 1 for `inaccurate` with `upper > 0`.
     pub width: f64,
     /// The relative width the search aimed at.
     pub tolerance: f64,
@@ -146,7 +153,7 @@ pub fn epsilon(
         answer.status = EpsilonStatus::NotClosure;
         answer.direction = direction;
         answer.upper = support;
-        answer.width = if support > 0.0 { 1.0 } else { 0.0 };
+        answer.width = 0.0;
         answer.certificate = Some(certificate);
     } else if search.upper == 0.0 {
         // The search's own direction has support exactly 0 by the closed form: every
@@ -208,6 +215,7 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
     };
     let target = TARGET_SHARE * tolerance;
     let mut iterations = 0usize;
+    let mut rebuilds = 0usize;
     loop {
         iterations += 1;
         if iterations % 64 == 0 {
@@ -226,8 +234,30 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
         if closest.offset > 0.0 && best.upper - closest.offset <= target * best.upper {
             break;
         }
-        if hull.point_count() >= EPSILON_MAX_POINTS || !hull.insert(point) {
+        if closest.offset <= 0.0 && iterations > OUTSIDE_STEPS {
+            // The origin still outside the polytope: a space with the origin on its
+            // boundary (not force closure) lets the polytope creep towards it without
+            // end. Force closure decides instead.
             break;
+        }
+        if hull.point_count() >= EPSILON_MAX_POINTS {
+            break;
+        }
+        if !hull.insert(point) {
+            // Refused: beyond no facet (the facet is a face of the space), or a visible
+            // region that round-off has made other than a ball. A hull built afresh
+            // from the same points, in another order, may take it.
+            let beyond = value > closest.offset + 1e-9 * value.abs().max(1.0);
+            if !beyond || rebuilds == MAX_REBUILDS {
+                break;
+            }
+            rebuilds += 1;
+            let mut kept = hull.points().to_vec();
+            kept.push(point);
+            match InnerHull::new(&kept) {
+                Some(fresh) => hull = fresh,
+                None => break,
+            }
         }
     }
     let lower = hull.certified_radius();

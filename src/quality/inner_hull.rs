@@ -167,6 +167,11 @@ impl InnerHull {
         self.points.len()
     }
 
+    /// The points kept (the vertices among them).
+    pub fn points(&self) -> &[Wrench] {
+        &self.points
+    }
+
     /// The facet whose plane is nearest the origin (least offset).
     pub fn closest(&self) -> Option<Closest> {
         self.facets
