@@ -218,7 +218,7 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
     let mut rebuilds = 0usize;
     loop {
         iterations += 1;
-        if iterations % 64 == 0 {
+        if iterations.is_multiple_of(64) {
             budget.poll().map_err(SolveError::Stopped)?;
         }
         let Some(closest) = hull.closest() else {

@@ -322,7 +322,7 @@ impl InnerHull {
                 .fold(f64::INFINITY, f64::min);
             radius = radius.min(nearest / length);
         }
-        if !(radius > 0.0) {
+        if radius.is_nan() || radius <= 0.0 {
             return None;
         }
         if !RAYS.iter().any(|ray| self.crossings(ray) == Some(true)) {
@@ -471,7 +471,7 @@ fn spanning_simplex(points: &[Wrench], scale: f64) -> Option<[usize; 7]> {
             }
         }
         let length = dot(&residual, &residual).sqrt();
-        if !(length > 1e-9 * scale) {
+        if length.is_nan() || length <= 1e-9 * scale {
             return None;
         }
         basis.push(residual.map(|value| value / length));
@@ -502,7 +502,7 @@ fn null_vector(mut rows: [[f64; 6]; 5], scale: f64) -> Option<Wrench> {
                 }
             }
         }
-        if !(best.2 > 1e-13 * scale) {
+        if best.2.is_nan() || best.2 <= 1e-13 * scale {
             return None;
         }
         rows.swap(pivot, best.0);
