@@ -554,7 +554,14 @@ mod tests {
         let hull = InnerHull::new(&points).expect("spans R^6");
         assert_eq!(hull.facet_count(), 64);
         let radius = hull.certified_radius().expect("certified");
-        assert!((radius - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{radius}");
+        // The inradius 1/sqrt(6), less the relative hair (`PULL`) each vertex is pulled
+        // in by: never more than the true radius (a lower bound), and no looser.
+        let inradius = 1.0 / 6f64.sqrt();
+        assert!(radius <= inradius, "{radius} above the inradius {inradius}");
+        assert!(
+            radius >= inradius * (1.0 - 2.0 * PULL),
+            "{radius} looser than the pull accounts for ({inradius})"
+        );
     }
 
     /// A hull that does not contain the origin proves no ball.
