@@ -7,7 +7,6 @@
 
 use crate::server_support;
 
-
 use serde_json::{Value, json};
 use server_support::{TestServer, batch, random_candidates, test_config};
 
