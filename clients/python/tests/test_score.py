@@ -153,13 +153,18 @@ def test_rank_by_epsilon_largest_certified_first_with_checkable_brackets(
 ) -> None:
     candidates = mixed_candidates(seed=16, count=24)
     scores = gf.score_all(candidates, rank_by=measure, epsilon_tolerance=1e-4)
-    ranked = [r for r in scores.results if r.ok and r.feasible and measure in (r.measures or {})]
+    measured = [r for r in scores.results if r.ok and r.feasible and measure in (r.measures or {})]
+    # As the spec says: an `inaccurate` epsilon (no proved bracket) is not ranked.
+    ranked = [r for r in measured if r.measures[measure]["status"] != "inaccurate"]
     expected = sorted(ranked, key=lambda r: (-r.measures[measure]["value"], r.index))
     assert scores.ranking == [r.index for r in expected]
-    for result in ranked:
+    for result in measured:
         epsilon = result.measures[measure]
         assert epsilon["value"] == epsilon["lower"] <= epsilon["upper"]
-        if epsilon["status"] == "bracketed":
+        if epsilon["status"] == "inaccurate":
+            # Nothing proved, nothing claimed: the radius certainly inside is 0.
+            assert epsilon["value"] == 0.0 and epsilon["width"] == 1.0
+        elif epsilon["status"] == "bracketed":
             assert epsilon["width"] <= 1e-4
             support = epsilon_support(
                 candidates[result.index], epsilon["direction"], measure == "epsilon_linf"
