@@ -204,16 +204,25 @@ impl InnerHull {
     /// Adds `point` as it is, trying a few visibility tolerances (relative to the
     /// points' scale) until the facets it sees form a region whose horizon closes up.
     fn insert_as_is(&mut self, point: Wrench) -> bool {
-        VISIBILITY
-            .iter()
-            .any(|&tolerance| self.insert_seen_within(point, tolerance * self.scale))
+        // Unchanged regions first at every tolerance; a pinched one grown only when all
+        // of those are refused.
+        [1, GROWTH_ROUNDS].iter().any(|&rounds| {
+            VISIBILITY
+                .iter()
+                .any(|&tolerance| self.insert_seen_within(point, tolerance * self.scale, rounds))
+        })
     }
 
     /// One try of [`InnerHull::insert_as_is`]: the facets whose planes `point` lies more
     /// than `tolerance` beyond are replaced, unless the new facets would leave the
     /// surface open (a ridge through the new point not shared by exactly two of them:
     /// round-off made the visible region other than a ball) or one would be degenerate.
-    fn insert_seen_within(&mut self, point: Wrench, tolerance: f64) -> bool {
+    ///
+    /// A region pinched at a face of the horizon (two parts of it meeting there, left by
+    /// earlier near-coplanar choices) is first grown by the facets around that face, a
+    /// few rounds: the surface stays a set of simplices on support points, and the
+    /// certificate ([`InnerHull::certified_radius`]) checks it afresh whatever it is.
+    fn insert_seen_within(&mut self, point: Wrench, tolerance: f64, rounds: usize) -> bool {
         let visible: Vec<usize> = self
             .facets
             .iter()
@@ -226,14 +235,73 @@ impl InnerHull {
         if visible.is_empty() {
             return false;
         }
+        let new_index = u32::try_from(self.points.len()).unwrap_or(u32::MAX);
+        self.points.push(point);
+        for slack in GROWTH_SLACK {
+            let mut grown = visible.clone();
+            if let Some(created) = self.grown_cone(&mut grown, new_index, slack, rounds) {
+                self.alive = self.alive + created.len() - grown.len();
+                self.facets.extend(created);
+                if self.facets.len() > 4 * self.alive + 64 {
+                    self.facets.retain(|facet| facet.alive);
+                }
+                return true;
+            }
+        }
+        self.points.pop();
+        false
+    }
+
+    /// The cone over `visible`, grown while pinched by the facets around the pinched
+    /// faces that lie no more than `slack` (relative to the scale) beneath their planes;
+    /// on success the facets replaced are marked dead and the new ones returned.
+    fn grown_cone(
+        &mut self,
+        visible: &mut Vec<usize>,
+        new_index: u32,
+        slack: f64,
+        rounds: usize,
+    ) -> Option<Vec<Facet>> {
+        let point = self.points[new_index as usize];
+        for _ in 0..rounds {
+            match self.cone_over(visible, new_index) {
+                Cone::Closed(created) => {
+                    for &index in visible.iter() {
+                        self.facets[index].alive = false;
+                    }
+                    return Some(created);
+                }
+                Cone::Degenerate => return None,
+                Cone::Pinched(faces) => {
+                    let before = visible.len();
+                    for (index, facet) in self.facets.iter().enumerate() {
+                        if facet.alive
+                            && dot(&facet.normal, &point) - facet.offset > -slack * self.scale
+                            && !visible.contains(&index)
+                            && faces
+                                .iter()
+                                .any(|face| face.iter().all(|v| facet.vertices.contains(v)))
+                        {
+                            visible.push(index);
+                        }
+                    }
+                    if visible.len() == before {
+                        return None;
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// The cones from the point `new_index` over the horizon of the `visible` facets.
+    fn cone_over(&self, visible: &[usize], new_index: u32) -> Cone {
         let mut ridges = RidgeMap::with_capacity_and_hasher(6 * visible.len(), Default::default());
-        for &index in &visible {
+        for &index in visible {
             for ridge in ridges_of(&self.facets[index].vertices) {
                 *ridges.entry(ridge).or_insert(0) += 1;
             }
         }
-        let new_index = u32::try_from(self.points.len()).unwrap_or(u32::MAX);
-        self.points.push(point);
         let mut created = Vec::new();
         let mut through_new = RidgeMap::default();
         for (ridge, count) in &ridges {
@@ -244,8 +312,7 @@ impl InnerHull {
             vertices[..5].copy_from_slice(ridge);
             vertices[5] = new_index;
             let Some(facet) = self.facet(vertices) else {
-                self.points.pop();
-                return false;
+                return Cone::Degenerate;
             };
             for (left_out, ridge) in ridges_of(&vertices).into_iter().enumerate() {
                 if left_out != 5 {
@@ -254,19 +321,18 @@ impl InnerHull {
             }
             created.push(facet);
         }
-        if through_new.values().any(|&count| count != 2) {
-            self.points.pop();
-            return false;
+        // A ridge through the new point is a horizon face (its first 4 vertices: the new
+        // point's index is the largest) and the point.
+        let pinched: Vec<[u32; 4]> = through_new
+            .iter()
+            .filter(|(_, count)| **count != 2)
+            .map(|(ridge, _)| [ridge[0], ridge[1], ridge[2], ridge[3]])
+            .collect();
+        if pinched.is_empty() {
+            Cone::Closed(created)
+        } else {
+            Cone::Pinched(pinched)
         }
-        for &index in &visible {
-            self.facets[index].alive = false;
-        }
-        self.alive = self.alive + created.len() - visible.len();
-        self.facets.extend(created);
-        if self.facets.len() > 4 * self.alive + 64 {
-            self.facets.retain(|facet| facet.alive);
-        }
-        true
     }
 
     /// The facet on `vertices` facing away from the interior point, or `None` when they
@@ -396,6 +462,24 @@ impl InnerHull {
         Some(odd)
     }
 }
+
+/// What [`InnerHull::cone_over`] built.
+enum Cone {
+    /// The new facets, closing the surface.
+    Closed(Vec<Facet>),
+    /// A new facet would not span a hyperplane.
+    Degenerate,
+    /// The horizon faces shared by other than two horizon ridges.
+    Pinched(Vec<[u32; 4]>),
+}
+
+/// How many times [`InnerHull::insert_seen_within`] grows a pinched visible region.
+const GROWTH_ROUNDS: usize = 16;
+/// How far beneath its plane (relative to the scale) a facet grown into a pinched
+/// region may be: near-coplanar only, so that the surface stays near convex (growing
+/// into facets well beneath the point leaves a surface the search cannot refine; the
+/// certificate would refuse it, not trust it).
+const GROWTH_SLACK: [f64; 1] = [1e-6];
 
 /// How far a point is pulled towards the interior ([`InnerHull::pulled_in`]): a
 /// relative loss far below any bracket's width.

@@ -516,3 +516,41 @@ fn the_bracket_is_invariant_to_frame_and_units() {
         assert!(a.lower <= b.upper * (1.0 + 1e-9) && b.lower <= a.upper * (1.0 + 1e-9));
     }
 }
+
+/// A force-closure grasp whose inner polytope once met a support point far beyond its
+/// nearest facet with a visible region pinched at a face (round-off from earlier
+/// near-coplanar insertions): every insertion was refused, the rebuilds took the same
+/// path, and the answer was `inaccurate` (lower 0, width 1). Candidate 8 of the Python
+/// client's `mixed_candidates(seed=16, count=24)` (clients/python/tests/support.py),
+/// written out by that function.
+#[test]
+fn a_pinched_visible_region_still_gets_a_proved_bracket() {
+    let problem = parsed(json!({
+        "contacts": [
+            {"position": [-0.005734916194022406, -0.04577990383969108, 0.12],
+             "normal": [0.0, 0.0, -1.0], "friction": 0.4722792394592015},
+            {"position": [0.05, 0.010674426001943255, -0.07504863790613482],
+             "normal": [-1.0, 0.0, 0.0], "friction": 0.4722792394592015},
+            {"position": [0.02519281658681922, 0.03927203879909169, -0.12],
+             "normal": [0.0, 0.0, 1.0], "friction": 0.4722792394592015},
+            {"position": [-0.03463307796872844, 0.08, -0.019442778051264986],
+             "normal": [0.0, -1.0, 0.0], "friction": 0.4722792394592015}
+        ],
+        "load": {"force": [0.0, 0.0, -9.81],
+                 "point": [-0.007543985007566981, -0.0037360607158644045, -0.014711030118354555]}
+    }));
+    let tolerance = EPSILON_TOLERANCE;
+    let answer = measure(&problem, ForceBound::Total, tolerance);
+    assert_eq!(answer.status, EpsilonStatus::Bracketed, "{answer:?}");
+    assert!(
+        answer.lower > 0.0 && answer.lower <= answer.upper,
+        "{answer:?}"
+    );
+    assert!(answer.width <= tolerance, "{answer:?}");
+    let recomputed = Columns::of(&problem).support(&answer.direction, ForceBound::Total);
+    assert!(
+        (recomputed - answer.upper).abs() <= 1e-12 * answer.upper.max(1.0),
+        "h(direction) = {recomputed}, upper {}",
+        answer.upper
+    );
+}
