@@ -101,6 +101,27 @@ pub fn cholesky_solve<D: Diagonal>(a: &mut [f64], size: usize, b: &mut [f64]) ->
     b.iter().all(|value| value.is_finite())
 }
 
+/// The pseudo-inverse of a symmetric positive semidefinite matrix (a grasp's Gram
+/// matrix `G G^T`): its eigenvalues below `rank_tolerance` of the largest counted zero,
+/// so a grasp that spans fewer than six wrench directions still has one.
+pub fn symmetric_pseudo_inverse(
+    matrix: nalgebra::DMatrix<f64>,
+    rank_tolerance: f64,
+) -> nalgebra::DMatrix<f64> {
+    let size = matrix.nrows();
+    let eigen = nalgebra::SymmetricEigen::new(matrix);
+    let largest = eigen.eigenvalues.amax();
+    let mut inverse = nalgebra::DMatrix::zeros(size, size);
+    for index in 0..size {
+        let value = eigen.eigenvalues[index];
+        if value > rank_tolerance * largest.max(f64::MIN_POSITIVE) {
+            let vector = eigen.eigenvectors.column(index);
+            inverse += vector * vector.transpose() / value;
+        }
+    }
+    inverse
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

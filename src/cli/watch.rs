@@ -266,12 +266,7 @@ impl Watcher {
                 .and_then(|value| value.to_str().ok())
                 .and_then(|text| text.trim().parse::<u64>().ok())
                 .map_or(Duration::ZERO, Duration::from_secs);
-            let detail = response
-                .bytes()
-                .await
-                .ok()
-                .and_then(|body| serde_json::from_slice::<wire::ProblemDetails>(&body).ok())
-                .map_or_else(String::new, |problem| format!(": {}", problem.detail));
+            let detail = problem_detail(response).await;
             return Attempt::Cut {
                 reason: format!("GET {url} answered {status}{detail}"),
                 wait,
@@ -388,12 +383,7 @@ impl Watcher {
         if status.is_success() {
             return Ok(response);
         }
-        let detail = response
-            .bytes()
-            .await
-            .ok()
-            .and_then(|body| serde_json::from_slice::<wire::ProblemDetails>(&body).ok())
-            .map_or_else(String::new, |problem| format!(": {}", problem.detail));
+        let detail = problem_detail(response).await;
         Err(match (status, &self.token) {
             (StatusCode::NOT_FOUND, _) => Refusal::NoSuchJob(format!(
                 "GET {url} answered {status}{detail}: the URL names no job on this server"
@@ -575,4 +565,14 @@ impl Watcher {
             End::Interrupted => ExitCode::from(EXIT_INTERRUPTED),
         }
     }
+}
+
+/// A refusal's problem-details `detail`, as `": detail"` (empty when its body is none).
+async fn problem_detail(response: reqwest::Response) -> String {
+    response
+        .bytes()
+        .await
+        .ok()
+        .and_then(|body| serde_json::from_slice::<wire::ProblemDetails>(&body).ok())
+        .map_or_else(String::new, |problem| format!(": {}", problem.detail))
 }

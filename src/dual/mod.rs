@@ -27,7 +27,7 @@ mod newton;
 
 use std::sync::{Arc, OnceLock};
 
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 
 use self::newton::NewtonWork;
 use crate::cone::{Coulomb, Projected};
@@ -36,7 +36,7 @@ use crate::linalg::{Divided, cholesky_solve};
 use crate::method::Objective;
 
 /// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
-const RANK_TOLERANCE: f64 = 1e-10;
+pub(crate) const RANK_TOLERANCE: f64 = 1e-10;
 /// The least squared Cholesky pivot of `G G^T`, relative to its largest diagonal entry,
 /// for which `least_norm_start` solves by Cholesky rather than the pseudo-inverse.
 const CHOLESKY_PIVOT: f64 = 1e-6;
@@ -270,17 +270,7 @@ impl DualEvaluator {
     /// `(G G^T)^+`, its eigenvalues below `RANK_TOLERANCE` of the largest counted zero.
     fn gram_pseudo_inverse(&self) -> DMatrix<f64> {
         let gram = DMatrix::from_row_slice(6, 6, &self.gram());
-        let eigen = SymmetricEigen::new(gram);
-        let largest = eigen.eigenvalues.amax();
-        let mut inverse = DMatrix::zeros(6, 6);
-        for index in 0..6 {
-            let value = eigen.eigenvalues[index];
-            if value > RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE) {
-                let vector = eigen.eigenvectors.column(index);
-                inverse += vector * vector.transpose() / value;
-            }
-        }
-        inverse
+        crate::linalg::symmetric_pseudo_inverse(gram, RANK_TOLERANCE)
     }
 
     /// The forces (3n, scaled) of the last string evaluated.

@@ -14,16 +14,13 @@
 
 use std::sync::Arc;
 
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 
 use crate::cone::{Coulomb, Frictionless, SmoothCone, SoftFinger};
 use crate::dual::shrunk;
 use crate::ep::affine::{Evaluator, Law, Laws, torques_at};
 use crate::grasp::TorqueRow;
 use crate::method::Objective;
-
-/// Relative size below which an eigenvalue of `G G^T` counts as zero (as in `affine`).
-const RANK_TOLERANCE: f64 = 1e-10;
 
 /// A contact's cone as the projection sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,17 +96,10 @@ impl LawDual {
         for row in 0..6 {
             grasp.extend(parts.grasp.row(row).iter());
         }
-        let gram = parts.grasp * parts.grasp.transpose();
-        let eigen = SymmetricEigen::new(gram);
-        let largest = eigen.eigenvalues.amax();
-        let mut gram_inverse = DMatrix::zeros(6, 6);
-        for index in 0..6 {
-            let value = eigen.eigenvalues[index];
-            if value > RANK_TOLERANCE * largest.max(f64::MIN_POSITIVE) {
-                let vector = eigen.eigenvectors.column(index);
-                gram_inverse += vector * vector.transpose() / value;
-            }
-        }
+        let gram_inverse = crate::linalg::symmetric_pseudo_inverse(
+            parts.grasp * parts.grasp.transpose(),
+            crate::dual::RANK_TOLERANCE,
+        );
         let rows = parts.torque_rows.len();
         LawDual {
             shapes: laws.laws.iter().map(Shape::of).collect(),
