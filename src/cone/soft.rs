@@ -139,16 +139,24 @@ impl SoftFinger {
     /// boundary the derivative of `r(p, s(p))` with `ds/dp = -(dpsi/dp) / (dpsi/ds)`.
     pub fn jacobian_of(&self, p: [f64; 4]) -> [[f64; 4]; 4] {
         let (_, s) = self.projection_with(p);
-        let mut jacobian = [[0.0; 4]; 4];
         if s == 0.0 {
-            for (k, row) in jacobian.iter_mut().enumerate() {
+            let mut identity = [[0.0; 4]; 4];
+            for (k, row) in identity.iter_mut().enumerate() {
                 row[k] = 1.0;
             }
-            return jacobian;
+            return identity;
         }
         if s.is_nan() {
-            return jacobian;
+            return [[0.0; 4]; 4];
         }
+        self.jacobian_with(p, s)
+    }
+
+    /// [`SoftFinger::jacobian_of`] at a point `p` whose projection lies on the boundary
+    /// with multiplier `s > 0` ([`SoftFinger::projection_with`]): without projecting
+    /// again (the dual's Newton steps have the multiplier from their evaluation).
+    pub fn jacobian_with(&self, p: [f64; 4], s: f64) -> [[f64; 4]; 4] {
+        let mut jacobian = [[0.0; 4]; 4];
         let (_, dpsi_ds) = self.psi(p, s);
         let mut t2 = 0.0;
         for j in 0..3 {

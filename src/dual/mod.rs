@@ -1,6 +1,7 @@
 //! The dual encoding (`"encoding": "dual"`): a string is the Lagrange multipliers
-//! `y = (lambda, nu)` of the 6 equilibrium rows and the K joint-torque rows, whatever the
-//! number of contacts. The problem is convex, so its dual function
+//! `y = (lambda, nu)` of the 6 equilibrium rows and the K rows of joint-torque and
+//! normal-force limits, whatever the number of contacts. The problem is convex, so its
+//! dual function
 //!
 //! `d(y) = lambda . w - sum_k sigma_k(nu_k) + sum_i min_{r_i in K_i} (1/2 |r_i|^2 - p_i . r_i)`,
 //! with `p = G^T lambda - A^T nu` and `sigma_k(nu) = nu u_k if nu > 0 else nu l_k` (the
@@ -9,11 +10,17 @@
 //! is concave, and its maximum equals the primal minimum of `1/2 |r|^2` (strong duality:
 //! the cones and the box are closed convex sets, and a feasible grasp is assumed). The
 //! inner minimum is the Euclidean projection `r_i = Pi_K(p_i)` with value
-//! `-1/2 |Pi_K(p_i)|^2`: closed form for isotropic cones, a safeguarded 1-D Newton
-//! iteration on the KKT multiplier for orthotropic ones (see [`project`]). The energy of a
-//! string is `-d(y)`: smooth (C^1 with Lipschitz gradient) in only 6 + K numbers, which an
-//! ES with a learned covariance minimises much faster than the 3n - 6 null-space
-//! coordinates whose energy has kinks along every active cone.
+//! `-1/2 |Pi_K(p_i)|^2`, each contact's by its own law ([`DualLaw`], the cone module's
+//! projections): the (orthotropic) friction cone of a point contact, the 4-dimensional
+//! soft-finger cone, whose fourth component is the torsion over the frame's length (so
+//! that `|r_i|^2` is the objective `total`'s `r_n^2 + |r_t|^2 + (tau_n / L)^2`), or the
+//! ray `r_n >= 0` of a frictionless contact. A force limit `r_n <= F` is a row like a
+//! joint's (`0 <= r_n <= F`, see `law`). The forces are stacked contact by contact,
+//! each with its law's components (3, 4 or 1); a grasp of point contacts has the layout
+//! of 3 a contact, and its evaluations the arithmetic of before soft fingers, bit for
+//! bit. The energy of a string is `-d(y)`: smooth (C^1 with Lipschitz gradient) in only
+//! 6 + K numbers, which an ES with a learned covariance minimises much faster than the
+//! null-space coordinates whose energy has kinks along every active cone.
 //!
 //! The forces `r(y)` lie in the cones by construction but balance the load only at the
 //! dual optimum (`G r(y) - w` is minus the gradient of `d` in `lambda`). The EP (see
@@ -23,14 +30,16 @@
 //! ([`DualEvaluator::set_margin`]): `min over r in K + eps e_n` shifts the projection, and
 //! the solution of the shrunk problem, once corrected, is strictly inside the true one.
 
+mod law;
 mod newton;
 
 use std::sync::{Arc, OnceLock};
 
 use nalgebra::DMatrix;
 
+pub use self::law::{DualLaw, MAX_COMPONENTS};
 use self::newton::NewtonWork;
-use crate::cone::{Coulomb, Projected};
+use crate::cone::Projected;
 use crate::grasp::TorqueRow;
 use crate::linalg::{Divided, cholesky_solve};
 use crate::method::Objective;
@@ -45,10 +54,14 @@ const CHOLESKY_PIVOT: f64 = 1e-6;
 #[derive(Debug, Clone)]
 pub struct DualEvaluator {
     contacts: usize,
-    /// `G^T`, 3n x 6, row-major: `p = G^T lambda - A^T nu`, the torque part sparse.
+    /// Each contact's law, and where its components start in the stacked forces:
+    /// contact `c`'s are `offsets[c]..offsets[c + 1]` (m = `offsets[n]` in all).
+    laws: Arc<[DualLaw]>,
+    offsets: Arc<[usize]>,
+    /// `G^T`, m x 6, row-major: `p = G^T lambda - A^T nu`, the torque part sparse.
     grasp_transpose: Arc<[f64]>,
     columns: usize,
-    /// Scaled `G`, 6 x 3n row-major, for the unbalanced wrench.
+    /// Scaled `G`, 6 x m row-major, for the unbalanced wrench.
     grasp: Arc<[f64]>,
     /// The torque rows (sparse, unit rows over their contact's forces), their scaled
     /// bounds, and scratch for their torques.
@@ -60,7 +73,6 @@ pub struct DualEvaluator {
     bounds: Vec<(f64, f64)>,
     scratch_torques: Vec<f64>,
     wrench: [f64; 6],
-    mu: Vec<[f64; 2]>,
     objective: Objective,
     /// Every cone is shifted up by this much along its axis and every torque box shrunk
     /// by it (scaled units): strictly feasible answers for the anchor search.
@@ -80,7 +92,7 @@ pub struct DualEvaluator {
     /// Per contact, the last projection (objective `total`) and where it lies; the last
     /// string evaluated and its energy (empty after the margin changed or the wrench was
     /// set, kept with its energy moved when the wrench was moved: `move_wrench`).
-    boundary: Vec<([f64; 3], Projected)>,
+    boundary: Vec<([f64; MAX_COMPONENTS], Projected)>,
     last_string: Vec<f64>,
     last_energy: f64,
     /// Scratch of the Newton step.
@@ -88,25 +100,33 @@ pub struct DualEvaluator {
 }
 
 impl DualEvaluator {
-    /// The dual of the grasp whose scaled `G` (6 x 3n, local force components), unit
-    /// torque rows with their scaled bounds, and inverse friction coefficients are
-    /// `parts`, under the balancing wrench `wrench` in the same units.
+    /// The dual of the grasp whose scaled `G` (6 x m, each contact's local components
+    /// as its law lays them out), unit rows of torque and force limits with their
+    /// scaled bounds, and contact laws are `parts`, under the balancing wrench `wrench`
+    /// in the same units.
     pub fn from_parts(
         parts: DualParts<'_>,
         wrench: [f64; 6],
         objective: Objective,
     ) -> DualEvaluator {
-        let (grasp, torque_rows, bounds, inverse_mu) = (
+        let (grasp, torque_rows, bounds, laws) = (
             parts.grasp,
             parts.torque_rows,
             parts.torque_bounds,
-            parts.inverse_mu,
+            parts.laws,
         );
-        let contacts = inverse_mu.len();
+        let contacts = laws.len();
+        let mut offsets = Vec::with_capacity(contacts + 1);
+        offsets.push(0);
+        for law in &laws {
+            offsets.push(offsets[offsets.len() - 1] + law.dimension());
+        }
+        let components = offsets[contacts];
+        debug_assert_eq!(components, grasp.ncols());
         let torques = torque_rows.len();
         let columns = 6 + torques;
-        let mut grasp_transpose = vec![0.0; 3 * contacts * 6];
-        for force in 0..3 * contacts {
+        let mut grasp_transpose = vec![0.0; components * 6];
+        for force in 0..components {
             for row in 0..6 {
                 grasp_transpose[force * 6 + row] = grasp[(row, force)];
             }
@@ -129,6 +149,8 @@ impl DualEvaluator {
         };
         DualEvaluator {
             contacts,
+            laws: laws.into(),
+            offsets: offsets.into(),
             grasp_transpose: grasp_transpose.into(),
             columns,
             grasp: row_major(grasp).into(),
@@ -138,18 +160,14 @@ impl DualEvaluator {
             bounds,
             scratch_torques: vec![0.0; torques],
             wrench,
-            mu: inverse_mu
-                .iter()
-                .map(|inverse| [1.0 / inverse[0], 1.0 / inverse[1]])
-                .collect(),
             objective,
             margin: 0.0,
             force_scale: 1.0,
             gram_inverse: OnceLock::new(),
             scratch_y: vec![0.0; columns],
-            scratch_p: vec![0.0; 3 * contacts],
-            forces: vec![0.0; 3 * contacts],
-            boundary: vec![([0.0; 3], Projected::Apex); contacts],
+            scratch_p: vec![0.0; components],
+            forces: vec![0.0; components],
+            boundary: vec![([0.0; MAX_COMPONENTS], Projected::Apex); contacts],
             last_string: Vec::new(),
             last_energy: f64::NAN,
             newton: None,
@@ -159,6 +177,12 @@ impl DualEvaluator {
     /// The contacts whose forces the multipliers induce.
     pub fn contacts(&self) -> usize {
         self.contacts
+    }
+
+    /// Each contact's law, in contact order (its forces' components in
+    /// [`DualEvaluator::forces`] follow one another in that order).
+    pub fn laws(&self) -> &[DualLaw] {
+        &self.laws
     }
 
     /// The string length `6 + K`.
@@ -254,7 +278,7 @@ impl DualEvaluator {
 
     /// `G G^T` (scaled), row-major.
     fn gram(&self) -> [f64; 36] {
-        let columns = 3 * self.contacts;
+        let columns = self.forces.len();
         let row = |index: usize| &self.grasp[index * columns..(index + 1) * columns];
         let mut gram = [0.0; 36];
         for i in 0..6 {
@@ -273,7 +297,7 @@ impl DualEvaluator {
         crate::linalg::symmetric_pseudo_inverse(gram, RANK_TOLERANCE)
     }
 
-    /// The forces (3n, scaled) of the last string evaluated.
+    /// The forces (m, stacked contact by contact, scaled) of the last string evaluated.
     pub fn forces(&self) -> &[f64] {
         &self.forces
     }
@@ -301,8 +325,11 @@ impl DualEvaluator {
             *value = row.iter().zip(&multipliers[..6]).map(|(a, b)| a * b).sum();
         }
         for (row, nu) in self.torque_rows.iter().zip(&multipliers[6..]) {
-            let p = &mut self.scratch_p[3 * row.contact..3 * row.contact + 3];
-            for (value, entry) in p.iter_mut().zip(&row.row) {
+            // A row acts on its contact's first three components (a frictionless
+            // contact's normal alone).
+            let start = self.offsets[row.contact];
+            let end = self.offsets[row.contact + 1].min(start + 3);
+            for (value, entry) in self.scratch_p[start..end].iter_mut().zip(&row.row) {
                 *value -= entry * nu;
             }
         }
@@ -316,43 +343,55 @@ impl DualEvaluator {
             let (lower, upper) = shrunk(lower, upper, margin);
             dual -= if *nu > 0.0 { nu * upper } else { nu * lower };
         }
-        for (((p, force), mu), boundary) in self
-            .scratch_p
-            .chunks_exact(3)
-            .zip(self.forces.chunks_exact_mut(3))
-            .zip(&self.mu)
-            .zip(self.boundary.iter_mut())
-        {
-            // r = eps e_n + r' with r' in the cone: the inner minimum of
-            // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
+        for (contact, law) in self.laws.iter().enumerate() {
+            let range = self.offsets[contact]..self.offsets[contact + 1];
+            let p = &self.scratch_p[range.clone()];
+            let force = &mut self.forces[range];
             match self.objective {
                 Objective::Total => {
-                    *boundary =
-                        Coulomb::new(*mu).projection_near([p[0] - margin, p[1], p[2]], boundary.1);
-                    let projected = boundary.0;
+                    // r = eps e_n + r' with r' in the cone: the inner minimum of
+                    // 1/2 |r|^2 - p . r becomes that of r' against q = p - eps e_n.
+                    let mut q = [0.0; MAX_COMPONENTS];
+                    q[..p.len()].copy_from_slice(p);
+                    q[0] -= margin;
+                    let boundary = &mut self.boundary[contact];
+                    *boundary = law.project(&q, boundary.1);
+                    let projected = &boundary.0[..p.len()];
                     let squared = projected.iter().map(|x| x * x).sum::<f64>();
                     dual += 0.5 * margin * margin - margin * p[0] - 0.5 * squared;
-                    force[0] = projected[0] + margin;
-                    force[1] = projected[1];
-                    force[2] = projected[2];
+                    force.copy_from_slice(projected);
+                    force[0] += margin;
                 }
                 Objective::Normal => {
-                    // Only 1/2 r_n^2 is minimised; the tangential forces can take the
-                    // whole cone's worth of p_t: max over the ellipse of p_t . t is
-                    // r_n |(mu_1 p_1, mu_2 p_2)|.
-                    let scaled = [mu[0] * p[1], mu[1] * p[2]];
-                    let reach = (scaled[0] * scaled[0] + scaled[1] * scaled[1]).sqrt();
+                    // Only 1/2 r_n^2 is minimised; the rest can take the whole cone's
+                    // worth of p: max over the cross-section (semi-axes a) of its
+                    // tangential (and torsional) part is r_n |(a_j p_j)|.
+                    let axes = law.axes();
+                    let mut scaled = [0.0; MAX_COMPONENTS - 1];
+                    for (value, (a, p)) in scaled.iter_mut().zip(axes.iter().zip(&p[1..])) {
+                        *value = a * p;
+                    }
+                    let reach = match axes.len() {
+                        0 => 0.0,
+                        count => {
+                            let mut squares = scaled[0] * scaled[0];
+                            for value in &scaled[1..count] {
+                                squares += value * value;
+                            }
+                            squares.sqrt()
+                        }
+                    };
                     let push = p[0] + reach;
                     let normal = (push - margin).max(0.0);
                     dual +=
                         0.5 * (margin + normal) * (margin + normal) - margin * p[0] - normal * push;
                     force[0] = margin + normal;
-                    if reach > 0.0 {
-                        force[1] = normal * mu[0] * scaled[0] / reach;
-                        force[2] = normal * mu[1] * scaled[1] / reach;
-                    } else {
-                        force[1] = 0.0;
-                        force[2] = 0.0;
+                    for ((value, a), scaled) in force[1..].iter_mut().zip(axes).zip(&scaled) {
+                        *value = if reach > 0.0 {
+                            normal * a * scaled / reach
+                        } else {
+                            0.0
+                        };
                     }
                 }
             }
@@ -378,14 +417,14 @@ impl DualEvaluator {
     pub fn residual(&mut self) -> f64 {
         let mut unbalanced = [0.0; 6];
         self.unbalanced_wrench(&mut unbalanced);
-        torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
+        self.torques_of_forces();
         self.residual_of(&unbalanced)
     }
 
     /// `G r - w` for the last forces evaluated (scaled): the energy's gradient in
     /// `lambda`.
     fn unbalanced_wrench(&self, out: &mut [f64]) {
-        let columns = 3 * self.contacts;
+        let columns = self.forces.len();
         for (row, (value, w)) in out.iter_mut().zip(&self.wrench).enumerate() {
             *value = self.grasp[row * columns..(row + 1) * columns]
                 .iter()
@@ -393,6 +432,21 @@ impl DualEvaluator {
                 .map(|(a, b)| a * b)
                 .sum::<f64>()
                 - w;
+        }
+    }
+
+    /// The rows' torques `a_k . r_{i(k)}` of the last forces evaluated, into
+    /// `scratch_torques` (over a contact's first three components, as in `evaluate`).
+    fn torques_of_forces(&mut self) {
+        for (value, row) in self.scratch_torques.iter_mut().zip(self.torque_rows.iter()) {
+            let start = self.offsets[row.contact];
+            let end = self.offsets[row.contact + 1].min(start + 3);
+            let force = &self.forces[start..end];
+            let mut torque = row.row[0] * force[0];
+            for (entry, component) in row.row[1..].iter().zip(&force[1..]) {
+                torque += entry * component;
+            }
+            *value = torque;
         }
     }
 
@@ -422,18 +476,27 @@ pub(crate) fn shrunk(lower: f64, upper: f64, margin: f64) -> (f64, f64) {
     }
 }
 
-fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+/// `a . b` over the first `components` entries, summed from the first term on (for
+/// three, exactly `a_0 b_0 + a_1 b_1 + a_2 b_2`).
+#[inline]
+fn dot(a: &[f64; MAX_COMPONENTS], b: &[f64; MAX_COMPONENTS], components: usize) -> f64 {
+    let mut sum = a[0] * b[0];
+    for k in 1..components {
+        sum += a[k] * b[k];
+    }
+    sum
 }
 
-/// The data a dual is built from, in the units of whoever built it.
-/// scaled bounds `(lower, upper)` under the evaluator's force unit, and
-/// `(1/mu_1, 1/mu_2)` per contact.
+/// The data a dual is built from, in the units of whoever built it: the scaled grasp
+/// matrix `G` (6 x m, each contact's local components as its law lays them out, stacked
+/// contact by contact), the unit rows of the joint-torque (and normal-force) limits with
+/// their scaled bounds `(lower, upper)` under the evaluator's force unit, and each
+/// contact's law.
 pub struct DualParts<'a> {
     pub grasp: &'a DMatrix<f64>,
     pub torque_rows: &'a [TorqueRow],
     pub torque_bounds: Vec<(f64, f64)>,
-    pub inverse_mu: &'a [[f64; 2]],
+    pub laws: Vec<DualLaw>,
 }
 
 /// The torques `a_k . r_{i(k)}` of the 3n local `forces`, written into `out` (K).
@@ -470,7 +533,10 @@ mod tests {
                     .iter()
                     .map(|row| (row.lower, row.upper))
                     .collect(),
-                inverse_mu: &inverse_mu,
+                laws: inverse_mu
+                    .iter()
+                    .map(|inverse| super::DualLaw::of([1.0 / inverse[0], 1.0 / inverse[1]], 0.0))
+                    .collect(),
             };
             let wrench = scaled.wrench();
             let moved: [f64; 6] = std::array::from_fn(|k| 1.3 * wrench[k] + 0.01 * k as f64);

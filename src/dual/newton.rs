@@ -4,8 +4,8 @@
 //! complement. Used by the EP's `dual` encoding every generation and by the exact
 //! solver to reach, or polish, an optimum (`exact::polish`).
 
-use super::{DualEvaluator, dot3, shrunk, torques_of};
-use crate::cone::{Coulomb, Projected};
+use super::{DualEvaluator, MAX_COMPONENTS, dot, shrunk};
+use crate::cone::Projected;
 use crate::linalg::{Divided, cholesky, cholesky_substitute};
 use crate::method::Objective;
 
@@ -43,10 +43,10 @@ pub(super) struct NewtonWork {
     free: Vec<usize>,
     step: Vec<f64>,
     /// The Hessian's pieces (see `newton_step_with`): the `lambda` block (row-major,
-    /// lower part); per torque row, contact by contact, its index, `b`, `J b` and its
-    /// coupling to `lambda`.
+    /// lower part); per torque row, contact by contact, its curvature and its coupling
+    /// to `lambda`.
     lambda_block: Vec<f64>,
-    row_curvature: Vec<(usize, [f64; 3], [f64; 3])>,
+    row_curvature: Vec<RowCurvature>,
     coupling: Vec<[f64; 6]>,
     /// Scratch of the elimination: the Schur complement over `lambda` and its right-hand
     /// side, one contact's block, and per moving torque row `D^-1 C` and `D^-1 g`.
@@ -58,11 +58,28 @@ pub(super) struct NewtonWork {
     /// The Levenberg-Marquardt damping, kept from step to step (0: not set yet).
     pub(super) damping: f64,
     /// Per contact: the Jacobian of its cone's projection at the step's origin.
-    jacobians: Vec<[[f64; 3]; 3]>,
+    jacobians: Vec<[[f64; MAX_COMPONENTS]; MAX_COMPONENTS]>,
     /// Whether the last step found the multipliers optimal (see `newton_at_optimum`), and
     /// the largest moving multiplier's gradient it started from, relative.
     at_optimum: bool,
     stationarity: f64,
+}
+
+/// A torque row's piece of the Hessian: its index `k`, `b = -a_k` over its contact's
+/// components (0 past its first three) and `J_c b`, `components` of them.
+#[derive(Debug, Clone, Copy)]
+struct RowCurvature {
+    row: usize,
+    b: [f64; MAX_COMPONENTS],
+    jb: [f64; MAX_COMPONENTS],
+    components: usize,
+}
+
+impl RowCurvature {
+    /// `b_self . J b_other`: an entry of a contact's block of rows.
+    fn with(&self, other: &RowCurvature) -> f64 {
+        dot(&self.b, &other.jb, self.components)
+    }
 }
 
 impl NewtonWork {
@@ -157,7 +174,7 @@ impl DualEvaluator {
         let energy = energy.min(start);
         let dimension = self.columns;
         let margin = self.margin;
-        torques_of(&self.torque_rows, &self.forces, &mut self.scratch_torques);
+        self.torques_of_forces();
         work.resize(dimension);
         // Which variables move, and their gradient: every lambda; a nu on its side.
         self.unbalanced_wrench(&mut work.gradient[..6]);
@@ -200,14 +217,13 @@ impl DualEvaluator {
             return None;
         }
         work.jacobians.clear();
-        for (contact, mu) in self.mu.iter().enumerate() {
-            let p = &self.scratch_p[3 * contact..3 * contact + 3];
+        for (contact, law) in self.laws.iter().enumerate() {
+            let p = &self.scratch_p[self.offsets[contact]..self.offsets[contact + 1]];
+            let mut q = [0.0; MAX_COMPONENTS];
+            q[..p.len()].copy_from_slice(p);
+            q[0] -= margin;
             let (projected, side) = self.boundary[contact];
-            work.jacobians.push(Coulomb::new(*mu).jacobian_at(
-                [p[0] - margin, p[1], p[2]],
-                projected,
-                side,
-            ));
+            work.jacobians.push(law.jacobian(&q, &projected, side));
         }
         // The Hessian `B J B^T` is an arrow: the 6 x 6 block of `lambda`, and each torque
         // row coupled to `lambda` and to its own contact's other rows only (a row acts
@@ -219,25 +235,31 @@ impl DualEvaluator {
         work.row_curvature.clear();
         work.coupling.clear();
         for (contact, jacobian) in work.jacobians.iter().enumerate() {
-            // `G_c^T`, 3 x 6 (contiguous in `grasp_transpose`), and `M = J_c G_c^T`, whose
-            // columns are `J_c g_j`: six lanes a row, as the sums below run.
-            let rows = &self.grasp_transpose[18 * contact..18 * contact + 18];
-            let mut transposed = [[0.0; 6]; 3];
-            for (k, row) in transposed.iter_mut().enumerate() {
+            // `G_c^T`, d x 6 (contiguous in `grasp_transpose`, d the contact's
+            // components), and `M = J_c G_c^T`, whose columns are `J_c g_j`: six lanes a
+            // row, as the sums below run (each from its first term, so that a point
+            // contact's are the 3-term sums they always were).
+            let start = self.offsets[contact];
+            let components = self.offsets[contact + 1] - start;
+            let rows = &self.grasp_transpose[6 * start..6 * (start + components)];
+            let mut transposed = [[0.0; 6]; MAX_COMPONENTS];
+            for (k, row) in transposed.iter_mut().take(components).enumerate() {
                 row.copy_from_slice(&rows[6 * k..6 * k + 6]);
             }
             let side = self.boundary[contact].1;
             let bent = match side {
                 // The identity: `M = G_c^T`.
                 Projected::Inside => transposed,
-                Projected::Apex => [[0.0; 6]; 3],
+                Projected::Apex => [[0.0; 6]; MAX_COMPONENTS],
                 Projected::Circle(_) | Projected::Ellipse(_) => {
-                    let mut bent = [[0.0; 6]; 3];
-                    for (k, bent) in bent.iter_mut().enumerate() {
+                    let mut bent = [[0.0; 6]; MAX_COMPONENTS];
+                    for (k, bent) in bent.iter_mut().take(components).enumerate() {
                         for j in 0..6 {
-                            bent[j] = jacobian[k][0] * transposed[0][j]
-                                + jacobian[k][1] * transposed[1][j]
-                                + jacobian[k][2] * transposed[2][j];
+                            let mut value = jacobian[k][0] * transposed[0][j];
+                            for l in 1..components {
+                                value += jacobian[k][l] * transposed[l][j];
+                            }
+                            bent[j] = value;
                         }
                     }
                     bent
@@ -246,28 +268,44 @@ impl DualEvaluator {
             if side != Projected::Apex {
                 // The `lambda` block gains `G_c M` (the whole square; its lower part is read).
                 for i in 0..6 {
-                    let (g0, g1, g2) = (transposed[0][i], transposed[1][i], transposed[2][i]);
                     let row = &mut work.lambda_block[6 * i..6 * i + 6];
                     for j in 0..6 {
-                        row[j] += g0 * bent[0][j] + g1 * bent[1][j] + g2 * bent[2][j];
+                        let mut value = transposed[0][i] * bent[0][j];
+                        for l in 1..components {
+                            value += transposed[l][i] * bent[l][j];
+                        }
+                        row[j] += value;
                     }
                 }
             }
             for &k in
                 &self.rows_by_contact[self.contact_rows[contact]..self.contact_rows[contact + 1]]
             {
+                // A row acts on its contact's first three components (a frictionless
+                // contact's normal alone).
                 let row = &self.torque_rows[k];
-                let b = [-row.row[0], -row.row[1], -row.row[2]];
-                let jb = [
-                    dot3(&jacobian[0], &b),
-                    dot3(&jacobian[1], &b),
-                    dot3(&jacobian[2], &b),
-                ];
+                let mut b = [0.0; MAX_COMPONENTS];
+                for (value, entry) in b.iter_mut().zip(&row.row).take(components) {
+                    *value = -entry;
+                }
+                let mut jb = [0.0; MAX_COMPONENTS];
+                for (value, jacobian) in jb.iter_mut().zip(jacobian).take(components) {
+                    *value = dot(jacobian, &b, components);
+                }
                 let mut coupling = [0.0; 6];
                 for (j, value) in coupling.iter_mut().enumerate() {
-                    *value = b[0] * bent[0][j] + b[1] * bent[1][j] + b[2] * bent[2][j];
+                    let mut sum = b[0] * bent[0][j];
+                    for l in 1..components {
+                        sum += b[l] * bent[l][j];
+                    }
+                    *value = sum;
                 }
-                work.row_curvature.push((k, b, jb));
+                work.row_curvature.push(RowCurvature {
+                    row: k,
+                    b,
+                    jb,
+                    components,
+                });
                 work.coupling.push(coupling);
             }
         }
@@ -278,7 +316,7 @@ impl DualEvaluator {
             work.free.extend(
                 work.row_curvature
                     .iter()
-                    .map(|&(k, _, _)| 6 + k)
+                    .map(|curvature| 6 + curvature.row)
                     .filter(|&index| !work.side[index].is_nan()),
             );
             // The generalised Hessian is flat where a cone projects to zero or G loses
@@ -292,8 +330,8 @@ impl DualEvaluator {
                 .chain(
                     work.row_curvature
                         .iter()
-                        .filter(|(k, _, _)| !work.side[6 + k].is_nan())
-                        .map(|(_, b, jb)| dot3(b, jb)),
+                        .filter(|curvature| !work.side[6 + curvature.row].is_nan())
+                        .map(|curvature| curvature.with(curvature)),
                 )
                 .fold(0.0_f64, f64::max);
             let gradient_norm = work
@@ -404,17 +442,17 @@ impl DualEvaluator {
         let mut first = 0;
         while first < work.row_curvature.len() {
             // One contact's rows: they are consecutive in `row_curvature`.
-            let contact = self.torque_rows[work.row_curvature[first].0].contact;
+            let contact = self.torque_rows[work.row_curvature[first].row].contact;
             let mut end = first;
             while end < work.row_curvature.len()
-                && self.torque_rows[work.row_curvature[end].0].contact == contact
+                && self.torque_rows[work.row_curvature[end].row].contact == contact
             {
                 end += 1;
             }
             let mut moving = std::mem::take(&mut work.moving);
             moving.clear();
             moving.extend(
-                (first..end).filter(|&at| !work.side[6 + work.row_curvature[at].0].is_nan()),
+                (first..end).filter(|&at| !work.side[6 + work.row_curvature[at].row].is_nan()),
             );
             first = end;
             let size = moving.len();
@@ -425,9 +463,8 @@ impl DualEvaluator {
             work.block.clear();
             for &i in &moving {
                 for &j in &moving {
-                    let (_, b, _) = work.row_curvature[i];
-                    let (_, _, jb) = work.row_curvature[j];
-                    work.block.push(dot3(&b, &jb));
+                    work.block
+                        .push(work.row_curvature[i].with(&work.row_curvature[j]));
                 }
             }
             for i in 0..size {
@@ -450,7 +487,7 @@ impl DualEvaluator {
                     *value = if j < 6 {
                         work.coupling[at][j]
                     } else {
-                        -work.gradient[6 + work.row_curvature[at].0]
+                        -work.gradient[6 + work.row_curvature[at].row]
                     };
                 }
                 cholesky_substitute::<Divided>(&work.block, size, size, &mut column);

@@ -199,7 +199,7 @@ impl Evaluator {
                 .iter()
                 .map(|bounds| (bounds.lower, bounds.upper))
                 .collect(),
-            inverse_mu: &self.inverse_mu,
+            laws: self.laws.laws.iter().map(Law::dual_law).collect(),
         }
     }
 

@@ -197,8 +197,14 @@ pub fn newton_program(
 ) -> Option<ProgramAnswer> {
     let scaled = crate::certify::Scaled::of(problem);
     let start = start.map(|answer| multipliers_of(&answer.z, scaled.torque_row_count(), 1.0));
-    let polished =
-        polish::polish_from(program, start.as_ref(), &scaled, &Budget::UNLIMITED).ok()??;
+    let polished = polish::polish_from(
+        problem,
+        program,
+        start.as_ref(),
+        &scaled,
+        &Budget::UNLIMITED,
+    )
+    .ok()??;
     Some(ProgramAnswer {
         status: "Solved".to_owned(),
         x: polished.x,
@@ -522,12 +528,11 @@ pub(crate) fn certified_from(
     prepared: Option<&mut Option<PreparedGrasp>>,
 ) -> Result<(Solution, Certificate), SolveError> {
     let started = Instant::now();
-    // The dual's Newton steps are written for point contacts with friction: a grasp
-    // with soft fingers, frictionless contacts or force caps goes to the interior point.
+    // The dual's Newton steps take every contact law of the cone model (point contacts,
+    // soft fingers, frictionless contacts, force caps: `polish::dual_of`).
     let polishable = objective == Objective::Total
         && friction_model == FrictionModel::Cone
-        && !zero_force_is_optimal(problem)
-        && !problem.has_extended_contacts();
+        && !zero_force_is_optimal(problem);
     let mut prepared = prepared;
     // The stages in order, each a checkpoint: the prepared grasp answers or hands on
     // nothing; each later stage answers (the Newton steps, whose point no later stage
@@ -653,7 +658,7 @@ fn newton_stage(
     let newton_first = pass.polishable && (warm_start || runner.newton_first());
     let newton_started = Instant::now();
     let mut dual = if newton_first {
-        polish::dual_of(program, &pass.scaled)
+        polish::dual_of(pass.problem, program, &pass.scaled)
     } else {
         None
     };
@@ -792,6 +797,7 @@ fn polish_stage(pass: &Pass<'_>, chosen: &mut Chosen) {
         &refined_scaled
     };
     let Some(answer) = polish::polish(
+        pass.problem,
         &chosen.program,
         &chosen.attempt.answer,
         program_scaled,

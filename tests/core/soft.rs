@@ -752,3 +752,93 @@ fn a_family_answers_extended_contacts_as_cold_solves_do() {
         }
     }
 }
+
+/// The Newton steps on the dual answer soft, mixed, orthotropic soft, frictionless and
+/// force-capped grasps under `total` with no interior-point run (stage `Newton`), as
+/// they answer point contacts: every optimum of these generated grasps comes from them
+/// (the infeasible ones, where the dual rises without bound, are left to the interior
+/// point and proved there), and each agrees with Clarabel's certified solve of the same
+/// grasp (`ConicSolver::Clarabel`, its optimum judged by the same checks) in status,
+/// norm (1e-6 relative) and forces, and its certificate holds: forces that pass the
+/// residual checks, a lower bound from its multipliers ([`grasp_force::certify`]) within
+/// the optimality gap and below Clarabel's norm, a KKT point of its program.
+#[test]
+fn the_newton_stage_answers_extended_grasps_as_clarabel_does() {
+    use grasp_force::exact::{ConicSolver, Stage};
+    let clarabel =
+        ExactOptions::new(Objective::Total, FrictionModel::Cone).using(ConicSolver::Clarabel);
+    let mut optima = std::collections::BTreeMap::new();
+    for kind in [
+        Kind::AllSoft,
+        Kind::Mixed,
+        Kind::OrthotropicSoft,
+        Kind::Frictionless,
+        Kind::LimitedLoose,
+        Kind::LimitedBinding,
+    ] {
+        for seed in 0..8 {
+            let problem = problem_of(&generated(kind, seed));
+            let context = format!("{kind:?} seed {seed}");
+            let (ours, certificate) = exact(&problem, Objective::Total);
+            let (theirs, _) = solve(&problem, &clarabel).expect("Clarabel's solve runs");
+            assert_eq!(ours.status, theirs.status, "{context}: {:?}", ours.detail);
+            if theirs.status != Status::Optimal {
+                continue;
+            }
+            *optima.entry(format!("{kind:?}")).or_insert(0) += 1;
+            assert_eq!(
+                certificate.stage,
+                Stage::Newton,
+                "{context}: {:?}",
+                certificate.notes
+            );
+            assert!(ours.feasible, "{context}");
+            let scale = theirs.norm.max(1e-12);
+            assert!(
+                (ours.norm - theirs.norm).abs() <= 1e-6 * scale,
+                "{context}: norm {} vs Clarabel's {}",
+                ours.norm,
+                theirs.norm
+            );
+            let bound = ours.lower_bound.expect("an optimum has a bound");
+            assert!(
+                bound <= theirs.norm * (1.0 + 1e-9) && bound >= ours.norm * (1.0 - 1e-7),
+                "{context}: bound {bound}, norms {} and {}",
+                ours.norm,
+                theirs.norm
+            );
+            assert!(
+                kkt_violation(&certificate) <= 1e-8,
+                "{context}: KKT {}",
+                kkt_violation(&certificate)
+            );
+            let (_, length) = mean_and_length(&problem);
+            for (index, (a, b)) in ours
+                .world_forces()
+                .iter()
+                .zip(&theirs.world_forces())
+                .enumerate()
+            {
+                assert!(
+                    (a - b).norm() <= 1e-6 * scale,
+                    "{context}: contact {index} force {a:?} vs {b:?}"
+                );
+            }
+            for (index, (a, b)) in ours.torsions().iter().zip(&theirs.torsions()).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-6 * scale * length,
+                    "{context}: contact {index} torsion {a} vs {b}"
+                );
+            }
+            for (contact, force) in problem.contacts().iter().zip(&ours.contacts) {
+                assert_eq!(force.torsion.is_some(), contact.is_soft(), "{context}");
+                if let Some(cap) = contact.max_normal_force() {
+                    assert!(force.normal_force <= cap * (1.0 + 1e-9), "{context}");
+                }
+            }
+        }
+    }
+    // Every kind had optima to answer (the binding caps make some grasps infeasible).
+    assert_eq!(optima.len(), 6, "{optima:?}");
+    assert!(optima.values().all(|&count| count >= 3), "{optima:?}");
+}

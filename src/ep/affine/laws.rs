@@ -10,6 +10,8 @@
 //! 3-vector; a frictionless contact has the normal component alone, `r_n >= 0`. A grasp of
 //! point contacts keeps the layout of 3 components each, bit for bit.
 
+use crate::cone::{Coulomb, SoftFinger};
+use crate::dual::DualLaw;
 use crate::model::{Contact, Problem};
 use crate::scale::Frame;
 
@@ -43,6 +45,25 @@ impl Law {
             }
         } else {
             Law::Point { inverse_mu }
+        }
+    }
+
+    /// The law as the dual sees it, with the coefficients `1 / (1 / mu)` and
+    /// `1 / (L / gamma)` (as the dual was always given a point contact's: its runs bit
+    /// for bit).
+    pub fn dual_law(&self) -> DualLaw {
+        match *self {
+            Law::Point { inverse_mu } => {
+                DualLaw::Point(Coulomb::new([1.0 / inverse_mu[0], 1.0 / inverse_mu[1]]))
+            }
+            Law::Soft {
+                inverse_mu,
+                inverse_gamma,
+            } => DualLaw::Soft(SoftFinger::new(
+                [1.0 / inverse_mu[0], 1.0 / inverse_mu[1]],
+                1.0 / inverse_gamma,
+            )),
+            Law::Frictionless => DualLaw::Frictionless,
         }
     }
 

@@ -8,7 +8,7 @@
 //! equilibrium and repaired into the cones (`Dual::check`): that is where its feasible
 //! answers come from.
 
-use super::dual_function::DualFunction;
+use crate::dual::DualEvaluator;
 use crate::ep::affine::{Evaluator, Laws, Score};
 use crate::ep::cma::Cma;
 use crate::ep::interrupt::{Interrupt, Interrupted};
@@ -48,7 +48,7 @@ const NEWTON_SETTLED_GENERATIONS: u64 = 5;
 /// what the last generation's best string means in forces.
 #[derive(Debug, Clone)]
 pub struct Dual {
-    evaluator: DualFunction,
+    evaluator: DualEvaluator,
     objective: Objective,
     cma: Cma,
     /// The initial CMA step size, for restarts.
@@ -82,8 +82,8 @@ impl Dual {
         settings: &EpSettings,
         evaluator: &Evaluator,
     ) -> Dual {
-        let mut dual = DualFunction::new(
-            evaluator,
+        let mut dual = DualEvaluator::from_parts(
+            evaluator.dual_parts(),
             evaluator.scaled_wrench(problem.load()),
             objective,
         );
@@ -249,14 +249,11 @@ impl Dual {
     /// alone: it finds the side of the kinks (a cone's apex, a torque limit switching
     /// on) that Newton's local model does not see.
     fn newton(&mut self, core: &mut Core) {
-        if self.objective != Objective::Total || !self.evaluator.has_newton() {
-            // Under `normal` the dual is not smooth: no Newton step to take; on soft
-            // fingers and frictionless contacts the CMA-ES moves the multipliers alone.
+        if self.objective != Objective::Total {
+            // Under `normal` the dual is not smooth: no Newton step to take.
             return;
         }
-        let Some(newton) = self.evaluator.newton() else {
-            return;
-        };
+        let newton = &mut self.evaluator;
         let best = core.population.score(0).energy;
         let mut string = std::mem::take(&mut self.newton_string);
         // The ES's best replaces the iterate only when better beyond round-off: at the

@@ -4,15 +4,12 @@
 //! - [`null_space`]: internal forces in the null space of the grasp matrix, feasible
 //!   once it holds a strictly feasible anchor;
 //! - [`dual`]: the Lagrange multipliers of equilibrium and the torque limits, its
-//!   evaluator the library's dual for point contacts, `law_dual` for soft fingers and
-//!   frictionless contacts (`dual_function` chooses).
+//!   evaluator the library's dual ([`crate::dual`]) for every contact law.
 //!
 //! The first two breed with eq. 11 or with the CMA-ES as the step size says
 //! ([`Breeding`]); the dual strategy always with its own CMA-ES.
 
 pub mod dual;
-mod dual_function;
-mod law_dual;
 pub mod null_space;
 pub mod paper;
 
