@@ -16,6 +16,9 @@ use super::law::{ContactCone, SmoothCone};
 /// Bisection/Newton iterations of the projection's multiplier: it converges in a
 /// handful; the cap guards a pathological bracket.
 const PROJECTION_ITERATIONS: usize = 200;
+/// A Newton step of the dual's projection below this share of the multiplier ends its
+/// iteration, that step taken: the next would be about its square, below round-off.
+const NEAR_STEP: f64 = 1e-8;
 
 /// The soft-finger cone of coefficients `a = (mu_1, mu_2, k)`, `k` the torsional
 /// coefficient in the unit of the stored torsion.
@@ -68,6 +71,115 @@ impl SoftFinger {
         }
         let s = self.boundary_multiplier(p);
         (self.boundary_point(p, s), s)
+    }
+
+    /// [`SoftFinger::projection_with`] for the dual's Newton steps: the boundary's
+    /// multiplier sought from `hint` (a nearby point's, the contact's previous
+    /// evaluation, a Newton step away; NaN for none), the iteration stopped once `psi` is
+    /// at its round-off, with one Newton step more, as the orthotropic friction cone's
+    /// (`super::coulomb`): not the last bits of the bracket, which the certificates'
+    /// [`SoftFinger::projection_with`] seeks whatever the cost.
+    pub fn projection_near(&self, p: [f64; 4], hint: f64) -> ([f64; 4], f64) {
+        let [normal, x1, x2, x3] = p;
+        let x = [x1, x2, x3];
+        // The reach and support in plain sums (the dual's scaled units are far from
+        // overflow; `reach_of`'s stable norm is the certificates').
+        let mut reach = 0.0;
+        let mut support = 0.0;
+        let mut c = [0.0; 3];
+        for j in 0..3 {
+            let u = x[j] / self.a[j];
+            reach += u * u;
+            c[j] = x[j] * self.a[j];
+            support += c[j] * c[j];
+        }
+        let (reach, support) = (reach.sqrt(), support.sqrt());
+        if reach <= normal {
+            return (p, 0.0);
+        }
+        if support <= -normal {
+            return ([0.0; 4], f64::NAN);
+        }
+        let squares = self.a.map(|a| a * a);
+        let psi = |s: f64| -> (f64, f64) {
+            // (Reciprocals, not divisions: the iteration's path is their latency.)
+            let mut t2 = 0.0;
+            let mut weighted = 0.0;
+            for j in 0..3 {
+                let inverse = 1.0 / (squares[j] + s);
+                let b = c[j] * inverse;
+                t2 += b * b;
+                weighted += b * b * inverse;
+            }
+            let t = t2.sqrt();
+            let dt = if t > 0.0 { -weighted / t } else { 0.0 };
+            ((1.0 - s) * t - normal, -t + (1.0 - s) * dt)
+        };
+        // psi(0) > 0; psi(1) = -p_n: a root below 1 when p_n > 0, else beyond.
+        let (mut low, mut high) = (0.0_f64, 1.0_f64);
+        if -normal > 0.0 {
+            low = high;
+            high *= 2.0;
+            while psi(high).0 > 0.0 && high < 1e300 {
+                low = high;
+                high *= 2.0;
+            }
+        }
+        // From a nearby point's multiplier when there is one, else from the root of the
+        // circular cone with the same reach R = |(x_j / a_j)| and support S = |(a_j x_j)|
+        // (coefficient sqrt(S / R)): S (R - p_n) / (R (S + p_n)).
+        let isotropic = support * (reach - normal) / (reach * (support + normal));
+        let mut s = if normal == 0.0 {
+            // psi(1) = -p_n: the root itself, at the bracket's end.
+            1.0
+        } else if hint > low && hint < high {
+            hint
+        } else if isotropic > low && isotropic < high {
+            isotropic
+        } else {
+            0.5 * (low + high)
+        };
+        // psi is computed to about eps (|p_n| + T(0)): below a few of those, it is zero.
+        let round_off = 8.0 * f64::EPSILON * (normal.abs() + reach);
+        for _ in 0..PROJECTION_ITERATIONS {
+            let (value, slope) = psi(s);
+            // At round-off, or a Newton step so short that the one after it would be
+            // below round-off (quadratic convergence): that step, and done.
+            let newton = s - value / slope;
+            let bracketed = slope < 0.0 && newton > low && newton < high;
+            if value.abs() <= round_off || (bracketed && (newton - s).abs() <= NEAR_STEP * s) {
+                if bracketed {
+                    s = newton;
+                }
+                break;
+            }
+            if high - low <= 1e-15 * high {
+                break;
+            }
+            if value > 0.0 {
+                low = s;
+            } else {
+                high = s;
+            }
+            let step = s - value / slope;
+            s = if slope < 0.0 && step > low && step < high {
+                step
+            } else {
+                0.5 * (low + high)
+            };
+        }
+        // The boundary point of `s`: `r_j = x_j a_j^2 / (a_j^2 + s)`, and `r_n` their
+        // reach `|(c_j / (a_j^2 + s))|` (as `boundary_point`, in plain sums).
+        let mut r = [0.0; 4];
+        let mut normal_squared = 0.0;
+        for j in 0..3 {
+            let inverse = 1.0 / (squares[j] + s);
+            r[j + 1] = x[j] * squares[j] * inverse;
+            let b = c[j] * inverse;
+            normal_squared += b * b;
+        }
+        r[0] = normal_squared.sqrt();
+        (r, s)
     }
 
     /// The boundary point of multiplier `s`: `r_j = p_j a_j^2 / (a_j^2 + s)` and `r_n`
@@ -203,7 +315,9 @@ impl SoftFinger {
     /// `z = Pi(v) - v` pushed into the dual cone `K* = {|(a_j z_j)| <= z_n}` and
     /// `-1/2 |v + z|^2` used, a bound for every `z` in `K*`.
     pub fn least_energy_of(&self, v: [f64; 4]) -> f64 {
-        let (projected, _) = self.projection_with(v);
+        // (Any `z` in `K*` gives a bound: the dual's projection, to round-off, gives the
+        // minimum to round-off, at a fraction of the bracket's last halvings.)
+        let (projected, _) = self.projection_near(v, f64::NAN);
         let mut z = [0.0; 4];
         for k in 0..4 {
             z[k] = projected[k] - v[k];
@@ -290,6 +404,30 @@ mod tests {
             );
             let inner: f64 = (0..4).map(|k| z[k] * r[k]).sum();
             assert!(inner.abs() <= 1e-10 * scale * scale, "{p:?}: {inner}");
+        }
+    }
+
+    /// The dual's projection (from a hint, stopped at round-off) is the precise one to
+    /// round-off, from any hint or none.
+    #[test]
+    fn the_projection_near_a_hint_is_the_projection() {
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        for _ in 0..2000 {
+            let cone = random_cone(&mut rng);
+            let p = random_point(&mut rng);
+            let (precise, s) = cone.projection_with(p);
+            let scale = 1.0 + p.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            for hint in [f64::NAN, s, 0.5 * s, 2.0 * s + 0.1] {
+                let (near, t) = cone.projection_near(p, hint);
+                assert_eq!(t == 0.0, s == 0.0, "{p:?}");
+                assert_eq!(t.is_nan(), s.is_nan(), "{p:?}");
+                for k in 0..4 {
+                    assert!(
+                        (near[k] - precise[k]).abs() <= 1e-12 * scale,
+                        "{p:?} hint {hint}: {near:?} vs {precise:?}"
+                    );
+                }
+            }
         }
     }
 

@@ -78,7 +78,11 @@ impl DualLaw {
                 ([r[0], r[1], r[2], 0.0], side)
             }
             DualLaw::Soft(cone) => {
-                let (r, s) = cone.projection_with(*q);
+                let hint = match hint {
+                    Projected::Ellipse(s) => s,
+                    _ => f64::NAN,
+                };
+                let (r, s) = cone.projection_near(*q, hint);
                 let side = if s == 0.0 {
                     Projected::Inside
                 } else if s.is_nan() {
