@@ -13,7 +13,7 @@ use std::sync::LazyLock;
 
 use clarabel::solver::SolverStatus;
 
-use super::cones::{Scaling, shift_to_interior, step_length};
+use super::cones::Cones;
 use super::kkt::Kkt;
 use super::shape::Layout;
 use crate::budget::{Budget, Interrupted};
@@ -148,7 +148,7 @@ struct Info {
 #[derive(Debug, Default)]
 pub(super) struct Ipm {
     pub(super) layout: Layout,
-    scaling: Scaling,
+    pub(super) cones: Cones,
     kkt: Kkt,
     pub(super) v: Iterate,
     prev: Iterate,
@@ -211,7 +211,6 @@ impl Ipm {
             vector.clear();
             vector.resize(m, 0.0);
         }
-        self.scaling.resize(m);
         self.kkt.resize(&self.layout);
         self.norm_b = inf_norm(&self.layout.b);
         self.norm_q = inf_norm(&self.layout.q);
@@ -243,7 +242,7 @@ impl Ipm {
         loop {
             self.update_residuals();
             let mu = (self.residuals.dot_sz + self.v.tau * self.v.kappa)
-                / (self.layout.degree + 1) as f64;
+                / (self.cones.degree + 1) as f64;
             self.update_info();
             if !unlimited {
                 budget.poll()?;
@@ -261,7 +260,7 @@ impl Ipm {
             // answer's accuracy is the solves' accuracy.
             self.kkt.refine = self.info.gap_rel.min(self.info.gap_abs) < REFINE_BELOW_GAP
                 || self.info.ktratio > 1.0;
-            if !self.scaling.update(&self.layout, &self.v.s, &self.v.z) {
+            if !self.cones.update_scaling(&self.v.s, &self.v.z) {
                 status = SolverStatus::NumericalError;
                 break;
             }
@@ -329,8 +328,8 @@ impl Ipm {
     /// identity scaling, shifted into the cones.
     fn initial_point(&mut self) -> bool {
         self.kkt.refine = true;
-        self.scaling.identity(&self.layout);
-        if !self.kkt.factor(&self.layout, &self.scaling) {
+        self.cones.set_identity_scaling();
+        if !self.kkt.factor(&self.layout, &mut self.cones) {
             return false;
         }
         let layout = &self.layout;
@@ -338,7 +337,7 @@ impl Ipm {
             self.workx.fill(0.0);
             if !self.kkt.solve(
                 layout,
-                &self.scaling,
+                &self.cones,
                 (&self.workx, &layout.b),
                 &mut self.v.x,
                 &mut self.v.s,
@@ -354,7 +353,7 @@ impl Ipm {
             self.workz.fill(0.0);
             if !self.kkt.solve(
                 layout,
-                &self.scaling,
+                &self.cones,
                 (&self.workx, &self.workz),
                 &mut self.x1,
                 &mut self.v.z,
@@ -367,7 +366,7 @@ impl Ipm {
             }
             if !self.kkt.solve(
                 layout,
-                &self.scaling,
+                &self.cones,
                 (&self.workx, &layout.b),
                 &mut self.v.x,
                 &mut self.v.z,
@@ -378,8 +377,8 @@ impl Ipm {
                 *s = -z;
             }
         }
-        shift_to_interior(layout, &mut self.v.s, true);
-        shift_to_interior(layout, &mut self.v.z, false);
+        self.cones.shift_to_interior(&mut self.v.s, true);
+        self.cones.shift_to_interior(&mut self.v.z, false);
         self.v.tau = 1.0;
         self.v.kappa = 1.0;
         true
@@ -403,15 +402,16 @@ impl Ipm {
         // Shift both to a common, small margin relative to their size: far enough from
         // the boundary that the first steps are long.
         let size = inf_norm(&self.v.s).max(inf_norm(&self.v.z)).max(1e-8);
-        warm_shift(&self.layout, &mut self.v.s, 1e-3 * size, true);
-        warm_shift(&self.layout, &mut self.v.z, 1e-3 * size, false);
+        self.cones.shift_to_margin(&mut self.v.s, 1e-3 * size, true);
+        self.cones
+            .shift_to_margin(&mut self.v.z, 1e-3 * size, false);
         self.v.tau = 1.0;
         self.v.kappa = 1e-3 * size;
         true
     }
 
     fn factor(&mut self) -> bool {
-        if !self.kkt.factor(&self.layout, &self.scaling) {
+        if !self.kkt.factor(&self.layout, &mut self.cones) {
             return false;
         }
         // The constant right-hand side [-q; b].
@@ -420,7 +420,7 @@ impl Ipm {
         }
         self.kkt.solve(
             &self.layout,
-            &self.scaling,
+            &self.cones,
             (&self.workx, &self.layout.b),
             &mut self.x2,
             &mut self.z2,
@@ -528,7 +528,7 @@ impl Ipm {
     fn affine_rhs(&mut self) {
         self.rhs.x.copy_from_slice(&self.residuals.rx);
         self.rhs.z.copy_from_slice(&self.residuals.rz);
-        self.scaling.affine_ds(&self.layout, &mut self.rhs.s);
+        self.cones.affine_ds(&mut self.rhs.s);
         self.rhs.tau = self.residuals.rtau;
         self.rhs.kappa = self.v.tau * self.v.kappa;
     }
@@ -548,8 +548,7 @@ impl Ipm {
             }
         }
         // rhs.z serves as the shift's space before it takes its own value.
-        self.scaling.combined_ds_shift(
-            &self.layout,
+        self.cones.combined_ds_shift(
             &mut self.rhs.z,
             &mut self.step.z,
             &mut self.step.s,
@@ -569,15 +568,14 @@ impl Ipm {
         if affine {
             self.ds_const.copy_from_slice(&v.s);
         } else {
-            self.scaling
-                .ds_offset(layout, &mut self.ds_const, &self.rhs.s, &v.z);
+            self.cones.ds_offset(&mut self.ds_const, &self.rhs.s, &v.z);
         }
         for i in 0..layout.m {
             self.workz[i] = self.ds_const[i] - self.rhs.z[i];
         }
         if !self.kkt.solve(
             layout,
-            &self.scaling,
+            &self.cones,
             (&self.rhs.x, &self.workz),
             &mut self.x1,
             &mut self.z1,
@@ -608,7 +606,7 @@ impl Ipm {
         for i in 0..layout.m {
             step.z[i] = self.z1[i] + dtau * self.z2[i];
         }
-        self.scaling.mul_h(layout, &step.z, &mut step.s);
+        self.cones.mul_h(&step.z, &mut step.s);
         for i in 0..layout.m {
             step.s[i] = -(step.s[i] + self.ds_const[i]);
         }
@@ -629,7 +627,9 @@ impl Ipm {
             f64::MAX
         };
         let alpha = alpha_tau.min(alpha_kappa).min(1.0);
-        let (alpha_z, alpha_s) = step_length(&self.layout, (&v.z, &step.z), (&v.s, &step.s), alpha);
+        let (alpha_z, alpha_s) = self
+            .cones
+            .step_length((&v.z, &step.z), (&v.s, &step.s), alpha);
         let alpha = alpha_z.min(alpha_s);
         if combined {
             alpha * self.max_step_fraction
@@ -651,31 +651,6 @@ impl Ipm {
         }
         v.tau += alpha * step.tau;
         v.kappa += alpha * step.kappa;
-    }
-}
-
-/// Moves `v` into the interior by `margin` where it is closer to the boundary than
-/// that (zero-cone slacks set to zero for the primal).
-fn warm_shift(layout: &Layout, v: &mut [f64], margin: f64, primal: bool) {
-    use super::shape::Kind;
-    for span in &layout.spans {
-        let start = span.start;
-        match span.kind {
-            Kind::Zero => {
-                if primal {
-                    v[start..start + span.dim].fill(0.0);
-                }
-            }
-            Kind::Nonnegative => {
-                for value in &mut v[start..start + span.dim] {
-                    *value = value.max(0.0) + margin;
-                }
-            }
-            Kind::SecondOrder => {
-                let tail = (v[start + 1] * v[start + 1] + v[start + 2] * v[start + 2]).sqrt();
-                v[start] = v[start].max(tail) + margin;
-            }
-        }
     }
 }
 

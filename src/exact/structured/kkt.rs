@@ -20,8 +20,9 @@
 //! or collinear contacts), at the price of an error of order `eps`; iterative refinement
 //! against the unregularised matrix removes it, as Clarabel does.
 
-use super::cones::{Eigen, Scaling, apply};
-use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, block_of, dot3};
+use super::cones::Cones;
+use super::cones::cone::SymmetricCone;
+use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, MAX_GROUP, block_of, dot3};
 use crate::linalg::{Reciprocal, cholesky, cholesky_substitute};
 
 /// Clarabel's defaults: static regularisation `1e-8 + eps^2 * max |diag K|`, and
@@ -45,10 +46,6 @@ pub(super) struct Kkt {
     eps: f64,
     /// Per block: the Cholesky factor of `M_b` (lower, row-major 3 x 3).
     m_factor: Vec<[f64; 9]>,
-    /// Per nonnegative local row: `1 / (h + eps)`.
-    row_inverse: Vec<f64>,
-    /// Per second-order cone: `(H + eps I)^-1`.
-    cone_inverse: Vec<Eigen>,
     /// Per block: `V_b = L_b^-1 C_b^T` (`L_b` the factor of `M_b`, so that
     /// `C_b M_b^-1 C_b^T = V_b^T V_b`), `[block][coupling row][place]`.
     linv_ct: Vec<f64>,
@@ -68,11 +65,6 @@ impl Kkt {
         let (n, m, blocks) = (layout.n, layout.m, layout.blocks.len());
         self.m_factor.clear();
         self.m_factor.resize(blocks, [0.0; 9]);
-        self.row_inverse.clear();
-        self.row_inverse.resize(layout.rows.len(), 0.0);
-        self.cone_inverse.clear();
-        self.cone_inverse
-            .resize(layout.cones.len(), [([0.0; 3], 0.0); 3]);
         self.linv_ct.clear();
         self.linv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
         self.s_factor.clear();
@@ -89,7 +81,7 @@ impl Kkt {
 
     /// Factors the system at the scaling `scaling`; false if a pivot is not positive
     /// (a numerical failure: the regularised system is positive definite in theory).
-    pub(super) fn factor(&mut self, layout: &Layout, scaling: &Scaling) -> bool {
+    pub(super) fn factor(&mut self, layout: &Layout, cones: &mut Cones) -> bool {
         // The largest diagonal entry of the unregularised KKT matrix.
         let mut max_diagonal: f64 = 0.0;
         for block in &layout.blocks {
@@ -97,51 +89,32 @@ impl Kkt {
                 max_diagonal = max_diagonal.max(block.p[4 * i].abs());
             }
         }
-        for row in &layout.rows {
-            let w = scaling.w[row.row];
-            max_diagonal = max_diagonal.max(w * w);
-        }
-        for cone in &layout.cones {
-            let h = scaling.soc_h(cone.start);
-            for i in 0..3 {
-                max_diagonal = max_diagonal.max(h[4 * i].abs());
-            }
-        }
+        max_diagonal = max_diagonal.max(cones.max_h_diagonal());
         // A regularisation far below Clarabel's first: the blocks are positive definite
         // through their cones, and the Schur complement is whenever `G` has full rank, so
         // the solve is then accurate without refinement. Where a pivot fails (a
         // rank-deficient `G`, a block no cone pins down), Clarabel's regularisation,
         // and refinement of every solve, as it does.
         self.regularised = false;
-        if self.factor_with(
-            layout,
-            scaling,
-            SMALL_REGULARISATION * max_diagonal.max(1.0),
-        ) {
+        if self.factor_with(layout, cones, SMALL_REGULARISATION * max_diagonal.max(1.0)) {
             return true;
         }
         self.regularised = true;
         self.factor_with(
             layout,
-            scaling,
+            cones,
             STATIC_REGULARISATION + f64::EPSILON * f64::EPSILON * max_diagonal,
         )
     }
 
-    fn factor_with(&mut self, layout: &Layout, scaling: &Scaling, eps: f64) -> bool {
+    fn factor_with(&mut self, layout: &Layout, cones: &mut Cones, eps: f64) -> bool {
         self.eps = eps;
         // The cones' rows are eliminated through (H + eps I)^-1, Clarabel's
         // regularised (2,2) block, which bounds it by 1 / eps where a slack meets its
-        // cone's boundary. For a second-order cone it comes from H's eigenvalues, known
-        // in closed form ([`Scaling::soc_regularised_inverse`]): forming H + eps I and
-        // inverting it would lose its small eigenvalue to cancellation.
-        for (index, row) in layout.rows.iter().enumerate() {
-            let w = scaling.w[row.row];
-            self.row_inverse[index] = 1.0 / (w * w + eps);
-        }
-        for (index, cone) in layout.cones.iter().enumerate() {
-            self.cone_inverse[index] = scaling.soc_regularised_inverse(cone.start, eps);
-        }
+        // cone's boundary; each cone keeps its own (a second-order cone's from H's
+        // eigenvalues, known in closed form: forming H + eps I and inverting it would
+        // lose its small eigenvalue to cancellation).
+        cones.factor_regularised_inverse(eps);
         let nc = layout.nc();
         let stride = nc * MAX_BLOCK;
         for (b, block) in layout.blocks.iter().enumerate() {
@@ -149,31 +122,14 @@ impl Kkt {
             for i in 0..MAX_BLOCK {
                 m[4 * i] += eps;
             }
-            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let a = &layout.rows[index].a;
-                let h = self.row_inverse[index];
-                for i in 0..MAX_BLOCK {
-                    let hai = h * a[i];
-                    for j in 0..MAX_BLOCK {
-                        m[3 * i + j] += hai * a[j];
-                    }
-                }
-            }
-            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
-                let a = &layout.cones[index].a;
-                // m += sum_k weight_k (A^T q_k)(A^T q_k)^T, A 3 x 3.
-                for (q, weight) in &self.cone_inverse[index] {
-                    let mut aq = [0.0; MAX_BLOCK];
-                    for j in 0..MAX_BLOCK {
-                        aq[j] = a[j] * q[0] + a[3 + j] * q[1] + a[6 + j] * q[2];
-                    }
-                    for i in 0..MAX_BLOCK {
-                        let waqi = weight * aq[i];
-                        for j in 0..MAX_BLOCK {
-                            m[3 * i + j] += waqi * aq[j];
-                        }
-                    }
-                }
+            for group in &layout.groups[layout.groups_of[b]..layout.groups_of[b + 1]] {
+                cones.get(group.cone).add_eliminated(
+                    group.first,
+                    &group.a,
+                    MAX_BLOCK,
+                    MAX_BLOCK,
+                    &mut m,
+                );
             }
             if !cholesky::<Reciprocal>(&mut m, 3, 3) {
                 return false;
@@ -210,6 +166,7 @@ impl Kkt {
     fn solve_regularised(
         &mut self,
         layout: &Layout,
+        cones: &Cones,
         (r1, r2): (&[f64], &[f64]),
         x: &mut [f64],
         z: &mut [f64],
@@ -224,20 +181,16 @@ impl Kkt {
         for b in 0..layout.blocks.len() {
             // rhat_b = r1_b + A_b^T (H + eps)^-1 r2 over the block's rows and cones.
             let mut y = block_of(r1, b);
-            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let row = &layout.rows[index];
-                let t = self.row_inverse[index] * r2[row.row];
-                for place in 0..MAX_BLOCK {
-                    y[place] += row.a[place] * t;
-                }
-            }
-            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
-                let cone = &layout.cones[index];
-                let r = &r2[cone.start..cone.start + 3];
-                let t = apply(&self.cone_inverse[index], [r[0], r[1], r[2]]);
-                for i in 0..3 {
+            for group in &layout.groups[layout.groups_of[b]..layout.groups_of[b + 1]] {
+                let mut t = [0.0; MAX_GROUP];
+                cones.get(group.cone).apply_regularised_inverse(
+                    group.first,
+                    &r2[group.rows()],
+                    &mut t[..group.dim],
+                );
+                for i in 0..group.dim {
                     for place in 0..MAX_BLOCK {
-                        y[place] += cone.a[3 * i + place] * t[i];
+                        y[place] += group.a[MAX_BLOCK * i + place] * t[i];
                     }
                 }
             }
@@ -265,19 +218,17 @@ impl Kkt {
             backward(&self.m_factor[b], &mut y);
             x[3 * b..3 * b + 3].copy_from_slice(&y);
             // z = (H + eps)^-1 (A x - r2) on the block's rows and cones.
-            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let row = &layout.rows[index];
-                z[row.row] = self.row_inverse[index] * (dot3(&row.a, &y) - r2[row.row]);
-            }
-            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
-                let cone = &layout.cones[index];
-                let r = &r2[cone.start..cone.start + 3];
-                let mut w = [0.0; 3];
-                for i in 0..3 {
-                    w[i] = dot3(&cone.a[3 * i..3 * i + 3], &y) - r[i];
+            for group in &layout.groups[layout.groups_of[b]..layout.groups_of[b + 1]] {
+                let r = &r2[group.rows()];
+                let mut w = [0.0; MAX_GROUP];
+                for i in 0..group.dim {
+                    w[i] = dot3(&group.a[MAX_BLOCK * i..MAX_BLOCK * (i + 1)], &y) - r[i];
                 }
-                let zc = apply(&self.cone_inverse[index], w);
-                z[cone.start..cone.start + 3].copy_from_slice(&zc);
+                cones.get(group.cone).apply_regularised_inverse(
+                    group.first,
+                    &w[..group.dim],
+                    &mut z[group.rows()],
+                );
             }
         }
     }
@@ -286,14 +237,14 @@ impl Kkt {
     fn refine_error(
         &mut self,
         layout: &Layout,
-        scaling: &Scaling,
+        cones: &Cones,
         (r1, r2): (&[f64], &[f64]),
         x: &[f64],
         z: &[f64],
     ) -> f64 {
         layout.p_mul(x, &mut self.e1);
         layout.at_mul(z, &mut self.e1, 1.0, 1.0);
-        scaling.mul_h(layout, z, &mut self.hz);
+        cones.mul_h(z, &mut self.hz);
         layout.a_mul(x, &mut self.e2, 1.0, 0.0);
         let mut norm: f64 = 0.0;
         for i in 0..layout.n {
@@ -316,12 +267,12 @@ impl Kkt {
     pub(super) fn solve(
         &mut self,
         layout: &Layout,
-        scaling: &Scaling,
+        cones: &Cones,
         rhs: (&[f64], &[f64]),
         x: &mut [f64],
         z: &mut [f64],
     ) -> bool {
-        self.solve_regularised(layout, rhs, x, z);
+        self.solve_regularised(layout, cones, rhs, x, z);
         if !self.refine && !self.regularised {
             return x.iter().chain(z.iter()).all(|v| v.is_finite());
         }
@@ -330,7 +281,7 @@ impl Kkt {
             .iter()
             .chain(rhs.1)
             .fold(0.0_f64, |acc, value| acc.max(value.abs()));
-        let mut error = self.refine_error(layout, scaling, rhs, x, z);
+        let mut error = self.refine_error(layout, cones, rhs, x, z);
         if !error.is_finite() {
             return false;
         }
@@ -340,7 +291,7 @@ impl Kkt {
             }
             let (mut e1, mut e2) = (std::mem::take(&mut self.e1), std::mem::take(&mut self.e2));
             let (mut dx, mut dz) = (std::mem::take(&mut self.dx), std::mem::take(&mut self.dz));
-            self.solve_regularised(layout, (&e1, &e2), &mut dx, &mut dz);
+            self.solve_regularised(layout, cones, (&e1, &e2), &mut dx, &mut dz);
             for i in 0..layout.n {
                 dx[i] += x[i];
             }
@@ -350,7 +301,7 @@ impl Kkt {
             std::mem::swap(&mut self.e1, &mut e1);
             std::mem::swap(&mut self.e2, &mut e2);
             let last = error;
-            error = self.refine_error(layout, scaling, rhs, &dx, &dz);
+            error = self.refine_error(layout, cones, rhs, &dx, &dz);
             let improved = last / error;
             if improved > 1.0 && error.is_finite() {
                 x.copy_from_slice(&dx);

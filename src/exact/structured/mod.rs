@@ -145,6 +145,12 @@ impl StructuredSolver {
             self.cones.clear();
             return Err(Refusal::Unsupported(why));
         }
+        if !self.ipm.cones.load(&program.cones) {
+            self.cones.clear();
+            return Err(Refusal::Unsupported(
+                "a second-order cone of another dimension",
+            ));
+        }
         if !same_shape {
             self.cones.clear();
             self.cones.extend_from_slice(&program.cones);

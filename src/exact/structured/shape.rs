@@ -55,21 +55,28 @@ pub(super) struct Block {
     pub(super) p: [f64; 9],
 }
 
-/// A nonnegative row touching one block: `a . x_block + s = b`.
+/// The most rows a group of rows touching one block has: a soft finger's cone.
+pub(super) const MAX_GROUP: usize = 4;
+
+/// Rows of one cone that touch one block only, eliminated into it together: one
+/// nonnegative row, or a whole second-order cone (`a x_block + s = b` on them).
 #[derive(Debug, Clone, Copy)]
-pub(super) struct LocalRow {
-    pub(super) row: usize,
+pub(super) struct Group {
+    /// The cone's index in the program's cones, and the group's first row within it.
+    pub(super) cone: usize,
+    pub(super) first: usize,
+    /// The program's rows `start..start + dim`.
+    pub(super) start: usize,
+    pub(super) dim: usize,
     pub(super) block: usize,
-    pub(super) a: [f64; MAX_BLOCK],
+    /// `A` on these rows and the block's variables, row `i` at `MAX_BLOCK * i`.
+    pub(super) a: [f64; MAX_GROUP * MAX_BLOCK],
 }
 
-/// A 3-dimensional second-order cone touching one block: rows `start..start + 3`,
-/// `a` row-major 3 x block size (of 3 x 3).
-#[derive(Debug, Clone, Copy)]
-pub(super) struct LocalCone {
-    pub(super) start: usize,
-    pub(super) block: usize,
-    pub(super) a: [f64; 9],
+impl Group {
+    pub(super) fn rows(&self) -> std::ops::Range<usize> {
+        self.start..self.start + self.dim
+    }
 }
 
 /// A program of the class, by block.
@@ -86,22 +93,20 @@ pub(super) struct Layout {
     pub(super) coupling: Vec<usize>,
     /// Coupling rows restricted to each block: `[block][coupling row][place]`.
     pub(super) coupling_a: Vec<f64>,
-    /// Nonnegative rows, sorted by block; `rows_of[b]..rows_of[b + 1]` are block b's.
-    pub(super) rows: Vec<LocalRow>,
-    pub(super) rows_of: Vec<usize>,
-    /// Second-order cones, sorted by block likewise.
-    pub(super) cones: Vec<LocalCone>,
-    pub(super) cones_of: Vec<usize>,
+    /// The groups of rows each eliminated into one block, sorted by block (in row order
+    /// within it); `groups_of[b]..groups_of[b + 1]` are block b's.
+    pub(super) groups: Vec<Group>,
+    pub(super) groups_of: Vec<usize>,
     pub(super) q: Vec<f64>,
     pub(super) b: Vec<f64>,
     /// `P` has no non-zero entry (a linear objective: the margin program).
     pub(super) linear: bool,
-    /// The cones' degree: nonnegative rows plus second-order cones.
-    pub(super) degree: usize,
     // Scratch for loading.
     parent: Vec<usize>,
     first: Vec<usize>,
-    row_slot: Vec<(Kind, usize, usize)>,
+    /// Per row: its kind, its union-find group (a row, or a cone's first row) and its
+    /// place (a coupling row's index, or a group's index and the row's offset in it).
+    row_slot: Vec<(Kind, usize, usize, usize)>,
     block_of_root: Vec<usize>,
 }
 
@@ -120,13 +125,13 @@ impl Layout {
             return Err("the program is empty or its right-hand side does not match");
         }
         self.m = m;
-        // Cones in row order; each row's cone and the cone's index.
+        // Cones in row order; each row's slot, and the groups of rows in row order.
         self.spans.clear();
         self.row_slot.clear();
+        self.groups.clear();
         let mut start = 0;
-        self.degree = 0;
-        let (mut zeros, mut nonnegatives, mut seconds) = (0, 0, 0);
-        for cone in &program.cones {
+        let mut zeros = 0;
+        for (index, cone) in program.cones.iter().enumerate() {
             let (kind, dim) = match *cone {
                 Cone::Zero(rows) => (Kind::Zero, rows),
                 Cone::Nonnegative(rows) => (Kind::Nonnegative, rows),
@@ -135,24 +140,36 @@ impl Layout {
             if kind == Kind::SecondOrder && dim != 3 {
                 return Err("a second-order cone is not 3-dimensional");
             }
-            self.degree += match kind {
-                Kind::Zero => 0,
-                Kind::Nonnegative => dim,
-                Kind::SecondOrder => 1,
-            };
             self.spans.push(Span { kind, start, dim });
-            // (kind, union-find group, position among the kind's rows or cones)
-            for offset in 0..dim {
-                self.row_slot.push(match kind {
-                    Kind::Zero => (kind, start + offset, zeros + offset),
-                    Kind::Nonnegative => (kind, start + offset, nonnegatives + offset),
-                    Kind::SecondOrder => (kind, start, seconds),
-                });
-            }
+            let group = |first: usize, start: usize, dim: usize| Group {
+                cone: index,
+                first,
+                start,
+                dim,
+                block: usize::MAX,
+                a: [0.0; MAX_GROUP * MAX_BLOCK],
+            };
             match kind {
-                Kind::Zero => zeros += dim,
-                Kind::Nonnegative => nonnegatives += dim,
-                Kind::SecondOrder => seconds += 1,
+                Kind::Zero => {
+                    for offset in 0..dim {
+                        self.row_slot
+                            .push((kind, start + offset, zeros + offset, 0));
+                    }
+                    zeros += dim;
+                }
+                Kind::Nonnegative => {
+                    for offset in 0..dim {
+                        self.row_slot
+                            .push((kind, start + offset, self.groups.len(), 0));
+                        self.groups.push(group(offset, start + offset, 1));
+                    }
+                }
+                Kind::SecondOrder => {
+                    for offset in 0..dim {
+                        self.row_slot.push((kind, start, self.groups.len(), offset));
+                    }
+                    self.groups.push(group(0, start, dim));
+                }
             }
             start += dim;
         }
@@ -169,7 +186,7 @@ impl Layout {
             if row >= m || column >= n || !value.is_finite() {
                 return Err("an entry of A is out of range or not finite");
             }
-            let (kind, group, _) = self.row_slot[row];
+            let (kind, group, _, _) = self.row_slot[row];
             if kind == Kind::Zero {
                 continue;
             }
@@ -234,66 +251,31 @@ impl Layout {
         }
         self.coupling_a.clear();
         self.coupling_a.resize(blocks * nc * MAX_BLOCK, 0.0);
-        // Local rows and cones, built in row order then sorted by block (an unstable sort
-        // on a unique key: no allocation).
-        self.rows.clear();
-        self.cones.clear();
-        for span in &self.spans {
-            match span.kind {
-                Kind::Zero => {}
-                Kind::Nonnegative => {
-                    for row in span.start..span.start + span.dim {
-                        self.rows.push(LocalRow {
-                            row,
-                            block: usize::MAX,
-                            a: [0.0; MAX_BLOCK],
-                        });
-                    }
-                }
-                Kind::SecondOrder => self.cones.push(LocalCone {
-                    start: span.start,
-                    block: usize::MAX,
-                    a: [0.0; 9],
-                }),
-            }
-        }
+        // The groups' entries, then the groups sorted by block (an unstable sort on a
+        // unique key: no allocation).
         for &(row, column, value) in &program.a.entries {
-            let (kind, _, position) = self.row_slot[row];
+            let (kind, _, position, offset) = self.row_slot[row];
             let (block, place) = self.column_place[column];
             match kind {
                 Kind::Zero => {
                     self.coupling_a[(block * nc + position) * MAX_BLOCK + place] += value;
                 }
-                Kind::Nonnegative => {
-                    let local = &mut self.rows[position];
-                    debug_assert!(local.block == usize::MAX || local.block == block);
-                    local.block = block;
-                    local.a[place] += value;
-                }
-                Kind::SecondOrder => {
-                    let local = &mut self.cones[position];
-                    debug_assert!(local.block == usize::MAX || local.block == block);
-                    local.block = block;
-                    local.a[3 * (row - local.start) + place] += value;
+                Kind::Nonnegative | Kind::SecondOrder => {
+                    let group = &mut self.groups[position];
+                    debug_assert!(group.block == usize::MAX || group.block == block);
+                    group.block = block;
+                    group.a[MAX_BLOCK * offset + place] += value;
                 }
             }
         }
-        if self.rows.iter().any(|row| row.block == usize::MAX)
-            || self.cones.iter().any(|cone| cone.block == usize::MAX)
-        {
+        if self.groups.iter().any(|group| group.block == usize::MAX) {
             return Err("an inequality touches no variable");
         }
-        self.rows.sort_unstable_by_key(|row| (row.block, row.row));
-        self.cones
-            .sort_unstable_by_key(|cone| (cone.block, cone.start));
+        self.groups
+            .sort_unstable_by_key(|group| (group.block, group.start));
         ranges(
-            &mut self.rows_of,
-            self.rows.iter().map(|row| row.block),
-            blocks,
-        );
-        ranges(
-            &mut self.cones_of,
-            self.cones.iter().map(|cone| cone.block),
+            &mut self.groups_of,
+            self.groups.iter().map(|group| group.block),
             blocks,
         );
         self.q.clear();
@@ -323,14 +305,11 @@ impl Layout {
                 out[self.coupling[k]] += alpha * dot3(a, &xb);
             }
         }
-        for row in &self.rows {
-            out[row.row] += alpha * dot3(&row.a, &block_of(x, row.block));
-        }
-        for cone in &self.cones {
-            let xb = block_of(x, cone.block);
-            let y = &mut out[cone.start..cone.start + 3];
+        for group in &self.groups {
+            let xb = block_of(x, group.block);
+            let y = &mut out[group.rows()];
             for (i, value) in y.iter_mut().enumerate() {
-                *value += alpha * dot3(&cone.a[3 * i..3 * i + 3], &xb);
+                *value += alpha * dot3(&group.a[MAX_BLOCK * i..MAX_BLOCK * (i + 1)], &xb);
             }
         }
     }
@@ -350,17 +329,11 @@ impl Layout {
                     sum[place] += a[place] * zk;
                 }
             }
-            for row in &self.rows[self.rows_of[b]..self.rows_of[b + 1]] {
-                let zr = z[row.row];
-                for place in 0..MAX_BLOCK {
-                    sum[place] += row.a[place] * zr;
-                }
-            }
-            for cone in &self.cones[self.cones_of[b]..self.cones_of[b + 1]] {
-                let zc = &z[cone.start..cone.start + 3];
-                for (i, &zi) in zc.iter().enumerate() {
+            for group in &self.groups[self.groups_of[b]..self.groups_of[b + 1]] {
+                let zg = &z[group.rows()];
+                for (i, &zi) in zg.iter().enumerate() {
                     for place in 0..MAX_BLOCK {
-                        sum[place] += cone.a[3 * i + place] * zi;
+                        sum[place] += group.a[MAX_BLOCK * i + place] * zi;
                     }
                 }
             }
