@@ -168,8 +168,16 @@ pub(crate) fn main_program(
     let layout = Layout::of(problem, Extra::None);
     let columns = layout.columns();
     let forces = layout.forces();
+    // A frictionless contact's tangential forces, held at 0 under a friction model, cost
+    // as under `total` (nothing at the optimum, where they vanish): then every column
+    // has a curvature of its own or a cone's, and the structured solver's blocks stay
+    // well conditioned under `normal` too.
+    let held = |column: usize| {
+        matches!(law, ContactLaw::Friction(_))
+            && problem.contacts()[column / 3].friction().is_frictionless()
+    };
     let p = SparseMatrix::diagonal((0..columns).map(|column| {
-        if (column < forces && column % 3 == 0) || objective == Objective::Total {
+        if (column < forces && (column % 3 == 0 || held(column))) || objective == Objective::Total {
             1.0
         } else {
             0.0

@@ -492,3 +492,295 @@ fn a_warm_start_on_other_blocks_starts_cold() {
         }
     }
 }
+
+/// The contacts of real hands (issue 26) on the structured solver: soft fingers
+/// (4-dimensional cones, a torsion column each), normal force limits and frictionless
+/// contacts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Hand {
+    AllSoft,
+    MixedSoftAndPoint,
+    LimitedLoose,
+    LimitedBinding,
+    LimitedPoint,
+    Frictionless,
+    OrthotropicSoft,
+    Infeasible,
+}
+
+const HANDS: [Hand; 8] = [
+    Hand::AllSoft,
+    Hand::MixedSoftAndPoint,
+    Hand::LimitedLoose,
+    Hand::LimitedBinding,
+    Hand::LimitedPoint,
+    Hand::Frictionless,
+    Hand::OrthotropicSoft,
+    Hand::Infeasible,
+];
+
+/// A seeded grasp of `hand`'s kind, of 3 to 16 contacts (now and then 64), with
+/// torsional friction 0.02..0.17 (the generator draws contacts on a box of size 1) and
+/// caps set from Clarabel's own optimum of the uncapped grasp: 1.5 times its largest
+/// normal force (loose) or 0.8 times it (binding, or infeasible if no force fits).
+fn hand(kind: Hand, seed: u64) -> Option<Problem> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x50f7_2026);
+    let contacts = if rng.random_range(0..10) == 0 {
+        64
+    } else {
+        rng.random_range(3..=16)
+    };
+    let options = ScenarioOptions {
+        orthotropic: if kind == Hand::OrthotropicSoft {
+            1.0
+        } else {
+            rng.random_range(0.0..0.5)
+        },
+        torque_limited: 0.0,
+    };
+    let generated = rng.random::<u64>();
+    let mut input = match kind {
+        Hand::Infeasible => scenario::infeasible(generated, contacts, options),
+        _ => scenario::feasible(generated, contacts, options),
+    };
+    let frictionless = rng.random_range(0..input.contacts.len());
+    for (index, contact) in input.contacts.iter_mut().enumerate() {
+        let gamma = rng.random_range(0.02..0.17);
+        match kind {
+            Hand::LimitedPoint => {}
+            Hand::MixedSoftAndPoint if index % 2 == 1 => {}
+            Hand::Frictionless if index == frictionless => {
+                contact.friction = FrictionInput::Isotropic(0.0);
+            }
+            _ => contact.torsional_friction = Some(gamma),
+        }
+    }
+    if matches!(
+        kind,
+        Hand::LimitedLoose | Hand::LimitedBinding | Hand::LimitedPoint
+    ) {
+        let free = problem(&input)?;
+        let (optimum, _) = exact::solve(
+            &free,
+            &exact::ExactOptions::new(Objective::Total, FrictionModel::Cone)
+                .using(ConicSolver::Clarabel),
+        )
+        .ok()?;
+        let largest = free
+            .contacts()
+            .iter()
+            .zip(optimum.world_forces())
+            .map(|(contact, force)| contact.normal().dot(&force))
+            .fold(0.0, f64::max);
+        let cap = if kind == Hand::LimitedLoose { 1.5 } else { 0.8 } * largest;
+        if !(cap > 0.0) {
+            return None;
+        }
+        for contact in &mut input.contacts {
+            contact.max_normal_force = Some(cap);
+        }
+    }
+    problem(&input)
+}
+
+/// Where no Newton polish takes an optimum to round-off (soft fingers, caps), the two
+/// interior-point answers' forces agree to the accuracy of the iteration's stopping
+/// tests (measured on these hands: up to 1.1e-5 of the scale), as in `tests/core/soft`.
+const FORCES_APART_UNPOLISHED: f64 = 1e-4;
+
+/// The default exact solve of the generated hands is the structured solver's (no program
+/// and no whole solve handed to Clarabel, but for at most 2% of them: only the dual
+/// Newton steps' note may stand in the certificate), and agrees with Clarabel alone in status, norm (1e-6
+/// relative to the larger of the norm and the force scale) and, under the objective
+/// `total` (whose optimal forces are unique), forces and torsions (over the frame's
+/// length) to [`FORCES_APART_UNPOLISHED`] of it.
+#[test]
+fn the_contacts_of_real_hands_are_solved_by_the_structured_solver_as_by_clarabel() {
+    let mut failures = Vec::new();
+    let mut handed = Vec::new();
+    let mut cases = 0;
+    let mut solved = BTreeMap::new();
+    for seed in 0..24 {
+        for kind in HANDS {
+            let Some(problem) = hand(kind, seed) else {
+                continue;
+            };
+            let objective = if seed % 3 == 2 {
+                Objective::Normal
+            } else {
+                Objective::Total
+            };
+            let options = exact::ExactOptions::new(objective, FrictionModel::Cone);
+            let context = format!(
+                "{kind:?} seed {seed} ({} contacts, {objective:?})",
+                problem.contacts().len()
+            );
+            let (ours, certificate) = exact::solve(&problem, &options).expect("solves");
+            let (reference, _) = exact::solve(&problem, &options.using(ConicSolver::Clarabel))
+                .expect("solves");
+            let handed_on: Vec<&String> = certificate
+                .notes
+                .iter()
+                .filter(|note| note.as_str() != exact::NEWTON_NOTE)
+                .collect();
+            if certificate.solver != ConicSolver::Structured || !handed_on.is_empty() {
+                handed.push(format!("{context}: {handed_on:?}"));
+            }
+            cases += 1;
+            *solved.entry(format!("{kind:?} {:?}", ours.status)).or_insert(0) += 1;
+            if ours.status != reference.status {
+                failures.push(format!(
+                    "{context}: status {:?} where Clarabel says {:?}",
+                    ours.status, reference.status
+                ));
+                continue;
+            }
+            if ours.status != Status::Optimal {
+                continue;
+            }
+            let (a, b) = (
+                objective_norm(&ours, objective),
+                objective_norm(&reference, objective),
+            );
+            let scale = a.max(b).max(Frame::of(&problem).force);
+            if (a - b).abs() > 1e-6 * scale {
+                failures.push(format!("{context}: norm {a:e} where Clarabel's is {b:e}"));
+            }
+            if objective == Objective::Total {
+                let apart = ours
+                    .world_forces()
+                    .iter()
+                    .zip(reference.world_forces())
+                    .map(|(ours, theirs)| (ours - theirs).norm())
+                    .fold(0.0, f64::max);
+                let length = Frame::of(&problem).length;
+                let twisted = ours
+                    .torsions()
+                    .iter()
+                    .zip(reference.torsions())
+                    .map(|(ours, theirs)| (ours - theirs).abs() / length)
+                    .fold(0.0, f64::max);
+                if apart.max(twisted) > FORCES_APART_UNPOLISHED * scale {
+                    failures.push(format!(
+                        "{context}: forces {:.1e}, torsions {:.1e} apart",
+                        apart / scale,
+                        twisted / scale
+                    ));
+                }
+            }
+        }
+    }
+    println!("{cases} solves: {solved:?}");
+    println!("{} handed to Clarabel: {handed:?}", handed.len());
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // Measured: 1 of 190 (a mixed grasp under `normal` whose answer ended at the reduced
+    // tolerances and did not pass the residual checks, so Clarabel solved it again).
+    assert!(
+        handed.len() * 50 <= cases,
+        "{} of {cases} solves handed to Clarabel",
+        handed.len()
+    );
+    // Each kind reached the comparison (the caps' reference solves built them).
+    for kind in HANDS {
+        let count: usize = solved
+            .iter()
+            .filter(|(key, _)| key.starts_with(&format!("{kind:?} ")))
+            .map(|(_, count)| count)
+            .sum();
+        assert!(count >= 12, "only {count} {kind:?} grasps solved");
+    }
+}
+
+/// The interior-point solver alone on the main programs of the same hands (no Newton
+/// steps, no checks around it): it takes every one (4-dimensional cones, 4-column
+/// blocks, the caps' rows, a frictionless contact's rows), solves all but a few (at most
+/// 2%, which the default path hands to Clarabel), reaches Clarabel's status and
+/// objective (1e-6), and under `total` its `x` is Clarabel's to [`FORCES_APART_UNPOLISHED`]
+/// (the program's units: the force unit of the frame).
+#[test]
+fn the_interior_point_solver_takes_the_programs_of_real_hands() {
+    let mut solver = StructuredSolver::new();
+    let mut failures = Vec::new();
+    let mut unsolved = Vec::new();
+    let mut programs = 0;
+    for seed in 0..12 {
+        for kind in HANDS {
+            let Some(problem) = hand(kind, seed) else {
+                continue;
+            };
+            for objective in [Objective::Total, Objective::Normal] {
+                let program = exact::main_program_of(&problem, objective, FrictionModel::Cone);
+                let context = format!(
+                    "{kind:?} seed {seed} ({} contacts, {objective:?})",
+                    problem.contacts().len()
+                );
+                programs += 1;
+                let ours = match solver.solve(&program) {
+                    Ok(answer) => answer,
+                    Err(why) => {
+                        failures.push(format!("{context}: refused: {why}"));
+                        continue;
+                    }
+                };
+                let reference = exact::clarabel_program(&program).unwrap();
+                let infeasible = |status: &str| status.contains("Infeasible");
+                if !(infeasible(&ours.status) || ours.status.contains("Solved")) {
+                    // Not solved: the default path hands such a program to Clarabel.
+                    unsolved.push(format!(
+                        "{context}: {} where Clarabel says {}",
+                        ours.status, reference.status
+                    ));
+                    continue;
+                }
+                if infeasible(&ours.status) != infeasible(&reference.status) {
+                    failures.push(format!(
+                        "{context}: {} where Clarabel says {}",
+                        ours.status, reference.status
+                    ));
+                    continue;
+                }
+                if infeasible(&ours.status) {
+                    continue;
+                }
+                // Under `normal` the tangential forces need not be unique: compare the
+                // objective there, every variable under `total`.
+                let value = |x: &[f64]| {
+                    program
+                        .p
+                        .entries
+                        .iter()
+                        .map(|&(i, j, p)| 0.5 * x[i] * p * x[j])
+                        .sum::<f64>()
+                };
+                let (a, b) = (value(&ours.x), value(&reference.x));
+                if (a - b).abs() > 1e-6 * a.max(b).max(1.0) {
+                    failures.push(format!(
+                        "{context}: objective {a:e} where Clarabel's is {b:e}"
+                    ));
+                }
+                if objective == Objective::Total {
+                    let difference = ours
+                        .x
+                        .iter()
+                        .zip(&reference.x)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    if difference > FORCES_APART_UNPOLISHED {
+                        failures.push(format!("{context}: x {difference:e} apart"));
+                    }
+                }
+            }
+        }
+    }
+    println!("{} of {programs} not solved: {unsolved:?}", unsolved.len());
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // Measured: 1 of 192 (a capped soft grasp that cannot hold, under `normal`: the
+    // iterate shrinks to zero, `tau` faster than `kappa` grows, until a cone's point
+    // meets its boundary, 41 iterations; Clarabel proves it infeasible in 10).
+    assert!(
+        unsolved.len() * 50 <= programs,
+        "{} of {programs} programs not solved",
+        unsolved.len()
+    );
+}
+

@@ -590,13 +590,13 @@ impl Ipm {
         let tau_num = self.rhs.tau - self.rhs.kappa / tau
             + dot(&layout.q, &self.x1)
             + dot(&layout.b, &self.z1)
-            + 2.0 * quad(layout, &self.workx, &self.x1);
+            + 2.0 * layout.quad(&self.workx, &self.x1);
         for i in 0..layout.n {
             self.workx[i] -= self.x2[i];
         }
         let tau_den = v.kappa / tau - dot(&layout.q, &self.x2) - dot(&layout.b, &self.z2)
-            + quad(layout, &self.workx, &self.workx)
-            - quad(layout, &self.x2, &self.x2);
+            + layout.quad(&self.workx, &self.workx)
+            - layout.quad(&self.x2, &self.x2);
         let dtau = tau_num / tau_den;
         let step = &mut self.step;
         step.tau = dtau;
@@ -652,19 +652,6 @@ impl Ipm {
         v.tau += alpha * step.tau;
         v.kappa += alpha * step.kappa;
     }
-}
-
-/// `x^T P y`.
-fn quad(layout: &Layout, x: &[f64], y: &[f64]) -> f64 {
-    let mut sum = 0.0;
-    for (b, block) in layout.blocks.iter().enumerate() {
-        let (xb, yb) = (&x[3 * b..3 * b + 3], &y[3 * b..3 * b + 3]);
-        for i in 0..3 {
-            let p = &block.p[3 * i..3 * i + 3];
-            sum += xb[i] * (p[0] * yb[0] + p[1] * yb[1] + p[2] * yb[2]);
-        }
-    }
-    sum
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -22,7 +22,7 @@
 
 use super::cones::Cones;
 use super::cones::cone::SymmetricCone;
-use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, MAX_GROUP, block_of, dot3};
+use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, MAX_GROUP, block_x, by_width, dot};
 use crate::linalg::{Reciprocal, cholesky, cholesky_substitute};
 
 /// Clarabel's defaults: static regularisation `1e-8 + eps^2 * max |diag K|`, and
@@ -44,10 +44,11 @@ pub(super) struct Kkt {
     /// Whether the last factorisation needed Clarabel's regularisation.
     regularised: bool,
     eps: f64,
-    /// Per block: the Cholesky factor of `M_b` (lower, row-major 3 x 3).
-    m_factor: Vec<[f64; 9]>,
+    /// Per block: the Cholesky factor of `M_b` (lower, row-major, `width x width` of
+    /// stride `width`).
+    m_factor: Vec<[f64; MAX_BLOCK * MAX_BLOCK]>,
     /// Per block: `V_b = L_b^-1 C_b^T` (`L_b` the factor of `M_b`, so that
-    /// `C_b M_b^-1 C_b^T = V_b^T V_b`), `[block][coupling row][place]`.
+    /// `C_b M_b^-1 C_b^T = V_b^T V_b`), laid out as the layout's `coupling_a`.
     linv_ct: Vec<f64>,
     /// The Schur complement's Cholesky factor, `nc x nc` row-major.
     s_factor: Vec<f64>,
@@ -64,9 +65,9 @@ impl Kkt {
     pub(super) fn resize(&mut self, layout: &Layout) {
         let (n, m, blocks) = (layout.n, layout.m, layout.blocks.len());
         self.m_factor.clear();
-        self.m_factor.resize(blocks, [0.0; 9]);
+        self.m_factor.resize(blocks, [0.0; MAX_BLOCK * MAX_BLOCK]);
         self.linv_ct.clear();
-        self.linv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
+        self.linv_ct.resize(layout.nc() * n, 0.0);
         self.s_factor.clear();
         self.s_factor.resize(layout.nc() * layout.nc(), 0.0);
         for vector in [&mut self.e1, &mut self.dx] {
@@ -116,44 +117,47 @@ impl Kkt {
         // lose its small eigenvalue to cancellation).
         cones.factor_regularised_inverse(eps);
         let nc = layout.nc();
-        let stride = nc * MAX_BLOCK;
+        let s = &mut self.s_factor;
+        s[..nc * nc].fill(0.0);
         for (b, block) in layout.blocks.iter().enumerate() {
-            let mut m = block.p;
-            for i in 0..MAX_BLOCK {
-                m[4 * i] += eps;
-            }
-            for group in &layout.groups[layout.groups_of[b]..layout.groups_of[b + 1]] {
-                cones.get(group.cone).add_eliminated(
-                    group.first,
-                    &group.a,
-                    MAX_BLOCK,
-                    MAX_BLOCK,
-                    &mut m,
-                );
-            }
-            if !cholesky::<Reciprocal>(&mut m, 3, 3) {
+            let ok = by_width!(block.width, W => {
+                let mut m = block.p;
+                for i in 0..W {
+                    m[(W + 1) * i] += eps;
+                }
+                for group in layout.groups_of(b) {
+                    cones
+                        .get(group.cone)
+                        .add_eliminated(group.first, &group.a, MAX_BLOCK, W, &mut m);
+                }
+                if !cholesky::<Reciprocal>(&mut m[..W * W], W, W) {
+                    return false;
+                }
+                self.m_factor[b] = m;
+                // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
+                let v = &mut self.linv_ct[nc * block.offset..nc * (block.offset + W)];
+                v.copy_from_slice(layout.coupling_of(b));
+                for column in v.chunks_exact_mut(W) {
+                    forward::<W>(&m, column);
+                }
+                // S += V_b^T V_b.
+                for i in 0..nc {
+                    let vi = &v[i * W..(i + 1) * W];
+                    for j in 0..=i {
+                        let mut sum = vi[0] * v[j * W];
+                        for place in 1..W {
+                            sum += vi[place] * v[j * W + place];
+                        }
+                        s[nc * i + j] += sum;
+                    }
+                }
+                true
+            });
+            if !ok {
                 return false;
-            }
-            self.m_factor[b] = m;
-            // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
-            let v = &mut self.linv_ct[b * stride..(b + 1) * stride];
-            v.copy_from_slice(&layout.coupling_a[b * stride..(b + 1) * stride]);
-            for column in v.chunks_exact_mut(MAX_BLOCK) {
-                forward(&m, column);
             }
         }
         // S = sum_b V_b^T V_b + eps I (the zero cone's H is zero).
-        let s = &mut self.s_factor;
-        s[..nc * nc].fill(0.0);
-        for v in self.linv_ct[..layout.blocks.len() * stride].chunks_exact(stride) {
-            for i in 0..nc {
-                let vi = &v[i * MAX_BLOCK..(i + 1) * MAX_BLOCK];
-                for j in 0..=i {
-                    let vj = &v[j * MAX_BLOCK..(j + 1) * MAX_BLOCK];
-                    s[nc * i + j] += vi[0] * vj[0] + vi[1] * vj[1] + vi[2] * vj[2];
-                }
-            }
-        }
         for i in 0..nc {
             s[nc * i + i] += eps;
         }
@@ -172,64 +176,67 @@ impl Kkt {
         z: &mut [f64],
     ) {
         let nc = layout.nc();
-        let stride = nc * MAX_BLOCK;
         // The right-hand side of S: C M^-1 rhat - r2_C.
         let mut zc = [0.0; MAX_COUPLING];
         for k in 0..nc {
             zc[k] = -r2[layout.coupling[k]];
         }
-        for b in 0..layout.blocks.len() {
-            // rhat_b = r1_b + A_b^T (H + eps)^-1 r2 over the block's rows and cones.
-            let mut y = block_of(r1, b);
-            for group in &layout.groups[layout.groups_of[b]..layout.groups_of[b + 1]] {
-                let mut t = [0.0; MAX_GROUP];
-                cones.get(group.cone).apply_regularised_inverse(
-                    group.first,
-                    &r2[group.rows()],
-                    &mut t[..group.dim],
-                );
-                for i in 0..group.dim {
-                    for place in 0..MAX_BLOCK {
-                        y[place] += group.a[MAX_BLOCK * i + place] * t[i];
+        for (b, block) in layout.blocks.iter().enumerate() {
+            by_width!(block.width, W => {
+                // rhat_b = r1_b + A_b^T (H + eps)^-1 r2 over the block's rows and cones.
+                let mut y = block_x::<W>(r1, block.offset);
+                for group in layout.groups_of(b) {
+                    let mut t = [0.0; MAX_GROUP];
+                    cones.get(group.cone).apply_regularised_inverse(
+                        group.first,
+                        &r2[group.rows()],
+                        &mut t[..group.dim],
+                    );
+                    for i in 0..group.dim {
+                        for place in 0..W {
+                            y[place] += group.a[MAX_BLOCK * i + place] * t[i];
+                        }
                     }
                 }
-            }
-            // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
-            forward(&self.m_factor[b], &mut y);
-            let v = &self.linv_ct[b * stride..(b + 1) * stride];
-            for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
-                zc[k] += dot3(vk, &y);
-            }
-            x[3 * b..3 * b + 3].copy_from_slice(&y);
+                // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
+                forward::<W>(&self.m_factor[b], &mut y);
+                let v = &self.linv_ct[nc * block.offset..nc * (block.offset + W)];
+                for (k, vk) in v.chunks_exact(W).enumerate() {
+                    zc[k] += dot::<W>(vk, &y);
+                }
+                x[block.offset..block.offset + W].copy_from_slice(&y);
+            })
         }
         cholesky_substitute::<Reciprocal>(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
         for k in 0..nc {
             z[layout.coupling[k]] = zc[k];
         }
-        for b in 0..layout.blocks.len() {
-            // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
-            let v = &self.linv_ct[b * stride..(b + 1) * stride];
-            let mut y = block_of(x, b);
-            for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
-                for place in 0..MAX_BLOCK {
-                    y[place] -= vk[place] * zc[k];
+        for (b, block) in layout.blocks.iter().enumerate() {
+            by_width!(block.width, W => {
+                // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
+                let v = &self.linv_ct[nc * block.offset..nc * (block.offset + W)];
+                let mut y = block_x::<W>(x, block.offset);
+                for (k, vk) in v.chunks_exact(W).enumerate() {
+                    for place in 0..W {
+                        y[place] -= vk[place] * zc[k];
+                    }
                 }
-            }
-            backward(&self.m_factor[b], &mut y);
-            x[3 * b..3 * b + 3].copy_from_slice(&y);
-            // z = (H + eps)^-1 (A x - r2) on the block's rows and cones.
-            for group in &layout.groups[layout.groups_of[b]..layout.groups_of[b + 1]] {
-                let r = &r2[group.rows()];
-                let mut w = [0.0; MAX_GROUP];
-                for i in 0..group.dim {
-                    w[i] = dot3(&group.a[MAX_BLOCK * i..MAX_BLOCK * (i + 1)], &y) - r[i];
+                backward::<W>(&self.m_factor[b], &mut y);
+                x[block.offset..block.offset + W].copy_from_slice(&y);
+                // z = (H + eps)^-1 (A x - r2) on the block's rows and cones.
+                for group in layout.groups_of(b) {
+                    let r = &r2[group.rows()];
+                    let mut w = [0.0; MAX_GROUP];
+                    for i in 0..group.dim {
+                        w[i] = dot::<W>(&group.a[MAX_BLOCK * i..], &y) - r[i];
+                    }
+                    cones.get(group.cone).apply_regularised_inverse(
+                        group.first,
+                        &w[..group.dim],
+                        &mut z[group.rows()],
+                    );
                 }
-                cones.get(group.cone).apply_regularised_inverse(
-                    group.first,
-                    &w[..group.dim],
-                    &mut z[group.rows()],
-                );
-            }
+            })
         }
     }
 
@@ -320,18 +327,28 @@ impl Kkt {
     }
 }
 
-/// `b = L^-1 b` for a block's factor (reciprocal diagonal).
+/// `b = L^-1 b` for a block's factor (`W x W`, reciprocal diagonal).
 #[inline]
-fn forward(l: &[f64; 9], b: &mut [f64]) {
+fn forward<const W: usize>(l: &[f64], b: &mut [f64]) {
     b[0] *= l[0];
-    b[1] = (b[1] - l[3] * b[0]) * l[4];
-    b[2] = (b[2] - l[6] * b[0] - l[7] * b[1]) * l[8];
+    for i in 1..W {
+        let mut value = b[i];
+        for k in 0..i {
+            value -= l[W * i + k] * b[k];
+        }
+        b[i] = value * l[(W + 1) * i];
+    }
 }
 
 /// `b = L^-T b` for a block's factor.
 #[inline]
-fn backward(l: &[f64; 9], b: &mut [f64]) {
-    b[2] *= l[8];
-    b[1] = (b[1] - l[7] * b[2]) * l[4];
-    b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
+fn backward<const W: usize>(l: &[f64], b: &mut [f64]) {
+    b[W - 1] *= l[(W + 1) * (W - 1)];
+    for i in (0..W - 1).rev() {
+        let mut value = b[i];
+        for k in i + 1..W {
+            value -= l[W * k + i] * b[k];
+        }
+        b[i] = value * l[(W + 1) * i];
+    }
 }

@@ -10,21 +10,22 @@
 //! shape qualifies, whatever `program.rs` calls it; anything else is refused and goes to
 //! Clarabel.
 //!
-//! Inside the solver every block has 3 columns, block `b` the variables `3b..3b + 3`:
-//! a smaller block (a wrench error, the margin's multiple) is padded with columns that
-//! nothing touches and `P` holds at 1 (their optimum is 0, and they add nothing to any
-//! product), so that every kernel works on fixed 3-vectors at known places, with no
-//! gather or scatter through column lists. [`Layout::unpad`] gives the program's `x`.
-//! The main program's columns already are its contacts' forces in order: there the
-//! padded variables are the program's.
+//! Inside the solver every block has 3 columns, or 4 (a soft finger's forces and its
+//! torsion), at `offset..offset + width`: a smaller block (a wrench error, the margin's
+//! multiple) is padded to 3 with columns that nothing touches and `P` holds at 1 (their
+//! optimum is 0, and they add nothing to any product), so that every kernel works on
+//! fixed 3- or 4-vectors at known places ([`by_width`]), with no gather or scatter
+//! through column lists. [`Layout::unpad`] gives the program's `x`. The main program's
+//! columns already are its contacts' forces in order, each soft finger's torsion last:
+//! there the variables of a point-contact program are the program's, in its order.
 //!
 //! Loading reuses the vectors of the previous load: once a workspace has held a program
 //! of a given size, loading another of that size allocates nothing.
 
 use super::super::program::{Cone, ConicProgram};
 
-/// The largest block: a contact's three local forces.
-pub(super) const MAX_BLOCK: usize = 3;
+/// The largest block: a soft finger's three local forces and its torsion.
+pub(super) const MAX_BLOCK: usize = 4;
 /// The most coupling rows the dense Schur complement takes (ours have 6).
 pub(super) const MAX_COUPLING: usize = 24;
 
@@ -49,11 +50,30 @@ pub(super) struct Span {
 /// A set of at most [`MAX_BLOCK`] columns that only coupling rows tie to others.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Block {
-    /// How many of its 3 variables are the program's (the rest pad it).
+    /// How many of its `width` variables are the program's (the rest pad it).
     pub(super) size: usize,
-    /// Its quadratic part, dense and row-major (`size x size` used of 3 x 3).
-    pub(super) p: [f64; 9],
+    /// 3, or 4 for a block of 4 columns.
+    pub(super) width: usize,
+    /// Its first variable.
+    pub(super) offset: usize,
+    /// Its quadratic part, dense and row-major, `width x width` of stride `width`.
+    pub(super) p: [f64; MAX_BLOCK * MAX_BLOCK],
 }
+
+/// Runs `$body` with `$w` the const block width `$width` (3 or 4), so that the block
+/// kernels work on arrays of a known size.
+macro_rules! by_width {
+    ($width:expr, $w:ident => $body:expr) => {
+        if $width == 3 {
+            const $w: usize = 3;
+            $body
+        } else {
+            const $w: usize = 4;
+            $body
+        }
+    };
+}
+pub(super) use by_width;
 
 /// The most rows a group of rows touching one block has: a soft finger's cone.
 pub(super) const MAX_GROUP: usize = 4;
@@ -69,7 +89,8 @@ pub(super) struct Group {
     pub(super) start: usize,
     pub(super) dim: usize,
     pub(super) block: usize,
-    /// `A` on these rows and the block's variables, row `i` at `MAX_BLOCK * i`.
+    /// `A` on these rows and the block's variables, row `i` at `MAX_BLOCK * i` (its first
+    /// `width` entries used).
     pub(super) a: [f64; MAX_GROUP * MAX_BLOCK],
 }
 
@@ -82,7 +103,7 @@ impl Group {
 /// A program of the class, by block.
 #[derive(Debug, Default)]
 pub(super) struct Layout {
-    /// The solver's variables: 3 per block.
+    /// The solver's variables: 3 or 4 per block.
     pub(super) n: usize,
     pub(super) m: usize,
     pub(super) spans: Vec<Span>,
@@ -91,7 +112,8 @@ pub(super) struct Layout {
     pub(super) column_place: Vec<(usize, usize)>,
     /// The coupling (zero-cone) rows, in row order.
     pub(super) coupling: Vec<usize>,
-    /// Coupling rows restricted to each block: `[block][coupling row][place]`.
+    /// Coupling rows restricted to each block: block `b`'s `nc x width` from
+    /// `nc * offset`, `[coupling row][place]`.
     pub(super) coupling_a: Vec<f64>,
     /// The groups of rows each eliminated into one block, sorted by block (in row order
     /// within it); `groups_of[b]..groups_of[b + 1]` are block b's.
@@ -137,8 +159,8 @@ impl Layout {
                 Cone::Nonnegative(rows) => (Kind::Nonnegative, rows),
                 Cone::SecondOrder(rows) => (Kind::SecondOrder, rows),
             };
-            if kind == Kind::SecondOrder && dim != 3 {
-                return Err("a second-order cone is not 3-dimensional");
+            if kind == Kind::SecondOrder && !(3..=MAX_GROUP).contains(&dim) {
+                return Err("a second-order cone is not 3- or 4-dimensional");
             }
             self.spans.push(Span { kind, start, dim });
             let group = |first: usize, start: usize, dim: usize| Group {
@@ -216,26 +238,33 @@ impl Layout {
             let index = self.block_of_root[root];
             let block = &mut self.blocks[index];
             if block.size == MAX_BLOCK {
-                return Err("a block of columns tied by inequalities is larger than 3");
+                return Err("a block of columns tied by inequalities is larger than 4");
             }
             self.column_place.push((index, block.size));
             block.size += 1;
         }
         let blocks = self.blocks.len();
-        self.n = 3 * blocks;
+        let mut offset = 0;
+        for block in &mut self.blocks {
+            block.width = block.size.max(3);
+            block.offset = offset;
+            offset += block.width;
+        }
+        self.n = offset;
         self.linear = true;
         for &(row, column, value) in &program.p.entries {
             let (block, i) = self.column_place[row];
             let (_, j) = self.column_place[column];
-            self.blocks[block].p[3 * i + j] += value;
+            let block = &mut self.blocks[block];
+            block.p[block.width * i + j] += value;
             if value != 0.0 {
                 self.linear = false;
             }
         }
         // The padding's columns: held at 0 by a unit diagonal and a zero gradient.
         for block in &mut self.blocks {
-            for place in block.size..MAX_BLOCK {
-                block.p[4 * place] = 1.0;
+            for place in block.size..block.width {
+                block.p[(block.width + 1) * place] = 1.0;
             }
         }
         // Coupling rows, and each row's slot.
@@ -250,7 +279,7 @@ impl Layout {
             return Err("more equality rows than the dense Schur complement takes");
         }
         self.coupling_a.clear();
-        self.coupling_a.resize(blocks * nc * MAX_BLOCK, 0.0);
+        self.coupling_a.resize(nc * self.n, 0.0);
         // The groups' entries, then the groups sorted by block (an unstable sort on a
         // unique key: no allocation).
         for &(row, column, value) in &program.a.entries {
@@ -258,7 +287,8 @@ impl Layout {
             let (block, place) = self.column_place[column];
             match kind {
                 Kind::Zero => {
-                    self.coupling_a[(block * nc + position) * MAX_BLOCK + place] += value;
+                    let Block { width, offset, .. } = self.blocks[block];
+                    self.coupling_a[nc * offset + width * position + place] += value;
                 }
                 Kind::Nonnegative | Kind::SecondOrder => {
                     let group = &mut self.groups[position];
@@ -282,7 +312,7 @@ impl Layout {
         self.q.resize(self.n, 0.0);
         for (column, &value) in program.q.iter().enumerate() {
             let (block, place) = self.column_place[column];
-            self.q[3 * block + place] = value;
+            self.q[self.blocks[block].offset + place] = value;
         }
         self.b.clear();
         self.b.extend_from_slice(&program.b);
@@ -292,25 +322,36 @@ impl Layout {
         Ok(())
     }
 
+    /// Block `b`'s `nc x width` coupling rows.
+    pub(super) fn coupling_of(&self, b: usize) -> &[f64] {
+        let Block { width, offset, .. } = self.blocks[b];
+        let nc = self.nc();
+        &self.coupling_a[nc * offset..nc * (offset + width)]
+    }
+
+    /// The groups of block `b`.
+    pub(super) fn groups_of(&self, b: usize) -> &[Group] {
+        &self.groups[self.groups_of[b]..self.groups_of[b + 1]]
+    }
+
     /// `out = alpha * A x + beta * out`.
     pub(super) fn a_mul(&self, x: &[f64], out: &mut [f64], alpha: f64, beta: f64) {
         for value in out.iter_mut() {
             *value *= beta;
         }
-        let nc = self.nc();
-        for b in 0..self.blocks.len() {
-            let xb = block_of(x, b);
-            let coupling = &self.coupling_a[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
-            for (k, a) in coupling.chunks_exact(MAX_BLOCK).enumerate() {
-                out[self.coupling[k]] += alpha * dot3(a, &xb);
-            }
-        }
-        for group in &self.groups {
-            let xb = block_of(x, group.block);
-            let y = &mut out[group.rows()];
-            for (i, value) in y.iter_mut().enumerate() {
-                *value += alpha * dot3(&group.a[MAX_BLOCK * i..MAX_BLOCK * (i + 1)], &xb);
-            }
+        for (b, block) in self.blocks.iter().enumerate() {
+            by_width!(block.width, W => {
+                let xb = block_x::<W>(x, block.offset);
+                for (k, a) in self.coupling_of(b).chunks_exact(W).enumerate() {
+                    out[self.coupling[k]] += alpha * dot::<W>(a, &xb);
+                }
+                for group in self.groups_of(b) {
+                    let y = &mut out[group.rows()];
+                    for (i, value) in y.iter_mut().enumerate() {
+                        *value += alpha * dot::<W>(&group.a[MAX_BLOCK * i..], &xb);
+                    }
+                }
+            })
         }
     }
 
@@ -319,61 +360,83 @@ impl Layout {
         for value in out.iter_mut() {
             *value *= beta;
         }
-        let nc = self.nc();
-        for b in 0..self.blocks.len() {
-            let mut sum = [0.0; MAX_BLOCK];
-            let coupling = &self.coupling_a[b * nc * MAX_BLOCK..(b + 1) * nc * MAX_BLOCK];
-            for (k, a) in coupling.chunks_exact(MAX_BLOCK).enumerate() {
-                let zk = z[self.coupling[k]];
-                for place in 0..MAX_BLOCK {
-                    sum[place] += a[place] * zk;
-                }
-            }
-            for group in &self.groups[self.groups_of[b]..self.groups_of[b + 1]] {
-                let zg = &z[group.rows()];
-                for (i, &zi) in zg.iter().enumerate() {
-                    for place in 0..MAX_BLOCK {
-                        sum[place] += group.a[MAX_BLOCK * i + place] * zi;
+        for (b, block) in self.blocks.iter().enumerate() {
+            by_width!(block.width, W => {
+                let mut sum = [0.0; W];
+                for (k, a) in self.coupling_of(b).chunks_exact(W).enumerate() {
+                    let zk = z[self.coupling[k]];
+                    for place in 0..W {
+                        sum[place] += a[place] * zk;
                     }
                 }
-            }
-            let y = &mut out[3 * b..3 * b + 3];
-            for place in 0..MAX_BLOCK {
-                y[place] += alpha * sum[place];
-            }
+                for group in self.groups_of(b) {
+                    let zg = &z[group.rows()];
+                    for (i, &zi) in zg.iter().enumerate() {
+                        for place in 0..W {
+                            sum[place] += group.a[MAX_BLOCK * i + place] * zi;
+                        }
+                    }
+                }
+                let y = &mut out[block.offset..block.offset + W];
+                for place in 0..W {
+                    y[place] += alpha * sum[place];
+                }
+            })
         }
     }
 
     /// `out = P x`.
     pub(super) fn p_mul(&self, x: &[f64], out: &mut [f64]) {
-        for (b, block) in self.blocks.iter().enumerate() {
-            let xb = block_of(x, b);
-            let y = &mut out[3 * b..3 * b + 3];
-            for (i, value) in y.iter_mut().enumerate() {
-                *value = dot3(&block.p[3 * i..3 * i + 3], &xb);
-            }
+        for block in &self.blocks {
+            by_width!(block.width, W => {
+                let xb = block_x::<W>(x, block.offset);
+                let y = &mut out[block.offset..block.offset + W];
+                for (i, value) in y.iter_mut().enumerate() {
+                    *value = dot::<W>(&block.p[W * i..], &xb);
+                }
+            })
         }
+    }
+
+    /// `x^T P y`.
+    pub(super) fn quad(&self, x: &[f64], y: &[f64]) -> f64 {
+        let mut sum = 0.0;
+        for block in &self.blocks {
+            by_width!(block.width, W => {
+                let (xb, yb) = (&x[block.offset..], block_x::<W>(y, block.offset));
+                for i in 0..W {
+                    sum += xb[i] * dot::<W>(&block.p[W * i..], &yb);
+                }
+            })
+        }
+        sum
     }
 
     /// The program's `x` from the solver's variables.
     pub(super) fn unpad(&self, x: &[f64]) -> Vec<f64> {
         self.column_place
             .iter()
-            .map(|&(block, place)| x[3 * block + place])
+            .map(|&(block, place)| x[self.blocks[block].offset + place])
             .collect()
     }
 }
 
-/// Block `b`'s three variables.
+/// The `W` variables from `offset`.
 #[inline]
-pub(super) fn block_of(x: &[f64], b: usize) -> [f64; MAX_BLOCK] {
-    let xb = &x[3 * b..3 * b + 3];
-    [xb[0], xb[1], xb[2]]
+pub(super) fn block_x<const W: usize>(x: &[f64], offset: usize) -> [f64; W] {
+    let mut xb = [0.0; W];
+    xb.copy_from_slice(&x[offset..offset + W]);
+    xb
 }
 
+/// `a . b` over the first `W` entries, summed from the first on.
 #[inline]
-pub(super) fn dot3(a: &[f64], b: &[f64; MAX_BLOCK]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+pub(super) fn dot<const W: usize>(a: &[f64], b: &[f64; W]) -> f64 {
+    let mut sum = a[0] * b[0];
+    for i in 1..W {
+        sum += a[i] * b[i];
+    }
+    sum
 }
 
 fn find(parent: &mut [usize], mut column: usize) -> usize {

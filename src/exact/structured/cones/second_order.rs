@@ -403,3 +403,81 @@ fn step<const N: usize>(x: &[f64], y: &[f64], alpha_max: f64) -> f64 {
     let r2 = if r2 < 0.0 { f64::INFINITY } else { r2 };
     alpha_max.min(r1).min(r2)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point well inside the cone: head 2 + |tail|, tail from `seed`.
+    fn interior<const N: usize>(seed: f64) -> [f64; N] {
+        let mut v = [0.0; N];
+        let mut tail = 0.0;
+        for (i, value) in v.iter_mut().enumerate().skip(1) {
+            *value = (seed * (i as f64 + 1.3)).sin() * 3.0;
+            tail += *value * *value;
+        }
+        v[0] = tail.sqrt() + 0.5 + seed.cos().abs();
+        v
+    }
+
+    fn unit<const N: usize>(i: usize) -> [f64; N] {
+        let mut e = [0.0; N];
+        e[i] = 1.0;
+        e
+    }
+
+    /// The scaling's defining identities at random interior points, in both dimensions:
+    /// `W W = H`, `W z = W^-1 s = lambda`, and the eigen form of `(H + eps I)^-1` the
+    /// inverse of `H + eps I`.
+    fn identities<const N: usize>() {
+        for k in 0..20 {
+            let (s, z) = (
+                interior::<N>(0.7 + k as f64),
+                interior::<N>(2.1 + 0.37 * k as f64),
+            );
+            let mut cone = SecondOrder::<N>::default();
+            assert!(cone.update_scaling(&s, &z));
+            let wz = mul_w(&cone.w, cone.eta, &z);
+            let ws = mul_w_inverse(&cone.w, cone.eta, &s);
+            for i in 0..N {
+                assert!(
+                    (wz[i] - cone.lambda[i]).abs() < 1e-9 * (1.0 + wz[i].abs()),
+                    "{k} Wz"
+                );
+                assert!(
+                    (ws[i] - cone.lambda[i]).abs() < 1e-9 * (1.0 + ws[i].abs()),
+                    "{k} W^-1 s"
+                );
+            }
+            let eps = 1e-3;
+            cone.factor_regularised_inverse(eps);
+            for j in 0..N {
+                let e = unit::<N>(j);
+                let mut h = [0.0; N];
+                cone.mul_h(&e, &mut h);
+                let ww = mul_w(&cone.w, cone.eta, &mul_w(&cone.w, cone.eta, &e));
+                let mut back = [0.0; N];
+                let mut shifted = h;
+                shifted[j] += eps;
+                cone.apply_regularised_inverse(0, &shifted, &mut back);
+                for i in 0..N {
+                    assert!(
+                        (ww[i] - h[i]).abs() < 1e-9 * (1.0 + h[i].abs()),
+                        "{k} WW = H"
+                    );
+                    let expected = if i == j { 1.0 } else { 0.0 };
+                    assert!(
+                        (back[i] - expected).abs() < 1e-9,
+                        "{k} inverse {i} {j}: {back:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_scaling_of_both_dimensions_obeys_its_identities() {
+        identities::<3>();
+        identities::<4>();
+    }
+}
