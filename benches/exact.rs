@@ -133,10 +133,13 @@ fn soft_fingers(criterion: &mut Criterion) {
 }
 
 /// Medians of the three solves, run in turn (point, soft, soft on Clarabel) 101 times so
-/// that the machine's drift falls on all alike, and their ratios.
+/// that the machine's drift falls on all alike, and their ratios; then the
+/// interior-point runs alone on the main programs (`exact::main_program_of`, no Newton
+/// steps on the dual, no checks): the structured solver on the point and the soft
+/// program, and Clarabel on the soft one (`exact::clarabel_program`).
 fn print_soft_table(options: &exact::ExactOptions<'_>, clarabel: &exact::ExactOptions<'_>) {
     println!(
-        "\ncontacts | point (median us) | soft (median us) | soft on Clarabel (median us) | soft/point | soft/Clarabel | soft status"
+        "\ncontacts | point (median us) | soft (median us) | soft on Clarabel (median us) | soft/point | soft/Clarabel | soft status | soft stage"
     );
     for contacts in [4, 64] {
         let (point, soft) = (random_problem(contacts), soft_problem(contacts));
@@ -148,16 +151,49 @@ fn print_soft_table(options: &exact::ExactOptions<'_>, clarabel: &exact::ExactOp
                 .enumerate()
             {
                 let started = Instant::now();
-                let (solution, _) = exact::solve(problem, options).expect("solves");
+                let (solution, certificate) = exact::solve(problem, options).expect("solves");
                 times[k].push(started.elapsed().as_secs_f64() * 1e6);
                 if k == 1 {
-                    status = Some(solution.status);
+                    status = Some((solution.status, certificate.stage, certificate.notes));
                 }
             }
         }
         let [a, b, c] = times.map(|mut t| median(&mut t));
+        let (status, stage, notes) = status.expect("ran");
+        assert!(
+            notes.iter().all(|note| note == exact::NEWTON_NOTE),
+            "the soft solve was handed on: {notes:?}"
+        );
         println!(
-            "{contacts} | {a:.0} | {b:.0} | {c:.0} | {:.2} | {:.2} | {status:?}",
+            "{contacts} | {a:.0} | {b:.0} | {c:.0} | {:.2} | {:.2} | {status:?} | {stage:?}",
+            b / a,
+            b / c
+        );
+    }
+    println!(
+        "\ncontacts | point program, structured IPM (median us) | soft program, structured IPM | soft program, Clarabel | soft/point | soft/Clarabel | iterations (point, soft, Clarabel)"
+    );
+    for contacts in [4, 64] {
+        let programs = [random_problem(contacts), soft_problem(contacts)]
+            .map(|problem| exact::main_program_of(&problem, Objective::Total, FrictionModel::Cone));
+        let mut solver = exact::StructuredSolver::new();
+        let mut times = [Vec::new(), Vec::new(), Vec::new()];
+        let mut iterations = [0; 3];
+        for _ in 0..101 {
+            for k in 0..3 {
+                let started = Instant::now();
+                let answer = if k < 2 {
+                    solver.solve(&programs[k]).expect("in the class")
+                } else {
+                    exact::clarabel_program(&programs[1]).expect("solves")
+                };
+                times[k].push(started.elapsed().as_secs_f64() * 1e6);
+                iterations[k] = answer.iterations;
+            }
+        }
+        let [a, b, c] = times.map(|mut t| median(&mut t));
+        println!(
+            "{contacts} | {a:.0} | {b:.0} | {c:.0} | {:.2} | {:.2} | {iterations:?}",
             b / a,
             b / c
         );

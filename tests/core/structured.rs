@@ -573,7 +573,7 @@ fn hand(kind: Hand, seed: u64) -> Option<Problem> {
             .map(|(contact, force)| contact.normal().dot(&force))
             .fold(0.0, f64::max);
         let cap = if kind == Hand::LimitedLoose { 1.5 } else { 0.8 } * largest;
-        if !(cap > 0.0) {
+        if cap.is_nan() || cap <= 0.0 {
             return None;
         }
         for contact in &mut input.contacts {
@@ -616,8 +616,8 @@ fn the_contacts_of_real_hands_are_solved_by_the_structured_solver_as_by_clarabel
                 problem.contacts().len()
             );
             let (ours, certificate) = exact::solve(&problem, &options).expect("solves");
-            let (reference, _) = exact::solve(&problem, &options.using(ConicSolver::Clarabel))
-                .expect("solves");
+            let (reference, _) =
+                exact::solve(&problem, &options.using(ConicSolver::Clarabel)).expect("solves");
             let handed_on: Vec<&String> = certificate
                 .notes
                 .iter()
@@ -627,7 +627,9 @@ fn the_contacts_of_real_hands_are_solved_by_the_structured_solver_as_by_clarabel
                 handed.push(format!("{context}: {handed_on:?}"));
             }
             cases += 1;
-            *solved.entry(format!("{kind:?} {:?}", ours.status)).or_insert(0) += 1;
+            *solved
+                .entry(format!("{kind:?} {:?}", ours.status))
+                .or_insert(0) += 1;
             if ours.status != reference.status {
                 failures.push(format!(
                     "{context}: status {:?} where Clarabel says {:?}",
@@ -783,4 +785,3 @@ fn the_interior_point_solver_takes_the_programs_of_real_hands() {
         unsolved.len()
     );
 }
-

@@ -1,8 +1,9 @@
 //! A structure-exploiting interior-point solver for the grasp programs: Clarabel's
 //! algorithm ([`ipm`]) on a linear system solved by blocks ([`kkt`]): each contact's
-//! 3 x 3 block with its own cone and torque rows is eliminated through the cones'
-//! Nesterov-Todd scaling ([`cones`]), leaving a dense Schur complement over the 6
-//! equilibrium rows, so an iteration costs time linear in the contacts and a 4-contact
+//! block (3 x 3, or 4 x 4 for a soft finger's forces and torsion) with its own cone,
+//! force-limit and torque rows is eliminated through the cones' Nesterov-Todd scaling
+//! ([`cones`]: one law, a file per cone), leaving a dense Schur complement over the 6
+//! equilibrium rows (and a frictionless contact's `r_t = 0`), so an iteration costs time linear in the contacts and a 4-contact
 //! program is solved in microseconds rather than Clarabel's ~100 (its setup,
 //! equilibration and sparse factorisation of a general KKT system dominate there).
 //!

@@ -290,10 +290,8 @@ fn perpendiculars<const N: usize>(u: &[f64; N]) -> [[f64; N]; 2] {
             let length = dot(&p1, &p1).sqrt();
             let p1 = p1.map(|value| value / length);
             let p2 = cross(t, p1);
-            for k in 0..3 {
-                out[0][k + 1] = p1[k];
-                out[1][k + 1] = p2[k];
-            }
+            out[0][1..4].copy_from_slice(&p1);
+            out[1][1..4].copy_from_slice(&p2);
         }
         _ => unreachable!("second-order cones of dimension 3 and 4 only"),
     }
