@@ -20,8 +20,9 @@
 //! or collinear contacts), at the price of an error of order `eps`; iterative refinement
 //! against the unregularised matrix removes it, as Clarabel does.
 
-use super::cones::{Eigen, Scaling, apply};
-use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, block_of, dot3};
+use super::cones::Cones;
+use super::cones::cone::SymmetricCone;
+use super::shape::{Layout, MAX_BLOCK, MAX_COUPLING, MAX_GROUP, block_x, by_width, dot};
 use crate::linalg::{Reciprocal, cholesky, cholesky_substitute};
 
 /// Clarabel's defaults: static regularisation `1e-8 + eps^2 * max |diag K|`, and
@@ -43,14 +44,11 @@ pub(super) struct Kkt {
     /// Whether the last factorisation needed Clarabel's regularisation.
     regularised: bool,
     eps: f64,
-    /// Per block: the Cholesky factor of `M_b` (lower, row-major 3 x 3).
-    m_factor: Vec<[f64; 9]>,
-    /// Per nonnegative local row: `1 / (h + eps)`.
-    row_inverse: Vec<f64>,
-    /// Per second-order cone: `(H + eps I)^-1`.
-    cone_inverse: Vec<Eigen>,
+    /// Per block: the Cholesky factor of `M_b` (lower, row-major, `width x width` of
+    /// stride `width`).
+    m_factor: Vec<[f64; MAX_BLOCK * MAX_BLOCK]>,
     /// Per block: `V_b = L_b^-1 C_b^T` (`L_b` the factor of `M_b`, so that
-    /// `C_b M_b^-1 C_b^T = V_b^T V_b`), `[block][coupling row][place]`.
+    /// `C_b M_b^-1 C_b^T = V_b^T V_b`), laid out as the layout's `coupling_a`.
     linv_ct: Vec<f64>,
     /// The Schur complement's Cholesky factor, `nc x nc` row-major.
     s_factor: Vec<f64>,
@@ -67,14 +65,9 @@ impl Kkt {
     pub(super) fn resize(&mut self, layout: &Layout) {
         let (n, m, blocks) = (layout.n, layout.m, layout.blocks.len());
         self.m_factor.clear();
-        self.m_factor.resize(blocks, [0.0; 9]);
-        self.row_inverse.clear();
-        self.row_inverse.resize(layout.rows.len(), 0.0);
-        self.cone_inverse.clear();
-        self.cone_inverse
-            .resize(layout.cones.len(), [([0.0; 3], 0.0); 3]);
+        self.m_factor.resize(blocks, [0.0; MAX_BLOCK * MAX_BLOCK]);
         self.linv_ct.clear();
-        self.linv_ct.resize(blocks * layout.nc() * MAX_BLOCK, 0.0);
+        self.linv_ct.resize(layout.nc() * n, 0.0);
         self.s_factor.clear();
         self.s_factor.resize(layout.nc() * layout.nc(), 0.0);
         for vector in [&mut self.e1, &mut self.dx] {
@@ -89,7 +82,7 @@ impl Kkt {
 
     /// Factors the system at the scaling `scaling`; false if a pivot is not positive
     /// (a numerical failure: the regularised system is positive definite in theory).
-    pub(super) fn factor(&mut self, layout: &Layout, scaling: &Scaling) -> bool {
+    pub(super) fn factor(&mut self, layout: &Layout, cones: &mut Cones) -> bool {
         // The largest diagonal entry of the unregularised KKT matrix.
         let mut max_diagonal: f64 = 0.0;
         for block in &layout.blocks {
@@ -97,107 +90,74 @@ impl Kkt {
                 max_diagonal = max_diagonal.max(block.p[4 * i].abs());
             }
         }
-        for row in &layout.rows {
-            let w = scaling.w[row.row];
-            max_diagonal = max_diagonal.max(w * w);
-        }
-        for cone in &layout.cones {
-            let h = scaling.soc_h(cone.start);
-            for i in 0..3 {
-                max_diagonal = max_diagonal.max(h[4 * i].abs());
-            }
-        }
+        max_diagonal = max_diagonal.max(cones.max_h_diagonal());
         // A regularisation far below Clarabel's first: the blocks are positive definite
         // through their cones, and the Schur complement is whenever `G` has full rank, so
         // the solve is then accurate without refinement. Where a pivot fails (a
         // rank-deficient `G`, a block no cone pins down), Clarabel's regularisation,
         // and refinement of every solve, as it does.
         self.regularised = false;
-        if self.factor_with(
-            layout,
-            scaling,
-            SMALL_REGULARISATION * max_diagonal.max(1.0),
-        ) {
+        if self.factor_with(layout, cones, SMALL_REGULARISATION * max_diagonal.max(1.0)) {
             return true;
         }
         self.regularised = true;
         self.factor_with(
             layout,
-            scaling,
+            cones,
             STATIC_REGULARISATION + f64::EPSILON * f64::EPSILON * max_diagonal,
         )
     }
 
-    fn factor_with(&mut self, layout: &Layout, scaling: &Scaling, eps: f64) -> bool {
+    fn factor_with(&mut self, layout: &Layout, cones: &mut Cones, eps: f64) -> bool {
         self.eps = eps;
         // The cones' rows are eliminated through (H + eps I)^-1, Clarabel's
         // regularised (2,2) block, which bounds it by 1 / eps where a slack meets its
-        // cone's boundary. For a second-order cone it comes from H's eigenvalues, known
-        // in closed form ([`Scaling::soc_regularised_inverse`]): forming H + eps I and
-        // inverting it would lose its small eigenvalue to cancellation.
-        for (index, row) in layout.rows.iter().enumerate() {
-            let w = scaling.w[row.row];
-            self.row_inverse[index] = 1.0 / (w * w + eps);
-        }
-        for (index, cone) in layout.cones.iter().enumerate() {
-            self.cone_inverse[index] = scaling.soc_regularised_inverse(cone.start, eps);
-        }
+        // cone's boundary; each cone keeps its own (a second-order cone's from H's
+        // eigenvalues, known in closed form: forming H + eps I and inverting it would
+        // lose its small eigenvalue to cancellation).
+        cones.factor_regularised_inverse(eps);
         let nc = layout.nc();
-        let stride = nc * MAX_BLOCK;
+        let s = &mut self.s_factor;
+        s[..nc * nc].fill(0.0);
         for (b, block) in layout.blocks.iter().enumerate() {
-            let mut m = block.p;
-            for i in 0..MAX_BLOCK {
-                m[4 * i] += eps;
-            }
-            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let a = &layout.rows[index].a;
-                let h = self.row_inverse[index];
-                for i in 0..MAX_BLOCK {
-                    let hai = h * a[i];
-                    for j in 0..MAX_BLOCK {
-                        m[3 * i + j] += hai * a[j];
-                    }
+            let ok = by_width!(block.width, W => {
+                let mut m = block.p;
+                for i in 0..W {
+                    m[(W + 1) * i] += eps;
                 }
-            }
-            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
-                let a = &layout.cones[index].a;
-                // m += sum_k weight_k (A^T q_k)(A^T q_k)^T, A 3 x 3.
-                for (q, weight) in &self.cone_inverse[index] {
-                    let mut aq = [0.0; MAX_BLOCK];
-                    for j in 0..MAX_BLOCK {
-                        aq[j] = a[j] * q[0] + a[3 + j] * q[1] + a[6 + j] * q[2];
-                    }
-                    for i in 0..MAX_BLOCK {
-                        let waqi = weight * aq[i];
-                        for j in 0..MAX_BLOCK {
-                            m[3 * i + j] += waqi * aq[j];
+                for group in layout.groups_of(b) {
+                    cones
+                        .get(group.cone)
+                        .add_eliminated(group.first, &group.a, MAX_BLOCK, W, &mut m);
+                }
+                if !cholesky::<Reciprocal>(&mut m[..W * W], W, W) {
+                    return false;
+                }
+                self.m_factor[b] = m;
+                // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
+                let v = &mut self.linv_ct[nc * block.offset..nc * (block.offset + W)];
+                v.copy_from_slice(layout.coupling_of(b));
+                for column in v.chunks_exact_mut(W) {
+                    forward::<W>(&m, column);
+                }
+                // S += V_b^T V_b.
+                for i in 0..nc {
+                    let vi = &v[i * W..(i + 1) * W];
+                    for j in 0..=i {
+                        let mut sum = vi[0] * v[j * W];
+                        for place in 1..W {
+                            sum += vi[place] * v[j * W + place];
                         }
+                        s[nc * i + j] += sum;
                     }
                 }
-            }
-            if !cholesky::<Reciprocal>(&mut m, 3, 3) {
+                true
+            });
+            if !ok {
                 return false;
-            }
-            self.m_factor[b] = m;
-            // V_b = L_b^-1 C_b^T, so that C_b M_b^-1 C_b^T = V_b^T V_b.
-            let v = &mut self.linv_ct[b * stride..(b + 1) * stride];
-            v.copy_from_slice(&layout.coupling_a[b * stride..(b + 1) * stride]);
-            for column in v.chunks_exact_mut(MAX_BLOCK) {
-                forward(&m, column);
             }
         }
         // S = sum_b V_b^T V_b + eps I (the zero cone's H is zero).
-        let s = &mut self.s_factor;
-        s[..nc * nc].fill(0.0);
-        for v in self.linv_ct[..layout.blocks.len() * stride].chunks_exact(stride) {
-            for i in 0..nc {
-                let vi = &v[i * MAX_BLOCK..(i + 1) * MAX_BLOCK];
-                for j in 0..=i {
-                    let vj = &v[j * MAX_BLOCK..(j + 1) * MAX_BLOCK];
-                    s[nc * i + j] += vi[0] * vj[0] + vi[1] * vj[1] + vi[2] * vj[2];
-                }
-            }
-        }
         for i in 0..nc {
             s[nc * i + i] += eps;
         }
@@ -210,75 +170,73 @@ impl Kkt {
     fn solve_regularised(
         &mut self,
         layout: &Layout,
+        cones: &Cones,
         (r1, r2): (&[f64], &[f64]),
         x: &mut [f64],
         z: &mut [f64],
     ) {
         let nc = layout.nc();
-        let stride = nc * MAX_BLOCK;
         // The right-hand side of S: C M^-1 rhat - r2_C.
         let mut zc = [0.0; MAX_COUPLING];
         for k in 0..nc {
             zc[k] = -r2[layout.coupling[k]];
         }
-        for b in 0..layout.blocks.len() {
-            // rhat_b = r1_b + A_b^T (H + eps)^-1 r2 over the block's rows and cones.
-            let mut y = block_of(r1, b);
-            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let row = &layout.rows[index];
-                let t = self.row_inverse[index] * r2[row.row];
-                for place in 0..MAX_BLOCK {
-                    y[place] += row.a[place] * t;
-                }
-            }
-            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
-                let cone = &layout.cones[index];
-                let r = &r2[cone.start..cone.start + 3];
-                let t = apply(&self.cone_inverse[index], [r[0], r[1], r[2]]);
-                for i in 0..3 {
-                    for place in 0..MAX_BLOCK {
-                        y[place] += cone.a[3 * i + place] * t[i];
+        for (b, block) in layout.blocks.iter().enumerate() {
+            by_width!(block.width, W => {
+                // rhat_b = r1_b + A_b^T (H + eps)^-1 r2 over the block's rows and cones.
+                let mut y = block_x::<W>(r1, block.offset);
+                for group in layout.groups_of(b) {
+                    let mut t = [0.0; MAX_GROUP];
+                    cones.get(group.cone).apply_regularised_inverse(
+                        group.first,
+                        &r2[group.rows()],
+                        &mut t[..group.dim],
+                    );
+                    for i in 0..group.dim {
+                        for place in 0..W {
+                            y[place] += group.a[MAX_BLOCK * i + place] * t[i];
+                        }
                     }
                 }
-            }
-            // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
-            forward(&self.m_factor[b], &mut y);
-            let v = &self.linv_ct[b * stride..(b + 1) * stride];
-            for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
-                zc[k] += dot3(vk, &y);
-            }
-            x[3 * b..3 * b + 3].copy_from_slice(&y);
+                // y_b = L_b^-1 rhat_b (kept in x); C M^-1 rhat = sum_b V_b^T y_b.
+                forward::<W>(&self.m_factor[b], &mut y);
+                let v = &self.linv_ct[nc * block.offset..nc * (block.offset + W)];
+                for (k, vk) in v.chunks_exact(W).enumerate() {
+                    zc[k] += dot::<W>(vk, &y);
+                }
+                x[block.offset..block.offset + W].copy_from_slice(&y);
+            })
         }
         cholesky_substitute::<Reciprocal>(&self.s_factor[..nc * nc], nc, nc, &mut zc[..nc]);
         for k in 0..nc {
             z[layout.coupling[k]] = zc[k];
         }
-        for b in 0..layout.blocks.len() {
-            // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
-            let v = &self.linv_ct[b * stride..(b + 1) * stride];
-            let mut y = block_of(x, b);
-            for (k, vk) in v.chunks_exact(MAX_BLOCK).enumerate() {
-                for place in 0..MAX_BLOCK {
-                    y[place] -= vk[place] * zc[k];
+        for (b, block) in layout.blocks.iter().enumerate() {
+            by_width!(block.width, W => {
+                // x_b = L_b^-T (y_b - V_b z_C) = M_b^-1 (rhat_b - C_b^T z_C).
+                let v = &self.linv_ct[nc * block.offset..nc * (block.offset + W)];
+                let mut y = block_x::<W>(x, block.offset);
+                for (k, vk) in v.chunks_exact(W).enumerate() {
+                    for place in 0..W {
+                        y[place] -= vk[place] * zc[k];
+                    }
                 }
-            }
-            backward(&self.m_factor[b], &mut y);
-            x[3 * b..3 * b + 3].copy_from_slice(&y);
-            // z = (H + eps)^-1 (A x - r2) on the block's rows and cones.
-            for index in layout.rows_of[b]..layout.rows_of[b + 1] {
-                let row = &layout.rows[index];
-                z[row.row] = self.row_inverse[index] * (dot3(&row.a, &y) - r2[row.row]);
-            }
-            for index in layout.cones_of[b]..layout.cones_of[b + 1] {
-                let cone = &layout.cones[index];
-                let r = &r2[cone.start..cone.start + 3];
-                let mut w = [0.0; 3];
-                for i in 0..3 {
-                    w[i] = dot3(&cone.a[3 * i..3 * i + 3], &y) - r[i];
+                backward::<W>(&self.m_factor[b], &mut y);
+                x[block.offset..block.offset + W].copy_from_slice(&y);
+                // z = (H + eps)^-1 (A x - r2) on the block's rows and cones.
+                for group in layout.groups_of(b) {
+                    let r = &r2[group.rows()];
+                    let mut w = [0.0; MAX_GROUP];
+                    for i in 0..group.dim {
+                        w[i] = dot::<W>(&group.a[MAX_BLOCK * i..], &y) - r[i];
+                    }
+                    cones.get(group.cone).apply_regularised_inverse(
+                        group.first,
+                        &w[..group.dim],
+                        &mut z[group.rows()],
+                    );
                 }
-                let zc = apply(&self.cone_inverse[index], w);
-                z[cone.start..cone.start + 3].copy_from_slice(&zc);
-            }
+            })
         }
     }
 
@@ -286,14 +244,14 @@ impl Kkt {
     fn refine_error(
         &mut self,
         layout: &Layout,
-        scaling: &Scaling,
+        cones: &Cones,
         (r1, r2): (&[f64], &[f64]),
         x: &[f64],
         z: &[f64],
     ) -> f64 {
         layout.p_mul(x, &mut self.e1);
         layout.at_mul(z, &mut self.e1, 1.0, 1.0);
-        scaling.mul_h(layout, z, &mut self.hz);
+        cones.mul_h(z, &mut self.hz);
         layout.a_mul(x, &mut self.e2, 1.0, 0.0);
         let mut norm: f64 = 0.0;
         for i in 0..layout.n {
@@ -316,12 +274,12 @@ impl Kkt {
     pub(super) fn solve(
         &mut self,
         layout: &Layout,
-        scaling: &Scaling,
+        cones: &Cones,
         rhs: (&[f64], &[f64]),
         x: &mut [f64],
         z: &mut [f64],
     ) -> bool {
-        self.solve_regularised(layout, rhs, x, z);
+        self.solve_regularised(layout, cones, rhs, x, z);
         if !self.refine && !self.regularised {
             return x.iter().chain(z.iter()).all(|v| v.is_finite());
         }
@@ -330,7 +288,7 @@ impl Kkt {
             .iter()
             .chain(rhs.1)
             .fold(0.0_f64, |acc, value| acc.max(value.abs()));
-        let mut error = self.refine_error(layout, scaling, rhs, x, z);
+        let mut error = self.refine_error(layout, cones, rhs, x, z);
         if !error.is_finite() {
             return false;
         }
@@ -340,7 +298,7 @@ impl Kkt {
             }
             let (mut e1, mut e2) = (std::mem::take(&mut self.e1), std::mem::take(&mut self.e2));
             let (mut dx, mut dz) = (std::mem::take(&mut self.dx), std::mem::take(&mut self.dz));
-            self.solve_regularised(layout, (&e1, &e2), &mut dx, &mut dz);
+            self.solve_regularised(layout, cones, (&e1, &e2), &mut dx, &mut dz);
             for i in 0..layout.n {
                 dx[i] += x[i];
             }
@@ -350,7 +308,7 @@ impl Kkt {
             std::mem::swap(&mut self.e1, &mut e1);
             std::mem::swap(&mut self.e2, &mut e2);
             let last = error;
-            error = self.refine_error(layout, scaling, rhs, &dx, &dz);
+            error = self.refine_error(layout, cones, rhs, &dx, &dz);
             let improved = last / error;
             if improved > 1.0 && error.is_finite() {
                 x.copy_from_slice(&dx);
@@ -369,18 +327,28 @@ impl Kkt {
     }
 }
 
-/// `b = L^-1 b` for a block's factor (reciprocal diagonal).
+/// `b = L^-1 b` for a block's factor (`W x W`, reciprocal diagonal).
 #[inline]
-fn forward(l: &[f64; 9], b: &mut [f64]) {
+fn forward<const W: usize>(l: &[f64], b: &mut [f64]) {
     b[0] *= l[0];
-    b[1] = (b[1] - l[3] * b[0]) * l[4];
-    b[2] = (b[2] - l[6] * b[0] - l[7] * b[1]) * l[8];
+    for i in 1..W {
+        let mut value = b[i];
+        for k in 0..i {
+            value -= l[W * i + k] * b[k];
+        }
+        b[i] = value * l[(W + 1) * i];
+    }
 }
 
 /// `b = L^-T b` for a block's factor.
 #[inline]
-fn backward(l: &[f64; 9], b: &mut [f64]) {
-    b[2] *= l[8];
-    b[1] = (b[1] - l[7] * b[2]) * l[4];
-    b[0] = (b[0] - l[3] * b[1] - l[6] * b[2]) * l[0];
+fn backward<const W: usize>(l: &[f64], b: &mut [f64]) {
+    b[W - 1] *= l[(W + 1) * (W - 1)];
+    for i in (0..W - 1).rev() {
+        let mut value = b[i];
+        for k in i + 1..W {
+            value -= l[W * k + i] * b[k];
+        }
+        b[i] = value * l[(W + 1) * i];
+    }
 }
