@@ -958,6 +958,29 @@ components:
     Status:
       type: string
       enum: [optimal, infeasible, inaccurate, converged, generation_limit, evaluation_limit, time_limit, cancelled]
+    Stage:
+      description: >-
+        Exact answers: the stage of the solve that answered. The stages run in this order,
+        each answering or handing on to the next: `newton` (Newton steps on the dual from
+        the least-norm multipliers, under objective `total` with friction cones; no
+        interior-point run), `warm_newton` (the same from another load's optimal
+        multipliers on the same grasp), `prepared_grasp` (the warm steps on the grasp kept
+        prepared from the last load: no program built), `interior_point` (an
+        interior-point run at the tight tolerances), `standard_tolerances` (again at the
+        standard ones, when the tight answer was not certified), `refined_frame` (the
+        program written in units of its optimum, when that is far below the load's
+        scale), `polished` (an interior-point optimum taken to round-off by Newton steps
+        on the dual), `closest_grasp` (no optimum was accepted: the closest grasp's
+        program and the Farkas certificates answered; every `infeasible` answer, and an
+        `inaccurate` one without an accepted optimum). The default conic solver, the
+        structured one, covers the Newton stages too: an answer whose `detail` does not
+        say "solved by Clarabel" is the structured path's, by its Newton steps when
+        `stage` is one of the three Newton stages. `warm_newton` and `prepared_grasp`
+        come from the library's warm solves of one grasp under many loads
+        (`exact::Family`); a `/v1/solve` answer and a batch candidate are solved cold.
+        Absent from EP answers.
+      type: string
+      enum: [newton, warm_newton, prepared_grasp, interior_point, standard_tolerances, refined_frame, polished, closest_grasp]
     Solution:
       type: object
       required: [status, method, objective, contacts, norm, normal_norm, residuals, feasible, elapsed_us]
@@ -987,6 +1010,7 @@ components:
             cones; no interior-point run).
           type: integer
           minimum: 0
+        stage: { $ref: '#/components/schemas/Stage' }
         generations: { type: integer, minimum: 0 }
         evaluations: { type: integer, minimum: 0 }
         elapsed_us: { type: integer, minimum: 0 }
@@ -1303,6 +1327,9 @@ components:
         normal_norm: { type: number, minimum: 0 }
         feasible: { type: boolean }
         residuals: { $ref: '#/components/schemas/Residuals' }
+        stage:
+          $ref: '#/components/schemas/Stage'
+          description: An exact candidate's solve, the stage that answered it, as a single solve's answer names it (absent for the EP).
         contacts:
           type: array
           items: { $ref: '#/components/schemas/ContactForce' }

@@ -24,7 +24,7 @@ use crate::quality::{
     MarginStatus, Measure, ScoreSettings, Scores,
 };
 use crate::request::{LimitApplied, MethodConfig, Request};
-use crate::solution::{ContactForce, Solution, Status};
+use crate::solution::{ContactForce, Solution, Stage, Status};
 
 /// The most candidates one batch may hold by default (`--max-batch` on the service).
 pub const DEFAULT_MAX_CANDIDATES: usize = 10_000;
@@ -218,6 +218,10 @@ pub struct Scored {
     pub normal_norm: f64,
     pub feasible: bool,
     pub residuals: Residuals,
+    /// An exact candidate's solve: the stage that answered, as a single solve's answer
+    /// names it (absent for the EP).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stage: Option<Stage>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contacts: Option<Vec<ContactForce>>,
     /// The measures asked for, each with its evidence.
@@ -608,6 +612,7 @@ impl Scored {
             normal_norm: solution.normal_norm,
             feasible: solution.feasible,
             residuals: solution.residuals,
+            stage: solution.stage,
             contacts: forces.then_some(solution.contacts),
             measures: None,
             detail: solution.detail,

@@ -34,6 +34,59 @@ pub enum Status {
     Cancelled,
 }
 
+/// The stage of the exact solve that answered (`exact::solve` runs them in this order,
+/// each a checkpoint that answers or hands on to the next): the answer names it, apart
+/// from the conic solver of its path (the structured path's Newton steps are its own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Newton steps on the dual from the least-norm multipliers (objective `total`,
+    /// cones; the structured path's first try): no interior-point run.
+    Newton,
+    /// Newton steps on the dual from another load's optimal multipliers (an
+    /// `exact::Family`'s warm start).
+    WarmNewton,
+    /// The warm Newton steps on the grasp an `exact::Family` kept prepared for another
+    /// load: no program built.
+    PreparedGrasp,
+    /// An interior-point run at the tight tolerances.
+    InteriorPoint,
+    /// An interior-point run at the standard tolerances, when the tight one's answer was
+    /// not certified.
+    StandardTolerances,
+    /// An interior-point run on the program written in units of its optimum, when the
+    /// optimum is far below the load's scale.
+    RefinedFrame,
+    /// An interior-point optimum taken to round-off by Newton steps on the dual.
+    Polished,
+    /// No optimum was accepted: the closest grasp's program (and the Farkas
+    /// certificates) answered.
+    ClosestGrasp,
+}
+
+impl Stage {
+    /// Every stage, in the order the exact solve runs them.
+    pub const ALL: [Stage; 8] = [
+        Stage::Newton,
+        Stage::WarmNewton,
+        Stage::PreparedGrasp,
+        Stage::InteriorPoint,
+        Stage::StandardTolerances,
+        Stage::RefinedFrame,
+        Stage::Polished,
+        Stage::ClosestGrasp,
+    ];
+
+    /// Whether the answer is a point of the Newton steps on the dual alone (kept only
+    /// through the same KKT gate as the interior-point answers: not checked again).
+    pub fn is_newton(self) -> bool {
+        matches!(
+            self,
+            Stage::Newton | Stage::WarmNewton | Stage::PreparedGrasp
+        )
+    }
+}
+
 /// One contact's force in its local frame and in world coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ContactForce {
@@ -205,6 +258,11 @@ pub struct Solution {
     /// on the dual when those answered it (objective `total`, friction cones).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub iterations: Option<u64>,
+    /// Exact: the stage of the solve that answered (`newton`, `warm_newton`,
+    /// `prepared_grasp`, `interior_point`, `standard_tolerances`, `refined_frame`,
+    /// `polished`, `closest_grasp`). Absent from the EP's answers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage: Option<Stage>,
     /// Generations run (EP).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub generations: Option<u64>,

@@ -57,6 +57,9 @@ use crate::method::{ContactLaw, FrictionModel, Method, Objective};
 use crate::model::Problem;
 use crate::numeric::{saturated, stable_norm};
 use crate::scale::Frame;
+// The stage that answered is part of the answer (`Solution::stage`), so it is the
+// answer's type: `exact` names it from there, and the answer imports nothing of `exact`.
+pub use crate::solution::Stage;
 use crate::solution::{Closest, ContactForce, Evidence, Solution, Status};
 
 /// The primal-dual answer to the main program, from the Newton steps on the dual, the
@@ -90,45 +93,6 @@ pub struct Certificate {
     /// each program the structured solver handed to Clarabel (outside its class, or not
     /// solved), and a whole solve it did not certify.
     pub notes: Vec<String>,
-}
-
-/// The stages of the exact solve (`certified_from`), in the order they run; each names
-/// the answers it gives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stage {
-    /// Newton steps on the dual from the least-norm multipliers (objective `total`,
-    /// cones; the structured path's first try): no interior-point run.
-    Newton,
-    /// Newton steps on the dual from another load's optimal multipliers (a
-    /// [`Family`]'s warm start).
-    WarmNewton,
-    /// The warm Newton steps on the grasp a [`Family`] kept prepared for another load:
-    /// no program built.
-    PreparedGrasp,
-    /// An interior-point run at the tight tolerances.
-    InteriorPoint,
-    /// An interior-point run at the standard tolerances, when the tight one's answer was
-    /// not certified.
-    StandardTolerances,
-    /// An interior-point run on the program written in units of its optimum, when the
-    /// optimum is far below the load's scale.
-    RefinedFrame,
-    /// An interior-point optimum taken to round-off by Newton steps on the dual.
-    Polished,
-    /// No optimum was accepted: the closest grasp's program (and the Farkas
-    /// certificates) answered.
-    ClosestGrasp,
-}
-
-impl Stage {
-    /// Whether the answer is a point of the Newton steps on the dual alone (kept only
-    /// through the same KKT gate as the interior-point answers: not checked again).
-    pub fn is_newton(self) -> bool {
-        matches!(
-            self,
-            Stage::Newton | Stage::WarmNewton | Stage::PreparedGrasp
-        )
-    }
 }
 
 /// The conic solver behind an exact answer.
@@ -898,6 +862,7 @@ fn verdict_stage(
             (false, _) => Vec::new(),
         },
     };
+    solution.stage = Some(certificate.stage);
     Ok((solution, certificate))
 }
 
@@ -951,6 +916,8 @@ fn solution_of(objective: Objective, attempt: Attempt) -> (Solution, Answer) {
         residuals: evidence.residuals,
         feasible: evidence.feasible,
         iterations: Some(answer.iterations),
+        // Named by the stage that gives the verdict (`verdict_stage`, `on_prepared`).
+        stage: None,
         generations: None,
         evaluations: None,
         elapsed_us: 0,
@@ -1023,6 +990,7 @@ fn on_prepared(
         solver: ConicSolver::Structured,
         notes: vec![WARM_NOTE.to_owned(), PREPARED_NOTE.to_owned()],
     };
+    solution.stage = Some(certificate.stage);
     Ok(Some((solution, certificate)))
 }
 

@@ -78,6 +78,7 @@ async fn json_and_ndjson_answers_agree_and_each_candidate_is_its_exact_solve() {
         assert_eq!(result["status"], alone["status"], "{index}");
         assert_eq!(result["norm"], alone["norm"], "{index}");
         assert_eq!(result["contacts"], alone["contacts"], "{index}: the forces");
+        assert_eq!(result["stage"], alone["stage"], "{index}: the stage");
     }
     // The ranking: every candidate that holds the load, smallest norm first.
     let ranking: Vec<usize> = answer["ranking"]

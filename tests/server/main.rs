@@ -26,4 +26,5 @@ mod json_text;
 mod page;
 mod service;
 mod spec;
+mod stage;
 mod wording;

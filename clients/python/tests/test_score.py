@@ -15,6 +15,17 @@ from support import mixed_candidates, opposite_faces_grasp, unbalanced_wrench
 IN_FLIGHT = "grasp_force_batch_candidates_in_flight"
 # The exact solver's process-wide counts (labelled series): every candidate's solve adds
 # to them, whether its result is read or not.
+#: The exact solve's stages, as the spec's `Stage` names them.
+EXACT_STAGES = {
+    "newton",
+    "warm_newton",
+    "prepared_grasp",
+    "interior_point",
+    "standard_tolerances",
+    "refined_frame",
+    "polished",
+    "closest_grasp",
+}
 SOLVER_WORK = ("grasp_force_newton_solves_total{", "grasp_force_structured_programs_total{")
 
 
@@ -49,10 +60,11 @@ def test_streamed_and_json_answers_agree(gf: Client) -> None:
     by_index = {r.index: r for r in streamed}
     for result in scores.results:
         other = by_index[result.index]
-        assert (other.status, other.feasible, other.error) == (
+        assert (other.status, other.feasible, other.error, other.stage) == (
             result.status,
             result.feasible,
             result.error,
+            result.stage,
         )
         if result.ok:
             assert other.norm == pytest.approx(result.norm, rel=1e-12)
@@ -66,6 +78,11 @@ def test_streamed_and_json_answers_agree(gf: Client) -> None:
     # The sampler makes both kinds: the ranking has something to leave out.
     assert feasible and infeasible
     assert all(r.status == "infeasible" for r in infeasible)
+    # Every scored candidate (the batch's default method is exact) names the stage of
+    # its solve that answered, as a single solve does: the closest grasp's when infeasible.
+    assert all(r.stage == "closest_grasp" for r in infeasible)
+    assert all(r.stage in EXACT_STAGES for r in feasible)
+    assert all(r.stage is None for r in scores.results if not r.ok)
     assert scores.best is not None and scores.best.index == scores.ranking[0]
     assert scores.best.norm == min(r.norm for r in feasible)
     assert [r.index for r in scores.ranked()] == scores.ranking

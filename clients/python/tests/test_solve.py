@@ -35,6 +35,9 @@ def test_solve_matches_the_raw_api_and_balances_the_load(gf: Client, server) -> 
     assert got == raw
     assert solution["status"] == "optimal" and solution["feasible"] is True
     assert solution["lower_bound"] <= solution["norm"]
+    # The answer names the stage of the exact solve that answered: here the Newton
+    # steps on the dual (objective total, friction cones), the first stage.
+    assert solution["stage"] == "newton"
 
     # Checked here, from the forces alone: equilibrium, each friction cone, the norm.
     forces = [contact["force"] for contact in solution["contacts"]]

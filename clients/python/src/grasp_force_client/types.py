@@ -102,6 +102,10 @@ class Solution(TypedDict, total=False):
     residuals: Residuals
     feasible: bool
     iterations: int
+    #: Exact answers: the stage of the solve that answered ("newton", "warm_newton",
+    #: "prepared_grasp", "interior_point", "standard_tolerances", "refined_frame",
+    #: "polished", "closest_grasp"); absent from EP answers.
+    stage: str
     generations: int
     evaluations: int
     elapsed_us: int
@@ -168,7 +172,8 @@ class Result:
 
     `measures` is the result's grasp-quality measures, as the server sends them, when the
     batch asked for some (else `None`); `contacts` the forces when the batch asked for
-    them (`forces=True`).
+    them (`forces=True`); `stage` the stage of an exact candidate's solve that answered
+    (as a single solve's answer names it; `None` for the EP and for an error).
     """
 
     index: int
@@ -177,6 +182,7 @@ class Result:
     normal_norm: Optional[float]
     feasible: bool
     residuals: Optional[Residuals]
+    stage: Optional[str]
     contacts: Optional[List[ContactForce]]
     detail: Optional[str]
     measures: Optional[Any]
@@ -198,6 +204,7 @@ class Result:
             normal_norm=_opt_float(data.get("normal_norm")),
             feasible=bool(data.get("feasible", False)),
             residuals=data.get("residuals"),
+            stage=data.get("stage"),
             contacts=data.get("contacts"),
             detail=data.get("detail"),
             measures=data.get("measures"),
