@@ -9,21 +9,20 @@
 #   WEB_DIR=web scripts/browser.sh BINARY   # serves the page from web/ on disk (--web-dir)
 #
 # Installs chromium (apt) when /usr/bin/chromium is missing and runs `npm ci` in
-# tests/browser; playwright's own browser download is never used.
+# tests/browser when its package-lock.json changed (scripts/setup-lib.sh); playwright's
+# own browser download is never used.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/server-lib.sh
+source scripts/setup-lib.sh
 
 binary=${1:-./target/release/grasp-force}
 port=${2:-}
 
-if [ ! -x /usr/bin/chromium ]; then
-  apt-get update
-  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium
-fi
+[ -x /usr/bin/chromium ] || apt_install --no-install-recommends chromium
 /usr/bin/chromium --version
 
-(cd tests/browser && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund)
+npm_ci tests/browser
 
 logs=$(mktemp -d)
 token=$(head -c 18 /dev/urandom | base64 | tr -d '/+=')

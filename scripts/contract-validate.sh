@@ -10,23 +10,17 @@
 #
 #   scripts/contract-validate.sh [BINARY [PORT]]   # default ./target/release/grasp-force, a free port
 #
-# A venv of its own, .venv-contract-validate (rebuilt when the pinned requirements change).
+# A venv of its own, .venv-contract-validate (made anew when the pinned requirements change).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/setup-lib.sh
 
 binary=$(realpath -m "${1:-./target/release/grasp-force}")
 [ -x "$binary" ] || { echo "no grasp-force binary at $binary" >&2; exit 1; }
 port=${2:-}
 venv=$(realpath -m "${CONTRACT_VALIDATE_VENV:-.venv-contract-validate}")
-requirements=scripts/contract-validate-requirements.txt
-export PIP_DISABLE_PIP_VERSION_CHECK=1 PYTHONDONTWRITEBYTECODE=1
 
-if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
-  rm -rf "$venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet -r "$requirements"
-  cp "$requirements" "$venv/requirements.txt"
-fi
+python_venv "$venv" scripts/contract-validate-requirements.txt
 
 "$venv/bin/openapi-spec-validator" api/openapi.yaml
 

@@ -18,19 +18,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/server-lib.sh
+source scripts/setup-lib.sh
 
 binary=${1:-./target/release/grasp-force}
 port=${2:-}
 venv=${CONTRACT_VENV:-.venv-contract}
-requirements=scripts/contract-requirements.txt
 
-# A venv of its own, rebuilt when the pinned requirements change.
-if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
-  rm -rf "$venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check -r "$requirements"
-  cp "$requirements" "$venv/requirements.txt"
-fi
+# A venv of its own, made anew when the pinned requirements change.
+python_venv "$venv" scripts/contract-requirements.txt
 
 log=$(mktemp)
 stop_server() {

@@ -8,32 +8,26 @@
 #   scripts/proxy.sh [BINARY]      # default ./target/release/grasp-force
 #   PYTEST_ARGS='-k drain' scripts/proxy.sh BINARY
 #
-# A venv of its own, .venv-proxy (rebuilt when the pinned requirements change).
+# The venv .venv-python, shared with the README test and the Python client's tests (made
+# anew when their pinned requirements change: scripts/setup-lib.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/setup-lib.sh
 
 binary=$(realpath -m "${1:-./target/release/grasp-force}")
 [ -x "$binary" ] || { echo "no grasp-force binary at $binary" >&2; exit 1; }
-venv=$(realpath -m "${PROXY_VENV:-.venv-proxy}")
-requirements=scripts/proxy-requirements.txt
-export PIP_DISABLE_PIP_VERSION_CHECK=1 PYTHONDONTWRITEBYTECODE=1
+venv=$(realpath -m "${PROXY_VENV:-$PYTHON_VENV}")
 
 nginx=$(command -v nginx || echo /usr/sbin/nginx)
 if [ ! -x "$nginx" ]; then
   # Debian's nginx; its package starts no service where policy-rc.d forbids it, and one
   # that starts listens on port 80, which the test does not use.
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nginx-light >/dev/null
+  apt_install nginx-light
   nginx=$(command -v nginx || echo /usr/sbin/nginx)
 fi
 "$nginx" -v
 
-if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
-  rm -rf "$venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet -r "$requirements"
-  cp "$requirements" "$venv/requirements.txt"
-fi
+python_venv "$venv" "${PYTHON_REQUIREMENTS[@]}"
 
 # shellcheck disable=SC2086
 GRASP_FORCE_BIN="$binary" NGINX_BIN="$nginx" "$venv/bin/python" -m pytest -p no:cacheprovider \

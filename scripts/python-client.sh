@@ -6,27 +6,21 @@
 #   scripts/python-client.sh [BINARY]      # default ./target/release/grasp-force
 #   PYTEST_ARGS='-k score' scripts/python-client.sh BINARY
 #
-# A venv of its own, .venv-python-client (rebuilt when the pinned requirements change),
-# gets the pinned tools and this checkout's package, installed as a user would:
-# `pip install ./clients/python`.
+# The venv .venv-python, shared with the README test and the proxy test (made anew when
+# their pinned requirements change: scripts/setup-lib.sh), gets the pinned tools and
+# this checkout's package, installed as a user would: `pip install ./clients/python`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/setup-lib.sh
 
 binary=$(realpath -m "${1:-./target/release/grasp-force}")
 [ -x "$binary" ] || { echo "no grasp-force binary at $binary" >&2; exit 1; }
-venv=$(realpath -m "${PYTHON_CLIENT_VENV:-.venv-python-client}")
-requirements=scripts/python-client-requirements.txt
-export PIP_DISABLE_PIP_VERSION_CHECK=1 PYTHONDONTWRITEBYTECODE=1
+venv=$(realpath -m "${PYTHON_CLIENT_VENV:-$PYTHON_VENV}")
 
-if ! cmp -s "$requirements" "$venv/requirements.txt" 2>/dev/null; then
-  rm -rf "$venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet -r "$requirements"
-  cp "$requirements" "$venv/requirements.txt"
-fi
-# The package as this checkout has it, every run (its version does not change with its
-# code, so pip would keep an older build); its dependencies are the pinned ones above.
-"$venv/bin/pip" install --quiet --force-reinstall --no-deps ./clients/python
+python_venv "$venv" "${PYTHON_REQUIREMENTS[@]}"
+# The package as this checkout has it (installed again whenever its files change: its
+# version does not change with its code); its dependencies are the pinned ones above.
+client_into "$venv"
 "$venv/bin/pip" check
 "$venv/bin/python" -c 'import grasp_force_client, httpx; print("grasp-force-client", grasp_force_client.__version__, "on httpx", httpx.__version__)'
 
