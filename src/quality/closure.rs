@@ -19,6 +19,7 @@ use crate::error::{InputError, SolveError};
 use crate::exact::Family;
 use crate::method::{FrictionModel, Objective};
 use crate::model::{Load, Problem};
+use crate::quality::closure_dual::{ClosureDual, UnitAnswer};
 use crate::quality::reported::finite;
 use crate::scale::Frame;
 use crate::solution::{FarkasCertificate, Status};
@@ -142,9 +143,46 @@ pub fn force_closure(
     friction_model: FrictionModel,
     budget: &Budget,
 ) -> Result<ForceClosure, SolveError> {
+    closure_with(family, problem, friction_model, budget, Path::DualFirst)
+}
+
+/// [`force_closure`] by 12 exact solves alone, without the Newton steps on one dual
+/// first: the reference the tests compare it with (`tests/core/quality.rs`) and the
+/// baseline of the benchmark.
+#[doc(hidden)]
+pub fn force_closure_by_exact_solves(
+    family: &mut Family,
+    problem: &Problem,
+    friction_model: FrictionModel,
+    budget: &Budget,
+) -> Result<ForceClosure, SolveError> {
+    closure_with(family, problem, friction_model, budget, Path::ExactOnly)
+}
+
+/// How the unit wrenches are solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Path {
+    /// Newton steps on one dual of the grasp, the exact solve for what they leave.
+    DualFirst,
+    /// An exact solve each.
+    ExactOnly,
+}
+
+fn closure_with(
+    family: &mut Family,
+    problem: &Problem,
+    friction_model: FrictionModel,
+    budget: &Budget,
+    path: Path,
+) -> Result<ForceClosure, SolveError> {
     let frame = Frame::of(problem);
     let free = problem.without_joints();
     let mut wrenches = Vec::with_capacity(Direction::ALL.len());
+    // The Newton steps on one dual first (`closure_dual`); what they leave, and every
+    // grasp they do not apply to, is solved exactly.
+    let mut fast = (path == Path::DualFirst)
+        .then(|| ClosureDual::new(&free, frame, friction_model))
+        .flatten();
     for direction in Direction::ALL {
         let load = direction.load(&frame).ok_or_else(|| {
             InputError::new(
@@ -153,6 +191,25 @@ pub fn force_closure(
                  (force unit times length) is beyond the range of a double",
             )
         })?;
+        if let Some(dual) = fast.as_mut()
+            && let Some(answer) = dual.solve(load, budget).map_err(SolveError::Stopped)?
+        {
+            wrenches.push(match answer {
+                UnitAnswer::Balanced { norm } => UnitWrench {
+                    direction,
+                    status: Status::Optimal,
+                    norm: finite(norm),
+                    certificate: None,
+                },
+                UnitAnswer::Refuted { certificate } => UnitWrench {
+                    direction,
+                    status: Status::Infeasible,
+                    norm: None,
+                    certificate: Some(certificate),
+                },
+            });
+            continue;
+        }
         let solution = family.solve_within(
             &free.with_load(load),
             Objective::Total,

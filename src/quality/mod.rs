@@ -26,6 +26,7 @@
 //! does, and fails only as a solve does ([`SolveError`]).
 
 mod closure;
+mod closure_dual;
 pub mod epsilon;
 mod friction_margin;
 pub mod inner_hull;
@@ -36,7 +37,9 @@ pub mod wrench_space;
 
 use serde::{Deserialize, Serialize};
 
-pub use self::closure::{Direction, ForceClosure, UnitWrench, force_closure};
+pub use self::closure::{
+    Direction, ForceClosure, UnitWrench, force_closure, force_closure_by_exact_solves,
+};
 pub use self::epsilon::{
     EPSILON_TOLERANCE, EPSILON_TOLERANCE_MIN, Epsilon, EpsilonStatus, epsilon,
 };

@@ -661,6 +661,103 @@ fn force_closure_agrees_with_random_wrenches_and_cold_solves() {
     assert!(closed >= 10 && open >= 8, "{closed} closed, {open} open");
 }
 
+/// The 12 unit wrenches on one dual (the default path) answer as 12 exact solves do
+/// (`force_closure_by_exact_solves`, the path before it): the same verdict, the same
+/// failed wrenches and statuses, the same norms within 1e-9 relative; and each
+/// certificate of a failed wrench is checked independently of both, by the closed-form
+/// support function `h` of the wrench space at unit normal forces (`wrench_space`, no
+/// solver): the unit wrench leans along its direction `u` at least `1e7 h(u)`, so that no
+/// grasp with forces up to `1e7` force units balances it. Generated grasps of 3-6 contacts, isotropic,
+/// orthotropic, torque-limited (ignored), with normals in a half-space, and the 4-contact
+/// grasps of the benchmark (`scenario::feasible`, seeds 2026-2041), a quarter of them
+/// not closure.
+#[test]
+fn force_closure_on_one_dual_answers_as_the_exact_solves() {
+    use grasp_force::quality::{ForceBound, WrenchSpace};
+    let mut grasps = grasps(0..6);
+    for seed in 2026..2042 {
+        grasps.push((
+            format!("benchmark seed {seed}"),
+            problem(&scenario::feasible(seed, 4, ScenarioOptions::MIXED)),
+        ));
+    }
+    let (mut closed, mut open, mut refuted) = (0, 0, 0);
+    for (name, problem) in &grasps {
+        let fast =
+            quality::force_closure(&mut Family::new(), problem, CONE, &Budget::UNLIMITED).unwrap();
+        let exact = quality::force_closure_by_exact_solves(
+            &mut Family::new(),
+            problem,
+            CONE,
+            &Budget::UNLIMITED,
+        )
+        .unwrap();
+        assert_eq!(fast.holds, exact.holds, "{name}");
+        assert_eq!(fast.failed, exact.failed, "{name}");
+        assert_eq!(
+            (fast.about, fast.length),
+            (exact.about, exact.length),
+            "{name}"
+        );
+        match fast.holds {
+            Some(true) => closed += 1,
+            Some(false) => open += 1,
+            None => panic!("{name}: undecided {fast:?}"),
+        }
+        let relative = |a: f64, b: f64| (a - b).abs() / b.abs().max(f64::MIN_POSITIVE);
+        if let (Some(a), Some(b)) = (fast.worst_norm, exact.worst_norm) {
+            assert!(relative(a, b) <= 1e-9, "{name}: worst {a} vs {b}");
+        }
+        assert_eq!(
+            fast.worst_norm.is_some(),
+            exact.worst_norm.is_some(),
+            "{name}"
+        );
+        let free = problem.without_joints();
+        let frame = Frame::of(problem);
+        let space = WrenchSpace::of(&free, ForceBound::EachContact, &[]);
+        for (a, b) in fast.wrenches.iter().zip(&exact.wrenches) {
+            assert_eq!(a.direction, b.direction);
+            assert_eq!(a.status, b.status, "{name} {:?}", a.direction);
+            assert_eq!(
+                a.norm.is_some(),
+                b.norm.is_some(),
+                "{name} {:?}",
+                a.direction
+            );
+            if let (Some(x), Some(y)) = (a.norm, b.norm) {
+                assert!(
+                    relative(x, y) <= 1e-9,
+                    "{name} {:?}: {x} vs {y}",
+                    a.direction
+                );
+            }
+            if a.status == Status::Infeasible {
+                refuted += 1;
+                let certificate = a.certificate.expect("a failed wrench has its certificate");
+                let u = certificate.direction;
+                let w = frame.scaled_wrench(&a.direction.load(&frame).unwrap());
+                let leans: f64 = u.iter().zip(&w).map(|(x, y)| x * y).sum();
+                assert!(leans > 1e-6, "{name} {:?}: {leans}", a.direction);
+                // Contact i with normal force r_n supplies at most r_n h_i(u) along u,
+                // so no grasp with forces up to (u . w) / h(u) force units balances w: a cruder
+                // bound than the certificate's own (which weighs the projections), 1e7.
+                let support = space.support(&u);
+                assert!(
+                    leans >= 1e7 * support,
+                    "{name} {:?}: support {support}, lean {leans}",
+                    a.direction
+                );
+                assert!(certificate.force_bound >= 1e8 * frame.force, "{name}");
+            }
+        }
+    }
+    assert!(
+        closed >= 10 && open >= 8 && refuted >= 40,
+        "{closed} {open} {refuted}"
+    );
+}
+
 /// The verdict and the per-wrench norms do not depend on the units: the grasp in
 /// millimetres and millinewtons has the same closure and the same norms (relative to
 /// the force unit).
