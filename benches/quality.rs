@@ -11,6 +11,10 @@
 //! each measure solves (and how many of them went to Clarabel). Run:
 //! `cargo bench --bench quality`.
 //!
+//! `cargo bench --bench quality -- closure-batch` measures the batch rates with and
+//! without `force_closure` side by side (no criterion): 2,000 random 4-contact grasps
+//! scored as a batch worker scores them, from their JSON text (`batch::score_text`).
+//!
 //! `cargo bench --bench quality -- epsilon [FILE]` measures the epsilon measures
 //! instead (no criterion): their cost per candidate at 4, 8 and 16 contacts, and
 //! writes the candidates with their brackets to FILE (JSON) for the peer computation,
@@ -366,10 +370,112 @@ fn epsilon_table(peer_file: Option<&str>) {
     }
 }
 
+/// The batch rates of `force_closure` beside the plain exact batch's, in one run (module
+/// docs): 2,000 random 4-contact grasps (`scenario::feasible`, seeds 1000-2999, the
+/// batch bench's, isotropic friction 0.1-1.0), each scored from its JSON text as a batch
+/// worker scores it, on one `Family` for the batch; the rate of the plain batch, of the
+/// batch with `force_closure` on its default path (the Newton steps on one dual) and of
+/// the plain batch followed by `force_closure_by_exact_solves` (the 12 exact solves, the
+/// path before). Passes alternate; the best of `ROUNDS` each.
+fn closure_batch_table() {
+    use grasp_force::batch::{self, BatchSettings};
+    use grasp_force::intake::SolverIntake;
+    use grasp_force::quality::Measure as Asked;
+    use grasp_force::request::{SolverConfig, SolverInput};
+    const COUNT: usize = 2_000;
+    const ROUNDS: usize = 5;
+    let inputs: Vec<_> = (0..COUNT as u64)
+        .map(|index| scenario::feasible(1_000 + index, CONTACTS, ScenarioOptions::default()))
+        .collect();
+    let texts: Vec<Vec<u8>> = inputs
+        .iter()
+        .map(|input| serde_json::to_vec(input).expect("JSON"))
+        .collect();
+    let problems: Vec<Problem> = inputs
+        .iter()
+        .map(|input| Problem::from_input(input, MAX_CONTACTS).expect("valid"))
+        .collect();
+    let solver = SolverConfig::from_input(
+        &serde_json::from_value::<SolverInput>(serde_json::json!({"method": "exact"}))
+            .expect("a solver"),
+        "solver",
+    )
+    .expect("a solver");
+    let settings = |measures: Vec<Asked>| {
+        BatchSettings::new(
+            SolverIntake::unlimited(solver.clone()),
+            measures,
+            None,
+            None,
+            false,
+        )
+        .expect("settings")
+    };
+    let plain = settings(Vec::new());
+    let closure = settings(vec![Asked::ForceClosure]);
+    let budget = Budget::UNLIMITED;
+    let mut family = Family::new();
+    let mut holds = 0;
+    for problem in &problems {
+        let answer = quality::force_closure(&mut family, problem, FrictionModel::Cone, &budget)
+            .expect("answers");
+        holds += usize::from(answer.holds == Some(true));
+    }
+    // Seconds per candidate of one pass of `way` (0 plain, 1 force_closure, 2 the plain
+    // batch and the 12 exact solves).
+    let pass = |way: usize, family: &mut Family| -> f64 {
+        let started = Instant::now();
+        let mut bytes = 0usize;
+        for (index, text) in texts.iter().enumerate() {
+            let settings = if way == 1 { &closure } else { &plain };
+            let result = batch::score_text(text, index, settings, family, &budget);
+            bytes += serde_json::to_vec(&result).expect("a line").len();
+            if way == 2 {
+                let answer = quality::force_closure_by_exact_solves(
+                    family,
+                    &problems[index],
+                    FrictionModel::Cone,
+                    &budget,
+                )
+                .expect("answers");
+                bytes += serde_json::to_vec(&answer).expect("a line").len();
+            }
+        }
+        black_box(bytes);
+        started.elapsed().as_secs_f64() / COUNT as f64
+    };
+    let mut best = [f64::INFINITY; 3];
+    for _ in 0..ROUNDS {
+        for (way, kept) in best.iter_mut().enumerate() {
+            *kept = kept.min(pass(way, &mut family));
+        }
+    }
+    println!(
+        "{COUNT} candidates ({holds} force closure), one thread, best of {ROUNDS} alternated passes"
+    );
+    println!("batch | candidates/s | us/candidate | rate / plain");
+    for (name, seconds) in [
+        ("plain exact", best[0]),
+        ("force_closure (one dual)", best[1]),
+        ("force_closure (12 exact solves, before)", best[2]),
+    ] {
+        println!(
+            "{name} | {:.0} | {:.1} | {:.3}",
+            1.0 / seconds,
+            seconds * 1e6,
+            best[0] / seconds
+        );
+    }
+}
+
 criterion_group!(benches, quality_measures);
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|arg| arg == "closure-batch") {
+        closure_batch_table();
+        return;
+    }
     if let Some(at) = args.iter().position(|arg| arg == "epsilon") {
         epsilon_table(args.get(at + 1).map(String::as_str));
         return;

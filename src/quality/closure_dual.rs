@@ -39,9 +39,10 @@ use crate::quality::wrench_space::{ForceBound, WrenchSpace, unit};
 use crate::scale::{Frame, Scales};
 use crate::solution::FarkasCertificate;
 
-/// Newton steps at most on one unit wrench: a balanced one takes 6 to 8 from the
-/// least-norm multipliers (at most 13 measured), an unbalanced one about 16 of fourfold
-/// growth before its direction proves `1e8` (the check accepts it earlier on most).
+/// Newton steps at most on one unit wrench: a balanced one takes 5 to 7 from the
+/// least-norm multipliers, an unbalanced one about 16 of fourfold growth before its
+/// direction passes the checks (some zig-zag about the polar cones for longer, and a
+/// few never settle to `LEAK`: the exact solve proves those).
 const MAX_STEPS: usize = 48;
 /// The relative gradient at which steps that no longer lower the energy count as the
 /// optimum reached (the exact solver's `POLISH_STATIONARY`).
@@ -50,8 +51,8 @@ const STATIONARY: f64 = 1e-12;
 /// offered to the optimum's checks at once (quadratic convergence takes it to round-off).
 const NEAR_OPTIMUM: f64 = 1e-7;
 /// The most support a certificate's unit direction may keep (in units of the unit
-/// normal force): a tenth of what the epsilon measures accept as zero.
-const LEAK: f64 = 1e-10;
+/// normal force): what the epsilon measures accept as zero (`epsilon::ZERO_SUPPORT`).
+const LEAK: f64 = 1e-9;
 /// After this many steps whose multipliers keep growing, their direction is offered to
 /// the certificate check every step.
 const GROWING_AFTER: usize = 6;
@@ -172,13 +173,13 @@ impl ClosureDual {
                 Some(lower) => {
                     energy = lower;
                     let grown = largest(&string);
+                    // Once the multipliers have grown fourfold a step for a while, the
+                    // dual is rising without bound: each later step's direction is
+                    // offered to the check (the growth slows as the direction settles,
+                    // zig-zagging about the polar cones).
                     if grown > 2.0 * size {
                         growing += 1;
-                    } else if growing >= GROWING_AFTER {
-                        // The growth has stopped short of a certificate the check
-                        // accepts: the exact solve's to prove.
-                        return Ok(None);
-                    } else {
+                    } else if growing < GROWING_AFTER {
                         growing = 0;
                     }
                     size = grown;
@@ -211,10 +212,10 @@ impl ClosureDual {
     /// [`crate::certify::infeasibility`] accepts it to the exact solver's standard and
     /// its direction's support (what every contact can push along it at unit normal
     /// force, closed form) is round-off, at most [`LEAK`]: a direction the growing
-    /// multipliers have not yet turned fully into the polar cones passes the first
-    /// with a force bound of `1e8` while contacts still push along it by `1e-9`, which
-    /// the epsilon measures would not take as the proof of `epsilon = 0`; a few more
-    /// steps of fourfold growth take that below `LEAK`.
+    /// multipliers have not yet turned fully into the polar cones can pass the first
+    /// with a force bound of `1e8` while contacts still push along it by more than
+    /// `1e-9`, which the epsilon measures would not take as the proof of `epsilon = 0`;
+    /// later steps take it below `LEAK`.
     fn refutes(&self, y: [f64; 6]) -> Option<FarkasCertificate> {
         let direction = unit(&y)?;
         if self.space.support(&direction) > LEAK {
