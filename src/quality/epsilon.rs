@@ -47,6 +47,11 @@ const ZERO_SUPPORT: f64 = 1e-9;
 const OUTSIDE_STEPS: usize = 64;
 /// How many times a search may build its polytope afresh after a refused insertion.
 const MAX_REBUILDS: usize = 3;
+/// How many insertions the search makes between proofs of the polytope's ball (each
+/// proof a checkpoint to fall back on: see `bracket`).
+const CHECK_EVERY: usize = 8;
+/// How many times a spoiled polytope may be put back to its last proved state.
+const MAX_RESTORES: usize = 3;
 /// The search stops refining at this fraction of the tolerance asked, so that the
 /// certificate's round-off margins cannot push the width past it.
 const TARGET_SHARE: f64 = 0.5;
@@ -216,10 +221,35 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
     let target = TARGET_SHARE * tolerance;
     let mut iterations = 0usize;
     let mut rebuilds = 0usize;
+    // The last polytope whose ball was proved, and that ball: what the answer falls
+    // back on when round-off spoils a later one (an insertion accepted that leaves the
+    // surface open, a rebuild that drops a point it cannot place).
+    let mut proved: Option<(InnerHull, f64)> = None;
+    // Checked every CHECK_EVERY insertions; after a spoiled polytope was put back,
+    // after every one (a spoiling insertion is then undone at once).
+    let mut check_every = CHECK_EVERY;
+    let mut since_check = 0usize;
+    let mut restores = 0usize;
     loop {
         iterations += 1;
         if iterations.is_multiple_of(64) {
             budget.poll().map_err(SolveError::Stopped)?;
+        }
+        if since_check >= check_every {
+            since_check = 0;
+            match hull.certified_radius() {
+                Some(radius) => proved = Some((hull.clone(), radius)),
+                // Nothing proved yet (the origin not yet surrounded, say): go on.
+                None => match &proved {
+                    Some((kept, _)) if restores < MAX_RESTORES => {
+                        restores += 1;
+                        hull = kept.clone();
+                        check_every = 1;
+                    }
+                    Some(_) => break,
+                    None => {}
+                },
+            }
         }
         let Some(closest) = hull.closest() else {
             break;
@@ -243,7 +273,9 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
         if hull.point_count() >= EPSILON_MAX_POINTS {
             break;
         }
-        if !hull.insert(point) {
+        if hull.insert(point) {
+            since_check += 1;
+        } else {
             // Refused: beyond no facet (the facet is a face of the space), or a visible
             // region that round-off has made other than a ball. A hull built afresh
             // from the same points, in another order, may take it.
@@ -258,15 +290,26 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
                 Some(fresh) => hull = fresh,
                 None => break,
             }
+            // (A rebuild places its points as insertions do: checked next.)
+            since_check = check_every;
         }
     }
-    let lower = hull.certified_radius();
+    // The final polytope's ball if its proof goes through, else the last proved one's
+    // (an answer still bracketed, as wide as it got; the upper end is any direction's
+    // support, valid whatever the polytope).
+    let (lower, points, facets) = match hull.certified_radius() {
+        Some(radius) => (Some(radius), hull.point_count(), hull.facet_count()),
+        None => match &proved {
+            Some((kept, radius)) => (Some(*radius), kept.point_count(), kept.facet_count()),
+            None => (None, hull.point_count(), hull.facet_count()),
+        },
+    };
     Ok(Search {
         lower: lower.map(|radius| radius.min(best.upper)),
         upper: best.upper,
         direction: best.direction,
-        points: hull.point_count(),
-        facets: hull.facet_count(),
+        points,
+        facets,
     })
 }
 

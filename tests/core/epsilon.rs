@@ -554,3 +554,138 @@ fn a_pinched_visible_region_still_gets_a_proved_bracket() {
         answer.upper
     );
 }
+
+/// `mixed_candidates(seed=16, count=24)[15]` of the Python client's tests (written out
+/// by that function): at `epsilon_tolerance` 1e-4 an insertion accepted by round-off left
+/// the L1 polytope's surface open, and the rebuilds from its points dropped one each
+/// time, so no ball was proved (`inaccurate`). The search now keeps its last proved
+/// polytope as a checkpoint and falls back on it: bracketed at every tolerance, each
+/// bracket's `lower` below an achieved multistart support and `h(direction) = upper`.
+#[test]
+fn a_spoiled_polytope_falls_back_on_its_last_proved_ball() {
+    let problem = parsed(json!({
+        "contacts": [
+            {"position": [0.05, -0.008817844749345832, 0.008482865928642702],
+             "normal": [-1.0, 0.0, 0.0], "friction": 0.3123185423691618},
+            {"position": [-0.008097347002792325, 0.012895959115080452, 0.12],
+             "normal": [0.0, 0.0, -1.0], "friction": 0.3123185423691618},
+            {"position": [-0.02344075025693706, -0.036569422224390864, -0.12],
+             "normal": [0.0, 0.0, 1.0], "friction": 0.3123185423691618},
+            {"position": [-0.05, -0.020006959155859875, 0.10492426216339447],
+             "normal": [1.0, 0.0, 0.0], "friction": 0.3123185423691618},
+            {"position": [0.04330734179742884, -0.08, -0.05515275445593297],
+             "normal": [0.0, 1.0, 0.0], "friction": 0.3123185423691618},
+            {"position": [-0.0071165094134698625, -0.08, 0.0474259786618815],
+             "normal": [0.0, 1.0, 0.0], "friction": 0.3123185423691618}
+        ],
+        "load": {"force": [0.0, 0.0, -9.81],
+                 "point": [-0.005123491541852326, -0.002752352561268965, -0.023526377687176303]}
+    }));
+    let columns = Columns::of(&problem);
+    for bound in BOUNDS {
+        let multistart = columns.multistart_minimum(bound, 17);
+        for tolerance in [EPSILON_TOLERANCE, 1e-4, 1e-5] {
+            let answer = measure(&problem, bound, tolerance);
+            assert_eq!(
+                answer.status,
+                EpsilonStatus::Bracketed,
+                "{bound:?} {tolerance}: {answer:?}"
+            );
+            assert!(
+                answer.lower > 0.0 && answer.lower <= answer.upper,
+                "{answer:?}"
+            );
+            assert!(
+                answer.lower <= multistart * (1.0 + 1e-12),
+                "{bound:?}: {answer:?}"
+            );
+            let recomputed = columns.support(&answer.direction, bound);
+            assert!(
+                (recomputed - answer.upper).abs() <= 1e-12 * answer.upper.max(1.0),
+                "h(direction) = {recomputed}, upper {}",
+                answer.upper
+            );
+            if tolerance >= 1e-4 {
+                // What the Python client's test asks at 1e-4 (tighter, round-off may stop
+                // the L1 polytope short of the width: its last proved ball is answered).
+                assert!(
+                    answer.width <= tolerance,
+                    "{bound:?} {tolerance}: {answer:?}"
+                );
+            }
+        }
+    }
+}
+
+/// Force closure with soft contacts: two soft fingers pinching hold a torque about the
+/// line through them (their torsion), which two point contacts cannot (`+mx`, `-mx`
+/// fail, each with its certificate); checked against the closed-form support function
+/// (its multistart minimum positive for the soft pinch: the space surrounds the origin;
+/// zero for the point pinch along the pure torque about the axis, where each certificate
+/// has zero support too), and a soft finger's torsion does not rescue a grasp whose
+/// normals all lie in a half-space (four soft fingers on one face).
+#[test]
+fn force_closure_counts_the_torsion_of_soft_contacts() {
+    let pinch = |gamma: f64| {
+        parsed(json!({
+            "contacts": [
+                {"position": [0.05, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0], "friction": 0.8,
+                 "torsional_friction": gamma},
+                {"position": [-0.05, 0.0, 0.0], "normal": [1.0, 0.0, 0.0], "friction": 0.8,
+                 "torsional_friction": gamma}
+            ],
+            "load": {"force": [0.0, 0.0, -1.0]}
+        }))
+    };
+    let closure = |problem: &Problem| {
+        force_closure(
+            &mut Family::new(),
+            problem,
+            FrictionModel::Cone,
+            &Budget::UNLIMITED,
+        )
+        .expect("answers")
+    };
+    let soft = pinch(0.01);
+    let point = pinch(0.0);
+    let held = closure(&soft);
+    assert_eq!(held.holds, Some(true), "{held:?}");
+    assert!(held.worst_norm.unwrap() > 0.0);
+    assert!(Columns::of(&soft).multistart_minimum(ForceBound::EachContact, 3) > 1e-6);
+    let slips = closure(&point);
+    assert_eq!(slips.holds, Some(false), "{slips:?}");
+    assert_eq!(
+        slips.failed,
+        vec![quality::Direction::PlusMx, quality::Direction::MinusMx]
+    );
+    // A pure torque about the pinch axis either way: point contacts' wrenches have no
+    // moment about it (support exactly 0), soft ones' torsion has.
+    let columns = Columns::of(&point);
+    for sign in [1.0, -1.0] {
+        let torque = [0.0, 0.0, 0.0, sign, 0.0, 0.0];
+        assert_eq!(columns.support(&torque, ForceBound::EachContact), 0.0);
+        assert!(Columns::of(&soft).support(&torque, ForceBound::EachContact) > 0.0);
+    }
+    for wrench in slips
+        .wrenches
+        .iter()
+        .filter(|wrench| wrench.certificate.is_some())
+    {
+        let direction = unit(&wrench.certificate.unwrap().direction).unwrap();
+        assert!(columns.support(&direction, ForceBound::EachContact) <= 1e-9);
+    }
+    // Soft fingers all on the bottom face: every wrench they make pushes up.
+    let face = parsed(json!({
+        "contacts": [
+            {"position": [0.05, 0.05, 0.0], "normal": [0.0, 0.0, 1.0], "friction": 0.5, "torsional_friction": 0.02},
+            {"position": [-0.05, 0.05, 0.0], "normal": [0.0, 0.0, 1.0], "friction": 0.5, "torsional_friction": 0.02},
+            {"position": [-0.05, -0.05, 0.0], "normal": [0.0, 0.0, 1.0], "friction": 0.5, "torsional_friction": 0.02},
+            {"position": [0.05, -0.05, 0.0], "normal": [0.0, 0.0, 1.0], "friction": 0.5}
+        ],
+        "load": {"force": [0.0, 0.0, -1.0]}
+    }));
+    let open = closure(&face);
+    assert_eq!(open.holds, Some(false), "{open:?}");
+    assert!(open.failed.contains(&quality::Direction::PlusFz));
+    assert!(!open.failed.contains(&quality::Direction::MinusFz));
+}
