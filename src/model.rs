@@ -348,7 +348,9 @@ impl Problem {
 
     /// The same grasp with every friction coefficient times `factor`: `None` unless
     /// every scaled coefficient is a finite number > 0, as validation demands. A
-    /// frictionless contact stays frictionless; torsional friction (a length) is kept.
+    /// frictionless contact stays frictionless; a soft finger's torsional friction
+    /// `gamma` scales with its `mu` (the torsional limit is friction of the same patch:
+    /// the friction margin's factor applies to it too, docs/quality.md).
     pub fn with_friction_scaled(&self, factor: f64) -> Option<Problem> {
         let contacts = self
             .contacts
@@ -357,11 +359,13 @@ impl Problem {
                 if contact.friction.is_frictionless() {
                     return Some(contact.clone());
                 }
+                // A soft finger's torsional friction is friction too: it scales alike.
                 let mu = contact.friction.mu.map(|mu| mu * factor);
-                mu.iter()
-                    .all(|mu| mu.is_finite() && *mu > 0.0)
+                let torsional_friction = contact.torsional_friction * factor;
+                (mu.iter().all(|mu| mu.is_finite() && *mu > 0.0) && torsional_friction.is_finite())
                     .then(|| Contact {
                         friction: Friction { mu },
+                        torsional_friction,
                         ..contact.clone()
                     })
             })

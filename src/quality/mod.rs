@@ -8,8 +8,8 @@
 //!   torque limits; one second-order cone program with `alpha` as a variable, its dual a
 //!   Farkas direction for every larger multiple.
 //! - [`friction_margin`]: the least factor `s >= 0` such that the load is held with every
-//!   `mu` times `s`; the two limits (no friction; the half-space `r_n >= 0`) solved
-//!   directly, then a bisection that each held step's forces shorten.
+//!   `mu` (and `gamma`) times `s`; under the cones two bound programs close the bracket
+//!   from both sides (`friction_bounds`), a bisection what they leave open.
 //! - [`worst_case`]: the largest optimal norm over a list of loads, and which load.
 //! - [`epsilon`] (`epsilon_l1`, `epsilon_linf`): the Ferrari-Canny radius of the largest
 //!   ball about the origin in the grasp wrench space ([`wrench_space`]), on the true
@@ -27,6 +27,7 @@
 
 mod closure;
 pub mod epsilon;
+mod friction_bounds;
 mod friction_margin;
 pub mod inner_hull;
 mod load_margin;

@@ -16,6 +16,7 @@ mod epsilon;
 mod exact;
 mod fuzz_corpus;
 mod invariance;
+mod margins;
 mod numerics;
 mod quality;
 mod robustness;

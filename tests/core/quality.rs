@@ -106,12 +106,14 @@ fn assert_not_held_near(problems: &[Problem], what: &str) {
 const NEAR: [f64; 3] = [1e-3, 3e-3, 1e-2];
 
 /// The amounts above a least friction factor where a cold solve is asked to show the
-/// load held: [`NEAR`] and 3e-2. Just above the least factor the optimal forces grow
-/// without bound, and the cold solve may certify neither answer there (measured:
-/// "certified seed 1", least factor 0.7473: optimal norms from 20,000 down to 4,200
-/// from 1e-3 to 2e-2 above it, `inaccurate` from both Clarabel and the
-/// structured solver; held at 3e-2).
-const HELD_NEAR: [f64; 4] = [1e-3, 3e-3, 1e-2, 3e-2];
+/// load held: [`NEAR`], 3e-2 and 1e-1 (none may prove it not held). Just above the
+/// least factor the optimal forces grow without bound, and the cold solve may certify
+/// neither answer there (measured: "certified seed 1", least factor 0.7473 by the
+/// bisection: optimal norms from 20,000 down to 4,200 from 1e-3 to 2e-2 above it,
+/// `inaccurate` from both Clarabel and the structured solver; held at 3e-2; the bound
+/// programs' squeeze, checked, holds it at 0.7442, where the cold solves are
+/// `inaccurate` up to 3e-2 above and hold it at 1e-1).
+const HELD_NEAR: [f64; 5] = [1e-3, 3e-3, 1e-2, 3e-2, 1e-1];
 
 fn at_multiple(problem: &Problem, multiple: f64) -> Problem {
     problem.with_load(problem.load().scaled(multiple).expect("a finite load"))
