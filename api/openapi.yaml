@@ -1419,7 +1419,7 @@ components:
         upper: { type: number }
         certificate: { $ref: '#/components/schemas/FarkasCertificate' }
     FrictionMargin:
-      description: The least factor on every friction coefficient with which the load is held.
+      description: 'The least factor `s` on every friction coefficient with which the load is held (docs/quality.md): each `mu` and a soft finger''s `torsional_friction` are multiplied by `s` (the torsional limit is friction too); a frictionless contact stays frictionless, force limits do not scale. `lower` is certified not to hold (`certificate`), `upper` (= `value`) checked to hold; `solves` counts the conic programs run.'
       type: object
       required: [status, value, lower, upper, tolerance, solves]
       properties:

@@ -62,6 +62,8 @@ struct ContactData {
     torsion: Option<(f64, usize)>,
     /// The cap on the normal force over the force unit.
     limit: Option<f64>,
+    /// The world directions of the local components: normal, tangent, bitangent.
+    axes: [Vector3<f64>; 3],
 }
 
 /// A grasp's data for both programs, in its frame's units.
@@ -136,6 +138,7 @@ impl FrictionPrograms {
                         .then(|| friction.mu().map(|mu| 1.0 / mu)),
                     torsion,
                     limit: contact.max_normal_force().map(|max| max / frame.force),
+                    axes: [contact.normal(), contact.tangent(), contact.bitangent()],
                 }
             })
             .collect();
@@ -352,7 +355,6 @@ impl FrictionPrograms {
     pub(crate) fn least_use(
         &self,
         runner: &mut dyn Runner,
-        problem: &Problem,
         factor: f64,
         weights: &[f64],
         bound: f64,
@@ -369,7 +371,7 @@ impl FrictionPrograms {
         let mut local: Vec<f64> = x[..self.force_columns()].to_vec();
         local.extend_from_slice(&x[self.force_columns() + 1..]);
         self.settle(&mut local);
-        Ok(Proposed::Found(self.proposal(problem, &local, bound)))
+        Ok(Proposed::Found(self.proposal(&local, bound)))
     }
 
     /// Puts `local`'s laws right (no pull, a frictionless contact's tangential force
@@ -383,7 +385,8 @@ impl FrictionPrograms {
             .fold(0.0, f64::max);
         let mut free = Vec::new();
         for (index, contact) in self.contacts.iter().enumerate() {
-            let unloaded = !(local[3 * index] > 1e-12 * largest);
+            let load = local[3 * index];
+            let unloaded = load.is_nan() || load <= 1e-12 * largest;
             if unloaded || contact.inverse_mu.is_none() {
                 local[3 * index + 1] = 0.0;
                 local[3 * index + 2] = 0.0;
@@ -428,7 +431,7 @@ impl FrictionPrograms {
     }
 
     /// The proposal of local components `local` (`r`, then the torsions).
-    fn proposal(&self, problem: &Problem, local: &[f64], bound: f64) -> Proposal {
+    fn proposal(&self, local: &[f64], bound: f64) -> Proposal {
         let frame = self.scaled.frame;
         let mut friction_use: f64 = 0.0;
         let mut forces = Vec::with_capacity(self.contacts.len());
@@ -440,9 +443,10 @@ impl FrictionPrograms {
                 0
             }
         ];
-        for (index, (contact, data)) in problem.contacts().iter().zip(&self.contacts).enumerate() {
+        for (index, data) in self.contacts.iter().enumerate() {
             let r = [local[3 * index], local[3 * index + 1], local[3 * index + 2]];
-            forces.push(contact.world_force(r.map(|component| component * frame.force)));
+            let [normal, tangent, bitangent] = data.axes;
+            forces.push((normal * r[0] + tangent * r[1] + bitangent * r[2]) * frame.force);
             let twist = data.torsion.map_or(0.0, |(inverse_gamma, column)| {
                 torsions[index] = local[column] * frame.force * frame.length;
                 local[column] * inverse_gamma
@@ -570,7 +574,8 @@ impl FrictionPrograms {
                     .map(|&(limit, normal, support)| limit * (normal + factor * support).max(0.0))
                     .sum::<f64>()
         };
-        if pushes || !(margin(0.0) > 0.0) {
+        let at_zero = margin(0.0);
+        if pushes || at_zero.is_nan() || at_zero <= 0.0 {
             return (0.0, supports);
         }
         if capped.is_empty() || margin(reach.min(f64::MAX)) > 0.0 {
@@ -605,7 +610,7 @@ pub(crate) fn normalised_weights(sizes: Vec<f64>) -> Vec<f64> {
         .copied()
         .filter(|size| size.is_finite())
         .fold(0.0, f64::max);
-    if !(largest > 0.0) {
+    if largest <= 0.0 {
         return vec![1.0; sizes.len()];
     }
     sizes

@@ -324,7 +324,6 @@ impl Search<'_> {
             if !primal_done {
                 let proposed = programs.least_use(
                     self.family,
-                    self.problem,
                     primal_at,
                     &primal_weights,
                     bound,
@@ -466,7 +465,7 @@ impl Search<'_> {
         multipliers: &Multipliers,
         ceiling: Option<f64>,
     ) -> Option<(f64, FarkasCertificate)> {
-        if !(reach > 0.0) {
+        if reach.is_nan() || reach <= 0.0 {
             return None;
         }
         [1e-12, 1e-10, 1e-8, 0.1 * FRICTION_TOLERANCE]
