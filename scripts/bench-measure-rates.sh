@@ -8,8 +8,8 @@
 #
 #   scripts/bench-measure-rates.sh [BIN...]     # default: this tree's release binary
 #
-# Several binaries (e.g. main's and a branch's) run interleaved on the same candidates,
-# so that their rates compare within one run.
+# Several binaries (e.g. main's and a branch's) run one after the other on the same
+# candidates, so that their rates compare within one run.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 target=${CARGO_TARGET_DIR:-$repo/target}
