@@ -30,7 +30,7 @@ use nalgebra::Vector3;
 use crate::budget::{Budget, Interrupted};
 use crate::certify::{Infeasibility, Multipliers, Scaled};
 use crate::check::Residuals;
-use crate::dual::{DualEvaluator, DualParts};
+use crate::dual::{DualEvaluator, DualLaw, DualParts};
 use crate::exact::{INFEASIBILITY_FORCE_BOUND, OPTIMALITY_GAP};
 use crate::method::{FrictionModel, Objective};
 use crate::model::{Load, Problem};
@@ -118,7 +118,12 @@ impl ClosureDual {
                 grasp: &grasp,
                 torque_rows: &[],
                 torque_bounds: Vec::new(),
-                inverse_mu: &inverse_mu,
+                // Point contacts only (checked above): their coefficients as the exact
+                // solver's dual takes them, `1 / (1 / mu)`.
+                laws: inverse_mu
+                    .iter()
+                    .map(|inverse| DualLaw::of([1.0 / inverse[0], 1.0 / inverse[1]], 0.0))
+                    .collect(),
             },
             scaled.wrench(),
             Objective::Total,
