@@ -73,7 +73,7 @@ impl Answer {
     }
 }
 
-/// Which program a run solves. A [`super::Family`] keeps one solver per kind and
+/// Which program a run solves. A [`super::family::Family`] keeps one solver per kind and
 /// precision, so that a sequence alternating main and closest-grasp solves (a bisection
 /// crossing the feasibility boundary) reuses both.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,7 +85,7 @@ pub(crate) enum ProgramKind {
     LimitClosest,
 }
 
-/// Runs conic programs: [`Cold`] builds a solver for every run, [`super::Family`] keeps
+/// Runs conic programs: [`Cold`] builds a solver for every run, [`super::family::Family`] keeps
 /// them and updates their data.
 pub(crate) trait Runner {
     fn run(
@@ -97,7 +97,7 @@ pub(crate) trait Runner {
     ) -> Result<Answer, SolveError>;
 
     /// Whether a certified solve on this runner first tries Newton steps on the dual
-    /// from the least-norm multipliers (`super::certified_from`): the structured path's
+    /// from the least-norm multipliers (`super::stages::certified_from`): the structured path's
     /// first step, not Clarabel's (the reference stays Clarabel's alone).
     fn newton_first(&self) -> bool {
         false

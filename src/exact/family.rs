@@ -33,7 +33,7 @@
 //! next load's six equilibrium rows and wrench are written), so that from the third load
 //! on a grasp no program is built at all ([`FamilyCounts::prepared`]).
 //!
-//! The certification is the cold solve's, line for line ([`super::solve`]):
+//! The certification is the cold solve's, line for line ([`solve`]):
 //! a family answer claims nothing its checks did not verify. Clarabel applies the first
 //! program's equilibration to every later one, which suits programs of one grasp well
 //! and others less: a kept solver whose data have drifted far from it is built again,
@@ -43,14 +43,19 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::DefaultSolver;
 
+use super::certificate::{Certificate, ConicSolver, NEWTON_NOTE, PREPARED_NOTE, WARM_NOTE};
 use super::clarabel::{
     Answer, Precision, ProgramKind, Runner, Zeros, new_solver, settings_for, solve_within, to_csc,
     to_csc_upper,
 };
+use super::fallback::{count_fallback, not_certified_as_clarabel, say_solved_by_clarabel};
+use super::feasibility::{Verdict, verdict};
+use super::options::ExactOptions;
 use super::prepared::PreparedGrasp;
 use super::program::{Cone, ConicProgram};
+use super::solve::solve;
+use super::stages::{WarmStart, certified_from, certified_with};
 use super::structured::{StructuredSolver, try_program};
-use super::{Certificate, Verdict, certified_with};
 use crate::budget::Budget;
 use crate::error::SolveError;
 use crate::method::{ContactLaw, FrictionModel, Objective};
@@ -123,7 +128,7 @@ pub struct FamilyCounts {
     /// written in.
     pub prepared: u64,
     /// Solves without a warm start answered by Newton steps on the dual from the
-    /// least-norm multipliers, without an interior-point run ([`super::NEWTON_NOTE`]).
+    /// least-norm multipliers, without an interior-point run ([`NEWTON_NOTE`]).
     pub newton_answers: u64,
 }
 
@@ -236,7 +241,7 @@ impl Family {
     }
 
     /// A family that keeps no Clarabel solver: a program the structured solver leaves
-    /// gets a new one, as a one-off [`super::solve`] does. The same measures and
+    /// gets a new one, as a one-off [`solve`] does. The same measures and
     /// certificates, without the reuse: the baseline the reuse is measured against
     /// (`benches/quality.rs`).
     pub fn cold() -> Family {
@@ -260,7 +265,7 @@ impl Family {
         self.counts
     }
 
-    /// As [`super::solve`] within a budget (the solution alone), on the family's solvers.
+    /// As [`solve`] within a budget (the solution alone), on the family's solvers.
     pub fn solve_within(
         &mut self,
         problem: &Problem,
@@ -272,7 +277,7 @@ impl Family {
             .map(|(solution, _)| solution)
     }
 
-    /// As [`super::solve`] within a budget, on the family's solvers; an `inaccurate`
+    /// As [`solve`] within a budget, on the family's solvers; an `inaccurate`
     /// answer is solved again cold (see the module).
     pub fn solve_certified_within(
         &mut self,
@@ -298,7 +303,7 @@ impl Family {
         };
         let (warm, prepared) = match last.as_mut() {
             Some(last) => (
-                Some(super::WarmStart {
+                Some(WarmStart {
                     z: &last.z,
                     force_unit: last.force_unit,
                 }),
@@ -311,11 +316,11 @@ impl Family {
         let optimum = match &outcome {
             Ok((solution, certificate)) => {
                 for note in &certificate.notes {
-                    if note == super::WARM_NOTE {
+                    if note == WARM_NOTE {
                         self.counts.warm_starts += 1;
-                    } else if note == super::PREPARED_NOTE {
+                    } else if note == PREPARED_NOTE {
                         self.counts.prepared += 1;
-                    } else if note == super::NEWTON_NOTE {
+                    } else if note == NEWTON_NOTE {
                         self.counts.newton_answers += 1;
                     }
                 }
@@ -356,11 +361,11 @@ impl Family {
         objective: Objective,
         friction_model: FrictionModel,
         budget: &Budget,
-        warm: Option<super::WarmStart<'_>>,
+        warm: Option<WarmStart<'_>>,
         prepared: Option<&mut Option<PreparedGrasp>>,
     ) -> Result<(Solution, Certificate), SolveError> {
         let before = self.counts.structured;
-        let mut kept = super::certified_from(
+        let mut kept = certified_from(
             self,
             problem,
             objective,
@@ -373,17 +378,17 @@ impl Family {
         let structured_ran = self.counts.structured > before;
         let mut not_certified = None;
         if structured_ran {
-            match super::not_certified_as_clarabel(&kept.0, &kept.1) {
-                None => kept.1.solver = super::ConicSolver::Structured,
+            match not_certified_as_clarabel(&kept.0, &kept.1) {
+                None => kept.1.solver = ConicSolver::Structured,
                 Some(reason) => {
                     // As the one-off solve: the whole solve again on Clarabel (this
                     // family's kept solvers), said in `detail`.
                     self.counts.clarabel_retries += 1;
-                    super::count_fallback();
+                    count_fallback();
                     kept = self.on_clarabel(|family| {
                         certified_with(family, problem, objective, friction_model, budget)
                     })?;
-                    super::say_solved_by_clarabel(&mut kept.0, &reason);
+                    say_solved_by_clarabel(&mut kept.0, &reason);
                     not_certified = Some(reason);
                 }
             }
@@ -394,21 +399,21 @@ impl Family {
         // A kept Clarabel solver left it `inaccurate`: a new one, as a one-off solve on
         // Clarabel (the structured solver has had its turn).
         self.counts.cold_retries += 1;
-        let mut cold = super::solve(
+        let mut cold = solve(
             problem,
-            &super::ExactOptions::new(objective, friction_model)
+            &ExactOptions::new(objective, friction_model)
                 .within(budget)
-                .using(super::ConicSolver::Clarabel),
+                .using(ConicSolver::Clarabel),
         )?;
         if let Some(reason) = not_certified {
-            super::say_solved_by_clarabel(&mut cold.0, &reason);
+            say_solved_by_clarabel(&mut cold.0, &reason);
         }
         Ok(cold)
     }
 }
 
 impl Family {
-    /// [`super::verdict`] on the family's solvers. A verdict of neither that the
+    /// [`verdict`] on the family's solvers. A verdict of neither that the
     /// structured solver had a part in is sought again on Clarabel's kept solvers: near
     /// the boundary of the held loads it proves either side less often. It is not
     /// sought again cold: there, the cold solve certified no more often than a kept
@@ -421,12 +426,12 @@ impl Family {
         budget: &Budget,
     ) -> Result<Verdict, SolveError> {
         let before = self.counts.structured;
-        let found = super::verdict(self, problem, law, budget)?;
+        let found = verdict(self, problem, law, budget)?;
         if found != Verdict::Unknown || self.counts.structured == before {
             return Ok(found);
         }
         self.counts.clarabel_retries += 1;
-        self.on_clarabel(|family| super::verdict(family, problem, law, budget))
+        self.on_clarabel(|family| verdict(family, problem, law, budget))
     }
 
     /// Runs `work` with the structured solver set aside: on Clarabel's solvers alone.

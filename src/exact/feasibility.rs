@@ -3,16 +3,18 @@
 //! friction-factor search (no friction at all, and unlimited friction: the half-space
 //! `r_n >= 0`). Held is shown by forces the library's residual checks pass; not held by
 //! a Farkas certificate [`crate::certify::infeasibility_under`] accepts, to the exact
-//! solver's standard ([`super::INFEASIBILITY_FORCE_BOUND`]). Cheaper than
-//! [`super::solve`]: no lower bound on the optimum, and no second solve in units
+//! solver's standard ([`INFEASIBILITY_FORCE_BOUND`]). Cheaper than
+//! [`super::solve::solve`]: no lower bound on the optimum, and no second solve in units
 //! of a small optimum.
 
 use clarabel::solver::SolverStatus;
 use nalgebra::Vector3;
 
+use super::checked::checked_loads;
 use super::clarabel::{Precision, ProgramKind, Runner};
+use super::multipliers::multipliers_of;
 use super::program::{closest_program, main_program, torsions, world_forces};
-use super::{INFEASIBILITY_FORCE_BOUND, checked_loads, multipliers_of};
+use super::standards::INFEASIBILITY_FORCE_BOUND;
 use crate::budget::Budget;
 use crate::certify::{Infeasibility, Multipliers, Scaled, infeasibility_under};
 use crate::check::{FEASIBILITY_TOLERANCE, Residuals, Scales};

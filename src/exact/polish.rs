@@ -17,10 +17,10 @@
 //! multipliers whose forces balance the load to round-off.
 //!
 //! The same steps also answer a solve without any interior-point run (`polish_from`,
-//! used by `super::certified_from`): on the structured path, first, from the least-norm
+//! used by `super::stages::certified_from`): on the structured path, first, from the least-norm
 //! multipliers `(G G^T)^-1 w` (torque multipliers zero), whose forces `G^T lambda` are the
 //! least-norm balancing forces, and the optimum when no cone or limit is active; and on a
-//! [`super::Family`], from the optimal multipliers of another load on the same grasp. From
+//! [`super::family::Family`], from the optimal multipliers of another load on the same grasp. From
 //! the least-norm start they reach the optimum of random grasps in 6 to 8 steps on
 //! average (`examples/newton_share.rs`), with their damping capped at a share of the
 //! gradient, quadratically at the end. On an infeasible grasp the dual rises without
@@ -46,7 +46,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use nalgebra::DMatrix;
 
 use super::clarabel::Answer;
-use super::multipliers_with_limits;
+use super::multipliers::multipliers_with_limits;
 use super::program::{Cone, ConicProgram};
 use crate::budget::{Budget, Interrupted};
 use crate::certify::{Multipliers, Scaled};

@@ -1,5 +1,5 @@
 //! A grasp prepared for its next load: the main program, the scaled data and the dual of
-//! the last optimum a [`super::Family`] found on it by Newton steps, kept so that a solve
+//! the last optimum a [`super::family::Family`] found on it by Newton steps, kept so that a solve
 //! of another load on the same grasp (Boyd and Wegbreit's family of related force
 //! problems: an online job's new load, a `worst_case` list) builds none of them again.
 //!
@@ -11,11 +11,11 @@
 //! last optimum's multipliers, the warm start) stays valid with its energy moved
 //! ([`DualEvaluator::move_wrench`]). So the kept frame's force unit is kept too, while
 //! the new load's own force scale is within [`FORCE_RATIO`] of it: a program in a force
-//! unit other than its frame's is as valid (the refined frame of `super::certified_from`
+//! unit other than its frame's is as valid (the refined frame of `super::stages::certified_from`
 //! is one), the certificate says which unit its program is in, and the judgement of the
 //! answer is against the new load's own scales, as a cold solve's: its residuals, its
 //! gap, and its KKT residual with the point and `b` rewritten in the load's own force
-//! unit (`super::kkt_violation_in`). The Newton steps judge their gradient against the
+//! unit (`super::certificate::kkt_violation_in`). The Newton steps judge their gradient against the
 //! new load's force scale in the kept units too (`force_scale` of
 //! [`DualEvaluator::move_wrench`]).
 

@@ -55,7 +55,7 @@ pub struct ConicProgram {
 
 /// A sparse matrix as its entries `(row, column, value)`, each position once. `A` keeps
 /// structural zeros (an entry of `G` that vanishes for this grasp), so that its pattern
-/// depends on the program's shape alone; a cold solve drops them, a [`super::Family`]
+/// depends on the program's shape alone; a cold solve drops them, a [`super::family::Family`]
 /// keeps them to reuse one solver across programs of one shape.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SparseMatrix {
@@ -334,7 +334,7 @@ impl RowBuilder {
     /// Appends the row whose entries are `(column, value)` (each column once). A zero
     /// value is kept as a structural zero: which entries a row has depends on the
     /// program's shape only, never on the grasp's numbers, so that programs of one shape
-    /// share one sparsity pattern ([`super::Family`] reuses a solver across them).
+    /// share one sparsity pattern ([`super::family::Family`] reuses a solver across them).
     fn push(&mut self, row: impl IntoIterator<Item = (usize, f64)>, rhs: f64) {
         let index = self.b.len();
         for (column, value) in row {

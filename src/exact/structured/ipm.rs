@@ -17,8 +17,7 @@ use super::cones::Cones;
 use super::kkt::Kkt;
 use super::shape::Layout;
 use crate::budget::{Budget, Interrupted};
-use crate::exact::Precision;
-use crate::exact::clarabel::settings_for;
+use crate::exact::clarabel::{Precision, settings_for};
 
 /// Termination tolerances: Clarabel's full ones at a precision, or its reduced ones for an
 /// iteration that stopped early.
