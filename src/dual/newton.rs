@@ -4,7 +4,9 @@
 //! complement. Used by the EP's `dual` encoding every generation and by the exact
 //! solver to reach, or polish, an optimum (`exact::polish`).
 
-use super::{DualEvaluator, MAX_COMPONENTS, dot, shrunk};
+use super::evaluator::{DualEvaluator, shrunk};
+use super::law::MAX_COMPONENTS;
+use super::newton_work::{NewtonWork, RowCurvature, dot};
 use crate::cone::Projected;
 use crate::linalg::{Divided, cholesky, cholesky_substitute};
 use crate::method::Objective;
@@ -29,71 +31,6 @@ const NEWTON_DONE: f64 = 1e-15;
 const NEWTON_HOLD_PASSES: usize = 3;
 /// Energies this close (relative) are level: their difference is round-off.
 const NEWTON_LEVEL: f64 = 1e-13;
-
-/// The Newton step's vectors, sized on first use.
-#[derive(Debug, Clone, Default)]
-pub(super) struct NewtonWork {
-    /// Per variable of `(lambda, nu)`: the energy's gradient, the side of zero its
-    /// multiplier moves on (0 for `lambda`, NaN when held), and the step's origin.
-    gradient: Vec<f64>,
-    side: Vec<f64>,
-    origin: Vec<f64>,
-    /// The variables that move (every `lambda`, then the moving torque multipliers
-    /// contact by contact) and their step.
-    free: Vec<usize>,
-    step: Vec<f64>,
-    /// The Hessian's pieces (see `newton_step_with`): the `lambda` block (row-major,
-    /// lower part); per torque row, contact by contact, its curvature and its coupling
-    /// to `lambda`.
-    lambda_block: Vec<f64>,
-    row_curvature: Vec<RowCurvature>,
-    coupling: Vec<[f64; 6]>,
-    /// Scratch of the elimination: the Schur complement over `lambda` and its right-hand
-    /// side, one contact's block, and per moving torque row `D^-1 C` and `D^-1 g`.
-    schur: Vec<f64>,
-    block: Vec<f64>,
-    eliminated: Vec<([f64; 6], f64)>,
-    moving: Vec<usize>,
-    column: Vec<f64>,
-    /// The Levenberg-Marquardt damping, kept from step to step (0: not set yet).
-    pub(super) damping: f64,
-    /// Per contact: the Jacobian of its cone's projection at the step's origin.
-    jacobians: Vec<[[f64; MAX_COMPONENTS]; MAX_COMPONENTS]>,
-    /// Whether the last step found the multipliers optimal (see `newton_at_optimum`), and
-    /// the largest moving multiplier's gradient it started from, relative.
-    at_optimum: bool,
-    stationarity: f64,
-}
-
-/// A torque row's piece of the Hessian: its index `k`, `b = -a_k` over its contact's
-/// components (0 past its first three) and `J_c b`, `components` of them.
-#[derive(Debug, Clone, Copy)]
-struct RowCurvature {
-    row: usize,
-    b: [f64; MAX_COMPONENTS],
-    jb: [f64; MAX_COMPONENTS],
-    components: usize,
-}
-
-impl RowCurvature {
-    /// `b_self . J b_other`: an entry of a contact's block of rows.
-    fn with(&self, other: &RowCurvature) -> f64 {
-        dot(&self.b, &other.jb, self.components)
-    }
-}
-
-impl NewtonWork {
-    pub(super) fn resize(&mut self, dimension: usize) {
-        for vector in [
-            &mut self.gradient,
-            &mut self.side,
-            &mut self.origin,
-            &mut self.step,
-        ] {
-            vector.resize(dimension, 0.0);
-        }
-    }
-}
 
 impl DualEvaluator {
     /// One damped Newton step on the multipliers of `string`, whose energy is at most
