@@ -577,7 +577,7 @@ fn solve_within(request: &Request, budget: &Budget) -> Result<Solution, SolveErr
         .map_err(|error| at_time_limit(error, config)),
         MethodConfig::Ep(_) => {
             let mut observer = BudgetObserver(budget);
-            let solution = crate::solve_observed(request, &mut observer)?;
+            let solution = crate::solve::solve_observed(request, &mut observer)?;
             if solution.status == Status::Cancelled
                 && let Err(reason) = budget.poll()
             {

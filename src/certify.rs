@@ -711,7 +711,7 @@ mod tests {
                 )
                 .map(|(solution, _)| solution)
                 .unwrap();
-                assert_eq!(exact.status, crate::Status::Optimal);
+                assert_eq!(exact.status, crate::solution::Status::Optimal);
                 let optimum = exact.objective_norm();
                 for _ in 0..50 {
                     let multipliers = Multipliers {

@@ -9,8 +9,9 @@
 //! then smaller than their own), each answer as honest as the first.
 //! Any panic here is a bug.
 
+use crate::parse;
 use crate::request::Method;
-use crate::{Status, parse};
+use crate::solution::Status;
 
 /// The contact limit for fuzzed input: small, so that each input is cheap to solve.
 const FUZZ_MAX_CONTACTS: usize = 16;
@@ -27,11 +28,11 @@ pub fn exercise(bytes: &[u8]) {
     solver.time_limit_ms = Some(50);
     solver.population = solver.population.map(|p| p.min(16));
     solver.max_population = solver.max_population.map(|p| p.min(32));
-    let Ok(config) = crate::SolverConfig::from_input(&solver, "solver") else {
+    let Ok(config) = crate::request::SolverConfig::from_input(&solver, "solver") else {
         return;
     };
     request.solver = config;
-    let Ok(solution) = crate::solve(&request) else {
+    let Ok(solution) = crate::solve::solve(&request) else {
         return;
     };
     assert!(!solution.norm.is_nan(), "a NaN norm: {solution:?}");

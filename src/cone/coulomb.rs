@@ -484,8 +484,9 @@ fn norm2(a: f64, b: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::Coulomb;
     use super::{project, projection_jacobian};
-    use crate::cone::{ContactCone, Coulomb, SmoothCone};
+    use crate::cone::law::{ContactCone, SmoothCone};
 
     /// The projection's Jacobian (closed form, implicit differentiation) is its central
     /// difference quotient, on points inside, in the polar cone and on every side of an

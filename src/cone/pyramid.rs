@@ -152,7 +152,7 @@ mod tests {
             let pyramid = Pyramid::new(mu, sides);
             for edge in pyramid.edges() {
                 assert!(pyramid.excess(&edge).abs() <= 1e-12, "{edge:?}");
-                let cone = crate::cone::Coulomb::new(mu);
+                let cone = crate::cone::coulomb::Coulomb::new(mu);
                 let on_cone = ((edge[1] / mu[0]).hypot(edge[2] / mu[1]) - edge[0]).abs();
                 assert!(on_cone <= 1e-12 && cone.excess(&edge) <= 1e-12);
                 let support = pyramid.support(&edge[1..]);

@@ -479,7 +479,7 @@ mod tests {
         for seed in 0..20 {
             let input =
                 crate::scenario::feasible(seed, 3 + (seed % 5) as usize, Default::default());
-            let problem = crate::Problem::from_input(&input, 64).expect("valid");
+            let problem = crate::model::Problem::from_input(&input, 64).expect("valid");
             let scaled = Scaled::of(&problem);
             let grasp = scaled.grasp_matrix();
             let inverse_mu = scaled.inverse_mu();

@@ -983,7 +983,7 @@ mod tests {
                     .iter()
                     .map(|range| serde_json::from_slice::<serde_json::Value>(&text[range.clone()]))
                     .collect();
-                let envelope_is_json = crate::parse::not_json(&scanned.envelope).is_none();
+                let envelope_is_json = crate::parse::wording::not_json(&scanned.envelope).is_none();
                 match whole {
                     Ok(mut whole) => {
                         prop_assert!(envelope_is_json);

@@ -2,7 +2,7 @@
 //! pull of an infeasible string back inside along the ray from it (a child of `affine`,
 //! whose evaluator internals it reads).
 
-use super::{EQUILIBRIUM_SLACK, Evaluator, Score, torques_at};
+use super::evaluator::{EQUILIBRIUM_SLACK, Evaluator, Score, torques_at};
 
 /// A strictly feasible string with its forces and torques, from which infeasible
 /// strings are pulled back inside (see [`Evaluator::pull_inside`]).

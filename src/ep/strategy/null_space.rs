@@ -13,7 +13,8 @@
 //! steps. Offspring are bred by the CMA-ES (the default `self_adaptive`), which learns
 //! from the repaired strings, or by eq. 11.
 
-use super::{Breeding, evaluate_feasible_encoding};
+use super::breeding::Breeding;
+use super::feasible::evaluate_feasible_encoding;
 use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::state::Core;
 

@@ -2,7 +2,8 @@
 //! tangential forces follow from equilibrium, and the energy is eq. 9 with its penalties.
 //! Offspring are bred by eq. 11 (the default `fitness` step size) or by the CMA-ES.
 
-use super::{Breeding, evaluate_feasible_encoding};
+use super::breeding::Breeding;
+use super::feasible::evaluate_feasible_encoding;
 use crate::ep::interrupt::{Interrupt, Interrupted};
 use crate::ep::state::Core;
 
