@@ -4,45 +4,14 @@
 //! page asks for the token before its first API call) requires
 //! `Authorization: Bearer <token>`; anything else is 401.
 
-use std::sync::Arc;
-
 use axum::extract::Request;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 
-use super::App;
+use super::app::App;
 use super::error::ApiError;
-
-/// The shared secret. Its `Debug` never shows it, so configs can be logged.
-#[derive(Clone, PartialEq, Eq)]
-pub struct Token(Arc<[u8]>);
-
-impl Token {
-    /// `None` for an empty token: an empty secret would authenticate nothing.
-    pub fn new(secret: &str) -> Option<Token> {
-        (!secret.is_empty()).then(|| Token(Arc::from(secret.as_bytes())))
-    }
-
-    /// Compares in time that depends only on the lengths, never on where the first
-    /// differing byte is, so response timing does not leak the secret byte by byte.
-    fn matches(&self, presented: &[u8]) -> bool {
-        let secret = &self.0;
-        if presented.len() != secret.len() {
-            return false;
-        }
-        let difference = secret
-            .iter()
-            .zip(presented)
-            .fold(0u8, |acc, (a, b)| acc | (a ^ b));
-        difference == 0
-    }
-}
-
-impl std::fmt::Debug for Token {
-    fn fmt(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        formatter.write_str("Token(<redacted>)")
-    }
-}
+// The token is the configuration's too: it lives in its own file, named here as before.
+pub use super::token::Token;
 
 const OPEN_PATHS: [&str; 2] = ["/healthz", "/readyz"];
 

@@ -24,7 +24,7 @@ use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use futures::StreamExt;
 use serde::{Deserialize, Serialize};
-use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc};
+use tokio::sync::{OwnedSemaphorePermit, mpsc};
 use tokio_util::sync::{CancellationToken, DropGuard};
 
 use crate::batch::{self, BatchSettings, CandidateResult, RankBy, Summary};
@@ -34,7 +34,7 @@ use crate::intake::{Door, SolverIntake};
 use crate::quality::{Family, Measure};
 use crate::request::SolverInput;
 
-use super::App;
+use super::app::App;
 use super::body::BatchBody;
 use super::buffers::BodyBuffers;
 use super::error::ApiError;
@@ -82,34 +82,6 @@ fn some_array<'de, D: serde::Deserializer<'de>>(
     deserializer: D,
 ) -> Result<Option<Vec<serde_json::Value>>, D::Error> {
     Vec::deserialize(deserializer).map(Some)
-}
-
-/// The server's capacity for candidates in flight, over all batches.
-#[derive(Debug, Clone)]
-pub struct BatchCapacity {
-    candidates: Arc<Semaphore>,
-    total: usize,
-}
-
-impl BatchCapacity {
-    pub fn new(total: usize) -> BatchCapacity {
-        BatchCapacity {
-            candidates: Arc::new(Semaphore::new(total.min(Semaphore::MAX_PERMITS))),
-            total,
-        }
-    }
-
-    /// Places for `size` candidates, or `None` when the batches in flight hold them.
-    fn try_hold(&self, size: usize) -> Option<OwnedSemaphorePermit> {
-        let size = u32::try_from(size).ok()?;
-        self.candidates.clone().try_acquire_many_owned(size).ok()
-    }
-
-    /// Candidates in flight now.
-    pub fn in_flight(&self) -> usize {
-        self.total
-            .saturating_sub(self.candidates.available_permits())
-    }
 }
 
 /// A batch's candidates: each element's JSON text, by its range in one buffer (the

@@ -12,7 +12,7 @@ use futures::StreamExt;
 use crate::error::InputError;
 use crate::parse;
 
-use super::App;
+use super::app::App;
 use super::error::ApiError;
 
 /// A body sent as `application/json` (or a `+json` type), within the size limit and the

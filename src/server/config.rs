@@ -110,7 +110,7 @@ pub struct Config {
     /// How long a shutdown waits for in-flight requests before it stops anyway.
     pub shutdown_grace: Duration,
     /// When set, every endpoint but the health checks requires it as a bearer token.
-    pub token: Option<super::auth::Token>,
+    pub token: Option<super::token::Token>,
     /// Browser origins allowed by CORS; none (CORS off) by default.
     pub cors_origins: Vec<axum::http::HeaderValue>,
     /// TCP connections served at once; further ones wait in the kernel's backlog.

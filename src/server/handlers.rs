@@ -17,7 +17,7 @@ use crate::intake::{Admitted, Door, at_time_limit, intake};
 use crate::request::{Method, Request, RequestInput};
 use crate::solution::Solution;
 
-use super::App;
+use super::app::App;
 use super::body::{JsonBody, parse_json};
 use super::error::ApiError;
 use super::events;
@@ -183,7 +183,7 @@ pub async fn solve(
 /// An exact solve within its time limit; one the limit stopped is the 422 that names
 /// `solver.time_limit_ms`, as a batch candidate's error does.
 fn solve_exact(request: &Request) -> Result<Solution, SolveError> {
-    crate::solve(request).map_err(|error| at_time_limit(error, &request.solver))
+    crate::solve::solve(request).map_err(|error| at_time_limit(error, &request.solver))
 }
 
 /// The `method` label of the solve metrics.

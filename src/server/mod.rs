@@ -21,8 +21,10 @@
 //! Dependencies point one way: `job` knows nothing of SSE or metrics, `metrics` nothing
 //! of jobs; `events` reads jobs and counts in metrics; the handlers tie them together.
 
+mod app;
 pub mod auth;
 mod batch;
+mod batch_capacity;
 mod body;
 mod buffers;
 pub mod config;
@@ -46,6 +48,7 @@ mod runner;
 mod shutdown;
 mod slices;
 pub mod store;
+mod token;
 mod workers;
 mod write_timeout;
 
@@ -53,22 +56,16 @@ use std::future::Future;
 use std::io;
 use std::net::SocketAddr;
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::net::TcpListener;
 use tracing::{info, warn};
 
+pub use app::{App, Shared};
 pub use config::{Config, Fairness, Limits, LogFormat};
 pub use handlers::OPENAPI_YAML;
 pub use jobs::job_overhead_bytes;
 pub use routes::endpoints;
-
-use events::Streams;
-use jobs::Jobs;
-use metrics::Metrics;
-use shutdown::Shutdown;
-use workers::Workers;
 
 /// `grasp-force serve` flags; each also reads a `GRASP_FORCE_*` environment variable.
 #[derive(Debug, Clone, clap::Args)]
@@ -266,7 +263,7 @@ impl ServeArgs {
             stream_buffer: self.stream_buffer,
             keep_alive: Duration::from_secs(self.keep_alive_secs.max(1)),
             shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
-            token: self.token.as_deref().and_then(auth::Token::new),
+            token: self.token.as_deref().and_then(token::Token::new),
             cors_origins: self.cors_origins.clone(),
             max_connections: self.max_connections.max(1),
             header_read_timeout: Duration::from_millis(self.header_read_timeout_ms.max(1)),
@@ -277,55 +274,6 @@ impl ServeArgs {
             data_dir: self.data_dir.clone(),
             web_dir: self.web_dir.clone(),
         }
-    }
-}
-
-/// What every handler shares.
-#[derive(Clone)]
-pub struct App(Arc<Shared>);
-
-pub struct Shared {
-    config: Config,
-    workers: Workers,
-    jobs: Arc<Jobs>,
-    streams: Streams,
-    batches: batch::BatchCapacity,
-    /// Batch bodies' buffers, kept for the next batch.
-    body_buffers: Arc<buffers::BodyBuffers>,
-    metrics: Arc<Metrics>,
-    shutdown: Shutdown,
-}
-
-impl std::ops::Deref for App {
-    type Target = Shared;
-    fn deref(&self) -> &Shared {
-        &self.0
-    }
-}
-
-impl App {
-    /// The shared state, with the job store of `config.data_dir` opened (refused when
-    /// it is not usable: see [`store::OpenError`]).
-    fn new(config: Config) -> Result<App, store::OpenError> {
-        let store = match &config.data_dir {
-            Some(dir) => Some(Arc::new(store::Store::open(dir, config.node_id.as_str())?)),
-            None => None,
-        };
-        let metrics = Arc::new(Metrics::new());
-        let workers = Workers::with_fairness(config.workers, config.queue, config.fairness)
-            .counting_yields(metrics.worker_yields());
-        #[cfg(feature = "test-hooks")]
-        let workers = workers.with_stall(config.debug_stall);
-        Ok(App(Arc::new(Shared {
-            workers,
-            jobs: Arc::new(Jobs::new(&config, store)),
-            streams: Streams::new(config.max_streams),
-            batches: batch::BatchCapacity::new(config.batch_capacity),
-            body_buffers: Arc::new(buffers::BodyBuffers::new(config.max_batch_bytes)),
-            metrics,
-            shutdown: Shutdown::default(),
-            config,
-        })))
     }
 }
 

@@ -16,7 +16,7 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
-use super::App;
+use super::app::App;
 use super::error::ApiError;
 
 /// Every file under `web/`: its path there (`/`-separated) and its bytes.

@@ -18,7 +18,7 @@ use tracing::{info, warn};
 
 use crate::model::ProblemInput;
 
-use super::App;
+use super::app::App;
 use super::history::{Answer, History};
 use super::job::{Job, JobSpec, unix_ms_now};
 use super::job_intake::{AdmittedJob, admit_job, load_optimum, parse_load};

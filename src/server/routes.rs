@@ -15,7 +15,7 @@ use tower_http::classify::StatusInRangeAsFailures;
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 use tracing::Level;
 
-use super::App;
+use super::app::App;
 use super::batch;
 use super::error::ApiError;
 use super::handlers;

@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 
 use tracing::{Instrument, Span, info, info_span, warn};
 
-use crate::SolveError;
 use crate::ep::{GenerationRecord, Next, Observer, Run};
+use crate::error::SolveError;
 use crate::model::Problem;
 use crate::request::SolverConfig;
 use crate::solution::{Solution, Status};

@@ -8,8 +8,8 @@ use std::sync::Arc;
 
 use tokio_util::sync::CancellationToken;
 
-use crate::SolveError;
 use crate::ep::{GenerationRecord, Next, Observer, Run};
+use crate::error::SolveError;
 use crate::request::Request;
 use crate::solution::Solution;
 
