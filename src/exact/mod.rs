@@ -56,7 +56,7 @@ mod standards;
 mod structured;
 
 pub use self::certificate::{Certificate, ConicSolver, NEWTON_NOTE, PREPARED_NOTE, WARM_NOTE};
-pub(crate) use self::checked::checked_forces;
+pub(crate) use self::checked::{checked_forces, checked_loads};
 pub(crate) use self::clarabel::{Precision, ProgramKind, Runner};
 pub use self::fallback::structured_counts;
 pub use self::family::{Family, FamilyCounts};
