@@ -230,69 +230,86 @@ pub fn bracket(space: &WrenchSpace, tolerance: f64, budget: &Budget) -> Result<S
     let mut check_every = CHECK_EVERY;
     let mut since_check = 0usize;
     let mut restores = 0usize;
-    loop {
-        iterations += 1;
-        if iterations.is_multiple_of(64) {
-            budget.poll().map_err(SolveError::Stopped)?;
-        }
-        if since_check >= check_every {
-            since_check = 0;
-            match hull.certified_radius() {
-                Some(radius) => proved = Some((hull.clone(), radius)),
-                // Nothing proved yet (the origin not yet surrounded, say): go on.
-                None => match &proved {
-                    Some((kept, _)) if restores < MAX_RESTORES => {
-                        restores += 1;
-                        hull = kept.clone();
-                        check_every = 1;
-                    }
-                    Some(_) => break,
-                    None => {}
-                },
+    'search: loop {
+        loop {
+            iterations += 1;
+            if iterations.is_multiple_of(64) {
+                budget.poll().map_err(SolveError::Stopped)?;
             }
-        }
-        let Some(closest) = hull.closest() else {
-            break;
-        };
-        let (value, point) = space.support_point(&closest.normal);
-        best.offer(value, &closest.normal);
-        if best.upper <= 0.0 {
-            // A direction with zero support: the space lies in a half-space through the
-            // origin, no ball fits.
-            break;
-        }
-        if closest.offset > 0.0 && best.upper - closest.offset <= target * best.upper {
-            break;
-        }
-        if closest.offset <= 0.0 && iterations > OUTSIDE_STEPS {
-            // The origin still outside the polytope: a space with the origin on its
-            // boundary (not force closure) lets the polytope creep towards it without
-            // end. Force closure decides instead.
-            break;
-        }
-        if hull.point_count() >= EPSILON_MAX_POINTS {
-            break;
-        }
-        if hull.insert(point) {
-            since_check += 1;
-        } else {
-            // Refused: beyond no facet (the facet is a face of the space), or a visible
-            // region that round-off has made other than a ball. A hull built afresh
-            // from the same points, in another order, may take it.
-            let beyond = value > closest.offset + 1e-9 * value.abs().max(1.0);
-            if !beyond || rebuilds == MAX_REBUILDS {
+            if since_check >= check_every {
+                since_check = 0;
+                match hull.certified_radius() {
+                    Some(radius) => proved = Some((hull.clone(), radius)),
+                    // Nothing proved yet (the origin not yet surrounded, say), or a proof that
+                    // round-off spoiled midway, which later insertions often mend: go on.
+                    // Only once a spoiled final polytope was put back (below) is every
+                    // insertion checked, and one that spoils it undone at once.
+                    None if check_every > 1 => {}
+                    None => match &proved {
+                        Some((kept, _)) if restores < MAX_RESTORES => {
+                            restores += 1;
+                            hull = kept.clone();
+                        }
+                        _ => break,
+                    },
+                }
+            }
+            let Some(closest) = hull.closest() else {
+                break;
+            };
+            let (value, point) = space.support_point(&closest.normal);
+            best.offer(value, &closest.normal);
+            if best.upper <= 0.0 {
+                // A direction with zero support: the space lies in a half-space through the
+                // origin, no ball fits.
                 break;
             }
-            rebuilds += 1;
-            let mut kept = hull.points().to_vec();
-            kept.push(point);
-            match InnerHull::new(&kept) {
-                Some(fresh) => hull = fresh,
-                None => break,
+            if closest.offset > 0.0 && best.upper - closest.offset <= target * best.upper {
+                break;
             }
-            // (A rebuild places its points as insertions do: checked next.)
-            since_check = check_every;
+            if closest.offset <= 0.0 && iterations > OUTSIDE_STEPS {
+                // The origin still outside the polytope: a space with the origin on its
+                // boundary (not force closure) lets the polytope creep towards it without
+                // end. Force closure decides instead.
+                break;
+            }
+            if hull.point_count() >= EPSILON_MAX_POINTS {
+                break;
+            }
+            if hull.insert(point) {
+                since_check += 1;
+            } else {
+                // Refused: beyond no facet (the facet is a face of the space), or a visible
+                // region that round-off has made other than a ball. A hull built afresh
+                // from the same points, in another order, may take it.
+                let beyond = value > closest.offset + 1e-9 * value.abs().max(1.0);
+                if !beyond || rebuilds == MAX_REBUILDS {
+                    break;
+                }
+                rebuilds += 1;
+                let mut kept = hull.points().to_vec();
+                kept.push(point);
+                match InnerHull::new(&kept) {
+                    Some(fresh) => hull = fresh,
+                    None => break,
+                }
+                // (A rebuild places its points as insertions do: checked next.)
+                since_check = check_every;
+            }
         }
+        // A final polytope whose proof round-off spoiled: put back to the last proved one
+        // and searched on from it, every insertion checked.
+        if hull.certified_radius().is_none()
+            && let Some((kept, _)) = &proved
+            && restores < MAX_RESTORES
+        {
+            restores += 1;
+            hull = kept.clone();
+            check_every = 1;
+            since_check = 0;
+            continue 'search;
+        }
+        break;
     }
     // The final polytope's ball if its proof goes through, else the last proved one's
     // (an answer still bracketed, as wide as it got; the upper end is any direction's
