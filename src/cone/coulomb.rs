@@ -9,6 +9,7 @@
 //! halves its bracket until it cannot shrink, whatever the cost, to full precision.
 
 use super::law::{ContactCone, SmoothCone};
+use super::root::bracketed_newton;
 
 /// How close to 1 the orthotropic projection's multiplier may come before its Jacobian
 /// is taken by central differences (the closed form loses eps / |1 - s|).
@@ -454,25 +455,6 @@ fn precise_projection(p: [f64; 3], mu: [f64; 2]) -> [f64; 3] {
 
 /// `|(a, b)|`: `sqrt(a^2 + b^2)` where its squares neither overflow nor underflow (a
 /// few ulps, against `hypot`'s one, at a fraction of its cost), `hypot` elsewhere.
-#[inline]
-/// One step of the root search both boundary projections make on the decreasing
-/// psi(s): the bracket [low, high] narrowed by the sign of psi(s) = `value`, then
-/// Newton's step from s where it falls inside the bracket (psi decreasing there), else
-/// the bracket's midpoint.
-fn bracketed_newton(s: f64, value: f64, slope: f64, low: &mut f64, high: &mut f64) -> f64 {
-    if value > 0.0 {
-        *low = s;
-    } else {
-        *high = s;
-    }
-    let newton = s - value / slope;
-    if slope < 0.0 && newton > *low && newton < *high {
-        newton
-    } else {
-        0.5 * (*low + *high)
-    }
-}
-
 fn norm2(a: f64, b: f64) -> f64 {
     let squared = a * a + b * b;
     if squared.is_normal() && squared < 1e300 {

@@ -24,6 +24,7 @@ mod frictionless;
 mod law;
 mod limit;
 mod pyramid;
+mod root;
 mod set;
 mod soft;
 mod soft_pyramid;

@@ -12,6 +12,7 @@
 //! orthotropic friction cone's (`super::coulomb`), with one axis more.
 
 use super::law::{ContactCone, SmoothCone};
+use super::root::bracketed_newton;
 
 /// Bisection/Newton iterations of the projection's multiplier: it converges in a
 /// handful; the cap guards a pathological bracket.
@@ -156,17 +157,7 @@ impl SoftFinger {
             if high - low <= 1e-15 * high {
                 break;
             }
-            if value > 0.0 {
-                low = s;
-            } else {
-                high = s;
-            }
-            let step = s - value / slope;
-            s = if slope < 0.0 && step > low && step < high {
-                step
-            } else {
-                0.5 * (low + high)
-            };
+            s = bracketed_newton(s, value, slope, &mut low, &mut high);
         }
         // The boundary point of `s`: `r_j = x_j a_j^2 / (a_j^2 + s)`, and `r_n` their
         // reach `|(c_j / (a_j^2 + s))|` (as `boundary_point`, in plain sums).
@@ -222,21 +213,7 @@ impl SoftFinger {
         let mut s = 0.5 * (low + high);
         for _ in 0..PROJECTION_ITERATIONS {
             let (value, slope) = self.psi(p, s);
-            if value > 0.0 {
-                low = s;
-            } else {
-                high = s;
-            }
-            let step = if slope < 0.0 {
-                s - value / slope
-            } else {
-                f64::NAN
-            };
-            let next = if step > low && step < high {
-                step
-            } else {
-                0.5 * (low + high)
-            };
+            let next = bracketed_newton(s, value, slope, &mut low, &mut high);
             if next == s || high <= low || next <= low || next >= high {
                 s = next.clamp(low, high);
                 break;
